@@ -9,7 +9,10 @@ times and re-simulates the refined control with an independent integrator
 
 Units: positions rad or m, velocities rad/s or m/s, torques N·m or N, times s.
 
-No Pontryagin (PMP) check is implemented yet: :attr:`EmtcResult.pmp_ok` is ``None``.
+Every refined solution is checked against the minimum principle
+(:func:`ocp.pontryagin.check_pontryagin`: costates by backward integration on Pinocchio's ABA
+derivatives, ``H ≡ 0``, ``τ_i = −τ_max,i·sign(S_i)``, ``S_i ≈ 0`` on unsaturated arcs);
+:attr:`EmtcResult.pmp_ok` is its verdict.
 
 The module logs to ``logging.getLogger("ocp")`` (silent unless configured).
 """
@@ -32,9 +35,10 @@ from znw_pin import Arm, solve_znw
 
 from .casadi_dynamics import forward_dynamics
 from .exceptions import OcpError
+from .pontryagin import PontryaginCheck, check_pontryagin
 from .transcription import Guess, RefinedSolution, TimeOptimalProblem, default_guess, solve
 
-__all__ = ["EmtcResult", "EmtcTerminalError", "solve_emtc", "resimulate"]
+__all__ = ["EmtcResult", "EmtcTerminalError", "build_problem", "solve_emtc", "resimulate"]
 
 logger = logging.getLogger("ocp")
 logger.addHandler(logging.NullHandler())
@@ -77,7 +81,9 @@ class EmtcResult:
         local_optima: Distinct direct optima ``{"tf": s, "patterns": [...]}``, sorted by tf.
         terminal_error: Re-simulation error of the refined control (None if not refined).
         peak_torque_ratio: max_i max_t |tau_i| / effort_limit_i of the solution.
-        pmp_ok: Pontryagin check; always None (not implemented).
+        pmp_ok: Verdict of the Pontryagin check (None when not applicable, e.g. not refined or a
+            joint limit active).
+        pmp: The Pontryagin check with costates and switching functions (None if not refined).
         solve_time_s: Wall time of the whole solve (including the ZNW warm start), s.
         znw_tf: ZNW t_f of the warm start, s (nan if ZNW found no solution).
         refined: The refined solution (not serialized).
@@ -96,9 +102,11 @@ class EmtcResult:
     solve_time_s: float
     znw_tf: float
     refined: RefinedSolution | None = field(default=None, repr=False)
+    pmp: PontryaginCheck | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict: keys status, tf, joints, terminal_error, pmp_ok, local_optima, solve_time_s."""
+        """JSON-ready dict: keys status, tf, joints, terminal_error, pmp_ok, pmp, local_optima,
+        local_optima_patterns, peak_torque_ratio, znw_tf, solve_time_s."""
         joints = {
             name: {
                 "switch_times": [_f(t) for t in (self.switch_times[i] if i < len(self.switch_times) else [])],
@@ -112,7 +120,11 @@ class EmtcResult:
             "joints": joints,
             "terminal_error": self.terminal_error.to_dict() if self.terminal_error else None,
             "pmp_ok": self.pmp_ok,
+            "pmp": self.pmp.to_dict() if self.pmp is not None else None,
             "local_optima": [_f(o["tf"]) for o in self.local_optima],
+            "local_optima_patterns": [list(o["patterns"]) for o in self.local_optima],
+            "peak_torque_ratio": _f(self.peak_torque_ratio),
+            "znw_tf": _f(self.znw_tf),
             "solve_time_s": self.solve_time_s,
         }
 
@@ -188,6 +200,24 @@ def resimulate(arm: Arm, ref: RefinedSolution, q0: np.ndarray, qf: np.ndarray) -
     )
 
 
+def build_problem(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None) -> TimeOptimalProblem:
+    """The time-optimal problem of ``arm`` from rest at ``q0`` to rest at ``qf`` (default zeros).
+
+    Dynamics: CasADi ABA of ``arm.model``; bounds: ``arm.effort_limit`` (N·m or N) and the joint
+    limits ``arm.q_lower``/``arm.q_upper`` (rad or m).
+    """
+    q0a = arm.as_configuration(q0, "q0")
+    qfa = np.zeros(arm.n) if qf is None else arm.as_configuration(qf, "qf")
+    return TimeOptimalProblem(
+        dynamics=forward_dynamics(arm.model),
+        q0=q0a,
+        qf=qfa,
+        u_max=np.asarray(arm.effort_limit, dtype=float),
+        q_lower=np.asarray(arm.q_lower, dtype=float),
+        q_upper=np.asarray(arm.q_upper, dtype=float),
+    )
+
+
 def solve_emtc(
     arm: Arm,
     q0: Sequence[float],
@@ -213,21 +243,12 @@ def solve_emtc(
         An :class:`EmtcResult`.
     """
     t_start = time.perf_counter()
-    q0a = arm.as_configuration(q0, "q0") if hasattr(arm, "as_configuration") else np.asarray(q0, float)
-    qfa = (np.zeros(arm.n) if qf is None
-           else (arm.as_configuration(qf, "qf") if hasattr(arm, "as_configuration") else np.asarray(qf, float)))
     if int(nodes) < 4:
         raise OcpError(f"nodes: need at least 4 mesh intervals, got {nodes}")
     if int(starts) < 1:
         raise OcpError(f"starts: need at least 1, got {starts}")
-    problem = TimeOptimalProblem(
-        dynamics=forward_dynamics(arm.model),
-        q0=q0a,
-        qf=qfa,
-        u_max=np.asarray(arm.effort_limit, dtype=float),
-        q_lower=np.asarray(arm.q_lower, dtype=float),
-        q_upper=np.asarray(arm.q_upper, dtype=float),
-    )
+    problem = build_problem(arm, q0, qf)
+    q0a, qfa = problem.q0, problem.qf
     guesses: list[Guess | None] = []
     znw_tf = float("nan")
     try:
@@ -248,6 +269,7 @@ def solve_emtc(
     res = solve(problem, int(nodes), guesses, refine=refine)
     optima = [{"tf": float(o.tf), "patterns": list(o.patterns)} for o in res.local_optima]
     te: EmtcTerminalError | None = None
+    pmp: PontryaginCheck | None = None
     ref = res.refined
     if not res.found:
         status = "not_converged"
@@ -261,6 +283,7 @@ def solve_emtc(
             te = resimulate(arm, ref, q0a, qfa)
         except OcpError as exc:
             logger.warning("emtc: %s", exc)
+        pmp = check_pontryagin(arm.model, ref, q0a, arm.effort_limit, q_lower=arm.q_lower, q_upper=arm.q_upper)
     else:
         status = "direct_only"
         switch_times = [[float(a.t_end) for a in arcs[:-1]] for arcs in res.structure]
@@ -278,8 +301,9 @@ def solve_emtc(
         local_optima=optima,
         terminal_error=te,
         peak_torque_ratio=peak,
-        pmp_ok=None,
+        pmp_ok=pmp.passed if pmp is not None else None,
         solve_time_s=elapsed,
         znw_tf=znw_tf,
         refined=ref,
+        pmp=pmp,
     )

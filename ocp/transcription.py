@@ -111,6 +111,7 @@ _BASE_IPOPT_OPTIONS: dict[str, Any] = {
     "ipopt.print_level": 0,
     "ipopt.sb": "yes",
     "print_time": False,
+    "show_eval_warnings": False,
 }
 
 

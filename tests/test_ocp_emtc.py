@@ -17,9 +17,10 @@ def test_one_link_horizontal_bang_bang() -> None:
     assert r.tf == pytest.approx(2.0, rel=1e-6)
     assert r.switch_times[0] == [pytest.approx(1.0, rel=1e-6)]
     assert r.patterns == ["-+"]
-    assert r.pmp_ok is None
+    assert r.pmp_ok is True
     d = r.to_dict()
-    assert set(d) == {"status", "tf", "joints", "terminal_error", "pmp_ok", "local_optima", "solve_time_s"}
+    assert {"status", "tf", "joints", "terminal_error", "pmp_ok", "local_optima", "solve_time_s"} <= set(d)
+    assert d["pmp"]["passed"] is True
     json.dumps(d)
 
 

@@ -1,0 +1,275 @@
+"""Pontryagin (minimum-principle) check of a refined minimum-time solution.
+
+For ``min t_f`` with ``x = (q, v)``, ``ẋ = f(x, τ) = (v, a(q, v, τ))`` and ``|τ_i| ≤ τ_max,i`` the
+normal Hamiltonian is ``H = 1 + λᵀ f``. Along an extremal
+
+* the costate obeys ``λ̇ = −Aᵀλ`` with ``A = ∂f/∂x`` (Pinocchio's ABA derivatives),
+* ``H ≡ 0`` (autonomous dynamics, free final time),
+* ``τ_i = −τ_max,i · sign(S_i)`` with the switching function ``S = Bᵀλ = M⁻¹ λ_v``
+  (``B = ∂f/∂τ = (0, M⁻¹)``), and ``S_i ≡ 0`` on an unsaturated (singular) arc.
+
+The check does not trust the NLP multipliers. It re-simulates the refined control with SciPy DOP853
+on ``pinocchio.aba``, integrates the costate transition matrix ``Φ(t)`` (``λ(t) = Φ(t) λ(t_f)``)
+backwards on ``pinocchio.computeABADerivatives``, and determines the one unknown ``λ(t_f)`` by
+linear least squares from the conditions the minimum principle imposes: ``H(t) = 0`` on a grid,
+``S_i = 0`` at every switch of joint ``i`` and on its unsaturated arcs. The residuals of that fit,
+and the sign of ``S_i`` on every saturated arc, decide :attr:`PontryaginCheck.passed`. A structure
+that is not an extremal (e.g. a wrong switching order) cannot satisfy these conditions with one
+``λ(t_f)`` and fails.
+
+Dimensionless measures (``λ₀ = 1`` normalization):
+
+* ``max_abs_hamiltonian``: ``max_t |H(t)|`` (0 on an extremal);
+* ``switch_residual``: ``max |S_i(t_sw)| / max_t |S_i|`` over all switches;
+* ``sign_violation``: ``max max(0, sign(τ_i) S_i) / max_t |S_i|`` over saturated samples;
+* ``singular_residual``: ``max |S_i| / max_t |S_i|`` over unsaturated samples (0 if none).
+
+The unconstrained minimum principle does not apply where a joint position or velocity limit is
+active; the check then reports ``passed = None``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from scipy.integrate import solve_ivp
+
+from .transcription import RefinedSolution
+
+__all__ = ["PontryaginCheck", "check_pontryagin", "DEFAULT_TOLERANCES"]
+
+logger = logging.getLogger("ocp")
+logger.addHandler(logging.NullHandler())
+
+#: Pass thresholds of the dimensionless measures (bang-bang arcs; singular arcs are parametrized
+#: by a piecewise-linear control and get the looser ``singular_residual`` bound).
+DEFAULT_TOLERANCES: dict[str, float] = {
+    "max_abs_hamiltonian": 1e-3,
+    "switch_residual": 1e-3,
+    "sign_violation": 1e-3,
+    "singular_residual": 5e-2,
+}
+
+
+@dataclass
+class PontryaginCheck:
+    """Outcome of :func:`check_pontryagin`.
+
+    Attributes:
+        passed: True if every measure is within its tolerance; None if not applicable.
+        message: Why it passed, failed or does not apply.
+        max_abs_hamiltonian: max_t |H(t)| with λ₀ = 1 (dimensionless).
+        switch_residual: max over switches of |S_i(t_sw)| / max_t |S_i|.
+        sign_violation: max over saturated samples of max(0, sign(τ_i)·S_i) / max_t |S_i|.
+        singular_residual: max over unsaturated samples of |S_i| / max_t |S_i| (0 if none).
+        rank: Numerical rank of the least-squares system for λ(t_f) (2n when determined).
+        tolerances: Thresholds used.
+        t: Sample times, s, shape (K,).
+        costates: λ(t) = (λ_q, λ_v) on ``t``, shape (K, 2n); units s/rad, s²/rad (s/m, s²/m).
+        switching_functions: S(t) = M⁻¹λ_v on ``t``, shape (K, n), s³/(kg·m²) or s³/kg.
+        hamiltonian: H(t) on ``t``, shape (K,).
+        tau: Control on ``t`` (right-continuous), N·m or N, shape (K, n).
+    """
+
+    passed: bool | None
+    message: str
+    max_abs_hamiltonian: float
+    switch_residual: float
+    sign_violation: float
+    singular_residual: float
+    rank: int
+    tolerances: dict[str, float]
+    t: np.ndarray = field(repr=False)
+    costates: np.ndarray = field(repr=False)
+    switching_functions: np.ndarray = field(repr=False)
+    hamiltonian: np.ndarray = field(repr=False)
+    tau: np.ndarray = field(repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (no arrays; nan -> None)."""
+        def f(x: float) -> float | None:
+            return float(x) if math.isfinite(x) else None
+        return {
+            "passed": self.passed,
+            "message": self.message,
+            "max_abs_hamiltonian": f(self.max_abs_hamiltonian),
+            "switch_residual": f(self.switch_residual),
+            "sign_violation": f(self.sign_violation),
+            "singular_residual": f(self.singular_residual),
+            "rank": self.rank,
+            "tolerances": dict(self.tolerances),
+        }
+
+
+def _not_applicable(message: str, n: int) -> PontryaginCheck:
+    nan = float("nan")
+    empty = np.zeros((0, n))
+    return PontryaginCheck(None, message, nan, nan, nan, nan, 0, dict(DEFAULT_TOLERANCES), np.zeros(0),
+                           np.zeros((0, 2 * n)), empty, np.zeros(0), empty)
+
+
+def check_pontryagin(
+    model: pin.Model,
+    refined: RefinedSolution,
+    q0: np.ndarray,
+    u_max: np.ndarray,
+    *,
+    q_lower: np.ndarray | None = None,
+    q_upper: np.ndarray | None = None,
+    samples_per_phase: int = 40,
+    tolerances: dict[str, float] | None = None,
+) -> PontryaginCheck:
+    """Check the minimum principle on a refined solution (see the module docstring).
+
+    Args:
+        model: The Pinocchio model the OCP was built from (nq == nv).
+        refined: A converged :class:`ocp.transcription.RefinedSolution`.
+        q0: Start configuration, rad or m (rest).
+        u_max: Torque bounds, N·m or N.
+        q_lower, q_upper: Joint limits; a trajectory within 1e-6 of one makes the check not applicable.
+        samples_per_phase: Sample instants per phase for the H and S conditions.
+        tolerances: Overrides of :data:`DEFAULT_TOLERANCES`.
+
+    Returns:
+        A :class:`PontryaginCheck`.
+    """
+    tol = dict(DEFAULT_TOLERANCES)
+    tol.update(tolerances or {})
+    n = model.nv
+    if model.nq != n:
+        return _not_applicable("model has nq != nv (e.g. continuous joints): not implemented", n)
+    if not refined.found:
+        return _not_applicable("refinement did not converge", n)
+    u_max = np.asarray(u_max, dtype=float)
+    if q_lower is not None and q_upper is not None:
+        lo, hi = np.asarray(q_lower, float), np.asarray(q_upper, float)
+        gap = np.minimum(refined.q - lo, hi - refined.q)
+        if np.any(np.isfinite(gap)) and float(np.nanmin(gap)) < 1e-6:
+            j = int(np.nanargmin(np.min(gap, axis=0)))
+            return _not_applicable(f"joint {j} reaches its position limit: state-constrained arc, "
+                                   "the unconstrained minimum principle does not apply", n)
+
+    data = model.createData()
+    durations = np.asarray(refined.phase_durations, dtype=float)
+    bounds = np.concatenate([[0.0], np.cumsum(durations)])
+    kinds = refined.phase_kinds
+    phases = [p for p in range(len(durations)) if durations[p] > 0.0]
+
+    def tau_of(p: int, t: float) -> np.ndarray:
+        d = durations[p]
+        s = float(np.clip((t - bounds[p]) / d, 0.0, 1.0))
+        out = np.empty(n)
+        for j, nodes in enumerate(refined._phase_controls[p]):  # noqa: SLF001 - phase control law
+            nodes = np.asarray(nodes, dtype=float).reshape(-1)
+            out[j] = nodes[0] if nodes.size == 1 else float(np.interp(s, np.linspace(0.0, 1.0, nodes.size), nodes))
+        return out
+
+    # forward: state on each phase (dense output)
+    x = np.concatenate([np.asarray(q0, float), np.zeros(n)])
+    fwd: dict[int, Any] = {}
+    for p in phases:
+        def rhs(t: float, y: np.ndarray, p: int = p) -> np.ndarray:
+            return np.concatenate([y[n:], pin.aba(model, data, y[:n], y[n:], tau_of(p, t))])
+        sol = solve_ivp(rhs, (bounds[p], bounds[p + 1]), x, method="DOP853", rtol=1e-11, atol=1e-12,
+                        dense_output=True)
+        if not sol.success:
+            return _not_applicable(f"forward re-simulation failed in phase {p}: {sol.message}", n)
+        fwd[p] = sol.sol
+        x = sol.y[:, -1]
+
+    # backward: Φ̇ = −Aᵀ Φ, Φ(t_f) = I, per phase from the last one
+    eye = np.eye(2 * n)
+    phi_end = eye.copy()
+    bwd: dict[int, Any] = {}
+    for p in reversed(phases):
+        def adj(t: float, y: np.ndarray, p: int = p) -> np.ndarray:
+            xs = fwd[p](t)
+            dq, dv, _ = pin.computeABADerivatives(model, data, xs[:n], xs[n:], tau_of(p, t))
+            a_mat = np.block([[np.zeros((n, n)), np.eye(n)], [dq, dv]])
+            return (-a_mat.T @ y.reshape(2 * n, 2 * n)).reshape(-1)
+        sol = solve_ivp(adj, (bounds[p + 1], bounds[p]), phi_end.reshape(-1), method="DOP853", rtol=1e-10,
+                        atol=1e-12, dense_output=True)
+        if not sol.success:
+            return _not_applicable(f"costate integration failed in phase {p}: {sol.message}", n)
+        bwd[p] = sol.sol
+        phi_end = sol.y[:, -1].reshape(2 * n, 2 * n)
+
+    # samples: per phase, interior points plus both ends (ends evaluated inside the phase)
+    ts: list[float] = []
+    ph: list[int] = []
+    k = max(4, int(samples_per_phase))
+    for p in phases:
+        for t in np.linspace(bounds[p], bounds[p + 1], k):
+            ts.append(float(t))
+            ph.append(p)
+    rows_h, rows_s = [], []
+    f_list, sel_list, tau_list = [], [], []
+    for t, p in zip(ts, ph):
+        xs = fwd[p](t)
+        tau = tau_of(p, t)
+        a = pin.aba(model, data, xs[:n], xs[n:], tau)
+        minv = pin.computeMinverse(model, data, xs[:n])
+        minv = np.triu(minv) + np.triu(minv, 1).T
+        phi = bwd[p](t).reshape(2 * n, 2 * n)
+        f = np.concatenate([xs[n:], a])
+        sel = minv @ phi[n:, :]  # S(t) = sel @ λ(t_f)
+        f_list.append(f @ phi)
+        sel_list.append(sel)
+        tau_list.append(tau)
+        rows_h.append(f @ phi)
+    rows: list[np.ndarray] = []
+    rhs_v: list[float] = []
+    for r in rows_h:
+        nr = float(np.linalg.norm(r)) or 1.0
+        rows.append(r / nr)
+        rhs_v.append(-1.0 / nr)
+    # switches: phase boundaries where a joint's kind changes (evaluated at the end of the earlier phase)
+    switch_rows: list[tuple[int, int]] = []  # (sample index, joint)
+    for i in range(len(ts) - 1):
+        p, q = ph[i], ph[i + 1]
+        if p == q:
+            continue
+        for j in range(n):
+            if kinds[p][j] != kinds[q][j]:
+                switch_rows.append((i, j))
+    singular_rows = [(i, j) for i in range(len(ts)) for j in range(n) if kinds[ph[i]][j] == "s"]
+    for i, j in switch_rows + singular_rows:
+        r = sel_list[i][j]
+        nr = float(np.linalg.norm(r)) or 1.0
+        rows.append(r / nr)
+        rhs_v.append(0.0)
+    a_ls = np.vstack(rows)
+    b_ls = np.asarray(rhs_v)
+    lam_f, *_ , rank, _sv = np.linalg.lstsq(a_ls, b_ls, rcond=1e-10)
+    lam = np.array([bwd[p](t).reshape(2 * n, 2 * n) @ lam_f for t, p in zip(ts, ph)])
+    s_fun = np.array([sel @ lam_f for sel in sel_list])
+    ham = 1.0 + np.array([fr @ lam_f for fr in f_list])
+    taus = np.array(tau_list)
+    scale = np.max(np.abs(s_fun), axis=0)
+    scale = np.where(scale > 0, scale, 1.0)
+    sn = s_fun / scale
+    max_h = float(np.max(np.abs(ham)))
+    sw_res = max((abs(sn[i, j]) for i, j in switch_rows), default=0.0)
+    sing = max((abs(sn[i, j]) for i, j in singular_rows), default=0.0)
+    viol = 0.0
+    for i, p in enumerate(ph):
+        for j in range(n):
+            kind = kinds[p][j]
+            if kind in "+-":
+                viol = max(viol, (1.0 if kind == "+" else -1.0) * sn[i, j])
+    checks = {"max_abs_hamiltonian": max_h, "switch_residual": float(sw_res), "sign_violation": float(viol),
+              "singular_residual": float(sing)}
+    bad = [f"{k} = {v:.2g} > {tol[k]:.2g}" for k, v in checks.items() if not v <= tol[k]]
+    passed = not bad
+    msg = ("minimum principle satisfied: " + ", ".join(f"{k} = {v:.1e}" for k, v in checks.items())
+           if passed else "minimum principle violated: " + "; ".join(bad))
+    if rank < 2 * n:
+        msg += f" (costate not unique: rank {rank} < {2 * n})"
+    logger.info("pontryagin: %s", msg)
+    return PontryaginCheck(passed, msg, max_h, float(sw_res), float(viol), float(sing), int(rank), tol,
+                           np.asarray(ts), lam, s_fun, ham, taus)
