@@ -1,20 +1,23 @@
-"""``znw ocp`` and ``znw compare`` subcommands (plugged into :mod:`znw_pin.cli`)."""
+"""The ``znw`` console script: the ZNW commands of :mod:`znw_pin.cli` plus ``ocp``, ``compare``
+and ``report`` (the report/CLI layer, above :mod:`ocp` and :mod:`znw_pin`)."""
 
 from __future__ import annotations
 
 import argparse
 import json
 import math
-from collections.abc import Callable
+import sys
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from znw_pin import load_arm, solve_znw
-from znw_pin.cli import _floats
+from znw_pin import cli as znw_cli
+from znw_pin.cli import _add_arm_args, _floats
 
 from .emtc import EmtcResult, solve_emtc
 from .exceptions import OcpError
 
-__all__ = ["add_subcommands", "format_emtc"]
+__all__ = ["add_subcommands", "build_parser", "format_emtc", "main"]
 
 
 def _add_ocp_args(p: argparse.ArgumentParser) -> None:
@@ -88,3 +91,27 @@ def _run_compare(args: argparse.Namespace) -> int:
               f"error = {err:.3f} %  [100*(tf_znw/tf_emtc - 1)]")
         print("  EMTC patterns: " + ", ".join(f"{n} {p}" for n, p in zip(r.joint_names, r.patterns)))
     return 0 if (z.found and r.found) else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full ``znw`` parser: ``solve``, ``arms``, ``ocp``, ``compare``, ``report``."""
+    parser = znw_cli.build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))  # noqa: SLF001
+    add_subcommands(sub, _add_arm_args)
+    try:
+        from .report.cli import add_report_command  # noqa: PLC0415 - the report layer
+
+        add_report_command(sub)
+    except ImportError:  # pragma: no cover - report layer not installed
+        pass
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``znw`` console script; returns the exit status."""
+    znw_cli.ERROR_PACKAGES.add("ocp")
+    return znw_cli.main(argv, build_parser())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

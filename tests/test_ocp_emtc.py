@@ -8,7 +8,7 @@ import pytest
 
 from ocp.emtc import solve_emtc
 from znw_pin import load_arm, solve_znw
-from znw_pin.cli import main
+from ocp.cli import main
 
 
 def test_one_link_horizontal_bang_bang() -> None:

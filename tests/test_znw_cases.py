@@ -9,6 +9,7 @@ import pinocchio as pin
 import pytest
 
 from znw_pin import ThesisSearchOptions, load_arm, simulate_policy, solve_znw
+from znw_pin.arrival_band import band_entry_time
 from znw_pin.cases import load_cases
 
 CASES = load_cases()
@@ -59,16 +60,7 @@ def test_vertical_switch_position_eq_4_48():
 
 def _band_entry_time(arm, case, switch_position, tol=1e-4):
     """Time at which our exact ZNW motion enters, for good, the thesis' 1e-4 arrival band of every joint."""
-    sw = np.where(np.isfinite(switch_position), switch_position, case.qf)
-    r = simulate_policy(arm, case.q0, case.qf, sw, dense=True)
-    t_enter = 0.0
-    for seg in r.segments:
-        tt = np.linspace(seg.t0, seg.t1, 4001)
-        err = np.abs(seg.sol(tt)[: arm.n] - case.qf[:, None])
-        outside = np.any(err >= tol, axis=0)
-        if outside.any():
-            t_enter = max(t_enter, tt[np.flatnonzero(outside)[-1]])
-    return t_enter
+    return band_entry_time(arm, case.q0, case.qf, switch_position, tol)
 
 
 @pytest.mark.parametrize("case", CASES, ids=IDS)

@@ -1,4 +1,8 @@
-"""Command-line interface: ``znw solve``, ``znw arms`` (and ``znw ocp``/``compare`` when the ocp package is present).
+"""The ZNW layer of the command line: ``znw solve`` and ``znw arms``.
+
+The ``znw`` console script is :func:`ocp.cli.main`, which extends :func:`build_parser` with the
+upper-layer commands (``ocp``, ``compare``, ``report``); this module never imports :mod:`ocp`.
+:func:`main` here runs the ZNW commands alone.
 
 Bad input exits with status 2 and one line on stderr.
 """
@@ -18,7 +22,10 @@ from .exceptions import ZnwError
 from .result import ZnwResult
 from .solver import solve_znw
 
-__all__ = ["main", "build_parser", "format_result"]
+__all__ = ["main", "build_parser", "format_result", "ERROR_PACKAGES"]
+
+#: Packages whose ``*Error`` exceptions are bad input: reported in one line, exit status 2.
+ERROR_PACKAGES: set[str] = {"znw_pin"}
 
 
 def _floats(values: Sequence[str] | None) -> list[float] | None:
@@ -55,12 +62,6 @@ def build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser("arms", help="list the arms that can be loaded by name")
 
-    try:
-        from ocp import cli as ocp_cli  # noqa: PLC0415 - optional upper layer
-
-        ocp_cli.add_subcommands(sub, _add_arm_args)
-    except ImportError:
-        pass
     return parser
 
 
@@ -79,8 +80,10 @@ def format_result(r: ZnwResult, units: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+def main(argv: Sequence[str] | None = None, parser: argparse.ArgumentParser | None = None) -> int:
+    """Run the command line ``argv``; ``parser`` (default :func:`build_parser`) may add commands
+    whose ``handler`` is called with the parsed arguments. Returns the exit status."""
+    parser = parser or build_parser()
     args = parser.parse_args(argv)
     if args.verbose:
         logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
@@ -113,9 +116,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ZnwError as exc:
         print(f"znw: error: {exc}", file=sys.stderr)
         return 2
-    except Exception as exc:  # noqa: BLE001 - ocp errors and others: one line
-        name = type(exc).__name__
-        if name.endswith("Error") and type(exc).__module__.startswith(("ocp", "znw_pin")):
+    except Exception as exc:  # noqa: BLE001 - errors of the upper layers: one line
+        if type(exc).__name__.endswith("Error") and type(exc).__module__.split(".")[0] in ERROR_PACKAGES:
             print(f"znw: error: {exc}", file=sys.stderr)
             return 2
         raise

@@ -1,0 +1,311 @@
+"""``znw report``: the thesis comparison, case by case, as index.md, index.html and results.json.
+
+:func:`build_report` studies every selected case (:func:`ocp.report.study.study_case`), draws its
+figures, and writes ``index.md`` (figures linked), ``index.html`` (figures embedded) and
+``results.json`` (every number) into the output folder. Progress goes to the ``progress``
+callback (the CLI prints it to stderr), one line per case with the elapsed time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from znw_pin import __version__
+from znw_pin.cases import ThesisCase, load_cases
+
+from ..exceptions import OcpError
+from .document import Block, Heading, Image, Paragraph, Table, to_html, to_markdown
+from .figures import plot_case, plot_pd, plot_switching
+from .study import EMTC_ABS_TOL_S, CaseStudy, StudyOptions, study_case
+
+__all__ = ["build_report", "select_cases", "RESULTS_SCHEMA"]
+
+#: Version of the layout of results.json.
+RESULTS_SCHEMA = 1
+
+
+def select_cases(ids: Sequence[str] | None) -> list[ThesisCase]:
+    """The cases with these ids (all when None/empty); unknown ids raise OcpError listing the known ones."""
+    cases = load_cases()
+    if not ids:
+        return cases
+    known = {c.id: c for c in cases}
+    bad = [i for i in ids if i not in known]
+    if bad:
+        raise OcpError(f"--cases: unknown case id(s) {', '.join(bad)}; known: {', '.join(known)}")
+    return [known[i] for i in ids]
+
+
+def _f(x: Any, nd: int = 6) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "—"
+    if abs(x) < 0.5 * 10.0 ** (-nd):
+        x = 0.0  # no "-0.00"
+    return f"{x:.{nd}f}"
+
+
+def _pct(x: Any) -> str:
+    return "—" if x is None else f"{100 * x:+.3f} %"
+
+
+def _summary(studies: list[CaseStudy]) -> Table:
+    rows = []
+    for s in studies:
+        n = s.numbers
+        z, e = n["znw"], n["emtc"]
+        sd = e["seeded"]
+        v = n["verification"]
+        ver = (f"{'pass' if v['passed'] else 'FAIL'} (re-sim {v['znw_resim_error']:.0e} / {v['emtc_resim_error']:.0e}, "
+               f"PMP {'ok' if v['pmp_ok'] else v['pmp_ok']})" if v["znw_resim_error"] is not None and
+               v["emtc_resim_error"] is not None else "FAIL")
+        rows.append([
+            f"[{n['id']}](#{n['id']})",
+            f"{_f(z['thesis'].get('tf'), 4)} / {_f(z['ours']['tf'], 4)}",
+            f"{_f(e['thesis'].get('tf'), 4)} / {_f(e['best']['tf'], 4)}",
+            _f(sd["tf"], 4) if sd else "—",
+            f"{_f(n['error_percent']['thesis'], 2)} / {_f(n['error_percent']['ours'], 2)}",
+            f"{z['solve_time_s']:.2f}",
+            f"{e['best']['solve_time_s']:.2f}",
+            ver,
+        ])
+    return Table(
+        header=["case", "ZNW t_f [s] thesis / ours", "EMTC t_f [s] thesis / our best", "thesis-seeded extremal t_f [s]",
+                "error % thesis / ours", "ZNW solve [s]", "OCP solve [s]", "verification (ZNW / EMTC re-sim, Pontryagin)"],
+        rows=rows, align=["l", "r", "r", "r", "r", "r", "r", "l"])
+
+
+def _rows_table(n: dict[str, Any]) -> Table:
+    rows = []
+    for r in n["rows"]:
+        ok = {True: "yes", False: "**no**", None: "—"}[r["within_tol"]]
+        rows.append([r["method"], r["quantity"], r["joint"] or "—", _f(r["thesis"], 4), _f(r["ours"], 6),
+                     "—" if r["abs_diff"] is None else f"{r['abs_diff']:+.2e}", _pct(r["rel_diff"]),
+                     f"{r['tol_abs']:g} {r['unit']}", ok])
+    return Table(["method", "quantity", "joint", "thesis", "ours", "ours − thesis", "relative", "tolerance", "within"],
+                 rows, caption="Every printed number beside ours", align=["l", "l", "l", "r", "r", "r", "r", "r", "l"])
+
+
+def _znw_table(n: dict[str, Any]) -> Table:
+    z = n["znw"]["ours"]
+    th = n["znw"]["thesis"]
+    rows = []
+    for i, j in enumerate(z["joints"]):
+        def pair(key: str) -> str:
+            t = th.get(key, [None] * len(z["joints"]))
+            t = t[i] if isinstance(t, list) and i < len(t) else None
+            return f"{_f(t, 4)} / {_f(j[key], 6)}"
+        rows.append([f"{j['name']} [{n['units'][i]}]", _f(j["q0"], 4), pair("switch_position"), pair("switch_time"),
+                     pair("arrival_time"), j["arrival"] or "—"])
+    rows.append(["t_f", "", "", "", f"{_f(th.get('tf'), 4)} / {_f(z['tf'], 6)}", ""])
+    return Table(["joint", "q0", "switch position thesis / ours", "switch time [s] thesis / ours",
+                  "arrival time [s] thesis / ours", "how it arrives"], rows,
+                 caption="ZNW (thesis layout)", align=["l", "r", "r", "r", "r", "l"])
+
+
+def _emtc_table(n: dict[str, Any]) -> Table:
+    e = n["emtc"]
+    sd = e["seeded"] or {}
+    th = e["thesis"]
+    rows = []
+    for i, name in enumerate(n["joints"]):
+        ths = th.get("switch_times", [])
+        ths = ths[i] if i < len(ths) else []
+        sds = (sd.get("switch_times") or [])
+        sds = sds[i] if i < len(sds) else []
+        bst = e["best_switch_times"][i] if i < len(e["best_switch_times"]) else []
+        spat = (sd.get("patterns") or [""] * len(n["joints"]))
+        rows.append([name, ", ".join(_f(t, 4) for t in ths) or "—",
+                     (", ".join(_f(t, 6) for t in sds) or "—") + (f" ({spat[i]})" if i < len(spat) and spat[i] else ""),
+                     (", ".join(_f(t, 6) for t in bst) or "—") + f" ({e['best_patterns'][i]})"])
+    rows.append(["t_f [s]", _f(th.get("tf"), 4), _f(sd.get("tf"), 6), _f(e["best"]["tf"], 6)])
+    rows.append(["minimum principle", "—", {True: "satisfied", False: "violated", None: "—"}[sd.get("pmp_ok")],
+                 {True: "satisfied", False: "violated", None: "n/a"}[e["best"]["pmp_ok"]]])
+    return Table(["joint", "thesis switch times [s]", "thesis-seeded extremal [s] (pattern)", "our best [s] (pattern)"],
+                 rows, caption="EMTC (thesis layout; pattern: + / − saturated arcs, s unsaturated)",
+                 align=["l", "r", "r", "r"])
+
+
+def _evidence(n: dict[str, Any]) -> list[str]:
+    z, e = n["znw"], n["emtc"]
+    lines = []
+    if z["band_entry_time_1e4"] is not None:
+        lines.append(f"ZNW 1e-4 band entry: our exact ZNW motion is within 1e-4 rad/m of the target for good from "
+                     f"{z['band_entry_time_1e4']:.5f} s (exact t_f {_f(z['ours']['tf'])} s).")
+    rp = z["printed_switch_resimulated"]
+    if rp is not None:
+        parts = [f"{j} {a or 'never arrives'} ({_f(d, 4) if d is not None else '—'} from target)"
+                 for j, a, d in zip(n["joints"], rp["arrival"], rp["final_position_error"])]
+        lines.append("Printed ZNW switch positions re-simulated: " + "; ".join(parts) + ".")
+    pm = (e["best"].get("pmp") or {})
+    if pm:
+        lines.append(f"Pontryagin check of our best: {pm['message']}.")
+    sd = e["seeded"]
+    if sd is not None:
+        pte = sd["printed_terminal_error"]
+        if pte.get("position") is not None:
+            lines.append(f"Printed EMTC control re-simulated ({'/'.join(sd['printed_patterns'])}, printed switch times, "
+                         f"t_f {_f(sd['printed_tf'], 4)} s): ends {pte['position']:.2e} from the target and "
+                         f"{pte['velocity']:.2e} from rest.")
+        lines.append(f"Thesis-seeded extremal: {sd['message']}" + (f"; Pontryagin: {sd['pmp']['message']}" if sd.get("pmp") else "")
+                     + ".")
+    if e["mesh"]:
+        m = e["mesh"]
+        parts = [f"N = {k}: {_f(v, 6)} ({_pct(m['rel_gap'][k])})" for k, v in m["direct_tf"].items()]
+        lines.append("Mesh independence: direct transcription t_f " + ", ".join(parts) + f"; switching-time refinement "
+                     f"{_f(m['refined_tf'], 8)} s (mesh-free: arcs integrated to 1e-8).")
+    lo = e["best"].get("local_optima") or []
+    if len(lo) > 1:
+        pats = e["best"].get("local_optima_patterns") or [[]] * len(lo)
+        lines.append("Distinct local optima found by the multi-start (direct t_f): "
+                     + ", ".join(f"{_f(t, 5)} ({'/'.join(p)})" for t, p in zip(lo, pats)) + ".")
+    te = e["best"].get("terminal_error") or {}
+    if te:
+        lines.append(f"EMTC re-simulation ({te['integrator']}): |q − qf| = {te['position']:.1e}, |q̇| = {te['velocity']:.1e}; "
+                     f"peak |τ|/limit = {_f(e['best']['peak_torque_ratio'], 4)}.")
+    zt = z["ours"].get("terminal_error") or {}
+    if zt:
+        lines.append(f"ZNW re-simulation ({zt['integrator']}): |q − qf| = {zt['position']:.1e}, |q̇| = {zt['velocity']:.1e}; "
+                     f"peak |τ|/limit = {_f(z['ours']['peak_torque_ratio'], 4)}.")
+    return lines
+
+
+def _pd_blocks(n: dict[str, Any]) -> list[Block]:
+    pd = n.get("pd")
+    if not pd:
+        return []
+    rows = [["PD (K_P = " + ", ".join(f"{k:g}" for k in pd.get("kp", [])) + "; K_D = " + ", ".join(f"{k:g}" for k in pd.get("kd", []))
+             + ")", _f(pd.get("thesis_tf"), 4), _f(pd.get("tf"), 4), _f(pd.get("thesis_error_percent"), 2),
+             _f(pd.get("error_percent_vs_emtc"), 2)],
+            ["ZNW", _f(n["znw"]["thesis"].get("tf"), 4), _f(n["znw"]["ours"]["tf"], 4), _f(n["error_percent"]["thesis"], 2),
+             _f(n["error_percent"]["ours"], 2)],
+            ["EMTC", _f(n["emtc"]["thesis"].get("tf"), 4), _f(n["emtc"]["best"]["tf"], 4), "0", "0"]]
+    blocks: list[Block] = [Table(["method", "thesis t_f [s]", "our t_f [s]", "thesis error %", "our error %"], rows,
+                                 caption="PD baseline (Table 6.2), torques saturated at the bounds",
+                                 align=["l", "r", "r", "r", "r"])]
+    crit = pd.get("criterion")
+    if crit:
+        blocks.append(Paragraph(f"PD settling criterion: {crit}."))
+    if pd.get("notes"):
+        blocks.append(Paragraph(str(pd["notes"])))
+    return blocks
+
+
+def _case_blocks(s: CaseStudy, figs: dict[str, list[str]]) -> list[Block]:
+    n = s.numbers
+    q0 = ", ".join(_f(x, 4) for x in n["q0"])
+    qf = ", ".join(_f(x, 4) for x in n["qf"])
+    bounds = ", ".join(f"{b:g}" for b in n["effort_limit"])
+    blocks: list[Block] = [
+        Heading(f"{n['id']}: {n['title']}", 3, anchor=n["id"]),
+        Paragraph(f"{n['source']}. Arm `{n['arm']}`, joints {', '.join(n['joints'])}; q0 = ({q0}) → qf = ({qf}); "
+                  f"bounds ({bounds}) N·m or N; gravity {n['gravity']:g} m/s²."),
+        _znw_table(n),
+        _emtc_table(n),
+        Table(["error % (ZNW over EMTC − 1)", "thesis", "ours (best)", "ours vs the thesis-seeded extremal"],
+              [["", _f(n["error_percent"]["thesis"], 2), _f(n["error_percent"]["ours"], 3),
+                _f(n["error_percent"]["ours_vs_thesis_seeded_extremal"], 3)]], align=["l", "r", "r", "r"]),
+        _rows_table(n),
+    ]
+    blocks += _pd_blocks(n)
+    blocks.append(Paragraph("Evidence computed for this case:", "p"))
+    blocks.append(Paragraph("\n".join(_evidence(n)), "list"))
+    if n["explanations"]:
+        blocks.append(Paragraph("Where our numbers differ from the printed ones beyond tolerance:", "p"))
+        blocks.append(Paragraph("\n".join(n["explanations"]), "list"))
+    else:
+        blocks.append(Paragraph("Every printed t_f is reproduced within its tolerance.", "p"))
+    for f in figs.get(n["id"], []):
+        blocks.append(Image(f, f"{n['id']} figure"))
+    return blocks
+
+
+def _intro(options: StudyOptions, mode: str, elapsed: float, n_cases: int) -> list[Block]:
+    return [
+        Heading("ZNW vs exact minimum time on the thesis' cases", 1),
+        Paragraph(
+            f"Generated by `znw report` (znw-pin {__version__}, {mode} mode: {options.starts} starts, {options.nodes} "
+            f"mesh intervals, mesh study {list(options.mesh) or 'skipped'}) for {n_cases} cases in {elapsed:.0f} s. "
+            "Every number below is recomputed from the URDFs in `urdf/` and the printed values in `urdf/cases.toml`; "
+            "`results.json` holds them all."),
+        Paragraph(
+            "ZNW: bang-bang torque with one switch per joint at a switching position; a joint that arrives is held; the "
+            "switching positions are found by a root finder so that every link arrives at rest (zero net work), then "
+            "re-simulated with Radau (rtol 1e-12). EMTC: multiple-shooting direct transcription (CasADi + IPOPT) from "
+            "several starts (ZNW, straight line, seeded random), switching-time refinement of the best structure, "
+            "re-simulation with DOP853 on `pinocchio.aba`, and a Pontryagin check (costates integrated backwards on "
+            "Pinocchio's ABA derivatives: H ≡ 0, τ = −τ_max·sign(S), S ≈ 0 on unsaturated arcs). The thesis-seeded "
+            "extremal starts the same refinement from the thesis' printed EMTC switch times, to show which extremal "
+            "the thesis found. Error % = 100·(t_f ZNW / t_f EMTC − 1), as in the thesis."),
+        Paragraph(
+            f"Tolerances: ZNW t_f 1e-4 s (the thesis' arrival test stops its clock at |q − qf| < 1e-4 rad, so a printed "
+            f"t_f may lie below ours by up to the time spent in that band), switch positions and times as stated per case "
+            f"in `cases.toml`; EMTC times {EMTC_ABS_TOL_S:g} s (4 printed decimals)."),
+    ]
+
+
+def build_report(
+    out: str | Path,
+    case_ids: Sequence[str] | None = None,
+    *,
+    fast: bool = False,
+    options: StudyOptions | None = None,
+    progress: Callable[[str], None] | None = None,
+    figures: bool = True,
+) -> dict[str, Any]:
+    """Write the report into ``out`` and return the ``results.json`` content.
+
+    Args:
+        out: Output folder (created).
+        case_ids: Case ids to include (default all).
+        fast: CI mode (:meth:`StudyOptions.fast`) unless ``options`` is given.
+        options: Explicit study options.
+        progress: Called with one line per step (case id, elapsed s).
+        figures: Draw the figures (the drift test skips them).
+    """
+    t_start = time.perf_counter()
+    opt = options or (StudyOptions.fast() if fast else StudyOptions())
+    mode = "fast" if fast else "full"
+    cases = select_cases(case_ids)
+    out = Path(out)
+    fig_dir = out / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    say = progress or (lambda _msg: None)
+    studies: list[CaseStudy] = []
+    figs: dict[str, list[str]] = {}
+    for k, case in enumerate(cases, 1):
+        t_case = time.perf_counter()
+        s = study_case(case, opt)
+        studies.append(s)
+        if figures:
+            paths = [plot_case(s, fig_dir / f"{case.id}_motion.png"), plot_switching(s, fig_dir / f"{case.id}_switching.png"),
+                     plot_pd(s, fig_dir / f"{case.id}_pd.png")]
+            figs[case.id] = [str(p.relative_to(out)) for p in paths if p is not None]
+        n = s.numbers
+        say(f"[{k}/{len(cases)}] {case.id}: ZNW t_f {_f(n['znw']['ours']['tf'], 4)} s, EMTC t_f "
+            f"{_f(n['emtc']['best']['tf'], 4)} s, verification {'pass' if n['verification']['passed'] else 'FAIL'} "
+            f"({time.perf_counter() - t_case:.1f} s; {time.perf_counter() - t_start:.1f} s elapsed)")
+    elapsed = time.perf_counter() - t_start
+    blocks: list[Block] = _intro(opt, mode, elapsed, len(studies))
+    blocks += [Heading("Summary", 2), _summary(studies)]
+    blocks += [Heading("Cases", 2)]
+    for s in studies:
+        blocks += _case_blocks(s, figs)
+    results = {
+        "schema": RESULTS_SCHEMA,
+        "generator": f"znw-pin {__version__}",
+        "mode": mode,
+        "options": {"nodes": opt.nodes, "starts": opt.starts, "mesh": list(opt.mesh), "seed": opt.seed},
+        "run_time_s": elapsed,
+        "cases": [s.numbers for s in studies],
+    }
+    (out / "results.json").write_text(json.dumps(results, indent=1, allow_nan=False) + "\n")
+    (out / "index.md").write_text(to_markdown(blocks))
+    if figures:
+        (out / "index.html").write_text(to_html(blocks, "ZNW vs exact minimum time: thesis cases", out))
+    say(f"report written to {out}/ (index.md, index.html, results.json) in {elapsed:.1f} s")
+    return results

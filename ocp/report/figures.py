@@ -1,0 +1,156 @@
+"""Figures of the comparison report, in the style of the thesis' figures (matplotlib, Agg).
+
+Per case: ``<id>_motion.png`` (positions, velocities, controls with bounds for ZNW and EMTC on the
+same axes, and the work done on each link under ZNW, as Figs. 5.9, 6.10-6.11) and
+``<id>_switching.png`` (the EMTC controls with their switching functions, as Figs. 4.13, 4.19);
+``<id>_pd.png`` where the thesis gives a PD baseline (Figs. 6.6-6.9).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["plot_case", "plot_switching", "plot_pd"]
+
+_DPI = 100
+
+
+def _colors() -> list[str]:
+    return plt.rcParams["axes.prop_cycle"].by_key()["color"]
+
+
+def _emtc_arrays(study: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    ref = study.emtc.refined
+    if ref is None:
+        return None
+    t = np.asarray(ref.t)
+    tau = np.asarray(ref.tau)
+    # controls act on [t_k, t_k+1): draw them as steps
+    return t, np.asarray(ref.q), np.asarray(ref.v), np.vstack([tau, tau[-1:]])
+
+
+def plot_case(study: Any, path: Path) -> Path:
+    """2x2 figure: q, q̇, τ (ZNW solid, EMTC dashed, bounds dotted) and the ZNW work per link."""
+    arm, z = study.arm, study.znw
+    tr = z.trajectory
+    em = _emtc_arrays(study)
+    units, eunits = arm.units(), arm.effort_units()
+    c = _colors()
+    fig, ax = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
+    for i, name in enumerate(arm.joint_names):
+        col = c[i % len(c)]
+        if tr is not None:
+            ax[0, 0].plot(tr.t, tr.q[:, i], color=col, label=f"{name} ZNW")
+            ax[0, 1].plot(tr.t, tr.v[:, i], color=col, label=f"{name} ZNW")
+            ax[1, 0].plot(tr.t, tr.tau[:, i], color=col, label=f"{name} ZNW")
+        if em is not None:
+            t, q, v, tau = em
+            ax[0, 0].plot(t, q[:, i], color=col, ls="--", label=f"{name} EMTC")
+            ax[0, 1].plot(t, v[:, i], color=col, ls="--", label=f"{name} EMTC")
+            ax[1, 0].step(t, tau[:, i], where="post", color=col, ls="--", lw=1.2, label=f"{name} EMTC")
+        for sgn in (1, -1):
+            ax[1, 0].axhline(sgn * arm.effort_limit[i], color=col, ls=":", lw=1)
+    if tr is not None and tr.work is not None:
+        w = tr.work
+        links = arm.link_names()
+        for j in range(w.net.shape[1]):
+            col = c[j % len(c)]
+            ax[1, 1].plot(w.t, w.actuator[:, j], color=col, label=f"{links[j]}: actuators")
+            ax[1, 1].plot(w.t, w.reaction[:, j], color=col, ls="--", label=f"{links[j]}: reactions")
+            if np.max(np.abs(w.gravity[:, j])) > 1e-9:
+                ax[1, 1].plot(w.t, w.gravity[:, j], color=col, ls="-.", label=f"{links[j]}: gravity")
+            ax[1, 1].plot(w.t, w.net[:, j], color=col, ls=":", lw=2.2, label=f"{links[j]}: net")
+    unit_q = " / ".join(sorted(set(units)))
+    unit_e = " / ".join(sorted(set(eunits)))
+    spec = [
+        (ax[0, 0], "joint positions (solid ZNW, dashed EMTC)", f"position [{unit_q}]"),
+        (ax[0, 1], "joint velocities", f"velocity [{unit_q}/s]"),
+        (ax[1, 0], "controls (dotted: bounds)", f"torque/force [{unit_e}]"),
+        (ax[1, 1], "ZNW: work done on each link", "work [J]"),
+    ]
+    for a, title, yl in spec:
+        a.set_title(title, fontsize=12)
+        a.set_xlabel("time [s]", fontsize=11)
+        a.set_ylabel(yl, fontsize=11)
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=9, loc="best")
+    tf_e = study.emtc.tf
+    fig.suptitle(f"{study.case.id}: {study.case.title}\nZNW t_f = {z.tf:.4f} s, EMTC t_f = {tf_e:.4f} s",
+                 fontsize=13)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=_DPI)
+    plt.close(fig)
+    return path
+
+
+def plot_switching(study: Any, path: Path) -> Path | None:
+    """Per joint: EMTC control τ/τ_max and the normalized switching function −S/max|S| (Pontryagin)."""
+    chk = study.emtc.pmp
+    if chk is None or chk.t.size == 0:
+        return None
+    arm = study.arm
+    n = arm.n
+    fig, axes = plt.subplots(n, 1, figsize=(10, 3.2 * n + 0.8), constrained_layout=True, squeeze=False)
+    for i in range(n):
+        a = axes[i, 0]
+        s = chk.switching_functions[:, i]
+        scale = float(np.max(np.abs(s))) or 1.0
+        a.plot(chk.t, chk.tau[:, i] / arm.effort_limit[i], color="C0", lw=2, label="τ / τ_max (EMTC)")
+        a.plot(chk.t, -s / scale, color="C3", ls="--", label="−S / max|S|  (S = M⁻¹λ_v)")
+        a.axhline(0, color="k", lw=0.6)
+        a.set_ylim(-1.15, 1.15)
+        a.set_ylabel(f"{arm.joint_names[i]} (normalized)", fontsize=11)
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=9, loc="best", framealpha=0.9)
+        a.set_title(f"{arm.joint_names[i]}: pattern {study.emtc.patterns[i]}", fontsize=11)
+    axes[-1, 0].set_xlabel("time [s]", fontsize=11)
+    verdict = {True: "satisfied", False: "VIOLATED", None: "not applicable"}[chk.passed]
+    fig.suptitle(f"{study.case.id}: EMTC controls and switching functions; minimum principle {verdict} "
+                 f"(max|H| = {chk.max_abs_hamiltonian:.1e})", fontsize=12)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=_DPI)
+    plt.close(fig)
+    return path
+
+
+def plot_pd(study: Any, path: Path) -> Path | None:
+    """PD baseline beside ZNW and EMTC: positions and controls."""
+    pd = study.pd
+    if pd is None or getattr(pd, "trajectory", None) is None:
+        return None
+    ptr = pd.trajectory
+    arm, z = study.arm, study.znw
+    tr = z.trajectory
+    em = _emtc_arrays(study)
+    c = _colors()
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)
+    for i, name in enumerate(arm.joint_names):
+        col = c[i % len(c)]
+        ax[0].plot(ptr.t, ptr.q[:, i], color=col, ls="-.", label=f"{name} PD")
+        ax[1].plot(ptr.t, ptr.tau[:, i], color=col, ls="-.", label=f"{name} PD")
+        if tr is not None:
+            ax[0].plot(tr.t, tr.q[:, i], color=col, label=f"{name} ZNW")
+        if em is not None:
+            ax[0].plot(em[0], em[1][:, i], color=col, ls="--", label=f"{name} EMTC")
+        for sgn in (1, -1):
+            ax[1].axhline(sgn * arm.effort_limit[i], color=col, ls=":", lw=1)
+    for a, title, yl in ((ax[0], "joint positions", "position [rad]"), (ax[1], "PD controls (dotted: bounds)",
+                                                                         "torque [N·m]")):
+        a.set_title(title, fontsize=12)
+        a.set_xlabel("time [s]", fontsize=11)
+        a.set_ylabel(yl, fontsize=11)
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=9)
+    fig.suptitle(f"{study.case.id}: saturated PD (settles at {pd.tf:.4f} s) vs ZNW ({z.tf:.4f} s) and EMTC "
+                 f"({study.emtc.tf:.4f} s)", fontsize=12)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=_DPI)
+    plt.close(fig)
+    return path

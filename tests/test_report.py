@@ -1,0 +1,115 @@
+"""The committed thesis report (reports/thesis/results.json) is rebuilt and must not drift.
+
+The rebuild uses ``--fast`` (two starts, no mesh study, no figures): the refined numbers it
+compares are mesh-free, so fast and full mode agree on them to the tolerances below. A drift
+beyond them, a changed verdict (Pontryagin, verification, within-tolerance flags), or a broken
+agreement with a printed value that ``cases.toml`` marks reproducible fails the test.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from ocp.cli import main
+from ocp.report import build_report
+from znw_pin.cases import load_cases
+
+COMMITTED = Path(__file__).resolve().parents[1] / "reports" / "thesis" / "results.json"
+
+#: Drift tolerances: times/positions from the ZNW root finder (stops 1e-10 short, Radau 1e-12) and
+#: the EMTC refinement (RK4 arcs, CVODES defect <= 1e-8) are reproducible to ~1e-8; 1e-6 leaves
+#: room for platform BLAS differences without hiding a real change.
+TF_REL = 1e-6
+TIME_ABS = 1e-6
+PCT_ABS = 1e-3
+
+
+@pytest.fixture(scope="module")
+def rebuilt(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    out = tmp_path_factory.mktemp("report")
+    return build_report(out, fast=True, figures=False)
+
+
+@pytest.fixture(scope="module")
+def committed() -> dict:
+    if not COMMITTED.exists():
+        pytest.fail(f"{COMMITTED} is missing: regenerate with `znw report --out reports/thesis`")
+    return json.loads(COMMITTED.read_text())
+
+
+def _close(a: float | None, b: float | None, rel: float = 0.0, abs_: float = 0.0) -> bool:
+    if a is None or b is None:
+        return a is None and b is None
+    return math.isclose(a, b, rel_tol=rel, abs_tol=abs_)
+
+
+def test_every_case_is_in_both(rebuilt: dict, committed: dict) -> None:
+    ids = [c.id for c in load_cases()]
+    assert [c["id"] for c in rebuilt["cases"]] == ids
+    assert [c["id"] for c in committed["cases"]] == ids
+
+
+def test_numbers_do_not_drift(rebuilt: dict, committed: dict) -> None:
+    old = {c["id"]: c for c in committed["cases"]}
+    for new in rebuilt["cases"]:
+        ref = old[new["id"]]
+        cid = new["id"]
+        zn, zo = new["znw"]["ours"], ref["znw"]["ours"]
+        assert _close(zn["tf"], zo["tf"], rel=TF_REL), (cid, "ZNW tf", zn["tf"], zo["tf"])
+        for jn, jo in zip(zn["joints"], zo["joints"]):
+            for key in ("switch_position", "switch_time", "arrival_time"):
+                assert _close(jn[key], jo[key], abs_=TIME_ABS), (cid, key, jn[key], jo[key])
+        en, eo = new["emtc"], ref["emtc"]
+        assert _close(en["best"]["tf"], eo["best"]["tf"], rel=TF_REL), (cid, "EMTC tf", en["best"]["tf"], eo["best"]["tf"])
+        assert en["best_patterns"] == eo["best_patterns"], cid
+        for sn, so in zip(en["best_switch_times"], eo["best_switch_times"]):
+            assert all(_close(a, b, abs_=1e-5) for a, b in zip(sn, so)), (cid, sn, so)
+        if eo["seeded"] is not None:
+            assert _close(en["seeded"]["tf"], eo["seeded"]["tf"], rel=TF_REL), (cid, "seeded tf")
+            assert en["seeded"]["patterns"] == eo["seeded"]["patterns"], cid
+            assert en["seeded"]["pmp_ok"] == eo["seeded"]["pmp_ok"], cid
+        assert en["best"]["pmp_ok"] == eo["best"]["pmp_ok"] is True, cid
+        assert _close(new["error_percent"]["ours"], ref["error_percent"]["ours"], abs_=PCT_ABS), cid
+        assert new["verification"]["passed"] is True, (cid, new["verification"])
+        assert [r["within_tol"] for r in new["rows"]] == [r["within_tol"] for r in ref["rows"]], cid
+        if ref.get("pd"):
+            assert _close(new["pd"]["tf"], ref["pd"]["tf"], abs_=1e-6), (cid, "PD tf")
+
+
+def test_reproducible_thesis_values_stay_reproduced(rebuilt: dict) -> None:
+    cases = {c.id: c for c in load_cases()}
+    for n in rebuilt["cases"]:
+        chk = cases[n["id"]].check
+        expected = chk.get("reproduced_tf", chk.get("reproduced"))
+        assert n["znw"]["tf_in_arrival_band"] == expected, (n["id"], n["znw"]["band_entry_time_1e4"])
+    # the analytic one-link cases: every printed number within tolerance
+    for n in rebuilt["cases"]:
+        if n["id"].startswith("one_link_horizontal"):
+            assert all(r["within_tol"] is not False for r in n["rows"]), n["id"]
+
+
+def test_report_command_writes_md_html_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "rep"
+    rc = main(["report", "--out", str(out), "--fast", "--cases", "one_link_horizontal_sim1", "--quiet"])
+    assert rc == 0
+    md = (out / "index.md").read_text()
+    html = (out / "index.html").read_text()
+    data = json.loads((out / "results.json").read_text())
+    assert data["mode"] == "fast" and [c["id"] for c in data["cases"]] == ["one_link_horizontal_sim1"]
+    figs = sorted(p.name for p in (out / "figures").glob("*.png"))
+    assert figs == ["one_link_horizontal_sim1_motion.png", "one_link_horizontal_sim1_switching.png"]
+    for f in figs:
+        assert f"figures/{f}" in md
+    assert html.count("data:image/png;base64,") == 2 and "<table>" in html
+    assert "| one_link_horizontal_sim1" in md or "[one_link_horizontal_sim1]" in md
+    assert str(out / "index.html") in capsys.readouterr().out
+
+
+def test_report_rejects_unknown_case(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["report", "--out", str(tmp_path), "--cases", "no_such_case"]) == 2
+    err = capsys.readouterr().err
+    assert "no_such_case" in err and "known:" in err
