@@ -32,6 +32,11 @@ def add_subcommands(sub: Any, add_arm_args: Callable[[argparse.ArgumentParser], 
     p = sub.add_parser("ocp", help="exact minimum-time (EMTC) motion by direct transcription + switching-time refinement")
     add_arm_args(p)
     _add_ocp_args(p)
+    p.add_argument("--switch-times", nargs="+", metavar="T1,T2", dest="switch_times",
+                   help="also refine the extremal seeded with these switching instants, s: one comma-separated "
+                        "list per joint ('-' for none), e.g. --switch-times 0.5417 0.0875,0.5872")
+    p.add_argument("--switch-tf", type=float, metavar="TF", dest="switch_tf",
+                   help="final time of the --switch-times seed, s (required with it)")
     p.set_defaults(handler=_run_ocp)
 
     p = sub.add_parser("compare", help="ZNW vs exact minimum time: both t_f and the error 100*(tf_znw/tf_emtc - 1) %%")
@@ -66,16 +71,42 @@ def format_emtc(r: EmtcResult, arm_name: str) -> str:
         lines.append(f"  re-simulation ({te.integrator}): |q - qf| = {te.position:.2e}, |qdot| = {te.velocity:.2e}")
     if r.local_optima:
         lines.append("  local optima (direct t_f): " + ", ".join(f"{o['tf']:.6f} {'/'.join(o['patterns'])}" for o in r.local_optima))
-    lines.append("  Pontryagin check: " + ("not performed" if r.pmp_ok is None else ("ok" if r.pmp_ok else "FAILED")))
+    lines.append("  Pontryagin check: " + (r.pmp.message if r.pmp is not None else "not performed"))
     return "\n".join(lines)
 
 
+def _seed_lists(values: Sequence[str], n: int) -> list[list[float]]:
+    if len(values) != n:
+        raise OcpError(f"--switch-times: expected one list per joint ({n}), got {len(values)}")
+    out = []
+    for v in values:
+        try:
+            out.append([] if v.strip() in ("-", "") else [float(x) for x in v.split(",")])
+        except ValueError as exc:
+            raise OcpError(f"--switch-times: expected comma-separated times in s, got {v!r}") from exc
+    return out
+
+
 def _run_ocp(args: argparse.Namespace) -> int:
-    arm, r, _, _ = _solve(args)
+    if (args.switch_times is None) != (args.switch_tf is None):
+        raise OcpError("--switch-times and --switch-tf go together: give the seed's switching instants and its final time")
+    arm, r, q0, qf = _solve(args)
+    seeded = None
+    if args.switch_times is not None:
+        from .seeded import seeded_extremal  # noqa: PLC0415
+
+        seeded = seeded_extremal(arm, q0, qf, _seed_lists(args.switch_times, arm.n), args.switch_tf)
     if args.json:
-        print(json.dumps(r.to_dict(), indent=2))
+        out = r.to_dict()
+        if seeded is not None:
+            out["seeded"] = seeded.to_dict()
+        print(json.dumps(out, indent=2))
     else:
         print(format_emtc(r, arm.name))
+        if seeded is not None:
+            print(f"  seeded extremal: {seeded.status}: {seeded.message}")
+            if seeded.pmp is not None:
+                print(f"    Pontryagin: {seeded.pmp.message}")
     return 0 if r.found else 1
 
 

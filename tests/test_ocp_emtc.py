@@ -56,3 +56,15 @@ def test_cli_ocp_summary_and_bad_input(capsys: pytest.CaptureFixture[str]) -> No
     assert "t_f = 2.000000" in capsys.readouterr().out
     assert main(["ocp", "one_link_horizontal", "--q0", "1", "--nodes", "2"]) == 2
     assert "error" in capsys.readouterr().err
+
+
+def test_cli_ocp_seeded_with_printed_switch_times(capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(["ocp", "one_link_horizontal", "--q0", "1", "--starts", "1", "--switch-times", "0.9",
+               "--switch-tf", "1.9", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["seeded"]["status"] == "solved"
+    assert out["seeded"]["tf"] == pytest.approx(2.0, rel=1e-8)
+    assert out["seeded"]["switch_times"] == [[pytest.approx(1.0, rel=1e-8)]]
+    assert main(["ocp", "one_link_horizontal", "--q0", "1", "--switch-times", "0.9"]) == 2
+    assert "--switch-tf" in capsys.readouterr().err
