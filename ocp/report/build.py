@@ -178,8 +178,9 @@ def _pd_blocks(n: dict[str, Any]) -> list[Block]:
     pd = n.get("pd")
     if not pd:
         return []
-    rows = [["PD (K_P = " + ", ".join(f"{k:g}" for k in pd.get("kp", [])) + "; K_D = " + ", ".join(f"{k:g}" for k in pd.get("kd", []))
-             + ")", _f(pd.get("thesis_tf"), 4), _f(pd.get("tf"), 4), _f(pd.get("thesis_error_percent"), 2),
+    kp = ", ".join(f"{j['kp']:g}" for j in pd.get("joints", []))
+    kd = ", ".join(f"{j['kd']:g}" for j in pd.get("joints", []))
+    rows = [[f"PD (K_P = {kp}; K_D = {kd})", _f(pd.get("thesis_tf"), 4), _f(pd.get("tf"), 4), _f(pd.get("thesis_error_percent"), 2),
              _f(pd.get("error_percent_vs_emtc"), 2)],
             ["ZNW", _f(n["znw"]["thesis"].get("tf"), 4), _f(n["znw"]["ours"]["tf"], 4), _f(n["error_percent"]["thesis"], 2),
              _f(n["error_percent"]["ours"], 2)],
@@ -189,9 +190,14 @@ def _pd_blocks(n: dict[str, Any]) -> list[Block]:
                                  align=["l", "r", "r", "r", "r"])]
     crit = pd.get("criterion")
     if crit:
-        blocks.append(Paragraph(f"PD settling criterion: {crit}."))
-    if pd.get("notes"):
-        blocks.append(Paragraph(str(pd["notes"])))
+        blocks.append(Paragraph(f"PD settling criterion (ours): {crit}. Peak |τ|/limit "
+                                f"{_f(pd.get('peak_torque_ratio'), 4)}."))
+    alts = pd.get("alternatives") or []
+    if alts:
+        blocks.append(Table(["criterion", "t_f [s]"] + [f"{j} [s]" for j in n["joints"]],
+                            [[a["criterion"], _f(a["tf"], 4)] + [_f(t, 4) for t in a["arrival_time"]] for a in alts],
+                            caption="PD settling criteria evaluated on the same simulation (thesis: "
+                                    f"{_f(pd.get('thesis_tf'), 4)} s)", align=["l"] + ["r"] * (1 + len(n["joints"]))))
     return blocks
 
 

@@ -103,6 +103,29 @@ def _pd_study(case: ThesisCase, arm: Any) -> Any | None:
     return simulate_pd(arm, case.q0, case.qf, kp=pd_spec["kp"], kd=pd_spec["kd"])
 
 
+#: Other settling criteria evaluated on the same PD simulation: (label, position band, velocity band, mode).
+_PD_CRITERIA: tuple[tuple[str, Any, Any, str], ...] = (
+    ("stay in 1e-4 rad and 1e-3 rad/s (default)", 1e-4, 1e-3, "stay"),
+    ("stay in 1e-4 rad (positions only)", 1e-4, None, "stay"),
+    ("stay in 1e-3 rad (positions only)", 1e-3, None, "stay"),
+    ("first entry into 1e-4 rad", 1e-4, None, "first"),
+    ("first entry into 1e-3 rad", 1e-3, None, "first"),
+    ("first entry into 2 % of |q0 - qf|", "2%", None, "first"),
+)
+
+
+def _pd_alternatives(pd: Any, q0: np.ndarray, qf: np.ndarray) -> list[dict[str, Any]]:
+    from znw_pin.pd import evaluate_settling  # noqa: PLC0415
+
+    out = []
+    span = np.abs(np.asarray(q0, float) - np.asarray(qf, float))
+    for label, ptol, vtol, mode in _PD_CRITERIA:
+        tol = np.maximum(0.02 * span, 1e-6) if ptol == "2%" else ptol
+        st = evaluate_settling(pd, settle_tol=tol, settle_vel_tol=vtol, settle_mode=mode)
+        out.append({"criterion": label, "tf": json_float(st.tf), "arrival_time": [json_float(x) for x in st.arrival_time]})
+    return out
+
+
 def study_case(case: ThesisCase, options: StudyOptions | None = None) -> CaseStudy:
     """Run ZNW, EMTC (multi-start best and thesis-seeded), PD (if printed) and the mesh study."""
     opt = options or StudyOptions()
@@ -175,6 +198,7 @@ def study_case(case: ThesisCase, options: StudyOptions | None = None) -> CaseStu
         pd_numbers["thesis_tf"] = json_float(_nan(case.thesis["pd"].get("tf")))
         pd_numbers["thesis_error_percent"] = json_float(_nan(case.thesis["pd"].get("error_percent")))
         pd_numbers["error_percent_vs_emtc"] = json_float(100.0 * (pd.tf / e.tf - 1.0) if e.found else math.nan)
+        pd_numbers["alternatives"] = _pd_alternatives(pd, case.q0, case.qf)
         rows.append(_row("t_f", None, _nan(case.thesis["pd"].get("tf")), float(pd.tf), 1e-3, "s", "PD"))
 
     numbers: dict[str, Any] = {
@@ -280,6 +304,20 @@ def explanations(n: dict[str, Any]) -> list[str]:
             out.append(f"ZNW switch position of {r['joint']}: printed {r['thesis']:.4f}, ours {r['ours']:.6f} "
                        f"({r['abs_diff']:+.2e} {r['unit']}, tolerance {r['tol_abs']:g}); see the re-simulation of the "
                        "printed switch positions above.")
+
+    pd = n.get("pd")
+    if pd and pd.get("thesis_tf") is not None and pd.get("tf") is not None and abs(pd["tf"] - pd["thesis_tf"]) > 1e-3:
+        alts = pd.get("alternatives") or []
+        cands = [(abs(t - pd["thesis_tf"]), a["criterion"], j, t) for a in alts
+                 for j, t in zip(n["joints"], a["arrival_time"]) if t is not None]
+        near = min(cands) if cands else None
+        txt = (f"PD t_f: printed {pd['thesis_tf']:.4f} s, ours {pd['tf']:.4f} s under the stated criterion. The thesis "
+               "does not state its settling criterion and none of those evaluated on the same simulation (table "
+               "'PD settling criteria') gives the printed value")
+        if near is not None:
+            txt += (f"; the nearest is {near[2]} under '{near[1]}' at {near[3]:.4f} s ({near[3] - pd['thesis_tf']:+.4f} s), "
+                    "a first entry after which the joint leaves the band again, so not a settled state")
+        out.append(txt + ".")
 
     e = n["emtc"]
     et = e["thesis"].get("tf")
