@@ -1,7 +1,8 @@
 """The committed thesis report (reports/thesis/results.json) is rebuilt and must not drift.
 
-The rebuild uses ``--fast`` (two starts, no mesh study, no figures): the refined numbers it
-compares are mesh-free, so fast and full mode agree on them to the tolerances below. A drift
+The rebuild uses ``--fast`` (no mesh-independence study, no figures; the same 4 seeded starts):
+the numbers it compares do not depend on the mesh study, so fast and full mode agree on them to
+the tolerances below. A drift
 beyond them, a changed verdict (Pontryagin, verification, within-tolerance flags), or a broken
 agreement with a printed value that ``cases.toml`` marks reproducible fails the test.
 """

@@ -19,6 +19,7 @@ from .exceptions import (
     ZnwError,
 )
 from .holding import holding_torque
+from .pd import PdResult, simulate_pd
 from .result import TerminalError, Trajectory, ZnwResult
 from .solver import ThesisSearchOptions, simulate_policy, solve_znw
 from .work import LinkWork, link_work
@@ -37,6 +38,8 @@ __all__ = [
     "LinkWork",
     "link_work",
     "holding_torque",
+    "simulate_pd",
+    "PdResult",
     "ZnwError",
     "ArmNotFoundError",
     "UnknownJointError",

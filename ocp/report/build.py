@@ -50,7 +50,9 @@ def _f(x: Any, nd: int = 6) -> str:
 
 
 def _pct(x: Any) -> str:
-    return "—" if x is None else f"{100 * x:+.3f} %"
+    if x is None:
+        return "—"
+    return "0.000 %" if abs(100 * x) < 5e-4 else f"{100 * x:+.3f} %"
 
 
 def _summary(studies: list[CaseStudy]) -> Table:
@@ -250,7 +252,7 @@ def _intro(options: StudyOptions, mode: str, elapsed: float, n_cases: int) -> li
         Paragraph(
             f"Tolerances: ZNW t_f 1e-4 s (the thesis' arrival test stops its clock at |q − qf| < 1e-4 rad, so a printed "
             f"t_f may lie below ours by up to the time spent in that band), switch positions and times as stated per case "
-            f"in `cases.toml`; EMTC times {EMTC_ABS_TOL_S:g} s (4 printed decimals)."),
+            f"in `cases.toml`; EMTC times {EMTC_ABS_TOL_S:g} s (4 printed decimals; `emtc_time_abs` in `cases.toml` where fewer are printed)."),
     ]
 
 

@@ -20,7 +20,7 @@ def add_report_command(sub: Any) -> None:
     p = sub.add_parser("report", help="the thesis comparison report: index.md, index.html, results.json, figures")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR",
                    help=f"output folder (default ./{DEFAULT_OUT}/; the repository's copy is reports/thesis)")
-    p.add_argument("--fast", action="store_true", help="CI mode: 2 starts, no mesh study (same refined numbers)")
+    p.add_argument("--fast", action="store_true", help="CI mode: no mesh-independence study (same numbers otherwise)")
     p.add_argument("--cases", nargs="+", metavar="ID", help="case ids to include (default: all; see urdf/cases.toml)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(handler=_run_report)

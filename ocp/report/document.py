@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import base64
 import html
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -99,10 +100,21 @@ code{background:#f2f2f2;padding:0 3px;border-radius:3px}
 """
 
 
+_LINK = re.compile(r"\[([^\]]+)\]\((#[A-Za-z0-9_\-]+|[A-Za-z0-9_./\-]+)\)")
+_BOLD = re.compile(r"\*\*([^*]+)\*\*")
+
+
 def _inline(text: str) -> str:
-    """Escape, then turn `code` spans into <code>."""
-    parts = html.escape(text).split("`")
-    return "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
+    """Escape, then render the Markdown we use inline: `code`, **bold** and [text](target) links."""
+    parts = html.escape(text, quote=False).split("`")
+    out = []
+    for i, p in enumerate(parts):
+        if i % 2:
+            out.append(f"<code>{p}</code>")
+        else:
+            p = _BOLD.sub(r"<strong>\1</strong>", p)
+            out.append(_LINK.sub(r"<a href='\2'>\1</a>", p))
+    return "".join(out)
 
 
 def to_html(blocks: list[Block], title: str, base: Path) -> str:

@@ -141,6 +141,13 @@ def plot_pd(study: Any, path: Path) -> Path | None:
             ax[0].plot(em[0], em[1][:, i], color=col, ls="--", label=f"{name} EMTC")
         for sgn in (1, -1):
             ax[1].axhline(sgn * arm.effort_limit[i], color=col, ls=":", lw=1)
+    thesis_tf = (study.case.thesis.get("pd") or {}).get("tf")
+    for a in ax:
+        a.axvline(pd.tf, color="k", ls="--", lw=1, label=f"PD settled ({pd.tf:.3f} s)")
+        if thesis_tf is not None:
+            a.axvline(thesis_tf, color="0.5", ls=":", lw=1.5, label=f"thesis t_fPD ({thesis_tf:.4f} s)")
+        if np.isfinite(pd.tf):
+            a.set_xlim(0, 1.25 * pd.tf)
     for a, title, yl in ((ax[0], "joint positions", "position [rad]"), (ax[1], "PD controls (dotted: bounds)",
                                                                          "torque [N·m]")):
         a.set_title(title, fontsize=12)

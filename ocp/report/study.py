@@ -54,8 +54,10 @@ class StudyOptions:
 
     @classmethod
     def fast(cls) -> "StudyOptions":
-        """CI mode: two starts (ZNW and straight line), no mesh study; same refined numbers."""
-        return cls(nodes=100, starts=2, mesh=())
+        """CI mode: no mesh study. The starts stay at 4: with only the ZNW and straight-line starts,
+        two_link_case2 lands on the thesis' local extremal (t_f 1.023701 s) instead of the optimum
+        1.005388 s that a random start finds, so fewer starts would change the numbers."""
+        return cls(nodes=100, starts=4, mesh=())
 
 
 @dataclass
@@ -170,15 +172,16 @@ def study_case(case: ThesisCase, options: StudyOptions | None = None) -> CaseStu
     if th_e.get("switch_times") and math.isfinite(_nan(th_e.get("tf"))):
         seeded = seeded_extremal(arm, case.q0, case.qf, th_e["switch_times"], float(th_e["tf"]))
     printed_tf_e = _nan(th_e.get("tf"))
-    rows.append(_row("t_f (our best)", None, printed_tf_e, e.tf, EMTC_ABS_TOL_S, "s", "EMTC"))
+    e_tol = float(chk.get("emtc_time_abs", EMTC_ABS_TOL_S))
+    rows.append(_row("t_f (our best)", None, printed_tf_e, e.tf, e_tol, "s", "EMTC"))
     if seeded is not None:
-        rows.append(_row("t_f (thesis-seeded extremal)", None, printed_tf_e, seeded.tf, EMTC_ABS_TOL_S, "s", "EMTC"))
+        rows.append(_row("t_f (thesis-seeded extremal)", None, printed_tf_e, seeded.tf, e_tol, "s", "EMTC"))
         for i, nm in enumerate(names):
             pts = th_e["switch_times"][i]
             got = seeded.switch_times[i] if seeded.found and i < len(seeded.switch_times) else []
             for k, p in enumerate(pts):
                 ours = got[k] if k < len(got) else math.nan
-                rows.append(_row(f"switch time {k + 1} (thesis-seeded)", nm, float(p), float(ours), EMTC_ABS_TOL_S, "s",
+                rows.append(_row(f"switch time {k + 1} (thesis-seeded)", nm, float(p), float(ours), e_tol, "s",
                                  "EMTC"))
     mesh: dict[str, Any] | None = None
     if opt.mesh:
@@ -325,7 +328,7 @@ def explanations(n: dict[str, Any]) -> list[str]:
     sd = e["seeded"]
     if et is None or best is None:
         return out
-    if abs(best - et) <= EMTC_ABS_TOL_S:
+    if abs(best - et) <= float(n["check"].get("emtc_time_abs", EMTC_ABS_TOL_S)):
         return out
     seeded_ok = sd is not None and sd["found"]
     same_as_best = seeded_ok and sd["patterns"] == e["best_patterns"] and abs(sd["tf"] - best) < 1e-6 * best
@@ -350,11 +353,14 @@ def explanations(n: dict[str, Any]) -> list[str]:
             f"{sd['pmp']['sign_violation']:.2g}). The optimum that satisfies it has an unsaturated (singular) arc on "
             f"{', '.join(sing) or 'a joint'}, which a bang-bang shooting code cannot represent.")
     elif same_as_best:
-        out.append(
-            f"EMTC: the printed switch times seed the same extremal as our best ({'/'.join(sd['patterns'])}, switches "
-            f"within {sd['max_switch_shift']:.2g} s), whose exact t_f is {best:.6f} s vs the printed {et:.4f} s; "
-            f"{miss_txt}, so the printed numbers are an inexact solution of this extremal (the thesis' MUSN runs stop "
-            "at a finite accuracy).")
+        txt = (f"EMTC: the printed switch times seed the same extremal as our best ({'/'.join(sd['patterns'])}, switches "
+               f"within {sd['max_switch_shift']:.2g} s), whose exact t_f is {best:.6f} s vs the printed {et:.4f} s; "
+               f"{miss_txt}, so the printed numbers are an inexact solution of this extremal (the thesis' MUSN runs stop "
+               "at a finite accuracy).")
+        if zt is not None and abs(et - zt) < 1e-9 and z.get("tf_in_arrival_band") and ours_z is not None:
+            txt += (f" The printed EMTC t_f equals the printed ZNW t_f, which the 1e-4 rad arrival test explains (above); "
+                    f"our EMTC and ZNW t_f agree to {abs(best - ours_z):.1e} s, as the thesis states they should here.")
+        out.append(txt)
     elif seeded_ok:
         out.append(
             f"EMTC: printed t_f {et:.4f} s; the printed switch times seed the extremal {'/'.join(sd['patterns'])} with "
