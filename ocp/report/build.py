@@ -71,13 +71,13 @@ def _summary(studies: list[CaseStudy]) -> Table:
             f"{_f(e['thesis'].get('tf'), 4)} / {_f(e['best']['tf'], 4)}",
             _f(sd["tf"], 4) if sd else "—",
             f"{_f(n['error_percent']['thesis'], 2)} / {_f(n['error_percent']['ours'], 2)}",
-            f"{z['solve_time_s']:.2f}",
+            f"{z['ours']['solve_time_s']:.2f}",
             f"{e['best']['solve_time_s']:.2f}",
             ver,
         ])
     return Table(
         header=["case", "ZNW t_f [s] thesis / ours", "EMTC t_f [s] thesis / our best", "thesis-seeded extremal t_f [s]",
-                "error % thesis / ours", "ZNW solve [s]", "OCP solve [s]", "verification (ZNW / EMTC re-sim, Pontryagin)"],
+                "error % thesis / ours", "ZNW solve [s]", "OCP solve [s] (incl. ZNW warm start)", "verification (ZNW / EMTC re-sim, Pontryagin)"],
         rows=rows, align=["l", "r", "r", "r", "r", "r", "r", "l"])
 
 
