@@ -25,7 +25,7 @@ from znw_pin.result import ZnwResult, json_float
 
 from ..emtc import EmtcResult, build_problem, solve_emtc
 from ..seeded import SeededExtremal, seeded_extremal
-from ..transcription import default_guess, mesh_study
+from ..transcription import Guess, default_guess, mesh_study
 
 __all__ = ["CaseStudy", "StudyOptions", "study_case", "explanations", "EMTC_ABS_TOL_S", "ERROR_PERCENT_ABS_TOL"]
 
@@ -186,7 +186,9 @@ def study_case(case: ThesisCase, options: StudyOptions | None = None) -> CaseStu
     mesh: dict[str, Any] | None = None
     if opt.mesh:
         problem = build_problem(arm, case.q0, case.qf)
-        direct = mesh_study(problem, opt.mesh, guess=default_guess(problem, min(opt.mesh)))
+        # start from the refined optimum, so that every mesh tracks the same extremal
+        guess = _refined_guess(e.refined) if e.refined is not None else default_guess(problem, min(opt.mesh))
+        direct = mesh_study(problem, opt.mesh, guess=guess)
         mesh = {"direct_tf": {str(k): json_float(v) for k, v in direct.items()}, "refined_tf": json_float(e.tf),
                 "rel_gap": {str(k): json_float(_rel(v, e.tf)) for k, v in direct.items()}}
 
@@ -241,6 +243,15 @@ def study_case(case: ThesisCase, options: StudyOptions | None = None) -> CaseStu
     numbers["verification"] = _verification(numbers)
     numbers["explanations"] = explanations(numbers)
     return CaseStudy(case=case, numbers=numbers, znw=z, emtc=e, seeded=seeded, pd=pd, arm=arm)
+
+
+def _refined_guess(ref: Any) -> Guess:
+    """The refined optimum as a direct-transcription guess (zero-length substeps dropped)."""
+    t = np.asarray(ref.t, dtype=float)
+    keep = np.diff(t) > 1e-12
+    nodes = np.concatenate([[0], np.flatnonzero(keep) + 1])
+    return Guess(tf=float(ref.tf), t=t[nodes], q=np.asarray(ref.q)[nodes], v=np.asarray(ref.v)[nodes],
+                 tau=np.asarray(ref.tau)[keep])
 
 
 def _in_band(printed: float, band: float, tf: float, tol: float) -> bool | None:
