@@ -25,6 +25,10 @@ def _add_ocp_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--starts", type=int, default=4, metavar="K", help="initial guesses: ZNW, straight line, K-2 random (default 4)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random guesses")
     p.add_argument("--json", action="store_true", help="print a JSON object instead of a summary")
+    p.add_argument("--velocity-limits", action="store_true", dest="velocity_limits",
+                   help="also impose the URDF velocity limits (default: torque bounds only, as in the thesis)")
+    p.add_argument("--no-znw-start", action="store_false", dest="znw_start",
+                   help="skip the ZNW warm start (slow where ZNW does not converge, e.g. all six UR5 joints)")
 
 
 def add_subcommands(sub: Any, add_arm_args: Callable[[argparse.ArgumentParser], None]) -> None:
@@ -53,7 +57,8 @@ def _solve(args: argparse.Namespace) -> tuple[Any, EmtcResult, Any, Any]:
     arm = load_arm(args.arm, joints=args.joints, effort=_floats(args.effort), gravity=args.gravity)
     q0 = _floats(args.q0)
     qf = _floats(args.qf)
-    r = solve_emtc(arm, q0, qf, nodes=args.nodes, starts=args.starts, seed=args.seed)
+    r = solve_emtc(arm, q0, qf, nodes=args.nodes, starts=args.starts, seed=args.seed,
+                   velocity_limits=args.velocity_limits, znw_warm_start=args.znw_start)
     return arm, r, q0, qf
 
 
@@ -62,6 +67,9 @@ def format_emtc(r: EmtcResult, arm_name: str) -> str:
     lines = [f"EMTC on {arm_name}: {r.status}"]
     lines.append(f"  t_f = {r.tf:.6f} s   (ZNW warm start {r.znw_tf:.6f} s)   peak |tau|/limit = {r.peak_torque_ratio:.4f}"
                  f"   solve {r.solve_time_s:.2f} s")
+    if r.peak_velocity_ratio > 1.0 + 1e-9:
+        lines.append(f"  note: peak |qdot| is {r.peak_velocity_ratio:.2f}x the URDF velocity limit "
+                     "(torque bounds only; --velocity-limits imposes them)")
     for i, name in enumerate(r.joint_names):
         pat = r.patterns[i] if i < len(r.patterns) else "?"
         sw = ", ".join(f"{t:.6f}" for t in (r.switch_times[i] if i < len(r.switch_times) else []))

@@ -38,7 +38,7 @@ from .exceptions import OcpError
 from .pontryagin import PontryaginCheck, check_pontryagin
 from .transcription import Guess, RefinedSolution, TimeOptimalProblem, default_guess, solve
 
-__all__ = ["EmtcResult", "EmtcTerminalError", "build_problem", "solve_emtc", "resimulate"]
+__all__ = ["EmtcResult", "EmtcTerminalError", "build_problem", "solve_emtc", "resimulate", "velocity_limit"]
 
 logger = logging.getLogger("ocp")
 logger.addHandler(logging.NullHandler())
@@ -81,6 +81,9 @@ class EmtcResult:
         local_optima: Distinct direct optima ``{"tf": s, "patterns": [...]}``, sorted by tf.
         terminal_error: Re-simulation error of the refined control (None if not refined).
         peak_torque_ratio: max_i max_t |tau_i| / effort_limit_i of the solution.
+        peak_velocity_ratio: max_i max_t |q̇_i| / URDF velocity limit_i (nan if not refined; 0 where
+            the URDF gives none). Above 1, the motion is faster than the URDF allows (see
+            ``velocity_limits``).
         pmp_ok: Verdict of the Pontryagin check (None when not applicable, e.g. not refined or a
             joint limit active).
         pmp: The Pontryagin check with costates and switching functions (None if not refined).
@@ -98,6 +101,7 @@ class EmtcResult:
     local_optima: list[dict[str, Any]]
     terminal_error: EmtcTerminalError | None
     peak_torque_ratio: float
+    peak_velocity_ratio: float
     pmp_ok: bool | None
     solve_time_s: float
     znw_tf: float
@@ -124,6 +128,7 @@ class EmtcResult:
             "local_optima": [_f(o["tf"]) for o in self.local_optima],
             "local_optima_patterns": [list(o["patterns"]) for o in self.local_optima],
             "peak_torque_ratio": _f(self.peak_torque_ratio),
+            "peak_velocity_ratio": _f(self.peak_velocity_ratio),
             "znw_tf": _f(self.znw_tf),
             "solve_time_s": self.solve_time_s,
         }
@@ -200,15 +205,28 @@ def resimulate(arm: Arm, ref: RefinedSolution, q0: np.ndarray, qf: np.ndarray) -
     )
 
 
-def build_problem(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None) -> TimeOptimalProblem:
+def velocity_limit(arm: Arm) -> np.ndarray:
+    """The URDF velocity limits of the arm's joints, rad/s or m/s (inf where absent or zero)."""
+    v = np.asarray(arm.model.velocityLimit, dtype=float).reshape(-1)[: arm.n]
+    return np.where(np.isfinite(v) & (v > 0), v, np.inf)
+
+
+def build_problem(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None, *,
+                  velocity_limits: bool = False) -> TimeOptimalProblem:
     """The time-optimal problem of ``arm`` from rest at ``q0`` to rest at ``qf`` (default zeros).
 
     Dynamics: CasADi ABA of ``arm.model``; bounds: ``arm.effort_limit`` (N·m or N) and the joint
-    limits ``arm.q_lower``/``arm.q_upper`` (rad or m).
+    limits ``arm.q_lower``/``arm.q_upper`` (rad or m). With ``velocity_limits`` the URDF velocity
+    limits (:func:`velocity_limit`) are imposed too; off by default, as in the thesis' problem
+    (torque bounds only), whose ZNW motions do not respect them either.
     """
     q0a = arm.as_configuration(q0, "q0")
     qfa = np.zeros(arm.n) if qf is None else arm.as_configuration(qf, "qf")
+    vmax = velocity_limit(arm) if velocity_limits else None
+    if vmax is not None and not np.any(np.isfinite(vmax)):
+        vmax = None
     return TimeOptimalProblem(
+        v_max=vmax,
         dynamics=forward_dynamics(arm.model),
         q0=q0a,
         qf=qfa,
@@ -227,6 +245,10 @@ def solve_emtc(
     starts: int = 4,
     seed: int = 0,
     refine: bool = True,
+    znw_warm_start: bool = True,
+    ipopt_options: dict[str, Any] | None = None,
+    refine_options: dict[str, Any] | None = None,
+    velocity_limits: bool = False,
 ) -> EmtcResult:
     """Exact minimum-time rest-to-rest motion ``q0 -> qf`` of ``arm`` under ``|tau_i| <= effort_limit_i``.
 
@@ -238,6 +260,16 @@ def solve_emtc(
         starts: Number of initial guesses: ZNW, straight line, then ``starts - 2`` random ones.
         seed: Seed of the random guesses.
         refine: Refine the switching times of the best direct optimum.
+        znw_warm_start: Use the ZNW solution as the first guess. ZNW can be slow where its root
+            finder does not converge (all six UR5 joints: ~80 s, then ``not_converged``, no
+            guess); ``False`` skips it (the straight-line guess comes first).
+        ipopt_options: Extra IPOPT options of the direct solves (see
+            :func:`ocp.transcription.solve_direct`).
+        refine_options: Keyword arguments of :func:`ocp.transcription.refine`, e.g.
+            ``{"substeps_per_phase": 40}`` or ``{"ipopt_options": {"hessian_approximation":
+            "limited-memory"}}``.
+        velocity_limits: Impose the URDF velocity limits (see :func:`build_problem`). Either way
+            :attr:`EmtcResult.peak_velocity_ratio` reports max |q̇|/limit.
 
     Returns:
         An :class:`EmtcResult`.
@@ -247,29 +279,32 @@ def solve_emtc(
         raise OcpError(f"nodes: need at least 4 mesh intervals, got {nodes}")
     if int(starts) < 1:
         raise OcpError(f"starts: need at least 1, got {starts}")
-    problem = build_problem(arm, q0, qf)
+    problem = build_problem(arm, q0, qf, velocity_limits=velocity_limits)
     q0a, qfa = problem.q0, problem.qf
     guesses: list[Guess | None] = []
     znw_tf = float("nan")
-    try:
-        zr = solve_znw(arm, q0a, qfa, trajectory=True)
-        znw_tf = float(zr.tf) if zr.found else float("nan")
-        if zr.found and zr.trajectory is not None:
-            g = _znw_guess(zr.trajectory, zr.tf)
-            if g is not None:
-                guesses.append(g)
-    except Exception as exc:  # noqa: BLE001 - the warm start is optional
-        logger.info("emtc: ZNW warm start failed: %s", exc)
+    if znw_warm_start:
+        try:
+            zr = solve_znw(arm, q0a, qfa, trajectory=True)
+            znw_tf = float(zr.tf) if zr.found else float("nan")
+            if zr.found and zr.trajectory is not None:
+                g = _znw_guess(zr.trajectory, zr.tf)
+                if g is not None:
+                    guesses.append(g)
+        except Exception as exc:  # noqa: BLE001 - the warm start is optional
+            logger.info("emtc: ZNW warm start failed: %s", exc)
     guesses.append(default_guess(problem, int(nodes)))
     rng = np.random.default_rng(seed)
     while len(guesses) < int(starts):
         guesses.append(_perturbed_guess(problem, int(nodes), rng))
     guesses = guesses[: max(int(starts), 1)]
 
-    res = solve(problem, int(nodes), guesses, refine=refine)
+    res = solve(problem, int(nodes), guesses, refine=refine, ipopt_options=ipopt_options,
+                refine_options=refine_options)
     optima = [{"tf": float(o.tf), "patterns": list(o.patterns)} for o in res.local_optima]
     te: EmtcTerminalError | None = None
     pmp: PontryaginCheck | None = None
+    peak_v = float("nan")
     ref = res.refined
     if not res.found:
         status = "not_converged"
@@ -279,11 +314,13 @@ def solve_emtc(
         status = "solved"
         switch_times = [[float(t) for t in s] for s in ref.switching_times]
         peak = float(np.max(np.abs(ref.tau) / arm.effort_limit))
+        peak_v = float(np.max(np.abs(ref.v) / velocity_limit(arm)))
         try:
             te = resimulate(arm, ref, q0a, qfa)
         except OcpError as exc:
             logger.warning("emtc: %s", exc)
-        pmp = check_pontryagin(arm.model, ref, q0a, arm.effort_limit, q_lower=arm.q_lower, q_upper=arm.q_upper)
+        pmp = check_pontryagin(arm.model, ref, q0a, arm.effort_limit, q_lower=arm.q_lower, q_upper=arm.q_upper,
+                               v_max=problem.v_max)
     else:
         status = "direct_only"
         switch_times = [[float(a.t_end) for a in arcs[:-1]] for arcs in res.structure]
@@ -301,6 +338,7 @@ def solve_emtc(
         local_optima=optima,
         terminal_error=te,
         peak_torque_ratio=peak,
+        peak_velocity_ratio=peak_v,
         pmp_ok=pmp.passed if pmp is not None else None,
         solve_time_s=elapsed,
         znw_tf=znw_tf,

@@ -121,6 +121,7 @@ def check_pontryagin(
     *,
     q_lower: np.ndarray | None = None,
     q_upper: np.ndarray | None = None,
+    v_max: np.ndarray | None = None,
     samples_per_phase: int = 40,
     tolerances: dict[str, float] | None = None,
 ) -> PontryaginCheck:
@@ -132,6 +133,8 @@ def check_pontryagin(
         q0: Start configuration, rad or m (rest).
         u_max: Torque bounds, N·m or N.
         q_lower, q_upper: Joint limits; a trajectory within 1e-6 of one makes the check not applicable.
+        v_max: Imposed velocity limits, rad/s or m/s; reaching one (to 1e-6 relative) makes the check
+            not applicable.
         samples_per_phase: Sample instants per phase for the H and S conditions.
         tolerances: Overrides of :data:`DEFAULT_TOLERANCES`.
 
@@ -154,6 +157,13 @@ def check_pontryagin(
             return _not_applicable(f"joint {j} reaches its position limit: state-constrained arc, "
                                    "the unconstrained minimum principle does not apply", n)
 
+    if v_max is not None:
+        vm = np.asarray(v_max, float)
+        ratio = np.max(np.abs(refined.v) / vm, axis=0)
+        if np.any(ratio >= 1.0 - 1e-6):
+            j = int(np.argmax(ratio))
+            return _not_applicable(f"joint {j} reaches its velocity limit: state-constrained arc, "
+                                   "the unconstrained minimum principle does not apply", n)
     data = model.createData()
     durations = np.asarray(refined.phase_durations, dtype=float)
     bounds = np.concatenate([[0.0], np.cumsum(durations)])

@@ -1350,6 +1350,81 @@ class OcpResult:
     exact: bool = False
 
 
+
+def _swap_collapsed_switches(
+    structure: Sequence[Sequence[Arc]], tf: float, collapsed: Sequence[int]
+) -> list[list[Arc]] | None:
+    """The structure with the order of the two switches around each collapsed phase swapped.
+
+    :func:`refine` keeps the order of all switches.  When the direct mesh puts two
+    near-simultaneous switches of *different* joints in the wrong order, the refinement
+    drives the interior phase between them to zero length (a constrained optimum on
+    ``d_p >= 0``, not an extremal).  Phase ``p`` lies between switch events ``p - 1`` and
+    ``p`` (:func:`_structure_events`); if they belong to different joints, their switching
+    times are exchanged around their midpoint.  Returns ``None`` when no collapsed interior
+    phase separates two different joints.
+    """
+    events: list[tuple[float, int, int]] = []  # (time, joint, arc index whose end it is)
+    for j, arcs in enumerate(structure):
+        last = 0.0
+        for a, arc in enumerate(arcs[:-1]):
+            te = float(np.clip(arc.t_end, last, tf))
+            events.append((te, j, a))
+            last = te
+    events.sort(key=lambda e: (e[0], e[1]))
+    new = [list(arcs) for arcs in structure]
+    used: set[int] = set()
+    changed = False
+    for p in sorted(set(int(c) for c in collapsed)):
+        if p < 1 or p > len(events) - 1 or (p - 1) in used or p in used:
+            continue
+        (ta, ja, aa), (tb, jb, ab) = events[p - 1], events[p]
+        if ja == jb:
+            continue  # a spurious arc of one joint, not an ordering problem
+        mid = 0.5 * (ta + tb)
+        eps = max(0.25 * (tb - ta), 1e-9 * tf)
+        for j, a, t_new in ((ja, aa, mid + eps), (jb, ab, mid - eps)):
+            lo = new[j][a].t_start
+            hi = new[j][a + 1].t_end
+            t_new = float(np.clip(t_new, lo, hi))
+            new[j][a] = Arc(new[j][a].kind, lo, t_new)
+            new[j][a + 1] = Arc(new[j][a + 1].kind, t_new, hi)
+        used.update((p - 1, p))
+        changed = True
+    return new if changed else None
+
+
+def _refine_reordering(
+    problem: TimeOptimalProblem,
+    structure: list[list[Arc]],
+    direct_solution: DirectSolution,
+    refine_options: dict[str, Any] | None,
+    max_reorders: int,
+) -> RefinedSolution:
+    """:func:`refine`, repeated with swapped switch orders while that lowers ``t_f``.
+
+    See :func:`_swap_collapsed_switches`; a swap is kept only if the refinement converges to a
+    smaller ``t_f`` (by more than 1e-12 relative).
+    """
+    opts = refine_options or {}
+    ref = _refine(problem, structure, direct_solution, **opts)
+    for _ in range(max(0, int(max_reorders))):
+        if not ref.found or not ref.collapsed_phases:
+            break
+        swapped = _swap_collapsed_switches(structure, float(direct_solution.tf), ref.collapsed_phases)
+        if swapped is None:
+            break
+        cand = _refine(problem, swapped, direct_solution, **opts)
+        if not cand.found or not cand.tf < ref.tf * (1.0 - 1e-12):
+            logger.info("solve: swapping the switches around collapsed phases %s did not lower tf (%.12g vs %.12g)",
+                        ref.collapsed_phases, cand.tf, ref.tf)
+            break
+        logger.info("solve: swapped the switches around collapsed phases %s: tf %.12g -> %.12g",
+                    ref.collapsed_phases, ref.tf, cand.tf)
+        structure, ref = swapped, cand
+    return ref
+
+
 def solve(
     problem: TimeOptimalProblem,
     nodes: int = 100,
@@ -1362,6 +1437,7 @@ def solve(
     ipopt_options: dict[str, Any] | None = None,
     refine_options: dict[str, Any] | None = None,
     accept_rtol: float = 1e-6,
+    max_reorders: int = 3,
 ) -> OcpResult:
     """Multi-start direct solve, local-optimum grouping and refinement.
 
@@ -1382,6 +1458,10 @@ def solve(
         accept_rtol: A refinement whose ``t_f`` exceeds its direct seed's by
             more than this relative amount is rejected (its structure was
             wrong; the refined solution is still listed in ``refined_optima``).
+        max_reorders: When a refinement collapses the phase between switches of
+            two different joints (the direct mesh ordered them wrongly), swap
+            them and refine again, at most this many times, keeping a swap only
+            if it lowers ``t_f`` (0: never).
 
     Returns:
         An :class:`OcpResult`.
@@ -1409,7 +1489,7 @@ def solve(
     if refine:
         targets = groups if refine_all else groups[:1]
         for _, sol, struct in targets:
-            ref = _refine(problem, struct, sol, **(refine_options or {}))
+            ref = _refine_reordering(problem, struct, sol, refine_options, max_reorders)
             refined_list.append(ref)
             if not ref.found:
                 continue
