@@ -217,7 +217,6 @@ def check_pontryagin(
         for t in np.linspace(bounds[p], bounds[p + 1], k):
             ts.append(float(t))
             ph.append(p)
-    rows_h, rows_s = [], []
     f_list, sel_list, tau_list = [], [], []
     for t, p in zip(ts, ph):
         xs = fwd[p](t)
@@ -231,10 +230,9 @@ def check_pontryagin(
         f_list.append(f @ phi)
         sel_list.append(sel)
         tau_list.append(tau)
-        rows_h.append(f @ phi)
     rows: list[np.ndarray] = []
     rhs_v: list[float] = []
-    for r in rows_h:
+    for r in f_list:
         nr = float(np.linalg.norm(r)) or 1.0
         rows.append(r / nr)
         rhs_v.append(-1.0 / nr)

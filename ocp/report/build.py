@@ -292,6 +292,9 @@ def build_report(
         if figures:
             paths = [plot_case(s, fig_dir / f"{case.id}_motion.png"), plot_switching(s, fig_dir / f"{case.id}_switching.png"),
                      plot_pd(s, fig_dir / f"{case.id}_pd.png")]
+            if s.seeded is not None and s.seeded.pmp is not None and s.seeded.pmp.passed is False:
+                # the evidence that the printed structure is not an extremal
+                paths.append(plot_switching(s, fig_dir / f"{case.id}_seeded_switching.png", which="seeded"))
             figs[case.id] = [str(p.relative_to(out)) for p in paths if p is not None]
         n = s.numbers
         say(f"[{k}/{len(cases)}] {case.id}: ZNW t_f {_f(n['znw']['ours']['tf'], 4)} s, EMTC t_f "

@@ -90,9 +90,20 @@ def plot_case(study: Any, path: Path) -> Path:
     return path
 
 
-def plot_switching(study: Any, path: Path) -> Path | None:
-    """Per joint: EMTC control τ/τ_max and the normalized switching function −S/max|S| (Pontryagin)."""
-    chk = study.emtc.pmp
+def plot_switching(study: Any, path: Path, which: str = "best") -> Path | None:
+    """Per joint: EMTC control τ/τ_max and the normalized switching function −S/max|S| (Pontryagin).
+
+    ``which``: ``"best"`` (our optimum) or ``"seeded"`` (the thesis-seeded extremal).
+    """
+    if which == "seeded":
+        sd = study.seeded
+        chk = sd.pmp if sd is not None else None
+        patterns = sd.patterns if sd is not None else []
+        label = "thesis-seeded extremal"
+    else:
+        chk = study.emtc.pmp
+        patterns = study.emtc.patterns
+        label = "EMTC"
     if chk is None or chk.t.size == 0:
         return None
     arm = study.arm
@@ -102,18 +113,19 @@ def plot_switching(study: Any, path: Path) -> Path | None:
         a = axes[i, 0]
         s = chk.switching_functions[:, i]
         scale = float(np.max(np.abs(s))) or 1.0
-        a.plot(chk.t, chk.tau[:, i] / arm.effort_limit[i], color="C0", lw=2, label="τ / τ_max (EMTC)")
+        a.plot(chk.t, chk.tau[:, i] / arm.effort_limit[i], color="C0", lw=2, label=f"τ / τ_max ({label})")
         a.plot(chk.t, -s / scale, color="C3", ls="--", label="−S / max|S|  (S = M⁻¹λ_v)")
         a.axhline(0, color="k", lw=0.6)
         a.set_ylim(-1.15, 1.15)
         a.set_ylabel(f"{arm.joint_names[i]} (normalized)", fontsize=11)
         a.grid(True, alpha=0.3)
         a.legend(fontsize=9, loc="best", framealpha=0.9)
-        a.set_title(f"{arm.joint_names[i]}: pattern {study.emtc.patterns[i]}", fontsize=11)
+        a.set_title(f"{arm.joint_names[i]}: pattern {patterns[i]}", fontsize=11)
     axes[-1, 0].set_xlabel("time [s]", fontsize=11)
     verdict = {True: "satisfied", False: "VIOLATED", None: "not applicable"}[chk.passed]
-    fig.suptitle(f"{study.case.id}: EMTC controls and switching functions; minimum principle {verdict} "
-                 f"(max|H| = {chk.max_abs_hamiltonian:.1e})", fontsize=12)
+    fig.suptitle(f"{study.case.id}: {label} controls and switching functions (τ = −τ_max·sign S on saturated arcs)\n"
+                 f"minimum principle {verdict}: max|H| = {chk.max_abs_hamiltonian:.1e}, sign violation "
+                 f"{chk.sign_violation:.1e}", fontsize=12)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=_DPI)
     plt.close(fig)
