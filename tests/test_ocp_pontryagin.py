@@ -78,3 +78,17 @@ def test_rp_singular_arc_beats_the_printed_bang_bang_structure() -> None:
     # the printed control (t_f = 0.768 s) does not reach rest at the target
     assert seeded.printed_terminal_error["velocity"] > 5e-3
     assert c.emtc["tf"] < best.tf
+
+
+def test_seeded_extremal_rejects_bad_seeds() -> None:
+    from ocp.exceptions import OcpError
+
+    arm = load_arm("two_link_ibm7535")
+    with pytest.raises(OcpError, match="switch_times: expected one list per joint"):
+        seeded_extremal(arm, [0.975, 0.0], None, [[0.5]], 1.08)
+    with pytest.raises(OcpError, match=r"switch_times\[1\].*\(0, tf"):
+        seeded_extremal(arm, [0.975, 0.0], None, [[0.5], [1.2]], 1.08)
+    with pytest.raises(OcpError, match="tf: must be a positive final time"):
+        seeded_extremal(arm, [0.975, 0.0], None, [[0.5], [0.6]], -1.0)
+    with pytest.raises(OcpError, match="first_signs"):
+        seeded_extremal(arm, [0.975, 0.0], None, [[0.5], [0.6]], 1.08, first_signs=["+", "x"])
