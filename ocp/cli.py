@@ -41,6 +41,7 @@ def add_subcommands(sub: Any, add_arm_args: Callable[[argparse.ArgumentParser], 
                         "list per joint ('-' for none), e.g. --switch-times 0.5417 0.0875,0.5872")
     p.add_argument("--switch-tf", type=float, metavar="TF", dest="switch_tf",
                    help="final time of the --switch-times seed, s (required with it)")
+    p.add_argument("--plot", metavar="FILE.png", help="write a figure of q, q̇, τ and the switching functions")
     p.set_defaults(handler=_run_ocp)
 
     p = sub.add_parser("compare", help="ZNW vs exact minimum time: both t_f and the error 100*(tf_znw/tf_emtc - 1) %%")
@@ -104,6 +105,10 @@ def _run_ocp(args: argparse.Namespace) -> int:
         from .seeded import seeded_extremal  # noqa: PLC0415
 
         seeded = seeded_extremal(arm, q0, qf, _seed_lists(args.switch_times, arm.n), args.switch_tf)
+    if args.plot and r.refined is not None:
+        from .plotting import plot_emtc  # noqa: PLC0415
+
+        plot_emtc(r, arm, args.plot)
     if args.json:
         out = r.to_dict()
         if seeded is not None:
@@ -115,6 +120,8 @@ def _run_ocp(args: argparse.Namespace) -> int:
             print(f"  seeded extremal: {seeded.status}: {seeded.message}")
             if seeded.pmp is not None:
                 print(f"    Pontryagin: {seeded.pmp.message}")
+        if args.plot:
+            print(f"  figure: {args.plot}" if r.refined is not None else "  no figure: no refined solution")
     return 0 if r.found else 1
 
 

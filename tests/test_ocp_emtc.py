@@ -83,3 +83,10 @@ def test_velocity_limits_are_reported_and_optionally_imposed() -> None:
     assert lim.tf == pytest.approx(2.05, rel=1e-4)
     assert lim.peak_velocity_ratio == pytest.approx(1.0, abs=1e-4)
     assert lim.pmp_ok is None and "velocity limit" in lim.pmp.message
+
+
+def test_cli_ocp_plot(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
+    fig = tmp_path / "emtc.png"
+    assert main(["ocp", "one_link_horizontal", "--q0", "1", "--starts", "1", "--plot", str(fig)]) == 0
+    assert f"figure: {fig}" in capsys.readouterr().out
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and fig.stat().st_size > 20_000

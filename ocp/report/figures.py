@@ -17,6 +17,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..plotting import plot_switching_functions  # noqa: E402
+
 __all__ = ["plot_case", "plot_switching", "plot_pd"]
 
 _DPI = 100
@@ -106,30 +108,7 @@ def plot_switching(study: Any, path: Path, which: str = "best") -> Path | None:
         label = "EMTC"
     if chk is None or chk.t.size == 0:
         return None
-    arm = study.arm
-    n = arm.n
-    fig, axes = plt.subplots(n, 1, figsize=(10, 3.2 * n + 0.8), constrained_layout=True, squeeze=False)
-    for i in range(n):
-        a = axes[i, 0]
-        s = chk.switching_functions[:, i]
-        scale = float(np.max(np.abs(s))) or 1.0
-        a.plot(chk.t, chk.tau[:, i] / arm.effort_limit[i], color="C0", lw=2, label=f"τ / τ_max ({label})")
-        a.plot(chk.t, -s / scale, color="C3", ls="--", label="−S / max|S|  (S = M⁻¹λ_v)")
-        a.axhline(0, color="k", lw=0.6)
-        a.set_ylim(-1.15, 1.15)
-        a.set_ylabel(f"{arm.joint_names[i]} (normalized)", fontsize=11)
-        a.grid(True, alpha=0.3)
-        a.legend(fontsize=9, loc="best", framealpha=0.9)
-        a.set_title(f"{arm.joint_names[i]}: pattern {patterns[i]}", fontsize=11)
-    axes[-1, 0].set_xlabel("time [s]", fontsize=11)
-    verdict = {True: "satisfied", False: "VIOLATED", None: "not applicable"}[chk.passed]
-    fig.suptitle(f"{study.case.id}: {label} controls and switching functions (τ = −τ_max·sign S on saturated arcs)\n"
-                 f"minimum principle {verdict}: max|H| = {chk.max_abs_hamiltonian:.1e}, sign violation "
-                 f"{chk.sign_violation:.1e}", fontsize=12)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
-    return path
+    return plot_switching_functions(chk, study.arm, patterns, path, study.case.id, label)
 
 
 def plot_pd(study: Any, path: Path) -> Path | None:
