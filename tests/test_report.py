@@ -102,10 +102,11 @@ def test_report_command_writes_md_html_json(tmp_path: Path, capsys: pytest.Captu
     data = json.loads((out / "results.json").read_text())
     assert data["mode"] == "fast" and [c["id"] for c in data["cases"]] == ["one_link_horizontal_sim1"]
     figs = sorted(p.name for p in (out / "figures").glob("*.png"))
-    assert figs == ["one_link_horizontal_sim1_motion.png", "one_link_horizontal_sim1_switching.png"]
+    assert figs == ["one_link_horizontal_sim1_motion.png", "one_link_horizontal_sim1_switching.png",
+                    "summary_error_percent.png"]
     for f in figs:
         assert f"figures/{f}" in md
-    assert html.count("data:image/png;base64,") == 2 and "<table>" in html
+    assert html.count("data:image/png;base64,") == 3 and "<table>" in html
     assert "| one_link_horizontal_sim1" in md or "[one_link_horizontal_sim1]" in md
     assert str(out / "index.html") in capsys.readouterr().out
 

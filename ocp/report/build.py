@@ -20,7 +20,7 @@ from znw_pin.cases import ThesisCase, load_cases
 
 from ..exceptions import OcpError
 from .document import Block, Heading, Image, Paragraph, Table, to_html, to_markdown
-from .figures import plot_case, plot_pd, plot_switching
+from .figures import plot_case, plot_pd, plot_summary, plot_switching
 from .study import EMTC_ABS_TOL_S, CaseStudy, StudyOptions, study_case
 
 __all__ = ["build_report", "select_cases", "RESULTS_SCHEMA"]
@@ -303,6 +303,9 @@ def build_report(
     elapsed = time.perf_counter() - t_start
     blocks: list[Block] = _intro(opt, mode, elapsed, len(studies))
     blocks += [Heading("Summary", 2), _summary(studies)]
+    if figures:
+        summary_fig = plot_summary([s.numbers for s in studies], fig_dir / "summary_error_percent.png")
+        blocks.append(Image(str(summary_fig.relative_to(out)), "error % per case, thesis vs ours"))
     blocks += [Heading("Cases", 2)]
     for s in studies:
         blocks += _case_blocks(s, figs)

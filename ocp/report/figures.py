@@ -152,3 +152,27 @@ def plot_pd(study: Any, path: Path) -> Path | None:
     fig.savefig(path, dpi=_DPI)
     plt.close(fig)
     return path
+
+
+def plot_summary(numbers: list[dict[str, Any]], path: Path) -> Path:
+    """Error % (ZNW over EMTC − 1) per case: the thesis' and ours, side by side."""
+    ids = [n["id"] for n in numbers]
+    th = [n["error_percent"]["thesis"] for n in numbers]
+    ours = [n["error_percent"]["ours"] for n in numbers]
+    x = np.arange(len(ids))
+    fig, ax = plt.subplots(figsize=(12, 4.8), constrained_layout=True)
+    w = 0.38
+    ax.bar(x - w / 2, [np.nan if v is None else v for v in th], w, label="thesis", color="0.6")
+    ax.bar(x + w / 2, [np.nan if v is None else v for v in ours], w, label="ours", color="C0")
+    for xi, v in zip(x + w / 2, ours):
+        if v is not None:
+            ax.annotate(f"{0.0 if abs(v) < 5e-3 else v:.2f}", (xi, max(v, 0.0)), ha="center", va="bottom", fontsize=8)
+    ax.set_xticks(x, ids, rotation=30, ha="right", fontsize=10)
+    ax.set_ylabel("error % = 100·(t_f ZNW / t_f EMTC − 1)", fontsize=11)
+    ax.set_title("How far ZNW is from the minimum time, per thesis case", fontsize=12)
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.legend(fontsize=10)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=_DPI)
+    plt.close(fig)
+    return path
