@@ -271,13 +271,21 @@ def _jsonable_thesis(d: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _terminal_max(te: dict[str, Any]) -> float:
+    """max(position, velocity) error of a terminal-error dict; inf when missing (None = not finite)."""
+    if not te:
+        return math.inf
+    vals = [te.get("position"), te.get("velocity")]
+    return math.inf if any(v is None for v in vals) else float(max(vals))
+
+
 def _verification(n: dict[str, Any]) -> dict[str, Any]:
     z = n["znw"]["ours"]
     e = n["emtc"]["best"]
     zt = z.get("terminal_error") or {}
     et = e.get("terminal_error") or {}
-    z_err = max(zt.get("position") or math.inf, zt.get("velocity") or 0.0) if zt else math.inf
-    e_err = max(et.get("position") or math.inf, et.get("velocity") or 0.0) if et else math.inf
+    z_err = _terminal_max(zt)
+    e_err = _terminal_max(et)
     ok = bool(z["found"] and z_err < 1e-6 and e["status"] == "solved" and e_err < 1e-6 and e["pmp_ok"] is True)
     return {"znw_resim_error": json_float(z_err), "znw_peak_torque_ratio": z.get("peak_torque_ratio"),
             "emtc_resim_error": json_float(e_err), "emtc_peak_torque_ratio": e.get("peak_torque_ratio"),
