@@ -27,14 +27,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
-from scipy.integrate import solve_ivp
 
 from znw_pin.result import json_float as _f
 from znw_pin import Arm, solve_znw
 
 from .casadi_dynamics import forward_dynamics
 from .exceptions import OcpError
+from .phase_simulation import INTEGRATOR, PhaseMotion, simulate_phases
 from .pontryagin import PontryaginCheck, check_pontryagin
 from .transcription import Guess, RefinedSolution, TimeOptimalProblem, default_guess, solve
 
@@ -163,45 +162,18 @@ def _perturbed_guess(problem: TimeOptimalProblem, nodes: int, rng: np.random.Gen
     return Guess(tf=tf, t=s * tf, q=q)
 
 
-def _phase_control(ref: RefinedSolution, p: int, s: float) -> np.ndarray:
-    """Control of phase ``p`` at normalized phase time ``s`` in [0, 1], N·m or N."""
-    ctrl = ref._phase_controls[p]  # noqa: SLF001 - the phase-wise control law of the refinement
-    out = np.empty(len(ctrl))
-    for j, nodes in enumerate(ctrl):
-        nodes = np.asarray(nodes, dtype=float).reshape(-1)
-        out[j] = nodes[0] if nodes.size == 1 else float(np.interp(s, np.linspace(0.0, 1.0, nodes.size), nodes))
-    return out
-
-
-def resimulate(arm: Arm, ref: RefinedSolution, q0: np.ndarray, qf: np.ndarray) -> EmtcTerminalError:
-    """Re-simulate the refined piecewise control on ``pinocchio.aba`` with SciPy DOP853 (rtol 1e-11).
-
-    Each phase is integrated separately so the integrator never steps across a switch.
-    """
-    model = arm.model
-    data = model.createData()
-    n = model.nv
-    x = np.concatenate([np.asarray(q0, float), np.zeros(n)])
-    t0 = 0.0
-    for p, dur in enumerate(np.asarray(ref.phase_durations, dtype=float)):
-        if dur <= 0.0:
-            continue
-
-        def rhs(t: float, y: np.ndarray, p: int = p, t0: float = t0, dur: float = dur) -> np.ndarray:
-            tau = _phase_control(ref, p, float(np.clip((t - t0) / dur, 0.0, 1.0)))
-            a = pin.aba(model, data, y[:n], y[n:], tau)
-            return np.concatenate([y[n:], a])
-
-        sol = solve_ivp(rhs, (t0, t0 + dur), x, method="DOP853", rtol=1e-11, atol=1e-12)
-        if not sol.success:
-            raise OcpError(f"re-simulation failed in phase {p}: {sol.message}")
-        x = sol.y[:, -1]
-        t0 += dur
+def resimulate(arm: Arm, ref: RefinedSolution, q0: np.ndarray, qf: np.ndarray,
+               motion: PhaseMotion | None = None) -> EmtcTerminalError:
+    """Terminal error of the refined control re-simulated on ``pinocchio.aba`` (DOP853, rtol 1e-11,
+    phase by phase; see :mod:`ocp.phase_simulation`). ``motion``: an existing re-simulation."""
+    m = motion if motion is not None else simulate_phases(arm.model, ref, q0)
+    n = arm.model.nv
+    x = m.end_state
     return EmtcTerminalError(
         position=float(np.max(np.abs(x[:n] - qf))),
         velocity=float(np.max(np.abs(x[n:]))),
-        integrator="scipy DOP853 rtol=1e-11 on pinocchio.aba",
-        tf=t0,
+        integrator=INTEGRATOR,
+        tf=float(m.bounds[-1]),
     )
 
 
@@ -315,12 +287,14 @@ def solve_emtc(
         switch_times = [[float(t) for t in s] for s in ref.switching_times]
         peak = float(np.max(np.abs(ref.tau) / arm.effort_limit))
         peak_v = float(np.max(np.abs(ref.v) / velocity_limit(arm)))
+        motion: PhaseMotion | None = None
         try:
-            te = resimulate(arm, ref, q0a, qfa)
+            motion = simulate_phases(arm.model, ref, q0a)
+            te = resimulate(arm, ref, q0a, qfa, motion)
         except OcpError as exc:
             logger.warning("emtc: %s", exc)
         pmp = check_pontryagin(arm.model, ref, q0a, arm.effort_limit, q_lower=arm.q_lower, q_upper=arm.q_upper,
-                               v_max=problem.v_max)
+                               v_max=problem.v_max, motion=motion)
     else:
         status = "direct_only"
         switch_times = [[float(a.t_end) for a in arcs[:-1]] for arcs in res.structure]

@@ -39,6 +39,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
 
+from .exceptions import OcpError
+from .phase_simulation import PhaseMotion, simulate_phases
 from .transcription import RefinedSolution
 
 __all__ = ["PontryaginCheck", "check_pontryagin", "DEFAULT_TOLERANCES"]
@@ -122,6 +124,7 @@ def check_pontryagin(
     q_lower: np.ndarray | None = None,
     q_upper: np.ndarray | None = None,
     v_max: np.ndarray | None = None,
+    motion: PhaseMotion | None = None,
     samples_per_phase: int = 40,
     tolerances: dict[str, float] | None = None,
 ) -> PontryaginCheck:
@@ -133,6 +136,8 @@ def check_pontryagin(
         q0: Start configuration, rad or m (rest).
         u_max: Torque bounds, N·m or N.
         q_lower, q_upper: Joint limits; a trajectory within 1e-6 of one makes the check not applicable.
+        motion: The re-simulation of ``refined`` from ``q0`` (:func:`ocp.phase_simulation.simulate_phases`),
+            if already computed.
         v_max: Imposed velocity limits, rad/s or m/s; reaching one (to 1e-6 relative) makes the check
             not applicable.
         samples_per_phase: Sample instants per phase for the H and S conditions.
@@ -170,27 +175,15 @@ def check_pontryagin(
     kinds = refined.phase_kinds
     phases = [p for p in range(len(durations)) if durations[p] > 0.0]
 
-    def tau_of(p: int, t: float) -> np.ndarray:
-        d = durations[p]
-        s = float(np.clip((t - bounds[p]) / d, 0.0, 1.0))
-        out = np.empty(n)
-        for j, nodes in enumerate(refined._phase_controls[p]):  # noqa: SLF001 - phase control law
-            nodes = np.asarray(nodes, dtype=float).reshape(-1)
-            out[j] = nodes[0] if nodes.size == 1 else float(np.interp(s, np.linspace(0.0, 1.0, nodes.size), nodes))
-        return out
+    if motion is None:
+        try:
+            motion = simulate_phases(model, refined, np.asarray(q0, float))
+        except OcpError as exc:
+            return _not_applicable(f"forward {exc}", n)
+    fwd = motion.dense
 
-    # forward: state on each phase (dense output)
-    x = np.concatenate([np.asarray(q0, float), np.zeros(n)])
-    fwd: dict[int, Any] = {}
-    for p in phases:
-        def rhs(t: float, y: np.ndarray, p: int = p) -> np.ndarray:
-            return np.concatenate([y[n:], pin.aba(model, data, y[:n], y[n:], tau_of(p, t))])
-        sol = solve_ivp(rhs, (bounds[p], bounds[p + 1]), x, method="DOP853", rtol=1e-11, atol=1e-12,
-                        dense_output=True)
-        if not sol.success:
-            return _not_applicable(f"forward re-simulation failed in phase {p}: {sol.message}", n)
-        fwd[p] = sol.sol
-        x = sol.y[:, -1]
+    def tau_of(p: int, t: float) -> np.ndarray:
+        return motion.tau(refined, p, t)
 
     # backward: Φ̇ = −Aᵀ Φ, Φ(t_f) = I, per phase from the last one
     eye = np.eye(2 * n)

@@ -34,6 +34,7 @@ from znw_pin.result import json_float as _f
 
 from .emtc import EmtcTerminalError, build_problem, resimulate
 from .exceptions import OcpError
+from .phase_simulation import simulate_phases
 from .pontryagin import PontryaginCheck, check_pontryagin
 from .transcription import Arc, DirectSolution, RefinedSolution, pattern, refine
 
@@ -256,8 +257,10 @@ def seeded_extremal(
                               "solution", float("nan"), [], [], float(tf), sw, float("nan"), printed_err, printed_pats, None, None,
                               candidates, elapsed)
     shift, tf_ref, ref, _ = best
-    te = resimulate(arm, ref, problem.q0, problem.qf)
-    pmp = check_pontryagin(arm.model, ref, problem.q0, problem.u_max, q_lower=arm.q_lower, q_upper=arm.q_upper)
+    motion = simulate_phases(arm.model, ref, problem.q0)
+    te = resimulate(arm, ref, problem.q0, problem.qf, motion)
+    pmp = check_pontryagin(arm.model, ref, problem.q0, problem.u_max, q_lower=arm.q_lower, q_upper=arm.q_upper,
+                           motion=motion)
     ok = max(te.position, te.velocity) < 1e-6
     status = "solved" if ok else "rejected"
     msg = (f"extremal {'/'.join(ref.patterns)} with t_f = {tf_ref:.6f} s, switches within "

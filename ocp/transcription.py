@@ -853,26 +853,30 @@ class RefinedSolution:
     path_violation: float = 0.0
     _phase_controls: list[list[FloatArray]] = field(default_factory=list, repr=False)
 
+    def phase_control(self, p: int, s: float) -> FloatArray:
+        """Control [N*m or N] of phase ``p`` at normalized phase time ``s`` in [0, 1]."""
+        out = np.empty(len(self._phase_controls[p]))
+        for j, nodes in enumerate(self._phase_controls[p]):
+            nodes = np.asarray(nodes, dtype=float).reshape(-1)
+            out[j] = nodes[0] if nodes.size == 1 else float(np.interp(s, np.linspace(0.0, 1.0, nodes.size), nodes))
+        return out
+
     def control(self, t: float) -> FloatArray:
         """Optimal control ``tau(t)`` [N*m or N] of the refined solution (right-continuous)."""
         bounds = np.concatenate([[0.0], np.cumsum(self.phase_durations)])
         p = int(np.clip(np.searchsorted(bounds, t, side="right") - 1, 0, len(self.phase_durations) - 1))
         d = self.phase_durations[p]
-        s = 0.0 if d <= 0 else float(np.clip((t - bounds[p]) / d, 0.0, 1.0))
-        out = np.empty(len(self._phase_controls[p]))
-        for j, nodes in enumerate(self._phase_controls[p]):
-            grid = np.linspace(0.0, 1.0, nodes.shape[0])
-            out[j] = float(np.interp(s, grid, nodes))
-        return out
+        return self.phase_control(p, 0.0 if d <= 0 else float(np.clip((t - bounds[p]) / d, 0.0, 1.0)))
 
 
-def _structure_events(structure: Sequence[Sequence[Arc]], tf: float) -> list[tuple[float, int]]:
-    events: list[tuple[float, int]] = []
+def _structure_events(structure: Sequence[Sequence[Arc]], tf: float) -> list[tuple[float, int, int]]:
+    """Every switch as ``(time [s], joint, index of the arc it ends)``, in time order (ties by joint)."""
+    events: list[tuple[float, int, int]] = []
     for j, arcs in enumerate(structure):
         last = 0.0
-        for arc in arcs[:-1]:
+        for a, arc in enumerate(arcs[:-1]):
             te = float(np.clip(arc.t_end, last, tf))
-            events.append((te, j))
+            events.append((te, j, a))
             last = te
     events.sort(key=lambda e: (e[0], e[1]))
     return events
@@ -1364,14 +1368,7 @@ def _swap_collapsed_switches(
     times are exchanged around their midpoint.  Returns ``None`` when no collapsed interior
     phase separates two different joints.
     """
-    events: list[tuple[float, int, int]] = []  # (time, joint, arc index whose end it is)
-    for j, arcs in enumerate(structure):
-        last = 0.0
-        for a, arc in enumerate(arcs[:-1]):
-            te = float(np.clip(arc.t_end, last, tf))
-            events.append((te, j, a))
-            last = te
-    events.sort(key=lambda e: (e[0], e[1]))
+    events = _structure_events(structure, tf)
     new = [list(arcs) for arcs in structure]
     used: set[int] = set()
     changed = False

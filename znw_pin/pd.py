@@ -60,7 +60,7 @@ from scipy.optimize import brentq
 
 from .arm import Arm
 from .exceptions import ConfigurationError
-from .result import TerminalError, Trajectory, json_float
+from .result import TerminalError, Trajectory, json_float, jsonable
 from .solver import estimate_motion_time
 
 __all__ = [
@@ -258,7 +258,7 @@ class PdResult:
             "saturation_events": [e.to_dict(self.joint_names) for e in self.saturation_events[:20]],
             "t_end": json_float(self.t_end),
             "solve_time_s": self.solve_time_s,
-            "details": _jsonable(self.details),
+            "details": jsonable(self.details),
         }
 
 
@@ -860,19 +860,3 @@ def simulate_pd(
         _segments=segments,
         _grid=(tg, yg) if tg is not None and yg is not None else None,
     )
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return [_jsonable(v) for v in obj.tolist()]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return json_float(obj)
-    return obj

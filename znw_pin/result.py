@@ -10,7 +10,7 @@ import numpy as np
 
 from .work import LinkWork
 
-__all__ = ["TerminalError", "Trajectory", "ZnwResult", "json_float"]
+__all__ = ["TerminalError", "Trajectory", "ZnwResult", "json_float", "jsonable"]
 
 
 @dataclass(frozen=True)
@@ -121,7 +121,7 @@ class ZnwResult:
             "peak_torque_ratio": _f(self.peak_torque_ratio),
             "solve_time_s": self.solve_time_s,
             "n_rollouts": self.n_rollouts,
-            "details": _jsonable(self.details),
+            "details": jsonable(self.details),
         }
 
 
@@ -137,15 +137,18 @@ def json_float(x: Any) -> float | None:
 _f = json_float
 
 
-def _jsonable(obj: Any) -> Any:
+def jsonable(obj: Any) -> Any:
+    """Nested dicts/lists/tuples/arrays of numbers as JSON-ready Python values (nan/inf -> None)."""
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
+        return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return [_jsonable(v) for v in obj.tolist()]
+        return [jsonable(v) for v in obj.tolist()]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
     if isinstance(obj, (float, np.floating)):
         return _f(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
     return obj
