@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from znw_pin.result import json_float as _f
-from znw_pin import Arm, solve_znw
+from znw_pin import Arm, ZnwResult, solve_znw
 
 from .casadi_dynamics import forward_dynamics
 from .exceptions import OcpError
@@ -221,6 +221,7 @@ def solve_emtc(
     ipopt_options: dict[str, Any] | None = None,
     refine_options: dict[str, Any] | None = None,
     velocity_limits: bool = False,
+    znw_result: ZnwResult | None = None,
 ) -> EmtcResult:
     """Exact minimum-time rest-to-rest motion ``q0 -> qf`` of ``arm`` under ``|tau_i| <= effort_limit_i``.
 
@@ -240,6 +241,8 @@ def solve_emtc(
         refine_options: Keyword arguments of :func:`ocp.transcription.refine`, e.g.
             ``{"substeps_per_phase": 40}`` or ``{"ipopt_options": {"hessian_approximation":
             "limited-memory"}}``.
+        znw_result: An existing ZNW solution of the same motion (with trajectory) to warm-start
+            from instead of solving ZNW again.
         velocity_limits: Impose the URDF velocity limits (see :func:`build_problem`). Either way
             :attr:`EmtcResult.peak_velocity_ratio` reports max |q̇|/limit.
 
@@ -257,7 +260,7 @@ def solve_emtc(
     znw_tf = float("nan")
     if znw_warm_start:
         try:
-            zr = solve_znw(arm, q0a, qfa, trajectory=True)
+            zr = znw_result if znw_result is not None else solve_znw(arm, q0a, qfa, trajectory=True)
             znw_tf = float(zr.tf) if zr.found else float("nan")
             if zr.found and zr.trajectory is not None:
                 g = _znw_guess(zr.trajectory, zr.tf)

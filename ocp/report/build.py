@@ -77,7 +77,7 @@ def _summary(studies: list[CaseStudy]) -> Table:
         ])
     return Table(
         header=["case", "ZNW t_f [s] thesis / ours", "EMTC t_f [s] thesis / our best", "thesis-seeded extremal t_f [s]",
-                "error % thesis / ours", "ZNW solve [s]", "OCP solve [s] (incl. ZNW warm start)", "verification (ZNW / EMTC re-sim, Pontryagin)"],
+                "error % thesis / ours", "ZNW solve [s]", "OCP solve [s] (warm-started from that ZNW)", "verification (ZNW / EMTC re-sim, Pontryagin)"],
         rows=rows, align=["l", "r", "r", "r", "r", "r", "r", "l"])
 
 

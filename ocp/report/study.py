@@ -137,7 +137,7 @@ def study_case(case: ThesisCase, options: StudyOptions | None = None) -> CaseStu
     t0 = time.perf_counter()
 
     # --- ZNW ---------------------------------------------------------------------------------
-    z = solve_znw(arm, case.q0, case.qf, samples=300)
+    z = solve_znw(arm, case.q0, case.qf)  # also the EMTC warm start (same sampling as solve_emtc's own)
     band = band_entry_time(arm, case.q0, case.qf, z.switch_position, 1e-4) if z.found else float("nan")
     th_z = case.znw
     printed_sw = np.asarray(th_z.get("switch_position", [math.nan] * arm.n), dtype=float)
@@ -166,7 +166,7 @@ def study_case(case: ThesisCase, options: StudyOptions | None = None) -> CaseStu
     znw_time = time.perf_counter() - t0
 
     # --- EMTC ----------------------------------------------------------------------------------
-    e = solve_emtc(arm, case.q0, case.qf, nodes=opt.nodes, starts=opt.starts, seed=opt.seed)
+    e = solve_emtc(arm, case.q0, case.qf, nodes=opt.nodes, starts=opt.starts, seed=opt.seed, znw_result=z)
     th_e = case.emtc
     seeded: SeededExtremal | None = None
     if th_e.get("switch_times") and math.isfinite(_nan(th_e.get("tf"))):
