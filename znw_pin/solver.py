@@ -290,6 +290,7 @@ def solve_znw(
         solve_time_s=elapsed,
         n_rollouts=counter["n"],
         details=details,
+        units=tuple(arm.units()),
     )
 
 
