@@ -8,7 +8,7 @@ import sys
 import tempfile
 import time
 
-from ocp.report import build_report
+from znw_app.report import build_report
 
 ids = sys.argv[1:] or None
 times, results = {}, {}

@@ -28,41 +28,54 @@ from typing import Any
 
 import numpy as np
 
-from znw_pin.result import json_float as _f
-from znw_pin import Arm, ZnwResult, solve_znw
+from znw_pin import Arm, ZnwResult, holding_torque, solve_znw
+from znw_pin.exceptions import ConfigurationError
+from znw_pin.result import StrEnum, TerminalError, joint_record, result_envelope
 
-from .casadi_dynamics import forward_dynamics
+from znw_pin.casadi_dynamics import forward_dynamics
 from .exceptions import OcpError
 from .phase_simulation import INTEGRATOR, PhaseMotion, simulate_phases
 from .pontryagin import PontryaginCheck, check_pontryagin
 from .transcription import Guess, RefinedSolution, TimeOptimalProblem, default_guess, solve
 
-__all__ = ["EmtcResult", "EmtcTerminalError", "build_problem", "solve_emtc", "resimulate", "velocity_limit"]
+__all__ = ["EmtcResult", "EmtcStatus", "LocalOptimum", "build_problem", "solve_emtc", "resimulate", "velocity_limit",
+           "VERIFY_POSITION_TOL", "VERIFY_VELOCITY_TOL"]
 
-logger = logging.getLogger("ocp")
-logger.addHandler(logging.NullHandler())
+logger = logging.getLogger(__name__)
+
+#: A refined optimum is verified when its independent re-simulation ends within these of rest at the
+#: target: rad or m, and rad/s or m/s.
+VERIFY_POSITION_TOL = 1e-6
+VERIFY_VELOCITY_TOL = 1e-6
+
+
+class EmtcStatus(StrEnum):
+    """Status of :func:`solve_emtc`.
+
+    * ``solved``: switching times refined to an exact bang-bang(-singular) extremal, re-simulated
+      independently to rest at the target (``found`` is True).
+    * ``direct_only``: only the mesh-limited direct value is available (the refinement does not
+      handle the structure, e.g. velocity-constrained arcs); not verified, ``found`` is False.
+    * ``not_converged``: no direct solve converged.
+    * ``resimulation_failed``: the refined control, re-simulated independently, misses the target.
+    """
+
+    SOLVED = "solved"
+    DIRECT_ONLY = "direct_only"
+    NOT_CONVERGED = "not_converged"
+    RESIMULATION_FAILED = "resimulation_failed"
 
 
 @dataclass(frozen=True)
-class EmtcTerminalError:
-    """End-state error of the independent re-simulation.
+class LocalOptimum:
+    """One distinct direct optimum of the multi-start: its final time (s) and per-joint patterns."""
 
-    Attributes:
-        position: max_i |q_i(t_f) − qf_i|, rad or m.
-        velocity: max_i |q̇_i(t_f)|, rad/s or m/s.
-        integrator: Integrator used (``"scipy DOP853 rtol=1e-11 on pinocchio.aba"``).
-        tf: Final time of the simulation, s.
-    """
-
-    position: float
-    velocity: float
-    integrator: str
     tf: float
+    patterns: tuple[str, ...]
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict (nan/inf -> None)."""
-        return {"position": _f(self.position), "velocity": _f(self.velocity), "integrator": self.integrator,
-                "tf": _f(self.tf)}
+        """JSON-ready dict."""
+        return {"tf": self.tf if math.isfinite(self.tf) else None, "patterns": list(self.patterns)}
 
 
 @dataclass
@@ -70,67 +83,93 @@ class EmtcResult:
     """Outcome of :func:`solve_emtc`.
 
     Attributes:
-        status: ``"solved"`` (refined, exact), ``"direct_only"`` (mesh-limited direct value)
-            or ``"not_converged"``.
-        found: True when a converged solution exists.
-        tf: Minimum time, s (nan when not found).
+        status: An :class:`EmtcStatus`.
+        found: True when the answer is verified: refined (exact) and re-simulated independently to
+            rest at the target (within :data:`VERIFY_POSITION_TOL`, :data:`VERIFY_VELOCITY_TOL`).
+        message: Why (empty when there is nothing to add).
+        arm: Arm name.
+        tf: Minimum time, s (nan when no direct solve converged).
         joint_names: Names of the moving joints.
+        q0, qf: Start and target configurations, rad or m.
+        effort_limit: Torque/force bounds, N·m or N.
         switch_times: Per joint, the switching instants, s.
         patterns: Per joint, the arc pattern (e.g. ``"+-"``, ``"-+-"``; ``s`` = unsaturated).
-        local_optima: Distinct direct optima ``{"tf": s, "patterns": [...]}``, sorted by tf.
+        local_optima: Distinct direct optima, sorted by tf.
         terminal_error: Re-simulation error of the refined control (None if not refined).
         peak_torque_ratio: max_i max_t |tau_i| / effort_limit_i of the solution.
         peak_velocity_ratio: max_i max_t |q̇_i| / URDF velocity limit_i (nan if not refined; 0 where
             the URDF gives none). Above 1, the motion is faster than the URDF allows (see
             ``velocity_limits``).
+        velocity_limits: Whether the URDF velocity limits were imposed.
         pmp_ok: Verdict of the Pontryagin check (None when not applicable, e.g. not refined or a
             joint limit active).
         pmp: The Pontryagin check with costates and switching functions (None if not refined).
         solve_time_s: Wall time of the whole solve (including the ZNW warm start), s.
         znw_tf: ZNW t_f of the warm start, s (nan if ZNW found no solution).
+        units: Position unit per joint ("rad" or "m").
         refined: The refined solution (not serialized).
     """
 
-    status: str
+    status: EmtcStatus
     found: bool
     tf: float
     joint_names: tuple[str, ...]
     switch_times: list[list[float]]
     patterns: list[str]
-    local_optima: list[dict[str, Any]]
-    terminal_error: EmtcTerminalError | None
+    local_optima: list[LocalOptimum]
+    terminal_error: TerminalError | None
     peak_torque_ratio: float
     peak_velocity_ratio: float
     pmp_ok: bool | None
     solve_time_s: float
     znw_tf: float
+    message: str = ""
+    arm: str = ""
+    q0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    qf: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    effort_limit: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    units: tuple[str, ...] = ()
+    velocity_limits: bool = False
     refined: RefinedSolution | None = field(default=None, repr=False)
     pmp: PontryaginCheck | None = field(default=None, repr=False)
+    method: str = "emtc"
+
+    def switch_positions(self) -> list[list[float]] | None:
+        """Per joint, its positions at its switching instants, rad or m (None when not refined)."""
+        if self.refined is None:
+            return None
+        t = np.asarray(self.refined.t, dtype=float)
+        q = np.asarray(self.refined.q, dtype=float)
+        return [[float(np.interp(ts, t, q[:, i])) for ts in sw] for i, sw in enumerate(self.switch_times)]
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict: keys status, tf, joints, terminal_error, pmp_ok, pmp, local_optima,
-        local_optima_patterns, peak_torque_ratio, znw_tf, solve_time_s."""
-        joints = {
-            name: {
-                "switch_times": [_f(t) for t in (self.switch_times[i] if i < len(self.switch_times) else [])],
-                "pattern": self.patterns[i] if i < len(self.patterns) else None,
-            }
-            for i, name in enumerate(self.joint_names)
-        }
-        return {
-            "status": self.status,
-            "tf": _f(self.tf),
-            "joints": joints,
-            "terminal_error": self.terminal_error.to_dict() if self.terminal_error else None,
-            "pmp_ok": self.pmp_ok,
-            "pmp": self.pmp.to_dict() if self.pmp is not None else None,
-            "local_optima": [_f(o["tf"]) for o in self.local_optima],
-            "local_optima_patterns": [list(o["patterns"]) for o in self.local_optima],
-            "peak_torque_ratio": _f(self.peak_torque_ratio),
-            "peak_velocity_ratio": _f(self.peak_velocity_ratio),
-            "znw_tf": _f(self.znw_tf),
-            "solve_time_s": self.solve_time_s,
-        }
+        """JSON-ready dict in the common result shape (:func:`znw_pin.result.result_envelope`); the
+        EMTC-specific fields (``pmp_ok``, ``pmp``, ``local_optima``, ``peak_velocity_ratio``,
+        ``znw_tf``, ``velocity_limits``) are nested under ``"emtc"``."""
+        sw_pos = self.switch_positions()
+        joints = []
+        for i, name in enumerate(self.joint_names):
+            joints.append(joint_record(
+                name, self.units[i] if self.units else None,
+                self.q0[i] if i < self.q0.size else math.nan, self.qf[i] if i < self.qf.size else math.nan,
+                self.effort_limit[i] if i < self.effort_limit.size else math.nan,
+                switch_times=self.switch_times[i] if i < len(self.switch_times) else [],
+                switch_positions=sw_pos[i] if sw_pos is not None else None,
+                pattern=self.patterns[i] if i < len(self.patterns) else None,
+            ))
+        return result_envelope(
+            method=self.method, arm=self.arm, status=self.status, found=self.found, message=self.message,
+            tf=self.tf, solve_time_s=self.solve_time_s, terminal_error=self.terminal_error,
+            peak_torque_ratio=self.peak_torque_ratio, joints=joints,
+            specific={"emtc": {
+                "pmp_ok": self.pmp_ok,
+                "pmp": self.pmp.to_dict() if self.pmp is not None else None,
+                "local_optima": [o.to_dict() for o in self.local_optima],
+                "peak_velocity_ratio": self.peak_velocity_ratio,
+                "velocity_limits": self.velocity_limits,
+                "znw_tf": self.znw_tf,
+            }},
+        )
 
 
 def _znw_guess(traj: Any, tf: float) -> Guess | None:
@@ -163,18 +202,13 @@ def _perturbed_guess(problem: TimeOptimalProblem, nodes: int, rng: np.random.Gen
 
 
 def resimulate(arm: Arm, ref: RefinedSolution, q0: np.ndarray, qf: np.ndarray,
-               motion: PhaseMotion | None = None) -> EmtcTerminalError:
+               motion: PhaseMotion | None = None) -> TerminalError:
     """Terminal error of the refined control re-simulated on ``pinocchio.aba`` (DOP853, rtol 1e-11,
     phase by phase; see :mod:`ocp.phase_simulation`). ``motion``: an existing re-simulation."""
     m = motion if motion is not None else simulate_phases(arm.model, ref, q0)
     n = arm.model.nv
     x = m.end_state
-    return EmtcTerminalError(
-        position=float(np.max(np.abs(x[:n] - qf))),
-        velocity=float(np.max(np.abs(x[n:]))),
-        integrator=INTEGRATOR,
-        tf=float(m.bounds[-1]),
-    )
+    return TerminalError.from_state(x[:n], x[n:], qf, INTEGRATOR, float(m.bounds[-1]))
 
 
 def velocity_limit(arm: Arm) -> np.ndarray:
@@ -254,8 +288,14 @@ def solve_emtc(
         raise OcpError(f"nodes: need at least 4 mesh intervals, got {nodes}")
     if int(starts) < 1:
         raise OcpError(f"starts: need at least 1, got {starts}")
-    problem = build_problem(arm, q0, qf, velocity_limits=velocity_limits)
-    q0a, qfa = problem.q0, problem.qf
+    q0a = arm.as_configuration(q0, "q0")
+    qfa = np.zeros(arm.n) if qf is None else arm.as_configuration(qf, "qf")
+    common = dict(joint_names=tuple(arm.joint_names), arm=arm.name, q0=q0a, qf=qfa,
+                  effort_limit=np.asarray(arm.effort_limit, dtype=float).copy(), units=tuple(arm.units()),
+                  velocity_limits=bool(velocity_limits))
+    if np.all(qfa == q0a):
+        return _at_rest(arm, q0a, common, time.perf_counter() - t_start)
+    problem = build_problem(arm, q0a, qfa, velocity_limits=velocity_limits)
     guesses: list[Guess | None] = []
     znw_tf = float("nan")
     if znw_warm_start:
@@ -276,17 +316,19 @@ def solve_emtc(
 
     res = solve(problem, int(nodes), guesses, refine=refine, ipopt_options=ipopt_options,
                 refine_options=refine_options)
-    optima = [{"tf": float(o.tf), "patterns": list(o.patterns)} for o in res.local_optima]
-    te: EmtcTerminalError | None = None
+    optima = [LocalOptimum(float(o.tf), tuple(o.patterns)) for o in res.local_optima]
+    te: TerminalError | None = None
     pmp: PontryaginCheck | None = None
     peak_v = float("nan")
     ref = res.refined
+    message = ""
     if not res.found:
-        status = "not_converged"
+        status = EmtcStatus.NOT_CONVERGED
+        message = f"no direct solve converged ({len(guesses)} starts, {int(nodes)} intervals)"
         switch_times: list[list[float]] = []
         peak = float("nan")
     elif ref is not None and res.exact:
-        status = "solved"
+        status = EmtcStatus.SOLVED
         switch_times = [[float(t) for t in s] for s in ref.switching_times]
         peak = float(np.max(np.abs(ref.tau) / arm.effort_limit))
         peak_v = float(np.max(np.abs(ref.v) / velocity_limit(arm)))
@@ -296,10 +338,19 @@ def solve_emtc(
             te = resimulate(arm, ref, q0a, qfa, motion)
         except OcpError as exc:
             logger.warning("emtc: %s", exc)
+            status, message = EmtcStatus.RESIMULATION_FAILED, f"independent re-simulation failed: {exc}"
+        if te is not None and not (te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL):
+            status = EmtcStatus.RESIMULATION_FAILED
+            message = (f"independent re-simulation ends {te.position:.2e} from the target at {te.velocity:.2e} "
+                       f"velocity (tolerances {VERIFY_POSITION_TOL:g}, {VERIFY_VELOCITY_TOL:g})")
         pmp = check_pontryagin(arm.model, ref, q0a, arm.effort_limit, q_lower=arm.q_lower, q_upper=arm.q_upper,
                                v_max=problem.v_max, motion=motion)
+        if status == EmtcStatus.SOLVED and pmp.passed is False:
+            message = f"refined extremal fails the Pontryagin check: {pmp.message}"
     else:
-        status = "direct_only"
+        status = EmtcStatus.DIRECT_ONLY
+        message = ("mesh-limited direct value only: the switching-time refinement does not handle this "
+                   "structure" + (" (velocity-constrained arcs)" if problem.v_max is not None else ""))
         switch_times = [[float(a.t_end) for a in arcs[:-1]] for arcs in res.structure]
         peak = float(np.max(np.abs(res.direct.tau) / arm.effort_limit)) if res.direct is not None else float("nan")
     elapsed = time.perf_counter() - t_start
@@ -307,9 +358,9 @@ def solve_emtc(
                 len(optima), elapsed)
     return EmtcResult(
         status=status,
-        found=bool(res.found),
+        found=status == EmtcStatus.SOLVED,
+        message=message,
         tf=float(res.tf),
-        joint_names=tuple(arm.joint_names),
         switch_times=switch_times,
         patterns=list(res.patterns),
         local_optima=optima,
@@ -321,4 +372,23 @@ def solve_emtc(
         znw_tf=znw_tf,
         refined=ref,
         pmp=pmp,
+        **common,
     )
+
+
+def _at_rest(arm: Arm, q0: np.ndarray, common: dict[str, Any], elapsed: float) -> EmtcResult:
+    """q0 = qf: the minimum time is zero, solved, with the holding torque's peak ratio."""
+    n = arm.n
+    tau = holding_torque(arm.model, arm.new_data(), q0, np.zeros(n), np.ones(n, dtype=bool), np.zeros(n))
+    ratio = np.abs(tau) / arm.effort_limit
+    if np.any(ratio >= 1.0):
+        j = int(np.argmax(ratio))
+        raise ConfigurationError(
+            f"q0: joint {arm.joint_names[j]} needs {abs(tau[j]):.4g} {arm.effort_units()[j]} just to hold still "
+            f"against gravity, at or above its bound {arm.effort_limit[j]:.4g} (raise --effort or change the "
+            "configuration)")
+    te = TerminalError.from_state(q0, np.zeros(n), q0, "none (at rest at the target)", 0.0)
+    return EmtcResult(status=EmtcStatus.SOLVED, found=True, message="q0 = qf: at rest at the target, t_f = 0",
+                      tf=0.0, switch_times=[[] for _ in range(n)], patterns=["" for _ in range(n)], local_optima=[],
+                      terminal_error=te, peak_torque_ratio=float(np.max(np.abs(tau) / arm.effort_limit)),
+                      peak_velocity_ratio=0.0, pmp_ok=None, solve_time_s=elapsed, znw_tf=0.0, **common)

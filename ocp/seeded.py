@@ -30,18 +30,17 @@ import pinocchio as pin
 from scipy.integrate import solve_ivp
 
 from znw_pin import Arm
-from znw_pin.result import json_float as _f
+from znw_pin.result import StrEnum, TerminalError, joint_record, result_envelope
 
-from .emtc import EmtcTerminalError, build_problem, resimulate
+from .emtc import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, build_problem, resimulate
 from .exceptions import OcpError
 from .phase_simulation import simulate_phases
 from .pontryagin import PontryaginCheck, check_pontryagin
 from .transcription import Arc, DirectSolution, RefinedSolution, pattern, refine
 
-__all__ = ["SeededExtremal", "seeded_extremal", "bang_bang_structure", "simulate_bang_bang"]
+__all__ = ["SeededExtremal", "SeededStatus", "seeded_extremal", "bang_bang_structure", "simulate_bang_bang"]
 
 logger = logging.getLogger("ocp")
-logger.addHandler(logging.NullHandler())
 
 
 @dataclass
@@ -82,32 +81,61 @@ class SeededExtremal:
     max_switch_shift: float
     printed_terminal_error: dict[str, float]
     printed_patterns: list[str]
-    terminal_error: EmtcTerminalError | None
+    terminal_error: TerminalError | None
     pmp: PontryaginCheck | None
     candidates: list[dict[str, Any]]
     solve_time_s: float
     refined: RefinedSolution | None = field(default=None, repr=False)
+    arm: str = ""
+    joint_names: tuple[str, ...] = ()
+    q0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    qf: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    effort_limit: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    units: tuple[str, ...] = ()
+    peak_torque_ratio: float = float("nan")
+    method: str = "seeded"
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict (nan -> None)."""
-        return {
-            "found": self.found,
-            "status": self.status,
-            "message": self.message,
-            "tf": _f(self.tf),
-            "patterns": list(self.patterns),
-            "switch_times": [[_f(t) for t in s] for s in self.switch_times],
-            "printed_tf": _f(self.printed_tf),
-            "printed_switch_times": [[_f(t) for t in s] for s in self.printed_switch_times],
-            "max_switch_shift": _f(self.max_switch_shift),
-            "printed_terminal_error": {k: _f(v) for k, v in self.printed_terminal_error.items()},
-            "printed_patterns": list(self.printed_patterns),
-            "terminal_error": self.terminal_error.to_dict() if self.terminal_error else None,
-            "pmp_ok": self.pmp.passed if self.pmp is not None else None,
-            "pmp": self.pmp.to_dict() if self.pmp is not None else None,
-            "candidates": [{k: (_f(v) if isinstance(v, float) else v) for k, v in c.items()} for c in self.candidates],
-            "solve_time_s": self.solve_time_s,
-        }
+        """JSON-ready dict in the common result shape (:func:`znw_pin.result.result_envelope`); the
+        seed's printed data, the Pontryagin check and the tried sign choices are nested under
+        ``"seeded"``, the printed switching instants also per joint (``printed_switch_times``)."""
+        joints = []
+        for i, name in enumerate(self.joint_names):
+            joints.append(joint_record(
+                name, self.units[i] if self.units else None, self.q0[i], self.qf[i], self.effort_limit[i],
+                switch_times=self.switch_times[i] if i < len(self.switch_times) else [],
+                switch_positions=None,
+                pattern=self.patterns[i] if i < len(self.patterns) else None,
+                printed_switch_times=self.printed_switch_times[i] if i < len(self.printed_switch_times) else [],
+                printed_pattern=self.printed_patterns[i] if i < len(self.printed_patterns) else None,
+            ))
+        return result_envelope(
+            method=self.method, arm=self.arm, status=self.status, found=self.found, message=self.message,
+            tf=self.tf, solve_time_s=self.solve_time_s, terminal_error=self.terminal_error,
+            peak_torque_ratio=self.peak_torque_ratio, joints=joints,
+            specific={"seeded": {
+                "printed_tf": self.printed_tf,
+                "max_switch_shift": self.max_switch_shift,
+                "printed_terminal_error": dict(self.printed_terminal_error),
+                "pmp_ok": self.pmp.passed if self.pmp is not None else None,
+                "pmp": self.pmp.to_dict() if self.pmp is not None else None,
+                "candidates": list(self.candidates),
+            }},
+        )
+
+
+class SeededStatus(StrEnum):
+    """Status of :func:`seeded_extremal`.
+
+    * ``solved``: a sign choice of the printed structure refined to an extremal that re-simulates
+      to rest at the target (``found``).
+    * ``rejected``: it refined, but the independent re-simulation misses the target.
+    * ``not_converged``: no sign choice refined to a solution.
+    """
+
+    SOLVED = "solved"
+    REJECTED = "rejected"
+    NOT_CONVERGED = "not_converged"
 
 
 def bang_bang_structure(switch_times: Sequence[Sequence[float]], first_signs: Sequence[str], tf: float) -> list[list[Arc]]:
@@ -252,17 +280,19 @@ def seeded_extremal(
             break
 
     elapsed = time.perf_counter() - t_start
+    common = dict(arm=arm.name, joint_names=tuple(arm.joint_names), q0=problem.q0, qf=problem.qf,
+                  effort_limit=np.asarray(arm.effort_limit, dtype=float).copy(), units=tuple(arm.units()))
     if best is None:
-        return SeededExtremal(False, "not_converged", "no sign choice of the printed switching structure refined to a "
-                              "solution", float("nan"), [], [], float(tf), sw, float("nan"), printed_err, printed_pats, None, None,
-                              candidates, elapsed)
+        return SeededExtremal(False, SeededStatus.NOT_CONVERGED, "no sign choice of the printed switching structure "
+                              "refined to a solution", float("nan"), [], [], float(tf), sw, float("nan"), printed_err,
+                              printed_pats, None, None, candidates, elapsed, **common)
     shift, tf_ref, ref, _ = best
     motion = simulate_phases(arm.model, ref, problem.q0)
     te = resimulate(arm, ref, problem.q0, problem.qf, motion)
     pmp = check_pontryagin(arm.model, ref, problem.q0, problem.u_max, q_lower=arm.q_lower, q_upper=arm.q_upper,
                            motion=motion)
-    ok = max(te.position, te.velocity) < 1e-6
-    status = "solved" if ok else "rejected"
+    ok = te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL
+    status = SeededStatus.SOLVED if ok else SeededStatus.REJECTED
     msg = (f"extremal {'/'.join(ref.patterns)} with t_f = {tf_ref:.6f} s, switches within "
            f"{shift:.2g} s of the printed ones" if math.isfinite(shift) else
            f"extremal {'/'.join(ref.patterns)} with t_f = {tf_ref:.6f} s (an arc of the printed structure collapsed)")
@@ -271,4 +301,5 @@ def seeded_extremal(
     elapsed = time.perf_counter() - t_start
     logger.info("seeded extremal: %s (%.2f s)", msg, elapsed)
     return SeededExtremal(ok, status, msg, tf_ref, list(ref.patterns), [list(map(float, s)) for s in ref.switching_times],
-                          float(tf), sw, shift, printed_err, printed_pats, te, pmp, candidates, elapsed, refined=ref)
+                          float(tf), sw, shift, printed_err, printed_pats, te, pmp, candidates, elapsed, refined=ref,
+                          peak_torque_ratio=float(np.max(np.abs(ref.tau) / arm.effort_limit)), **common)

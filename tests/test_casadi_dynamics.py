@@ -1,4 +1,4 @@
-"""Native CasADi ABA/RNEA (ocp.casadi_dynamics) against pin.aba / pin.rnea."""
+"""Native CasADi ABA/RNEA (znw_pin.casadi_dynamics) against pin.aba / pin.rnea."""
 
 from __future__ import annotations
 
@@ -16,14 +16,14 @@ REPO = Path(__file__).resolve().parents[1]
 if importlib.util.find_spec("ocp") is None:  # repo not installed: run from the checkout
     sys.path.insert(0, str(REPO))
 
-from ocp.casadi_dynamics import (  # noqa: E402
+from znw_pin.casadi_dynamics import (  # noqa: E402
     SUPPORTED_JOINT_TYPES,
     check_supported,
     forward_dynamics,
     inverse_dynamics,
     pinocchio_casadi_available,
 )
-from ocp.exceptions import OcpError, UnsupportedJointError  # noqa: E402
+from znw_pin.exceptions import UnsupportedJointError, ZnwError as OcpError  # noqa: E402
 
 RTOL = 1e-10
 ATOL = 1e-12  # absolute floor for (near-)zero reference vectors

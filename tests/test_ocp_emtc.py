@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+import pinocchio as pin
 import pytest
 
 from ocp.emtc import solve_emtc
 from znw_pin import load_arm, solve_znw
-from ocp.cli import main
+from znw_app.cli import main
 
 
 def test_one_link_horizontal_bang_bang() -> None:
@@ -19,9 +21,23 @@ def test_one_link_horizontal_bang_bang() -> None:
     assert r.patterns == ["-+"]
     assert r.pmp_ok is True
     d = r.to_dict()
-    assert {"status", "tf", "joints", "terminal_error", "pmp_ok", "local_optima", "solve_time_s"} <= set(d)
-    assert d["pmp"]["passed"] is True
+    assert d["joints"][0]["switch_times"] == [pytest.approx(1.0, rel=1e-6)]
+    # the switching position of the refined control: halfway, at rest-to-rest symmetry
+    assert d["joints"][0]["switch_positions"] == [pytest.approx(0.5, abs=1e-6)]
+    assert d["emtc"]["pmp_ok"] is True and d["emtc"]["pmp"]["passed"] is True
     json.dumps(d)
+
+
+def test_q0_equal_qf_is_solved_with_zero_time() -> None:
+    arm = load_arm("one_link_vertical", gravity=9.8)
+    r = solve_emtc(arm, [0.3], [0.3])
+    z = solve_znw(arm, [0.3], [0.3])
+    assert r.found and r.status == "solved" and r.tf == 0.0
+    assert z.found and z.tf == 0.0
+    # holding still against gravity takes the generalized gravity torque
+    g = pin.computeGeneralizedGravity(arm.model, arm.new_data(), np.array([0.3]))
+    assert r.peak_torque_ratio == pytest.approx(abs(g[0]) / arm.effort_limit[0], rel=1e-12)
+    assert 0.0 < r.peak_torque_ratio < 1.0
 
 
 def test_one_link_vertical_equals_znw() -> None:
@@ -65,7 +81,8 @@ def test_cli_ocp_seeded_with_printed_switch_times(capsys: pytest.CaptureFixture[
     out = json.loads(capsys.readouterr().out)
     assert out["seeded"]["status"] == "solved"
     assert out["seeded"]["tf"] == pytest.approx(2.0, rel=1e-8)
-    assert out["seeded"]["switch_times"] == [[pytest.approx(1.0, rel=1e-8)]]
+    assert [j["switch_times"] for j in out["seeded"]["joints"]] == [[pytest.approx(1.0, rel=1e-8)]]
+    assert out["seeded"]["seeded"]["printed_tf"] == pytest.approx(1.9)
     assert main(["ocp", "one_link_horizontal", "--q0", "1", "--switch-times", "0.9"]) == 2
     assert "--switch-tf" in capsys.readouterr().err
 

@@ -15,8 +15,10 @@ from pathlib import Path
 
 import pytest
 
-from ocp.cli import main
-from ocp.report import build_report
+from znw_app.cli import main
+from znw_app.report import build_report
+from znw_app.report.build import RESULTS_SCHEMA
+from znw_pin.result import SCHEMA_VERSION
 from znw_pin.cases import load_cases
 
 COMMITTED = Path(__file__).resolve().parents[1] / "reports" / "thesis" / "results.json"
@@ -54,6 +56,17 @@ def test_every_case_is_in_both(rebuilt: dict, committed: dict) -> None:
     assert [c["id"] for c in committed["cases"]] == ids
 
 
+def _per_joint(result: dict, key: str) -> list:
+    return [j[key] for j in result["joints"]]
+
+
+def test_committed_report_has_the_current_schema(committed: dict) -> None:
+    assert committed["schema"] == RESULTS_SCHEMA
+    for c in committed["cases"]:
+        assert c["znw"]["ours"]["schema_version"] == SCHEMA_VERSION
+        assert c["emtc"]["best"]["schema_version"] == SCHEMA_VERSION
+
+
 def test_numbers_do_not_drift(rebuilt: dict, committed: dict) -> None:
     old = {c["id"]: c for c in committed["cases"]}
     for new in rebuilt["cases"]:
@@ -61,19 +74,21 @@ def test_numbers_do_not_drift(rebuilt: dict, committed: dict) -> None:
         cid = new["id"]
         zn, zo = new["znw"]["ours"], ref["znw"]["ours"]
         assert _close(zn["tf"], zo["tf"], rel=TF_REL), (cid, "ZNW tf", zn["tf"], zo["tf"])
-        for jn, jo in zip(zn["joints"], zo["joints"]):
-            for key in ("switch_position", "switch_time", "arrival_time"):
-                assert _close(jn[key], jo[key], abs_=TIME_ABS), (cid, key, jn[key], jo[key])
+        for jn, jo in zip(zn["joints"], zo["joints"], strict=True):
+            for key in ("switch_positions", "switch_times"):
+                assert len(jn[key]) == len(jo[key]), (cid, key)
+                assert all(_close(a, b, abs_=TIME_ABS) for a, b in zip(jn[key], jo[key], strict=True)), (cid, key)
+            assert _close(jn["arrival_time"], jo["arrival_time"], abs_=TIME_ABS), (cid, "arrival_time")
         en, eo = new["emtc"], ref["emtc"]
         assert _close(en["best"]["tf"], eo["best"]["tf"], rel=TF_REL), (cid, "EMTC tf", en["best"]["tf"], eo["best"]["tf"])
-        assert en["best_patterns"] == eo["best_patterns"], cid
-        for sn, so in zip(en["best_switch_times"], eo["best_switch_times"]):
-            assert all(_close(a, b, abs_=1e-5) for a, b in zip(sn, so)), (cid, sn, so)
+        assert _per_joint(en["best"], "pattern") == _per_joint(eo["best"], "pattern"), cid
+        for sn, so in zip(_per_joint(en["best"], "switch_times"), _per_joint(eo["best"], "switch_times"), strict=True):
+            assert len(sn) == len(so) and all(_close(a, b, abs_=1e-5) for a, b in zip(sn, so, strict=True)), (cid, sn, so)
         if eo["seeded"] is not None:
             assert _close(en["seeded"]["tf"], eo["seeded"]["tf"], rel=TF_REL), (cid, "seeded tf")
-            assert en["seeded"]["patterns"] == eo["seeded"]["patterns"], cid
-            assert en["seeded"]["pmp_ok"] == eo["seeded"]["pmp_ok"], cid
-        assert en["best"]["pmp_ok"] == eo["best"]["pmp_ok"] is True, cid
+            assert _per_joint(en["seeded"], "pattern") == _per_joint(eo["seeded"], "pattern"), cid
+            assert en["seeded"]["seeded"]["pmp_ok"] == eo["seeded"]["seeded"]["pmp_ok"], cid
+        assert en["best"]["emtc"]["pmp_ok"] == eo["best"]["emtc"]["pmp_ok"] is True, cid
         assert _close(new["error_percent"]["ours"], ref["error_percent"]["ours"], abs_=PCT_ABS), cid
         assert new["verification"]["passed"] is True, (cid, new["verification"])
         assert [r["within_tol"] for r in new["rows"]] == [r["within_tol"] for r in ref["rows"]], cid
@@ -115,3 +130,9 @@ def test_report_rejects_unknown_case(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert main(["report", "--out", str(tmp_path), "--cases", "no_such_case"]) == 2
     err = capsys.readouterr().err
     assert "no_such_case" in err and "known:" in err
+
+
+def test_report_refuses_an_output_folder_it_cannot_create(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["report", "--out", "/proc/znw-report", "--cases", "one_link_horizontal_sim1", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--out" in err[0] and "/proc/znw-report" in err[0]

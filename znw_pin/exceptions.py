@@ -28,8 +28,21 @@ class UnknownJointError(ZnwError):
     """A joint name given by the user is not in the model."""
 
 
-class UnsupportedJointError(ZnwError):
-    """A joint that ZNW cannot move along one coordinate (continuous, free-flyer, spherical...)."""
+class UnsupportedJointError(ZnwError, ValueError):
+    """A joint that cannot be moved along one coordinate (free-flyer, spherical, planar...).
+
+    Attributes:
+        joint_name: Name of the offending joint (None if unknown).
+        joint_type: Its Pinocchio type (``JointModel.shortname()``).
+        joint_id: Its joint index in the model.
+    """
+
+    def __init__(self, message: str, *, joint_name: str | None = None, joint_type: str | None = None,
+                 joint_id: int | None = None) -> None:
+        super().__init__(message)
+        self.joint_name = joint_name
+        self.joint_type = joint_type
+        self.joint_id = joint_id
 
 
 class EffortLimitError(ZnwError):

@@ -1,17 +1,14 @@
-"""Figures of ZNW motions (matplotlib, headless Agg backend)."""
+"""Figures of ZNW motions (matplotlib; the library never selects a backend, the application does)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .arm import Arm  # noqa: E402
-from .result import ZnwResult  # noqa: E402
+from .arm import Arm
+from .result import ZnwResult
 
 __all__ = ["plot_znw"]
 

@@ -1,4 +1,4 @@
-"""Figures of the comparison report, in the style of the thesis' figures (matplotlib, Agg).
+"""Figures of the comparison report, in the style of the thesis' figures (matplotlib; :func:`znw_app.report.build.build_report` selects the Agg backend).
 
 Per case: ``<id>_motion.png`` (positions, velocities, controls with bounds for ZNW and EMTC on the
 same axes, and the work done on each link under ZNW, as Figs. 5.9, 6.10-6.11) and
@@ -11,13 +11,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..plotting import plot_switching_functions  # noqa: E402
+from ocp.plotting import plot_switching_functions
 
 __all__ = ["plot_case", "plot_switching", "plot_pd"]
 

@@ -1,4 +1,4 @@
-"""``znw report``: the thesis comparison report (see :mod:`ocp.report.build`)."""
+"""``znw report``: the thesis comparison report (see :mod:`znw_app.report.build`)."""
 
 from __future__ import annotations
 

@@ -23,9 +23,9 @@ from znw_pin.arrival_band import band_entry_time
 from znw_pin.cases import ThesisCase
 from znw_pin.result import ZnwResult, json_float
 
-from ..emtc import EmtcResult, build_problem, solve_emtc
-from ..seeded import SeededExtremal, seeded_extremal
-from ..transcription import Guess, default_guess, mesh_study
+from ocp.emtc import EmtcResult, build_problem, solve_emtc
+from ocp.seeded import SeededExtremal, seeded_extremal
+from ocp.transcription import Guess, default_guess, mesh_study
 
 __all__ = ["CaseStudy", "StudyOptions", "study_case", "explanations", "EMTC_ABS_TOL_S", "ERROR_PERCENT_ABS_TOL"]
 
@@ -227,8 +227,6 @@ def study_case(case: ThesisCase, options: StudyOptions | None = None) -> CaseStu
         },
         "emtc": {
             "best": e.to_dict(),
-            "best_patterns": list(e.patterns),
-            "best_switch_times": [[json_float(t) for t in s] for s in e.switch_times],
             "seeded": seeded.to_dict() if seeded is not None else None,
             "thesis": _jsonable_thesis(th_e),
             "mesh": mesh,
@@ -286,10 +284,16 @@ def _verification(n: dict[str, Any]) -> dict[str, Any]:
     et = e.get("terminal_error") or {}
     z_err = _terminal_max(zt)
     e_err = _terminal_max(et)
-    ok = bool(z["found"] and z_err < 1e-6 and e["status"] == "solved" and e_err < 1e-6 and e["pmp_ok"] is True)
+    pmp_ok = e["emtc"]["pmp_ok"]
+    ok = bool(z["found"] and z_err < 1e-6 and e["found"] and e_err < 1e-6 and pmp_ok is True)
     return {"znw_resim_error": json_float(z_err), "znw_peak_torque_ratio": z.get("peak_torque_ratio"),
             "emtc_resim_error": json_float(e_err), "emtc_peak_torque_ratio": e.get("peak_torque_ratio"),
-            "pmp_ok": e["pmp_ok"], "passed": ok}
+            "pmp_ok": pmp_ok, "passed": ok}
+
+
+def joint_values(result: dict[str, Any] | None, key: str) -> list[Any]:
+    """Per joint, ``key`` of a result dict in the common shape (``[]`` for None)."""
+    return [j.get(key) for j in result["joints"]] if result else []
 
 
 def _fmt(x: float | None, nd: int = 6) -> str:
@@ -317,7 +321,7 @@ def explanations(n: dict[str, Any]) -> list[str]:
             ev = ""
             if rp is not None:
                 parts = [f"{j}: {a or 'never arrives'}, ends {e:.4g} from its target" for j, a, e in
-                         zip(n["joints"], rp["arrival"], rp["final_position_error"]) if e is not None]
+                         zip(n["joints"], rp["arrival"], rp["final_position_error"], strict=True) if e is not None]
                 ev = " Re-simulating the printed switch positions on the printed model: " + "; ".join(parts) + "."
             out.append(f"ZNW t_f: printed {zt:.4f} s vs our {ours_z:.6f} s ({ours_z - zt:+.4f} s), outside the 1e-4 "
                        f"arrival-test band [{_fmt(band, 5)}, {ours_z:.5f}] s. {mech}.{ev}")
@@ -350,30 +354,33 @@ def explanations(n: dict[str, Any]) -> list[str]:
     if abs(best - et) <= float(n["check"].get("emtc_time_abs", EMTC_ABS_TOL_S)):
         return out
     seeded_ok = sd is not None and sd["found"]
-    same_as_best = seeded_ok and sd["patterns"] == e["best_patterns"] and abs(sd["tf"] - best) < 1e-6 * best
-    miss = sd["printed_terminal_error"] if sd is not None else None
+    best_patterns = joint_values(e["best"], "pattern")
+    sd_patterns = joint_values(sd, "pattern")
+    sdx = sd["seeded"] if sd is not None else {}
+    same_as_best = seeded_ok and sd_patterns == best_patterns and abs(sd["tf"] - best) < 1e-6 * best
+    miss = sdx["printed_terminal_error"] if sd is not None else None
     miss_txt = (f"the printed control itself (printed switch times, printed t_f {et:.4f} s) re-simulated ends "
                 f"{miss['position']:.2g} rad or m and {miss['velocity']:.2g} rad/s or m/s from rest at the target"
                 if miss and miss.get("position") is not None else "")
-    if seeded_ok and sd["pmp_ok"] and abs(sd["tf"] - et) <= EMTC_ABS_TOL_S and best < sd["tf"] - EMTC_ABS_TOL_S:
+    if seeded_ok and sdx["pmp_ok"] and abs(sd["tf"] - et) <= EMTC_ABS_TOL_S and best < sd["tf"] - EMTC_ABS_TOL_S:
         out.append(
             f"EMTC: the thesis found a local extremal, not the minimum. Its printed switch times seed the extremal "
-            f"{'/'.join(sd['patterns'])} (switches within {sd['max_switch_shift']:.1e} s of the printed ones, "
+            f"{'/'.join(sd_patterns)} (switches within {sdx['max_switch_shift']:.1e} s of the printed ones, "
             f"t_f {sd['tf']:.6f} s vs printed {et:.4f} s, minimum principle satisfied); our multi-start best is the "
-            f"extremal {'/'.join(e['best_patterns'])} with t_f {best:.6f} s, {sd['tf'] - best:.4f} s faster "
+            f"extremal {'/'.join(best_patterns)} with t_f {best:.6f} s, {sd['tf'] - best:.4f} s faster "
             "(minimum principle satisfied, re-simulated).")
-    elif seeded_ok and sd["pmp_ok"] is False and e["best"]["pmp_ok"] and et < best:
-        sing = [f"{j} ({p})" for j, p in zip(n["joints"], e["best_patterns"]) if "s" in p]
+    elif seeded_ok and sdx["pmp_ok"] is False and e["best"]["emtc"]["pmp_ok"] and et < best:
+        sing = [f"{j} ({p})" for j, p in zip(n["joints"], best_patterns, strict=True) if "s" in p]
         out.append(
             f"EMTC: the printed value {et:.4f} s is below our minimum {best:.6f} s and is not reachable on the printed "
             f"model: {miss_txt}. Refined on the printed model, the printed bang-bang structure "
-            f"{'/'.join(sd['patterns'])} reaches the target at {sd['tf']:.6f} s but violates the minimum principle "
+            f"{'/'.join(sd_patterns)} reaches the target at {sd['tf']:.6f} s but violates the minimum principle "
             f"(its switching function changes sign inside a saturated arc: sign violation "
-            f"{sd['pmp']['sign_violation']:.2g}). The optimum that satisfies it has an unsaturated (singular) arc on "
+            f"{sdx['pmp']['sign_violation']:.2g}). The optimum that satisfies it has an unsaturated (singular) arc on "
             f"{', '.join(sing) or 'a joint'}, which a bang-bang shooting code cannot represent.")
     elif same_as_best:
-        txt = (f"EMTC: the printed switch times seed the same extremal as our best ({'/'.join(sd['patterns'])}, switches "
-               f"within {sd['max_switch_shift']:.2g} s), whose exact t_f is {best:.6f} s vs the printed {et:.4f} s; "
+        txt = (f"EMTC: the printed switch times seed the same extremal as our best ({'/'.join(sd_patterns)}, switches "
+               f"within {sdx['max_switch_shift']:.2g} s), whose exact t_f is {best:.6f} s vs the printed {et:.4f} s; "
                f"{miss_txt}, so the printed numbers are an inexact solution of this extremal (the thesis' MUSN runs stop "
                "at a finite accuracy).")
         if zt is not None and abs(et - zt) < 1e-9 and z.get("tf_in_arrival_band") and ours_z is not None:
@@ -382,9 +389,9 @@ def explanations(n: dict[str, Any]) -> list[str]:
         out.append(txt)
     elif seeded_ok:
         out.append(
-            f"EMTC: printed t_f {et:.4f} s; the printed switch times seed the extremal {'/'.join(sd['patterns'])} with "
-            f"t_f {sd['tf']:.6f} s (minimum principle {'satisfied' if sd['pmp_ok'] else 'not satisfied'}); our best "
-            f"is {'/'.join(e['best_patterns'])} with t_f {best:.6f} s; {miss_txt}.")
+            f"EMTC: printed t_f {et:.4f} s; the printed switch times seed the extremal {'/'.join(sd_patterns)} with "
+            f"t_f {sd['tf']:.6f} s (minimum principle {'satisfied' if sdx['pmp_ok'] else 'not satisfied'}); our best "
+            f"is {'/'.join(best_patterns)} with t_f {best:.6f} s; {miss_txt}.")
     else:
         out.append(f"EMTC: printed t_f {et:.4f} s vs our best {best:.6f} s; no extremal could be seeded with the printed "
                    "switch times.")

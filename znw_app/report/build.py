@@ -1,6 +1,6 @@
 """``znw report``: the thesis comparison, case by case, as index.md, index.html and results.json.
 
-:func:`build_report` studies every selected case (:func:`ocp.report.study.study_case`), draws its
+:func:`build_report` studies every selected case (:func:`znw_app.report.study.study_case`), draws its
 figures, and writes ``index.md`` (figures linked), ``index.html`` (figures embedded) and
 ``results.json`` (every number) into the output folder. Progress goes to the ``progress``
 callback (the CLI prints it to stderr), one line per case with the elapsed time.
@@ -18,26 +18,27 @@ from typing import Any
 from znw_pin import __version__
 from znw_pin.cases import ThesisCase, load_cases
 
-from ..exceptions import OcpError
+from ..backend import use_headless_backend
+from ..exceptions import ReportError
 from .document import Block, Heading, Image, Paragraph, Table, to_html, to_markdown
 from .figures import plot_case, plot_pd, plot_summary, plot_switching
-from .study import EMTC_ABS_TOL_S, CaseStudy, StudyOptions, study_case
+from .study import EMTC_ABS_TOL_S, CaseStudy, StudyOptions, joint_values, study_case
 
 __all__ = ["build_report", "select_cases", "RESULTS_SCHEMA"]
 
-#: Version of the layout of results.json.
-RESULTS_SCHEMA = 1
+#: Version of the layout of results.json (2: every solver result in the common shape, schema_version 2).
+RESULTS_SCHEMA = 2
 
 
 def select_cases(ids: Sequence[str] | None) -> list[ThesisCase]:
-    """The cases with these ids (all when None/empty); unknown ids raise OcpError listing the known ones."""
+    """The cases with these ids (all when None/empty); unknown ids raise ReportError listing the known ones."""
     cases = load_cases()
     if not ids:
         return cases
     known = {c.id: c for c in cases}
     bad = [i for i in ids if i not in known]
     if bad:
-        raise OcpError(f"--cases: unknown case id(s) {', '.join(bad)}; known: {', '.join(known)}")
+        raise ReportError(f"--cases: unknown case id(s) {', '.join(bad)}; known: {', '.join(known)}")
     return [known[i] for i in ids]
 
 
@@ -97,12 +98,14 @@ def _znw_table(n: dict[str, Any]) -> Table:
     th = n["znw"]["thesis"]
     rows = []
     for i, j in enumerate(z["joints"]):
-        def pair(key: str) -> str:
+        def pair(key: str, ours: float | None) -> str:
             t = th.get(key, [None] * len(z["joints"]))
             t = t[i] if isinstance(t, list) and i < len(t) else None
-            return f"{_f(t, 4)} / {_f(j[key], 6)}"
-        rows.append([f"{j['name']} [{n['units'][i]}]", _f(j["q0"], 4), pair("switch_position"), pair("switch_time"),
-                     pair("arrival_time"), j["arrival"] or "—"])
+            return f"{_f(t, 4)} / {_f(ours, 6)}"
+        sw_q = (j["switch_positions"] or [None])[0]
+        sw_t = (j["switch_times"] or [None])[0]
+        rows.append([f"{j['name']} [{n['units'][i]}]", _f(j["q0"], 4), pair("switch_position", sw_q),
+                     pair("switch_time", sw_t), pair("arrival_time", j["arrival_time"]), j["arrival"] or "—"])
     rows.append(["t_f", "", "", "", f"{_f(th.get('tf'), 4)} / {_f(z['tf'], 6)}", ""])
     return Table(["joint", "q0", "switch position thesis / ours", "switch time [s] thesis / ours",
                   "arrival time [s] thesis / ours", "how it arrives"], rows,
@@ -117,16 +120,17 @@ def _emtc_table(n: dict[str, Any]) -> Table:
     for i, name in enumerate(n["joints"]):
         ths = th.get("switch_times", [])
         ths = ths[i] if i < len(ths) else []
-        sds = (sd.get("switch_times") or [])
+        sds = joint_values(sd, "switch_times")
         sds = sds[i] if i < len(sds) else []
-        bst = e["best_switch_times"][i] if i < len(e["best_switch_times"]) else []
-        spat = (sd.get("patterns") or [""] * len(n["joints"]))
+        bst = joint_values(e["best"], "switch_times")[i]
+        spat = joint_values(sd, "pattern") or [""] * len(n["joints"])
         rows.append([name, ", ".join(_f(t, 4) for t in ths) or "—",
                      (", ".join(_f(t, 6) for t in sds) or "—") + (f" ({spat[i]})" if i < len(spat) and spat[i] else ""),
-                     (", ".join(_f(t, 6) for t in bst) or "—") + f" ({e['best_patterns'][i]})"])
+                     (", ".join(_f(t, 6) for t in bst) or "—") + f" ({joint_values(e['best'], 'pattern')[i]})"])
+    sd_pmp = sd["seeded"]["pmp_ok"] if sd else None
     rows.append(["t_f [s]", _f(th.get("tf"), 4), _f(sd.get("tf"), 6), _f(e["best"]["tf"], 6)])
-    rows.append(["minimum principle", "—", {True: "satisfied", False: "violated", None: "—"}[sd.get("pmp_ok")],
-                 {True: "satisfied", False: "violated", None: "n/a"}[e["best"]["pmp_ok"]]])
+    rows.append(["minimum principle", "—", {True: "satisfied", False: "violated", None: "—"}[sd_pmp],
+                 {True: "satisfied", False: "violated", None: "n/a"}[e["best"]["emtc"]["pmp_ok"]]])
     return Table(["joint", "thesis switch times [s]", "thesis-seeded extremal [s] (pattern)", "our best [s] (pattern)"],
                  rows, caption="EMTC (thesis layout; pattern: + / − saturated arcs, s unsaturated)",
                  align=["l", "r", "r", "r"])
@@ -141,30 +145,30 @@ def _evidence(n: dict[str, Any]) -> list[str]:
     rp = z["printed_switch_resimulated"]
     if rp is not None:
         parts = [f"{j} {a or 'never arrives'} ({_f(d, 4) if d is not None else '—'} from target)"
-                 for j, a, d in zip(n["joints"], rp["arrival"], rp["final_position_error"])]
+                 for j, a, d in zip(n["joints"], rp["arrival"], rp["final_position_error"], strict=True)]
         lines.append("Printed ZNW switch positions re-simulated: " + "; ".join(parts) + ".")
-    pm = (e["best"].get("pmp") or {})
+    pm = (e["best"]["emtc"].get("pmp") or {})
     if pm:
         lines.append(f"Pontryagin check of our best: {pm['message']}.")
     sd = e["seeded"]
     if sd is not None:
-        pte = sd["printed_terminal_error"]
+        sdx = sd["seeded"]
+        pte = sdx["printed_terminal_error"]
         if pte.get("position") is not None:
-            lines.append(f"Printed EMTC control re-simulated ({'/'.join(sd['printed_patterns'])}, printed switch times, "
-                         f"t_f {_f(sd['printed_tf'], 4)} s): ends {pte['position']:.2e} from the target and "
+            lines.append(f"Printed EMTC control re-simulated ({'/'.join(joint_values(sd, 'printed_pattern'))}, printed "
+                         f"switch times, t_f {_f(sdx['printed_tf'], 4)} s): ends {pte['position']:.2e} from the target and "
                          f"{pte['velocity']:.2e} from rest.")
-        lines.append(f"Thesis-seeded extremal: {sd['message']}" + (f"; Pontryagin: {sd['pmp']['message']}" if sd.get("pmp") else "")
+        lines.append(f"Thesis-seeded extremal: {sd['message']}" + (f"; Pontryagin: {sdx['pmp']['message']}" if sdx.get("pmp") else "")
                      + ".")
     if e["mesh"]:
         m = e["mesh"]
         parts = [f"N = {k}: {_f(v, 6)} ({_pct(m['rel_gap'][k])})" for k, v in m["direct_tf"].items()]
         lines.append("Mesh independence: direct transcription t_f " + ", ".join(parts) + f"; switching-time refinement "
                      f"{_f(m['refined_tf'], 8)} s (mesh-free: arcs integrated to 1e-8).")
-    lo = e["best"].get("local_optima") or []
+    lo = e["best"]["emtc"].get("local_optima") or []
     if len(lo) > 1:
-        pats = e["best"].get("local_optima_patterns") or [[]] * len(lo)
         lines.append("Distinct local optima found by the multi-start (direct t_f): "
-                     + ", ".join(f"{_f(t, 5)} ({'/'.join(p)})" for t, p in zip(lo, pats)) + ".")
+                     + ", ".join(f"{_f(o['tf'], 5)} ({'/'.join(o['patterns'])})" for o in lo) + ".")
     te = e["best"].get("terminal_error") or {}
     if te:
         lines.append(f"EMTC re-simulation ({te['integrator']}): |q − qf| = {te['position']:.1e}, |q̇| = {te['velocity']:.1e}; "
@@ -281,7 +285,13 @@ def build_report(
     cases = select_cases(case_ids)
     out = Path(out)
     fig_dir = out / "figures"
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "figures").mkdir(exist_ok=True)
+    except OSError as exc:
+        raise ReportError(f"--out: cannot create the report folder {str(out)!r} ({exc.strerror or exc}); "
+                          "choose a writable folder") from exc
+    use_headless_backend()
     say = progress or (lambda _msg: None)
     studies: list[CaseStudy] = []
     figs: dict[str, list[str]] = {}

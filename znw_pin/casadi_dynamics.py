@@ -38,7 +38,8 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from ocp.exceptions import UnsupportedJointError
+from .exceptions import UnsupportedJointError
+from .joint_types import SUPPORTED_JOINT_TYPES
 
 __all__ = [
     "Backend",
@@ -50,18 +51,6 @@ __all__ = [
 ]
 
 Backend = Literal["auto", "native", "pinocchio"]
-
-#: Joint types (``JointModel.shortname()``) handled by the native backend.
-SUPPORTED_JOINT_TYPES: tuple[str, ...] = (
-    "JointModelRX",
-    "JointModelRY",
-    "JointModelRZ",
-    "JointModelRevoluteUnaligned",
-    "JointModelPX",
-    "JointModelPY",
-    "JointModelPZ",
-    "JointModelPrismaticUnaligned",
-)
 
 _AXES: dict[str, int] = {"X": 0, "Y": 1, "Z": 2}
 
@@ -87,7 +76,7 @@ class _Joint:
 
 
 def check_supported(model: pin.Model) -> None:
-    """Raise :class:`~ocp.exceptions.UnsupportedJointError` unless every joint is supported.
+    """Raise :class:`~znw_pin.exceptions.UnsupportedJointError` unless every joint is supported.
 
     Args:
         model: Pinocchio model to check.
@@ -100,7 +89,13 @@ def check_supported(model: pin.Model) -> None:
         jm = model.joints[i]
         kind = jm.shortname()
         if kind not in SUPPORTED_JOINT_TYPES or jm.nq != 1 or jm.nv != 1:
-            raise UnsupportedJointError(str(model.names[i]), kind, i)
+            name = str(model.names[i])
+            raise UnsupportedJointError(
+                f"joint {name!r} (joint id {i}) has unsupported type {kind}: only 1-DoF revolute "
+                "(RX/RY/RZ/RevoluteUnaligned) and prismatic (PX/PY/PZ/PrismaticUnaligned) joints are "
+                "supported; lock it with pinocchio.buildReducedModel(model, [joint_id], q_lock) to obtain "
+                "a reduced model without it",
+                joint_name=name, joint_type=kind, joint_id=i)
 
 
 def _spatial_inertia(inertia: pin.Inertia) -> np.ndarray:

@@ -1,0 +1,112 @@
+"""Every solver's result serializes to the one common shape (znw_pin.result.result_envelope)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from ocp.emtc import EmtcStatus, solve_emtc
+from ocp.seeded import SeededStatus, seeded_extremal
+from znw_pin import load_arm, simulate_pd, solve_znw
+from znw_pin.result import SCHEMA_VERSION, StrEnum, ZnwStatus
+
+COMMON = {"schema_version", "method", "arm", "status", "found", "message", "tf", "solve_time_s", "terminal_error",
+          "peak_torque_ratio", "joints"}
+JOINT = {"name", "unit", "q0", "qf", "effort_limit", "switch_times", "switch_positions", "pattern"}
+TERMINAL = {"position", "velocity", "per_joint_position", "per_joint_velocity", "integrator", "tf"}
+
+
+def _check_shape(d: dict, method: str, family: str, status_enum: type[StrEnum], arm: str, n: int) -> None:
+    assert COMMON <= set(d), COMMON - set(d)
+    assert d["schema_version"] == SCHEMA_VERSION
+    assert d["method"] == method and d["arm"] == arm
+    assert d["status"] in {s.value for s in status_enum}
+    assert isinstance(d["found"], bool) and isinstance(d["message"], str)
+    assert family in d and isinstance(d[family], dict)
+    assert len(d["joints"]) == n
+    for j in d["joints"]:
+        assert JOINT <= set(j), JOINT - set(j)
+        assert j["unit"] in ("rad", "m")
+        assert isinstance(j["switch_times"], list)
+    te = d["terminal_error"]
+    assert te is None or TERMINAL <= set(te)
+    json.loads(json.dumps(d, allow_nan=False))  # strict JSON: no NaN/inf
+
+
+@pytest.fixture(scope="module")
+def two_link():
+    return load_arm("two_link_ibm7535")
+
+
+def test_znw_shape_and_values(two_link) -> None:
+    r = solve_znw(two_link, [0.76, 0.2618], trajectory=False)
+    d = r.to_dict()
+    _check_shape(d, "root", "znw", ZnwStatus, "two_link_ibm7535", 2)
+    assert d["found"] is True and d["status"] == "solved" and isinstance(r.status, ZnwStatus)
+    for i, j in enumerate(d["joints"]):
+        assert j["switch_times"] == [pytest.approx(r.switch_time[i], abs=0)]
+        assert j["switch_positions"] == [pytest.approx(r.switch_position[i], abs=0)]
+        # both joints move toward 0 (negative direction): accelerate with -, brake with +
+        assert j["pattern"] == "-+"
+        assert j["q0"] == pytest.approx([0.76, 0.2618][i]) and j["qf"] == 0.0
+    assert d["terminal_error"]["position"] < 1e-8
+    assert d["znw"]["n_rollouts"] == r.n_rollouts
+
+
+def test_znw_held_joint_has_no_switch(two_link) -> None:
+    d = solve_znw(two_link, [0.5, 0.0], trajectory=False).to_dict()
+    held = d["joints"][1]
+    assert held["switch_times"] == [] and held["switch_positions"] == [] and held["pattern"] == ""
+    assert held["arrival"] == "start"
+
+
+def test_emtc_shape_and_found_means_verified() -> None:
+    arm = load_arm("one_link_horizontal")
+    r = solve_emtc(arm, [1.0], starts=1)
+    d = r.to_dict()
+    _check_shape(d, "emtc", "emtc", EmtcStatus, "one_link_horizontal", 1)
+    assert d["found"] is True and d["terminal_error"]["position"] < 1e-6
+    assert d["emtc"]["local_optima"] and {"tf", "patterns"} == set(d["emtc"]["local_optima"][0])
+    # accelerate, cruise at 0.8 rad/s, brake: t_f = d/v + v/a = 2.05 s, re-simulated, so found;
+    # the unconstrained minimum-principle check does not apply (None), which the JSON says
+    arm.model.velocityLimit[0] = 0.8
+    lim = solve_emtc(arm, [1.0], starts=1, velocity_limits=True)
+    assert lim.found is True and lim.tf == pytest.approx(2.05, rel=1e-4)
+    dl = lim.to_dict()
+    assert dl["emtc"]["velocity_limits"] is True and dl["emtc"]["pmp_ok"] is None
+
+
+def test_seeded_shape() -> None:
+    arm = load_arm("one_link_horizontal")
+    s = seeded_extremal(arm, [1.0], None, [[0.9]], 1.9)
+    d = s.to_dict()
+    _check_shape(d, "seeded", "seeded", SeededStatus, "one_link_horizontal", 1)
+    assert d["found"] is True and d["tf"] == pytest.approx(2.0, rel=1e-8)
+    assert d["joints"][0]["printed_switch_times"] == [0.9]
+    assert d["seeded"]["printed_tf"] == 1.9
+
+
+def test_pd_shape() -> None:
+    arm = load_arm("two_link_ibm7535")
+    r = simulate_pd(arm, [0.5, 0.2], [0.0, 0.0], kp=[300.0, 100.0], kd=[60.0, 20.0])
+    d = r.to_dict()
+    from znw_pin.pd import PdStatus  # noqa: PLC0415
+
+    _check_shape(d, "pd", "pd", PdStatus, "two_link_ibm7535", 2)
+    assert d["found"] == bool(math.isfinite(r.tf))
+    assert [j["kp"] for j in d["joints"]] == [300.0, 100.0]
+    assert "criterion" in d["pd"]
+
+
+def test_terminal_error_is_one_type() -> None:
+    from znw_pin.result import TerminalError  # noqa: PLC0415
+
+    arm = load_arm("one_link_horizontal")
+    assert isinstance(solve_znw(arm, [1.0], trajectory=False).terminal_error, TerminalError)
+    e = solve_emtc(arm, [1.0], starts=1)
+    assert isinstance(e.terminal_error, TerminalError)
+    assert e.terminal_error.per_joint_position.shape == (1,)
+    assert np.isclose(e.terminal_error.position, e.terminal_error.per_joint_position.max())

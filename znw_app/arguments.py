@@ -1,0 +1,97 @@
+"""Command-line arguments shared by the ``znw`` commands: numbers, arms and their options.
+
+Every parse error is an :class:`~znw_app.exceptions.ArgumentError` (a :class:`znw_pin.exceptions.ZnwError`), which the
+command line prints as one line naming the option and the fix.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import math
+import operator
+from collections.abc import Sequence
+
+from znw_pin import Arm, load_arm
+
+from .exceptions import ArgumentError
+
+__all__ = ["parse_number", "parse_numbers", "parse_locks", "add_arm_arguments", "arm_from_args"]
+
+
+_BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
+           ast.Pow: operator.pow}
+_UNARY = {ast.UAdd: operator.pos, ast.USub: operator.neg}
+_NAMES = {"pi": math.pi}
+
+
+def _evaluate(node: ast.AST) -> float:
+    if isinstance(node, ast.Expression):
+        return _evaluate(node.body)
+    if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
+        return float(node.value)
+    if isinstance(node, ast.Name) and node.id in _NAMES:
+        return _NAMES[node.id]
+    if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
+        return _BINARY[type(node.op)](_evaluate(node.left), _evaluate(node.right))
+    if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
+        return _UNARY[type(node.op)](_evaluate(node.operand))
+    raise ValueError("not an arithmetic expression of numbers and pi")
+
+
+def parse_number(text: str, option: str = "value") -> float:
+    """A finite number from ``text``: a float literal or arithmetic of numbers and ``pi`` (``pi/4``,
+    ``-3*pi/2``), parsed with :mod:`ast` (never ``eval``).
+
+    Raises:
+        ArgumentError: not a number, or not finite.
+    """
+    try:
+        value = float(text)
+    except ValueError:
+        try:
+            value = _evaluate(ast.parse(text.strip(), mode="eval"))
+        except (SyntaxError, ValueError, ZeroDivisionError, OverflowError, RecursionError) as exc:
+            raise ArgumentError(f"{option}: expected a number (or arithmetic of numbers and pi, e.g. pi/4), "
+                                f"got {text!r}") from exc
+    if not math.isfinite(value):
+        raise ArgumentError(f"{option}: expected a finite number, got {text!r}")
+    return value
+
+
+def parse_numbers(values: Sequence[str] | None, option: str) -> list[float] | None:
+    """:func:`parse_number` of each value (None stays None)."""
+    if values is None:
+        return None
+    return [parse_number(v, option) for v in values]
+
+
+def parse_locks(values: Sequence[str] | None) -> dict[str, float] | None:
+    """``--lock NAME=VALUE ...`` as {joint name: value in rad or m}."""
+    if not values:
+        return None
+    out: dict[str, float] = {}
+    for item in values:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise ArgumentError(f"--lock: expected NAME=VALUE (e.g. --lock panda_finger_joint1=0.02), got {item!r}")
+        out[name.strip()] = parse_number(value, f"--lock {name.strip()}")
+    return out
+
+
+def add_arm_arguments(p: argparse.ArgumentParser, *, q0_required: bool = True) -> None:
+    """The arm, its motion and its options: ``arm --q0 --qf --joints --lock --effort --gravity``."""
+    p.add_argument("arm", help="thesis arm name, URDF path or example-robot-data robot (see `znw arms`)")
+    p.add_argument("--q0", nargs="+", required=q0_required, metavar="Q", help="start configuration, rad or m (accepts pi/4)")
+    p.add_argument("--qf", nargs="+", metavar="Q", help="target configuration, rad or m (default: zeros)")
+    p.add_argument("--joints", nargs="+", metavar="NAME", help="moving joints; the others are locked (default: neutral)")
+    p.add_argument("--lock", nargs="+", metavar="NAME=VALUE", help="values of locked joints, rad or m")
+    p.add_argument("--effort", nargs="+", metavar="T", help="torque/force bounds, N·m or N: one for all or one per joint")
+    p.add_argument("--gravity", metavar="G", help="gravity magnitude along world -z, m/s² (thesis: 9.8)")
+
+
+def arm_from_args(args: argparse.Namespace) -> Arm:
+    """Load the arm named by :func:`add_arm_arguments`' options."""
+    gravity = parse_number(args.gravity, "--gravity") if args.gravity is not None else None
+    return load_arm(args.arm, joints=args.joints, effort=parse_numbers(args.effort, "--effort"), gravity=gravity,
+                    locked_configuration=parse_locks(args.lock))

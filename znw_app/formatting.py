@@ -1,0 +1,54 @@
+"""Readable summaries of the solvers' results, as the ``znw`` commands print them."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ocp.emtc import EmtcResult
+from znw_pin import ZnwResult
+
+__all__ = ["format_znw", "format_emtc"]
+
+
+def _t(x: float, digits: int = 6) -> str:
+    return "—" if not np.isfinite(x) else f"{x:.{digits}f}"
+
+
+def format_znw(r: ZnwResult, units: Sequence[str]) -> str:
+    """Multi-line summary of a :class:`znw_pin.ZnwResult` (times s, positions rad or m)."""
+    lines = [f"ZNW ({r.method}) on {r.arm}: {r.status}" + (f" — {r.message}" if r.message else "")]
+    lines.append(f"  t_f = {r.tf:.6f} s   peak |tau|/limit = {r.peak_torque_ratio:.4f}   solve {r.solve_time_s:.3f} s "
+                 f"({r.n_rollouts} rollouts)")
+    lines.append(f"  {'joint':<22}{'q0':>10}{'qf':>10}{'q_sw':>12}{'t_sw [s]':>11}{'t_arr [s]':>11}  arrival")
+    for i, name in enumerate(r.joint_names):
+        lines.append(f"  {name + ' [' + units[i] + ']':<22}{r.q0[i]:>10.4f}{r.qf[i]:>10.4f}{_t(r.switch_position[i]):>12}"
+                     f"{_t(r.switch_time[i]):>11}{_t(r.arrival_time[i]):>11}  {r.arrival_kind[i] or '-'}")
+    te = r.terminal_error
+    if te is not None:
+        lines.append(f"  re-simulation ({te.integrator}): |q - qf| = {te.position:.2e}, |qdot| = {te.velocity:.2e} "
+                     f"at t_f = {te.tf:.6f} s")
+    return "\n".join(lines)
+
+
+def format_emtc(r: EmtcResult) -> str:
+    """Multi-line summary of an :class:`ocp.emtc.EmtcResult`."""
+    lines = [f"EMTC on {r.arm}: {r.status}" + (f" — {r.message}" if r.message else "")]
+    lines.append(f"  t_f = {r.tf:.6f} s   (ZNW warm start {r.znw_tf:.6f} s)   peak |tau|/limit = {r.peak_torque_ratio:.4f}"
+                 f"   solve {r.solve_time_s:.2f} s")
+    lines.append("  limits: torque bounds" + (", URDF velocity limits" if r.velocity_limits else "") + ", joint position limits")
+    if r.peak_velocity_ratio > 1.0 + 1e-9:
+        lines.append(f"  note: peak |qdot| is {r.peak_velocity_ratio:.2f}x the URDF velocity limit "
+                     "(torque bounds only; --velocity-limits imposes them)")
+    for i, name in enumerate(r.joint_names):
+        pat = r.patterns[i] if i < len(r.patterns) else "?"
+        sw = ", ".join(f"{t:.6f}" for t in (r.switch_times[i] if i < len(r.switch_times) else []))
+        lines.append(f"  {name:<20} pattern {pat:<6} switches [s]: {sw or '—'}")
+    if r.terminal_error is not None:
+        te = r.terminal_error
+        lines.append(f"  re-simulation ({te.integrator}): |q - qf| = {te.position:.2e}, |qdot| = {te.velocity:.2e}")
+    if r.local_optima:
+        lines.append("  local optima (direct t_f): " + ", ".join(f"{o.tf:.6f} {'/'.join(o.patterns)}" for o in r.local_optima))
+    lines.append("  Pontryagin check: " + (r.pmp.message if r.pmp is not None else "not performed"))
+    return "\n".join(lines)
