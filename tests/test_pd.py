@@ -34,7 +34,9 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from znw_pin import ConfigurationError, load_arm
-from znw_pin.pd import DEFAULT_SETTLE_TOL, DEFAULT_SETTLE_VEL_TOL, evaluate_settling, simulate_pd
+from znw_pin.pd import PdResult, evaluate_settling, simulate_pd
+from znw_pin.pd.result import PdStatus
+from znw_pin.result import SCHEMA_VERSION
 
 THESIS_Q0 = (0.975, 0.0)
 THESIS_KP = (25.6, 300.0)
@@ -246,9 +248,21 @@ def test_thesis_case_settling_table(thesis_pd, mode, ptol, vtol, expected):
     assert abs(s.tf - THESIS_TF_PD) > 5e-3  # none of them is the printed 3.8865 s
 
 
+def test_default_criterion_is_the_stated_one(thesis_pd):
+    """The default criterion is the documented one: stay within 1e-4 rad and 1e-3 rad/s to the end."""
+    r = thesis_pd
+    stated = evaluate_settling(r, 1e-4, 1e-3, "stay")
+    assert r.tf == stated.tf and np.array_equal(r.arrival_time, stated.arrival_time)
+    assert evaluate_settling(r).tf == r.tf  # evaluate_settling's defaults are the same criterion
+    # after t_f every joint stays inside both bands; just before it, one is outside
+    q, v = r.state(np.linspace(r.tf, r.t_end, 20001))
+    assert np.all(np.abs(q - r.qf) <= 1e-4 * (1 + 1e-9)) and np.all(np.abs(v) <= 1e-3 * (1 + 1e-9))
+    q, v = r.state(r.tf - 1e-6)
+    assert np.any(np.abs(q - r.qf) > 1e-4) or np.any(np.abs(v) > 1e-3)
+
+
 def test_thesis_case_default_criterion(thesis_pd):
     r = thesis_pd
-    assert DEFAULT_SETTLE_TOL == 1e-4 and DEFAULT_SETTLE_VEL_TOL == 1e-3
     assert r.settling.mode == "stay"
     assert "|q_i - qf_i| <= 0.0001 rad and |qdot_i| <= 0.001 rad/s" in r.criterion
     # Default criterion (stay in 1e-4 rad and 1e-3 rad/s): 6.2769 s, not the printed 3.8865 s.
@@ -269,12 +283,44 @@ def test_thesis_case_default_criterion(thesis_pd):
     assert r.terminal_error.position < 1e-4 and r.terminal_error.velocity < 1e-3
 
 
-def test_result_dict_is_json_and_not_settled_reports_nan(ibm, thesis_pd):
-    d = thesis_pd.to_dict()
+def test_result_dict_has_the_common_envelope(thesis_pd):
+    r = thesis_pd
+    d = r.to_dict()
     json.dumps(d, allow_nan=False)
-    assert d["status"] == "settled" and d["found"] is True and d["tf"] == pytest.approx(thesis_pd.tf)
+    assert {"schema_version", "method", "arm", "status", "found", "message", "tf", "solve_time_s", "terminal_error",
+            "peak_torque_ratio", "joints", "pd"} <= set(d)
+    assert d["schema_version"] == SCHEMA_VERSION and d["method"] == "pd" and d["arm"] == "two_link_ibm7535"
+    assert d["status"] == "settled" and d["found"] is True and d["message"] == r.message
+    assert d["tf"] == r.tf and d["solve_time_s"] == r.solve_time_s and d["peak_torque_ratio"] == r.peak_torque_ratio
+    assert d["terminal_error"] == r.terminal_error.to_dict() and d["terminal_error"]["tf"] == r.t_end
     assert [j["name"] for j in d["joints"]] == ["q1", "q2"]
-    assert d["joints"][0]["kp"] == 25.6 and d["joints"][1]["kd"] == 100.0
+    for i, j in enumerate(d["joints"]):
+        assert j["unit"] == "rad" and j["q0"] == THESIS_Q0[i] and j["qf"] == 0.0
+        assert j["effort_limit"] == r.effort_limit[i]
+        assert j["switch_times"] == [] and j["switch_positions"] is None and j["pattern"] is None  # a PD law never switches
+        assert j["kp"] == THESIS_KP[i] and j["kd"] == THESIS_KD[i] and j["arrival_time"] == r.arrival_time[i]
+        assert j["peak_torque_ratio"] == r.peak_torque_ratio_per_joint[i]
+    pd_block = d["pd"]
+    assert pd_block["criterion"] == r.criterion and pd_block["settling"] == r.settling.to_dict()
+    assert pd_block["gravity_compensation"] is False and pd_block["t_end"] == r.t_end
+    assert pd_block["n_saturation_events"] == 0 and pd_block["saturation_events"] == []
+    assert pd_block["details"]["min_hold"] == r.settling.min_hold
+
+
+def test_result_status_is_a_documented_enum(thesis_pd):
+    assert thesis_pd.status is PdStatus.SETTLED and str(thesis_pd.status) == "settled"
+    assert {s.value for s in PdStatus} == {"settled", "not_settled", "integration_failed"}
+    assert all(s.value in PdStatus.__doc__ for s in PdStatus)
+
+
+def test_saturation_events_in_the_pd_block(ibm):
+    r = simulate_pd(ibm, [0.76, 0.2618], None, THESIS_KP, THESIS_KD, t_max=8.0, trajectory=False)
+    d = r.to_dict()["pd"]
+    assert d["n_saturation_events"] == len(r.saturation_events) >= 1
+    assert d["saturation_events"][0] == {"t": r.saturation_events[0].t, "joint": "q2", "bound": "-limit", "entering": False}
+
+
+def test_result_dict_is_json_and_not_settled_reports_nan(ibm, thesis_pd):
     r = simulate_pd(ibm, THESIS_Q0, None, THESIS_KP, THESIS_KD, t_max=2.0, trajectory=False)
     assert r.status == "not_settled" and not r.found and math.isnan(r.tf)
     assert "raise t_max" in r.message or "outside the band" in r.message
@@ -339,13 +385,23 @@ def test_start_at_target_is_settled_at_zero(ibm):
 
 
 def test_integrator_failure_is_reported_not_raised(ibm, monkeypatch):
-    import znw_pin.pd as pd_module
-
     def broken_aba(*_args):
         raise RuntimeError("aba failed")
 
-    monkeypatch.setattr(pd_module.pin, "aba", broken_aba)
+    monkeypatch.setattr(pin, "aba", broken_aba)
     r = simulate_pd(ibm, THESIS_Q0, None, THESIS_KP, THESIS_KD)
     assert r.status == "integration_failed" and not r.found and "aba failed" in r.message
-    assert math.isnan(r.tf) and r.trajectory is None
-    json.dumps(r.to_dict(), allow_nan=False)
+    assert math.isnan(r.tf) and r.trajectory is None and r.motion is None
+    d = r.to_dict()
+    json.dumps(d, allow_nan=False)
+    assert d["status"] == "integration_failed" and d["found"] is False and d["tf"] is None
+    with pytest.raises(ConfigurationError, match="no simulated motion"):
+        evaluate_settling(r)
+    with pytest.raises(ValueError):
+        r.state(0.0)
+
+
+def test_top_level_exports():
+    import znw_pin
+
+    assert znw_pin.simulate_pd is simulate_pd and znw_pin.PdResult is PdResult
