@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-import sysconfig
 from pathlib import Path
 
 import casadi as ca
@@ -13,8 +10,6 @@ import pinocchio as pin
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-if importlib.util.find_spec("ocp") is None:  # repo not installed: run from the checkout
-    sys.path.insert(0, str(REPO))
 
 from znw_pin.casadi_dynamics import (  # noqa: E402
     SUPPORTED_JOINT_TYPES,
@@ -23,7 +18,8 @@ from znw_pin.casadi_dynamics import (  # noqa: E402
     inverse_dynamics,
     pinocchio_casadi_available,
 )
-from znw_pin.exceptions import UnsupportedJointError, ZnwError as OcpError  # noqa: E402
+from znw_pin.exceptions import UnsupportedJointError, ZnwError  # noqa: E402
+from znw_pin.resources import erd_robots_dir  # noqa: E402
 
 RTOL = 1e-10
 ATOL = 1e-12  # absolute floor for (near-)zero reference vectors
@@ -35,22 +31,11 @@ URDF_DIR = REPO / "urdf"
 # helpers
 # --------------------------------------------------------------------------- #
 def _erd_robots() -> Path:
-    """example-robot-data robots directory inside the active environment's site-packages."""
-    candidates: list[Path] = []
-    spec = importlib.util.find_spec("pinocchio")
-    if spec is not None and spec.origin is not None:
-        # .../site-packages/cmeel.prefix/lib/python3.X/site-packages/pinocchio/__init__.py
-        for parent in Path(spec.origin).resolve().parents:
-            if parent.name == "cmeel.prefix":
-                candidates.append(parent)
-                break
-    for key in ("purelib", "platlib"):
-        candidates.append(Path(sysconfig.get_paths()[key]) / "cmeel.prefix")
-    for prefix in candidates:
-        robots = prefix / "share" / "example-robot-data" / "robots"
-        if robots.is_dir():
-            return robots
-    pytest.skip("example-robot-data robots not found in site-packages")
+    """example-robot-data robots directory (the library's own lookup)."""
+    robots = erd_robots_dir()
+    if robots is None:
+        pytest.skip("example-robot-data robots not found in site-packages")
+    return robots
 
 
 def _assert_close(actual: np.ndarray, expected: np.ndarray, what: str) -> None:
@@ -258,7 +243,7 @@ def test_unsupported_joint_raises(joint: pin.JointModel, kind: str) -> None:
         msg = str(info.value)
         assert "my_root_joint" in msg and kind in msg
         assert "revolute" in msg and "prismatic" in msg and "buildReducedModel" in msg
-        assert isinstance(info.value, OcpError)
+        assert isinstance(info.value, ZnwError)
         assert info.value.joint_name == "my_root_joint"
     with pytest.raises(UnsupportedJointError):
         check_supported(model)
