@@ -23,7 +23,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from .law import PatternDynamics, SaturatedPd, SwitchEvent
+from .law import PatternDynamics, SaturatedPd, SwitchEvent, SwitchKey
 from .motion import MotionSegment
 from .result import SaturationEvent
 
@@ -154,7 +154,7 @@ def _switch_value_at(t: float, sol: Any, law: SaturatedPd, joint: int, bound: in
     return law.switch_value(sol(t), joint, bound)
 
 
-def _event_switches(sol: Any, keys: list[tuple[int, int, int]]) -> list[_Switch]:
+def _event_switches(sol: Any, keys: list[SwitchKey]) -> list[_Switch]:
     """The pattern changes at a terminal event (every event within 1e-14 relative of the first one)."""
     if sol.status != 1:
         return []

@@ -218,10 +218,9 @@ def settling_times(
     text = criterion_text(mode, ptol, vtol, min_hold, labels)
     if mode == "stay":
         arrival, tf, reason = _last_exits(bands, G, tg, min_hold, motion.t_end, joint_names)
-        settled = not reason
     else:
         arrival, tf, reason = _first_entries(bands, G, tg, motion.t_end)
-        settled = not reason
+    settled = not reason
     return SettlingTimes(settled=settled, tf=tf if settled else float("nan"), arrival_time=arrival, criterion=text,
                          mode=mode, position_tol=ptol, velocity_tol=vtol, min_hold=min_hold, t_end=motion.t_end,
                          reason=reason)

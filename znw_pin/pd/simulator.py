@@ -225,6 +225,28 @@ def _not_settled_message(arm: Arm, setup: _Setup, horizon: _Horizon, settling: S
     return message
 
 
+def _details(arm: Arm, horizon: _Horizon, law: SaturatedPd, run: _Run, max_step: float | None, rtol: float,
+             atol: float, t_end: float, gravity_at_qf: np.ndarray) -> dict[str, Any]:
+    """:attr:`PdResult.details`: time scales (1/s, s), integrator settings and counters."""
+    return {
+        "closed_loop_eigenvalues_real": horizon.eigenvalues.real,
+        "closed_loop_eigenvalues_imag": horizon.eigenvalues.imag,
+        "slowest_decay_rate": horizon.slowest_decay_rate,
+        "min_hold": horizon.min_hold,
+        "grid_dt": horizon.grid_dt,
+        "t_auto": horizon.t_auto,
+        "horizon_extensions": run.extensions,
+        "max_step": max_step if max_step is not None else t_end / 1000.0,
+        "rtol": rtol,
+        "atol": atol,
+        "n_rhs": law.n_rhs,
+        "n_segments": len(run.integrator.segments),
+        "missed_switch_repairs": run.integrator.repairs,
+        "joint_kinds": arm.joint_kinds,
+        "gravity_at_qf": gravity_at_qf,
+    }
+
+
 def simulate_pd(
     arm: Arm,
     q0: Sequence[float] | np.ndarray,
@@ -317,23 +339,7 @@ def simulate_pd(
         status = PdStatus.NOT_SETTLED
         message = _not_settled_message(arm, setup, horizon, settling, term, gravity_compensation)
     elapsed = time.perf_counter() - t_start
-    details: dict[str, Any] = {
-        "closed_loop_eigenvalues_real": horizon.eigenvalues.real,
-        "closed_loop_eigenvalues_imag": horizon.eigenvalues.imag,
-        "slowest_decay_rate": horizon.slowest_decay_rate,
-        "min_hold": horizon.min_hold,
-        "grid_dt": horizon.grid_dt,
-        "t_auto": horizon.t_auto,
-        "horizon_extensions": run.extensions,
-        "max_step": max_step if max_step is not None else t_end / 1000.0,
-        "rtol": rtol,
-        "atol": atol,
-        "n_rhs": law.n_rhs,
-        "n_segments": len(integ.segments),
-        "missed_switch_repairs": integ.repairs,
-        "joint_kinds": arm.joint_kinds,
-        "gravity_at_qf": setup.gravity_at_qf,
-    }
+    details = _details(arm, horizon, law, run, max_step, rtol, atol, t_end, setup.gravity_at_qf)
     logger.info("pd on %s: %s tf=%.6g s (%s) in %.3f s", arm.name, status, settling.tf, settle_mode, elapsed)
     return PdResult(
         status=status,
