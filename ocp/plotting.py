@@ -1,4 +1,4 @@
-"""Figures of exact minimum-time solutions (matplotlib, headless Agg backend).
+"""Figures of exact minimum-time solutions (matplotlib; the backend is the application's choice).
 
 :func:`plot_switching_functions` draws, per joint, the control τ/τ_max and the normalized switching
 function −S/max|S| of a :class:`ocp.pontryagin.PontryaginCheck` (the thesis' Figs. 4.13, 4.19);
@@ -10,16 +10,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from znw_pin import Arm
 
-from znw_pin import Arm  # noqa: E402
-
-from .emtc import EmtcResult  # noqa: E402
-from .pontryagin import PontryaginCheck  # noqa: E402
+from .emtc import EmtcResult
+from .pontryagin import PontryaginCheck
 
 __all__ = ["plot_switching_functions", "plot_emtc"]
 

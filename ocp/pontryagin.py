@@ -39,14 +39,13 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
 
+from .core.refine import RefinedSolution
 from .exceptions import OcpError
 from .phase_simulation import PhaseMotion, simulate_phases
-from .transcription import RefinedSolution
 
 __all__ = ["PontryaginCheck", "check_pontryagin", "DEFAULT_TOLERANCES"]
 
-logger = logging.getLogger("ocp")
-logger.addHandler(logging.NullHandler())
+logger = logging.getLogger(__name__)
 
 #: Pass thresholds of the dimensionless measures (bang-bang arcs; singular arcs are parametrized
 #: by a piecewise-linear control and get the looser ``singular_residual`` bound).
@@ -132,7 +131,7 @@ def check_pontryagin(
 
     Args:
         model: The Pinocchio model the OCP was built from (nq == nv).
-        refined: A converged :class:`ocp.transcription.RefinedSolution`.
+        refined: A converged :class:`ocp.core.refine.RefinedSolution`.
         q0: Start configuration, rad or m (rest).
         u_max: Torque bounds, N·m or N.
         q_lower, q_upper: Joint limits; a trajectory within 1e-6 of one makes the check not applicable.
@@ -173,7 +172,6 @@ def check_pontryagin(
     durations = np.asarray(refined.phase_durations, dtype=float)
     bounds = np.concatenate([[0.0], np.cumsum(durations)])
     kinds = refined.phase_kinds
-    phases = [p for p in range(len(durations)) if durations[p] > 0.0]
 
     if motion is None:
         try:
@@ -181,6 +179,7 @@ def check_pontryagin(
         except OcpError as exc:
             return _not_applicable(f"forward {exc}", n)
     fwd = motion.dense
+    phases = sorted(fwd)  # the phases of positive duration
 
     def tau_of(p: int, t: float) -> np.ndarray:
         return motion.tau(refined, p, t)

@@ -1,0 +1,195 @@
+"""Direct multiple shooting of the minimum-time problem (:func:`solve_direct`).
+
+Decision variables: ``t_f``, the states at the ``N + 1`` mesh nodes and one
+constant control per interval (``h = t_f / N``, RK4).  On bang-bang problems
+``t_f`` converges only like ``O(h)``-``O(h^2)`` (erratically, depending on where
+the switches fall in the mesh) because the switching times are tied to the
+mesh; ``t_f`` is biased upwards.  :mod:`ocp.core.refine` removes that bias.
+
+Units: times in s, ``q`` in rad or m, ``v`` in rad/s or m/s, ``tau`` in N*m or N.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .guess import Guess, default_guess, guess_on_mesh
+from .ipopt import WARM_START_OPTIONS, solve_nlp, solver_options
+from .problem import FloatArray, ProblemDefinitionError, TimeOptimalProblem
+from .rk4 import make_interval, make_rk4_step
+
+__all__ = ["DirectSolution", "solve_direct"]
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class DirectSolution:
+    """Result of :func:`solve_direct` on a uniform mesh of ``N`` intervals.
+
+    Attributes:
+        found: ``True`` if IPOPT converged (``Solve_Succeeded`` or
+            ``Solved_To_Acceptable_Level``).
+        status: IPOPT return status, or ``"exception: ..."`` if the solver raised.
+        tf: Final time [s] (last iterate if not converged, NaN on exception).
+        t: Mesh times [s], shape ``(N+1,)``.
+        q: Positions at the mesh nodes, shape ``(N+1, n)``.
+        v: Velocities at the mesh nodes, shape ``(N+1, n)``.
+        tau: Piecewise-constant controls, ``tau[k]`` acts on ``[t[k], t[k+1])``,
+            shape ``(N, n)``.
+        multipliers: IPOPT multipliers of the continuity constraints
+            ``x_{k+1} - F(x_k, tau_k, h) = 0``, shape ``(N, 2n)`` (row ``k`` is
+            attached to node ``k+1``).  CasADi's Lagrangian is
+            ``t_f + lam^T g``, so ``-multipliers[k]`` approximates the costate
+            ``lambda(t[k+1])`` of the minimum principle with Hamiltonian
+            ``H = 1 + lambda^T [v; f]`` (see :attr:`costates`).
+        iterations: IPOPT iteration count.
+        solve_time_s: Wall time of the NLP solve [s] (excluding construction).
+        nodes: Number of mesh intervals ``N``.
+        substeps: RK4 steps per interval.
+    """
+
+    found: bool
+    status: str
+    tf: float
+    t: FloatArray
+    q: FloatArray
+    v: FloatArray
+    tau: FloatArray
+    multipliers: FloatArray
+    iterations: int
+    solve_time_s: float
+    nodes: int
+    substeps: int = 1
+
+    @property
+    def costates(self) -> FloatArray:
+        """Costate estimates ``lambda(t[1:])``, shape ``(N, 2n)`` (``H = 1 + lambda^T f``)."""
+        return -self.multipliers
+
+    def as_guess(self) -> Guess:
+        """This solution as a :class:`Guess` (e.g. to warm-start a finer mesh)."""
+        return Guess(tf=self.tf, t=self.t.copy(), q=self.q.copy(), v=self.v.copy(), tau=self.tau.copy())
+
+
+def solve_direct(
+    problem: TimeOptimalProblem,
+    nodes: int = 100,
+    guess: Guess | None = None,
+    ipopt_options: dict[str, Any] | None = None,
+    substeps: int = 1,
+    warm: bool = False,
+) -> DirectSolution:
+    """Direct multiple shooting for the minimum-time problem.
+
+    Decision variables: ``t_f``, the states at the ``N + 1`` nodes and one
+    constant control per interval; ``h = t_f / N``.  Each interval is
+    integrated with ``substeps`` RK4 steps.  Box bounds on ``q``/``v`` are
+    imposed at the nodes.
+
+    Args:
+        problem: The problem.
+        nodes: Number of intervals ``N`` (>= 2).
+        guess: Initial guess (any grid); ``None`` -> :func:`default_guess`.
+        ipopt_options: Extra options; keys without a ``"ipopt."`` prefix are
+            treated as IPOPT options (``{"max_iter": 500}``).
+        substeps: RK4 steps per interval (>= 1).
+        warm: The guess is a (near-)optimal solution, e.g. of a coarser mesh:
+            start IPOPT with a small barrier parameter and small bound pushes.
+            (With IPOPT's default start, a near-optimal bang-bang guess is
+            pushed into the interior of the torque box and may end in a
+            different, worse local optimum.)
+
+    Returns:
+        A :class:`DirectSolution`.  Never raises for a non-converged solve:
+        failure is reported in ``found``/``status``.
+    """
+    nodes = int(nodes)
+    substeps = int(substeps)
+    if nodes < 2:
+        raise ProblemDefinitionError(f"nodes: need >= 2 intervals, got {nodes}")
+    if substeps < 1:
+        raise ProblemDefinitionError(f"substeps: need >= 1, got {substeps}")
+    n = problem.n
+    if guess is None:
+        guess = default_guess(problem, nodes)
+    tf0, x0g, u0g = guess_on_mesh(problem, guess, nodes)
+    nlp = _direct_nlp(problem, nodes, substeps)
+    defaults: dict[str, Any] = {"ipopt.tol": 1e-9, "ipopt.max_iter": 3000}
+    if warm:
+        defaults.update(WARM_START_OPTIONS)
+    lbx, ubx = _direct_bounds(problem, nodes)
+    w0 = np.concatenate([[tf0], x0g.ravel(order="F"), u0g.ravel(order="F")])
+
+    out = solve_nlp("znw_direct", nlp, solver_options(defaults, ipopt_options), w0,
+                    lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
+    elapsed = out.solve_time_s
+    wopt = out.x
+    if out.lam_g is None:  # the solver raised: no solution
+        wopt[0] = np.nan
+    lam = out.lam_g if out.lam_g is not None else np.zeros(2 * n * nodes)
+    logger.info(
+        "solve_direct: N=%d status=%s tf=%.10g iter=%d time=%.3fs",
+        nodes, out.status, wopt[0], out.iterations, elapsed,
+    )
+    return _unpack(wopt, lam, n, nodes, out.found, out.status, out.iterations, elapsed, substeps)
+
+
+def _direct_nlp(problem: TimeOptimalProblem, nodes: int, substeps: int) -> dict[str, ca.MX]:
+    """The NLP ``min t_f`` over ``w = [t_f, vec(X), vec(U)]`` s.t. the continuity constraints ``g = 0``."""
+    n = problem.n
+    interval = make_interval(make_rk4_step(problem), n, substeps)
+    fmap = interval.map(nodes)
+    tf = ca.MX.sym("tf")
+    X = ca.MX.sym("X", 2 * n, nodes + 1)
+    U = ca.MX.sym("U", n, nodes)
+    x_next = fmap(X[:, :-1], U, ca.repmat(tf / nodes, 1, nodes))
+    g = ca.vec(X[:, 1:] - x_next)
+    w = ca.vertcat(tf, ca.vec(X), ca.vec(U))
+    return {"x": w, "f": tf, "g": g}
+
+
+def _direct_bounds(problem: TimeOptimalProblem, nodes: int) -> tuple[FloatArray, FloatArray]:
+    """``(lbx, ubx)`` of ``w``: ``tf_bounds``, state boxes with fixed end states, torque boxes."""
+    lo, hi = problem.q_bounds
+    vb = problem.v_bound
+    xlb = np.tile(np.concatenate([lo, -vb])[:, None], (1, nodes + 1))
+    xub = np.tile(np.concatenate([hi, vb])[:, None], (1, nodes + 1))
+    xlb[:, 0] = xub[:, 0] = problem.x0
+    xlb[:, -1] = xub[:, -1] = problem.xf
+    ulb = np.tile(-problem.u_max[:, None], (1, nodes))
+    uub = -ulb
+    lbx = np.concatenate([[problem.tf_bounds[0]], xlb.ravel(order="F"), ulb.ravel(order="F")])
+    ubx = np.concatenate([[problem.tf_bounds[1]], xub.ravel(order="F"), uub.ravel(order="F")])
+    return lbx, ubx
+
+
+def _unpack(wopt: FloatArray, lam: FloatArray, n: int, nodes: int, found: bool, status: str, iterations: int,
+            elapsed: float, substeps: int) -> DirectSolution:
+    """The :class:`DirectSolution` of the decision vector ``wopt`` and multipliers ``lam``."""
+    nx = 2 * n
+
+    tf_opt = float(wopt[0])
+    xs = wopt[1 : 1 + nx * (nodes + 1)].reshape((nx, nodes + 1), order="F")
+    us = wopt[1 + nx * (nodes + 1) :].reshape((n, nodes), order="F")
+    t_grid = np.linspace(0.0, tf_opt, nodes + 1) if math.isfinite(tf_opt) else np.full(nodes + 1, np.nan)
+    return DirectSolution(
+        found=found,
+        status=status,
+        tf=tf_opt,
+        t=t_grid,
+        q=xs[:n].T.copy(),
+        v=xs[n:].T.copy(),
+        tau=us.T.copy(),
+        multipliers=lam.reshape((nx, nodes), order="F").T.copy(),
+        iterations=iterations,
+        solve_time_s=elapsed,
+        nodes=nodes,
+        substeps=substeps,
+    )

@@ -1,0 +1,97 @@
+"""IPOPT options and one guarded NLP solve shared by the direct and the refinement stages."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .problem import FloatArray
+
+__all__ = ["NlpOutcome", "WARM_START_OPTIONS", "solve_nlp", "solver_options"]
+
+#: IPOPT return statuses that count as a converged solve.
+SUCCESS_STATUSES = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
+
+#: Interior-point "warm start" from a near-optimal primal point: a small barrier parameter and
+#: small bound pushes, so that a near-optimal bang-bang guess (controls on their bounds, active
+#: state constraints) is not pushed into the interior of its boxes and towards another optimum.
+WARM_START_OPTIONS: dict[str, Any] = {
+    "ipopt.mu_init": 1e-6,
+    "ipopt.bound_push": 1e-8,
+    "ipopt.bound_frac": 1e-8,
+    "ipopt.slack_bound_push": 1e-8,
+    "ipopt.slack_bound_frac": 1e-8,
+}
+
+_BASE_OPTIONS: dict[str, Any] = {
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "print_time": False,
+    "show_eval_warnings": False,
+}
+
+#: Plugin options that are passed through without an ``"ipopt."`` prefix.
+_PLUGIN_KEYS = ("print_time", "error_on_fail", "expand", "record_time")
+
+
+def solver_options(defaults: dict[str, Any], user: dict[str, Any] | None) -> dict[str, Any]:
+    """Silent IPOPT options: ``defaults`` overridden by ``user``.
+
+    Keys of ``user`` without an ``"ipopt."`` prefix (other than CasADi plugin
+    options such as ``"print_time"``) are taken as IPOPT options:
+    ``{"max_iter": 500}`` -> ``{"ipopt.max_iter": 500}``.
+    """
+    opts: dict[str, Any] = dict(_BASE_OPTIONS)
+    opts.update(defaults)
+    opts["error_on_fail"] = False
+    for key, value in (user or {}).items():
+        opts[key if key in _PLUGIN_KEYS or key.startswith("ipopt.") else "ipopt." + key] = value
+    return opts
+
+
+@dataclass
+class NlpOutcome:
+    """One IPOPT solve.
+
+    Attributes:
+        found: Converged (:data:`SUCCESS_STATUSES`) to a finite point.
+        status: IPOPT return status, or ``"exception: ..."`` if CasADi raised.
+        iterations: IPOPT iteration count (-1 on exception).
+        x: Primal solution (the initial point on exception).
+        lam_g: Constraint multipliers (``None`` on exception).
+        solve_time_s: Wall time of the solver call [s] (excluding its construction).
+    """
+
+    found: bool
+    status: str
+    iterations: int
+    x: FloatArray
+    lam_g: FloatArray | None
+    solve_time_s: float = 0.0
+
+
+def solve_nlp(name: str, nlp: dict[str, ca.MX], opts: dict[str, Any], x0: FloatArray,
+              **bounds: Any) -> NlpOutcome:
+    """Build and run an IPOPT solver on ``nlp`` from ``x0``; never raises.
+
+    ``bounds`` are the ``lbx``/``ubx``/``lbg``/``ubg`` arguments of the CasADi solver.
+    """
+    t_start = time.perf_counter()
+    try:
+        solver = ca.nlpsol(name, "ipopt", nlp, opts)
+        t_start = time.perf_counter()
+        res = solver(x0=x0, **bounds)
+        stats = solver.stats()
+    except Exception as exc:  # noqa: BLE001 - report, never raise
+        return NlpOutcome(False, f"exception: {exc}", -1, np.array(x0, dtype=float), None,
+                          time.perf_counter() - t_start)
+    elapsed = time.perf_counter() - t_start
+    status = str(stats.get("return_status", "unknown"))
+    x = np.asarray(res["x"], dtype=float).reshape(-1)
+    found = (bool(stats.get("success", False)) or status in SUCCESS_STATUSES) and bool(np.all(np.isfinite(x)))
+    return NlpOutcome(found, status, int(stats.get("iter_count", -1)), x,
+                      np.asarray(res["lam_g"], dtype=float).reshape(-1), elapsed)

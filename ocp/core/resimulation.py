@@ -1,0 +1,101 @@
+"""Phase-by-phase re-simulation of a piecewise control law.
+
+A minimum-time control switches at known instants.  :func:`integrate_phases` integrates the
+motion one phase at a time, so that no integrator ever steps across a switch; what happens inside
+a phase is a :data:`PhaseFlow`.  :func:`dop853_flow` is the SciPy DOP853 flow of a NumPy
+acceleration function (used on ``pinocchio.aba`` by :mod:`ocp.phase_simulation` and
+:func:`ocp.seeded.simulate_bang_bang`); the refinement's own terminal check uses a CasADi CVODES
+flow (:mod:`ocp.core.verification`).
+
+Units: times in s, states ``x = [q, v]`` in rad or m and rad/s or m/s, torques in N*m or N.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ..exceptions import OcpError
+from .problem import FloatArray
+
+if TYPE_CHECKING:
+    from .refine import RefinedSolution
+
+__all__ = ["PhaseFlow", "PhaseMotion", "dop853_flow", "integrate_phases", "phase_law"]
+
+#: ``flow(p, t_start, t_end, x) -> (x(t_end), dense output on [t_start, t_end] or None)``: the
+#: motion during phase ``p`` from state ``x`` at ``t_start`` [s]; raises :class:`OcpError` on failure.
+PhaseFlow = Callable[[int, float, float, FloatArray], "tuple[FloatArray, Any]"]
+
+
+@dataclass(frozen=True)
+class PhaseMotion:
+    """The re-simulated motion, phase by phase.
+
+    Attributes:
+        bounds: Phase boundaries [s], shape ``(P+1,)`` (``bounds[-1]`` = t_f).
+        dense: Per phase of positive duration, the flow's dense output ``t -> (q, v)`` on
+            ``[bounds[p], bounds[p+1]]`` (absent when the flow gives none).
+        end_state: ``(q, v)`` at t_f [rad or m, rad/s or m/s].
+    """
+
+    bounds: FloatArray
+    dense: dict[int, Any]
+    end_state: FloatArray
+
+    def tau(self, ref: RefinedSolution, p: int, t: float) -> FloatArray:
+        """Control of ``ref`` in phase ``p`` at time ``t`` [s], N*m or N."""
+        return phase_law(ref, self.bounds)(p, t)
+
+
+def phase_law(ref: RefinedSolution, bounds: FloatArray) -> Callable[[int, float], FloatArray]:
+    """``ref``'s control as ``tau = control(p, t)`` on the phase boundaries ``bounds`` [s], N*m or N."""
+
+    def control(p: int, t: float) -> FloatArray:
+        d = bounds[p + 1] - bounds[p]
+        return ref.phase_control(p, float(np.clip((t - bounds[p]) / d, 0.0, 1.0)))
+
+    return control
+
+
+def integrate_phases(flow: PhaseFlow, x0: FloatArray, bounds: FloatArray) -> PhaseMotion:
+    """Chain ``flow`` over the phases ``[bounds[p], bounds[p+1]]`` from ``x0``, skipping empty ones."""
+    bounds = np.asarray(bounds, dtype=float)
+    x = np.asarray(x0, dtype=float)
+    dense: dict[int, Any] = {}
+    for p in range(len(bounds) - 1):
+        if not bounds[p + 1] > bounds[p]:
+            continue
+        x, out = flow(p, float(bounds[p]), float(bounds[p + 1]), x)
+        if out is not None:
+            dense[p] = out
+    return PhaseMotion(bounds, dense, x)
+
+
+def dop853_flow(accel: Callable[[FloatArray, FloatArray, FloatArray], FloatArray],
+                control: Callable[[int, float], FloatArray],
+                rtol: float = 1e-11, atol: float = 1e-12) -> PhaseFlow:
+    """The DOP853 flow of ``v' = accel(q, v, control(p, t))`` with dense output.
+
+    Args:
+        accel: Forward dynamics ``a = accel(q, v, tau)`` on NumPy arrays [unit/s^2].
+        control: ``tau = control(p, t)`` in phase ``p`` at time ``t`` [s], N*m or N.
+        rtol, atol: Tolerances of :func:`scipy.integrate.solve_ivp`.
+    """
+
+    def flow(p: int, t_start: float, t_end: float, x: FloatArray) -> tuple[FloatArray, Any]:
+        n = x.shape[0] // 2
+
+        def rhs(t: float, y: FloatArray) -> FloatArray:
+            return np.concatenate([y[n:], accel(y[:n], y[n:], control(p, t))])
+
+        sol = solve_ivp(rhs, (t_start, t_end), x, method="DOP853", rtol=rtol, atol=atol, dense_output=True)
+        if not sol.success:
+            raise OcpError(f"re-simulation failed in phase {p} [{t_start:.4f}, {t_end:.4f}] s: {sol.message}")
+        return sol.y[:, -1], sol.sol
+
+    return flow
