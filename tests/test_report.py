@@ -93,7 +93,7 @@ def test_numbers_do_not_drift(rebuilt: dict, committed: dict) -> None:
         assert new["verification"]["passed"] is True, (cid, new["verification"])
         assert [r["within_tol"] for r in new["rows"]] == [r["within_tol"] for r in ref["rows"]], cid
         if ref.get("pd"):
-            assert _close(new["pd"]["tf"], ref["pd"]["tf"], abs_=1e-6), (cid, "PD tf")
+            assert _close(new["pd"]["ours"]["tf"], ref["pd"]["ours"]["tf"], abs_=1e-6), (cid, "PD tf")
 
 
 def test_reproducible_thesis_values_stay_reproduced(rebuilt: dict) -> None:

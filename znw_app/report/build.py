@@ -184,9 +184,10 @@ def _pd_blocks(n: dict[str, Any]) -> list[Block]:
     pd = n.get("pd")
     if not pd:
         return []
-    kp = ", ".join(f"{j['kp']:g}" for j in pd.get("joints", []))
-    kd = ", ".join(f"{j['kd']:g}" for j in pd.get("joints", []))
-    rows = [[f"PD (K_P = {kp}; K_D = {kd})", _f(pd.get("thesis_tf"), 4), _f(pd.get("tf"), 4), _f(pd.get("thesis_error_percent"), 2),
+    ours = pd["ours"]
+    kp = ", ".join(f"{j['kp']:g}" for j in ours["joints"])
+    kd = ", ".join(f"{j['kd']:g}" for j in ours["joints"])
+    rows = [[f"PD (K_P = {kp}; K_D = {kd})", _f(pd.get("thesis_tf"), 4), _f(ours["tf"], 4), _f(pd.get("thesis_error_percent"), 2),
              _f(pd.get("error_percent_vs_emtc"), 2)],
             ["ZNW", _f(n["znw"]["thesis"].get("tf"), 4), _f(n["znw"]["ours"]["tf"], 4), _f(n["error_percent"]["thesis"], 2),
              _f(n["error_percent"]["ours"], 2)],
@@ -194,10 +195,10 @@ def _pd_blocks(n: dict[str, Any]) -> list[Block]:
     blocks: list[Block] = [Table(["method", "thesis t_f [s]", "our t_f [s]", "thesis error %", "our error %"], rows,
                                  caption="PD baseline (Table 6.2), torques saturated at the bounds",
                                  align=["l", "r", "r", "r", "r"])]
-    crit = pd.get("criterion")
+    crit = ours["pd"].get("criterion")
     if crit:
         blocks.append(Paragraph(f"PD settling criterion (ours): {crit}. Peak |τ|/limit "
-                                f"{_f(pd.get('peak_torque_ratio'), 4)}."))
+                                f"{_f(ours['peak_torque_ratio'], 4)}."))
     alts = pd.get("alternatives") or []
     if alts:
         blocks.append(Table(["criterion", "t_f [s]"] + [f"{j} [s]" for j in n["joints"]],

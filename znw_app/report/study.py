@@ -199,7 +199,7 @@ def study_case(case: ThesisCase, options: StudyOptions | None = None) -> CaseStu
     pd = _pd_study(case, arm)
     pd_numbers = None
     if pd is not None:
-        pd_numbers = pd.to_dict()
+        pd_numbers = {"ours": pd.to_dict()}
         pd_numbers["thesis_tf"] = json_float(_nan(case.thesis["pd"].get("tf")))
         pd_numbers["thesis_error_percent"] = json_float(_nan(case.thesis["pd"].get("error_percent")))
         pd_numbers["error_percent_vs_emtc"] = json_float(100.0 * (pd.tf / e.tf - 1.0) if e.found else math.nan)
@@ -332,12 +332,13 @@ def explanations(n: dict[str, Any]) -> list[str]:
                        "printed switch positions above.")
 
     pd = n.get("pd")
-    if pd and pd.get("thesis_tf") is not None and pd.get("tf") is not None and abs(pd["tf"] - pd["thesis_tf"]) > 1e-3:
+    pd_tf = pd["ours"]["tf"] if pd else None
+    if pd and pd.get("thesis_tf") is not None and pd_tf is not None and abs(pd_tf - pd["thesis_tf"]) > 1e-3:
         alts = pd.get("alternatives") or []
         cands = [(abs(t - pd["thesis_tf"]), a["criterion"], j, t) for a in alts
-                 for j, t in zip(n["joints"], a["arrival_time"]) if t is not None]
+                 for j, t in zip(n["joints"], a["arrival_time"], strict=True) if t is not None]
         near = min(cands) if cands else None
-        txt = (f"PD t_f: printed {pd['thesis_tf']:.4f} s, ours {pd['tf']:.4f} s under the stated criterion. The thesis "
+        txt = (f"PD t_f: printed {pd['thesis_tf']:.4f} s, ours {pd_tf:.4f} s under the stated criterion. The thesis "
                "does not state its settling criterion and none of those evaluated on the same simulation (table "
                "'PD settling criteria') gives the printed value")
         if near is not None:
