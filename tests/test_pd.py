@@ -34,8 +34,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from znw_pin import ConfigurationError, load_arm
-from znw_pin.pd import PdResult, evaluate_settling, simulate_pd
-from znw_pin.pd.result import PdStatus
+from znw_pin.pd import PdResult, PdStatus, evaluate_settling, simulate_pd
 from znw_pin.result import SCHEMA_VERSION
 
 THESIS_Q0 = (0.975, 0.0)

@@ -21,7 +21,7 @@ kd N·m·s/rad or N·s/m, times s.
 
 from __future__ import annotations
 
-from .result import PdResult, SaturationEvent
+from .result import PdResult, PdStatus, SaturationEvent
 from .settling import DEFAULT_SETTLE_TOL, DEFAULT_SETTLE_VEL_TOL, SETTLE_MODES, SettlingTimes, evaluate_settling
 from .simulator import simulate_pd
 
@@ -29,6 +29,7 @@ __all__ = [
     "simulate_pd",
     "evaluate_settling",
     "PdResult",
+    "PdStatus",
     "SettlingTimes",
     "SaturationEvent",
     "DEFAULT_SETTLE_TOL",
