@@ -26,15 +26,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
-from scipy.integrate import solve_ivp
 
 from znw_pin import Arm
 from znw_pin.result import StrEnum, TerminalError, joint_record, result_envelope
 
 from .emtc import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, build_problem, resimulate
 from .exceptions import OcpError
-from .phase_simulation import simulate_phases
+from .core.resimulation import dop853_flow, integrate_phases
+from .phase_simulation import aba_acceleration, simulate_phases
 from .pontryagin import PontryaginCheck, check_pontryagin
 from .transcription import Arc, DirectSolution, RefinedSolution, pattern, refine
 
@@ -170,30 +169,25 @@ def simulate_bang_bang(
     """Simulate a bang-bang structure on ``pinocchio.aba`` (DOP853, each arc separately).
 
     Returns the motion on a uniform mesh of ``nodes`` intervals as a :class:`DirectSolution`
-    (controls sampled at the interval midpoints), the form :func:`ocp.transcription.refine`
-    takes as its initial guess.
+    (controls sampled at the interval midpoints), the form :func:`ocp.core.refine.refine`
+    takes as its initial guess. Raises :class:`OcpError` if an arc fails to integrate.
     """
-    model, data = arm.model, arm.model.createData()
-    n = model.nv
+    n = arm.model.nv
     u_max = np.asarray(arm.effort_limit, dtype=float)
     cuts = sorted({0.0, float(tf), *[a.t_end for arcs in structure for a in arcs[:-1] if 0.0 < a.t_end < tf]})
+    taus = [_control(structure, u_max, 0.5 * (a + b)) for a, b in zip(cuts[:-1], cuts[1:])]
+    x0 = np.concatenate([np.asarray(q0, float), np.zeros(n)])
+    try:
+        motion = integrate_phases(dop853_flow(aba_acceleration(arm.model), lambda p, t: taus[p]), x0, cuts)
+    except OcpError as exc:
+        raise OcpError(f"simulation of the seed failed: {exc}") from exc
     grid = np.linspace(0.0, float(tf), int(nodes) + 1)
-    x = np.concatenate([np.asarray(q0, float), np.zeros(n)])
     states = np.empty((grid.size, 2 * n))
-    states[0] = x
-    for a, b in zip(cuts[:-1], cuts[1:]):
-        tau = _control(structure, u_max, 0.5 * (a + b))
-
-        def rhs(t: float, y: np.ndarray, tau: np.ndarray = tau) -> np.ndarray:
-            return np.concatenate([y[n:], pin.aba(model, data, y[:n], y[n:], tau)])
-
-        sol = solve_ivp(rhs, (a, b), x, method="DOP853", rtol=1e-11, atol=1e-12, dense_output=True)
-        if not sol.success:
-            raise OcpError(f"simulation of the seed failed on [{a:.4f}, {b:.4f}] s: {sol.message}")
-        inside = (grid > a) & (grid <= b)
+    states[0] = x0
+    for p, dense in motion.dense.items():
+        inside = (grid > cuts[p]) & (grid <= cuts[p + 1])
         if np.any(inside):
-            states[inside] = sol.sol(grid[inside]).T
-        x = sol.y[:, -1]
+            states[inside] = dense(grid[inside]).T
     mid = 0.5 * (grid[:-1] + grid[1:])
     tau = np.array([_control(structure, u_max, t) for t in mid])
     return DirectSolution(found=True, status="seed", tf=float(tf), t=grid, q=states[:, :n], v=states[:, n:],
