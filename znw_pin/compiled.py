@@ -1,0 +1,349 @@
+"""Compiled ZNW dynamics: a masked ABA, one fixed-step integrator step and a K-step fold, as C.
+
+The fast ZNW engine (:mod:`znw_pin.fast_rollout`) integrates phases of constant joint modes with
+a fixed-step explicit Runge–Kutta scheme. This module builds, from a :class:`pinocchio.Model`, the
+*small* CasADi functions it calls, generates C for them once, compiles it with the system C
+compiler and caches the shared library on disk, keyed by a hash of the model:
+
+* ``f(x, p)``: ZNW dynamics, ``x = (q, v)``, ``p = (τ, w)``. ``w_i = 1``: joint i is driven by
+  τ_i (full bang-bang torque); ``w_i = 0``: joint i is *locked* (q̈_i = 0: held at rest or cruising
+  at its velocity limit). The articulated-body algorithm with locked joints is exact and O(n): a
+  locked joint passes its whole articulated inertia to its parent (no ``U D⁻¹ Uᵀ`` projection)
+  and gets q̈_i = 0. This is the masked solve M_FF q̈_F = τ_F − h_F, q̈_H = 0 of
+  :mod:`znw_pin.holding` without forming M.
+* ``step(x, h, p) -> (x⁺, ẋ⁺, τ⁺)``: one step of the scheme; τ⁺ is the torque the law applies at
+  x⁺ (RNEA of the resulting acceleration: the holding/cruise torques of locked joints).
+* ``fold(x, h, p) -> (X, T)``: ``K`` steps (``casadi.Function.mapaccum``: a loop in the C, never
+  an unrolled horizon), every intermediate state and torque returned so that events can be
+  located between steps.
+
+The scheme is the 12-stage, 8th-order Dormand–Prince stage set of DOP853 (scipy's coefficients)
+used at a *fixed* step: its h⁸ error reaches the 1e-10 rad arrival target with steps of a few ms
+(measured: see ``benchmarks/znw_speed.py``), where RK4 needs ~10⁴ steps per second of motion.
+
+Cache: ``$ZNW_PIN_CACHE`` or ``$XDG_CACHE_HOME/znw-pin`` or ``~/.cache/znw-pin``. Without a C
+compiler (``$CC``, ``cc``, ``gcc``, ``clang``) the same functions run in CasADi's SX virtual
+machine (slower, same numbers).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import ctypes
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+from scipy.integrate._ivp import dop853_coefficients as _dop
+
+from .casadi_dynamics import (
+    _act_force,
+    _act_inv,
+    _act_inv_matrix,
+    _const,
+    _cross_force,
+    _cross_motion,
+    _gravity_bias,
+    _joint_transform,
+    _parse,
+    inverse_dynamics,
+)
+
+from .rollout_c import SOURCE as DRIVER_SOURCE
+
+__all__ = ["CompiledDynamics", "compiled_dynamics", "cache_dir", "FOLD_STEPS"]
+
+logger = logging.getLogger(__name__)
+
+#: Steps per fold call.
+FOLD_STEPS = 16
+#: Bump when the generated functions change (part of the cache key).
+ENGINE_VERSION = "znw-engine-3"
+
+_LOCK = threading.Lock()
+_MEMO: dict[str, CompiledDynamics] = {}
+
+
+def cache_dir() -> Path:
+    """Directory of the compiled-library cache."""
+    env = os.environ.get("ZNW_PIN_CACHE")
+    if env:
+        return Path(env)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg) if xdg else Path.home() / ".cache"
+    return base / "znw-pin"
+
+
+def masked_aba(model: pin.Model) -> ca.Function:
+    """``a = aba_w(q, v, tau, w)``: ABA with joints where ``w_i = 0`` locked (q̈_i = 0)."""
+    joints = _parse(model)
+    n = len(joints)
+    q = ca.SX.sym("q", n)
+    v = ca.SX.sym("v", n)
+    tau = ca.SX.sym("tau", n)
+    w = ca.SX.sym("w", n)
+    Rs, ps, vel, cs, IA, pA = [], [], [], [], [], []
+    Ss = [_const(j.S) for j in joints]
+    for k, j in enumerate(joints):
+        R, p = _joint_transform(j, q[j.idx_q])
+        vJ = Ss[k] * v[j.idx_v]
+        if j.parent > 0:
+            vi = _act_inv(R, p, vel[j.parent - 1]) + vJ
+            ci = _cross_motion(vi, vJ)
+        else:
+            vi = vJ
+            ci = ca.SX.zeros(6, 1)
+        Y = _const(j.Y)
+        Rs.append(R)
+        ps.append(p)
+        vel.append(vi)
+        cs.append(ci)
+        IA.append(Y)
+        pA.append(_cross_force(vi, ca.mtimes(Y, vi)))
+    Us: list = [None] * n
+    Dinv: list = [None] * n
+    us: list = [None] * n
+    for k in range(n - 1, -1, -1):
+        j = joints[k]
+        S = Ss[k]
+        U = ca.mtimes(IA[k], S)
+        D = ca.dot(S, U) + j.armature
+        di = w[j.idx_v] / D  # locked joint: no projection, q̈ = 0
+        ui = tau[j.idx_v] - ca.dot(S, pA[k])
+        Us[k], Dinv[k], us[k] = U, di, ui
+        if j.parent > 0:
+            Ia = IA[k] - ca.mtimes(U * di, U.T)
+            pa = pA[k] + ca.mtimes(Ia, cs[k]) + U * (di * ui)
+            X = _act_inv_matrix(Rs[k], ps[k])
+            lam = j.parent - 1
+            IA[lam] = IA[lam] + ca.mtimes(X.T, ca.mtimes(Ia, X))
+            pA[lam] = pA[lam] + _act_force(Rs[k], ps[k], pa)
+    a0 = _gravity_bias(model)
+    acc = []
+    qdd = [ca.SX(0)] * n
+    for k, j in enumerate(joints):
+        parent_acc = acc[j.parent - 1] if j.parent > 0 else a0
+        ai = _act_inv(Rs[k], ps[k], parent_acc) + cs[k]
+        qk = Dinv[k] * (us[k] - ca.dot(Us[k], ai))
+        qdd[j.idx_v] = qk
+        acc.append(ai + Ss[k] * qk)
+    return ca.Function("aba_w", [q, v, tau, w], [ca.vertcat(*qdd)], ["q", "v", "tau", "w"], ["a"])
+
+
+def _build_functions(model: pin.Model, fold_steps: int) -> list[ca.Function]:
+    n = model.nv
+    aba = masked_aba(model)
+    rnea = inverse_dynamics(model, backend="native")
+    x = ca.SX.sym("x", 2 * n)
+    p = ca.SX.sym("p", 2 * n)
+    h = ca.SX.sym("h")
+    tau, w = p[:n], p[n:]
+
+    def f(xx):
+        return ca.vertcat(xx[n:], aba(xx[:n], xx[n:], tau, w))
+
+    fx = f(x)
+    A, B, C = _dop.A, _dop.B, _dop.C
+    ks = []
+    for s in range(_dop.N_STAGES):
+        xs = x
+        for j in range(s):
+            if A[s, j] != 0.0:
+                xs = xs + h * A[s, j] * ks[j]
+        ks.append(fx if s == 0 else f(xs))
+    xn = x
+    for s in range(_dop.N_STAGES):
+        if B[s] != 0.0:
+            xn = xn + h * B[s] * ks[s]
+    # torque applied at the new state: driven joints their τ, locked joints the RNEA torque that
+    # keeps q̈ = 0 (RNEA of the masked acceleration).
+    an = aba(xn[:n], xn[n:], tau, w)
+    taun = rnea(xn[:n], xn[n:], an)
+    dyn = ca.Function("znw_f", [x, p], [fx], ["x", "p"], ["xdot"])
+    step = ca.Function("znw_step", [x, h, p], [xn, ca.vertcat(xn[n:], an), taun], ["x", "h", "p"], ["xn", "xdotn", "taun"])
+    step2 = ca.Function("znw_step2", [x, h, p], [xn, taun])
+    fold = step2.mapaccum("znw_fold", fold_steps, [0], [0])
+    return [dyn, step, fold]
+
+
+def _model_key(model: pin.Model, fold_steps: int) -> str:
+    joints = _parse(model)
+    hsh = hashlib.sha256()
+    hsh.update(f"{ENGINE_VERSION}|{ca.__version__}|{fold_steps}|{model.nv}".encode())
+    for j in joints:
+        for arr in (j.R_place, j.p_place, j.S, j.Y, np.array([j.parent, j.idx_q, j.armature, j.aligned], float), j.axis):
+            hsh.update(np.ascontiguousarray(np.asarray(arr, dtype=float)).tobytes())
+    g = model.gravity
+    hsh.update(np.concatenate([np.asarray(g.linear, float), np.asarray(g.angular, float)]).tobytes())
+    return hsh.hexdigest()[:24]
+
+
+def _find_compiler() -> str | None:
+    for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if cand and shutil.which(cand):
+            return shutil.which(cand)
+    return None
+
+
+class RawFunction:
+    """Low-overhead caller of a generated C function (ctypes on pre-allocated numpy buffers).
+
+    CasADi's Python call costs ~40 µs; this one ~1–2 µs. Inputs and outputs are dense, column-major.
+    Without a library it falls back to the CasADi function (VM).
+    """
+
+    def __init__(self, fn: ca.Function, lib: ctypes.CDLL | None):
+        self.fn = fn
+        self.n_in = fn.n_in()
+        self.n_out = fn.n_out()
+        for i in range(self.n_in):
+            if not fn.sparsity_in(i).is_dense():
+                raise ValueError(f"{fn.name()}: input {i} is not dense")
+        self.shape_out = [(fn.size1_out(i), fn.size2_out(i)) for i in range(self.n_out)]
+        self.dense_out = [fn.sparsity_out(i).is_dense() for i in range(self.n_out)]
+        self.lib_fn = None
+        if lib is not None and all(self.dense_out):
+            name = fn.name()
+            cf = getattr(lib, name)
+            cf.restype = ctypes.c_int
+            work = getattr(lib, name + "_work")
+            sz = [ctypes.c_longlong() for _ in range(4)]
+            work(*[ctypes.byref(x) for x in sz])
+            sz_arg, sz_res, sz_iw, sz_w = (max(1, x.value) for x in sz)
+            self._in = [np.zeros(fn.nnz_in(i)) for i in range(self.n_in)]
+            self._out = [np.zeros(fn.nnz_out(i)) for i in range(self.n_out)]
+            self._iw = np.zeros(sz_iw, dtype=np.int64)
+            self._w = np.zeros(sz_w)
+            self._arg = (ctypes.c_void_p * sz_arg)(*([b.ctypes.data for b in self._in] + [None] * (sz_arg - self.n_in)))
+            self._res = (ctypes.c_void_p * sz_res)(*([b.ctypes.data for b in self._out] + [None] * (sz_res - self.n_out)))
+            self._iw_p = ctypes.c_void_p(self._iw.ctypes.data)
+            self._w_p = ctypes.c_void_p(self._w.ctypes.data)
+            self.lib_fn = cf
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        """Evaluate; returns fresh arrays shaped like the outputs (column-major)."""
+        if self.lib_fn is None:
+            res = self.fn(*args)
+            res = res if isinstance(res, (list, tuple)) else [res]
+            return [np.array(ca.DM(r)).reshape(self.shape_out[k]) for k, r in enumerate(res)]
+        for b, a in zip(self._in, args):
+            b[:] = np.ravel(a, order="F") if np.ndim(a) > 1 else a
+        if self.lib_fn(self._arg, self._res, self._iw_p, self._w_p, 0):
+            raise RuntimeError(f"{self.fn.name()} failed")
+        return [o.reshape(self.shape_out[k], order="F").copy() for k, o in enumerate(self._out)]
+
+
+@dataclass
+class CompiledDynamics:
+    """The engine's functions for one model (see module docstring).
+
+    Attributes:
+        n: Number of joints.
+        dyn, step, fold: CasADi functions (compiled externals or SX VM).
+        fold_steps: Steps per ``fold`` call.
+        backend: ``"c"`` (compiled, possibly loaded from the cache) or ``"vm"``.
+        compile_time_s: Time spent generating and compiling in this process (0 when cached), s.
+        library: Path of the shared library (None for the VM).
+    """
+
+    n: int
+    dyn: RawFunction
+    step: RawFunction
+    fold: RawFunction | None  # VM fold for the Python driver (None in the C engine)
+    fold_steps: int
+    backend: str
+    compile_time_s: float = 0.0
+    build_time_s: float = 0.0
+    library: str | None = None
+    key: str = ""
+    stats: dict = field(default_factory=dict)
+    c_rollout: object | None = None  # ctypes znw_rollout of the library (None for the VM)
+
+
+def compiled_dynamics(model: pin.Model, *, compile: bool | None = None, fold_steps: int = FOLD_STEPS) -> CompiledDynamics:
+    """Functions for ``model``, compiled to C and cached on disk (memoised per process).
+
+    Args:
+        model: Pinocchio model (1-DoF revolute/prismatic joints only).
+        compile: True: require C (raise when no compiler); False: use the VM; None (default):
+            C when a compiler is found, else the VM. ``ZNW_PIN_NO_COMPILE=1`` forces the VM.
+        fold_steps: Steps per fold call.
+    """
+    if compile is None and os.environ.get("ZNW_PIN_NO_COMPILE"):
+        compile = False
+    key = _model_key(model, fold_steps)
+    memo_key = f"{key}|{compile}"
+    with _LOCK:
+        if memo_key in _MEMO:
+            return _MEMO[memo_key]
+        t0 = time.perf_counter()
+        cc = _find_compiler() if compile is not False else None
+        if compile is True and cc is None:
+            raise RuntimeError("no C compiler found (set $CC)")
+        out: CompiledDynamics | None = None
+        if cc is not None:
+            lib = cache_dir() / f"znw_{key}.so"
+            names = ["znw_f", "znw_step"]
+            compile_time = 0.0
+            if not lib.exists():
+                funcs = _build_functions(model, fold_steps)[:2]  # the C driver needs no fold
+                tc = time.perf_counter()
+                try:
+                    _compile(funcs, lib, cc)
+                    compile_time = time.perf_counter() - tc
+                except (OSError, subprocess.SubprocessError) as exc:
+                    logger.warning("C compilation failed (%s); using the CasADi VM", exc)
+                    lib = None
+            if lib is not None:
+                fs = [ca.external(nm, str(lib)) for nm in names]
+                cdll = ctypes.CDLL(str(lib))
+                raw = [RawFunction(fn, cdll) for fn in fs] + [None]
+                out = CompiledDynamics(model.nv, *raw, fold_steps, "c", compile_time,
+                                       time.perf_counter() - t0, str(lib), key)
+                out.c_rollout = _c_rollout(cdll)
+        if out is None:
+            fs = _build_functions(model, fold_steps)
+            raw = [RawFunction(fn, None) for fn in fs]
+            out = CompiledDynamics(model.nv, *raw, fold_steps, "vm", 0.0, time.perf_counter() - t0, None, key)
+        logger.info("znw engine for nv=%d: %s (build %.3f s, compile %.3f s)", model.nv, out.backend, out.build_time_s, out.compile_time_s)
+        _MEMO[memo_key] = out
+        return out
+
+
+def _c_rollout(cdll: ctypes.CDLL):
+    fn = cdll.znw_rollout
+    dp = ctypes.c_void_p
+    fn.argtypes = [ctypes.c_int, dp, dp, dp, dp, dp, dp, dp, dp, ctypes.c_double, ctypes.c_double, ctypes.c_double, dp]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+def _compile(funcs: list[ca.Function], lib: Path, cc: str) -> None:
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
+        cg = ca.CodeGenerator("znw_gen.c", {"with_header": False})
+        for fn in funcs:
+            cg.add(fn)
+        cwd = os.getcwd()
+        try:
+            os.chdir(tmp)
+            cg.generate()
+        finally:
+            os.chdir(cwd)
+        src = Path(tmp) / "znw_gen.c"
+        drv = Path(tmp) / "znw_driver.c"
+        drv.write_text(DRIVER_SOURCE)
+        so_tmp = Path(tmp) / "out.so"
+        subprocess.run([cc, "-O2", "-fPIC", "-shared", str(src), str(drv), "-o", str(so_tmp), "-lm"], check=True,
+                       capture_output=True, timeout=600)
+        os.replace(so_tmp, lib)  # atomic: concurrent processes see a whole library or none
