@@ -129,7 +129,7 @@ class EmtcResult:
     qf: np.ndarray = field(default_factory=lambda: np.zeros(0))
     effort_limit: np.ndarray = field(default_factory=lambda: np.zeros(0))
     units: tuple[str, ...] = ()
-    velocity_limits: bool = False
+    velocity_limits: bool = True
     refined: RefinedSolution | None = field(default=None, repr=False)
     pmp: PontryaginCheck | None = field(default=None, repr=False)
     method: str = "emtc"
@@ -212,19 +212,21 @@ def resimulate(arm: Arm, ref: RefinedSolution, q0: np.ndarray, qf: np.ndarray,
 
 
 def velocity_limit(arm: Arm) -> np.ndarray:
-    """The URDF velocity limits of the arm's joints, rad/s or m/s (inf where absent or zero)."""
-    v = np.asarray(arm.model.velocityLimit, dtype=float).reshape(-1)[: arm.n]
+    """The velocity limits of the arm's joints, rad/s or m/s (:attr:`znw_pin.Arm.velocity_limit`: the
+    URDF's, or the ``load_arm(velocity_limit=...)`` override; inf where there is none)."""
+    v = np.asarray(arm.velocity_limit, dtype=float).reshape(-1)[: arm.n]
     return np.where(np.isfinite(v) & (v > 0), v, np.inf)
 
 
 def build_problem(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None, *,
-                  velocity_limits: bool = False) -> TimeOptimalProblem:
+                  velocity_limits: bool = True) -> TimeOptimalProblem:
     """The time-optimal problem of ``arm`` from rest at ``q0`` to rest at ``qf`` (default zeros).
 
     Dynamics: CasADi ABA of ``arm.model``; bounds: ``arm.effort_limit`` (N·m or N) and the joint
-    limits ``arm.q_lower``/``arm.q_upper`` (rad or m). With ``velocity_limits`` the URDF velocity
-    limits (:func:`velocity_limit`) are imposed too; off by default, as in the thesis' problem
-    (torque bounds only), whose ZNW motions do not respect them either.
+    limits ``arm.q_lower``/``arm.q_upper`` (rad or m). With ``velocity_limits`` (the default, as
+    for ZNW) the velocity limits (:func:`velocity_limit`) are imposed too; ``False`` gives the
+    thesis' torque-only problem. The thesis arms' 100 rad/s is never reached, so it does not change
+    their numbers.
     """
     q0a = arm.as_configuration(q0, "q0")
     qfa = np.zeros(arm.n) if qf is None else arm.as_configuration(qf, "qf")
@@ -254,7 +256,7 @@ def solve_emtc(
     znw_warm_start: bool = True,
     ipopt_options: dict[str, Any] | None = None,
     refine_options: dict[str, Any] | None = None,
-    velocity_limits: bool = False,
+    velocity_limits: bool = True,
     znw_result: ZnwResult | None = None,
 ) -> EmtcResult:
     """Exact minimum-time rest-to-rest motion ``q0 -> qf`` of ``arm`` under ``|tau_i| <= effort_limit_i``.
@@ -277,7 +279,7 @@ def solve_emtc(
             "limited-memory"}}``.
         znw_result: An existing ZNW solution of the same motion (with trajectory) to warm-start
             from instead of solving ZNW again.
-        velocity_limits: Impose the URDF velocity limits (see :func:`build_problem`). Either way
+        velocity_limits: Impose the velocity limits (default; see :func:`build_problem`). Either way
             :attr:`EmtcResult.peak_velocity_ratio` reports max |q̇|/limit.
 
     Returns:

@@ -90,13 +90,14 @@ def test_cli_ocp_seeded_with_printed_switch_times(capsys: pytest.CaptureFixture[
 def test_velocity_limits_are_reported_and_optionally_imposed() -> None:
     # thesis one-link arm: |qdot| peaks at u/J * t_sw = 1 rad/s; URDF limit is generous
     arm = load_arm("one_link_horizontal")
-    free = solve_emtc(arm, [1.0], starts=1)
-    vmax = float(arm.model.velocityLimit[0])
+    free = solve_emtc(arm, [1.0], starts=1, velocity_limits=False)
+    vmax = float(arm.velocity_limit[0])
+    assert vmax == 100.0 and not free.velocity_limits
     assert free.peak_velocity_ratio == pytest.approx(1.0 / vmax, rel=1e-6)
     # a 0.8 rad/s limit makes the motion accelerate, coast at the limit and brake: the classic
     # trapezoid, t_f = d/v + v/a = 1/0.8 + 0.8/1 = 2.05 s; the unconstrained PMP check does not apply
-    arm.model.velocityLimit[0] = 0.8
-    lim = solve_emtc(arm, [1.0], starts=1, velocity_limits=True)
+    arm = load_arm("one_link_horizontal", velocity_limit=0.8)
+    lim = solve_emtc(arm, [1.0], starts=1)
     assert lim.tf == pytest.approx(2.05, rel=1e-4)
     assert lim.peak_velocity_ratio == pytest.approx(1.0, abs=1e-4)
     assert lim.pmp_ok is None and "velocity limit" in lim.pmp.message

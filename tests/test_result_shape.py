@@ -72,8 +72,7 @@ def test_emtc_shape_and_found_means_verified() -> None:
     assert d["emtc"]["local_optima"] and {"tf", "patterns"} == set(d["emtc"]["local_optima"][0])
     # accelerate, cruise at 0.8 rad/s, brake: t_f = d/v + v/a = 2.05 s, re-simulated, so found;
     # the unconstrained minimum-principle check does not apply (None), which the JSON says
-    arm.model.velocityLimit[0] = 0.8
-    lim = solve_emtc(arm, [1.0], starts=1, velocity_limits=True)
+    lim = solve_emtc(load_arm("one_link_horizontal", velocity_limit=0.8), [1.0], starts=1)
     assert lim.found is True and lim.tf == pytest.approx(2.05, rel=1e-4)
     dl = lim.to_dict()
     assert dl["emtc"]["velocity_limits"] is True and dl["emtc"]["pmp_ok"] is None

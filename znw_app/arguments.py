@@ -10,6 +10,7 @@ import argparse
 import ast
 import math
 import operator
+import sys
 from collections.abc import Sequence
 
 from znw_pin import Arm, load_arm
@@ -87,11 +88,20 @@ def add_arm_arguments(p: argparse.ArgumentParser, *, q0_required: bool = True) -
     p.add_argument("--joints", nargs="+", metavar="NAME", help="moving joints; the others are locked (default: neutral)")
     p.add_argument("--lock", nargs="+", metavar="NAME=VALUE", help="values of locked joints, rad or m")
     p.add_argument("--effort", nargs="+", metavar="T", help="torque/force bounds, N·m or N: one for all or one per joint")
+    p.add_argument("--velocity-limit", nargs="+", metavar="V", dest="velocity_limit",
+                   help="velocity limits, rad/s or m/s: one for all or one per joint (default: the URDF's)")
     p.add_argument("--gravity", metavar="G", help="gravity magnitude along world -z, m/s² (thesis: 9.8)")
+    p.add_argument("--no-velocity-limits", action="store_false", dest="velocity_limits",
+                   help="torque bounds only, as in the thesis (default: also the velocity limits)")
 
 
 def arm_from_args(args: argparse.Namespace) -> Arm:
-    """Load the arm named by :func:`add_arm_arguments`' options."""
+    """Load the arm named by :func:`add_arm_arguments`' options; its notes (placeholder limits
+    treated as absent, gripper joints locked...) go to stderr, one ``znw: note:`` line each."""
     gravity = parse_number(args.gravity, "--gravity") if args.gravity is not None else None
-    return load_arm(args.arm, joints=args.joints, effort=parse_numbers(args.effort, "--effort"), gravity=gravity,
-                    locked_configuration=parse_locks(args.lock))
+    vlim = parse_numbers(args.velocity_limit, "--velocity-limit")
+    arm = load_arm(args.arm, joints=args.joints, effort=parse_numbers(args.effort, "--effort"), gravity=gravity,
+                   locked_configuration=parse_locks(args.lock), velocity_limit=vlim)
+    for note in arm.notes:
+        print(f"znw: note: {note}", file=sys.stderr)
+    return arm

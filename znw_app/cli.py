@@ -32,8 +32,8 @@ def _add_ocp_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--starts", type=int, default=4, metavar="K", help="initial guesses: ZNW, straight line, K-2 random (default 4)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random guesses")
     p.add_argument("--json", action="store_true", help="print a JSON object instead of a summary")
-    p.add_argument("--velocity-limits", action="store_true", dest="velocity_limits",
-                   help="also impose the URDF velocity limits (default: torque bounds only, as in the thesis)")
+    p.add_argument("--velocity-limits", action="store_true", dest="velocity_limits", default=True,
+                   help="impose the velocity limits (the default; kept for older scripts)")
     p.add_argument("--no-znw-start", action="store_false", dest="znw_start",
                    help="skip the ZNW warm start (slow where ZNW does not converge, e.g. all six UR5 joints)")
 
