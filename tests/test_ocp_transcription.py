@@ -296,3 +296,45 @@ def test_problem_validation(kwargs: dict, field: str) -> None:
     with pytest.raises(ProblemDefinitionError, match=field) as info:
         TimeOptimalProblem(**args)
     assert isinstance(info.value, OcpError) and isinstance(info.value, ValueError)
+
+
+def test_transcription_is_a_facade_of_core() -> None:
+    import ocp.core
+    import ocp.transcription
+
+    for name in ocp.transcription.__all__:
+        assert getattr(ocp.transcription, name) is getattr(ocp.core, name)
+    assert set(ocp.transcription.__all__) <= set(ocp.core.__all__)
+
+
+def test_core_imports_no_arm_level_module() -> None:
+    import ast
+    from pathlib import Path
+
+    import ocp.core
+
+    allowed = {"__future__", "collections", "dataclasses", "logging", "math", "time", "typing",
+               "casadi", "numpy", "scipy"}
+    for path in Path(ocp.core.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                roots = {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                roots = {str(node.module).split(".")[0]}
+            elif isinstance(node, ast.ImportFrom):  # relative: ocp.core siblings or ocp.exceptions
+                assert node.level == 1 or node.module == "exceptions", (path.name, node.module)
+                continue
+            else:
+                continue
+            assert roots <= allowed, (path.name, roots)
+
+
+def test_integrate_phases_double_integrator() -> None:
+    """Bang-bang rest-to-rest on ``a = tau``: x(1) = 1/4 from the two phases [0, 1/2], [1/2, 1]."""
+    from ocp.core import dop853_flow, integrate_phases
+
+    flow = dop853_flow(lambda q, v, tau: tau, lambda p, t: np.array([1.0 if p == 0 else -1.0]))
+    motion = integrate_phases(flow, np.zeros(2), np.array([0.0, 0.5, 0.5, 1.0]))
+    assert sorted(motion.dense) == [0, 2]  # the empty phase is skipped
+    assert motion.end_state == pytest.approx([0.25, 0.0], abs=1e-12)
+    assert motion.dense[0](0.5) == pytest.approx([0.125, 0.5], abs=1e-12)

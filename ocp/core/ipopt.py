@@ -19,6 +19,11 @@ SUCCESS_STATUSES = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
 #: Interior-point "warm start" from a near-optimal primal point: a small barrier parameter and
 #: small bound pushes, so that a near-optimal bang-bang guess (controls on their bounds, active
 #: state constraints) is not pushed into the interior of its boxes and towards another optimum.
+#: Used by the warm direct solves of :func:`ocp.core.multistart.mesh_study` and by the first
+#: attempt of :func:`ocp.core.refine.refine`.  (These were the refinement's settings; the direct
+#: solves had ``mu_init = 1e-4`` and pushes of 1e-6.  That set in the refinement moves the
+#: switching times of a singular arc by 1e-11 relative; this one in the direct solves moves a
+#: mesh-study t_f by 2e-16.)
 WARM_START_OPTIONS: dict[str, Any] = {
     "ipopt.mu_init": 1e-6,
     "ipopt.bound_push": 1e-8,

@@ -137,6 +137,23 @@ def refine_with_reordering(
     return ref
 
 
+def _distinct_optima(
+    problem: TimeOptimalProblem, directs: Sequence[DirectSolution], detect_tol: float, tf_rtol: float
+) -> list[tuple[LocalOptimum, DirectSolution, list[list[Arc]]]]:
+    """The converged direct solutions, best ``t_f`` first, one per ``(patterns, t_f within tf_rtol)``.
+
+    Each entry is ``(optimum, its best direct solution, its detected structure)``.
+    """
+    groups: list[tuple[LocalOptimum, DirectSolution, list[list[Arc]]]] = []
+    for sol in sorted((s for s in directs if s.found), key=lambda s: s.tf):
+        struct = detect_structure(sol, problem.u_max, tol=detect_tol)
+        pats = tuple(pattern(a) for a in struct)
+        if any(g[0].patterns == pats and abs(sol.tf - g[0].tf) <= tf_rtol * g[0].tf for g in groups):
+            continue
+        groups.append((LocalOptimum(sol.tf, pats), sol, struct))
+    return groups
+
+
 def solve(
     problem: TimeOptimalProblem,
     nodes: int = 100,
@@ -183,13 +200,7 @@ def solve(
         starts = [None]
     directs = [solve_direct(problem, nodes, g, ipopt_options, substeps) for g in starts]
 
-    groups: list[tuple[LocalOptimum, DirectSolution, list[list[Arc]]]] = []
-    for sol in sorted((s for s in directs if s.found), key=lambda s: s.tf):
-        struct = detect_structure(sol, problem.u_max, tol=detect_tol)
-        pats = tuple(pattern(a) for a in struct)
-        if any(g[0].patterns == pats and abs(sol.tf - g[0].tf) <= tf_rtol * g[0].tf for g in groups):
-            continue
-        groups.append((LocalOptimum(sol.tf, pats), sol, struct))
+    groups = _distinct_optima(problem, directs, detect_tol, tf_rtol)
     logger.info("solve: %d/%d starts converged, %d distinct optima", sum(s.found for s in directs),
                 len(directs), len(groups))
     if not groups:
