@@ -20,6 +20,8 @@ The pipeline: :func:`solve_direct` on a mesh (``t_f`` biased by the mesh),
 switching times of that structure to high accuracy.
 
 Units: times in s, ``q`` in rad or m, ``v`` in rad/s or m/s, ``tau`` in N*m or N.
+
+The modules log to ``logging.getLogger("ocp.core.<module>")``, under the ``"ocp"`` logger.
 """
 
 from .direct import DirectSolution, solve_direct

@@ -175,7 +175,9 @@ def solve(
         nodes: Mesh intervals of the direct solves.
         guesses: Initial guesses (``None`` entries -> :func:`default_guess`);
             ``None`` -> a single default guess.
-        refine: Refine the best optimum with :func:`refine`.
+        refine: Refine the best optimum with :func:`refine` (via
+            :func:`refine_with_reordering`; the flag keeps its public name, callers pass
+            ``refine=``).
         refine_all: Refine every distinct optimum (the best is then the lowest
             refined ``t_f``).
         tf_rtol: Relative ``t_f`` tolerance under which two direct optima with
