@@ -65,6 +65,12 @@ class ZnwStatus(StrEnum):
       full torque).
     * ``not_converged``: the root finder stopped without bringing every joint to rest.
     * ``resimulation_failed``: the independent re-simulation does not confirm the answer.
+    * ``cruise_torque_exceeded``: the switching positions bring every joint to rest, but a joint
+      cruising at its velocity limit needs more than its bound to keep q̈ = 0 (never clipped).
+    * ``position_limit_exceeded``: the switching positions bring every joint to rest, but the
+      motion leaves a joint's position limits (``details["violation"]``: joint, time, amount).
+    * ``velocity_limit_exceeded``: the switching positions bring every joint to rest, but a joint
+      not cruising (e.g. pushed by the coupling while decelerating) exceeds its velocity limit.
     """
 
     SOLVED = "solved"
@@ -73,6 +79,9 @@ class ZnwStatus(StrEnum):
     CANNOT_ARRIVE = "cannot_arrive"
     NOT_CONVERGED = "not_converged"
     RESIMULATION_FAILED = "resimulation_failed"
+    CRUISE_TORQUE_EXCEEDED = "cruise_torque_exceeded"
+    POSITION_LIMIT_EXCEEDED = "position_limit_exceeded"
+    VELOCITY_LIMIT_EXCEEDED = "velocity_limit_exceeded"
 
 
 @dataclass(frozen=True)
@@ -161,6 +170,16 @@ class ZnwResult:
     n_rollouts: int
     details: dict[str, Any] = field(default_factory=dict)
     units: tuple[str, ...] = ()
+    #: Per joint velocity limit applied by the law, rad/s or m/s (None: none / not applied).
+    velocity_limit: list[float | None] = field(default_factory=list)
+    #: Per joint cruise interval [t_start, t_end] at the velocity limit, s (None: never cruises).
+    cruise: list[list[float] | None] = field(default_factory=list)
+    #: Wall time of the independent re-simulation (not part of solve_time_s), s.
+    verify_time_s: float = 0.0
+    #: Start velocity (re-planning from a moving state), rad/s or m/s; None: at rest.
+    v0: np.ndarray | None = None
+    #: Search state for warm re-planning (switch fractions, Jacobian); opaque.
+    warm_state: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         self.status = ZnwStatus(self.status)
@@ -192,6 +211,8 @@ class ZnwResult:
                 arrival_time=_f(self.arrival_time[i]),
                 arrival=self.arrival_kind[i] or None,
                 residual=_f(self.residual[i]),
+                velocity_limit=self.velocity_limit[i] if self.velocity_limit else None,
+                cruise=self.cruise[i] if self.cruise else None,
             ))
         return result_envelope(
             method=self.method, arm=self.arm, status=self.status, found=self.found, message=self.message,
@@ -199,6 +220,8 @@ class ZnwResult:
             peak_torque_ratio=self.peak_torque_ratio, joints=joints,
             specific={"znw": {
                 "n_rollouts": self.n_rollouts,
+                "verify_time_s": self.verify_time_s,
+                "v0": self.v0,
                 "rollout_terminal_error": self.rollout_terminal_error.to_dict() if self.rollout_terminal_error else None,
                 "details": jsonable(self.details),
             }},

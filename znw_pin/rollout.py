@@ -7,6 +7,14 @@ Joint i moves from q0_i toward qf_i (direction s_i = sign(qf_i − q0_i)):
   short of it (s_i·q̇_i ≤ 0);
 * ``HELD``: the holding torque keeps q̈_i = 0 (see :mod:`znw_pin.holding`). A joint with q0_i = qf_i is
   held from t = 0.
+* ``CRUISE`` (only with a velocity limit ``policy.velocity_limit``): an accelerating joint that
+  reaches s_i·q̇_i = vmax_i cruises there, with the torque that keeps q̈_i = 0 (as held, but
+  moving), until it passes its switching position; that torque is checked against the bound and
+  reported (``peak_cruise_ratio``), never clipped.
+
+This event-located scipy rollout is the *independent verifier* of the fast engine
+(:mod:`znw_pin.fast_rollout`): different integrator (adaptive DOP853), different dynamics code
+(``pin.aba`` vs generated C), and the exact law (a joint stops at its target).
 
 Forward dynamics by ``pin.aba``; events are located by the integrator's root finder on its dense
 output, not to the nearest step. Each joint's *arrival residual* (rad or m) measures how far from
@@ -37,6 +45,7 @@ class Mode(enum.IntEnum):
     ACCEL = 0
     DECEL = 1
     HELD = 2
+    CRUISE = 3
 
 
 @dataclass(frozen=True)
@@ -47,6 +56,7 @@ class ZnwPolicy:
     qf: np.ndarray
     switch_position: np.ndarray
     effort_limit: np.ndarray
+    velocity_limit: np.ndarray | None = None  # rad/s or m/s per joint (inf: none); None: no limits
 
     @property
     def direction(self) -> np.ndarray:
@@ -86,6 +96,11 @@ class Rollout:
     peak_hold_ratio: float = 0.0
     peak_hold_joint: int = -1
     n_rhs: int = 0
+    cruise: list = field(default_factory=list)  # per joint [t_enter, t_leave] or None
+    peak_cruise_ratio: float = 0.0
+    peak_cruise_joint: int = -1
+    peak_hold_time: float = float("nan")
+    peak_cruise_time: float = float("nan")
 
 
 def policy_torque(arm: Arm, data: pin.Data, policy: ZnwPolicy, modes: tuple[Mode, ...], q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -99,7 +114,7 @@ def policy_torque(arm: Arm, data: pin.Data, policy: ZnwPolicy, modes: tuple[Mode
         elif m == Mode.DECEL:
             tau[i] = -s[i] * policy.effort_limit[i]
         else:
-            held[i] = True
+            held[i] = True  # HELD or CRUISE: q̈_i = 0
     return holding_torque(arm.model, data, q, v, held, tau)
 
 
@@ -113,6 +128,7 @@ def rollout(
     dense: bool = False,
     arrival_tol: float = 0.0,
     max_step: float | None = None,
+    v0: np.ndarray | None = None,
 ) -> Rollout:
     """Simulate the ZNW law from rest at ``policy.q0`` until every joint has arrived (or ``t_max``, s).
 
@@ -120,6 +136,8 @@ def rollout(
     target (the thesis' listings use 1e-4); the default 0 means exactly at the target.
     ``max_step`` (s) bounds the integrator step so that no event is stepped over (an adaptive
     high-order method can take one step across a whole parabolic arc); default ``t_max/1000``.
+    ``v0`` (rad/s or m/s) starts the motion from a moving state at ``policy.q0`` (re-planning): a
+    joint at or past its switching position decelerates from t = 0, one at its velocity limit cruises.
     """
     n = arm.n
     model = arm.model
@@ -128,6 +146,9 @@ def rollout(
     qsw = np.asarray(policy.switch_position, dtype=float)
     qf = policy.qf
     tau_max = policy.effort_limit
+    vmax = np.full(n, np.inf) if policy.velocity_limit is None else np.asarray(policy.velocity_limit, dtype=float)
+    cruise: list = [None] * n
+    peak_cruise = [0.0, -1, float("nan")]
 
     modes = [Mode.HELD if s[i] == 0 else Mode.ACCEL for i in range(n)]
     # A switching position at (or behind) the start means decelerating from t = 0.
@@ -150,15 +171,21 @@ def rollout(
         elif modes[i] == Mode.DECEL:
             switch_time[i] = 0.0
 
-    y = np.concatenate([policy.q0, np.zeros(n)])
+    v_start = np.zeros(n) if v0 is None else np.asarray(v0, dtype=float)
+    for i in range(n):
+        if modes[i] == Mode.ACCEL and np.isfinite(vmax[i]) and s[i] * v_start[i] >= vmax[i]:
+            modes[i] = Mode.CRUISE
+            cruise[i] = [0.0, float("nan")]
+    y = np.concatenate([policy.q0, v_start])
     t = 0.0
     segments: list[Segment] = []
     counter = {"rhs": 0}
     peak_hold = [0.0, -1]
+    peak_hold_t = [float("nan")]
     status = "arrived"
 
     def make_rhs(md: tuple[Mode, ...]):
-        held = np.array([m == Mode.HELD for m in md])
+        held = np.array([m in (Mode.HELD, Mode.CRUISE) for m in md])
         bang = np.zeros(n)
         for i, m in enumerate(md):
             if m == Mode.ACCEL:
@@ -185,12 +212,18 @@ def rollout(
         events = []
         owners: list[tuple[int, str]] = []
         for i, m in enumerate(md):
-            if m == Mode.ACCEL:
+            if m in (Mode.ACCEL, Mode.CRUISE):
                 def ev_sw(_t, yy, i=i):
                     return s[i] * (yy[i] - qsw[i])
                 ev_sw.terminal, ev_sw.direction = True, 1.0
                 events.append(ev_sw)
                 owners.append((i, "switch"))
+                if m == Mode.ACCEL and np.isfinite(vmax[i]):
+                    def ev_cr(_t, yy, i=i):
+                        return s[i] * yy[n + i] - vmax[i]
+                    ev_cr.terminal, ev_cr.direction = True, 1.0
+                    events.append(ev_cr)
+                    owners.append((i, "cruise"))
                 # No stall event: coupling may push a joint backwards for a while before it goes on.
             elif m == Mode.DECEL:
                 def ev_arr(_t, yy, i=i):
@@ -205,7 +238,7 @@ def rollout(
                 events.append(ev_stop)
                 owners.append((i, "stopped"))
         # A joint entering DECEL already at rest (or moving backwards) stops at once.
-        immediate = [i for i, m in enumerate(md) if m == Mode.DECEL and s[i] * y[n + i] <= 0.0 and t > 0.0]
+        immediate = [i for i, m in enumerate(md) if m == Mode.DECEL and s[i] * y[n + i] <= 0.0 and (t > 0.0 or v0 is not None)]
         if immediate:
             for i in immediate:
                 _mark_arrival(i, "stopped", t, y, n, s, qf, modes, arrival_time, arrival_kind, residual, q_arr, v_arr, None)
@@ -220,15 +253,20 @@ def rollout(
             break
         # Held-joint torque bound check at the accepted steps.
         if held.any():
+            is_cruise = np.array([m == Mode.CRUISE for m in md])
             for k in range(sol.t.size):
                 q = sol.y[:n, k]
                 v = sol.y[n:, k]
                 tau = holding_torque(model, data, q, v, held, bang)
-                ratio = np.abs(tau[held]) / tau_max[held]
-                j = int(np.argmax(ratio))
-                if ratio[j] > peak_hold[0]:
-                    peak_hold[0] = float(ratio[j])
-                    peak_hold[1] = int(np.flatnonzero(held)[j])
+                ratio = np.abs(tau) / tau_max
+                for j in np.flatnonzero(held):
+                    tgt = peak_cruise if is_cruise[j] else peak_hold
+                    if ratio[j] > tgt[0]:
+                        tgt[0], tgt[1] = float(ratio[j]), int(j)
+                        if tgt is peak_cruise:
+                            tgt[2] = float(sol.t[k])
+                        else:
+                            peak_hold_t[0] = float(sol.t[k])
         segments.append(Segment(t, float(sol.t[-1]), md, sol.sol if dense else None))
         if sol.status == -1:
             status = "integration_failed"
@@ -246,8 +284,14 @@ def rollout(
         for k in fired:
             i, kind = owners[k]
             if kind == "switch":
+                if modes[i] == Mode.CRUISE and cruise[i] is not None:
+                    cruise[i][1] = t
                 modes[i] = Mode.DECEL
                 switch_time[i] = t
+            elif kind == "cruise":
+                modes[i] = Mode.CRUISE
+                cruise[i] = [t, float("nan")]
+                y[n + i] = s[i] * vmax[i]
             else:
                 a_dec = None
                 if kind == "target":
@@ -274,6 +318,11 @@ def rollout(
         peak_hold_ratio=peak_hold[0],
         peak_hold_joint=peak_hold[1],
         n_rhs=counter["rhs"],
+        cruise=cruise,
+        peak_cruise_ratio=peak_cruise[0],
+        peak_cruise_joint=peak_cruise[1],
+        peak_hold_time=peak_hold_t[0],
+        peak_cruise_time=peak_cruise[2],
     )
 
 

@@ -37,7 +37,7 @@ from .result import TerminalError, Trajectory, ZnwResult
 from .rollout import HOLD_TOL, Mode, Rollout, ZnwPolicy, policy_torque, rollout
 from .work import link_work
 
-__all__ = ["solve_znw", "ThesisSearchOptions", "simulate_policy", "estimate_motion_time"]
+__all__ = ["solve_znw", "ThesisSearchOptions", "simulate_policy", "estimate_motion_time", "arm_velocity_limit"]
 
 logger = logging.getLogger(__name__)
 
@@ -63,13 +63,33 @@ class ThesisSearchOptions:
     max_rollouts: int = 20000
 
 
-def estimate_motion_time(arm: Arm, q0: np.ndarray, qf: np.ndarray) -> float:
-    """Rough motion time, s: the slowest joint as a double integrator with its diagonal inertia at q0."""
+def estimate_motion_time(arm: Arm, q0: np.ndarray, qf: np.ndarray, velocity_limit: np.ndarray | None = None) -> float:
+    """Rough motion time, s: the slowest joint as a double integrator with its diagonal inertia at q0
+    (with a cruise at its velocity limit, rad/s or m/s, where the bang-bang peak speed exceeds it)."""
     data = arm.new_data()
     M = pin.crba(arm.model, data, q0)
     dq = np.abs(qf - q0)
-    t = 2.0 * np.sqrt(dq * np.maximum(np.diag(M), 1e-12) / arm.effort_limit)
+    inertia = np.maximum(np.diag(M), 1e-12)
+    t = 2.0 * np.sqrt(dq * inertia / arm.effort_limit)
+    if velocity_limit is not None:
+        vmax = np.asarray(velocity_limit, float)
+        vpk = np.sqrt(dq * arm.effort_limit / inertia)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            tc = dq / vmax + vmax * inertia / arm.effort_limit
+        t = np.where(np.isfinite(vmax) & (vpk > vmax), tc, t)
     return float(np.max(t)) if t.size else 0.0
+
+
+def arm_velocity_limit(arm: Arm) -> np.ndarray:
+    """The arm's velocity limits, rad/s or m/s (inf where none): ``arm.velocity_limit``, or the
+    model's ``velocityLimit`` (0 or negative: none)."""
+    v = getattr(arm, "velocity_limit", None)
+    if v is None:
+        v = np.asarray(arm.model.velocityLimit, float)
+        v = np.where(v > 0, v, np.inf)
+    v = np.asarray(v, float).copy()
+    v[~(v > 0)] = np.inf
+    return v
 
 
 def _validate(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None) -> tuple[np.ndarray, np.ndarray]:
@@ -107,17 +127,25 @@ def simulate_policy(
     atol: float = 1e-12,
     dense: bool = False,
     arrival_tol: float = 0.0,
+    velocity_limit: np.ndarray | None = None,
+    v0: np.ndarray | None = None,
 ) -> Rollout:
-    """Roll out the ZNW law with given switching positions (rad or m)."""
-    t_est = max(estimate_motion_time(arm, np.asarray(q0, float), np.asarray(qf, float)), 1e-3)
+    """Roll out the ZNW law with given switching positions (rad or m).
+
+    ``velocity_limit`` (rad/s or m/s per joint, inf: none) adds the cruise arcs; ``v0`` starts from a
+    moving state.
+    """
+    t_est = max(estimate_motion_time(arm, np.asarray(q0, float), np.asarray(qf, float), velocity_limit), 1e-3)
     if t_max is None:
         t_max = 20.0 * t_est + 1.0
-    policy = ZnwPolicy(np.asarray(q0, float), np.asarray(qf, float), np.asarray(switch_position, float), arm.effort_limit)
+    policy = ZnwPolicy(np.asarray(q0, float), np.asarray(qf, float), np.asarray(switch_position, float), arm.effort_limit,
+                       None if velocity_limit is None else np.asarray(velocity_limit, float))
     # With an arrival tolerance the joint can enter and leave the arrival band within one long step
     # (it turns back near its rest point), so bound the step; with arrival_tol = 0 a step over the
     # target and back is caught by the rest event (q̇ = 0), whose residual s·(q − qf) is then correct.
     max_step = t_est / 200.0 if arrival_tol > 0 else t_max / 1000.0
-    return rollout(arm, policy, t_max, method=method, rtol=rtol, atol=atol, dense=dense, arrival_tol=arrival_tol, max_step=max_step)
+    return rollout(arm, policy, t_max, method=method, rtol=rtol, atol=atol, dense=dense, arrival_tol=arrival_tol, max_step=max_step,
+                   v0=v0)
 
 
 def sample_trajectory(arm: Arm, q0: np.ndarray, qf: np.ndarray, r: Rollout, switch_position: np.ndarray, samples: int = 400) -> Trajectory:
@@ -164,6 +192,70 @@ def sample_trajectory(arm: Arm, q0: np.ndarray, qf: np.ndarray, r: Rollout, swit
 
 
 def solve_znw(
+    arm: Arm,
+    q0: Sequence[float],
+    qf: Sequence[float] | None = None,
+    method: str = "root",
+    *,
+    margin: float = 1e-10,
+    thesis: ThesisSearchOptions | None = None,
+    resimulate: bool = True,
+    trajectory: bool = True,
+    samples: int = 400,
+    max_iterations: int = 60,
+    velocity_limits: bool | Sequence[float] = True,
+    v0: Sequence[float] | None = None,
+    warm: ZnwResult | None = None,
+    engine: str = "fast",
+    steps: int = 60,
+) -> ZnwResult:
+    """Find the ZNW switching positions that bring every joint to rest at its target.
+
+    Args:
+        arm: The arm (see :func:`znw_pin.load_arm`).
+        q0: Start configuration, rad or m (at rest unless ``v0`` is given).
+        qf: Target configuration (rest), rad or m; default zeros.
+        method: "root" (default) or "thesis".
+        margin: "root": come to rest this far short of each target, rad or m.
+        thesis: Options of the "thesis" search.
+        resimulate: Re-simulate the answer with the independent event-located scipy rollout
+            (:mod:`znw_pin.rollout`, DOP853 rtol 1e-12 on ``pin.aba``); timed as ``verify_time_s``.
+        trajectory: Sample the trajectory (t, q, q̇, τ, per-link work) from that re-simulation.
+        samples: Approximate number of trajectory samples.
+        max_iterations: Iterations of the "root" search.
+        velocity_limits: True (default): the law cruises at the arm's velocity limits
+            (:func:`arm_velocity_limit`: URDF limits, inf where none); False: torque bounds only
+            (the thesis' problem); or one limit per joint, rad/s or m/s.
+        v0: Start velocity, rad/s or m/s (re-planning from a moving state; see :func:`znw_pin.replan`).
+        warm: A previous result to start from (its switch fractions and Jacobian); with ``v0``,
+            the joints already past the previous result's switching position keep decelerating
+            and only the others' switches are unknowns.
+        engine: "fast" (default; compiled fixed-step engine, :mod:`znw_pin.fast_rollout`) or "scipy"
+            (the former root finder on the scipy rollout; torque bounds only, from rest).
+        steps: Fixed steps of the fast engine per estimated motion time.
+
+    Returns:
+        A :class:`ZnwResult`; failures come back as a status with a reason, not as exceptions.
+
+    Raises:
+        ConfigurationError: bad q0/qf (shape, limits, not holdable against gravity), unknown method.
+    """
+    if method not in ("root", "thesis"):
+        raise ConfigurationError(f"method: {method!r} is not one of 'root', 'thesis'")
+    if engine not in ("fast", "scipy"):
+        raise ConfigurationError(f"engine: {engine!r} is not one of 'fast', 'scipy'")
+    if method == "thesis" or engine == "scipy":
+        if v0 is not None:
+            raise ConfigurationError("v0: re-planning from a moving state needs method='root', engine='fast'")
+        return _solve_znw_scipy(arm, q0, qf, method, margin=margin, thesis=thesis, resimulate=resimulate,
+                                trajectory=trajectory, samples=samples, max_iterations=max_iterations)
+    from .fast_solve import solve_fast  # noqa: PLC0415 - the engine loads CasADi/compiles lazily
+
+    return solve_fast(arm, q0, qf, margin=margin, resimulate=resimulate, trajectory=trajectory, samples=samples,
+                      max_iterations=max_iterations, velocity_limits=velocity_limits, v0=v0, warm=warm, steps=steps)
+
+
+def _solve_znw_scipy(
     arm: Arm,
     q0: Sequence[float],
     qf: Sequence[float] | None = None,

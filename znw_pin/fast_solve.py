@@ -1,0 +1,254 @@
+"""ZNW solve on the fast engine: search, admissibility checks, independent verification.
+
+Route (the README's "fast engine"):
+
+1. :mod:`znw_pin.compiled` — locked-joint ABA as CasADi SX, one fixed-step DOP853 step, compiled
+   to C with an event-located rollout driver (:mod:`znw_pin.rollout_c`), cached on disk by model
+   hash; CasADi's VM and the Python driver (:mod:`znw_pin.fast_rollout`) without a compiler.
+2. :mod:`znw_pin.switch_search` — Levenberg–Marquardt on the switch fractions with a
+   forward-difference Jacobian (m + 1 rollouts in C), Gauss–Seidel/Brent fallback, warm chord steps.
+3. Admissibility, from the converged fast rollout (torques from RNEA at every step and event):
+   holding torque, cruise torque, position limits, velocity limits — each a status naming the joint,
+   the time and the amount, with the switching positions that bring every joint to rest.
+4. Verification — the event-located scipy DOP853 rollout of :mod:`znw_pin.rollout` on
+   ``pin.aba`` (independent integrator and dynamics code), timed separately (``verify_time_s``).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from .arm import Arm
+from .compiled import compiled_dynamics
+from .exceptions import ConfigurationError
+from .fast_rollout import FastMode
+from .result import TerminalError, ZnwResult
+from .rollout import HOLD_TOL
+from .switch_search import ALPHA_MIN, SearchProblem, search_switches, start_modes
+from .solver import _validate, arm_velocity_limit, estimate_motion_time, sample_trajectory, simulate_policy
+
+__all__ = ["solve_fast"]
+
+logger = logging.getLogger(__name__)
+
+#: Relative slack of the bound checks (round-off of the event location and RNEA).
+BOUND_SLACK = 1e-9
+
+
+def _velocity_limits(arm: Arm, velocity_limits) -> np.ndarray:
+    if velocity_limits is True:
+        return arm_velocity_limit(arm)
+    if velocity_limits is False or velocity_limits is None:
+        return np.full(arm.n, np.inf)
+    v = np.asarray(velocity_limits, float).reshape(-1)
+    if v.size != arm.n:
+        raise ConfigurationError(f"velocity_limits: give {arm.n} limits (one per joint), got {v.size}")
+    return np.where(v > 0, v, np.inf)
+
+
+def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, margin: float = 1e-10,
+               resimulate: bool = True, trajectory: bool = True, samples: int = 400, max_iterations: int = 60,
+               velocity_limits=True, v0: Sequence[float] | None = None, warm: ZnwResult | None = None,
+               steps: int = 60) -> ZnwResult:
+    """See :func:`znw_pin.solve_znw` (method "root", engine "fast")."""
+    t_start = time.perf_counter()
+    n = arm.n
+    if v0 is None:
+        q0a, qfa = _validate(arm, q0, qf)
+        v0a = np.zeros(n)
+    else:
+        q0a = np.asarray(q0, float).reshape(-1)
+        qfa = arm.as_configuration(np.zeros(n) if qf is None else qf, "qf")
+        v0a = np.asarray(v0, float).reshape(-1)
+        if q0a.size != n or v0a.size != n:
+            raise ConfigurationError(f"q0, v0: give {n} values each")
+    vmax = _velocity_limits(arm, velocity_limits)
+    eng = compiled_dynamics(arm.model)
+    details: dict = {"engine": eng.backend, "compile_time_s": eng.compile_time_s, "engine_build_time_s": eng.build_time_s,
+                     "engine_library": eng.library}
+    dq = qfa - q0a
+    s = np.sign(dq)
+    s[np.abs(dq) <= HOLD_TOL] = 0.0
+    moving = s != 0
+    # a joint that must stay put but is moving (re-planning): it decelerates toward rest (direction of its velocity)
+    t_est = max(estimate_motion_time(arm, q0a, qfa, vmax), 1e-3)
+    h = t_est / steps
+    t_max = 10.0 * t_est + 0.5
+    # Which joints still have their switch ahead: from rest, all moving joints; when re-planning,
+    # those not yet past the previous answer's switching position.
+    free = moving.copy()
+    fixed_switch = qfa.copy()
+    modes0 = None
+    if v0 is not None:
+        prev_sw = None
+        if warm is not None and warm.switch_position is not None:
+            prev_sw = np.asarray(warm.switch_position, float)
+        for i in range(n):
+            if not moving[i]:
+                continue
+            past = prev_sw is not None and np.isfinite(prev_sw[i]) and s[i] * (q0a[i] - prev_sw[i]) >= 0
+            if past:
+                free[i] = False
+                fixed_switch[i] = q0a[i]  # at or behind: decelerate from now
+        modes0 = start_modes(q0a, v0a, s, np.where(free, qfa, fixed_switch), vmax)
+        for i in range(n):
+            if free[i] and modes0[i] == FastMode.DECEL:
+                modes0[i] = FastMode.ACCEL
+            if not moving[i] and abs(v0a[i]) > 0:
+                modes0[i] = FastMode.HELD  # direction 0 joints are locked (q̈ = 0) at their current speed
+    prob = SearchProblem(eng, q0a, v0a, qfa, s, arm.effort_limit, vmax, h, t_max, free, fixed_switch, modes0, 0.0, margin)
+    alpha0 = None
+    jac0 = None
+    if warm is not None and warm.warm_state is not None:
+        ws = warm.warm_state
+        if v0 is None:
+            a_prev = np.asarray(ws.get("alpha_full", []), float)
+            if a_prev.size == n:
+                alpha0 = a_prev[free]
+        else:
+            # the previous switching positions, as fractions of the remaining path
+            sw = np.asarray(warm.switch_position, float)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                a = (sw - q0a) / np.where(dq == 0, 1.0, dq)
+            a = np.where(np.isfinite(a), a, 0.5)
+            alpha0 = np.clip(a[free], ALPHA_MIN, 1.0)
+        J = ws.get("jacobian")
+        free_prev = ws.get("free")
+        if J is not None and free_prev is not None and np.array_equal(np.asarray(free_prev), free):
+            jac0 = np.asarray(J, float)
+    sr = search_switches(prob, alpha0, jac0, max_iterations=max_iterations)
+    r = sr.rollout
+    qsw = prob.qsw(sr.alpha) if free.any() else fixed_switch.copy()
+    details.update({"root_method": sr.how, "residual_norm": sr.residual_norm, "h": h, "steps_per_motion": steps,
+                    "n_steps_last": r.n_steps})
+    status, message, violation = _classify(arm, prob, sr, qfa, vmax, moving)
+    if violation:
+        details["violation"] = violation
+    elapsed = time.perf_counter() - t_start
+    if status in ("solved",) and free.any():
+        details["n_roots"] = 1
+    # verification (independent rollout), timed on its own
+    tv = time.perf_counter()
+    resim_err = None
+    traj = None
+    final = None
+    if resimulate or trajectory:
+        final = simulate_policy(arm, q0a, qfa, qsw, t_max=t_max + 1.0, method="DOP853", rtol=1e-12, atol=1e-12,
+                                dense=trajectory, velocity_limit=vmax if np.isfinite(vmax).any() else None,
+                                v0=v0a if v0 is not None else None)
+        resim_err = TerminalError.from_state(final.final_q, final.final_v, qfa, "DOP853 rtol=1e-12 (pin.aba)", final.tf)
+        details["resim_tf"] = final.tf
+        details["resim_switch_time"] = final.switch_time
+        if trajectory and final.segments and final.segments[0].sol is not None:
+            try:
+                traj = sample_trajectory(arm, q0a, qfa, final, qsw, samples=samples)
+            except Exception as exc:  # noqa: BLE001 - sampling is an extra, never a failure of the solve
+                logger.warning("trajectory sampling failed: %s", exc)
+        if status == "solved" and resimulate:
+            ok_arrive = final.status == "arrived" and resim_err.position <= 1e-8 and resim_err.velocity <= 1e-6
+            if not ok_arrive:
+                status, message = "resimulation_failed", (
+                    f"independent re-simulation ends {resim_err.position:.2e} from the target at "
+                    f"{resim_err.velocity:.2e} velocity ({final.status})")
+            elif final.peak_hold_ratio > 1.0 + 1e-7 or final.peak_cruise_ratio > 1.0 + 1e-7:
+                status, message = "resimulation_failed", (
+                    f"re-simulation: locked-joint torque reaches {max(final.peak_hold_ratio, final.peak_cruise_ratio):.6f} x bound")
+    verify_time = time.perf_counter() - tv if (resimulate or trajectory) else 0.0
+    sw_pos = np.where(moving & np.isfinite(r.switch_time), qsw, np.nan)
+    arrival_kind = []
+    for i in range(n):
+        if not moving[i]:
+            arrival_kind.append("start")
+        elif np.isfinite(r.stop_time[i]):
+            arrival_kind.append("stopped")
+        else:
+            arrival_kind.append("")
+    peak = 1.0 if moving.any() else 0.0
+    peak = max(peak, float(np.max(r.peak_locked_ratio)) if n else 0.0)
+    rollout_err = TerminalError.from_state(r.final_x[:n], r.final_x[n:], qfa, f"fixed-step DOP853 h={h:.3g} s ({eng.backend})", r.tf)
+    alpha_full = np.full(n, np.nan)
+    alpha_full[free] = sr.alpha
+    warm_state = {"alpha_full": alpha_full, "jacobian": sr.jacobian, "free": free.copy()}
+    logger.info("znw fast on %s: %s tf=%.6g s in %.4f s (%d rollouts), verify %.4f s", arm.name, status, r.tf, elapsed,
+                sr.n_rollouts, verify_time)
+    return ZnwResult(
+        status=status, found=status == "solved", message=message, method="root", arm=arm.name,
+        joint_names=arm.joint_names, q0=q0a, qf=qfa, effort_limit=arm.effort_limit.copy(),
+        switch_position=sw_pos, switch_time=np.where(moving, r.switch_time, np.nan),
+        arrival_time=np.where(moving, r.stop_time, 0.0), arrival_kind=arrival_kind, tf=r.tf,
+        peak_torque_ratio=peak, residual=np.where(moving, r.residual, 0.0), terminal_error=resim_err,
+        rollout_terminal_error=rollout_err, trajectory=traj, solve_time_s=elapsed, n_rollouts=sr.n_rollouts,
+        details=details, units=arm.units if hasattr(arm, "units") else (),
+        velocity_limit=[float(x) if np.isfinite(x) else None for x in vmax],
+        cruise=[c if c is None else [float(c[0]), float(c[1])] for c in r.cruise],
+        verify_time_s=verify_time, v0=None if v0 is None else v0a, warm_state=warm_state,
+    )
+
+
+def _classify(arm: Arm, prob: SearchProblem, sr, qf: np.ndarray, vmax: np.ndarray, moving: np.ndarray):
+    """Status, message and the violation record of a search result."""
+    names = arm.joint_names
+    r = sr.rollout
+    free = prob.free
+    if not sr.converged:
+        if r.status != "arrived":
+            bad = [names[i] for i in range(arm.n) if moving[i] and not np.isfinite(r.stop_time[i])]
+            return "cannot_arrive", (f"joint(s) {', '.join(bad)} never come to rest under the law "
+                                     f"(full deceleration does not stop them within {prob.t_max:.3g} s)"), {
+                "kind": "never_stops", "joints": bad}
+        # evidence: a joint clipped at its bound of α with its residual of one sign
+        ev = []
+        idx = np.flatnonzero(free)
+        for k, i in enumerate(idx):
+            a = sr.alpha[k]
+            g = r.residual[i] + prob.margin
+            if a >= 1.0 - 1e-12 and g < -prob.margin:
+                ev.append({"joint": names[i], "kind": "short_at_full_torque", "stops_short_by": float(-r.residual[i])})
+            elif a <= ALPHA_MIN * 1.01 and g > prob.margin:
+                ev.append({"joint": names[i], "kind": "overshoots_decelerating_from_start", "overshoot": float(r.residual[i])})
+        fixed = [i for i in range(arm.n) if moving[i] and not free[i] and abs(r.residual[i] + prob.margin) > prob.margin]
+        for i in fixed:
+            ev.append({"joint": names[i], "kind": "decelerating_joint_misses", "residual": float(r.residual[i])})
+        if ev:
+            msg = "; ".join(f"{e['joint']}: {e['kind'].replace('_', ' ')}" for e in ev)
+            return "cannot_arrive", f"one switch cannot bring every joint to rest at its target ({msg})", {"kind": "cannot_arrive", "evidence": ev}
+        return "not_converged", f"switch search did not converge (max|residual + margin| = {sr.residual_norm:.3g})", None
+    viol = []
+    for i in range(arm.n):
+        if r.peak_locked_ratio[i] > 1.0 + BOUND_SLACK:
+            kind = "holding_torque_exceeded" if r.peak_locked_kind[i] == "hold" else "cruise_torque_exceeded"
+            viol.append((float(r.peak_locked_time[i]), kind, {"joint": names[i], "time": float(r.peak_locked_time[i]),
+                                                               "ratio": float(r.peak_locked_ratio[i]),
+                                                               "torque": float(r.peak_locked_ratio[i] * arm.effort_limit[i]),
+                                                               "bound": float(arm.effort_limit[i])}))
+        lo, hi = arm.q_lower[i], arm.q_upper[i]
+        if np.isfinite(lo) and r.q_min[i] < lo - 1e-12:
+            viol.append((float(r.t_q_min[i]), "position_limit_exceeded", {"joint": names[i], "time": float(r.t_q_min[i]),
+                         "position": float(r.q_min[i]), "limit": float(lo), "by": float(lo - r.q_min[i]), "side": "lower"}))
+        if np.isfinite(hi) and r.q_max[i] > hi + 1e-12:
+            viol.append((float(r.t_q_max[i]), "position_limit_exceeded", {"joint": names[i], "time": float(r.t_q_max[i]),
+                         "position": float(r.q_max[i]), "limit": float(hi), "by": float(r.q_max[i] - hi), "side": "upper"}))
+        if np.isfinite(vmax[i]) and r.v_peak[i] > vmax[i] * (1.0 + 1e-7):
+            viol.append((np.inf, "velocity_limit_exceeded", {"joint": names[i], "peak_velocity": float(r.v_peak[i]),
+                                                            "limit": float(vmax[i])}))
+    if not viol:
+        return "solved", "", None
+    viol.sort(key=lambda v: v[0])
+    _, kind, rec = viol[0]
+    what = {
+        "holding_torque_exceeded": lambda d: f"holding torque of {d['joint']} reaches {d['ratio']:.4f} x its bound at t = {d['time']:.6f} s (not clipped)",
+        "cruise_torque_exceeded": lambda d: f"cruise torque of {d['joint']} reaches {d['ratio']:.4f} x its bound at t = {d['time']:.6f} s (not clipped)",
+        "position_limit_exceeded": lambda d: f"{d['joint']} leaves its {d['side']} position limit {d['limit']:.6g} by {d['by']:.4g} at t = {d['time']:.6f} s",
+        "velocity_limit_exceeded": lambda d: f"{d['joint']} reaches |v| = {d['peak_velocity']:.6g}, above its limit {d['limit']:.6g}",
+    }[kind](rec)
+    rec = dict(rec, kind=kind, all=[dict(v[2], kind=v[1]) for v in viol])
+    return kind, what + " — the returned switching positions bring every joint to rest", rec
+
+
+# keep pin imported for type checkers of callers
+_ = pin
