@@ -281,6 +281,18 @@ def compiled_dynamics(model: pin.Model, *, compile: bool | None = None, fold_ste
     """
     if compile is None and os.environ.get("ZNW_PIN_NO_COMPILE"):
         compile = False
+    hit = _ID_MEMO.get((id(model), compile, fold_steps))
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    out = _compiled_dynamics(model, compile, fold_steps)
+    _ID_MEMO[(id(model), compile, fold_steps)] = (model, out)  # the model is kept alive: its id stays unique
+    return out
+
+
+_ID_MEMO: dict = {}
+
+
+def _compiled_dynamics(model: pin.Model, compile: bool | None, fold_steps: int) -> CompiledDynamics:
     key = _model_key(model, fold_steps)
     memo_key = f"{key}|{compile}"
     with _LOCK:

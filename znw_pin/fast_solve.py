@@ -117,10 +117,14 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
                 a = (sw - q0a) / np.where(dq == 0, 1.0, dq)
             a = np.where(np.isfinite(a), a, 0.5)
             alpha0 = np.clip(a[free], ALPHA_MIN, 1.0)
-        J = ws.get("jacobian")
+        J = ws.get("jacobian_qsw")  # d(residual)/d(switch position): independent of the start
         free_prev = ws.get("free")
-        if J is not None and free_prev is not None and np.array_equal(np.asarray(free_prev), free):
-            jac0 = np.asarray(J, float)
+        if J is not None and free_prev is not None:
+            fp = np.asarray(free_prev, bool)
+            keep = free[fp]  # previous unknowns that are still unknowns
+            if np.all(fp[free]):
+                Jq = np.asarray(J, float)[np.ix_(keep, keep)]
+                jac0 = Jq * dq[free][None, :]
     sr = search_switches(prob, alpha0, jac0, max_iterations=max_iterations)
     r = sr.rollout
     qsw = prob.qsw(sr.alpha) if free.any() else fixed_switch.copy()
@@ -173,7 +177,8 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
     rollout_err = TerminalError.from_state(r.final_x[:n], r.final_x[n:], qfa, f"fixed-step DOP853 h={h:.3g} s ({eng.backend})", r.tf)
     alpha_full = np.full(n, np.nan)
     alpha_full[free] = sr.alpha
-    warm_state = {"alpha_full": alpha_full, "jacobian": sr.jacobian, "free": free.copy()}
+    jq = None if sr.jacobian is None else np.asarray(sr.jacobian) / dq[free][None, :]
+    warm_state = {"alpha_full": alpha_full, "jacobian_qsw": jq, "free": free.copy()}
     logger.info("znw fast on %s: %s tf=%.6g s in %.4f s (%d rollouts), verify %.4f s", arm.name, status, r.tf, elapsed,
                 sr.n_rollouts, verify_time)
     return ZnwResult(
