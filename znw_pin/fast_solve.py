@@ -188,7 +188,7 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
         arrival_time=np.where(moving, r.stop_time, 0.0), arrival_kind=arrival_kind, tf=r.tf,
         peak_torque_ratio=peak, residual=np.where(moving, r.residual, 0.0), terminal_error=resim_err,
         rollout_terminal_error=rollout_err, trajectory=traj, solve_time_s=elapsed, n_rollouts=sr.n_rollouts,
-        details=details, units=arm.units if hasattr(arm, "units") else (),
+        details=details, units=tuple(arm.units()),
         velocity_limit=[float(x) if np.isfinite(x) else None for x in vmax],
         cruise=[c if c is None else [float(c[0]), float(c[1])] for c in r.cruise],
         verify_time_s=verify_time, v0=None if v0 is None else v0a, warm_state=warm_state,

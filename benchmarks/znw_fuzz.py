@@ -1,0 +1,71 @@
+"""ZNW fuzz: random moves within the joint limits; counts per status, share solved, median/max solve time.
+
+    python benchmarks/znw_fuzz.py [--n 1000] [--arms ur5 panda two_link_ibm7535 rp_arm] [--seed 0]
+
+Crashes and not_converged must both be 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import statistics
+import time
+import traceback
+
+import numpy as np
+
+from znw_pin import load_arm, solve_znw
+from znw_pin.exceptions import ConfigurationError
+
+ARMS = {"ur5": ("ur5", None), "panda": ("panda", [f"panda_joint{i}" for i in range(1, 8)]),
+        "two_link_ibm7535": ("two_link_ibm7535", None)}
+
+
+def _box(arm):
+    lo = np.where(np.isfinite(arm.q_lower), arm.q_lower, -np.pi)
+    hi = np.where(np.isfinite(arm.q_upper), arm.q_upper, np.pi)
+    lo, hi = np.maximum(lo, -2 * np.pi), np.minimum(hi, 2 * np.pi)
+    return lo, hi
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--n", type=int, default=1000)
+    ap.add_argument("--arms", nargs="*", default=list(ARMS))
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--verify", action="store_true", help="also run the independent re-simulation")
+    a = ap.parse_args()
+    rng = np.random.default_rng(a.seed)
+    for key in a.arms:
+        spec, joints = ARMS.get(key, (key, None))
+        arm = load_arm(spec, joints=joints)
+        lo, hi = _box(arm)
+        counts: collections.Counter = collections.Counter()
+        times = []
+        crashes = 0
+        for _ in range(a.n):
+            q0 = rng.uniform(lo, hi)
+            qf = rng.uniform(lo, hi)
+            try:
+                r = solve_znw(arm, q0, qf, trajectory=False, resimulate=a.verify)
+            except ConfigurationError:
+                counts["refused (not holdable)"] += 1
+                continue
+            except Exception:  # noqa: BLE001 - counted
+                crashes += 1
+                traceback.print_exc()
+                continue
+            counts[str(r.status)] += 1
+            times.append(r.solve_time_s)
+        total = sum(counts.values())
+        print(f"{key}: n={a.n} crashes={crashes} not_converged={counts.get('not_converged', 0)}")
+        for k, v in counts.most_common():
+            print(f"   {k:28s} {v:6d}")
+        if times:
+            print(f"   solved share {counts.get('solved', 0) / max(total, 1):.3f}; solve time median {statistics.median(times) * 1e3:.2f} ms, "
+                  f"max {max(times) * 1e3:.1f} ms")
+
+
+if __name__ == "__main__":
+    main()
