@@ -21,7 +21,8 @@ from .exceptions import (
 from .holding import holding_torque
 from .pd import PdResult, simulate_pd
 from .result import TerminalError, Trajectory, ZnwResult
-from .solver import ThesisSearchOptions, simulate_policy, solve_znw
+from .replan import replan
+from .solver import ThesisSearchOptions, arm_velocity_limit, simulate_policy, solve_znw
 from .work import LinkWork, link_work
 
 __all__ = [
@@ -30,6 +31,8 @@ __all__ = [
     "available_arms",
     "thesis_arm_names",
     "solve_znw",
+    "replan",
+    "arm_velocity_limit",
     "simulate_policy",
     "ThesisSearchOptions",
     "ZnwResult",
