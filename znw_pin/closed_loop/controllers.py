@@ -1,0 +1,274 @@
+"""The sampled controllers of the closed loop: every one maps (t, measured q, q̇) to a torque per sample.
+
+* :class:`ThesisZnwController` (Sec. 6.3.2, Fig. 6.5): the offline ZNW switching positions applied to
+  the measured state (:class:`~znw_pin.closed_loop.sampled_law.SampledZnwLaw`), with the PD/PID of
+  :class:`PidLaw` switched on — once, for the rest of the run — by :data:`THESIS_SWITCH_RULE`.
+* :class:`ReplanZnwController`: the same law with its switching positions re-solved from the
+  measured state every ``period`` (default 0.01 s, 100 Hz) by a
+  :data:`~znw_pin.closed_loop.replanner.Replanner`, on the model with the torque bounds scaled by
+  the online authority estimate (:mod:`~znw_pin.closed_loop.estimation`); see :data:`REPLAN_RULE`.
+* :class:`PidController`: the saturated PD of :mod:`znw_pin.pd` (its law :class:`znw_pin.pd.law.SaturatedPd`)
+  with the thesis gains, + integral where gravity acts (:mod:`~znw_pin.closed_loop.gains`).
+* :class:`OpenLoopController`: playback of a torque schedule (sample averages), e.g.
+  :func:`znw_torque_schedule`; EMTC playback lives in :mod:`ocp.playback`.
+
+Units: positions rad or m, velocities rad/s or m/s, torques N·m or N, times s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+
+from ..arm import Arm
+from ..holding import holding_torque
+from ..pd.law import SaturatedPd
+from ..result import ZnwResult
+from .estimation import AuthorityEstimator
+from .gains import PidGains
+from .replanner import Replanner
+from .sampled_law import LawMode, SampledZnwLaw
+
+__all__ = ["Controller", "PidLaw", "ThesisZnwController", "ReplanZnwController", "PidController",
+           "OpenLoopController", "znw_torque_schedule", "THESIS_SWITCH_RULE", "REPLAN_RULE"]
+
+THESIS_SWITCH_RULE = (
+    "PD/PID on (latched) at the first sample where a joint the ZNW law holds (arrived, or held from the start) "
+    "is farther than takeover_tol (default 1e-3 rad) from its target, or the ZNW law has not held every joint "
+    "by timeout x the offline t_f (default 1.5)")
+REPLAN_RULE = (
+    "switching positions re-solved every period (default 0.01 s) from the measured state on the model with "
+    "bounds rho*tau_max (online authority estimate); a joint that comes to rest outside land_tol (1e-3 rad) "
+    "triggers a cold re-plan of a new motion; joints at rest within land_tol are held (model holding torque/rho "
+    "+ PID correction); no PD takeover")
+
+
+class Controller:
+    """A sampled controller. ``command`` is called once per sample with the measurement."""
+
+    name = "controller"
+
+    def command(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Torque command for the coming sample, N·m or N."""
+        raise NotImplementedError
+
+    @property
+    def takeover_time(self) -> float:
+        """When the PD/PID took over, s (nan: never)."""
+        return float("nan")
+
+    @property
+    def znw_end_time(self) -> float:
+        """When the ZNW law held every joint, s (nan: never / not a ZNW controller)."""
+        return float("nan")
+
+    def info(self) -> dict:
+        """Controller-specific statistics."""
+        return {}
+
+
+class PidLaw:
+    """The saturated PD of :class:`znw_pin.pd.law.SaturatedPd` (u = −kp·(q − qf) − kd·q̇ [+ g(q)]) plus
+    an integral term ki·∫(qf − q)dt with anti-windup, clipped to the bounds."""
+
+    def __init__(self, arm: Arm, qf: np.ndarray, gains: PidGains, dt: float) -> None:
+        self.pd = SaturatedPd(arm.model, arm.new_data(), np.asarray(qf, float), gains.kp, gains.kd,
+                              np.asarray(arm.effort_limit, float), gains.gravity_compensation)
+        self.ki = gains.ki
+        self.dt = dt
+        self.integral = np.zeros(arm.n)
+
+    def command(self, q: np.ndarray, v: np.ndarray, extra: np.ndarray | None = None) -> np.ndarray:
+        """The clipped command (``extra`` is added before clipping, e.g. a holding torque)."""
+        u = self.pd.command(q, v) + self.ki * self.integral + (0.0 if extra is None else extra)
+        inside = np.abs(u) < self.pd.limit
+        self.integral = self.integral + np.where(inside, (self.pd.qf - q) * self.dt, 0.0)
+        return np.clip(u, -self.pd.limit, self.pd.limit)
+
+
+class PidController(Controller):
+    """PD (PID with gravity) from the start: the baseline."""
+
+    name = "pd"
+
+    def __init__(self, arm: Arm, qf: np.ndarray, gains: PidGains, dt: float) -> None:
+        self.law = PidLaw(arm, qf, gains, dt)
+
+    def command(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return self.law.command(q, v)
+
+
+def _switch_positions(plan: ZnwResult) -> np.ndarray:
+    return np.where(np.isfinite(plan.switch_position), plan.switch_position, plan.qf)
+
+
+class ThesisZnwController(Controller):
+    """Offline switching positions on the measured state, PD/PID backup by :data:`THESIS_SWITCH_RULE`."""
+
+    name = "thesis"
+
+    def __init__(self, arm: Arm, plan: ZnwResult, gains: PidGains, dt: float, *, takeover_tol: float = 1e-3,
+                 timeout: float = 1.5) -> None:
+        self.law = SampledZnwLaw(arm, dt)
+        self.law.set_plan(plan.q0, plan.qf, _switch_positions(plan))
+        self.pid = PidLaw(arm, plan.qf, gains, dt)
+        self.qf = plan.qf
+        self.tol = takeover_tol
+        self.t_timeout = timeout * plan.tf
+        self._takeover = float("nan")
+
+    def command(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        if np.isfinite(self._takeover):
+            return self.pid.command(q, v)
+        tau = self.law.command(t, q, v)
+        held = self.law.modes == LawMode.HELD
+        off = held & (np.abs(q - self.qf) > self.tol)
+        if off.any() or (t > self.t_timeout and not held.all()):
+            self._takeover = t
+            return self.pid.command(q, v)
+        return tau
+
+    @property
+    def takeover_time(self) -> float:
+        return self._takeover
+
+    @property
+    def znw_end_time(self) -> float:
+        return self.law.all_held_time
+
+
+class ReplanZnwController(Controller):
+    """ZNW re-planned from the measured state (see :data:`REPLAN_RULE`)."""
+
+    name = "replan"
+
+    def __init__(self, arm: Arm, plan: ZnwResult, gains: PidGains, dt: float, replanner: Replanner, *,
+                 period: float = 0.01, land_tol: float = 1e-3, adapt: bool = True) -> None:
+        self.arm = arm
+        self.law = SampledZnwLaw(arm, dt)
+        self.law.set_plan(plan.q0, plan.qf, _switch_positions(plan))
+        self.pid = PidLaw(arm, plan.qf, gains, dt)
+        self.pid.pd.gravity_compensation = False  # the holding torque carries the gravity
+        self.qf = plan.qf
+        self.dt = dt
+        self.every = max(1, int(round(period / dt)))
+        self.replanner = replanner
+        self.plan: ZnwResult | None = plan
+        self.land_tol = land_tol
+        self.estimator = AuthorityEstimator(arm, dt) if adapt else None
+        self.data = arm.new_data()
+        self._k = 0
+        self._last: tuple[np.ndarray, np.ndarray] | None = None
+        self.n_replans = 0
+        self.n_cold = 0
+        self.replan_time_s = 0.0
+        self.failures = 0
+
+    def _rho(self) -> np.ndarray:
+        return self.estimator.rho if self.estimator is not None else np.ones(self.arm.n)
+
+    def _replan(self, q: np.ndarray, v: np.ndarray, cold: bool, landed: np.ndarray) -> None:
+        import time  # noqa: PLC0415
+
+        rho = self._rho()
+        arm_est = dataclasses.replace(self.arm, effort_limit=self.arm.effort_limit * rho)
+        qp = np.where(landed, self.qf, q)
+        vp = np.where(landed, 0.0, v)
+        t0 = time.perf_counter()
+        try:
+            p = self.replanner(arm_est, qp, vp, self.qf, None if cold else self.plan)
+        except Exception:  # noqa: BLE001 - a failed re-plan keeps the current switches
+            self.failures += 1
+            return
+        finally:
+            self.replan_time_s += time.perf_counter() - t0
+        self.n_replans += 1
+        self.n_cold += int(cold)
+        if p.status != "solved" and not cold:
+            # the warm re-plan keeps decelerating joints decelerating: where one would stop short, a cold
+            # solve from the moving state may re-accelerate it; where it overshoots, nothing can help
+            self._replan(q, v, True, landed)
+            return
+        if p.status != "solved":
+            self.failures += 1
+            return
+        self.plan = p
+        if cold:
+            self.law.set_plan(q, self.qf, _switch_positions(p), held=landed)
+        else:
+            self.law.update_switches(p.switch_position)
+
+    def command(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        law = self.law
+        if self.estimator is not None:
+            self.estimator.update(q, v, *(self._last if self._last is not None else (None, None)))
+        held = law.modes == LawMode.HELD
+        near = np.abs(q - self.qf) <= self.land_tol
+        stray = held & ~near & (np.abs(v) < 1e-2)
+        if stray.any():
+            self._replan(q, v, True, held & near)
+        elif self._k % self.every == 0 and not held.all():
+            self._replan(q, v, False, held & near)
+        self._k += 1
+        law.hold_scale = 1.0 / self._rho()
+        before = law.modes.copy()
+        tau = law.command(t, q, v)
+        after = law.modes
+        hold_now = after == LawMode.HELD
+        if hold_now.any():
+            corr = self.pid.command(q, v)
+            self.pid.integral[~hold_now] = 0.0
+            tau = np.where(hold_now, np.clip(tau + corr, -self.arm.effort_limit, self.arm.effort_limit), tau)
+        bang = (before == after) & (after != LawMode.HELD) & (np.abs(np.abs(tau) - self.arm.effort_limit) < 1e-12)
+        self._last = (tau.copy(), bang)
+        return tau
+
+    @property
+    def znw_end_time(self) -> float:
+        return self.law.all_held_time
+
+    def info(self) -> dict:
+        return {"replans": self.n_replans, "cold_replans": self.n_cold, "replan_failures": self.failures,
+                "replan_time_s": self.replan_time_s, "authority": self._rho().tolist()}
+
+
+class OpenLoopController(Controller):
+    """Plays back ``schedule(t0, t1)``: the mean torque over each sample [t0, t1) (N·m or N)."""
+
+    def __init__(self, name: str, schedule: Callable[[float, float], np.ndarray], dt: float) -> None:
+        self.name = name
+        self.schedule = schedule
+        self.dt = dt
+
+    def command(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return self.schedule(t, t + self.dt)
+
+
+def znw_torque_schedule(arm: Arm, plan: ZnwResult) -> Callable[[float, float], np.ndarray]:
+    """Sample means of the nominal ZNW torque (``plan.trajectory``), then the holding torque at qf.
+
+    Raises:
+        ValueError: the plan has no trajectory (solve with ``trajectory=True``).
+    """
+    tr = plan.trajectory
+    if tr is None:
+        raise ValueError("plan: no trajectory; solve_znw(..., trajectory=True)")
+    t = np.asarray(tr.t, float)
+    tau = np.asarray(tr.tau, float)
+    data = arm.new_data()
+    hold = holding_torque(arm.model, data, plan.qf, np.zeros(arm.n), np.ones(arm.n, bool), np.zeros(arm.n))
+    dtk = np.diff(t)
+    cum = np.vstack([np.zeros(arm.n), np.cumsum(0.5 * (tau[1:] + tau[:-1]) * dtk[:, None], axis=0)])
+    tf = float(t[-1])
+
+    def integral(x: float) -> np.ndarray:
+        if x <= tf:
+            return np.array([np.interp(x, t, cum[:, j]) for j in range(arm.n)])
+        return cum[-1] + hold * (x - tf)
+
+    def schedule(t0: float, t1: float) -> np.ndarray:
+        return (integral(t1) - integral(t0)) / (t1 - t0)
+
+    return schedule

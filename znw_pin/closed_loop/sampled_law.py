@@ -1,0 +1,145 @@
+"""The ZNW law run by a sampled controller (zero-order hold) on the measured state.
+
+Per joint i (s_i = sign(qf_i − q_i) when the plan is set): ``ACCEL`` τ_i = +s_i·τmax_i until the
+joint passes its switching position, ``DECEL`` τ_i = −s_i·τmax_i until it comes to rest
+(s_i·q̇_i ≤ 0), then ``HELD``: the holding torque of :func:`znw_pin.holding_torque` (q̈_i = 0 on the
+controller's model). A joint at its target when the plan is set is held.
+
+**Sub-sample switching** (so that a 1 kHz ZOH reproduces the continuous law): a transition that the
+model predicts inside the coming sample (switch crossing from q + q̇·t + ½q̈·t², or the stop
+t = q̇/|q̈|) is applied as the sample's *impulse-matched* torque f·τ_before + (1 − f)·τ_after,
+f = (predicted instant)/dt; the mode changes from the next sample on. Without it the switch and the
+stop are up to one sample late and the landing misses by ~|q̇|·dt (1e-3 rad on the 2R arm).
+
+Units: positions rad or m, velocities rad/s or m/s, torques N·m or N, times s.
+"""
+
+from __future__ import annotations
+
+import enum
+
+import numpy as np
+import pinocchio as pin
+
+from ..arm import Arm
+from ..holding import holding_torque
+
+__all__ = ["LawMode", "SampledZnwLaw"]
+
+
+class LawMode(enum.IntEnum):
+    """Phase of one joint of the sampled ZNW law."""
+
+    ACCEL = 0
+    DECEL = 1
+    HELD = 2
+
+
+def _crossing_time(d: float, w: float, b: float) -> float:
+    """Smallest t > 0 with w·t + ½·b·t² = d (d > 0), inf if none."""
+    if abs(b) < 1e-12:
+        return d / w if w > 0 else np.inf
+    disc = w * w + 2.0 * b * d
+    if disc < 0:
+        return np.inf
+    r = np.sqrt(disc)
+    roots = [x for x in ((-w + r) / b, (-w - r) / b) if x > 0]
+    return min(roots) if roots else np.inf
+
+
+class SampledZnwLaw:
+    """The ZNW law of one plan, evaluated once per sample on the measured state.
+
+    Args:
+        arm: The controller's model of the arm.
+        dt: Sample period, s.
+        hold_gain: Per joint factor on the holding torque of held joints (1: the model's).
+    """
+
+    def __init__(self, arm: Arm, dt: float) -> None:
+        self.arm = arm
+        self.dt = float(dt)
+        self.data = arm.new_data()
+        n = arm.n
+        self.modes = np.full(n, LawMode.HELD)
+        self.direction = np.zeros(n)
+        self.qf = np.zeros(n)
+        self.switch_position = np.full(n, np.nan)
+        self.hold_scale = np.ones(n)
+        self.transitions: list[tuple[float, int, str]] = []
+        self.all_held_time = np.nan
+
+    def set_plan(self, q: np.ndarray, qf: np.ndarray, switch_position: np.ndarray, held: np.ndarray | None = None) -> None:
+        """(Re)start the law at measured position ``q`` toward ``qf`` with these switching positions;
+        ``held`` joints (default: those at their target) are held."""
+        self.qf = np.asarray(qf, dtype=float).copy()
+        dq = self.qf - q
+        s = np.sign(dq)
+        hold = (np.abs(dq) <= 1e-12) if held is None else np.asarray(held, dtype=bool)
+        s[hold] = 0.0
+        self.direction = s
+        self.switch_position = np.asarray(switch_position, dtype=float).copy()
+        for i in range(q.size):
+            if s[i] == 0:
+                self.modes[i] = LawMode.HELD
+            elif np.isfinite(self.switch_position[i]) and s[i] * (self.switch_position[i] - q[i]) > 0:
+                self.modes[i] = LawMode.ACCEL
+            else:
+                self.modes[i] = LawMode.DECEL
+        self.all_held_time = np.nan if np.any(self.modes != LawMode.HELD) else self.all_held_time
+
+    def update_switches(self, switch_position: np.ndarray) -> None:
+        """New switching positions for the joints still accelerating (finite entries only)."""
+        for i in np.flatnonzero(self.modes == LawMode.ACCEL):
+            if np.isfinite(switch_position[i]):
+                self.switch_position[i] = switch_position[i]
+
+    def _torque(self, q: np.ndarray, v: np.ndarray, modes: np.ndarray) -> np.ndarray:
+        tau = np.zeros(self.arm.n)
+        lim = self.arm.effort_limit
+        tau[modes == LawMode.ACCEL] = (self.direction * lim)[modes == LawMode.ACCEL]
+        tau[modes == LawMode.DECEL] = (-self.direction * lim)[modes == LawMode.DECEL]
+        held = modes == LawMode.HELD
+        if held.any():
+            full = holding_torque(self.arm.model, self.data, q, v, held, tau)
+            tau[held] = full[held] * self.hold_scale[held]
+        return tau
+
+    def command(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The torque to hold over the coming sample, N·m or N (modes advance as a side effect)."""
+        s = self.direction
+        for i in range(q.size):  # transitions already passed (late by less than a sample)
+            if self.modes[i] == LawMode.ACCEL and s[i] * (q[i] - self.switch_position[i]) >= 0:
+                self.modes[i] = LawMode.DECEL
+                self.transitions.append((t, i, "switch"))
+            if self.modes[i] == LawMode.DECEL and s[i] * v[i] <= 0:
+                self.modes[i] = LawMode.HELD
+                self.transitions.append((t, i, "stop"))
+        tau = self._torque(q, v, self.modes)
+        if np.all(self.modes == LawMode.HELD):
+            if not np.isfinite(self.all_held_time):
+                self.all_held_time = t
+            return tau
+        a = np.array(pin.aba(self.arm.model, self.data, q, v, tau))
+        after = self.modes.copy()
+        frac = np.ones(q.size)
+        for i in range(q.size):
+            w, b = s[i] * v[i], s[i] * a[i]
+            if self.modes[i] == LawMode.ACCEL:
+                tc = _crossing_time(s[i] * (self.switch_position[i] - q[i]), w, b)
+                if tc < self.dt:
+                    after[i], frac[i] = LawMode.DECEL, tc / self.dt
+            elif self.modes[i] == LawMode.DECEL and b < 0:
+                ts = w / (-b)
+                if ts < self.dt:
+                    after[i], frac[i] = LawMode.HELD, ts / self.dt
+        changed = after != self.modes
+        if changed.any():
+            tau_after = self._torque(q, v, after)
+            tau = np.where(changed, frac * tau + (1.0 - frac) * tau_after, tau)
+            for i in np.flatnonzero(changed):
+                self.transitions.append((t + frac[i] * self.dt, int(i), "switch" if after[i] == LawMode.DECEL else "stop"))
+            self.modes = after
+            if np.all(self.modes == LawMode.HELD):
+                self.all_held_time = t + float(np.max(frac[changed])) * self.dt
+        return tau
