@@ -23,6 +23,7 @@ from .backend import use_headless_backend
 from .exceptions import ArgumentError
 from .formatting import format_emtc, format_znw
 from .report.cli import add_report_command
+from .sweep.cli import add_sweep_command
 from .simulate import add_simulate_command
 
 __all__ = ["build_parser", "main"]
@@ -69,6 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(handler=_run_compare)
 
     add_report_command(sub)
+    add_sweep_command(sub)
     add_simulate_command(sub)
 
     p = sub.add_parser("arms", help="list the arms that can be loaded by name")

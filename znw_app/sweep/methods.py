@@ -1,0 +1,112 @@
+"""The methods a sweep can run, by name: a registry of ``solve(arm, q0, qf, options) -> result dict``.
+
+Every entry returns a dict in the common result shape (docs/results.md). Built in: ``znw``
+(:func:`znw_pin.solve_znw`), ``emtc`` (:func:`ocp.emtc.solve_emtc`), ``toppra`` (straight path,
+:func:`znw_app.sweep.toppra_path.solve_toppra`) and ``multi`` (the near-minimum-time planner, when
+``znw_pin`` exports it as ``solve_multi``). Adding a method is one line::
+
+    register_method("mine", lambda arm, q0, qf, opt: my_solver(arm, q0, qf).to_dict())
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import znw_pin
+from znw_pin import Arm
+
+from ..exceptions import ArgumentError
+
+__all__ = ["MethodOptions", "SolveFn", "register_method", "method_names", "get_method", "check_methods"]
+
+
+@dataclass(frozen=True)
+class MethodOptions:
+    """Options every method receives.
+
+    Attributes:
+        velocity_limits: Impose the arm's velocity limits (False: torque bounds only, as in the thesis).
+        verify: ZNW verification: ``"independent"`` (re-simulated by the scipy DOP853 rollout, ~50 ms a
+            move on the 2R arm) or ``"engine"`` (the compiled engine's own end state; ~10x faster).
+        emtc_nodes: Mesh intervals of the EMTC direct solves.
+        emtc_starts: EMTC multi-start guesses.
+        seed: Seed of the EMTC random guesses.
+    """
+
+    velocity_limits: bool = True
+    verify: str = "independent"
+    emtc_nodes: int = 100
+    emtc_starts: int = 4
+    seed: int = 0
+
+
+SolveFn = Callable[[Arm, Sequence[float], Sequence[float], MethodOptions], dict[str, Any]]
+
+
+def _znw(arm: Arm, q0: Sequence[float], qf: Sequence[float], opt: MethodOptions) -> dict[str, Any]:
+    r = znw_pin.solve_znw(arm, q0, qf, velocity_limits=opt.velocity_limits, trajectory=False,
+                          resimulate=opt.verify == "independent")
+    return r.to_dict()
+
+
+def _emtc(arm: Arm, q0: Sequence[float], qf: Sequence[float], opt: MethodOptions) -> dict[str, Any]:
+    from ocp.emtc import solve_emtc  # noqa: PLC0415 - CasADi/IPOPT only when asked
+
+    return solve_emtc(arm, q0, qf, nodes=opt.emtc_nodes, starts=opt.emtc_starts, seed=opt.seed,
+                      velocity_limits=opt.velocity_limits).to_dict()
+
+
+def _toppra(arm: Arm, q0: Sequence[float], qf: Sequence[float], opt: MethodOptions) -> dict[str, Any]:
+    from .toppra_path import solve_toppra  # noqa: PLC0415 - optional extra
+
+    return solve_toppra(arm, q0, qf, velocity_limits=opt.velocity_limits)
+
+
+def _multi(arm: Arm, q0: Sequence[float], qf: Sequence[float], opt: MethodOptions) -> dict[str, Any]:
+    solve = getattr(znw_pin, "solve_multi", None)
+    if solve is None:
+        raise ArgumentError("--methods multi: this znw_pin has no solve_multi yet; drop 'multi' from --methods")
+    return solve(arm, q0, qf, velocity_limits=opt.velocity_limits).to_dict()
+
+
+_REGISTRY: dict[str, SolveFn] = {"znw": _znw, "emtc": _emtc, "toppra": _toppra, "multi": _multi}
+
+
+def register_method(name: str, solve: SolveFn) -> None:
+    """Add (or replace) a method of the sweep; ``solve`` must be picklable for the process pool
+    (a module-level function) and return a dict in the common result shape."""
+    _REGISTRY[name] = solve
+
+
+def method_names() -> list[str]:
+    """The registered method names."""
+    return list(_REGISTRY)
+
+
+def get_method(name: str) -> SolveFn:
+    """The solve function of ``name``; ArgumentError naming the known ones otherwise."""
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise ArgumentError(f"--methods: unknown method {name!r}; known: {', '.join(_REGISTRY)}") from None
+
+
+def check_methods(names: Sequence[str]) -> list[str]:
+    """Validate a method list before a sweep starts (unknown names, a missing optional package)."""
+    if not names:
+        raise ArgumentError("--methods: give at least one method, e.g. --methods znw,toppra")
+    out = []
+    for n in names:
+        get_method(n)
+        if n in out:
+            raise ArgumentError(f"--methods: {n!r} is listed twice")
+        out.append(n)
+    if "toppra" in out:
+        from .toppra_path import _import_toppra  # noqa: PLC0415
+
+        _import_toppra()
+    if "multi" in out and getattr(znw_pin, "solve_multi", None) is None:
+        raise ArgumentError("--methods multi: this znw_pin has no solve_multi yet; drop 'multi' from --methods")
+    return out
