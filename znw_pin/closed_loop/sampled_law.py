@@ -5,6 +5,9 @@ joint passes its switching position, ``DECEL`` τ_i = −s_i·τmax_i until it c
 (s_i·q̇_i ≤ 0), then ``HELD``: the holding torque of :func:`znw_pin.holding_torque` (q̈_i = 0 on the
 controller's model). A joint at its target when the plan is set is held.
 
+Held joints get the holding torque at the predicted mid-sample state (the ZOH mean of the
+continuous holding torque, given the other joints' torques of that sample).
+
 **Sub-sample switching** (so that a 1 kHz ZOH reproduces the continuous law): a transition that the
 model predicts inside the coming sample (switch crossing from q + q̇·t + ½q̈·t², or the stop
 t = q̇/|q̈|) is applied as the sample's *impulse-matched* torque f·τ_before + (1 − f)·τ_after,
@@ -137,6 +140,14 @@ class SampledZnwLaw:
         if changed.any():
             tau_after = self._torque(q, v, after)
             tau = np.where(changed, frac * tau + (1.0 - frac) * tau_after, tau)
+        held = self.modes == LawMode.HELD
+        if held.any():  # held joints: the holding torque at the predicted mid-sample state (ZOH mean)
+            a = np.array(pin.aba(self.arm.model, self.data, q, v, tau))
+            h = 0.5 * self.dt
+            qm, vm = q + h * v + 0.5 * h * h * a, v + h * a
+            full = holding_torque(self.arm.model, self.data, qm, vm, held, tau)
+            tau[held] = full[held] * self.hold_scale[held]
+        if changed.any():
             for i in np.flatnonzero(changed):
                 self.transitions.append((t + frac[i] * self.dt, int(i), "switch" if after[i] == LawMode.DECEL else "stop"))
             self.modes = after
