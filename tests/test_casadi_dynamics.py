@@ -280,3 +280,22 @@ def test_backend_selection(ur5: pin.Model) -> None:
         assert forward_dynamics(ur5, backend="auto").n_instructions() == forward_dynamics(
             ur5, backend="native"
         ).n_instructions()
+
+
+def test_masked_aba_locks_joints_like_the_holding_torque(ur5: pin.Model) -> None:
+    """Locked joints (w = 0) do not accelerate; the free ones move as pin.aba under the torque that
+    holds the locked ones (znw_pin.holding), which RNEA of the masked acceleration reproduces."""
+    from znw_pin.casadi_dynamics import masked_forward_dynamics  # noqa: PLC0415
+    from znw_pin.holding import holding_torque  # noqa: PLC0415
+
+    aba_w = masked_forward_dynamics(ur5)
+    data = ur5.createData()
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        q, v, tau = rng.uniform(-2, 2, ur5.nv), rng.uniform(-2, 2, ur5.nv), rng.uniform(-20, 20, ur5.nv)
+        locked = rng.random(ur5.nv) < 0.5
+        a = np.asarray(aba_w(q, v, tau, (~locked).astype(float))).reshape(-1)
+        assert np.all(a[locked] == 0.0)
+        tau_h = holding_torque(ur5, data, q, v, locked, np.where(locked, 0.0, tau))
+        _assert_close(a, np.where(locked, 0.0, pin.aba(ur5, data, q, v, tau_h)), "masked aba")
+        _assert_close(pin.rnea(ur5, data, q, v, a), tau_h, "rnea(masked aba)")

@@ -45,6 +45,7 @@ __all__ = [
     "Backend",
     "SUPPORTED_JOINT_TYPES",
     "forward_dynamics",
+    "masked_forward_dynamics",
     "inverse_dynamics",
     "check_supported",
     "pinocchio_casadi_available",
@@ -256,11 +257,34 @@ def _gravity_bias(model: pin.Model) -> ca.SX:
 # Native algorithms
 # --------------------------------------------------------------------------- #
 def _native_aba(model: pin.Model) -> ca.Function:
-    joints = _parse(model)
-    n = len(joints)
     q = ca.SX.sym("q", model.nq)
     v = ca.SX.sym("v", model.nv)
     tau = ca.SX.sym("tau", model.nv)
+    a = _aba_expression(model, q, v, tau)
+    return ca.Function("aba", [q, v, tau], [a], ["q", "v", "tau"], ["a"])
+
+
+def masked_forward_dynamics(model: pin.Model) -> ca.Function:
+    """``a = aba_w(q, v, tau, w)``: ABA in which every joint with ``w_i = 0`` is locked (q̈_i = 0, its
+    torque input ignored) and every joint with ``w_i = 1`` is driven by ``tau_i``.
+
+    The lock enters the articulated-body recursion as ``D_i^-1 -> w_i / D_i``, so a locked joint
+    passes its whole articulated inertia to its parent: the dynamics of the arm with that joint
+    rigid, without forming or factorising the mass matrix. The torque that holds a locked joint is
+    ``inverse_dynamics(q, v, a)`` at the returned ``a``. Native backend only (supported 1-DoF joints).
+    """
+    q = ca.SX.sym("q", model.nq)
+    v = ca.SX.sym("v", model.nv)
+    tau = ca.SX.sym("tau", model.nv)
+    w = ca.SX.sym("w", model.nv)
+    a = _aba_expression(model, q, v, tau, w)
+    return ca.Function("aba_w", [q, v, tau, w], [a], ["q", "v", "tau", "w"], ["a"])
+
+
+def _aba_expression(model: pin.Model, q: ca.SX, v: ca.SX, tau: ca.SX, w: ca.SX | None = None) -> ca.SX:
+    """The ABA accelerations as an SX expression of (q, v, tau); ``w`` (0/1 per joint) locks joints."""
+    joints = _parse(model)
+    n = len(joints)
 
     Rs: list[ca.SX] = []
     ps: list[ca.SX] = []
@@ -297,7 +321,7 @@ def _native_aba(model: pin.Model) -> ca.Function:
         S = Ss[k]
         U = ca.mtimes(IA[k], S)
         D = ca.dot(S, U) + j.armature
-        di = 1.0 / D
+        di = 1.0 / D if w is None else w[j.idx_v] / D
         ui = tau[j.idx_v] - ca.dot(S, pA[k])
         Us[k], Dinv[k], us[k] = U, di, ui
         if j.parent > 0:
@@ -319,8 +343,7 @@ def _native_aba(model: pin.Model) -> ca.Function:
         qdd[j.idx_v] = qk
         acc.append(ai + Ss[k] * qk)
 
-    a = ca.vertcat(*qdd) if qdd else ca.SX(0, 1)
-    return ca.Function("aba", [q, v, tau], [a], ["q", "v", "tau"], ["a"])
+    return ca.vertcat(*qdd) if qdd else ca.SX(0, 1)
 
 
 def _native_rnea(model: pin.Model) -> ca.Function:
