@@ -1,0 +1,91 @@
+"""Closed-loop benchmark (issue 11): cost of the re-planning loop and the Monte Carlo tables, in one run.
+
+* cost: wall time of one simulated second at 1 kHz (4 RK4 substeps) with re-planning at 100 Hz, on the
+  nominal plant (no early stop), median of ``--repeats``, on 2R (two_link_ibm7535) and UR5-3;
+* nominal: the thesis scheme on the nominal model without noise (PD never on, ZNW t_f unchanged);
+* Monte Carlo: ``--runs`` (default 100) runs, ±20 % link mass/COM/inertia, noise 1e-4 rad and 1e-4 rad/s,
+  every controller, on both arms.
+
+Usage: python benchmarks/closed_loop.py [--runs 100] [--repeats 5] [--arms 2r ur5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from ocp.playback import emtc_playback_spec
+from znw_pin import load_arm, solve_znw
+from znw_pin.closed_loop import (
+    LoopSettings,
+    ReplanZnwController,
+    ThesisZnwController,
+    default_gains,
+    engine_replanner,
+    library_controllers,
+    nominal_plant,
+    run_monte_carlo,
+    simulate_loop,
+)
+
+ARMS = {
+    "2r": (lambda: load_arm("two_link_ibm7535"), [0.975, 0.0], [0.0, 0.0]),
+    "ur5": (lambda: load_arm("ur5", joints=["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"]),
+            [0.8, -0.6, 0.7], [0.0, 0.0, 0.0]),
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=100)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--arms", nargs="+", default=list(ARMS))
+    ap.add_argument("--json", metavar="FILE")
+    args = ap.parse_args()
+    out = {}
+    for key in args.arms:
+        make, q0, qf = ARMS[key]
+        arm = make()
+        plan = solve_znw(arm, q0, qf, velocity_limits=False)
+        gains = default_gains(arm, np.asarray(qf))
+        st = LoopSettings(t_end=1.0, stop_when_settled=False)
+        walls, replan_s, n_replans = [], [], []
+        for _ in range(args.repeats):
+            c = ReplanZnwController(arm, plan, gains, st.dt, engine_replanner())
+            r = simulate_loop(nominal_plant(arm), c, np.asarray(q0), np.asarray(qf), st, np.random.default_rng(0))
+            walls.append(r.wall_time_s)
+            replan_s.append(r.info["replan_time_s"])
+            n_replans.append(r.info["replans"])
+        print(f"[{arm.name}] one simulated second, 1 kHz, re-plan 100 Hz: median wall {np.median(walls):.3f} s "
+              f"(re-planning {np.median(replan_s):.3f} s in {int(np.median(n_replans))} re-plans)")
+        c = ThesisZnwController(arm, plan, gains, st.dt)
+        r = simulate_loop(nominal_plant(arm), c, np.asarray(q0), np.asarray(qf),
+                          LoopSettings(t_end=2 * plan.tf + 0.5), np.random.default_rng(0))
+        print(f"[{arm.name}] thesis scheme, nominal model, no noise: PD on at {r.takeover_time} (nan = never); "
+              f"ZNW law holds every joint at {r.znw_end_time:.6f} s vs offline t_f {plan.tf:.6f} s; "
+              f"final error {r.landing.final_error:.2e}")
+        lib = library_controllers()
+        t0 = time.perf_counter()
+        specs = [lib["thesis"], lib["replan"], lib["pd"], emtc_playback_spec(arm, q0, qf), lib["open-loop-znw"]]
+        mc = run_monte_carlo(arm, q0, qf, specs, runs=args.runs, seed=0, mismatch=0.2, plan=plan,
+                             settings=LoopSettings(t_end=5 * plan.tf + 1, position_noise=1e-4, velocity_noise=1e-4))
+        print(f"[{arm.name}] Monte Carlo: {args.runs} runs, ±20 % link mass/COM/inertia, noise 1e-4 rad, 1e-4 rad/s "
+              f"({time.perf_counter() - t0:.0f} s); nominal ZNW t_f = {plan.tf:.6f} s")
+        print(mc.table())
+        rep = next(c for c in mc.controllers if c.name == "replan")
+        ok = [x for x in rep.per_run if x["landed"] and x["final_error"] <= 1e-3
+              and x["motion_time"] <= 1.05 * x["reference_tf"]]
+        print(f"[{arm.name}] replan: landed within 1e-3 rad at rest AND motion time <= 1.05 x true-plant ZNW t_f in "
+              f"{len(ok)}/{rep.runs} runs")
+        out[key] = {"cost_wall_s_per_simulated_s": float(np.median(walls)), "monte_carlo": mc.to_dict(),
+                    "replan_target_runs": len(ok)}
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,136 @@
+"""Closed-loop simulation (issue 11): every controller on the nominal 2R model, mismatch with a fixed seed,
+the JSON contract of ``znw simulate`` and clear errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from znw_app.cli import main
+from znw_pin import load_arm, solve_znw
+from znw_pin.closed_loop import (
+    LoopSettings,
+    OpenLoopController,
+    PidController,
+    ReplanZnwController,
+    ThesisZnwController,
+    default_gains,
+    engine_replanner,
+    library_controllers,
+    nominal_plant,
+    parse_disturbance,
+    perturbed_plant,
+    run_monte_carlo,
+    simulate_loop,
+    znw_torque_schedule,
+)
+from znw_pin.exceptions import ZnwError
+
+Q0, QF = np.array([0.975, 0.0]), np.zeros(2)
+
+
+@pytest.fixture(scope="module")
+def two_link():
+    arm = load_arm("two_link_ibm7535")
+    plan = solve_znw(arm, Q0, QF, velocity_limits=False)
+    return arm, plan, default_gains(arm, QF)
+
+
+def test_thesis_gains_are_table_6_2(two_link):
+    _, _, g = two_link
+    assert g.kp.tolist() == [25.6, 300.0] and g.kd.tolist() == [27.0, 100.0] and not g.gravity_compensation
+
+
+def test_thesis_scheme_on_nominal_model_is_the_offline_znw(two_link):
+    arm, plan, g = two_link
+    st = LoopSettings(t_end=plan.tf + 0.5, stop_when_settled=False)
+    thesis = simulate_loop(nominal_plant(arm), ThesisZnwController(arm, plan, g, st.dt), Q0, QF, st, np.random.default_rng(0))
+    ol = simulate_loop(nominal_plant(arm), OpenLoopController("ol", znw_torque_schedule(arm, plan), st.dt), Q0, QF, st,
+                       np.random.default_rng(0))
+    assert np.isnan(thesis.takeover_time)  # the PD never switches on
+    assert abs(thesis.znw_end_time - plan.tf) < 1e-6  # the thesis t_f is unchanged
+    assert thesis.landing.landed and thesis.landing.final_error < 1e-6
+    # same torques as the open-loop playback of the nominal ZNW (up to the trajectory's sampling)
+    k = int(plan.tf / st.dt) - 1
+    assert np.max(np.abs(thesis.tau_command[:k] - ol.tau_command[:k])) < 1e-3 * 25.0
+    assert np.max(np.abs(thesis.q - ol.q)) < 1e-5
+
+
+@pytest.mark.parametrize("name", ["replan", "pd"])
+def test_feedback_controllers_land_on_nominal_model(two_link, name):
+    arm, plan, g = two_link
+    st = LoopSettings(t_end=6.0, position_noise=1e-4, velocity_noise=1e-4)
+    c = ReplanZnwController(arm, plan, g, st.dt, engine_replanner()) if name == "replan" else PidController(arm, QF, g, st.dt)
+    r = simulate_loop(nominal_plant(arm), c, Q0, QF, st, np.random.default_rng(1))
+    assert r.landing.landed and r.landing.final_error <= 1e-3
+    if name == "replan":
+        assert abs(r.landing.motion_time - plan.tf) < 0.01
+    else:
+        assert r.landing.motion_time > 2.5 * plan.tf  # PD is far slower (thesis: 3.9 s vs 1.14 s)
+
+
+def test_mismatch_fixed_seed_replan_lands_open_loop_misses(two_link):
+    arm, plan, _ = two_link
+    lib = library_controllers()
+    res = run_monte_carlo(arm, Q0, QF, [lib["replan"], lib["open-loop-znw"]], runs=2, seed=3, mismatch=0.2, plan=plan,
+                          settings=LoopSettings(t_end=3.0, position_noise=1e-4, velocity_noise=1e-4))
+    rep, ol = res.controllers
+    assert rep.landed_fraction == 1.0 and rep.final_error_max <= 1e-3
+    assert rep.motion_time_ratio_max < 1.08
+    assert ol.landed_fraction == 0.0 and ol.error_at_tf_max > 1e-2
+    d = res.to_dict()
+    assert set(d) == {"controllers", "settings"}
+    for key in ("name", "runs", "landed_fraction", "final_error_max", "settling_time_median", "motion_time_median",
+                "peak_torque_ratio_max"):
+        assert key in d["controllers"][0]
+    # same seed, same numbers
+    res2 = run_monte_carlo(arm, Q0, QF, [lib["open-loop-znw"]], runs=2, seed=3, mismatch=0.2, plan=plan, reference=False,
+                           settings=LoopSettings(t_end=3.0, position_noise=1e-4, velocity_noise=1e-4))
+    assert res2.controllers[0].final_error_max == ol.final_error_max
+
+
+def test_perturbed_plant_scales_within_range(two_link):
+    arm, _, _ = two_link
+    p = perturbed_plant(arm, 0.2, np.random.default_rng(0))
+    for s in (p.scales.mass, p.scales.com, p.scales.inertia):
+        assert np.all((s >= 0.8) & (s <= 1.2))
+    m0 = [arm.model.inertias[i].mass for i in range(1, 3)]
+    m1 = [p.arm.model.inertias[i].mass for i in range(1, 3)]
+    assert np.allclose(np.array(m1) / np.array(m0), p.scales.mass)
+
+
+def test_cli_json_contract(capsys):
+    rc = main(["simulate", "two_link_ibm7535", "--q0", "0.975", "0", "--controller", "thesis", "pd", "--t-end", "2",
+               "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and [c["name"] for c in out["controllers"]] == ["thesis", "pd"]
+    assert out["controllers"][0]["landed_fraction"] == 1.0 and "settings" in out
+
+
+@pytest.mark.parametrize("argv, word", [
+    (["--mismatch", "2"], "--mismatch"),
+    (["--runs", "0"], "--runs"),
+    (["--noise", "-1"], "--noise"),
+    (["--disturbance", "kick:1"], "disturbance"),
+    (["--rate-limit", "0"], "--rate-limit"),
+    (["--rate", "abc"], "--rate"),
+])
+def test_cli_bad_inputs_one_line_exit_2(capsys, argv, word):
+    rc = main(["simulate", "two_link_ibm7535", "--q0", "0.975", "0", *argv])
+    cap = capsys.readouterr()
+    assert rc == 2 and cap.out == ""
+    assert word in cap.err and len(cap.err.strip().splitlines()) == 1
+
+
+def test_library_errors_are_znw_errors(two_link):
+    arm, _, _ = two_link
+    with pytest.raises(ZnwError, match="mismatch"):
+        perturbed_plant(arm, 1.5, np.random.default_rng(0))
+    with pytest.raises(ZnwError, match="disturbance"):
+        parse_disturbance("step:x:1")
+    with pytest.raises(ZnwError, match="rate"):
+        LoopSettings(rate=0)
+    with pytest.raises(ZnwError, match="controllers"):
+        run_monte_carlo(arm, Q0, QF, [])
