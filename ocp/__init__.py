@@ -7,6 +7,8 @@
   :mod:`ocp.seeded` (extremals seeded with printed switching instants), :mod:`ocp.pontryagin`
   (the minimum-principle check), :mod:`ocp.phase_simulation` (independent re-simulation),
   :mod:`ocp.plotting`.
+* :mod:`ocp.near_min_time`: the near-minimum-time planner (bang-bang, few switches, no costate
+  guess, no transcription), :func:`solve_multi`.
 
 The library logger ``logging.getLogger("ocp")`` is silent unless the application configures logging.
 """
@@ -16,3 +18,7 @@ from __future__ import annotations
 import logging
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+from .near_min_time import solve_multi  # noqa: E402
+
+__all__ = ["solve_multi"]

@@ -1,0 +1,210 @@
+"""The small NLP of one switching structure: minimize t_f over the switching instants.
+
+Unknowns ``z`` (:meth:`BangBangPlan.to_vector`): the switching instants of every joint and t_f, s.
+Constraints: rest at the target at t_f (2n equations: ``q(t_f) − q_f`` and ``v(t_f)·t_s/2``, with
+``t_s`` the plan's initial t_f), the order ``0 ≤ t_i1 ≤ … ≤ t_f`` (linear), and, where the arm has
+them, velocity and position limits on the fixed-step grid (``v_max,i − max|v_i| ≥ 0``, ...).
+
+Solver: SLSQP (SciPy) on forward-difference derivatives of the compiled rollout
+(:class:`ocp.near_min_time.shooting.Shooter`: one call into C per rollout), then Gauss–Newton
+polishing of the terminal equations (minimum-norm steps). A structure whose terminal equations
+cannot be met (SLSQP fails and the polish does not bring them below tolerance) is reported as
+infeasible, never clipped.
+
+Units: times s, positions rad or m, velocities rad/s or m/s.
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .plan import BangBangPlan
+from .shooting import PhaseRollout, Shooter
+
+__all__ = ["StructureProblem", "NlpOutcome", "solve_structure"]
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class StructureProblem:
+    """The data of the NLP (see module docstring). Arrays shape (n,)."""
+
+    shooter: Shooter
+    q0: np.ndarray
+    qf: np.ndarray
+    u_max: np.ndarray
+    v_max: np.ndarray  # inf where none
+    q_lower: np.ndarray
+    q_upper: np.ndarray
+    t_scale: float
+
+    def rollout(self, plan: BangBangPlan) -> PhaseRollout:
+        """Shoot ``plan`` from rest at q0."""
+        bounds, tau = plan.phases(self.u_max)
+        return self.shooter.rollout(np.concatenate([self.q0, np.zeros(len(self.q0))]), bounds, tau)
+
+    def terminal(self, r: PhaseRollout) -> np.ndarray:
+        """The 2n terminal equations (position rad or m, velocity scaled by t_s/2)."""
+        n = len(self.q0)
+        x = r.end_state
+        return np.concatenate([x[:n] - self.qf, x[n:] * (0.5 * self.t_scale)])
+
+    def path(self, r: PhaseRollout) -> np.ndarray:
+        """Path-limit margins (≥ 0 when feasible) on the step grid: velocity, upper, lower position."""
+        n = len(self.q0)
+        out = []
+        vm = np.isfinite(self.v_max)
+        if vm.any():
+            out.append((self.v_max - np.max(np.abs(r.x[:, n:]), axis=0))[vm])
+        hi = np.isfinite(self.q_upper)
+        if hi.any():
+            out.append((self.q_upper - np.max(r.x[:, :n], axis=0))[hi])
+        lo = np.isfinite(self.q_lower)
+        if lo.any():
+            out.append((np.min(r.x[:, :n], axis=0) - self.q_lower)[lo])
+        return np.concatenate(out) if out else np.zeros(0)
+
+
+@dataclass
+class NlpOutcome:
+    """Result of :func:`solve_structure`.
+
+    Attributes:
+        plan: The optimized plan (or the last iterate).
+        feasible: Terminal equations met to ``tol`` and path margins ≥ −tol.
+        residual: max |terminal equation|.
+        path_margin: min path margin (inf without limits).
+        n_rollouts: Rollouts spent.
+        message: SLSQP's message.
+        multipliers: Least-squares multipliers ν of the terminal equations at the optimum
+            (∇t_f + Jᵀν = 0 on the switches off their order bounds; None if not computed).
+    """
+
+    plan: BangBangPlan
+    feasible: bool
+    residual: float
+    path_margin: float
+    n_rollouts: int
+    message: str
+
+
+class _Evaluator:
+    def __init__(self, prob: StructureProblem, plan: BangBangPlan):
+        self.prob = prob
+        self.plan = plan
+        self.n_rollouts = 0
+        self._key: bytes | None = None
+        self._val: tuple[np.ndarray, np.ndarray] | None = None
+        self._jkey: bytes | None = None
+        self._jac: tuple[np.ndarray, np.ndarray] | None = None
+        self.delta = 1e-7 * max(prob.t_scale, 1e-3)
+
+    def values(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        key = z.tobytes()
+        if key != self._key:
+            r = self.prob.rollout(self.plan.with_vector(z))
+            self.n_rollouts += 1
+            if not r.ok:
+                g = np.full(2 * len(self.prob.q0), 1e3)
+                p = np.full(len(self.prob.path(r)) if np.all(np.isfinite(r.x)) else self._path_size(), -1e3)
+            else:
+                g, p = self.prob.terminal(r), self.prob.path(r)
+            self._key, self._val = key, (g, p)
+        return self._val
+
+    def _path_size(self) -> int:
+        pr = self.prob
+        return int(np.isfinite(pr.v_max).sum() + np.isfinite(pr.q_upper).sum() + np.isfinite(pr.q_lower).sum())
+
+    def jac(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        key = z.tobytes()
+        if key != self._jkey:
+            g0, p0 = self.values(z)
+            m = z.size
+            Jg = np.zeros((g0.size, m))
+            Jp = np.zeros((p0.size, m))
+            sizes = self.plan.sizes
+            # the neighbours of each switch in its joint's sequence, for a one-sided step that keeps the order
+            lo = np.zeros(m)
+            hi = np.full(m, np.inf)
+            k = 0
+            for size in sizes:
+                for j in range(size):
+                    lo[k + j] = z[k + j - 1] if j > 0 else 0.0
+                    hi[k + j] = z[k + j + 1] if j < size - 1 else z[-1]
+                k += size
+            lo[-1] = max([z[k - 1] for k in np.cumsum(sizes) if k > 0] + [0.0])
+            for j in range(m):
+                d = self.delta
+                if z[j] + d > hi[j] and z[j] - d >= lo[j]:
+                    d = -d
+                zp = z.copy()
+                zp[j] += d
+                g1, p1 = self.values(zp)
+                Jg[:, j] = (g1 - g0) / d
+                Jp[:, j] = (p1 - p0) / d
+            self.values(z)
+            self._jkey, self._jac = key, (Jg, Jp)
+        return self._jac
+
+
+def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 1e-9, max_iterations: int = 60,
+                    polish: int = 8) -> NlpOutcome:
+    """Minimize t_f on the structure of ``plan``, starting from its instants (see module docstring)."""
+    ev = _Evaluator(prob, plan)
+    z0 = plan.to_vector()
+    A = plan.order_constraints()
+    cons = [
+        {"type": "eq", "fun": lambda z: ev.values(z)[0], "jac": lambda z: ev.jac(z)[0]},
+        {"type": "ineq", "fun": lambda z: A @ z, "jac": lambda z: A},
+    ]
+    if ev.values(z0)[1].size:
+        cons.append({"type": "ineq", "fun": lambda z: ev.values(z)[1], "jac": lambda z: ev.jac(z)[1]})
+    m = z0.size
+    grad = np.zeros(m)
+    grad[-1] = 1.0
+    bounds = [(0.0, None)] * (m - 1) + [(1e-6 * prob.t_scale, None)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = minimize(lambda z: z[-1], z0, jac=lambda z: grad, method="SLSQP", constraints=cons, bounds=bounds,
+                       options={"maxiter": int(max_iterations), "ftol": 1e-13})
+    z = np.asarray(res.x, float)
+    if not np.all(np.isfinite(z)):
+        z = z0
+    # Gauss–Newton polish of the terminal equations (minimum-norm steps, order kept by projection)
+    for _ in range(int(polish)):
+        g, _p = ev.values(z)
+        if np.max(np.abs(g)) <= 0.1 * tol:
+            break
+        Jg, _ = ev.jac(z)
+        step = np.linalg.lstsq(Jg, -g, rcond=None)[0]
+        zn = _project(z + step, plan)
+        gn, _ = ev.values(zn)
+        if np.max(np.abs(gn)) >= np.max(np.abs(g)):
+            zn = _project(z + 0.5 * step, plan)
+            gn, _ = ev.values(zn)
+            if np.max(np.abs(gn)) >= np.max(np.abs(g)):
+                break
+        z = zn
+    g, p = ev.values(z)
+    resid = float(np.max(np.abs(g)))
+    margin = float(np.min(p)) if p.size else float("inf")
+    feasible = resid <= tol and margin >= -1e-9
+    return NlpOutcome(plan.with_vector(z), feasible, resid, margin, ev.n_rollouts, str(res.message))
+
+
+def _project(z: np.ndarray, plan: BangBangPlan) -> np.ndarray:
+    """Clip into the order box: t_f > 0, switches sorted within [0, t_f]."""
+    z = z.copy()
+    z[-1] = max(z[-1], 1e-9)
+    k = 0
+    for size in plan.sizes:
+        z[k:k + size] = np.sort(np.clip(z[k:k + size], 0.0, z[-1]))
+        k += size
+    return z

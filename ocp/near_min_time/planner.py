@@ -1,0 +1,329 @@
+"""Near-minimum-time planner: bang-bang torques with few switches, EMTC quality at ZNW cost.
+
+:func:`solve_multi` plans a rest-to-rest motion in which every joint is saturated all the time
+(``τ_i = ±τ_max,i``) and switches a few times, all joints arriving together at t_f
+(:class:`~ocp.near_min_time.plan.BangBangPlan`). No costate guess and no direct transcription:
+
+1. **Seed** from the ZNW solution (:func:`znw_pin.solve_znw`, fast engine; its switch data is used
+   even when its status is a limit violation): t_f⁰ = ZNW t_f (or the decoupled double-integrator
+   estimate without one) and, per joint, the three-arc pattern ``(−s, s, −s)`` of a double
+   integrator that reaches its target exactly at t_f⁰ (``s`` the direction of motion): a first arc
+   "away" of ``a = (t_f⁰² − t_i²)/(4 t_f⁰)`` (t_i: the joint's own ZNW arrival time; 0 for the slowest
+   joint), then the ZNW switch fraction. Joints that do not move get ``a = t_f⁰/4`` and both first
+   signs are tried.
+2. **NLP on a structure** (:func:`~ocp.near_min_time.nlp.solve_structure`): SLSQP over the switching
+   instants and t_f, minimize t_f subject to rest at the target, the switch order, velocity and
+   position limits, on the compiled fixed-step DOP853 rollout (:mod:`~ocp.near_min_time.shooting`).
+   Arcs that collapse are removed (:meth:`BangBangPlan.cleaned`).
+3. **Structure rule**: the switching functions ``S_i = (M⁻¹λ_v)_i`` of the current solution, with
+   costates by backward integration on Pinocchio's ABA derivatives and ``λ(t_f)`` fitted to the
+   minimum principle (:func:`ocp.pontryagin.check_pontryagin`). Where ``τ_i·S_i > 0`` (the sign the
+   minimum principle forbids) on an interval, an arc of the opposite sign is inserted at the worst
+   instant and the NLP re-solved; the new structure is kept when t_f decreases. Repeated until no
+   joint violates the sign condition (or ``max_structure_updates``). Not applied while a velocity or
+   position limit is active (the unconstrained minimum principle does not hold there).
+4. **Verification** (never trusted from the planner's own integrator): the switching instants are
+   re-simulated phase by phase with adaptive DOP853 (rtol 1e-11) on ``pinocchio.aba``
+   (:func:`ocp.core.resimulation.integrate_phases`); the answer is ``solved`` only when it ends at
+   rest at the target (:data:`ocp.emtc.VERIFY_POSITION_TOL`, :data:`ocp.emtc.VERIFY_VELOCITY_TOL`)
+   within the velocity and position limits.
+
+Units: times s, positions rad or m, velocities rad/s or m/s, torques N·m or N.
+The module logs to ``logging.getLogger("ocp.near_min_time")`` (silent unless configured).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from znw_pin import Arm, solve_znw
+from znw_pin.result import TerminalError
+
+from ..core.refine import RefinedSolution
+from ..core.resimulation import PhaseMotion, dop853_flow, integrate_phases
+from ..emtc import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
+from ..exceptions import OcpError
+from ..phase_simulation import aba_acceleration
+from ..pontryagin import PontryaginCheck, check_pontryagin
+from .nlp import NlpOutcome, StructureProblem, solve_structure
+from .plan import BangBangPlan
+from .result import MultiResult, MultiStatus
+from .shooting import Shooter
+
+__all__ = ["solve_multi", "INTEGRATOR", "seed_plans", "verify_plan", "switching_functions"]
+
+logger = logging.getLogger(__name__)
+
+#: The independent re-simulation, as reported with terminal errors.
+INTEGRATOR = "scipy DOP853 rtol=1e-11 on pinocchio.aba (phase by phase)"
+
+#: Arcs shorter than this fraction of t_f are removed.
+COLLAPSE_FRACTION = 1e-7
+
+
+def _decoupled_times(arm: Arm, q0: np.ndarray, qf: np.ndarray) -> np.ndarray:
+    """Per joint, its double-integrator time ``2√(|Δq| M_ii/τ_max)`` at q0, s."""
+    M = pin.crba(arm.model, arm.new_data(), q0)
+    return 2.0 * np.sqrt(np.abs(qf - q0) * np.maximum(np.diag(M), 1e-12) / arm.effort_limit)
+
+
+def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None) -> list[BangBangPlan]:
+    """The seed plans of step 1 of the module docstring (ZNW-based, or decoupled without ZNW data)."""
+    n = arm.n
+    s = np.sign(qf - q0)
+    t_own = _decoupled_times(arm, q0, qf)
+    frac = np.full(n, 0.5)
+    tf0 = float(np.max(t_own))
+    note = "decoupled double-integrator seed"
+    if znw is not None and np.isfinite(getattr(znw, "tf", np.nan)) and znw.tf > 0:
+        arr = np.asarray(znw.arrival_time, float)
+        sw = np.asarray(znw.switch_time, float)
+        ok = np.isfinite(arr) & (arr > 0) & np.isfinite(sw) & (s != 0)
+        t_own = np.where(ok, arr, t_own)
+        frac = np.where(ok, np.clip(sw / np.where(ok, arr, 1.0), 0.05, 0.95), 0.5)
+        tf0 = float(max(znw.tf, np.max(t_own)))
+        note = f"ZNW seed ({znw.status})"
+    if not tf0 > 0:
+        tf0 = 1.0
+    still = np.flatnonzero(s == 0)
+    signs_still = [1.0, -1.0] if still.size else [1.0]
+    plans = []
+    for sg in signs_still:
+        sig = np.empty(n)
+        sws = []
+        for i in range(n):
+            if s[i] == 0:
+                sig[i] = sg
+                sws.append(np.array([0.25 * tf0, 0.75 * tf0]))
+                continue
+            a = max(0.0, (tf0 ** 2 - t_own[i] ** 2) / (4.0 * tf0))
+            sig[i] = -s[i]
+            sws.append(np.array([a, min(a + frac[i] * tf0, tf0)]))
+        plans.append(BangBangPlan(sig, sws, tf0, [note + (f", still joints first sign {sg:+.0f}" if still.size else "")]))
+    return plans
+
+
+def _refined_view(plan: BangBangPlan, prob: StructureProblem) -> RefinedSolution:
+    """The plan as an :class:`ocp.core.refine.RefinedSolution` (bang-bang phases) for the checks of
+    :mod:`ocp.pontryagin`."""
+    bounds, tau = plan.phases(prob.u_max)
+    r = prob.rollout(plan)
+    n = plan.n
+    kinds = ["".join("+" if x > 0 else "-" for x in row) for row in tau]
+    idx = np.clip(np.searchsorted(bounds, r.t[:-1], side="right") - 1, 0, len(tau) - 1)
+    return RefinedSolution(
+        found=True, status="near_min_time", tf=float(plan.tf),
+        switching_times=[list(map(float, sw)) for sw in plan.switches], patterns=plan.patterns(), structure=[],
+        input_patterns=plan.patterns(), phase_durations=np.diff(bounds), phase_kinds=kinds, collapsed_phases=[],
+        spurious_arcs=[], t=r.t, q=r.x[:, :n], v=r.x[:, n:], tau=tau[idx], terminal_defect=float("nan"),
+        iterations=0, solve_time_s=0.0, _phase_controls=[[np.array([tau[p, j]]) for j in range(n)] for p in range(len(tau))])
+
+
+def simulate_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray) -> PhaseMotion:
+    """Independent re-simulation of ``plan`` (DOP853 on ``pinocchio.aba``, phase by phase); raises OcpError."""
+    bounds, tau = plan.phases(arm.effort_limit)
+    flow = dop853_flow(aba_acceleration(arm.model), lambda p, t: tau[p])
+    return integrate_phases(flow, np.concatenate([q0, np.zeros(arm.n)]), bounds)
+
+
+def switching_functions(arm: Arm, plan: BangBangPlan, prob: StructureProblem, motion: PhaseMotion,
+                        v_max: np.ndarray | None) -> PontryaginCheck:
+    """The Pontryagin check of ``plan`` (costates, switching functions; :func:`ocp.pontryagin.check_pontryagin`)."""
+    ref = _refined_view(plan, prob)
+    return check_pontryagin(arm.model, ref, prob.q0, arm.effort_limit, q_lower=arm.q_lower, q_upper=arm.q_upper,
+                            v_max=v_max, motion=motion, samples_per_phase=12)
+
+
+def _insertions(chk: PontryaginCheck, plan: BangBangPlan, threshold: float = 0.02) -> list[tuple[float, int, float]]:
+    """Candidate arcs ``(violation, joint, t)``: per joint, the worst instant where ``τ_i S_i > 0``."""
+    if chk.passed is None or chk.t.size == 0:
+        return []
+    S = chk.switching_functions
+    tau = chk.tau
+    scale = np.max(np.abs(S), axis=0)
+    scale = np.where(scale > 0, scale, 1.0)
+    viol = np.sign(tau) * S / scale
+    out = []
+    for i in range(plan.n):
+        k = int(np.argmax(viol[:, i]))
+        if viol[k, i] > threshold:
+            out.append((float(viol[k, i]), i, float(chk.t[k])))
+    out.sort(reverse=True)
+    return out
+
+
+def verify_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray, qf: np.ndarray, v_max: np.ndarray,
+                motion: PhaseMotion | None = None) -> tuple[TerminalError, float, float, list[list[float]], str]:
+    """Terminal error, peak |q̇|/v_max, max position-limit excess, switch positions and a message ('' when ok)."""
+    n = arm.n
+    m = motion if motion is not None else simulate_plan(arm, plan, q0)
+    x = m.end_state
+    te = TerminalError.from_state(x[:n], x[n:], qf, INTEGRATOR, float(m.bounds[-1]))
+    peak_v = 0.0
+    excess = 0.0
+    for p, sol in m.dense.items():
+        ts = np.linspace(m.bounds[p], m.bounds[p + 1], 25)
+        X = np.atleast_2d(sol(ts).T)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rv = np.abs(X[:, n:]) / v_max
+        peak_v = max(peak_v, float(np.nanmax(np.where(np.isfinite(v_max), rv, 0.0))))
+        excess = max(excess, float(np.max(np.maximum(X[:, :n] - arm.q_upper, arm.q_lower - X[:, :n]))))
+    sw_pos = []
+    for i, sw in enumerate(plan.switches):
+        pos = []
+        for t in sw:
+            p = int(np.clip(np.searchsorted(m.bounds, t, side="right") - 1, 0, len(m.bounds) - 2))
+            if p not in m.dense:
+                p = max(k for k in m.dense if m.bounds[k] <= t) if any(m.bounds[k] <= t for k in m.dense) else min(m.dense)
+            pos.append(float(m.dense[p](float(np.clip(t, m.bounds[p], m.bounds[p + 1])))[i]))
+        sw_pos.append(pos)
+    msg = ""
+    if not (te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL):
+        msg = (f"independent re-simulation ends {te.position:.2e} from the target at {te.velocity:.2e} velocity "
+               f"(tolerances {VERIFY_POSITION_TOL:g}, {VERIFY_VELOCITY_TOL:g})")
+    elif peak_v > 1.0 + 1e-6:
+        msg = f"re-simulation exceeds a velocity limit ({peak_v:.6f} x)"
+    elif excess > 1e-6:
+        msg = f"re-simulation leaves a position limit by {excess:.3g}"
+    return te, peak_v, excess, sw_pos, msg
+
+
+def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None, *, velocity_limits: bool = True,
+                steps: int = 50, max_structure_updates: int = 3, znw_seed: bool = True, pmp_check: bool = True,
+                max_iterations: int = 60) -> MultiResult:
+    """Near-minimum-time bang-bang motion ``q0 -> qf`` of ``arm`` (see the module docstring).
+
+    Args:
+        arm: The arm (:func:`znw_pin.load_arm`); torque bounds ``arm.effort_limit``.
+        q0: Start configuration (rest), rad or m.
+        qf: Target configuration (rest), rad or m; default zeros.
+        velocity_limits: Impose the arm's velocity limits (:func:`ocp.emtc.velocity_limit`).
+        steps: Fixed DOP853 steps per motion of the planner's rollouts.
+        max_structure_updates: Rounds of the switching-function structure rule.
+        znw_seed: Seed from the ZNW solution (else the decoupled double-integrator guess).
+        pmp_check: Report the Pontryagin check of the answer (``pmp``).
+        max_iterations: SLSQP iterations per structure.
+
+    Returns:
+        A :class:`MultiResult` (never raises for an unverified answer; bad input raises a
+        :class:`znw_pin.exceptions.ZnwError`).
+    """
+    t_start = time.perf_counter()
+    q0a = arm.as_configuration(q0, "q0")
+    qfa = np.zeros(arm.n) if qf is None else arm.as_configuration(qf, "qf")
+    if int(steps) < 4:
+        raise OcpError(f"steps: need at least 4 fixed steps per motion, got {steps}")
+    n = arm.n
+    vmax = velocity_limit(arm) if velocity_limits else np.full(n, np.inf)
+    common = dict(arm=arm.name, joint_names=tuple(arm.joint_names), units=tuple(arm.units()), q0=q0a, qf=qfa,
+                  effort_limit=np.asarray(arm.effort_limit, float).copy())
+    if np.all(q0a == qfa):
+        te = TerminalError.from_state(q0a, np.zeros(n), qfa, "none (at rest at the target)", 0.0)
+        return MultiResult(MultiStatus.SOLVED, True, "q0 = qf: at rest at the target, t_f = 0", tf=0.0,
+                           switch_times=[[] for _ in range(n)], switch_positions=[[] for _ in range(n)],
+                           patterns=["" for _ in range(n)], terminal_error=te, peak_torque_ratio=0.0,
+                           peak_velocity_ratio=0.0, solve_time_s=time.perf_counter() - t_start, verify_time_s=0.0,
+                           znw_status="solved", znw_tf=0.0, n_rollouts=0, **common)
+    znw = None
+    if znw_seed:
+        try:
+            znw = solve_znw(arm, q0a, qfa, resimulate=False, trajectory=False, velocity_limits=bool(velocity_limits))
+        except Exception as exc:  # noqa: BLE001 - the seed is optional
+            logger.info("multi: ZNW seed failed: %s", exc)
+    znw_status = str(znw.status) if znw is not None else "not_run"
+    znw_tf = float(znw.tf) if znw is not None and np.isfinite(znw.tf) else float("nan")
+    seeds = seed_plans(arm, q0a, qfa, znw)
+    shooter = Shooter.for_model(arm.model, seeds[0].tf / int(steps))
+    prob = StructureProblem(shooter, q0a, qfa, np.asarray(arm.effort_limit, float), vmax, np.asarray(arm.q_lower, float),
+                            np.asarray(arm.q_upper, float), seeds[0].tf)
+    n_roll = 0
+    tried: list[dict[str, Any]] = []
+    best: NlpOutcome | None = None
+
+    def run(plan: BangBangPlan, how: str) -> NlpOutcome:
+        nonlocal n_roll, best
+        out = solve_structure(prob, plan, max_iterations=max_iterations)
+        n_roll += out.n_rollouts
+        if out.feasible:
+            out.plan = out.plan.cleaned(COLLAPSE_FRACTION * out.plan.tf)
+        tried.append({"how": how, "patterns": out.plan.patterns(), "tf": out.plan.tf, "feasible": out.feasible,
+                      "residual": out.residual})
+        if out.feasible and (best is None or out.plan.tf < best.plan.tf - 1e-12):
+            best = out
+        return out
+
+    for sd in seeds:
+        run(sd, sd.notes[0] if sd.notes else "seed")
+    # structure rule: switching-function sign changes
+    motion: PhaseMotion | None = None
+    chk: PontryaginCheck | None = None
+    for _ in range(int(max_structure_updates)):
+        if best is None or best.path_margin < 1e-6 * max(1.0, float(np.max(np.abs(qfa - q0a)))):
+            break
+        try:
+            motion = simulate_plan(arm, best.plan, q0a)
+            chk = switching_functions(arm, best.plan, prob, motion, vmax if np.isfinite(vmax).any() else None)
+        except OcpError as exc:
+            logger.info("multi: switching functions failed: %s", exc)
+            break
+        cands = _insertions(chk, best.plan)
+        if not cands:
+            break
+        before = best.plan.tf
+        base = best.plan
+        width = 1e-2 * base.tf
+        newp = base
+        for _v, i, t in cands:
+            newp = newp.with_arc(i, t, width)
+        run(newp, "switching function: arcs inserted on " + ", ".join(arm.joint_names[i] for _v, i, _t in cands))
+        if best.plan.tf >= before - 1e-12 and len(cands) > 1:
+            _v, i, t = cands[0]
+            run(base.with_arc(i, t, width), f"switching function: arc inserted on {arm.joint_names[i]}")
+        if best.plan.tf >= before - 1e-12:
+            break
+        motion, chk = None, None
+    solve_time = time.perf_counter() - t_start
+    tv = time.perf_counter()
+    if best is None:
+        te = None
+        last = tried[-1] if tried else {}
+        return MultiResult(MultiStatus.INFEASIBLE, False,
+                           f"no structure met the terminal conditions within the limits ({len(tried)} tried; "
+                           f"last residual {last.get('residual', float('nan')):.2e})",
+                           tf=float("nan"), switch_times=[[] for _ in range(n)], switch_positions=[[] for _ in range(n)],
+                           patterns=["" for _ in range(n)], terminal_error=None, peak_torque_ratio=float("nan"),
+                           peak_velocity_ratio=float("nan"), solve_time_s=solve_time, verify_time_s=0.0,
+                           znw_status=znw_status, znw_tf=znw_tf, n_rollouts=n_roll, structures=tried, **common)
+    plan = best.plan
+    status, message = MultiStatus.SOLVED, ""
+    try:
+        if motion is None:
+            motion = simulate_plan(arm, plan, q0a)
+        te, peak_v, _excess, sw_pos, msg = verify_plan(arm, plan, q0a, qfa, vmax, motion)
+    except OcpError as exc:
+        te, peak_v, sw_pos, msg = None, float("nan"), [[math.nan] * len(s) for s in plan.switches], str(exc)
+    if msg:
+        status, message = MultiStatus.RESIMULATION_FAILED, msg
+    pmp = None
+    if pmp_check and te is not None:
+        if chk is None:
+            try:
+                chk = switching_functions(arm, plan, prob, motion, vmax if np.isfinite(vmax).any() else None)
+            except OcpError:
+                chk = None
+        pmp = chk.to_dict() if chk is not None else None
+    verify_time = time.perf_counter() - tv
+    logger.info("multi on %s: %s tf=%.9g %s (%d rollouts) in %.3f s", arm.name, status, plan.tf, plan.patterns(),
+                n_roll, solve_time)
+    return MultiResult(status, status == MultiStatus.SOLVED, message, tf=float(plan.tf),
+                       switch_times=[[float(t) for t in s] for s in plan.switches], switch_positions=sw_pos,
+                       patterns=plan.patterns(), terminal_error=te, peak_torque_ratio=1.0, peak_velocity_ratio=peak_v,
+                       solve_time_s=solve_time, verify_time_s=verify_time, znw_status=znw_status, znw_tf=znw_tf,
+                       n_rollouts=n_roll, structures=tried, pmp=pmp, **common)

@@ -1,0 +1,106 @@
+"""The result of :func:`ocp.near_min_time.solve_multi`: :class:`MultiStatus`, :class:`MultiResult`."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from znw_pin.result import StrEnum, TerminalError, joint_record, result_envelope
+
+__all__ = ["MultiStatus", "MultiResult"]
+
+
+class MultiStatus(StrEnum):
+    """Status of :func:`ocp.near_min_time.solve_multi`.
+
+    * ``solved``: a bang-bang motion, re-simulated independently (adaptive DOP853 on
+      ``pinocchio.aba``) to rest at the target, torques at their bounds and within the velocity and
+      position limits (``found`` is True).
+    * ``infeasible``: no structure tried met the terminal conditions within the limits.
+    * ``resimulation_failed``: the best plan, re-simulated independently, misses the target or
+      leaves a limit.
+    """
+
+    SOLVED = "solved"
+    INFEASIBLE = "infeasible"
+    RESIMULATION_FAILED = "resimulation_failed"
+
+
+@dataclass
+class MultiResult:
+    """Outcome of :func:`ocp.near_min_time.solve_multi`.
+
+    Attributes:
+        status: A :class:`MultiStatus`; ``found`` is True only for ``solved``.
+        message: Why (empty when there is nothing to add).
+        arm: Arm name.
+        joint_names, units: Moving joints and their position units.
+        q0, qf: Start and target (rest), rad or m.
+        effort_limit: Torque bounds, N·m or N.
+        tf: Motion time, s.
+        switch_times: Per joint, its switching instants, s.
+        switch_positions: Per joint, its positions at those instants, rad or m (re-simulated).
+        patterns: Per joint, the torque signs of its arcs (e.g. ``"+-+"``).
+        terminal_error: The independent re-simulation's end-state error.
+        peak_torque_ratio: max_i max_t |τ_i|/limit_i (1 for a bang-bang motion).
+        peak_velocity_ratio: max_i max_t |q̇_i|/v_max,i of the re-simulation (0 without limits).
+        solve_time_s: Wall time of the plan (seeds, NLPs, structure updates), s.
+        verify_time_s: Wall time of the independent re-simulation, s.
+        znw_status, znw_tf: The ZNW seed's status and t_f (s; nan when ZNW gave no t_f).
+        n_rollouts: Compiled rollouts spent.
+        structures: Per structure tried: patterns, tf, feasible, how it was made.
+        pmp: Pontryagin verdict on the answer (:func:`ocp.pontryagin.check_pontryagin` summary; None
+            when not checked).
+    """
+
+    status: MultiStatus
+    found: bool
+    message: str
+    arm: str
+    joint_names: tuple[str, ...]
+    units: tuple[str, ...]
+    q0: np.ndarray
+    qf: np.ndarray
+    effort_limit: np.ndarray
+    tf: float
+    switch_times: list[list[float]]
+    switch_positions: list[list[float]]
+    patterns: list[str]
+    terminal_error: TerminalError | None
+    peak_torque_ratio: float
+    peak_velocity_ratio: float
+    solve_time_s: float
+    verify_time_s: float
+    znw_status: str
+    znw_tf: float
+    n_rollouts: int
+    structures: list[dict[str, Any]] = field(default_factory=list)
+    pmp: dict[str, Any] | None = None
+    method: str = "multi"
+
+    def __post_init__(self) -> None:
+        self.status = MultiStatus(self.status)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict in the common result shape; planner fields under ``"multi"``."""
+        joints = [joint_record(name, self.units[i] if self.units else None, self.q0[i], self.qf[i],
+                               self.effort_limit[i], switch_times=self.switch_times[i],
+                               switch_positions=self.switch_positions[i], pattern=self.patterns[i])
+                  for i, name in enumerate(self.joint_names)]
+        return result_envelope(
+            method=self.method, arm=self.arm, status=self.status, found=self.found, message=self.message,
+            tf=self.tf, solve_time_s=self.solve_time_s, terminal_error=self.terminal_error,
+            peak_torque_ratio=self.peak_torque_ratio, joints=joints,
+            specific={"multi": {
+                "verify_time_s": self.verify_time_s,
+                "peak_velocity_ratio": self.peak_velocity_ratio,
+                "znw_status": self.znw_status,
+                "znw_tf": self.znw_tf if math.isfinite(self.znw_tf) else None,
+                "n_rollouts": self.n_rollouts,
+                "structures": self.structures,
+                "pmp": self.pmp,
+            }},
+        )
