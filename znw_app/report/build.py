@@ -269,6 +269,7 @@ def build_report(
     options: StudyOptions | None = None,
     progress: Callable[[str], None] | None = None,
     figures: bool = True,
+    embed: bool = True,
 ) -> dict[str, Any]:
     """Write the report into ``out`` and return the ``results.json`` content.
 
@@ -279,6 +280,8 @@ def build_report(
         options: Explicit study options.
         progress: Called with one line per step (case id, elapsed s).
         figures: Draw the figures (the drift test skips them).
+        embed: Embed the figures in index.html as base64 (self-contained); False (``--no-embed``):
+            link them as figures/*.png, so the report stores each PNG once.
     """
     t_start = time.perf_counter()
     opt = options or (StudyOptions.fast() if fast else StudyOptions())
@@ -331,6 +334,6 @@ def build_report(
     (out / "results.json").write_text(json.dumps(results, indent=1, allow_nan=False) + "\n")
     (out / "index.md").write_text(to_markdown(blocks))
     if figures:
-        (out / "index.html").write_text(to_html(blocks, "ZNW vs exact minimum time: thesis cases", out))
+        (out / "index.html").write_text(to_html(blocks, "ZNW vs exact minimum time: thesis cases", out, embed=embed))
     say(f"report written to {out}/ (index.md, index.html, results.json) in {elapsed:.1f} s")
     return results

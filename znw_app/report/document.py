@@ -1,7 +1,8 @@
 """A tiny document model rendered both to GitHub Markdown and to a self-contained HTML page.
 
 Blocks are headings, paragraphs, tables and images; :func:`to_markdown` links images by relative
-path, :func:`to_html` embeds them as base64 PNG so the page stands alone.
+path, :func:`to_html` embeds them as base64 PNG so the page stands alone, or (``embed=False``,
+``--no-embed``) links them by the same relative path, so the PNGs are stored once.
 """
 
 from __future__ import annotations
@@ -117,8 +118,9 @@ def _inline(text: str) -> str:
     return "".join(out)
 
 
-def to_html(blocks: list[Block], title: str, base: Path) -> str:
-    """Self-contained HTML: images read from ``base / image.path`` and embedded."""
+def to_html(blocks: list[Block], title: str, base: Path, embed: bool = True) -> str:
+    """HTML of ``blocks``: self-contained (images read from ``base / image.path`` and embedded as base64
+    PNG) or, with ``embed=False``, images linked by their relative path (the page needs its figures/ folder)."""
     out = ["<!DOCTYPE html>", "<html lang='en'><head><meta charset='utf-8'>",
            "<meta name='viewport' content='width=device-width, initial-scale=1'>",
            f"<title>{html.escape(title)}</title><style>{_CSS}</style></head><body>"]
@@ -142,7 +144,10 @@ def to_html(blocks: list[Block], title: str, base: Path) -> str:
                 for r in b.rows)
             out.append(f"<table>{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
         elif isinstance(b, Image):
-            data = base64.b64encode((base / b.path).read_bytes()).decode("ascii")
-            out.append(f"<figure><img alt='{html.escape(b.alt)}' src='data:image/png;base64,{data}'></figure>")
+            if embed:
+                src = "data:image/png;base64," + base64.b64encode((base / b.path).read_bytes()).decode("ascii")
+            else:
+                src = html.escape(Path(b.path).as_posix())
+            out.append(f"<figure><img alt='{html.escape(b.alt)}' src='{src}'></figure>")
     out.append("</body></html>")
     return "\n".join(out)

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from znw_pin import Arm, arm_velocity_limit
+from znw_pin.exceptions import ConfigurationError
 from znw_pin.result import TerminalError, joint_record, result_envelope
 
 from ..exceptions import ArgumentError
@@ -54,7 +55,7 @@ def _import_toppra() -> Any:
 
 
 def solve_toppra(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None, *, velocity_limits: bool = True,
-                 gridpoints: int = 200, samples: int = 400) -> dict[str, Any]:
+                 gridpoints: int = 200, samples: int = 400, return_samples: bool = False) -> Any:
     """Time-optimal parametrization of the straight path ``q0 -> qf``; a result dict in the common shape.
 
     Args:
@@ -63,13 +64,14 @@ def solve_toppra(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = Non
         velocity_limits: Also impose the velocity limits (:func:`znw_pin.arm_velocity_limit`).
         gridpoints: TOPP-RA grid intervals along the path.
         samples: Samples of the checking pass (torque ratio, velocity ratio, end state).
+        return_samples: Also return the sampled motion ``(t, q, q̇, τ)`` (None when infeasible).
 
     Returns:
-        ``result_envelope`` dict with ``method = "toppra"``; its ``toppra`` block holds
+        (with ``return_samples``: a pair of it and the samples) a ``result_envelope`` dict with ``method = "toppra"``; its ``toppra`` block holds
         ``peak_velocity_ratio``, ``regime`` ("torque" or "velocity"), ``velocity_limits``, ``gridpoints``.
 
     Raises:
-        ConfigurationError (from the arm): q0/qf of the wrong length.
+        ConfigurationError: q0/qf of the wrong length or outside the joint limits.
     """
     ta = _import_toppra()
     import pinocchio as pin  # noqa: PLC0415
@@ -77,10 +79,15 @@ def solve_toppra(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = Non
     q0a = np.asarray(q0, float)
     qfa = np.zeros(arm.n) if qf is None else np.asarray(qf, float)
     if q0a.shape != (arm.n,) or qfa.shape != (arm.n,):
-        from znw_pin.exceptions import ConfigurationError  # noqa: PLC0415
-
         raise ConfigurationError(f"q0/qf: expected {arm.n} values each (joints {', '.join(arm.joint_names)}), "
                                  f"got {q0a.size} and {qfa.size}")
+    lo, hi = np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float)
+    for what, q in (("q0", q0a), ("qf", qfa)):
+        bad = np.flatnonzero((q < lo - 1e-12) | (q > hi + 1e-12))
+        if bad.size:
+            i = int(bad[0])
+            raise ConfigurationError(f"{what}[{arm.joint_names[i]}] = {q[i]:g} is outside the joint limits "
+                                     f"[{lo[i]:g}, {hi[i]:g}]; choose a configuration inside them")
     model = arm.model
     data = model.createData()
     tau_max = np.asarray(arm.effort_limit, float)
@@ -113,6 +120,7 @@ def solve_toppra(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = Non
 
     peak_tau = peak_vel = float("nan")
     te = None
+    sampled = None
     if traj is not None:
         ts = np.linspace(0.0, tf, samples)
         q, qd, qdd = traj(ts), traj(ts, 1), traj(ts, 2)
@@ -120,6 +128,7 @@ def solve_toppra(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = Non
         peak_tau = float(np.max(np.abs(tau) / tau_max))
         fin = np.isfinite(vmax)
         peak_vel = float(np.max(np.abs(qd[:, fin]) / vmax[fin])) if fin.any() else 0.0
+        sampled = (ts, q, qd, tau)
         end_q, end_v = np.abs(q[-1] - qfa), np.abs(qd[-1])
         te = TerminalError(position=float(end_q.max()), velocity=float(end_v.max()), per_joint_position=end_q,
                            per_joint_velocity=end_v, integrator=f"toppra spline sampled ({samples}), pin.rnea",
@@ -133,8 +142,9 @@ def solve_toppra(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = Non
     units = arm.units()
     joints = [joint_record(name, units[i], q0a[i], qfa[i], tau_max[i], switch_times=[], switch_positions=None,
                            pattern=None, velocity_limit=vmax[i]) for i, name in enumerate(arm.joint_names)]
-    return result_envelope(method="toppra", arm=arm.name, status=status, found=status == "solved", message=msg, tf=tf,
+    res = result_envelope(method="toppra", arm=arm.name, status=status, found=status == "solved", message=msg, tf=tf,
                            solve_time_s=solve_time, terminal_error=te, peak_torque_ratio=peak_tau, joints=joints,
                            specific={"toppra": {"peak_velocity_ratio": peak_vel, "regime": regime,
                                                 "velocity_limits": bool(velocity_limits), "gridpoints": gridpoints,
                                                 "path": "straight joint-space line"}})
+    return (res, sampled) if return_samples else res
