@@ -43,6 +43,8 @@ class StructureProblem:
     q_lower: np.ndarray
     q_upper: np.ndarray
     t_scale: float
+    #: Joints whose velocity limit is imposed (None: every finite one).
+    v_active: np.ndarray | None = None
 
     def rollout(self, plan: BangBangPlan) -> PhaseRollout:
         """Shoot ``plan`` from rest at q0."""
@@ -59,7 +61,7 @@ class StructureProblem:
         """Path-limit margins (≥ 0 when feasible) on the step grid: velocity, upper, lower position."""
         n = len(self.q0)
         out = []
-        vm = np.isfinite(self.v_max)
+        vm = np.isfinite(self.v_max) if self.v_active is None else self.v_active
         if vm.any():
             out.append((self.v_max - np.max(np.abs(r.x[:, n:]), axis=0))[vm])
         hi = np.isfinite(self.q_upper)
@@ -112,7 +114,7 @@ class _Evaluator:
             self.n_rollouts += 1
             if not r.ok:
                 g = np.full(2 * len(self.prob.q0), 1e3)
-                p = np.full(len(self.prob.path(r)) if np.all(np.isfinite(r.x)) else self._path_size(), -1e3)
+                p = np.full(self._path_size(), -1e3)
             else:
                 g, p = self.prob.terminal(r), self.prob.path(r)
             self._key, self._val = key, (g, p)
@@ -120,7 +122,8 @@ class _Evaluator:
 
     def _path_size(self) -> int:
         pr = self.prob
-        return int(np.isfinite(pr.v_max).sum() + np.isfinite(pr.q_upper).sum() + np.isfinite(pr.q_lower).sum())
+        vm = np.isfinite(pr.v_max) if pr.v_active is None else pr.v_active
+        return int(np.sum(vm) + np.isfinite(pr.q_upper).sum() + np.isfinite(pr.q_lower).sum())
 
     def jac(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         key = z.tobytes()

@@ -83,13 +83,13 @@ class BangBangPlan:
     def phases(self, u_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Phase boundaries (P+1,) and the torque of every joint on each phase (P, n)."""
         tf = float(self.tf)
-        inner = np.concatenate([np.clip(s, 0.0, tf) for s in self.switches]) if self.n else np.zeros(0)
-        bounds = np.unique(np.concatenate([[0.0, tf], inner]))
+        pts = sorted({0.0, tf, *(min(max(float(t), 0.0), tf) for sw in self.switches for t in sw)})
+        bounds = np.array(pts)
         mids = 0.5 * (bounds[:-1] + bounds[1:])
         tau = np.empty((len(mids), self.n))
-        for i, s in enumerate(self.switches):
-            cnt = np.searchsorted(np.sort(s), mids, side="right")
-            tau[:, i] = self.first_sign[i] * np.where(cnt % 2 == 0, 1.0, -1.0) * u_max[i]
+        for i, sw in enumerate(self.switches):
+            cnt = (np.asarray(sw)[:, None] <= mids[None, :]).sum(axis=0) if len(sw) else np.zeros(len(mids), int)
+            tau[:, i] = (self.first_sign[i] * u_max[i]) * (1.0 - 2.0 * (cnt % 2))
         return bounds, tau
 
     def patterns(self) -> list[str]:

@@ -9,8 +9,9 @@
    estimate without one) and, per joint, the three-arc pattern ``(−s, s, −s)`` of a double
    integrator that reaches its target exactly at t_f⁰ (``s`` the direction of motion): a first arc
    "away" of ``a = (t_f⁰² − t_i²)/(4 t_f⁰)`` (t_i: the joint's own ZNW arrival time; 0 for the slowest
-   joint), then the ZNW switch fraction. Joints that do not move get ``a = t_f⁰/4`` and both first
-   signs are tried.
+   joint), then the ZNW switch fraction; or ``(s, −s, s)`` (overshoot and return). Joints that do
+   not move get switches at ``t_f⁰/4, 3t_f⁰/4``. Several first-sign combinations are solved
+   (:func:`seed_plans`); when none is feasible, again with a 1.3× longer horizon.
 2. **NLP on a structure** (:func:`~ocp.near_min_time.nlp.solve_structure`): SLSQP over the switching
    instants and t_f, minimize t_f subject to rest at the target, the switch order, velocity and
    position limits, on the compiled fixed-step DOP853 rollout (:mod:`~ocp.near_min_time.shooting`).
@@ -74,8 +75,29 @@ def _decoupled_times(arm: Arm, q0: np.ndarray, qf: np.ndarray) -> np.ndarray:
     return 2.0 * np.sqrt(np.abs(qf - q0) * np.maximum(np.diag(M), 1e-12) / arm.effort_limit)
 
 
-def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None) -> list[BangBangPlan]:
-    """The seed plans of step 1 of the module docstring (ZNW-based, or decoupled without ZNW data)."""
+def _joint_seed(sign_first: float, s: float, t_own: float, frac: float, tf: float) -> np.ndarray:
+    """Switching instants of a double integrator reaching its target at ``tf`` with three arcs.
+
+    ``sign_first = −s`` (``(−s, s, −s)``: a first arc away from the target, ``a = (tf² − t_own²)/(4 tf)``,
+    then the joint's own switch fraction ``frac``) or ``+s`` (``(s, −s, s)``: overshoot and return,
+    ``a = (tf² + t_own²)/(4 tf)``, second switch at ``a + tf/2``); ``s = 0``: ``tf/4, 3 tf/4``.
+    """
+    if s == 0:
+        return np.array([0.25 * tf, 0.75 * tf])
+    if sign_first == -s:
+        a = max(0.0, (tf ** 2 - t_own ** 2) / (4.0 * tf))
+        return np.array([a, min(a + frac * tf, tf)])
+    a = min(0.5 * tf, (tf ** 2 + t_own ** 2) / (4.0 * tf))
+    return np.array([a, min(a + 0.5 * tf, tf)])
+
+
+def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_scale: float = 1.0,
+               max_seeds: int = 8) -> list[BangBangPlan]:
+    """The seed plans of step 1 of the module docstring (ZNW-based, or decoupled without ZNW data).
+
+    First signs: every combination when ``2**n <= max_seeds``; else all joints "away" (``−s``), all
+    "overshoot" (``+s``) and, from all-away, each joint flipped in turn.
+    """
     n = arm.n
     s = np.sign(qf - q0)
     t_own = _decoupled_times(arm, q0, qf)
@@ -92,21 +114,17 @@ def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None) -> lis
         note = f"ZNW seed ({znw.status})"
     if not tf0 > 0:
         tf0 = 1.0
-    still = np.flatnonzero(s == 0)
-    signs_still = [1.0, -1.0] if still.size else [1.0]
+    tf0 *= float(tf_scale)
+    away = np.where(s != 0, -s, -1.0)
+    if 2 ** n <= max_seeds:
+        combos = [np.array([away[i] * (1 - 2 * ((c >> i) & 1)) for i in range(n)]) for c in range(2 ** n)]
+    else:
+        combos = [away, -away] + [away * np.where(np.arange(n) == i, -1.0, 1.0) for i in range(n)]
     plans = []
-    for sg in signs_still:
-        sig = np.empty(n)
-        sws = []
-        for i in range(n):
-            if s[i] == 0:
-                sig[i] = sg
-                sws.append(np.array([0.25 * tf0, 0.75 * tf0]))
-                continue
-            a = max(0.0, (tf0 ** 2 - t_own[i] ** 2) / (4.0 * tf0))
-            sig[i] = -s[i]
-            sws.append(np.array([a, min(a + frac[i] * tf0, tf0)]))
-        plans.append(BangBangPlan(sig, sws, tf0, [note + (f", still joints first sign {sg:+.0f}" if still.size else "")]))
+    for sig in combos:
+        sws = [_joint_seed(sig[i], s[i], t_own[i], frac[i], tf0) for i in range(n)]
+        tag = "".join("a" if sig[i] == away[i] else "o" for i in range(n))
+        plans.append(BangBangPlan(sig.astype(float), sws, tf0, [f"{note}, t_f x {tf_scale:g}, first arcs {tag}"]))
     return plans
 
 
@@ -196,8 +214,9 @@ def verify_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray, qf: np.ndarray, v_
 
 
 def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None, *, velocity_limits: bool = True,
-                steps: int = 50, max_structure_updates: int = 3, znw_seed: bool = True, pmp_check: bool = True,
-                max_iterations: int = 60) -> MultiResult:
+                steps: int = 30, max_structure_updates: int = 3, znw_seed: bool = True, pmp_check: bool = True,
+                max_iterations: int = 60, max_seeds: int = 8, screen_iterations: int = 8,
+                keep_seeds: int = 1) -> MultiResult:
     """Near-minimum-time bang-bang motion ``q0 -> qf`` of ``arm`` (see the module docstring).
 
     Args:
@@ -210,6 +229,10 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         znw_seed: Seed from the ZNW solution (else the decoupled double-integrator guess).
         pmp_check: Report the Pontryagin check of the answer (``pmp``).
         max_iterations: SLSQP iterations per structure.
+        max_seeds: Seeds per horizon (first-sign combinations, :func:`seed_plans`).
+        screen_iterations: SLSQP iterations of the screening run of every seed; the ``keep_seeds``
+            best (by t_f, penalized by the terminal residual) are then solved to convergence.
+        keep_seeds: See ``screen_iterations``.
 
     Returns:
         A :class:`MultiResult` (never raises for an unverified answer; bad input raises a
@@ -239,18 +262,22 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             logger.info("multi: ZNW seed failed: %s", exc)
     znw_status = str(znw.status) if znw is not None else "not_run"
     znw_tf = float(znw.tf) if znw is not None and np.isfinite(znw.tf) else float("nan")
-    seeds = seed_plans(arm, q0a, qfa, znw)
+    seeds = seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds)
     shooter = Shooter.for_model(arm.model, seeds[0].tf / int(steps))
+    # velocity limits far above any speed of the motion (10 max|Δq|/t_f⁰) are left out of the NLP
+    v_active = np.isfinite(vmax) & (vmax < 10.0 * float(np.max(np.abs(qfa - q0a))) / seeds[0].tf)
     prob = StructureProblem(shooter, q0a, qfa, np.asarray(arm.effort_limit, float), vmax, np.asarray(arm.q_lower, float),
-                            np.asarray(arm.q_upper, float), seeds[0].tf)
+                            np.asarray(arm.q_upper, float), seeds[0].tf, v_active)
     n_roll = 0
     tried: list[dict[str, Any]] = []
     best: NlpOutcome | None = None
 
-    def run(plan: BangBangPlan, how: str) -> NlpOutcome:
+    def run(plan: BangBangPlan, how: str, iterations: int | None = None) -> NlpOutcome:
         nonlocal n_roll, best
-        out = solve_structure(prob, plan, max_iterations=max_iterations)
+        out = solve_structure(prob, plan, max_iterations=iterations or max_iterations)
         n_roll += out.n_rollouts
+        if iterations is not None and not out.feasible:
+            return out  # a screening run: not recorded
         if out.feasible:
             out.plan = out.plan.cleaned(COLLAPSE_FRACTION * out.plan.tf)
         tried.append({"how": how, "patterns": out.plan.patterns(), "tf": out.plan.tf, "feasible": out.feasible,
@@ -259,8 +286,24 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             best = out
         return out
 
-    for sd in seeds:
-        run(sd, sd.notes[0] if sd.notes else "seed")
+    def multistart(plans: list[BangBangPlan]) -> None:
+        # screening: a few SLSQP iterations per seed, then the most promising ones to convergence
+        if len(plans) <= 1:
+            for sd in plans:
+                run(sd, sd.notes[0])
+            return
+        screened = []
+        for sd in plans:
+            out = run(sd, sd.notes[0] + " (screening)", iterations=screen_iterations)
+            screened.append((out.plan.tf + 10.0 * out.plan.tf * min(out.residual, 1.0), out, sd))
+        screened.sort(key=lambda e: e[0])
+        for _score, out, sd in screened[:keep_seeds]:
+            if not out.feasible or out.message.startswith("Iteration limit"):
+                run(out.plan, sd.notes[0])
+
+    multistart(seeds)
+    if best is None:  # globalisation: a longer horizon is easier to meet
+        multistart(seed_plans(arm, q0a, qfa, znw, tf_scale=1.3, max_seeds=max_seeds))
     # structure rule: switching-function sign changes
     motion: PhaseMotion | None = None
     chk: PontryaginCheck | None = None

@@ -1,0 +1,183 @@
+"""Benchmark of the near-minimum-time planner (``solve_multi``) against EMTC and ZNW on random moves.
+
+For each arm, ``--n`` random rest-to-rest moves (seeded; start and target uniform in the joint
+limits, clipped to ±``--span`` rad or m, rejected when holding still at either end needs ≥ 95 % of a
+bound), solved by ZNW (:func:`znw_pin.solve_znw`), EMTC (:func:`ocp.emtc.solve_emtc`) and the
+planner (:func:`ocp.solve_multi`), with gravity and the URDF limits. One JSON line per move goes to
+``--out``/moves.jsonl as soon as it is done (re-running with the same ``--out`` skips the moves
+already there); at the end a table per arm (moves, share of multi within 1 % of the EMTC t_f,
+median time ratio multi/EMTC, failures) is printed and the distribution of
+``t_f(multi)/t_f(EMTC) − 1`` is drawn as a histogram (``--out``/near_min_time_hist.png).
+
+Arms: ``2r`` (two_link_ibm7535), ``rp`` (rp_set1), ``ur5-3`` (UR5 pan/lift/elbow), ``ur5-6``,
+``panda``. Example::
+
+    python benchmarks/near_min_time.py --arms 2r rp --n 20
+    python benchmarks/near_min_time.py --arms ur5-3 --n 3 --emtc-starts 2
+
+Units: s, rad or m.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+ARMS = {
+    "2r": ("two_link_ibm7535", {}),
+    "rp": ("rp_set1", {}),
+    "ur5-3": ("ur5", {"joints": ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"]}),
+    "ur5-6": ("ur5", {}),
+    "panda": ("panda", {}),
+}
+
+
+def random_moves(arm, n: int, seed: int, span: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``n`` random (q0, qf) pairs within the limits (±span), each holdable at rest."""
+    from znw_pin import holding_torque
+
+    rng = np.random.default_rng(seed)
+    lo = np.maximum(arm.q_lower, -span)
+    hi = np.minimum(arm.q_upper, span)
+    data = arm.new_data()
+    out = []
+    while len(out) < n:
+        q0, qf = rng.uniform(lo, hi), rng.uniform(lo, hi)
+        ok = True
+        for q in (q0, qf):
+            tau = holding_torque(arm.model, data, q, np.zeros(arm.n), np.ones(arm.n, dtype=bool), np.zeros(arm.n))
+            ok &= bool(np.all(np.abs(tau) < 0.95 * arm.effort_limit))
+        if ok:
+            out.append((q0, qf))
+    return out
+
+
+def run_move(arm, q0, qf, emtc_starts: int) -> dict:
+    from ocp import solve_multi
+    from ocp.emtc import solve_emtc
+    from znw_pin import solve_znw
+
+    rec: dict = {"q0": q0.tolist(), "qf": qf.tolist()}
+    t = time.perf_counter()
+    z = solve_znw(arm, q0, qf, trajectory=False)
+    rec["znw"] = {"status": str(z.status), "found": z.found, "tf": z.tf if math.isfinite(z.tf) else None,
+                  "time_s": time.perf_counter() - t}
+    t = time.perf_counter()
+    m = solve_multi(arm, q0, qf)
+    rec["multi"] = {"status": str(m.status), "found": m.found, "tf": m.tf if math.isfinite(m.tf) else None,
+                    "time_s": time.perf_counter() - t, "solve_time_s": m.solve_time_s, "patterns": m.patterns,
+                    "terminal_position": m.terminal_error.position if m.terminal_error else None,
+                    "terminal_velocity": m.terminal_error.velocity if m.terminal_error else None,
+                    "peak_velocity_ratio": m.peak_velocity_ratio, "message": m.message,
+                    "pmp_passed": (m.pmp or {}).get("passed")}
+    t = time.perf_counter()
+    try:
+        e = solve_emtc(arm, q0, qf, starts=emtc_starts)
+        rec["emtc"] = {"status": str(e.status), "found": e.found, "tf": e.tf if math.isfinite(e.tf) else None,
+                       "time_s": time.perf_counter() - t, "patterns": e.patterns}
+    except Exception as exc:  # noqa: BLE001 - a benchmark records failures
+        rec["emtc"] = {"status": f"error: {exc}", "found": False, "tf": None, "time_s": time.perf_counter() - t}
+    return rec
+
+
+def summarize(rows: list[dict]) -> dict:
+    """Per-arm statistics (see module docstring)."""
+    n = len(rows)
+    with_emtc = [r for r in rows if r["emtc"]["tf"] is not None]
+    verified_emtc = [r for r in rows if r["emtc"]["found"]]
+    ratios = [r["multi"]["tf"] / r["emtc"]["tf"] - 1.0 for r in with_emtc if r["multi"]["found"] and r["emtc"]["tf"]]
+    within = [r for r in with_emtc if r["multi"]["found"] and r["multi"]["tf"] <= 1.01 * r["emtc"]["tf"]]
+    tratio = [r["multi"]["time_s"] / r["emtc"]["time_s"] for r in rows if r["emtc"]["time_s"] > 0]
+    missed = [r for r in verified_emtc if not r["multi"]["found"]]
+    znw_bad = [r for r in rows if not r["znw"]["found"]]
+    znw_bad_served = [r for r in znw_bad if r["multi"]["found"]]
+    return {
+        "moves": n,
+        "emtc_tf": len(with_emtc),
+        "emtc_verified": len(verified_emtc),
+        "multi_verified": sum(r["multi"]["found"] for r in rows),
+        "within_1pct": len(within) / len(with_emtc) if with_emtc else float("nan"),
+        "median_gap_pct": 100 * float(np.median(ratios)) if ratios else float("nan"),
+        "max_gap_pct": 100 * float(np.max(ratios)) if ratios else float("nan"),
+        "median_time_ratio": float(np.median(tratio)) if tratio else float("nan"),
+        "median_multi_time_s": float(np.median([r["multi"]["time_s"] for r in rows])) if rows else float("nan"),
+        "median_emtc_time_s": float(np.median([r["emtc"]["time_s"] for r in rows])) if rows else float("nan"),
+        "multi_missed_verified_emtc": len(missed),
+        "znw_not_found": len(znw_bad),
+        "znw_not_found_multi_found": len(znw_bad_served),
+        "ratios": ratios,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--arms", nargs="+", default=["2r", "rp"], choices=sorted(ARMS))
+    ap.add_argument("--n", type=int, default=20, help="moves per arm")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--span", type=float, default=2.0, help="sample within ±span of zero (and the limits)")
+    ap.add_argument("--emtc-starts", type=int, default=4)
+    ap.add_argument("--out", default="near_min_time_bench")
+    args = ap.parse_args(argv)
+    from znw_pin import load_arm
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "moves.jsonl"
+    done: dict = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            r = json.loads(line)
+            done[(r["arm"], r["index"])] = r
+    for key in args.arms:
+        name, kw = ARMS[key]
+        arm = load_arm(name, **kw)
+        for k, (q0, qf) in enumerate(random_moves(arm, args.n, args.seed, args.span)):
+            if (key, k) in done:
+                continue
+            rec = run_move(arm, q0, qf, args.emtc_starts)
+            rec.update(arm=key, index=k)
+            done[(key, k)] = rec
+            with path.open("a") as fh:
+                fh.write(json.dumps(rec) + "\n")
+            e, m = rec["emtc"], rec["multi"]
+            print(f"{key} #{k}: multi {m['status']} {m['tf']} ({m['time_s']:.3f} s), emtc {e['status']} {e['tf']} "
+                  f"({e['time_s']:.2f} s), znw {rec['znw']['status']} {rec['znw']['tf']}", flush=True)
+    stats = {}
+    print("\n| arm | moves | EMTC t_f (verified) | multi verified | within 1 % of EMTC | median gap % | max gap % | "
+          "median time multi/EMTC | median multi s | median EMTC s | verified EMTC missed | ZNW not found (multi found) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for key in args.arms:
+        rows = [r for (a, _k), r in sorted(done.items()) if a == key and _k < args.n]
+        st = summarize(rows)
+        stats[key] = st
+        print(f"| {key} | {st['moves']} | {st['emtc_tf']} ({st['emtc_verified']}) | {st['multi_verified']} | "
+              f"{100 * st['within_1pct']:.0f} % | {st['median_gap_pct']:.3f} | {st['max_gap_pct']:.3f} | "
+              f"{st['median_time_ratio']:.3f} | {st['median_multi_time_s']:.3f} | {st['median_emtc_time_s']:.2f} | "
+              f"{st['multi_missed_verified_emtc']} | {st['znw_not_found']} ({st['znw_not_found_multi_found']}) |")
+    (out / "summary.json").write_text(json.dumps({k: {kk: vv for kk, vv in v.items()} for k, v in stats.items()}, indent=1))
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for key, st in stats.items():
+        if st["ratios"]:
+            ax.hist(100 * np.asarray(st["ratios"]), bins=30, alpha=0.6, label=f"{key} ({len(st['ratios'])})")
+    ax.axvline(1.0, color="k", ls="--", lw=1, label="1 %")
+    ax.set_xlabel("t_f(multi) / t_f(EMTC) − 1  [%]")
+    ax.set_ylabel("moves")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "near_min_time_hist.png", dpi=120)
+    print(f"histogram: {out / 'near_min_time_hist.png'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
