@@ -21,7 +21,7 @@ from znw_pin.exceptions import ZnwError
 from .arguments import add_arm_arguments, arm_from_args, parse_number, parse_numbers
 from .backend import use_headless_backend
 from .exceptions import ArgumentError
-from .formatting import format_emtc, format_znw
+from .formatting import format_emtc, format_multi, format_znw
 from .report.cli import add_report_command
 from .sweep.cli import add_sweep_command
 from .simulate import add_simulate_command
@@ -49,7 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("solve", help="ZNW switching positions for a rest-to-rest motion")
     add_arm_arguments(p)
-    p.add_argument("--method", choices=("root", "thesis"), default="root", help="root finder (default) or the thesis' grid search")
+    p.add_argument("--method", choices=("root", "thesis", "multi"), default="root",
+                   help="root finder (default), the thesis' grid search, or the near-minimum-time multi-switch planner")
     p.add_argument("--json", action="store_true", help="print a JSON object instead of a summary")
     p.add_argument("--plot", metavar="FILE.png", help="write a figure of q, q̇, τ and the work per link")
     p.set_defaults(handler=_run_solve)
@@ -93,6 +94,12 @@ def _run_arms(_args: argparse.Namespace) -> int:
 
 def _run_solve(args: argparse.Namespace) -> int:
     arm = arm_from_args(args)
+    if args.method == "multi":
+        from ocp.near_min_time import solve_multi  # noqa: PLC0415
+
+        m = solve_multi(arm, parse_numbers(args.q0, "--q0"), parse_numbers(args.qf, "--qf"))
+        print(json.dumps(m.to_dict(), indent=2) if args.json else format_multi(m))
+        return 0 if m.found else 1
     r = solve_znw(arm, parse_numbers(args.q0, "--q0"), parse_numbers(args.qf, "--qf"), method=args.method,
                   trajectory=bool(args.plot) or not args.json)
     if args.plot:

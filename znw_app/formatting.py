@@ -7,9 +7,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from ocp.emtc import EmtcResult
+from ocp.near_min_time import MultiResult
 from znw_pin import ZnwResult
 
-__all__ = ["format_znw", "format_emtc"]
+__all__ = ["format_znw", "format_emtc", "format_multi"]
 
 
 def _t(x: float, digits: int = 6) -> str:
@@ -51,4 +52,23 @@ def format_emtc(r: EmtcResult) -> str:
     if r.local_optima:
         lines.append("  local optima (direct t_f): " + ", ".join(f"{o.tf:.6f} {'/'.join(o.patterns)}" for o in r.local_optima))
     lines.append("  Pontryagin check: " + (r.pmp.message if r.pmp is not None else "not performed"))
+    return "\n".join(lines)
+
+
+def format_multi(r: MultiResult) -> str:
+    """Multi-line summary of an :class:`ocp.near_min_time.MultiResult` (times s, positions rad or m)."""
+    lines = [f"near-minimum-time (multi) on {r.arm}: {r.status}" + (f" — {r.message}" if r.message else "")]
+    lines.append(f"  t_f = {_t(r.tf)} s   (ZNW seed {r.znw_status}, t_f {_t(r.znw_tf)} s)   peak |tau|/limit = "
+                 f"{r.peak_torque_ratio:.4f}   solve {r.solve_time_s:.3f} s ({r.n_rollouts} rollouts)")
+    for i, name in enumerate(r.joint_names):
+        sw = ", ".join(f"{t:.6f}" for t in r.switch_times[i])
+        pos = ", ".join(_t(x, 4) for x in r.switch_positions[i])
+        lines.append(f"  {name + ' [' + r.units[i] + ']':<22} pattern {r.patterns[i] or '-':<6} switches [s]: {sw or '—'}"
+                     + (f"   at [{r.units[i]}]: {pos}" if pos else ""))
+    te = r.terminal_error
+    if te is not None:
+        lines.append(f"  re-simulation ({te.integrator}): |q - qf| = {te.position:.2e}, |qdot| = {te.velocity:.2e} "
+                     f"at t_f = {te.tf:.6f} s")
+    if r.pmp is not None:
+        lines.append(f"  Pontryagin check: {r.pmp.get('message')}")
     return "\n".join(lines)
