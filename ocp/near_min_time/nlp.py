@@ -197,9 +197,41 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
         z = zn
     g, p = ev.values(z)
     resid = float(np.max(np.abs(g)))
+    if resid > tol and resid < 1e-2:
+        # SLSQP stalled near a (degenerate) optimum: restore feasibility at a slightly longer t_f
+        for slack in (1e-4, 1e-3, 1e-2):
+            zt = z.copy()
+            zt[-1] = z[-1] * (1.0 + slack)
+            zt = _feasibility(ev, _project(zt, plan), plan, tol)
+            gt, pt = ev.values(zt)
+            if np.max(np.abs(gt)) <= tol and (not pt.size or np.min(pt) >= -1e-9):
+                z = zt
+                break
+        g, p = ev.values(z)
+        resid = float(np.max(np.abs(g)))
     margin = float(np.min(p)) if p.size else float("inf")
     feasible = resid <= tol and margin >= -1e-9
     return NlpOutcome(plan.with_vector(z), feasible, resid, margin, ev.n_rollouts, str(res.message))
+
+
+def _feasibility(ev: _Evaluator, z: np.ndarray, plan: BangBangPlan, tol: float, iterations: int = 25) -> np.ndarray:
+    """Levenberg–Marquardt on the terminal equations over the switches, t_f frozen (minimum-norm steps)."""
+    mu = 1e-6
+    g, _ = ev.values(z)
+    for _ in range(iterations):
+        if np.max(np.abs(g)) <= 0.1 * tol:
+            break
+        J = ev.jac(z)[0][:, :-1]
+        step = np.concatenate([J.T @ np.linalg.solve(J @ J.T + mu * np.eye(J.shape[0]), -g), [0.0]])
+        zn = _project(z + step, plan)
+        gn, _ = ev.values(zn)
+        if np.linalg.norm(gn) < np.linalg.norm(g):
+            z, g, mu = zn, gn, max(mu / 10, 1e-12)
+        else:
+            mu *= 10
+            if mu > 1e6:
+                break
+    return z
 
 
 def _project(z: np.ndarray, plan: BangBangPlan) -> np.ndarray:

@@ -276,12 +276,15 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         nonlocal n_roll, best
         out = solve_structure(prob, plan, max_iterations=iterations or max_iterations)
         n_roll += out.n_rollouts
+        if iterations is None and not out.feasible and out.message.startswith("Iteration limit"):
+            out = solve_structure(prob, out.plan, max_iterations=max_iterations)  # one more round
+            n_roll += out.n_rollouts
         if iterations is not None and not out.feasible:
             return out  # a screening run: not recorded
         if out.feasible:
             out.plan = out.plan.cleaned(COLLAPSE_FRACTION * out.plan.tf)
         tried.append({"how": how, "patterns": out.plan.patterns(), "tf": out.plan.tf, "feasible": out.feasible,
-                      "residual": out.residual})
+                      "residual": out.residual, "path_margin": out.path_margin, "nlp": out.message})
         if out.feasible and (best is None or out.plan.tf < best.plan.tf - 1e-12):
             best = out
         return out
