@@ -122,6 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--span", type=float, default=2.0, help="sample within ±span of zero (and the limits)")
     ap.add_argument("--emtc-starts", type=int, default=4)
     ap.add_argument("--out", default="near_min_time_bench")
+    ap.add_argument("--rerun-multi", action="store_true",
+                    help="re-solve only the planner on the moves already in --out (EMTC kept), e.g. after a change")
     args = ap.parse_args(argv)
     from znw_pin import load_arm
 
@@ -133,6 +135,24 @@ def main(argv: list[str] | None = None) -> int:
         for line in path.read_text().splitlines():
             r = json.loads(line)
             done[(r["arm"], r["index"])] = r
+    if args.rerun_multi:
+        from ocp import solve_multi
+        from znw_pin import load_arm as _load
+
+        arms = {}
+        for k_, rec in sorted(done.items()):
+            if rec["arm"] not in arms:
+                arms[rec["arm"]] = _load(ARMS[rec["arm"]][0], **ARMS[rec["arm"]][1])
+            t = time.perf_counter()
+            m = solve_multi(arms[rec["arm"]], rec["q0"], rec["qf"])
+            rec["multi"] = {"status": str(m.status), "found": m.found, "tf": m.tf if math.isfinite(m.tf) else None,
+                            "time_s": time.perf_counter() - t, "solve_time_s": m.solve_time_s, "patterns": m.patterns,
+                            "terminal_position": m.terminal_error.position if m.terminal_error else None,
+                            "terminal_velocity": m.terminal_error.velocity if m.terminal_error else None,
+                            "peak_velocity_ratio": m.peak_velocity_ratio, "message": m.message,
+                            "pmp_passed": (m.pmp or {}).get("passed")}
+            print(f"{k_}: multi {m.status} {m.tf:.6f} vs emtc {rec['emtc']['tf']} ({m.solve_time_s:.3f} s)", flush=True)
+        path.write_text("".join(json.dumps(r) + "\n" for r in done.values()))
     for key in args.arms:
         name, kw = ARMS[key]
         arm = load_arm(name, **kw)
