@@ -355,6 +355,24 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         te, peak_v, _excess, sw_pos, msg = verify_plan(arm, plan, q0a, qfa, vmax, motion)
     except OcpError as exc:
         te, peak_v, sw_pos, msg = None, float("nan"), [[math.nan] * len(s) for s in plan.switches], str(exc)
+    if msg and te is not None:
+        # the fixed-step rollouts were too coarse for this plan: re-solve its structure on 4x finer steps
+        fine = StructureProblem(Shooter(shooter.eng, shooter.h / 4.0), q0a, qfa, prob.u_max, vmax, prob.q_lower,
+                                prob.q_upper, prob.t_scale, v_active)
+        out = solve_structure(fine, plan, max_iterations=max_iterations)
+        n_roll += out.n_rollouts
+        tried.append({"how": "re-solved on 4x finer steps after a failed re-simulation", "patterns": out.plan.patterns(),
+                      "tf": out.plan.tf, "feasible": out.feasible, "residual": out.residual,
+                      "path_margin": out.path_margin, "nlp": out.message})
+        if out.feasible:
+            plan2 = out.plan.cleaned(COLLAPSE_FRACTION * out.plan.tf)
+            try:
+                m2 = simulate_plan(arm, plan2, q0a)
+                te2, pv2, _e2, sp2, msg2 = verify_plan(arm, plan2, q0a, qfa, vmax, m2)
+                if not msg2:
+                    plan, motion, te, peak_v, sw_pos, msg, chk = plan2, m2, te2, pv2, sp2, "", None
+            except OcpError:
+                pass
     if msg:
         status, message = MultiStatus.RESIMULATION_FAILED, msg
     pmp = None
