@@ -359,3 +359,37 @@ def _compile(funcs: list[ca.Function], lib: Path, cc: str) -> None:
         subprocess.run([cc, "-O2", "-fPIC", "-shared", str(src), str(drv), "-o", str(so_tmp), "-lm"], check=True,
                        capture_output=True, timeout=600)
         os.replace(so_tmp, lib)  # atomic: concurrent processes see a whole library or none
+
+
+def compile_library(funcs: list[ca.Function], lib: Path, *, opt: str = "-O1", timeout: float = 1800.0) -> bool:
+    """Generate C for ``funcs`` (one translation unit) and compile it to the shared library ``lib``.
+
+    A public helper for other compiled-function caches (e.g. :mod:`ocp.compiled_nlp`): same
+    compiler search (``$CC``, ``cc``, ``gcc``, ``clang``), temporary directory next to ``lib`` and
+    atomic replace as the engine's own cache. Returns False (nothing written) when there is no
+    compiler or the compilation fails.
+    """
+    cc = _find_compiler()
+    if cc is None:
+        return False
+    lib = Path(lib)
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
+            cg = ca.CodeGenerator("gen.c", {"with_header": False})
+            for fn in funcs:
+                cg.add(fn)
+            cwd = os.getcwd()
+            try:
+                os.chdir(tmp)
+                cg.generate()
+            finally:
+                os.chdir(cwd)
+            so_tmp = Path(tmp) / "out.so"
+            subprocess.run([cc, opt, "-fPIC", "-shared", str(Path(tmp) / "gen.c"), "-o", str(so_tmp), "-lm"],
+                           check=True, capture_output=True, timeout=timeout)
+            os.replace(so_tmp, lib)
+    except (OSError, subprocess.SubprocessError) as exc:
+        logger.warning("C compilation of %s failed: %s", lib.name, exc)
+        return False
+    return True
