@@ -64,10 +64,18 @@ def _toppra(arm: Arm, q0: Sequence[float], qf: Sequence[float], opt: MethodOptio
     return solve_toppra(arm, q0, qf, velocity_limits=opt.velocity_limits)
 
 
+def _multi_solver() -> Callable[..., Any] | None:
+    try:
+        from ocp.near_min_time import solve_multi  # noqa: PLC0415 - the planner of `znw solve --method multi`
+    except ImportError:
+        return getattr(znw_pin, "solve_multi", None)
+    return solve_multi
+
+
 def _multi(arm: Arm, q0: Sequence[float], qf: Sequence[float], opt: MethodOptions) -> dict[str, Any]:
-    solve = getattr(znw_pin, "solve_multi", None)
+    solve = _multi_solver()
     if solve is None:
-        raise ArgumentError("--methods multi: this znw_pin has no solve_multi yet; drop 'multi' from --methods")
+        raise ArgumentError("--methods multi: no near-minimum-time planner (ocp.near_min_time) here; drop 'multi'")
     return solve(arm, q0, qf, velocity_limits=opt.velocity_limits).to_dict()
 
 
@@ -107,6 +115,6 @@ def check_methods(names: Sequence[str]) -> list[str]:
         from .toppra_path import _import_toppra  # noqa: PLC0415
 
         _import_toppra()
-    if "multi" in out and getattr(znw_pin, "solve_multi", None) is None:
-        raise ArgumentError("--methods multi: this znw_pin has no solve_multi yet; drop 'multi' from --methods")
+    if "multi" in out and _multi_solver() is None:
+        raise ArgumentError("--methods multi: no near-minimum-time planner (ocp.near_min_time) here; drop 'multi'")
     return out
