@@ -4,6 +4,10 @@ Unknowns ``z`` (:meth:`BangBangPlan.to_vector`): the switching instants of every
 Constraints: rest at the target at t_f (2n equations: ``q(t_f) − q_f`` and ``v(t_f)·t_s/2``, with
 ``t_s`` the plan's initial t_f), the order ``0 ≤ t_i1 ≤ … ≤ t_f`` (linear), and, where the arm has
 them, velocity and position limits on the fixed-step grid (``v_max,i − max|v_i| ≥ 0``, ...).
+A cruise arc of joint ``i`` (:class:`~ocp.near_min_time.plan.BangBangPlan`) adds one equation, the
+entry where the velocity reaches its limit (``(v_i(t_entry) − σ v_max,i)·t_s/2 = 0``, σ the sign of
+the arc before), and one inequality, its torque within the bound on the step grid
+(``1 − max|τ_i|/τ_max,i ≥ 0``; the torque of the locked joint comes from the engine's RNEA).
 
 Solver: SLSQP (SciPy) on forward-difference derivatives of the compiled rollout
 (:class:`ocp.near_min_time.shooting.Shooter`: one call into C per rollout), then Gauss–Newton
@@ -48,17 +52,38 @@ class StructureProblem:
 
     def rollout(self, plan: BangBangPlan) -> PhaseRollout:
         """Shoot ``plan`` from rest at q0."""
-        bounds, tau = plan.phases(self.u_max)
-        return self.shooter.rollout(np.concatenate([self.q0, np.zeros(len(self.q0))]), bounds, tau)
+        bounds, tau, w = plan.phases_masked(self.u_max)
+        return self.shooter.rollout(np.concatenate([self.q0, np.zeros(len(self.q0))]), bounds, tau, w)
 
-    def terminal(self, r: PhaseRollout) -> np.ndarray:
-        """The 2n terminal equations (position rad or m, velocity scaled by t_s/2)."""
+    def terminal(self, r: PhaseRollout, plan: BangBangPlan | None = None) -> np.ndarray:
+        """The 2n terminal equations (position rad or m, velocity scaled by t_s/2), then one per
+        cruise arc of ``plan`` (entry velocity at the limit, scaled by t_s/2)."""
         n = len(self.q0)
         x = r.end_state
-        return np.concatenate([x[:n] - self.qf, x[n:] * (0.5 * self.t_scale)])
+        out = [x[:n] - self.qf, x[n:] * (0.5 * self.t_scale)]
+        if plan is not None and plan.has_cruise:
+            out.append(np.array([(r.x[self._step_at(r, a), n + i] - sg * self.v_max[i]) * (0.5 * self.t_scale)
+                                 for i, _k, a, _b, sg in plan.cruise_arcs()]))
+        return np.concatenate(out)
 
-    def path(self, r: PhaseRollout) -> np.ndarray:
-        """Path-limit margins (≥ 0 when feasible) on the step grid: velocity, upper, lower position."""
+    @staticmethod
+    def _step_at(r: PhaseRollout, t: float) -> int:
+        """Index into r.x of the phase boundary nearest to ``t``."""
+        j = int(np.argmin(np.abs(r.bounds - t)))
+        return int(r.first_step[j])
+
+    def cruise_torque(self, r: PhaseRollout, plan: BangBangPlan) -> np.ndarray:
+        """Per cruise arc, max |τ_i|/τ_max,i of the locked joint on the step grid (0 for an empty arc)."""
+        out = []
+        for i, _k, a, b, _sg in plan.cruise_arcs():
+            k0, k1 = self._step_at(r, a), self._step_at(r, b)
+            seg = r.tau_steps[k0:k1, i] if k1 > k0 else np.zeros(1)
+            out.append(float(np.max(np.abs(seg))) / self.u_max[i])
+        return np.array(out)
+
+    def path(self, r: PhaseRollout, plan: BangBangPlan | None = None) -> np.ndarray:
+        """Path-limit margins (≥ 0 when feasible) on the step grid: velocity, upper, lower position,
+        then the cruise-torque margins of ``plan``."""
         n = len(self.q0)
         out = []
         vm = np.isfinite(self.v_max) if self.v_active is None else self.v_active
@@ -70,6 +95,8 @@ class StructureProblem:
         lo = np.isfinite(self.q_lower)
         if lo.any():
             out.append((np.min(r.x[:, :n], axis=0) - self.q_lower)[lo])
+        if plan is not None and plan.has_cruise:
+            out.append(1.0 - self.cruise_torque(r, plan))
         return np.concatenate(out) if out else np.zeros(0)
 
 
@@ -113,17 +140,18 @@ class _Evaluator:
             r = self.prob.rollout(self.plan.with_vector(z))
             self.n_rollouts += 1
             if not r.ok:
-                g = np.full(2 * len(self.prob.q0), 1e3)
+                g = np.full(2 * len(self.prob.q0) + len(self.plan.cruise_arcs()), 1e3)
                 p = np.full(self._path_size(), -1e3)
             else:
-                g, p = self.prob.terminal(r), self.prob.path(r)
+                g, p = self.prob.terminal(r, self.plan), self.prob.path(r, self.plan)
             self._key, self._val = key, (g, p)
         return self._val
 
     def _path_size(self) -> int:
         pr = self.prob
         vm = np.isfinite(pr.v_max) if pr.v_active is None else pr.v_active
-        return int(np.sum(vm) + np.isfinite(pr.q_upper).sum() + np.isfinite(pr.q_lower).sum())
+        return int(np.sum(vm) + np.isfinite(pr.q_upper).sum() + np.isfinite(pr.q_lower).sum()
+                   + len(self.plan.cruise_arcs()))
 
     def jac(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         key = z.tobytes()

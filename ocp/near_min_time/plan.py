@@ -1,10 +1,20 @@
-"""A bang-bang plan: per joint a first torque sign and its switching instants, and the final time.
+"""A bang-bang plan with cruise arcs: per joint a first torque sign, its switching events, and t_f.
 
 Joint ``i`` applies ``τ_i(t) = σ_i·(−1)^{k(t)}·τ_max,i`` on ``[0, t_f]``, where ``k(t)`` is the number of
-its switching instants ``≤ t`` and ``σ_i = ±1`` its first sign: every joint is saturated all the time
-and all joints arrive together at ``t_f`` (the structure of the exact minimum-time motions of the
-thesis arms). The phases of the plan are the intervals between consecutive instants of the union of
-all joints' switches.
+its switching events before ``t`` and ``σ_i = ±1`` its first sign, and all joints arrive together at
+t_f (the structure of the exact minimum-time motions of the thesis arms). An event is either
+
+* a **switch** (``"s"``): one instant at which the torque changes sign, or
+* a **cruise arc** (``"c"``): two instants, entry and exit, between which the joint is *locked*
+  (``q̈_i = 0``; the velocity-limit boundary arc: the joint moves at ``±v_max,i`` with the torque
+  that keeps its acceleration zero, given by the dynamics and checked against the bound, never
+  clipped); the torque after the exit has the opposite sign of the one before the entry
+  (accelerate, cruise, brake).
+
+``switches[i]`` holds joint ``i``'s instants in time order (a cruise arc contributes two
+consecutive ones) and ``events[i]`` the kinds (``"scs"``: a switch, a cruise arc, a switch), so
+the unknowns and their order constraints are the same with or without cruise arcs. The phases of
+the plan are the intervals between consecutive instants of the union of all joints' instants.
 
 Units: times s, torques N·m or N.
 """
@@ -24,14 +34,26 @@ class BangBangPlan:
 
     Attributes:
         first_sign: σ_i = ±1 per joint, shape (n,).
-        switches: Per joint, its switching instants in [0, t_f], s (sorted).
+        switches: Per joint, its instants in [0, t_f], s (sorted; a cruise arc gives two).
         tf: Final time, s.
+        events: Per joint, the kinds of its events in time order (``"s"`` switch, ``"c"`` cruise
+            arc); default all switches. ``len(switches[i]) == events[i].count("s") + 2*events[i].count("c")``.
     """
 
     first_sign: np.ndarray
     switches: list[np.ndarray]
     tf: float
     notes: list[str] = field(default_factory=list)
+    events: list[str] | None = None
+
+    def __post_init__(self) -> None:
+        self.first_sign = np.asarray(self.first_sign, float)
+        self.switches = [np.asarray(s, float) for s in self.switches]
+        if self.events is None:
+            self.events = ["s" * len(s) for s in self.switches]
+        for s, e in zip(self.switches, self.events):
+            if len(s) != e.count("s") + 2 * e.count("c"):
+                raise ValueError(f"events {e!r} do not match {len(s)} instants")
 
     @property
     def n(self) -> int:
@@ -40,16 +62,22 @@ class BangBangPlan:
 
     @property
     def sizes(self) -> list[int]:
-        """Number of switches per joint."""
+        """Number of instants per joint."""
         return [len(s) for s in self.switches]
+
+    @property
+    def has_cruise(self) -> bool:
+        """True when some joint has a cruise arc."""
+        return any("c" in e for e in self.events)
 
     def copy(self) -> BangBangPlan:
         """A deep copy."""
-        return BangBangPlan(self.first_sign.copy(), [s.copy() for s in self.switches], float(self.tf), list(self.notes))
+        return BangBangPlan(self.first_sign.copy(), [s.copy() for s in self.switches], float(self.tf), list(self.notes),
+                            list(self.events))
 
     # -- vector of unknowns ---------------------------------------------------------------------
     def to_vector(self) -> np.ndarray:
-        """The unknowns ``z = (switches of joint 0, ..., of joint n−1, t_f)``, s."""
+        """The unknowns ``z = (instants of joint 0, ..., of joint n−1, t_f)``, s."""
         return np.concatenate([np.asarray(s, float) for s in self.switches] + [[self.tf]])
 
     def with_vector(self, z: np.ndarray) -> BangBangPlan:
@@ -58,7 +86,7 @@ class BangBangPlan:
         for m in self.sizes:
             out.append(np.sort(np.asarray(z[k:k + m], float)))
             k += m
-        return BangBangPlan(self.first_sign.copy(), out, float(z[-1]), list(self.notes))
+        return BangBangPlan(self.first_sign.copy(), out, float(z[-1]), list(self.notes), list(self.events))
 
     def order_constraints(self) -> np.ndarray:
         """Matrix ``A`` with ``A z ≥ 0`` ⇔ ``0 ≤ t_i1 ≤ t_i2 ≤ … ≤ t_f`` for every joint."""
@@ -79,73 +107,160 @@ class BangBangPlan:
             k += size
         return np.array(rows) if rows else np.zeros((0, m))
 
+    # -- events ---------------------------------------------------------------------------------
+    def event_list(self, joint: int) -> list[tuple[str, float, float]]:
+        """Joint's events as ``(kind, start, end)`` (``start == end`` for a switch), s."""
+        out, k = [], 0
+        s = self.switches[joint]
+        for e in self.events[joint]:
+            if e == "s":
+                out.append(("s", float(s[k]), float(s[k])))
+                k += 1
+            else:
+                out.append(("c", float(s[k]), float(s[k + 1])))
+                k += 2
+        return out
+
+    def cruise_arcs(self) -> list[tuple[int, int, float, float, float]]:
+        """All cruise arcs as ``(joint, index of the entry instant in z, entry, exit, sign)``;
+        ``sign`` = ±1 is the sign of the torque before the entry (the direction of the cruise)."""
+        out, off = [], 0
+        for i in range(self.n):
+            sign = self.first_sign[i]
+            k = 0
+            for kind, a, b in self.event_list(i):
+                if kind == "c":
+                    out.append((i, off + k, a, b, float(sign)))
+                    k += 2
+                else:
+                    k += 1
+                sign = -sign
+            off += self.sizes[i]
+        return out
+
+    @staticmethod
+    def _from_events(first_sign: float, evs: list[tuple[str, float, float]]) -> tuple[float, np.ndarray, str]:
+        evs = sorted(evs, key=lambda e: e[1])
+        inst: list[float] = []
+        kinds = ""
+        for kind, a, b in evs:
+            inst += [a] if kind == "s" else [a, b]
+            kinds += kind
+        return first_sign, np.array(inst, float), kinds
+
+    def _with_joint(self, joint: int, first_sign: float, evs: list[tuple[str, float, float]]) -> BangBangPlan:
+        out = self.copy()
+        sig, inst, kinds = self._from_events(first_sign, evs)
+        out.first_sign[joint] = sig
+        out.switches[joint] = inst
+        out.events[joint] = kinds
+        return out
+
     # -- phases ---------------------------------------------------------------------------------
     def phases(self, u_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Phase boundaries (P+1,) and the torque of every joint on each phase (P, n)."""
+        """Phase boundaries (P+1,) and the torque of every joint on each phase (P, n); a locked
+        (cruising) joint gets 0 there (its torque comes from the dynamics, see :meth:`masks`)."""
+        bounds, tau, w = self.phases_masked(u_max)
+        return bounds, tau * w
+
+    def phases_masked(self, u_max: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Phase boundaries (P+1,), the bang-bang torque (P, n) and the drive mask (P, n): 1 where the
+        joint applies its torque, 0 where it is locked on a cruise arc."""
         tf = float(self.tf)
         pts = sorted({0.0, tf, *(min(max(float(t), 0.0), tf) for sw in self.switches for t in sw)})
         bounds = np.array(pts)
         mids = 0.5 * (bounds[:-1] + bounds[1:])
         tau = np.empty((len(mids), self.n))
-        for i, sw in enumerate(self.switches):
-            cnt = (np.asarray(sw)[:, None] <= mids[None, :]).sum(axis=0) if len(sw) else np.zeros(len(mids), int)
-            tau[:, i] = (self.first_sign[i] * u_max[i]) * (1.0 - 2.0 * (cnt % 2))
-        return bounds, tau
+        w = np.ones((len(mids), self.n))
+        for i in range(self.n):
+            sign = np.full(len(mids), self.first_sign[i] * u_max[i])
+            for kind, a, b in self.event_list(i):
+                after = mids > b
+                sign[after] = -sign[after]
+                if kind == "c":
+                    w[(mids > a) & (mids < b), i] = 0.0
+            tau[:, i] = sign
+        return bounds, tau, w
 
     def patterns(self) -> list[str]:
-        """Per joint, the torque signs of its arcs in time order (arcs of zero length dropped)."""
+        """Per joint, its arcs in time order: torque signs ``+``/``-`` and ``c`` for a cruise arc
+        (arcs of zero length dropped)."""
         out = []
-        for i, s in enumerate(self.switches):
-            edges = np.concatenate([[0.0], np.clip(np.sort(s), 0.0, self.tf), [self.tf]])
+        for i in range(self.n):
             sign = self.first_sign[i]
+            t0 = 0.0
             pat = ""
-            for k in range(len(edges) - 1):
-                if edges[k + 1] > edges[k]:
+            for kind, a, b in self.event_list(i) + [("end", self.tf, self.tf)]:
+                a = min(max(a, 0.0), self.tf)
+                b = min(max(b, 0.0), self.tf)
+                if a > t0:
                     c = "+" if sign > 0 else "-"
                     if not pat or pat[-1] != c:
                         pat += c
+                if kind == "c" and b > a:
+                    pat += "c"
+                t0 = max(t0, b)
                 sign = -sign
             out.append(pat)
         return out
 
     # -- structure edits ------------------------------------------------------------------------
     def cleaned(self, tol: float) -> BangBangPlan:
-        """Arcs shorter than ``tol`` (s) removed: an inner arc takes its two switches with it, a first
-        arc flips σ_i, a last arc drops its switch."""
-        sig = self.first_sign.copy()
-        out = []
-        for i, s in enumerate(self.switches):
-            s = list(np.clip(np.sort(s), 0.0, self.tf))
+        """Arcs shorter than ``tol`` (s) removed: a cruise arc becomes a switch at its middle; of two
+        switches around a short bang arc both go, a short first arc flips σ_i, a short last arc drops
+        its switch (bang arcs next to a cruise arc are kept)."""
+        out = self.copy()
+        for i in range(self.n):
+            sig = float(self.first_sign[i])
+            evs = [(k, min(max(a, 0.0), self.tf), min(max(b, 0.0), self.tf)) for k, a, b in self.event_list(i)]
+            evs = [("s", 0.5 * (a + b), 0.5 * (a + b)) if k == "c" and b - a <= tol else (k, a, b) for k, a, b in evs]
             changed = True
-            while changed and s:
+            while changed and evs:
                 changed = False
-                if s[0] <= tol:
-                    s.pop(0)
-                    sig[i] = -sig[i]
+                if evs[0][0] == "s" and evs[0][1] <= tol:
+                    evs.pop(0)
+                    sig = -sig
                     changed = True
                     continue
-                if self.tf - s[-1] <= tol:
-                    s.pop()
+                if evs[-1][0] == "s" and self.tf - evs[-1][1] <= tol:
+                    evs.pop()
                     changed = True
                     continue
-                for k in range(len(s) - 1):
-                    if s[k + 1] - s[k] <= tol:
-                        del s[k:k + 2]
+                for k in range(len(evs) - 1):
+                    if evs[k][0] == "s" and evs[k + 1][0] == "s" and evs[k + 1][1] - evs[k][1] <= tol:
+                        del evs[k:k + 2]
                         changed = True
                         break
-            out.append(np.array(s, float))
-        return BangBangPlan(sig, out, float(self.tf), list(self.notes))
+            out = out._with_joint(i, sig, evs)
+        out.notes = list(self.notes)
+        return out
 
     def with_arc(self, joint: int, t: float, width: float) -> BangBangPlan:
         """The plan with an arc of the opposite sign, ``width`` s wide, centred on ``t`` in joint's control."""
-        out = self.copy()
         a = float(np.clip(t - width / 2, 0.0, self.tf))
         b = float(np.clip(t + width / 2, 0.0, self.tf))
+        evs = self.event_list(joint)
+        sig = float(self.first_sign[joint])
+        if any(k == "c" and ea < b and eb > a for k, ea, eb in evs):
+            return self.copy()  # never inside a cruise arc
         if a <= 0.0:  # at the start: flip the first sign, switch back at b
-            out.first_sign[joint] = -out.first_sign[joint]
-            out.switches[joint] = np.sort(np.concatenate([[b], out.switches[joint]]))
-        elif b >= self.tf:
-            out.switches[joint] = np.sort(np.concatenate([out.switches[joint], [a]]))
-        else:
-            out.switches[joint] = np.sort(np.concatenate([out.switches[joint], [a, b]]))
-        return out
+            return self._with_joint(joint, -sig, evs + [("s", b, b)])
+        if b >= self.tf:
+            return self._with_joint(joint, sig, evs + [("s", a, a)])
+        return self._with_joint(joint, sig, evs + [("s", a, a), ("s", b, b)])
+
+    def with_cruise(self, joint: int, t: float, width: float) -> BangBangPlan:
+        """The plan with joint's switch nearest to ``t`` widened into a cruise arc ``width`` s wide
+        (centred on that switch); unchanged if the joint has no plain switch."""
+        evs = self.event_list(joint)
+        cand = [k for k, e in enumerate(evs) if e[0] == "s"]
+        if not cand:
+            return self.copy()
+        k = min(cand, key=lambda j: abs(evs[j][1] - t))
+        ts = evs[k][1]
+        lo = max([evs[k - 1][2] for _ in [0] if k > 0] + [0.0])
+        hi = min([evs[k + 1][1] for _ in [0] if k + 1 < len(evs)] + [self.tf])
+        a = max(lo, ts - width / 2)
+        b = min(hi, ts + width / 2)
+        evs[k] = ("c", a, b)
+        return self._with_joint(joint, float(self.first_sign[joint]), evs)

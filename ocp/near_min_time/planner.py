@@ -58,7 +58,8 @@ from .plan import BangBangPlan
 from .result import MultiResult, MultiStatus
 from .shooting import Shooter
 
-__all__ = ["solve_multi", "INTEGRATOR", "seed_plans", "verify_plan", "switching_functions"]
+__all__ = ["solve_multi", "INTEGRATOR", "seed_plans", "verify_plan", "switching_functions", "simulate_plan",
+           "locked_dynamics", "cruise_torque_ratio"]
 
 logger = logging.getLogger(__name__)
 
@@ -69,10 +70,55 @@ INTEGRATOR = "scipy DOP853 rtol=1e-11 on pinocchio.aba (phase by phase)"
 COLLAPSE_FRACTION = 1e-7
 
 
-def _decoupled_times(arm: Arm, q0: np.ndarray, qf: np.ndarray) -> np.ndarray:
-    """Per joint, its double-integrator time ``2√(|Δq| M_ii/τ_max)`` at q0, s."""
+def _accelerations(arm: Arm, q0: np.ndarray) -> np.ndarray:
+    """Per joint, its double-integrator acceleration ``τ_max/M_ii(q0)``, rad/s² or m/s²."""
     M = pin.crba(arm.model, arm.new_data(), q0)
-    return 2.0 * np.sqrt(np.abs(qf - q0) * np.maximum(np.diag(M), 1e-12) / arm.effort_limit)
+    return np.asarray(arm.effort_limit, float) / np.maximum(np.diag(M), 1e-12)
+
+
+def _decoupled_times(arm: Arm, q0: np.ndarray, qf: np.ndarray, v_max: np.ndarray | None = None) -> np.ndarray:
+    """Per joint, its double-integrator time at q0, s: ``2√(|Δq|/α)`` (``α = τ_max/M_ii``), or with a
+    velocity limit that it reaches ``|Δq|/v_max + v_max/α`` (accelerate, cruise, brake)."""
+    alpha = _accelerations(arm, q0)
+    d = np.abs(qf - q0)
+    t = 2.0 * np.sqrt(d / alpha)
+    if v_max is not None:
+        lim = np.isfinite(v_max) & (np.sqrt(alpha * d) > v_max)
+        t = np.where(lim, d / np.where(lim, v_max, 1.0) + np.where(lim, v_max, 0.0) / alpha, t)
+    return t
+
+
+def _with_cruise_seed(plan: BangBangPlan, alpha: np.ndarray, v_max: np.ndarray) -> BangBangPlan:
+    """``plan`` with every switch at which the joint's double integrator (``±α_i``) would exceed
+    ``v_max,i`` widened into a cruise arc: entry where |v| reaches v_max, exit as much later as the
+    lost distance needs at v_max (the joint's later instants shifted; t_f grown to the latest)."""
+    out = plan.copy()
+    tf = plan.tf
+    for i in range(plan.n):
+        if not np.isfinite(v_max[i]):
+            continue
+        sign = plan.first_sign[i]
+        v, t_prev, shift = 0.0, 0.0, 0.0
+        evs = []
+        for kind, a, _b in plan.event_list(i):
+            v += sign * alpha[i] * (a - t_prev)
+            t_prev = a
+            if kind == "s" and abs(v) > v_max[i]:
+                e = (abs(v) - v_max[i]) / alpha[i]
+                lost = alpha[i] * e * e / v_max[i]
+                lo = evs[-1][2] if evs else 0.0
+                evs.append(("c", max(a - e + shift, lo), a + e + lost + shift))
+                shift += lost  # after the exit the motion is the original one, later by `lost`
+            else:
+                evs.append((kind, a + shift, _b + shift))
+            sign = -sign
+        if shift > 0:
+            out = out._with_joint(i, float(plan.first_sign[i]), evs)
+            tf = max(tf, plan.tf + shift)
+    out.tf = float(tf)
+    for i in range(out.n):
+        out.switches[i] = np.minimum(out.switches[i], out.tf)
+    return out
 
 
 def _joint_seed(sign_first: float, s: float, t_own: float, frac: float, tf: float) -> np.ndarray:
@@ -92,7 +138,7 @@ def _joint_seed(sign_first: float, s: float, t_own: float, frac: float, tf: floa
 
 
 def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_scale: float = 1.0,
-               max_seeds: int = 8) -> list[BangBangPlan]:
+               max_seeds: int = 8, v_max: np.ndarray | None = None) -> list[BangBangPlan]:
     """The seed plans of step 1 of the module docstring (ZNW-based, or decoupled without ZNW data).
 
     First signs: every combination when ``2**n <= max_seeds``; else all joints "away" (``−s``), all
@@ -100,7 +146,7 @@ def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_
     """
     n = arm.n
     s = np.sign(qf - q0)
-    t_own = _decoupled_times(arm, q0, qf)
+    t_own = _decoupled_times(arm, q0, qf, v_max)
     frac = np.full(n, 0.5)
     tf0 = float(np.max(t_own))
     note = "decoupled double-integrator seed"
@@ -124,7 +170,13 @@ def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_
     for sig in combos:
         sws = [_joint_seed(sig[i], s[i], t_own[i], frac[i], tf0) for i in range(n)]
         tag = "".join("a" if sig[i] == away[i] else "o" for i in range(n))
-        plans.append(BangBangPlan(sig.astype(float), sws, tf0, [f"{note}, t_f x {tf_scale:g}, first arcs {tag}"]))
+        plan = BangBangPlan(sig.astype(float), sws, tf0, [f"{note}, t_f x {tf_scale:g}, first arcs {tag}"])
+        if v_max is not None and np.isfinite(v_max).any():
+            cp = _with_cruise_seed(plan, _accelerations(arm, q0), v_max)
+            if cp.has_cruise:
+                cp.notes = [plan.notes[0] + ", cruise arcs where the double integrator exceeds v_max"]
+                plan = cp
+        plans.append(plan)
     return plans
 
 
@@ -144,11 +196,71 @@ def _refined_view(plan: BangBangPlan, prob: StructureProblem) -> RefinedSolution
         iterations=0, solve_time_s=0.0, _phase_controls=[[np.array([tau[p, j]]) for j in range(n)] for p in range(len(tau))])
 
 
+def locked_dynamics(model: pin.Model, driven: np.ndarray):
+    """``(accel, torque)`` of ``model`` with the joints where ``driven`` is False locked (q̈_i = 0), on
+    Pinocchio's CRBA and non-linear effects (independent of the planner's CasADi ABA):
+    ``q̈_F = M_FF⁻¹ (τ_F − h_F)``, and the torque that holds a locked joint, ``τ_L = M_LF q̈_F + h_L``."""
+    data = model.createData()
+    F = np.flatnonzero(driven)
+    L = np.flatnonzero(~np.asarray(driven, bool))
+
+    def solve(q, v, tau):
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        h = pin.nle(model, data, q, v)
+        a = np.zeros(model.nv)
+        if F.size:
+            a[F] = np.linalg.solve(M[np.ix_(F, F)], np.asarray(tau)[F] - h[F])
+        tl = M[np.ix_(L, F)] @ a[F] + h[L]
+        return a, tl
+
+    def accel(q, v, tau):
+        return solve(q, v, tau)[0]
+
+    def torque(q, v, tau):
+        full = np.array(tau, float)
+        full[L] = solve(q, v, tau)[1]
+        return full
+
+    return accel, torque
+
+
 def simulate_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray) -> PhaseMotion:
-    """Independent re-simulation of ``plan`` (DOP853 on ``pinocchio.aba``, phase by phase); raises OcpError."""
-    bounds, tau = plan.phases(arm.effort_limit)
-    flow = dop853_flow(aba_acceleration(arm.model), lambda p, t: tau[p])
+    """Independent re-simulation of ``plan`` (DOP853 on ``pinocchio.aba``, phase by phase; in a phase
+    with a cruising joint, on the locked dynamics of :func:`locked_dynamics`); raises OcpError."""
+    bounds, tau, w = plan.phases_masked(arm.effort_limit)
+    free = dop853_flow(aba_acceleration(arm.model), lambda p, t: tau[p])
+    flows: dict[bytes, Any] = {}
+
+    def flow(p, t0, t1, x):
+        if np.all(w[p] > 0.5):
+            return free(p, t0, t1, x)
+        key = (w[p] > 0.5).tobytes()
+        if key not in flows:
+            flows[key] = dop853_flow(locked_dynamics(arm.model, w[p] > 0.5)[0], lambda pp, t: tau[pp])
+        return flows[key](p, t0, t1, x)
+
     return integrate_phases(flow, np.concatenate([q0, np.zeros(arm.n)]), bounds)
+
+
+def cruise_torque_ratio(arm: Arm, plan: BangBangPlan, motion: PhaseMotion, samples: int = 25) -> float:
+    """max |τ_i|/τ_max,i of the locked joints on their cruise arcs along the re-simulated ``motion``
+    (0 without cruise arcs)."""
+    if not plan.has_cruise:
+        return 0.0
+    bounds, tau, w = plan.phases_masked(arm.effort_limit)
+    n = arm.n
+    peak = 0.0
+    for p, sol in motion.dense.items():
+        locked = w[p] < 0.5
+        if not locked.any():
+            continue
+        torque = locked_dynamics(arm.model, ~locked)[1]
+        for t in np.linspace(motion.bounds[p], motion.bounds[p + 1], samples):
+            x = sol(t)
+            tq = torque(x[:n], x[n:], tau[p])
+            peak = max(peak, float(np.max(np.abs(tq[locked]) / arm.effort_limit[locked])))
+    return peak
 
 
 def switching_functions(arm: Arm, plan: BangBangPlan, prob: StructureProblem, motion: PhaseMotion,
@@ -157,6 +269,30 @@ def switching_functions(arm: Arm, plan: BangBangPlan, prob: StructureProblem, mo
     ref = _refined_view(plan, prob)
     return check_pontryagin(arm.model, ref, prob.q0, arm.effort_limit, q_lower=arm.q_lower, q_upper=arm.q_upper,
                             v_max=v_max, motion=motion, samples_per_phase=12)
+
+
+def _cruise_candidates(prob: StructureProblem, plan: BangBangPlan, over: bool = False,
+                       rel: float = 1e-6) -> list[tuple[int, float]]:
+    """``(joint, instant of its peak |v|)`` of the joints whose velocity limit is active (``over``:
+    exceeded) on the plan's rollout, outside their cruise arcs."""
+    r = prob.rollout(plan)
+    if not r.ok:
+        return []
+    n = plan.n
+    out = []
+    act = np.isfinite(prob.v_max) if prob.v_active is None else prob.v_active
+    for i in np.flatnonzero(act):
+        v = np.abs(r.x[:, n + i])
+        inside = np.zeros(len(r.t), bool)
+        for kind, a, b in plan.event_list(i):
+            if kind == "c":
+                inside |= (r.t >= a - 1e-12) & (r.t <= b + 1e-12)
+        v = np.where(inside, 0.0, v)
+        k = int(np.argmax(v))
+        lim = prob.v_max[i]
+        if (v[k] > lim * (1 + rel)) if over else (v[k] >= lim * (1 - rel)):
+            out.append((int(i), float(r.t[k])))
+    return out
 
 
 def _insertions(chk: PontryaginCheck, plan: BangBangPlan, threshold: float = 0.02) -> list[tuple[float, int, float]]:
@@ -179,7 +315,9 @@ def _insertions(chk: PontryaginCheck, plan: BangBangPlan, threshold: float = 0.0
 
 def verify_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray, qf: np.ndarray, v_max: np.ndarray,
                 motion: PhaseMotion | None = None) -> tuple[TerminalError, float, float, list[list[float]], str]:
-    """Terminal error, peak |q̇|/v_max, max position-limit excess, switch positions and a message ('' when ok)."""
+    """Terminal error, peak |q̇|/v_max, max position-limit excess, switch positions and a message ('' when ok).
+
+    The cruise torque is checked by :func:`cruise_torque_ratio` (see :func:`solve_multi`)."""
     n = arm.n
     m = motion if motion is not None else simulate_plan(arm, plan, q0)
     x = m.end_state
@@ -216,7 +354,7 @@ def verify_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray, qf: np.ndarray, v_
 def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None, *, velocity_limits: bool = True,
                 steps: int = 30, max_structure_updates: int = 3, znw_seed: bool = True, pmp_check: bool = True,
                 max_iterations: int = 60, max_seeds: int = 8, screen_iterations: int = 8,
-                keep_seeds: int = 1) -> MultiResult:
+                keep_seeds: int = 1, cruise: bool = True) -> MultiResult:
     """Near-minimum-time bang-bang motion ``q0 -> qf`` of ``arm`` (see the module docstring).
 
     Args:
@@ -233,6 +371,9 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         screen_iterations: SLSQP iterations of the screening run of every seed; the ``keep_seeds``
             best (by t_f, penalized by the terminal residual) are then solved to convergence.
         keep_seeds: See ``screen_iterations``.
+        cruise: Use cruise arcs (velocity-limit boundary arcs) where a velocity limit binds: in the
+            seeds, where the NLP's motion touches the limit, and by continuation from the motion
+            without velocity limits when no seed is feasible.
 
     Returns:
         A :class:`MultiResult` (never raises for an unverified answer; bad input raises a
@@ -263,9 +404,12 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     znw_status = str(znw.status) if znw is not None else "not_run"
     znw_tf = float(znw.tf) if znw is not None and np.isfinite(znw.tf) else float("nan")
     seeds = seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds)
-    shooter = Shooter.for_model(arm.model, seeds[0].tf / int(steps))
     # velocity limits far above any speed of the motion (10 max|Δq|/t_f⁰) are left out of the NLP
     v_active = np.isfinite(vmax) & (vmax < 10.0 * float(np.max(np.abs(qfa - q0a))) / seeds[0].tf)
+    v_seed = np.where(v_active, vmax, np.inf)
+    if cruise and v_active.any():
+        seeds = seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds, v_max=v_seed)
+    shooter = Shooter.for_model(arm.model, seeds[0].tf / int(steps))
     prob = StructureProblem(shooter, q0a, qfa, np.asarray(arm.effort_limit, float), vmax, np.asarray(arm.q_lower, float),
                             np.asarray(arm.q_upper, float), seeds[0].tf, v_active)
     n_roll = 0
@@ -306,12 +450,47 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
 
     multistart(seeds)
     if best is None:  # globalisation: a longer horizon is easier to meet
-        multistart(seed_plans(arm, q0a, qfa, znw, tf_scale=1.3, max_seeds=max_seeds))
+        multistart(seed_plans(arm, q0a, qfa, znw, tf_scale=1.3, max_seeds=max_seeds,
+                              v_max=v_seed if cruise and v_active.any() else None))
+    if best is None and cruise and v_active.any():
+        # continuation: the best motion without velocity limits, cruise arcs where it exceeds them
+        free = StructureProblem(shooter, q0a, qfa, prob.u_max, vmax, prob.q_lower, prob.q_upper, prob.t_scale,
+                                np.zeros(n, bool))
+        loose = [solve_structure(free, sd, max_iterations=max_iterations) for sd in seed_plans(arm, q0a, qfa, znw,
+                                                                                             max_seeds=2)]
+        n_roll += sum(o.n_rollouts for o in loose)
+        for o in sorted((o for o in loose if o.feasible), key=lambda o: o.plan.tf):
+            cand = _cruise_candidates(prob, o.plan, over=True)
+            if cand:
+                pl = o.plan
+                for i, t in cand:
+                    pl = pl.with_cruise(i, t, 0.05 * pl.tf)
+                run(pl, "continuation: motion without velocity limits, cruise arcs where it exceeds them")
+            if best is not None:
+                break
+    # cruise arcs where a velocity limit is active
+    for _ in range(int(max_structure_updates) if cruise else 0):
+        if best is None:
+            break
+        cand = _cruise_candidates(prob, best.plan)
+        if not cand:
+            break
+        before = best.plan.tf
+        base = best.plan
+        newp = base
+        for i, t in cand:
+            newp = newp.with_cruise(i, t, 0.01 * base.tf)
+        run(newp, "cruise arcs where the velocity limit is active on " + ", ".join(arm.joint_names[i] for i, _t in cand))
+        if best.plan.tf >= before - 1e-12 and len(cand) > 1:
+            for i, t in cand:
+                run(base.with_cruise(i, t, 0.01 * base.tf), f"cruise arc on {arm.joint_names[i]}")
+        if best.plan.tf >= before - 1e-12:
+            break
     # structure rule: switching-function sign changes
     motion: PhaseMotion | None = None
     chk: PontryaginCheck | None = None
     for _ in range(int(max_structure_updates)):
-        if best is None or best.path_margin < 1e-6 * max(1.0, float(np.max(np.abs(qfa - q0a)))):
+        if best is None or best.plan.has_cruise or best.path_margin < 1e-6 * max(1.0, float(np.max(np.abs(qfa - q0a)))):
             break
         try:
             motion = simulate_plan(arm, best.plan, q0a)
@@ -353,8 +532,10 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         if motion is None:
             motion = simulate_plan(arm, plan, q0a)
         te, peak_v, _excess, sw_pos, msg = verify_plan(arm, plan, q0a, qfa, vmax, motion)
+        cruise_ratio = cruise_torque_ratio(arm, plan, motion)
     except OcpError as exc:
         te, peak_v, sw_pos, msg = None, float("nan"), [[math.nan] * len(s) for s in plan.switches], str(exc)
+        cruise_ratio = float("nan")
     if msg and te is not None:
         # the fixed-step rollouts were too coarse for this plan: re-solve its structure on 4x finer steps
         fine = StructureProblem(Shooter(shooter.eng, shooter.h / 4.0), q0a, qfa, prob.u_max, vmax, prob.q_lower,
@@ -369,14 +550,23 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             try:
                 m2 = simulate_plan(arm, plan2, q0a)
                 te2, pv2, _e2, sp2, msg2 = verify_plan(arm, plan2, q0a, qfa, vmax, m2)
+                cr2 = cruise_torque_ratio(arm, plan2, m2)
                 if not msg2:
                     plan, motion, te, peak_v, sw_pos, msg, chk = plan2, m2, te2, pv2, sp2, "", None
+                    cruise_ratio = cr2
             except OcpError:
                 pass
     if msg:
         status, message = MultiStatus.RESIMULATION_FAILED, msg
+    elif cruise_ratio > 1.0 + 1e-6:
+        status = MultiStatus.TORQUE_LIMIT_EXCEEDED
+        message = f"a cruise arc needs {cruise_ratio:.6f} x the torque bound (reported, not clipped)"
+    peak_tau = max(1.0, cruise_ratio) if np.isfinite(cruise_ratio) else float("nan")
     pmp = None
-    if pmp_check and te is not None:
+    if pmp_check and te is not None and plan.has_cruise:
+        pmp = {"passed": None, "message": "not checked: the plan has cruise arcs (velocity-limit boundary arcs; "
+                                          "the unconstrained minimum principle does not apply there)"}
+    elif pmp_check and te is not None:
         if chk is None:
             try:
                 chk = switching_functions(arm, plan, prob, motion, vmax if np.isfinite(vmax).any() else None)
@@ -388,6 +578,6 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 n_roll, solve_time)
     return MultiResult(status, status == MultiStatus.SOLVED, message, tf=float(plan.tf),
                        switch_times=[[float(t) for t in s] for s in plan.switches], switch_positions=sw_pos,
-                       patterns=plan.patterns(), terminal_error=te, peak_torque_ratio=1.0, peak_velocity_ratio=peak_v,
+                       patterns=plan.patterns(), terminal_error=te, peak_torque_ratio=peak_tau, peak_velocity_ratio=peak_v,
                        solve_time_s=solve_time, verify_time_s=verify_time, znw_status=znw_status, znw_tf=znw_tf,
                        n_rollouts=n_roll, structures=tried, pmp=pmp, **common)

@@ -22,11 +22,15 @@ class MultiStatus(StrEnum):
     * ``infeasible``: no structure tried met the terminal conditions within the limits.
     * ``resimulation_failed``: the best plan, re-simulated independently, misses the target or
       leaves a limit.
+    * ``torque_limit_exceeded``: the re-simulated motion is at rest at the target within the limits,
+      but a cruise arc needs more than the torque bound to hold its joint at ``v_max`` (reported,
+      never clipped; ``peak_torque_ratio`` > 1).
     """
 
     SOLVED = "solved"
     INFEASIBLE = "infeasible"
     RESIMULATION_FAILED = "resimulation_failed"
+    TORQUE_LIMIT_EXCEEDED = "torque_limit_exceeded"
 
 
 @dataclass
@@ -43,9 +47,11 @@ class MultiResult:
         tf: Motion time, s.
         switch_times: Per joint, its switching instants, s.
         switch_positions: Per joint, its positions at those instants, rad or m (re-simulated).
-        patterns: Per joint, the torque signs of its arcs (e.g. ``"+-+"``).
+        patterns: Per joint, its arcs: torque signs and ``c`` for a cruise arc at ±v_max (e.g.
+            ``"+-+"``, ``"+c-"``); a cruise arc's entry and exit are both in ``switch_times``.
         terminal_error: The independent re-simulation's end-state error.
-        peak_torque_ratio: max_i max_t |τ_i|/limit_i (1 for a bang-bang motion).
+        peak_torque_ratio: max_i max_t |τ_i|/limit_i of the re-simulation (1 for a bang-bang motion;
+            above 1 when a cruise arc needs more than the bound).
         peak_velocity_ratio: max_i max_t |q̇_i|/v_max,i of the re-simulation (0 without limits).
         solve_time_s: Wall time of the plan (seeds, NLPs, structure updates), s.
         verify_time_s: Wall time of the independent re-simulation, s.

@@ -31,15 +31,16 @@ __all__ = ["PhaseRollout", "Shooter", "DRIVER_SOURCE"]
 
 logger = logging.getLogger(__name__)
 
-#: C source of the phase driver: ``nmt_rollout(step, work, n, P, dur, tau, nsteps, x0, xs)``.
-DRIVER_SOURCE = r"""/* near-minimum-time planner: fixed-step rollout of constant-torque phases (all joints driven). */
+#: C source of the phase driver: ``nmt_rollout(step, work, n, P, dur, tau, wmask, nsteps, x0, xs, taus)``.
+DRIVER_SOURCE = r"""/* near-minimum-time planner: fixed-step rollout of constant-torque phases; joints with w = 0 are
+   locked (cruise arcs); taus receives the applied torque at every step's new state. */
 #include <stdlib.h>
 #include <string.h>
 typedef long long int casadi_int;
 typedef int (*step_fn)(const double**, double**, casadi_int*, double*, int);
 typedef int (*work_fn)(casadi_int*, casadi_int*, casadi_int*, casadi_int*);
-int nmt_rollout(void* stepv, void* workv, int n, int P, const double* dur, const double* tau, const int* nst,
-                const double* x0, double* xs) {
+int nmt_rollout(void* stepv, void* workv, int n, int P, const double* dur, const double* tau,
+                const double* wmask, const int* nst, const double* x0, double* xs, double* taus) {
   step_fn step = (step_fn)stepv;
   work_fn work = (work_fn)workv;
   casadi_int sz_arg, sz_res, sz_iw, sz_w;
@@ -51,22 +52,21 @@ int nmt_rollout(void* stepv, void* workv, int n, int P, const double* dur, const
   int nx = 2 * n, p, k, i, rc = 0;
   double* p_buf = (double*)calloc(nx, sizeof(double));
   double* dx = (double*)calloc(nx, sizeof(double));
-  double* tn = (double*)calloc(n, sizeof(double));
   double h;
   memcpy(xs, x0, nx * sizeof(double));
   double* x = xs;
-  for (i = 0; i < n; ++i) p_buf[n + i] = 1.0;
+  double* tn = taus;
   for (p = 0; p < P && !rc; ++p) {
-    for (i = 0; i < n; ++i) p_buf[i] = tau[p * n + i];
+    for (i = 0; i < n; ++i) { p_buf[i] = tau[p * n + i]; p_buf[n + i] = wmask[p * n + i]; }
     h = nst[p] > 0 ? dur[p] / nst[p] : 0.0;
     for (k = 0; k < nst[p]; ++k) {
       arg[0] = x; arg[1] = &h; arg[2] = p_buf;
       res[0] = x + nx; res[1] = dx; res[2] = tn;
       if (step(arg, res, iw, w, 0)) { rc = 1; break; }
-      x += nx;
+      x += nx; tn += n;
     }
   }
-  free(arg); free(res); free(iw); free(w); free(p_buf); free(dx); free(tn);
+  free(arg); free(res); free(iw); free(w); free(p_buf); free(dx);
   return rc;
 }
 """
@@ -107,7 +107,7 @@ def _driver() -> ctypes.CDLL | None:
         cdll = ctypes.CDLL(str(lib))
         fn = cdll.nmt_rollout
         vp = ctypes.c_void_p
-        fn.argtypes = [vp, vp, ctypes.c_int, ctypes.c_int, vp, vp, vp, vp, vp]
+        fn.argtypes = [vp, vp, ctypes.c_int, ctypes.c_int, vp, vp, vp, vp, vp, vp, vp]
         fn.restype = ctypes.c_int
         _DRIVER = cdll
         return cdll
@@ -119,10 +119,14 @@ class PhaseRollout:
 
     Attributes:
         bounds: Phase boundaries, s, shape (P+1,).
-        tau: Torque per phase, shape (P, n).
+        tau: Torque per phase, shape (P, n) (the bang-bang value; see ``w``).
         t: Step instants, s, shape (K+1,).
         x: States at the step instants, shape (K+1, 2n).
         ok: False when a step failed (non-finite state).
+        w: Drive mask per phase, shape (P, n): 0 where the joint is locked (cruise arc).
+        tau_steps: Torque applied at the step instants ``t[1:]``, shape (K, n) (for a locked joint
+            the torque that keeps q̈_i = 0, from the engine's RNEA).
+        first_step: Index into ``t``/``x`` of every phase boundary, shape (P+1,).
     """
 
     bounds: np.ndarray
@@ -130,6 +134,9 @@ class PhaseRollout:
     t: np.ndarray
     x: np.ndarray
     ok: bool
+    w: np.ndarray | None = None
+    tau_steps: np.ndarray | None = None
+    first_step: np.ndarray | None = None
 
     @property
     def end_state(self) -> np.ndarray:
@@ -170,19 +177,22 @@ class Shooter:
         d = np.maximum(np.asarray(durations, float), 0.0)
         return np.where(d > 0, np.maximum(1, np.ceil(d / self.h - 1e-9)), 0).astype(np.int32)
 
-    def rollout(self, x0: np.ndarray, bounds: np.ndarray, tau: np.ndarray) -> PhaseRollout:
-        """Integrate from ``x0`` through the phases ``[bounds[p], bounds[p+1]]`` with torques ``tau[p]``."""
+    def rollout(self, x0: np.ndarray, bounds: np.ndarray, tau: np.ndarray, w: np.ndarray | None = None) -> PhaseRollout:
+        """Integrate from ``x0`` through the phases ``[bounds[p], bounds[p+1]]`` with torques ``tau[p]``
+        (joints with ``w[p, i] = 0`` locked: q̈_i = 0)."""
         n = self.n
         bounds = np.asarray(bounds, float)
         dur = np.ascontiguousarray(np.maximum(np.diff(bounds), 0.0))
         nst = np.ascontiguousarray(self.steps(dur))
         tau = np.ascontiguousarray(np.asarray(tau, float).reshape(len(dur), n))
+        w = np.ones_like(tau) if w is None else np.ascontiguousarray(np.asarray(w, float).reshape(len(dur), n))
         K = int(nst.sum())
         xs = np.zeros((K + 1, 2 * n))
+        taus = np.zeros((max(K, 1), n))
         x0 = np.ascontiguousarray(np.asarray(x0, float))
         if self._c is not None:
             rc = self._c(self._step_addr, self._work_addr, n, len(dur), dur.ctypes.data, tau.ctypes.data,
-                         nst.ctypes.data, x0.ctypes.data, xs.ctypes.data)
+                         w.ctypes.data, nst.ctypes.data, x0.ctypes.data, xs.ctypes.data, taus.ctypes.data)
             ok = rc == 0
         else:
             xs[0] = x0
@@ -192,11 +202,13 @@ class Shooter:
                 if nst[p] == 0:
                     continue
                 h = dur[p] / nst[p]
-                par = np.concatenate([tau[p], np.ones(n)])
+                par = np.concatenate([tau[p], w[p]])
                 for _ in range(nst[p]):
-                    xs[k + 1] = self.eng.step(xs[k], h, par)[0].reshape(-1)
+                    res = self.eng.step(xs[k], h, par)
+                    xs[k + 1] = np.asarray(res[0]).reshape(-1)
+                    taus[k] = np.asarray(res[2]).reshape(-1)
                     k += 1
         t = np.concatenate([[bounds[0]]] + [bounds[p] + (np.arange(1, nst[p] + 1) * dur[p] / nst[p])
                                              for p in range(len(dur)) if nst[p] > 0])
         ok = ok and bool(np.all(np.isfinite(xs[-1])))
-        return PhaseRollout(bounds, tau, t, xs, ok)
+        return PhaseRollout(bounds, tau, t, xs, ok, w, taus[:K], np.concatenate([[0], np.cumsum(nst)]).astype(int))
