@@ -137,9 +137,10 @@ class _Evaluator:
     def values(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         key = z.tobytes()
         if key != self._key:
-            r = self.prob.rollout(self.plan.with_vector(z))
-            self.n_rollouts += 1
-            if not r.ok:
+            finite = bool(np.all(np.isfinite(z)))
+            r = self.prob.rollout(self.plan.with_vector(z)) if finite else None
+            self.n_rollouts += int(finite)
+            if r is None or not r.ok:
                 g = np.full(2 * len(self.prob.q0) + len(self.plan.cruise_arcs()), 1e3)
                 p = np.full(self._path_size(), -1e3)
             else:
@@ -214,7 +215,10 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
         if np.max(np.abs(g)) <= 0.1 * tol:
             break
         Jg, _ = ev.jac(z)
+        if not np.all(np.isfinite(Jg)):
+            break
         step = np.linalg.lstsq(Jg, -g, rcond=None)[0]
+        step *= min(1.0, 0.25 * z[-1] / max(float(np.max(np.abs(step))), 1e-300))  # at most t_f/4
         zn = _project(z + step, plan)
         gn, _ = ev.values(zn)
         if np.max(np.abs(gn)) >= np.max(np.abs(g)):
@@ -250,6 +254,8 @@ def _feasibility(ev: _Evaluator, z: np.ndarray, plan: BangBangPlan, tol: float, 
         if np.max(np.abs(g)) <= 0.1 * tol:
             break
         J = ev.jac(z)[0][:, :-1]
+        if not np.all(np.isfinite(J)):
+            break
         step = np.concatenate([J.T @ np.linalg.solve(J @ J.T + mu * np.eye(J.shape[0]), -g), [0.0]])
         zn = _project(z + step, plan)
         gn, _ = ev.values(zn)

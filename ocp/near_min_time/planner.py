@@ -88,37 +88,48 @@ def _decoupled_times(arm: Arm, q0: np.ndarray, qf: np.ndarray, v_max: np.ndarray
     return t
 
 
-def _with_cruise_seed(plan: BangBangPlan, alpha: np.ndarray, v_max: np.ndarray) -> BangBangPlan:
-    """``plan`` with every switch at which the joint's double integrator (``±α_i``) would exceed
-    ``v_max,i`` widened into a cruise arc: entry where |v| reaches v_max, exit as much later as the
-    lost distance needs at v_max (the joint's later instants shifted; t_f grown to the latest)."""
-    out = plan.copy()
-    tf = plan.tf
-    for i in range(plan.n):
-        if not np.isfinite(v_max[i]):
-            continue
-        sign = plan.first_sign[i]
-        v, t_prev, shift = 0.0, 0.0, 0.0
-        evs = []
-        for kind, a, _b in plan.event_list(i):
-            v += sign * alpha[i] * (a - t_prev)
-            t_prev = a
-            if kind == "s" and abs(v) > v_max[i]:
-                e = (abs(v) - v_max[i]) / alpha[i]
-                lost = alpha[i] * e * e / v_max[i]
-                lo = evs[-1][2] if evs else 0.0
-                evs.append(("c", max(a - e + shift, lo), a + e + lost + shift))
-                shift += lost  # after the exit the motion is the original one, later by `lost`
-            else:
-                evs.append((kind, a + shift, _b + shift))
-            sign = -sign
-        if shift > 0:
-            out = out._with_joint(i, float(plan.first_sign[i]), evs)
-            tf = max(tf, plan.tf + shift)
-    out.tf = float(tf)
-    for i in range(out.n):
-        out.switches[i] = np.minimum(out.switches[i], out.tf)
-    return out
+def _leg_time(d: float, alpha: float, vmax: float) -> float:
+    """Rest-to-rest time of a double integrator (``±alpha``, ``|v| ≤ vmax``) over the distance ``d``, s."""
+    d = max(d, 0.0)
+    if not np.isfinite(vmax) or alpha * d <= vmax * vmax:
+        return 2.0 * math.sqrt(d / alpha)
+    return d / vmax + vmax / alpha
+
+
+def _leg_events(t0: float, d: float, alpha: float, vmax: float) -> list[tuple[str, float, float]]:
+    """The event of one rest-to-rest leg started at ``t0``: its switch, or its cruise arc."""
+    T = _leg_time(d, alpha, vmax)
+    if not np.isfinite(vmax) or alpha * d <= vmax * vmax:
+        return [("s", t0 + 0.5 * T, t0 + 0.5 * T)]
+    return [("c", t0 + vmax / alpha, t0 + T - vmax / alpha)]
+
+
+def _cruise_joint_seed(sign_first: float, s: float, d: float, alpha: float, vmax: float,
+                       tf: float) -> tuple[float, list[tuple[str, float, float]]]:
+    """First sign and events of a velocity-limited double integrator reaching ``d`` (direction ``s``)
+    at ``tf`` as two rest-to-rest legs: away by ``x`` then forward by ``d + x`` (``sign_first = −s``),
+    or forward by ``d + x`` then back by ``x`` (``sign_first = s``), ``x`` by bisection so that the legs
+    take ``tf`` (``x = 0`` when even the direct move is slower). Consecutive legs share the torque
+    sign at their junction, so the events are the legs' switches or cruise arcs."""
+    def total(x: float) -> float:
+        return _leg_time(x, alpha, vmax) + _leg_time(d + x, alpha, vmax)
+
+    lo, hi = 0.0, max(d, 1e-3)
+    while total(hi) < tf and hi < 1e6:
+        hi *= 2.0
+    x = 0.0
+    if total(0.0) < tf:
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if total(mid) < tf else (lo, mid)
+        x = 0.5 * (lo + hi)
+    if x <= 1e-12 * max(d, 1.0):
+        return float(s), _leg_events(0.0, d, alpha, vmax)
+    if sign_first == -s:  # away, then forward
+        t1 = _leg_time(x, alpha, vmax)
+        return float(-s), _leg_events(0.0, x, alpha, vmax) + _leg_events(t1, d + x, alpha, vmax)
+    t1 = _leg_time(d + x, alpha, vmax)  # forward past the target, then back
+    return float(s), _leg_events(0.0, d + x, alpha, vmax) + _leg_events(t1, x, alpha, vmax)
 
 
 def _joint_seed(sign_first: float, s: float, t_own: float, frac: float, tf: float) -> np.ndarray:
@@ -172,10 +183,15 @@ def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_
         tag = "".join("a" if sig[i] == away[i] else "o" for i in range(n))
         plan = BangBangPlan(sig.astype(float), sws, tf0, [f"{note}, t_f x {tf_scale:g}, first arcs {tag}"])
         if v_max is not None and np.isfinite(v_max).any():
-            cp = _with_cruise_seed(plan, _accelerations(arm, q0), v_max)
-            if cp.has_cruise:
-                cp.notes = [plan.notes[0] + ", cruise arcs where the double integrator exceeds v_max"]
-                plan = cp
+            # joints whose double integrator would exceed v_max: two velocity-limited legs (cruise arcs)
+            alpha = _accelerations(arm, q0)
+            d = np.abs(qf - q0)
+            for i in range(n):
+                if s[i] != 0 and np.isfinite(v_max[i]) and alpha[i] * d[i] > v_max[i] ** 2:
+                    sg, evs = _cruise_joint_seed(sig[i], s[i], d[i], alpha[i], v_max[i], tf0)
+                    plan = plan._with_joint(i, sg, evs)
+            if plan.has_cruise:
+                plan.notes = [plan.notes[0] + ", cruise arcs where the double integrator reaches v_max"]
         plans.append(plan)
     return plans
 

@@ -183,6 +183,10 @@ class Shooter:
         n = self.n
         bounds = np.asarray(bounds, float)
         dur = np.ascontiguousarray(np.maximum(np.diff(bounds), 0.0))
+        if not (np.all(np.isfinite(dur)) and dur.sum() <= 1e4 * self.h):  # a runaway iterate: no rollout
+            P = len(dur)
+            return PhaseRollout(bounds, np.zeros((P, n)), bounds[:1], np.full((1, 2 * n), np.nan), False,
+                                np.ones((P, n)), np.zeros((0, n)), np.zeros(P + 1, int))
         nst = np.ascontiguousarray(self.steps(dur))
         tau = np.ascontiguousarray(np.asarray(tau, float).reshape(len(dur), n))
         w = np.ones_like(tau) if w is None else np.ascontiguousarray(np.asarray(w, float).reshape(len(dur), n))
