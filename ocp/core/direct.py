@@ -120,25 +120,82 @@ def solve_direct(
     if guess is None:
         guess = default_guess(problem, nodes)
     tf0, x0g, u0g = guess_on_mesh(problem, guess, nodes)
-    nlp = _direct_nlp(problem, nodes, substeps)
     defaults: dict[str, Any] = {"ipopt.tol": 1e-9, "ipopt.max_iter": 3000}
     if warm:
         defaults.update(WARM_START_OPTIONS)
     lbx, ubx = _direct_bounds(problem, nodes)
     w0 = np.concatenate([[tf0], x0g.ravel(order="F"), u0g.ravel(order="F")])
+    nw_base = w0.size
+    lifted = substeps == 1 and _use_lifted(ipopt_options)
+    if lifted:
+        from ..compiled_nlp import step_kernel
 
-    out = solve_nlp("znw_direct", nlp, solver_options(defaults, ipopt_options), w0,
-                    lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
+        kernel = step_kernel(problem)
+        nlp_l = _lifted_direct_nlp(problem, kernel, nodes)
+        h0 = np.full(nodes, tf0 / nodes)
+        a0 = _stage_guess(kernel, x0g[:, :-1], u0g, u0g, h0)
+        w0 = np.concatenate([w0, a0.ravel(order="F")])
+        lbx = np.concatenate([lbx, np.full(a0.size, -np.inf)])
+        ubx = np.concatenate([ubx, np.full(a0.size, np.inf)])
+        opts = solver_options(defaults, ipopt_options)
+        opts.update(nlp_l.options)
+        out = solve_nlp("znw_direct", nlp_l.nlp, opts, w0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
+    else:
+        nlp = _direct_nlp(problem, nodes, substeps)
+        out = solve_nlp("znw_direct", nlp, solver_options(defaults, ipopt_options), w0,
+                        lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
     elapsed = out.solve_time_s
-    wopt = out.x
+    wopt = out.x[:nw_base]
     if out.lam_g is None:  # the solver raised: no solution
         wopt[0] = np.nan
-    lam = out.lam_g if out.lam_g is not None else np.zeros(2 * n * nodes)
+    if out.lam_g is not None and lifted:
+        lam = out.lam_g.reshape(6 * n, nodes, order="F")[4 * n :].ravel(order="F")
+    else:
+        lam = out.lam_g if out.lam_g is not None else np.zeros(2 * n * nodes)
     logger.info(
         "solve_direct: N=%d status=%s tf=%.10g iter=%d time=%.3fs",
         nodes, out.status, wopt[0], out.iterations, elapsed,
     )
     return _unpack(wopt, lam, n, nodes, out.found, out.status, out.iterations, elapsed, substeps)
+
+
+def _use_lifted(ipopt_options: dict[str, Any] | None) -> bool:
+    """The compiled lifted NLP (:mod:`ocp.compiled_nlp`) unless disabled (``OCP_NO_COMPILED_NLP``,
+    or ``{"lifted": False}`` in the options, which is removed)."""
+    from ..compiled_nlp import compiled_enabled
+
+    if ipopt_options is not None and "lifted" in ipopt_options:
+        return bool(ipopt_options.pop("lifted"))
+    return compiled_enabled()
+
+
+def _stage_guess(kernel: Any, X: FloatArray, UA: FloatArray, UB: FloatArray, H: FloatArray) -> FloatArray:
+    from ..compiled_nlp import stage_guess
+
+    a = stage_guess(kernel, X, UA, UB, H)
+    return np.where(np.isfinite(a), a, 0.0)
+
+
+def _lifted_direct_nlp(problem: TimeOptimalProblem, kernel: Any, nodes: int) -> Any:
+    """The direct NLP with lifted RK4 steps: ``w = [t_f, vec(X), vec(U), vec(A)]``."""
+    from ..compiled_nlp import StepMap, lifted_nlp
+
+    n, N = problem.n, nodes
+    nx = 2 * n
+    ox, ou = 1, 1 + nx * (N + 1)
+    oa = ou + n * N
+    nw = oa + 4 * n * N
+    k = np.arange(N)
+    sm = StepMap(kernel, N, nw)
+    sm.var(kernel.ix, k, ox + nx * k[:, None] + np.arange(nx)[None, :])
+    sm.var(kernel.iua, k, ou + n * k[:, None] + np.arange(n)[None, :])
+    sm.var(kernel.iub, k, ou + n * k[:, None] + np.arange(n)[None, :])
+    sm.var(kernel.ih, k, np.zeros((N, 1), dtype=np.int64), 1.0 / N)
+    sm.var(kernel.ia, k, oa + 4 * n * k[:, None] + np.arange(4 * n)[None, :])
+    sm.var(kernel.ixn, k, ox + nx * (k[:, None] + 1) + np.arange(nx)[None, :])
+    c = np.zeros(nw)
+    c[0] = 1.0
+    return lifted_nlp(kernel, sm.matrix(), sm.b, c)
 
 
 def _direct_nlp(problem: TimeOptimalProblem, nodes: int, substeps: int) -> dict[str, ca.MX]:

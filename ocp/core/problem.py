@@ -74,6 +74,10 @@ class TimeOptimalProblem:
             ``(n,)`` or scalar, ``> 0`` (``inf`` allowed) [rad/s or m/s].
         tf_bounds: ``(t_min, t_max)`` bounds on the final time [s],
             ``0 < t_min < t_max``.
+        inverse_dynamics: Optional CasADi inverse dynamics ``tau = g(q, v, a)`` of the same
+            system (e.g. RNEA).  When given, the compiled NLPs (:mod:`ocp.compiled_nlp`) write
+            each RK4 stage as the implicit residual ``g(q_s, v_s, a_s) - tau_s = 0`` (same
+            discretization, far cheaper second derivatives than ``a_s - f(q_s, v_s, tau_s)``).
     """
 
     dynamics: ca.Function
@@ -84,6 +88,7 @@ class TimeOptimalProblem:
     q_upper: FloatArray | None = None
     v_max: FloatArray | None = None
     tf_bounds: tuple[float, float] = (1e-3, 1e3)
+    inverse_dynamics: ca.Function | None = None
 
     def __post_init__(self) -> None:
         dyn = self.dynamics

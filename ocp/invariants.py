@@ -1,0 +1,96 @@
+"""Invariants that catch a wrong EMTC "optimum" (a local optimum returned as the minimum).
+
+Both compare the EMTC t_f with the duration of another motion that is *feasible for the same
+problem* (same torque bounds; same velocity and position limits when the EMTC imposes them):
+
+* ``znw``: the verified ZNW motion (its trajectory must satisfy the EMTC problem's velocity and
+  position limits, else the check does not apply): ``t_f(EMTC) <= t_f(ZNW)``.
+* ``toppra``: the TOPP-RA time-optimal parametrization of the straight joint-space path
+  (:mod:`ocp.toppra_bound`, optional ``toppra``): ``t_f(EMTC) <= T_straight``. TOPP-RA works on a
+  grid (collocation, constant acceleration between nodes: torque peaks ~0.3 % over the bound on
+  400 nodes), so the comparison allows ``TOPPRA_RTOL``.
+
+A failed invariant means the EMTC answer is not the minimum; :func:`ocp.emtc.solve_emtc` then
+adds starts (seeded with the faster motion) and, if the failure remains, returns the status
+``local_optimum``.
+
+Units: s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["InvariantCheck", "ZNW_RTOL", "TOPPRA_RTOL", "check_znw", "check_toppra"]
+
+#: Relative slack of the ZNW comparison (both are verified to 1e-6 rad at rest; 1e-7 relative).
+ZNW_RTOL = 1e-7
+#: Relative slack of the TOPP-RA comparison (its grid discretization).
+TOPPRA_RTOL = 5e-3
+
+
+@dataclass
+class InvariantCheck:
+    """One invariant: ``passed`` True/False, or None when it does not apply (``message`` says why)."""
+
+    name: str
+    passed: bool | None
+    emtc_tf: float
+    bound_tf: float
+    rtol: float
+    message: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        def f(x: float) -> float | None:
+            return float(x) if math.isfinite(x) else None
+        return {"name": self.name, "passed": self.passed, "emtc_tf": f(self.emtc_tf), "bound_tf": f(self.bound_tf),
+                "rtol": self.rtol, "message": self.message}
+
+
+def _compare(name: str, tf: float, bound: float, rtol: float, what: str) -> InvariantCheck:
+    ok = tf <= bound * (1.0 + rtol)
+    msg = (f"t_f = {tf:.9g} s <= {what} {bound:.9g} s" if ok
+           else f"t_f = {tf:.9g} s exceeds {what} {bound:.9g} s: not the minimum (a local optimum)")
+    return InvariantCheck(name, ok, tf, bound, rtol, msg)
+
+
+def check_znw(tf: float, znw: Any, v_max: np.ndarray | None, q_lower: np.ndarray | None = None,
+              q_upper: np.ndarray | None = None, rtol: float = ZNW_RTOL) -> InvariantCheck:
+    """EMTC ``tf`` vs a ZNW result (``found``, ``tf``, ``trajectory`` with ``q``/``v``)."""
+    nan = float("nan")
+    if znw is None or not getattr(znw, "found", False) or not math.isfinite(getattr(znw, "tf", nan)):
+        return InvariantCheck("znw", None, tf, nan, rtol, "no verified ZNW motion")
+    traj = getattr(znw, "trajectory", None)
+    if traj is not None:
+        v = np.asarray(traj.v, float)
+        q = np.asarray(traj.q, float)
+        if v_max is not None and np.any(np.abs(v) > np.asarray(v_max, float) * (1 + 1e-9) + 1e-12):
+            return InvariantCheck("znw", None, tf, float(znw.tf), rtol,
+                                  "the ZNW motion exceeds the EMTC velocity limits: a different problem")
+        if q_lower is not None and np.any(q < np.asarray(q_lower, float) - 1e-9):
+            return InvariantCheck("znw", None, tf, float(znw.tf), rtol, "the ZNW motion leaves the joint limits")
+        if q_upper is not None and np.any(q > np.asarray(q_upper, float) + 1e-9):
+            return InvariantCheck("znw", None, tf, float(znw.tf), rtol, "the ZNW motion leaves the joint limits")
+    elif v_max is not None:
+        return InvariantCheck("znw", None, tf, float(znw.tf), rtol, "no ZNW trajectory to check its velocities")
+    return _compare("znw", tf, float(znw.tf), rtol, "the verified ZNW time")
+
+
+def check_toppra(tf: float, model: Any, q0: np.ndarray, qf: np.ndarray, u_max: np.ndarray,
+                 v_max: np.ndarray | None, rtol: float = TOPPRA_RTOL,
+                 bound: float | None = None) -> InvariantCheck:
+    """EMTC ``tf`` vs the TOPP-RA straight-path time (computed unless ``bound`` is given)."""
+    nan = float("nan")
+    if bound is None:
+        from .toppra_bound import straight_path_time, toppra_available
+
+        if not toppra_available():
+            return InvariantCheck("toppra", None, tf, nan, rtol, "toppra is not installed (extra 'peers')")
+        bound = straight_path_time(model, q0, qf, u_max, v_max)
+    if bound is None or not math.isfinite(bound):
+        return InvariantCheck("toppra", None, tf, nan, rtol, "TOPP-RA found no straight-path motion")
+    return _compare("toppra", tf, float(bound), rtol, "the TOPP-RA straight-path time")
