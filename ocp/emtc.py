@@ -34,6 +34,7 @@ from znw_pin.result import StrEnum, TerminalError, joint_record, result_envelope
 
 from znw_pin.casadi_dynamics import forward_dynamics
 from .exceptions import OcpError
+from .invariants import InvariantCheck, check_toppra, check_znw
 from .phase_simulation import INTEGRATOR, PhaseMotion, simulate_phases
 from .pontryagin import PontryaginCheck, check_pontryagin
 from .transcription import Guess, RefinedSolution, TimeOptimalProblem, default_guess, solve
@@ -58,9 +59,14 @@ class EmtcStatus(StrEnum):
       handle the structure, e.g. velocity-constrained arcs); not verified, ``found`` is False.
     * ``not_converged``: no direct solve converged.
     * ``resimulation_failed``: the refined control, re-simulated independently, misses the target.
+    * ``local_optimum``: a verified extremal (``found`` is True: refined and re-simulated), but an
+      invariant of :mod:`ocp.invariants` failed even after extra starts -- a feasible motion of the
+      same problem (ZNW or the TOPP-RA straight path) is faster, so this is *not* the minimum;
+      :attr:`EmtcResult.message` says which.
     """
 
     SOLVED = "solved"
+    LOCAL_OPTIMUM = "local_optimum"
     DIRECT_ONLY = "direct_only"
     NOT_CONVERGED = "not_converged"
     RESIMULATION_FAILED = "resimulation_failed"
@@ -133,6 +139,7 @@ class EmtcResult:
     refined: RefinedSolution | None = field(default=None, repr=False)
     pmp: PontryaginCheck | None = field(default=None, repr=False)
     method: str = "emtc"
+    invariants: list[InvariantCheck] = field(default_factory=list)
 
     def switch_positions(self) -> list[list[float]] | None:
         """Per joint, its positions at its switching instants, rad or m (None when not refined)."""
@@ -168,6 +175,7 @@ class EmtcResult:
                 "peak_velocity_ratio": self.peak_velocity_ratio,
                 "velocity_limits": self.velocity_limits,
                 "znw_tf": self.znw_tf,
+                "invariants": [c.to_dict() for c in self.invariants],
             }},
         )
 
@@ -258,6 +266,7 @@ def solve_emtc(
     refine_options: dict[str, Any] | None = None,
     velocity_limits: bool = True,
     znw_result: ZnwResult | None = None,
+    check_invariants: bool = True,
 ) -> EmtcResult:
     """Exact minimum-time rest-to-rest motion ``q0 -> qf`` of ``arm`` under ``|tau_i| <= effort_limit_i``.
 
@@ -281,6 +290,11 @@ def solve_emtc(
             from instead of solving ZNW again.
         velocity_limits: Impose the velocity limits (default; see :func:`build_problem`). Either way
             :attr:`EmtcResult.peak_velocity_ratio` reports max |q̇|/limit.
+        check_invariants: Check a verified result against the invariants of :mod:`ocp.invariants`
+            (EMTC t_f <= the verified ZNW t_f when the ZNW motion is feasible for this problem;
+            <= the TOPP-RA straight-path time when ``toppra`` is installed); on a failure add
+            starts (seeded with the straight-path motion), and if it remains return
+            ``local_optimum``. :attr:`EmtcResult.invariants` lists the checks.
 
     Returns:
         An :class:`EmtcResult`.
@@ -300,9 +314,11 @@ def solve_emtc(
     problem = build_problem(arm, q0a, qfa, velocity_limits=velocity_limits)
     guesses: list[Guess | None] = []
     znw_tf = float("nan")
+    zr_used: Any = znw_result
     if znw_warm_start:
         try:
             zr = znw_result if znw_result is not None else solve_znw(arm, q0a, qfa, trajectory=True)
+            zr_used = zr
             znw_tf = float(zr.tf) if zr.found else float("nan")
             if zr.found and zr.trajectory is not None:
                 g = _znw_guess(zr.trajectory, zr.tf)
@@ -318,6 +334,88 @@ def solve_emtc(
 
     res = solve(problem, int(nodes), guesses, refine=refine, ipopt_options=ipopt_options,
                 refine_options=refine_options)
+    result = _finish(arm, problem, res, guesses, int(nodes), common, q0a, qfa, znw_tf, t_start)
+    if not check_invariants or result.status != EmtcStatus.SOLVED:
+        return result
+    toppra_traj = _toppra_motion(arm, problem, q0a, qfa)
+    invs = _invariants(arm, problem, result, zr_used, q0a, qfa, toppra_traj)
+    if any(c.passed is False for c in invs):
+        logger.warning("emtc: invariant failed (%s); adding starts",
+                       "; ".join(c.message for c in invs if c.passed is False))
+        extra: list[Guess | None] = []
+        for c in invs:
+            if c.passed is False and c.name == "toppra" and toppra_traj is not None:
+                extra.append(_trajectory_guess(toppra_traj, int(nodes)))
+            if c.passed is False and c.name == "znw" and getattr(zr_used, "trajectory", None) is not None:
+                g = _znw_guess(zr_used.trajectory, zr_used.tf)
+                if g is not None:
+                    extra.append(g)
+        rng2 = np.random.default_rng(seed + 7919)
+        while len(extra) < max(2, int(starts)):
+            extra.append(_perturbed_guess(problem, int(nodes), rng2))
+        res2 = solve(problem, int(nodes), extra, refine=refine, ipopt_options=ipopt_options,
+                     refine_options=refine_options)
+        r2 = _finish(arm, problem, res2, extra, int(nodes), common, q0a, qfa, znw_tf, t_start)
+        optima_all = sorted({(o.tf, o.patterns): o for o in result.local_optima + r2.local_optima}.values(),
+                            key=lambda o: o.tf)
+        if r2.status == EmtcStatus.SOLVED and r2.tf < result.tf:
+            result = r2
+        result.local_optima = optima_all
+        invs = _invariants(arm, problem, result, zr_used, q0a, qfa, toppra_traj)
+        failed = [c for c in invs if c.passed is False]
+        if failed:
+            result.status = EmtcStatus.LOCAL_OPTIMUM
+            result.message = ("local optimum, not the minimum: " + "; ".join(c.message for c in failed)
+                              + (f" ({result.message})" if result.message else ""))
+    result.invariants = invs
+    result.solve_time_s = time.perf_counter() - t_start
+    return result
+
+
+def _toppra_motion(arm: Arm, problem: TimeOptimalProblem, q0: np.ndarray, qf: np.ndarray) -> Any:
+    from .toppra_bound import straight_path_motion, toppra_available
+
+    if not toppra_available():
+        return None
+    try:
+        return straight_path_motion(arm.model, q0, qf, problem.u_max, problem.v_max)
+    except Exception as exc:  # noqa: BLE001 - the bound is optional
+        logger.info("emtc: TOPP-RA failed: %s", exc)
+        return None
+
+
+def _trajectory_guess(traj: Any, nodes: int) -> Guess:
+    """A toppra trajectory sampled as a :class:`Guess` (torques by inverse dynamics)."""
+    t = np.linspace(0.0, float(traj.duration), nodes + 1)
+    return Guess(tf=float(traj.duration), t=t, q=np.asarray(traj(t)), v=np.asarray(traj(t, 1)))
+
+
+def _invariants(arm: Arm, problem: TimeOptimalProblem, result: EmtcResult, znw: Any, q0: np.ndarray,
+                qf: np.ndarray, toppra_traj: Any) -> list[InvariantCheck]:
+    """Both invariants of :mod:`ocp.invariants` on a verified result."""
+    lo, hi = problem.q_bounds
+    checks = [check_znw(result.tf, znw, problem.v_max, lo, hi)]
+    if toppra_traj is None:
+        from .toppra_bound import toppra_available
+
+        msg = "TOPP-RA found no straight-path motion" if toppra_available() else \
+            "toppra is not installed (extra 'peers')"
+        checks.append(InvariantCheck("toppra", None, result.tf, float("nan"), 0.0, msg))
+    else:
+        checks.append(check_toppra(result.tf, arm.model, q0, qf, problem.u_max, problem.v_max,
+                                   bound=float(traj_duration(toppra_traj))))
+    return checks
+
+
+def traj_duration(traj: Any) -> float:
+    """Duration of a toppra trajectory, s."""
+    return float(traj.duration)
+
+
+def _finish(arm: Arm, problem: TimeOptimalProblem, res: Any, guesses: list[Any], nodes: int,
+            common: dict[str, Any], q0a: np.ndarray, qfa: np.ndarray, znw_tf: float,
+            t_start: float) -> EmtcResult:
+    """The :class:`EmtcResult` of one multi-start ``res``: re-simulation and Pontryagin check."""
     optima = [LocalOptimum(float(o.tf), tuple(o.patterns)) for o in res.local_optima]
     te: TerminalError | None = None
     pmp: PontryaginCheck | None = None
