@@ -1,0 +1,111 @@
+"""Invariants that catch a wrong EMTC optimum (ocp.invariants): EMTC t_f <= verified ZNW t_f and
+<= the TOPP-RA straight-path time, and the local_optimum status when an invariant fails."""
+
+from __future__ import annotations
+
+import types
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from znw_pin import load_arm, solve_znw
+from ocp import emtc as emtc_mod
+from ocp.emtc import EmtcStatus, solve_emtc
+from ocp.invariants import InvariantCheck, check_toppra, check_znw
+from ocp.toppra_bound import toppra_available
+
+needs_toppra = pytest.mark.skipif(not toppra_available(), reason="toppra not installed (extra 'peers')")
+
+
+def _assert_invariants(r, require_toppra: bool) -> None:
+    assert r.status == EmtcStatus.SOLVED, (r.status, r.message)
+    by_name = {c.name: c for c in r.invariants}
+    assert set(by_name) == {"znw", "toppra"}
+    for c in r.invariants:
+        assert c.passed is not False, c.message
+    if require_toppra:
+        assert by_name["toppra"].passed is True, by_name["toppra"].message
+        assert r.tf <= by_name["toppra"].bound_tf * (1 + by_name["toppra"].rtol)
+
+
+@settings(max_examples=3, deadline=None, derandomize=True)
+@given(q0=st.floats(-1.2, 1.2).filter(lambda x: abs(x) > 0.2))
+def test_one_link_invariants_random_moves(q0: float) -> None:
+    arm = load_arm("one_link_horizontal")
+    r = solve_emtc(arm, [q0], starts=1)
+    _assert_invariants(r, toppra_available())
+    # a single joint: the straight path is the only path, so the two times agree (TOPP-RA grid)
+    if toppra_available():
+        t = {c.name: c for c in r.invariants}["toppra"]
+        assert abs(t.bound_tf - r.tf) <= 5e-3 * r.tf
+
+
+@settings(max_examples=2, deadline=None, derandomize=True)
+@given(q1=st.floats(0.3, 1.0), q2=st.floats(-0.5, 0.5))
+def test_two_link_invariants_random_moves(q1: float, q2: float) -> None:
+    arm = load_arm("two_link_ibm7535")
+    r = solve_emtc(arm, [q1, q2], starts=2)
+    _assert_invariants(r, toppra_available())
+    z = {c.name: c for c in r.invariants}["znw"]
+    if z.passed is not None:
+        assert r.tf <= z.bound_tf * (1 + z.rtol)
+
+
+def test_check_znw_applicability() -> None:
+    traj = types.SimpleNamespace(q=np.zeros((3, 1)), v=np.array([[0.0], [2.0], [0.0]]))
+    z = types.SimpleNamespace(found=True, tf=1.0, trajectory=traj)
+    assert check_znw(0.9, z, None).passed is True
+    assert check_znw(1.1, z, None).passed is False
+    assert check_znw(1.1, z, np.array([1.0])).passed is None  # ZNW breaks the EMTC velocity limit
+    assert check_znw(0.9, types.SimpleNamespace(found=False, tf=1.0), None).passed is None
+
+
+def test_check_toppra_given_bound() -> None:
+    assert check_toppra(1.0, None, None, None, None, None, bound=1.002).passed is True
+    c = check_toppra(1.1, None, None, None, None, None, bound=1.0)
+    assert c.passed is False and "local optimum" in c.message
+
+
+def test_failed_invariant_adds_starts_then_reports_local_optimum(monkeypatch) -> None:
+    arm = load_arm("one_link_horizontal")
+    calls = {"solve": 0}
+    real_solve = emtc_mod.solve
+
+    def counting_solve(*a, **k):
+        calls["solve"] += 1
+        return real_solve(*a, **k)
+
+    def failing(arm, problem, result, znw, q0, qf, traj):
+        return [InvariantCheck("znw", False, result.tf, 0.5 * result.tf, 0.0,
+                               f"t_f = {result.tf} s exceeds the verified ZNW time: not the minimum"),
+                InvariantCheck("toppra", None, result.tf, float("nan"), 0.0, "skipped")]
+
+    monkeypatch.setattr(emtc_mod, "solve", counting_solve)
+    monkeypatch.setattr(emtc_mod, "_invariants", failing)
+    r = solve_emtc(arm, [1.0], starts=1)
+    assert calls["solve"] == 2  # the extra starts
+    assert r.status == EmtcStatus.LOCAL_OPTIMUM
+    assert r.found  # still a verified (re-simulated) extremal
+    assert "not the minimum" in r.message
+    d = r.to_dict()
+    assert d["status"] == "local_optimum"
+    assert [c["passed"] for c in d["emtc"]["invariants"]] == [False, None]
+
+
+@needs_toppra
+def test_toppra_bound_is_feasible_two_link() -> None:
+    import pinocchio as pin
+
+    from ocp.toppra_bound import straight_path_motion
+
+    arm = load_arm("two_link_ibm7535")
+    tr = straight_path_motion(arm.model, [0.975, 0.0], [0.0, 0.0], arm.effort_limit)
+    ts = np.linspace(0.0, tr.duration, 801)
+    q, v, a = tr(ts), tr(ts, 1), tr(ts, 2)
+    d = arm.model.createData()
+    tau = np.array([pin.rnea(arm.model, d, q[i], v[i], a[i]) for i in range(ts.size)])
+    assert np.max(np.abs(tau) / arm.effort_limit) <= 1.01  # grid discretization only
+    assert np.allclose(q[-1], 0.0, atol=1e-9) and np.allclose(v[-1], 0.0, atol=1e-9)
+    z = solve_znw(arm, [0.975, 0.0])
+    assert z.found
