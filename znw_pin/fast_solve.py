@@ -29,7 +29,7 @@ from .exceptions import ConfigurationError
 from .fast_rollout import FastMode
 from .result import TerminalError, ZnwResult
 from .rollout import HOLD_TOL
-from .switch_search import ALPHA_MIN, SearchProblem, search_switches, start_modes
+from .switch_search import ALPHA_MIN, SCAN_MAX_DIM, SearchProblem, search_switches, start_modes
 from .solver import _validate, arm_velocity_limit, estimate_motion_time, sample_trajectory, simulate_policy
 
 __all__ = ["solve_fast"]
@@ -54,8 +54,9 @@ def _velocity_limits(arm: Arm, velocity_limits) -> np.ndarray:
 def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, margin: float = 1e-10,
                resimulate: bool = True, trajectory: bool = True, samples: int = 400, max_iterations: int = 60,
                velocity_limits=True, v0: Sequence[float] | None = None, warm: ZnwResult | None = None,
-               steps: int = 60) -> ZnwResult:
-    """See :func:`znw_pin.solve_znw` (method "root", engine "fast")."""
+               steps: int = 60, scan: bool = True) -> ZnwResult:
+    """See :func:`znw_pin.solve_znw` (method "root", engine "fast"). ``scan``: run the global stage of
+    the switch search (:mod:`znw_pin.switch_scan`; uniqueness) even when the local search converged."""
     t_start = time.perf_counter()
     n = arm.n
     if v0 is None:
@@ -125,7 +126,18 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
             if np.all(fp[free]):
                 Jq = np.asarray(J, float)[np.ix_(keep, keep)]
                 jac0 = Jq * dq[free][None, :]
-    sr = search_switches(prob, alpha0, jac0, max_iterations=max_iterations)
+    sr = search_switches(prob, alpha0, jac0, max_iterations=max_iterations, scan=scan and warm is None,
+                         names=arm.joint_names)
+    graded = []
+    if sr.converged and len(sr.roots) > 1:
+        # several switching-position sets bring every joint to rest: the fastest admissible one
+        for rt in sr.roots:
+            st_, _m, _v = _classify_root(arm, rt.rollout, vmax)
+            graded.append((st_ != "solved", float(rt.rollout.tf), rt, st_))
+        graded.sort(key=lambda x: (x[0], x[1]))
+        best = graded[0][2]
+        if best is not sr.roots[0]:
+            sr.alpha, sr.rollout, sr.residual_norm, sr.jacobian = best.alpha, best.rollout, best.residual_norm, None
     r = sr.rollout
     qsw = prob.qsw(sr.alpha) if free.any() else fixed_switch.copy()
     details.update({"root_method": sr.how, "residual_norm": sr.residual_norm, "h": h, "steps_per_motion": steps,
@@ -133,9 +145,15 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
     status, message, violation = _classify(arm, prob, sr, qfa, vmax, moving)
     if violation:
         details["violation"] = violation
+    details["n_roots"] = len(sr.roots) if free.any() else (1 if sr.converged else 0)
+    details["root_search"] = dict(sr.coverage, uniqueness_searched=bool(scan and warm is None and int(free.sum()) <= SCAN_MAX_DIM))
+    if graded:
+        details["roots"] = [{"switch_position": prob.qsw(x[2].alpha).tolist(), "tf": x[1], "status": x[3]} for x in graded]
+        note = (f"{len(graded)} sets of switching positions bring every joint to rest; the fastest admissible one "
+                f"(t_f = {r.tf:.6g} s) is returned" if not graded[0][0] else
+                f"{len(graded)} sets of switching positions bring every joint to rest, none admissible; the fastest is returned")
+        message = f"{message} ({note})" if message else note
     elapsed = time.perf_counter() - t_start
-    if status in ("solved",) and free.any():
-        details["n_roots"] = 1
     # verification (independent rollout), timed on its own
     tv = time.perf_counter()
     resim_err = None
@@ -196,33 +214,40 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
 
 
 def _classify(arm: Arm, prob: SearchProblem, sr, qf: np.ndarray, vmax: np.ndarray, moving: np.ndarray):
-    """Status, message and the violation record of a search result."""
+    """Status, message and the violation record of a search result (no root: the evidence)."""
     names = arm.joint_names
     r = sr.rollout
-    free = prob.free
-    if not sr.converged:
-        if r.status != "arrived":
-            bad = [names[i] for i in range(arm.n) if moving[i] and not np.isfinite(r.stop_time[i])]
-            return "cannot_arrive", (f"joint(s) {', '.join(bad)} never come to rest under the law "
-                                     f"(full deceleration does not stop them within {prob.t_max:.3g} s)"), {
-                "kind": "never_stops", "joints": bad}
-        # evidence: a joint clipped at its bound of α with its residual of one sign
-        ev = []
-        idx = np.flatnonzero(free)
-        for k, i in enumerate(idx):
-            a = sr.alpha[k]
-            g = r.residual[i] + prob.margin
-            if a >= 1.0 - 1e-12 and g < -prob.margin:
-                ev.append({"joint": names[i], "kind": "short_at_full_torque", "stops_short_by": float(-r.residual[i])})
-            elif a <= ALPHA_MIN * 1.01 and g > prob.margin:
-                ev.append({"joint": names[i], "kind": "overshoots_decelerating_from_start", "overshoot": float(r.residual[i])})
-        fixed = [i for i in range(arm.n) if moving[i] and not free[i] and abs(r.residual[i] + prob.margin) > prob.margin]
-        for i in fixed:
-            ev.append({"joint": names[i], "kind": "decelerating_joint_misses", "residual": float(r.residual[i])})
-        if ev:
-            msg = "; ".join(f"{e['joint']}: {e['kind'].replace('_', ' ')}" for e in ev)
-            return "cannot_arrive", f"one switch cannot bring every joint to rest at its target ({msg})", {"kind": "cannot_arrive", "evidence": ev}
-        return "not_converged", f"switch search did not converge (max|residual + margin| = {sr.residual_norm:.3g})", None
+    if sr.converged:
+        return _classify_root(arm, r, vmax)
+    cov = dict(sr.coverage, rollouts=sr.n_rollouts, best_residual=sr.residual_norm)
+    ev = list(sr.evidence)
+    fixed = [i for i in range(arm.n) if moving[i] and not prob.free[i] and abs(r.residual[i] + prob.margin) > prob.margin]
+    for i in fixed:
+        ev.append({"joint": names[i], "kind": "decelerating_joint_misses", "residual": float(r.residual[i])})
+    if r.status != "arrived" and not ev:
+        bad = [names[i] for i in range(arm.n) if moving[i] and not np.isfinite(r.stop_time[i])]
+        ev = [{"joint": j, "kind": "never_stops"} for j in bad]
+    if not ev:
+        # no obstruction on the slices through the best point: report what the search covered
+        ev = [{"joint": None, "kind": "no_root_found", "best_residual": sr.residual_norm}]
+    words = {
+        "short_at_full_torque": lambda e: f"{e['joint']} stops {e['stops_short_by']:.3g} short even switching at its target",
+        "overshoots_decelerating_from_start": lambda e: f"{e['joint']} passes its target by {e['overshoot']:.3g} even decelerating from the start",
+        "never_stops": lambda e: f"{e['joint']} never comes to rest",
+        "rest_position_jumps": lambda e: (f"{e['joint']}'s rest position jumps over its target (from {e['stops_short_by']:.3g} short to "
+                                          f"{e['overshoot']:.3g} beyond at switch fraction {e['at_fraction']:.12g})"),
+        "decelerating_joint_misses": lambda e: f"{e['joint']} (already decelerating) misses its target by {e['residual']:.3g}",
+        "no_root_found": lambda e: f"no root found (best max|residual| {e['best_residual']:.3g})",
+    }
+    msg = "; ".join(words[e["kind"]](e) for e in ev)
+    return "cannot_arrive", (f"one switch per joint cannot bring every joint to rest at its target: {msg} "
+                             f"[{cov.get('scan_points', 0)} scan points, {cov.get('local_starts', 1)} local searches]"), {
+        "kind": ev[0]["kind"], "joint": ev[0].get("joint"), "evidence": ev, "search": cov}
+
+
+def _classify_root(arm: Arm, r, vmax: np.ndarray):
+    """Status, message, violation of a rollout that brings every joint to rest (bounds checked)."""
+    names = arm.joint_names
     viol = []
     for i in range(arm.n):
         if r.peak_locked_ratio[i] > 1.0 + BOUND_SLACK:

@@ -16,6 +16,7 @@ tries chord steps with the old Jacobian (one rollout per iteration).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass, field
 
@@ -24,12 +25,19 @@ from scipy.optimize import brentq
 
 from .compiled import CompiledDynamics
 from .fast_rollout import FastMode, FastRollout, fast_rollout
+from .switch_scan import MAX_STARTS, SAME_ROOT, SCAN_MAX_DIM, SCAN_POINTS, Root, distinct, halton_starts, scan_starts, slice_evidence
 
 __all__ = ["SearchProblem", "SearchResult", "search_switches"]
 
 logger = logging.getLogger(__name__)
 
 ALPHA_MIN = 1e-9
+#: The global stage's scan rolls out with this multiple of the fine step (only signs are used).
+SCAN_STEP_FACTOR = 2.5
+#: LM gives up when max|g| has not halved over this many iterations.
+STALL_WINDOW = 6
+#: The coarse-step stage of a local search stops at this max|g| (rad or m), then the fine step polishes.
+COARSE_TOL = 1e-8
 
 
 @dataclass
@@ -73,16 +81,25 @@ class SearchResult:
     jacobian: np.ndarray | None
     how: str
     history: list = field(default_factory=list)
+    #: Every distinct root found (the first is ``alpha``/``rollout``); empty when none.
+    roots: list = field(default_factory=list)
+    #: When no root: why, on slices through the best point (see :func:`znw_pin.switch_scan.slice_evidence`).
+    evidence: list = field(default_factory=list)
+    #: What the search covered: local starts, scan points, budget.
+    coverage: dict = field(default_factory=dict)
 
 
 class _Counter:
     def __init__(self, prob: SearchProblem):
         self.prob = prob
         self.n = 0
+        self.parent: _Counter | None = None  # a coarse-step counter also counts into its parent
         self.best: tuple[float, np.ndarray | None, FastRollout | None] = (np.inf, None, None)
 
     def __call__(self, alpha: np.ndarray) -> tuple[np.ndarray, FastRollout]:
         self.n += 1
+        if self.parent is not None:
+            self.parent.n += 1
         alpha = np.clip(np.asarray(alpha, float), ALPHA_MIN, 1.0)
         r = self.prob.rollout(alpha)
         res = r.residual[self.prob.free]
@@ -111,17 +128,29 @@ def _jacobian(G: _Counter, alpha: np.ndarray, g: np.ndarray) -> np.ndarray:
 
 
 def search_switches(prob: SearchProblem, alpha0: np.ndarray | None = None, jacobian0: np.ndarray | None = None,
-                    max_iterations: int = 40) -> SearchResult:
-    """Solve g(α) = 0 (converged when max|g| ≤ margin/2)."""
+                    max_iterations: int = 40, scan: bool = True, names=None,
+                    max_rollouts: int | None = None) -> SearchResult:
+    """Solve g(α) = 0 (converged when max|g| ≤ margin/2); every root found is in ``roots``.
+
+    Stages: chord steps on ``jacobian0`` (warm start); Brent (one unknown) or Levenberg–Marquardt
+    from ``alpha0`` (default 0.5); then (``scan``, or when that failed) the global stage of
+    :mod:`znw_pin.switch_scan` — grid scan and multi-start for up to ``SCAN_MAX_DIM`` unknowns,
+    Halton starts beyond — and, when no root is found, the evidence on slices through the best point.
+    ``max_rollouts`` bounds the global stage (default: 120 + 20·m rollouts for m > ``SCAN_MAX_DIM``).
+    """
     m = int(prob.free.sum())
     tol = 0.5 * prob.margin
     G = _Counter(prob)
     if m == 0:
         _, r = G(np.zeros(0))
-        return SearchResult(np.zeros(0), r, True, 0.0, G.n, None, "none")
+        return SearchResult(np.zeros(0), r, True, 0.0, G.n, None, "none", roots=[Root(np.zeros(0), r, 0.0)])
+    names = names if names is not None else [f"joint{i}" for i in range(prob.q_start.size)]
     alpha = np.full(m, 0.5) if alpha0 is None else np.clip(np.asarray(alpha0, float), ALPHA_MIN, 1.0)
     g, r = G(alpha)
-    hist = []
+    hist: list = []
+    roots: list[Root] = []
+    J = None
+    how = ""
     # warm start: chord steps with the previous Jacobian
     if jacobian0 is not None and np.max(np.abs(g)) > tol:
         J = np.asarray(jacobian0, float)
@@ -138,56 +167,129 @@ def search_switches(prob: SearchProblem, alpha0: np.ndarray | None = None, jacob
                 break
             alpha, g, r = a2, g2, r2
             if np.max(np.abs(g)) <= tol:
-                return SearchResult(alpha, r, True, float(np.max(np.abs(g))), G.n, J, "chord")
+                break
+        how = "chord"
+    scan_first = False
+    if np.max(np.abs(g)) > tol and not scan_first:
+        if m == 1:
+            alpha, g, r, how = _brent_1d(G, alpha, g, r)
+        else:
+            alpha, g, r, J, _ok = _lm(G, alpha, g, r, tol, max_iterations, hist)
+            how = "lm"
+    if np.max(np.abs(g)) <= tol:
+        roots.append(Root(alpha.copy(), r, float(np.max(np.abs(g)))))
+    coverage: dict = {"local_starts": 0 if scan_first else 1, "scan_points": 0}
+    evidence: list = []
+    if scan or not roots:
+        _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts)
+        how = how + "+scan" if m <= SCAN_MAX_DIM else how + "+multistart"
+    roots = distinct(roots)
+    if roots:
+        first = roots[0]
+        jac = J if (J is not None and np.max(np.abs(first.alpha - alpha)) <= SAME_ROOT) else None
+        return SearchResult(first.alpha, first.rollout, True, first.residual_norm, G.n, jac, how, hist, roots, [], coverage)
+    nrm, a_best, r_best = G.best
+    evidence = slice_evidence(G, a_best, np.flatnonzero(prob.free), names, ALPHA_MIN, tol)
+    g_best = r_best.residual[prob.free] + prob.margin
+    return SearchResult(a_best, r_best, False, float(np.max(np.abs(g_best))), G.n, J, how, hist, [], evidence, coverage)
+
+
+def _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts) -> None:
+    """Scan / multi-start (see :mod:`znw_pin.switch_scan`); appends to ``roots``."""
+    h_scan = SCAN_STEP_FACTOR * prob.h
+    dq = np.abs(prob.qf - prob.q_start)[prob.free]
+
+    def coarse(alpha):
+        G.n += 1
+        rr = prob.rollout(np.clip(alpha, ALPHA_MIN, 1.0), h=h_scan)
+        res = rr.residual[prob.free]
+        return np.where(np.isfinite(res), res, dq + 1.0) + prob.margin
+
+    n0 = G.n
+    Gc = _Counter(dataclasses.replace(prob, h=h_scan))
+    Gc.parent = G
     if m == 1:
-        return _brent_1d(G, prob, alpha, g, r, tol)
-    alpha, g, r, J, ok = _lm(G, alpha, g, r, tol, max_iterations, hist)
-    if ok:
-        return SearchResult(alpha, r, True, float(np.max(np.abs(g))), G.n, J, "lm", hist)
-    # Gauss–Seidel sweeps of 1-D Brent solves, then LM again
-    a3 = alpha.copy()
-    for _sweep in range(6):
-        prev = a3.copy()
-        for i in range(m):
-            def gi(xv, i=i):
-                a = a3.copy()
-                a[i] = xv
-                return G(a)[0][i]
-            lo, hi = gi(ALPHA_MIN), gi(1.0)
-            if lo < 0 < hi:
-                a3[i] = brentq(gi, ALPHA_MIN, 1.0, xtol=1e-13)
-        if np.max(np.abs(a3 - prev)) < 1e-10:
+        ax = np.linspace(0.0, 1.0, SCAN_POINTS[1])
+        ax[0] = ALPHA_MIN
+        vals = [coarse(np.array([a]))[0] for a in ax]
+        coverage["scan_points"] = len(ax)
+        f = lambda xv: G(np.array([xv]))[0][0]  # noqa: E731
+        for a, b, ga, gb in zip(ax[:-1], ax[1:], vals[:-1], vals[1:]):
+            if ga <= 0.0 <= gb or gb <= 0.0 <= ga:
+                if any(a - 1e-9 <= rt.alpha[0] <= b + 1e-9 for rt in roots):
+                    continue
+                fa, fb = f(a), f(b)
+                if not (fa <= 0.0 <= fb or fb <= 0.0 <= fa):
+                    continue
+                x = brentq(f, a, b, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
+                g1, r1 = G(np.array([x]))
+                if abs(g1[0]) <= tol:
+                    roots.append(Root(np.array([x]), r1, float(abs(g1[0]))))
+        return
+    if m <= SCAN_MAX_DIM:
+        starts, npts = scan_starts(coarse, m, ALPHA_MIN)
+        starts = starts[:MAX_STARTS - 1] + [np.full(m, 0.5)] + starts[MAX_STARTS - 1:]
+        coverage["scan_points"] = npts
+        width = 1.0 / (SCAN_POINTS[m] - 1)
+        iters = min(max_iterations, 40)
+    else:
+        if roots:
+            return
+        starts = halton_starts(coarse, m, 4 * m + 8, ALPHA_MIN)
+        coverage["scan_points"] = 4 * m + 8
+        width = 0.0
+        iters = 12
+    budget = max_rollouts if max_rollouts is not None else (10**9 if m <= SCAN_MAX_DIM else 120 + 20 * m)
+    for a0 in starts[:MAX_STARTS]:
+        if G.n - n0 >= budget:
+            coverage["budget_exhausted"] = True
             break
-    g3, r3 = G(a3)
-    alpha, g, r, J, ok = _lm(G, a3, g3, r3, tol, max_iterations, hist)
-    if not ok and G.best[1] is not None and G.best[0] < np.max(np.abs(g)):
-        alpha, r = G.best[1], G.best[2]
-        g = r.residual[prob.free] + prob.margin
-    return SearchResult(alpha, r, ok, float(np.max(np.abs(g))), G.n, J, "gauss-seidel+lm", hist)
+        if width and any(np.max(np.abs(a0 - rt.alpha)) <= width for rt in roots):
+            continue
+        coverage["local_starts"] += 1
+        # coarse step first (only the last digits need the fine step), then polish on the fine one
+        gc0, rc0 = Gc(a0)
+        ac, gc, rc, Jc, okc = _lm(Gc, a0, gc0, rc0, COARSE_TOL, iters, [], budget=n0 + budget)
+        if not okc:
+            continue
+        g0, r0 = G(ac)
+        a1, g1, r1, _J, ok = _lm(G, ac, g0, r0, tol, 10, [], budget=n0 + budget + 20, J0=Jc)
+        if ok:
+            roots.append(Root(a1.copy(), r1, float(np.max(np.abs(g1)))))
+            if m > SCAN_MAX_DIM:
+                return
 
 
-def _brent_1d(G, prob, alpha, g, r, tol) -> SearchResult:
+def _brent_1d(G, alpha, g, r):
     f = lambda xv: G(np.array([xv]))[0][0]  # noqa: E731
     lo, hi = f(ALPHA_MIN), f(1.0)
     if not (lo < 0 < hi):
-        nrm, a, rr = G.best
-        return SearchResult(a, rr, nrm <= tol, nrm, G.n, None, f"brentq (no bracket: g(0)={lo:.3g}, g(1)={hi:.3g})")
+        return alpha, g, r, f"brentq (no bracket: g(0)={lo:.3g}, g(1)={hi:.3g})"
     a = brentq(f, ALPHA_MIN, 1.0, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
     g1, r1 = G(np.array([a]))
-    return SearchResult(np.array([a]), r1, bool(abs(g1[0]) <= tol), float(abs(g1[0])), G.n, None, "brentq")
+    return np.array([a]), g1, r1, "brentq"
 
 
-def _lm(G, alpha, g, r, tol, max_iterations, hist):
+def _lm(G, alpha, g, r, tol, max_iterations, hist, budget: int | None = None, J0: np.ndarray | None = None):
+    """Levenberg–Marquardt on ‖g‖ with the α box by clipping; forward-difference Jacobian, refreshed
+    by Broyden rank-one updates after accepted steps (a fresh one when a step fails)."""
     lam = 1e-6
-    J = None
+    J = None if J0 is None else np.array(J0, float)
+    fresh = False
     for _it in range(max_iterations):
         nrm = float(np.max(np.abs(g)))
         hist.append(nrm)
         if nrm <= tol:
             return alpha, g, r, J, True
-        J = _jacobian(G, alpha, g)
+        if budget is not None and (G.parent or G).n >= budget:
+            break
+        if _it >= STALL_WINDOW and nrm > 0.5 * hist[-1 - STALL_WINDOW]:
+            break  # stalled (typically on a jump of the residual, see znw_pin.switch_scan)
+        if J is None or not fresh and _it % 4 == 0:
+            J = _jacobian(G, alpha, g)
+            fresh = True
         improved = False
-        for _k in range(12):
+        for _k in range(8):
             A = J.T @ J
             A = A + lam * np.diag(np.maximum(np.diag(A), 1e-12))
             try:
@@ -200,11 +302,19 @@ def _lm(G, alpha, g, r, tol, max_iterations, hist):
             act = np.sum(g**2) - np.sum(g2**2)
             if act > 0:
                 rho = act / pred if pred > 0 else 0.0
+                step = a2 - alpha
+                if step @ step > 0:
+                    J = J + np.outer(g2 - g - J @ step, step) / (step @ step)  # Broyden
+                fresh = False
                 alpha, g, r = a2, g2, r2
                 lam = lam * 0.2 if rho > 0.5 else (lam if rho > 0.1 else lam * 2.0)
                 lam = max(lam, 1e-12)
                 improved = True
                 break
+            if not fresh:
+                J = _jacobian(G, alpha, g)
+                fresh = True
+                continue
             lam *= 8.0
         if not improved:
             return alpha, g, r, J, bool(np.max(np.abs(g)) <= tol)
