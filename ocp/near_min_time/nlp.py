@@ -73,9 +73,9 @@ class StructureProblem:
         return int(r.first_step[j])
 
     def cruise_torque(self, r: PhaseRollout, plan: BangBangPlan) -> np.ndarray:
-        """Per cruise arc, max |τ_i|/τ_max,i of the locked joint on the step grid (0 for an empty arc)."""
+        """Per cruise arc or hold, max |τ_i|/τ_max,i of the locked joint on the step grid (0 if empty)."""
         out = []
-        for i, _k, a, b, _sg in plan.cruise_arcs():
+        for i, a, b in plan.locked_arcs():
             k0, k1 = self._step_at(r, a), self._step_at(r, b)
             seg = r.tau_steps[k0:k1, i] if k1 > k0 else np.zeros(1)
             out.append(float(np.max(np.abs(seg))) / self.u_max[i])
@@ -152,7 +152,7 @@ class _Evaluator:
         pr = self.prob
         vm = np.isfinite(pr.v_max) if pr.v_active is None else pr.v_active
         return int(np.sum(vm) + np.isfinite(pr.q_upper).sum() + np.isfinite(pr.q_lower).sum()
-                   + len(self.plan.cruise_arcs()))
+                   + len(self.plan.locked_arcs()))
 
     def jac(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         key = z.tobytes()

@@ -9,7 +9,10 @@ t_f (the structure of the exact minimum-time motions of the thesis arms). An eve
   (``q̈_i = 0``; the velocity-limit boundary arc: the joint moves at ``±v_max,i`` with the torque
   that keeps its acceleration zero, given by the dynamics and checked against the bound, never
   clipped); the torque after the exit has the opposite sign of the one before the entry
-  (accelerate, cruise, brake).
+  (accelerate, cruise, brake), or
+* a **hold** (``"h"``, last event only): one instant, the arrival, from which the joint is locked
+  until t_f (at rest at its target, with the holding torque; the ZNW structure: switch once, arrive,
+  hold). Its rest is the terminal velocity equation itself (the velocity is constant while locked).
 
 ``switches[i]`` holds joint ``i``'s instants in time order (a cruise arc contributes two
 consecutive ones) and ``events[i]`` the kinds (``"scs"``: a switch, a cruise arc, a switch), so
@@ -52,7 +55,8 @@ class BangBangPlan:
         if self.events is None:
             self.events = ["s" * len(s) for s in self.switches]
         for s, e in zip(self.switches, self.events):
-            if len(s) != e.count("s") + 2 * e.count("c"):
+            if len(s) != e.count("s") + e.count("h") + 2 * e.count("c") or ("h" in e and e[-1:] != "h") \
+                    or e.count("h") > 1:
                 raise ValueError(f"events {e!r} do not match {len(s)} instants")
 
     @property
@@ -67,8 +71,8 @@ class BangBangPlan:
 
     @property
     def has_cruise(self) -> bool:
-        """True when some joint has a cruise arc."""
-        return any("c" in e for e in self.events)
+        """True when some joint has a cruise arc or a hold (a locked joint)."""
+        return any("c" in e or "h" in e for e in self.events)
 
     def copy(self) -> BangBangPlan:
         """A deep copy."""
@@ -116,6 +120,9 @@ class BangBangPlan:
             if e == "s":
                 out.append(("s", float(s[k]), float(s[k])))
                 k += 1
+            elif e == "h":
+                out.append(("h", float(s[k]), float(self.tf)))
+                k += 1
             else:
                 out.append(("c", float(s[k]), float(s[k + 1])))
                 k += 2
@@ -138,13 +145,17 @@ class BangBangPlan:
             off += self.sizes[i]
         return out
 
+    def locked_arcs(self) -> list[tuple[int, float, float]]:
+        """All intervals in which a joint is locked (cruise arcs and holds) as ``(joint, start, end)``, s."""
+        return [(i, a, b) for i in range(self.n) for kind, a, b in self.event_list(i) if kind in "ch"]
+
     @staticmethod
     def _from_events(first_sign: float, evs: list[tuple[str, float, float]]) -> tuple[float, np.ndarray, str]:
         evs = sorted(evs, key=lambda e: e[1])
         inst: list[float] = []
         kinds = ""
         for kind, a, b in evs:
-            inst += [a] if kind == "s" else [a, b]
+            inst += [a, b] if kind == "c" else [a]
             kinds += kind
         return first_sign, np.array(inst, float), kinds
 
@@ -179,6 +190,8 @@ class BangBangPlan:
                 sign[after] = -sign[after]
                 if kind == "c":
                     w[(mids > a) & (mids < b), i] = 0.0
+                elif kind == "h":
+                    w[mids > a, i] = 0.0
             tau[:, i] = sign
         return bounds, tau, w
 
@@ -197,8 +210,8 @@ class BangBangPlan:
                     c = "+" if sign > 0 else "-"
                     if not pat or pat[-1] != c:
                         pat += c
-                if kind == "c" and b > a:
-                    pat += "c"
+                if kind in "ch" and b > a:
+                    pat += kind
                 t0 = max(t0, b)
                 sign = -sign
             out.append(pat)
@@ -214,6 +227,7 @@ class BangBangPlan:
             sig = float(self.first_sign[i])
             evs = [(k, min(max(a, 0.0), self.tf), min(max(b, 0.0), self.tf)) for k, a, b in self.event_list(i)]
             evs = [("s", 0.5 * (a + b), 0.5 * (a + b)) if k == "c" and b - a <= tol else (k, a, b) for k, a, b in evs]
+            evs = [e for e in evs if not (e[0] == "h" and self.tf - e[1] <= tol)]
             changed = True
             while changed and evs:
                 changed = False
@@ -241,7 +255,7 @@ class BangBangPlan:
         b = float(np.clip(t + width / 2, 0.0, self.tf))
         evs = self.event_list(joint)
         sig = float(self.first_sign[joint])
-        if any(k == "c" and ea < b and eb > a for k, ea, eb in evs):
+        if any(k in "ch" and ea < b and eb > a for k, ea, eb in evs):
             return self.copy()  # never inside a cruise arc
         if a <= 0.0:  # at the start: flip the first sign, switch back at b
             return self._with_joint(joint, -sig, evs + [("s", b, b)])

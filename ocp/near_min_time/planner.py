@@ -193,6 +193,24 @@ def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_
             if plan.has_cruise:
                 plan.notes = [plan.notes[0] + ", cruise arcs where the double integrator reaches v_max"]
         plans.append(plan)
+    if znw is not None and np.isfinite(getattr(znw, "tf", np.nan)) and znw.tf > 0:
+        # the ZNW structure itself: one switch toward the target, arrive, hold (the holding torque)
+        arr = np.asarray(znw.arrival_time, float)
+        sw = np.asarray(znw.switch_time, float)
+        tz = float(znw.tf) * float(tf_scale)
+        if np.all(np.isfinite(arr) | (s == 0)) and np.all(np.isfinite(sw) | (s == 0)):
+            plan = BangBangPlan(np.where(s != 0, s, 1.0), [np.zeros(0)] * n, tz,
+                                [f"ZNW structure ({znw.status}): switch, arrive, hold; t_f x {tf_scale:g}"])
+            for i in range(n):
+                if s[i] == 0:
+                    plan = plan._with_joint(i, 1.0, [("h", 0.0, tz)])
+                    continue
+                k = float(tf_scale)
+                evs = [("s", sw[i] * k, sw[i] * k)]
+                if arr[i] * k < tz * (1 - 1e-9):
+                    evs.append(("h", arr[i] * k, tz))
+                plan = plan._with_joint(i, float(s[i]), evs)
+            plans.append(plan)
     return plans
 
 
@@ -301,7 +319,7 @@ def _cruise_candidates(prob: StructureProblem, plan: BangBangPlan, over: bool = 
         v = np.abs(r.x[:, n + i])
         inside = np.zeros(len(r.t), bool)
         for kind, a, b in plan.event_list(i):
-            if kind == "c":
+            if kind in "ch":
                 inside |= (r.t >= a - 1e-12) & (r.t <= b + 1e-12)
         v = np.where(inside, 0.0, v)
         k = int(np.argmax(v))
@@ -431,9 +449,10 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     n_roll = 0
     tried: list[dict[str, Any]] = []
     best: NlpOutcome | None = None
+    best_bb: NlpOutcome | None = None  # the best without locked joints (where the switching-function rule applies)
 
     def run(plan: BangBangPlan, how: str, iterations: int | None = None) -> NlpOutcome:
-        nonlocal n_roll, best
+        nonlocal n_roll, best, best_bb
         out = solve_structure(prob, plan, max_iterations=iterations or max_iterations)
         n_roll += out.n_rollouts
         if iterations is None and not out.feasible and out.message.startswith("Iteration limit"):
@@ -444,9 +463,11 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         if out.feasible:
             out.plan = out.plan.cleaned(COLLAPSE_FRACTION * out.plan.tf)
         tried.append({"how": how, "patterns": out.plan.patterns(), "tf": out.plan.tf, "feasible": out.feasible,
-                      "residual": out.residual, "path_margin": out.path_margin, "nlp": out.message})
+                      "residual": out.residual, "path_margin": out.path_margin, "nlp": out.message, "_out": out})
         if out.feasible and (best is None or out.plan.tf < best.plan.tf - 1e-12):
             best = out
+        if out.feasible and not out.plan.has_cruise and (best_bb is None or out.plan.tf < best_bb.plan.tf - 1e-12):
+            best_bb = out
         return out
 
     def multistart(plans: list[BangBangPlan]) -> None:
@@ -460,7 +481,10 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             out = run(sd, sd.notes[0] + " (screening)", iterations=screen_iterations)
             screened.append((out.plan.tf + 10.0 * out.plan.tf * min(out.residual, 1.0), out, sd))
         screened.sort(key=lambda e: e[0])
-        for _score, out, sd in screened[:keep_seeds]:
+        chosen = screened[:keep_seeds]
+        # and the most promising seed without locked joints (the switching-function rule works on it)
+        chosen += [e for e in screened if not e[2].has_cruise and e not in chosen][:1]
+        for _score, out, sd in chosen:
             if not out.feasible or out.message.startswith("Iteration limit"):
                 run(out.plan, sd.notes[0])
 
@@ -506,35 +530,39 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     motion: PhaseMotion | None = None
     chk: PontryaginCheck | None = None
     for _ in range(int(max_structure_updates)):
-        if best is None or best.plan.has_cruise or best.path_margin < 1e-6 * max(1.0, float(np.max(np.abs(qfa - q0a)))):
+        if best_bb is None or best_bb.path_margin < 1e-6 * max(1.0, float(np.max(np.abs(qfa - q0a)))):
             break
         try:
-            motion = simulate_plan(arm, best.plan, q0a)
-            chk = switching_functions(arm, best.plan, prob, motion, vmax if np.isfinite(vmax).any() else None)
+            motion = simulate_plan(arm, best_bb.plan, q0a)
+            chk = switching_functions(arm, best_bb.plan, prob, motion, vmax if np.isfinite(vmax).any() else None)
         except OcpError as exc:
             logger.info("multi: switching functions failed: %s", exc)
             break
-        cands = _insertions(chk, best.plan)
+        cands = _insertions(chk, best_bb.plan)
         if not cands:
             break
-        before = best.plan.tf
-        base = best.plan
+        before = best_bb.plan.tf
+        base = best_bb.plan
         width = 1e-2 * base.tf
         newp = base
         for _v, i, t in cands:
             newp = newp.with_arc(i, t, width)
         run(newp, "switching function: arcs inserted on " + ", ".join(arm.joint_names[i] for _v, i, _t in cands))
-        if best.plan.tf >= before - 1e-12 and len(cands) > 1:
+        if best_bb.plan.tf >= before - 1e-12 and len(cands) > 1:
             _v, i, t = cands[0]
             run(base.with_arc(i, t, width), f"switching function: arc inserted on {arm.joint_names[i]}")
-        if best.plan.tf >= before - 1e-12:
+        if best_bb.plan.tf >= before - 1e-12:
             break
+        motion, chk = None, None
+    if best is not None and best_bb is not None and best.plan is not best_bb.plan:
         motion, chk = None, None
     solve_time = time.perf_counter() - t_start
     tv = time.perf_counter()
     if best is None:
         te = None
         last = tried[-1] if tried else {}
+        for o in tried:
+            o.pop("_out", None)
         return MultiResult(MultiStatus.INFEASIBLE, False,
                            f"no structure met the terminal conditions within the limits ({len(tried)} tried; "
                            f"last residual {last.get('residual', float('nan')):.2e})",
@@ -542,36 +570,58 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                            patterns=["" for _ in range(n)], terminal_error=None, peak_torque_ratio=float("nan"),
                            peak_velocity_ratio=float("nan"), solve_time_s=solve_time, verify_time_s=0.0,
                            znw_status=znw_status, znw_tf=znw_tf, n_rollouts=n_roll, structures=tried, **common)
-    plan = best.plan
     status, message = MultiStatus.SOLVED, ""
-    try:
-        if motion is None:
-            motion = simulate_plan(arm, plan, q0a)
-        te, peak_v, _excess, sw_pos, msg = verify_plan(arm, plan, q0a, qfa, vmax, motion)
-        cruise_ratio = cruise_torque_ratio(arm, plan, motion)
-    except OcpError as exc:
-        te, peak_v, sw_pos, msg = None, float("nan"), [[math.nan] * len(s) for s in plan.switches], str(exc)
-        cruise_ratio = float("nan")
+
+    def check(pl: BangBangPlan, m: PhaseMotion | None = None):
+        try:
+            m = m if m is not None else simulate_plan(arm, pl, q0a)
+            te_, pv_, ex_, sp_, msg_ = verify_plan(arm, pl, q0a, qfa, vmax, m)
+            return m, te_, pv_, ex_, sp_, msg_, cruise_torque_ratio(arm, pl, m)
+        except OcpError as exc:
+            return None, None, float("nan"), 0.0, [[math.nan] * len(x) for x in pl.switches], str(exc), float("nan")
+
+    def record(out: NlpOutcome, how: str) -> None:
+        tried.append({"how": how, "patterns": out.plan.patterns(), "tf": out.plan.tf, "feasible": out.feasible,
+                      "residual": out.residual, "path_margin": out.path_margin, "nlp": out.message})
+
+    plan = best.plan
+    motion, te, peak_v, excess, sw_pos, msg, cruise_ratio = check(plan, motion)
     if msg and te is not None:
-        # the fixed-step rollouts were too coarse for this plan: re-solve its structure on 4x finer steps
-        fine = StructureProblem(Shooter(shooter.eng, shooter.h / 4.0), q0a, qfa, prob.u_max, vmax, prob.q_lower,
-                                prob.q_upper, prob.t_scale, v_active)
-        out = solve_structure(fine, plan, max_iterations=max_iterations)
-        n_roll += out.n_rollouts
-        tried.append({"how": "re-solved on 4x finer steps after a failed re-simulation", "patterns": out.plan.patterns(),
-                      "tf": out.plan.tf, "feasible": out.feasible, "residual": out.residual,
-                      "path_margin": out.path_margin, "nlp": out.message})
-        if out.feasible:
-            plan2 = out.plan.cleaned(COLLAPSE_FRACTION * out.plan.tf)
-            try:
-                m2 = simulate_plan(arm, plan2, q0a)
-                te2, pv2, _e2, sp2, msg2 = verify_plan(arm, plan2, q0a, qfa, vmax, m2)
-                cr2 = cruise_torque_ratio(arm, plan2, m2)
-                if not msg2:
-                    plan, motion, te, peak_v, sw_pos, msg, chk = plan2, m2, te2, pv2, sp2, "", None
-                    cruise_ratio = cr2
-            except OcpError:
-                pass
+        # the fixed-step rollouts were too coarse for this plan: re-solve its structure on 4x finer steps,
+        # with the position limits it left backed off by twice the excess
+        back = 2.0 * excess if "position limit" in msg else 0.0
+        for h, off in ((shooter.h / 4.0, 0.0), (shooter.h, back), (shooter.h / 4.0, back)):
+            if h == shooter.h and off == 0.0:
+                continue
+            fine = StructureProblem(Shooter(shooter.eng, h), q0a, qfa, prob.u_max, vmax, prob.q_lower + off,
+                                    prob.q_upper - off, prob.t_scale, v_active)
+            out = solve_structure(fine, plan, max_iterations=max_iterations)
+            n_roll += out.n_rollouts
+            record(out, f"re-solved on {shooter.h / h:g}x finer steps, position limits backed off by {off:.3g}, "
+                        "after a failed re-simulation")
+            if out.feasible:
+                plan2 = out.plan.cleaned(COLLAPSE_FRACTION * out.plan.tf)
+                res2 = check(plan2)
+                if not res2[5]:
+                    plan, (motion, te, peak_v, excess, sw_pos, msg, cruise_ratio), chk = plan2, res2, None
+                    break
+            if back == 0.0:
+                break
+    if msg:
+        # the next-best structures that verify (at most three tried)
+        for sd in sorted({id(o["_out"]): o["_out"] for o in tried if o.get("_out") is not None}.values(),
+                         key=lambda o: o.plan.tf)[:4]:
+            if sd.plan is plan or not sd.feasible:
+                continue
+            res2 = check(sd.plan)
+            if not res2[5]:
+                tried.append({"how": f"answer: the next-best verified structure (the best, {plan.tf:.6f} s, failed: "
+                                     f"{msg})", "patterns": sd.plan.patterns(), "tf": sd.plan.tf, "feasible": True,
+                              "residual": sd.residual, "path_margin": sd.path_margin, "nlp": sd.message})
+                plan, (motion, te, peak_v, excess, sw_pos, msg, cruise_ratio), chk = sd.plan, res2, None
+                break
+    for o in tried:
+        o.pop("_out", None)
     if msg:
         status, message = MultiStatus.RESIMULATION_FAILED, msg
     elif cruise_ratio > 1.0 + 1e-6:
