@@ -34,6 +34,7 @@ from znw_pin.result import StrEnum, TerminalError, joint_record, result_envelope
 
 from znw_pin.casadi_dynamics import forward_dynamics
 from .exceptions import OcpError
+from . import compiled_nlp as _compiled_nlp  # noqa: F401 - registers the kernel compiler
 from .invariants import InvariantCheck, check_toppra, check_znw
 from .phase_simulation import INTEGRATOR, PhaseMotion, simulate_phases
 from .pontryagin import PontryaginCheck, check_pontryagin

@@ -128,7 +128,7 @@ def solve_direct(
     nw_base = w0.size
     lifted = substeps == 1 and _use_lifted(ipopt_options)
     if lifted:
-        from ..compiled_nlp import step_kernel
+        from .lifted import step_kernel
 
         kernel = step_kernel(problem)
         nlp_l = _lifted_direct_nlp(problem, kernel, nodes)
@@ -162,7 +162,7 @@ def solve_direct(
 def _use_lifted(ipopt_options: dict[str, Any] | None) -> bool:
     """The compiled lifted NLP (:mod:`ocp.compiled_nlp`) unless disabled (``OCP_NO_COMPILED_NLP``,
     or ``{"lifted": False}`` in the options, which is removed)."""
-    from ..compiled_nlp import compiled_enabled
+    from .lifted import compiled_enabled
 
     if ipopt_options is not None and "lifted" in ipopt_options:
         return bool(ipopt_options.pop("lifted"))
@@ -170,7 +170,7 @@ def _use_lifted(ipopt_options: dict[str, Any] | None) -> bool:
 
 
 def _stage_guess(kernel: Any, X: FloatArray, UA: FloatArray, UB: FloatArray, H: FloatArray) -> FloatArray:
-    from ..compiled_nlp import stage_guess
+    from .lifted import stage_guess
 
     a = stage_guess(kernel, X, UA, UB, H)
     return np.where(np.isfinite(a), a, 0.0)
@@ -178,7 +178,7 @@ def _stage_guess(kernel: Any, X: FloatArray, UA: FloatArray, UB: FloatArray, H: 
 
 def _lifted_direct_nlp(problem: TimeOptimalProblem, kernel: Any, nodes: int) -> Any:
     """The direct NLP with lifted RK4 steps: ``w = [t_f, vec(X), vec(U), vec(A)]``."""
-    from ..compiled_nlp import StepMap, lifted_nlp
+    from .lifted import StepMap, lifted_nlp
 
     n, N = problem.n, nodes
     nx = 2 * n
