@@ -44,6 +44,9 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--arms", nargs="+", default=list(ARMS))
     ap.add_argument("--json", metavar="FILE")
+    ap.add_argument("--workers", type=int, default=2, help="processes of the Monte Carlo (default 2)")
+    ap.add_argument("--skip-cost", action="store_true", help="only the Monte Carlo tables")
+    ap.add_argument("--skip-mc", action="store_true", help="only the cost and nominal figures")
     args = ap.parse_args()
     out = {}
     for key in args.arms:
@@ -53,35 +56,39 @@ def main() -> None:
         gains = default_gains(arm, np.asarray(qf))
         st = LoopSettings(t_end=1.0, stop_when_settled=False)
         walls, replan_s, n_replans = [], [], []
-        for _ in range(args.repeats):
+        for _ in range(0 if args.skip_cost else args.repeats):
             c = ReplanZnwController(arm, plan, gains, st.dt, engine_replanner())
             r = simulate_loop(nominal_plant(arm), c, np.asarray(q0), np.asarray(qf), st, np.random.default_rng(0))
             walls.append(r.wall_time_s)
             replan_s.append(r.info["replan_time_s"])
             n_replans.append(r.info["replans"])
-        print(f"[{arm.name}] one simulated second, 1 kHz, re-plan 100 Hz: median wall {np.median(walls):.3f} s "
-              f"(re-planning {np.median(replan_s):.3f} s in {int(np.median(n_replans))} re-plans)")
+        if walls:
+            print(f"[{arm.name}] one simulated second, 1 kHz, re-plan 100 Hz: median wall {np.median(walls):.3f} s of "
+                  f"{args.repeats} (re-planning {np.median(replan_s):.3f} s in {int(np.median(n_replans))} re-plans)")
         c = ThesisZnwController(arm, plan, gains, st.dt)
         r = simulate_loop(nominal_plant(arm), c, np.asarray(q0), np.asarray(qf),
                           LoopSettings(t_end=2 * plan.tf + 0.5), np.random.default_rng(0))
         print(f"[{arm.name}] thesis scheme, nominal model, no noise: PD on at {r.takeover_time} (nan = never); "
               f"ZNW law holds every joint at {r.znw_end_time:.6f} s vs offline t_f {plan.tf:.6f} s; "
               f"final error {r.landing.final_error:.2e}")
+        out[key] = {"cost_wall_s_per_simulated_s": float(np.median(walls)) if walls else None}
+        if args.skip_mc:
+            continue
         lib = library_controllers()
         t0 = time.perf_counter()
         specs = [lib["thesis"], lib["replan"], lib["pd"], emtc_playback_spec(arm, q0, qf), lib["open-loop-znw"]]
-        mc = run_monte_carlo(arm, q0, qf, specs, runs=args.runs, seed=0, mismatch=0.2, plan=plan,
+        mc = run_monte_carlo(arm, q0, qf, specs, runs=args.runs, seed=0, mismatch=0.2, plan=plan, workers=args.workers,
                              settings=LoopSettings(t_end=5 * plan.tf + 1, position_noise=1e-4, velocity_noise=1e-4))
         print(f"[{arm.name}] Monte Carlo: {args.runs} runs, ±20 % link mass/COM/inertia, noise 1e-4 rad, 1e-4 rad/s "
-              f"({time.perf_counter() - t0:.0f} s); nominal ZNW t_f = {plan.tf:.6f} s")
+              f"({time.perf_counter() - t0:.0f} s wall, {args.workers} processes); nominal ZNW t_f = {plan.tf:.6f} s; "
+              f"reference: {mc.settings['reference']}")
         print(mc.table())
         rep = next(c for c in mc.controllers if c.name == "replan")
         ok = [x for x in rep.per_run if x["landed"] and x["final_error"] <= 1e-3
               and x["motion_time"] <= 1.05 * x["reference_tf"]]
         print(f"[{arm.name}] replan: landed within 1e-3 rad at rest AND motion time <= 1.05 x true-plant ZNW t_f in "
               f"{len(ok)}/{rep.runs} runs")
-        out[key] = {"cost_wall_s_per_simulated_s": float(np.median(walls)), "monte_carlo": mc.to_dict(),
-                    "replan_target_runs": len(ok)}
+        out[key].update({"monte_carlo": mc.to_dict(), "replan_target_runs": len(ok)})
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=2)

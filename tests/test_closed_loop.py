@@ -66,7 +66,8 @@ def test_feedback_controllers_land_on_nominal_model(two_link, name):
     r = simulate_loop(nominal_plant(arm), c, Q0, QF, st, np.random.default_rng(1))
     assert r.landing.landed and r.landing.final_error <= 1e-3
     if name == "replan":
-        assert abs(r.landing.motion_time - plan.tf) < 0.01
+        # within the 1 % deceleration margin of the re-plan (terminal guidance lands it)
+        assert abs(r.landing.motion_time / plan.tf - 1.0) < 0.02
     else:
         assert r.landing.motion_time > 2.5 * plan.tf  # PD is far slower (thesis: 3.9 s vs 1.14 s)
 
@@ -78,7 +79,7 @@ def test_mismatch_fixed_seed_replan_lands_open_loop_misses(two_link):
                           settings=LoopSettings(t_end=3.0, position_noise=1e-4, velocity_noise=1e-4))
     rep, ol = res.controllers
     assert rep.landed_fraction == 1.0 and rep.final_error_max <= 1e-3
-    assert rep.motion_time_ratio_max < 1.08
+    assert rep.motion_time_ratio_max < 1.05
     assert ol.landed_fraction == 0.0 and ol.error_at_tf_max > 1e-2
     d = res.to_dict()
     assert set(d) == {"controllers", "settings"}

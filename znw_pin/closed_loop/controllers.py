@@ -18,11 +18,15 @@ Units: positions rad or m, velocities rad/s or m/s, torques N·m or N, times s.
 from __future__ import annotations
 
 import dataclasses
+import time
+from collections import deque
 from collections.abc import Callable
 
 import numpy as np
+import pinocchio as pin
 
 from ..arm import Arm
+from ..exceptions import ConfigurationError
 from ..holding import holding_torque
 from ..pd.law import SaturatedPd
 from ..result import ZnwResult
@@ -39,8 +43,11 @@ THESIS_SWITCH_RULE = (
     "is farther than takeover_tol (default 1e-3 rad) from its target, or the ZNW law has not held every joint "
     "by timeout x the offline t_f (default 1.5)")
 REPLAN_RULE = (
-    "switching positions re-solved every period (default 0.01 s) from the measured state on the model with "
-    "bounds rho*tau_max (online authority estimate); a joint that comes to rest outside land_tol (1e-3 rad) "
+    "switching positions re-solved every period (default 0.01 s) while a joint accelerates, from the measured "
+    "(delay-compensated) state on the model with bounds rho*tau_max (online authority estimate; (1 - margin) "
+    "on the joint arriving last, margin 0.01); the last moving joint under terminal guidance (deceleration cut "
+    "to v^2/(2 d) where the bang would stop short); held joints: model holding torque/rho - observed torque "
+    "error + PD correction; a joint that comes to rest outside land_tol (1e-3 rad; 3 land_tol while others move) "
     "triggers a cold re-plan of a new motion; joints at rest within land_tol are held (model holding torque/rho "
     "+ PID correction); no PD takeover")
 
@@ -140,14 +147,39 @@ class ThesisZnwController(Controller):
 
 
 class ReplanZnwController(Controller):
-    """ZNW re-planned from the measured state (see :data:`REPLAN_RULE`)."""
+    """ZNW re-planned from the measured state (see :data:`REPLAN_RULE`).
+
+    Args:
+        arm, plan, gains, dt: The controller's model, the offline plan, the PID gains, the sample period (s).
+        replanner: See :mod:`~znw_pin.closed_loop.replanner`.
+        period: Re-plan period, s (default 0.01: 100 Hz).
+        land_tol: A held joint farther than this from its target (rad or m) is re-planned.
+        adapt: Estimate the torque authority ρ online (:mod:`~znw_pin.closed_loop.estimation`).
+        margin: The re-plan assumes the deceleration authority (1 − margin)·ρ·τmax, so that the
+            terminal guidance of the law has headroom (:mod:`~znw_pin.closed_loop.sampled_law`).
+        delay: Known measurement delay, samples: the estimator pairs each measured state change with
+            the torque applied then, and the law acts on the state predicted forward over the delay
+            (model with authority ρ, the commands already sent).
+        prior_weight: Weight of the prior ρ = 1 of the estimator, samples.
+    """
 
     name = "replan"
+    #: While other joints move, a held joint is re-planned only beyond this many land_tol.
+    STRAY_WHILE_MOVING = 3.0
+    #: Per-sample gain of the held joints' disturbance observer.
+    OBSERVER_GAIN = 0.2
 
     def __init__(self, arm: Arm, plan: ZnwResult, gains: PidGains, dt: float, replanner: Replanner, *,
-                 period: float = 0.01, land_tol: float = 1e-3, adapt: bool = True) -> None:
+                 period: float = 0.01, land_tol: float = 1e-3, adapt: bool = True, margin: float = 0.01,
+                 delay: int = 0, prior_weight: float = 2.0) -> None:
+        if not (np.isfinite(margin) and 0.0 <= margin < 0.5):
+            raise ConfigurationError(f"margin: {margin!r} must be a fraction in [0, 0.5)")
+        if int(delay) != delay or delay < 0:
+            raise ConfigurationError(f"delay: {delay!r} must be a whole number of samples >= 0")
+        if not (np.isfinite(period) and period > 0):
+            raise ConfigurationError(f"period: {period!r} must be a re-plan period > 0 s")
         self.arm = arm
-        self.law = SampledZnwLaw(arm, dt)
+        self.law = SampledZnwLaw(arm, dt, guidance=True)
         self.law.set_plan(plan.q0, plan.qf, _switch_positions(plan))
         self.pid = PidLaw(arm, plan.qf, gains, dt)
         self.pid.pd.gravity_compensation = False  # the holding torque carries the gravity
@@ -157,10 +189,17 @@ class ReplanZnwController(Controller):
         self.replanner = replanner
         self.plan: ZnwResult | None = plan
         self.land_tol = land_tol
-        self.estimator = AuthorityEstimator(arm, dt) if adapt else None
+        self.margin = float(margin)
+        self.delay = int(delay)
+        self.estimator = AuthorityEstimator(arm, dt, prior_weight) if adapt else None
         self.data = arm.new_data()
         self._k = 0
-        self._last: tuple[np.ndarray, np.ndarray] | None = None
+        self._sent: deque = deque(maxlen=self.delay + 1)  # (τ, bang) of the last delay + 1 samples
+        self._held_sent: deque = deque(maxlen=self.delay + 1)
+        self._prev_meas: tuple[np.ndarray, np.ndarray] | None = None
+        #: Disturbance observer of the held joints: the torque error e = RNEA_model(measured motion)/ρ − τ
+        #: (first-order filter, gain :attr:`OBSERVER_GAIN` per sample); the held joints get τ_hold − e.
+        self.disturbance = np.zeros(arm.n)
         self.n_replans = 0
         self.n_cold = 0
         self.replan_time_s = 0.0
@@ -170,10 +209,18 @@ class ReplanZnwController(Controller):
         return self.estimator.rho if self.estimator is not None else np.ones(self.arm.n)
 
     def _replan(self, q: np.ndarray, v: np.ndarray, cold: bool, landed: np.ndarray) -> None:
-        import time  # noqa: PLC0415
-
         rho = self._rho()
-        arm_est = dataclasses.replace(self.arm, effort_limit=self.arm.effort_limit * rho)
+        # the margin goes to the joint that arrives last (the one the terminal guidance will land)
+        last = np.zeros(self.arm.n, bool)
+        if self.plan is not None and self.plan.arrival_time is not None:
+            at = np.where(np.isfinite(self.plan.arrival_time), self.plan.arrival_time, -np.inf)
+            if np.isfinite(at).any():
+                last[int(np.argmax(at))] = True
+        scale = rho * np.where(last, 1.0 - self.margin, 1.0)
+        dec = self.law.modes == LawMode.DECEL
+        # decelerating joints under terminal guidance: the deceleration they actually use
+        scale = np.where(dec, rho * np.minimum(1.0, self.law.decel_fraction), scale)
+        arm_est = dataclasses.replace(self.arm, effort_limit=self.arm.effort_limit * scale)
         qp = np.where(landed, self.qf, q)
         vp = np.where(landed, 0.0, v)
         t0 = time.perf_counter()
@@ -200,29 +247,75 @@ class ReplanZnwController(Controller):
         else:
             self.law.update_switches(p.switch_position)
 
+    def _observe(self, q: np.ndarray, v: np.ndarray) -> None:
+        prev, self._prev_meas = self._prev_meas, (q.copy(), v.copy())
+        if prev is None or len(self._sent) < self._sent.maxlen:
+            return
+        tau, _ = self._sent[0]
+        held = self._held_sent[0]
+        if not held.any():
+            self.disturbance[:] = 0.0
+            return
+        qm, vm = 0.5 * (q + prev[0]), 0.5 * (v + prev[1])
+        a = (v - prev[1]) / self.dt
+        tau_eq = np.array(pin.rnea(self.arm.model, self.data, qm, vm, a)) / self._rho()
+        e = tau_eq - tau
+        g = self.OBSERVER_GAIN
+        self.disturbance = np.where(held, (1.0 - g) * self.disturbance + g * e, 0.0)
+
+    def _predict(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The state now, from the measurement ``delay`` samples old and the commands sent since."""
+        if self.delay == 0 or len(self._sent) == 0:
+            return q, v
+        rho = self._rho()
+        model, data = self.arm.model, self.data
+        h = self.dt
+        for tau, _ in list(self._sent)[-self.delay:]:
+            u = rho * tau
+            a1 = pin.aba(model, data, q, v, u)
+            a2 = pin.aba(model, data, q + 0.5 * h * v, v + 0.5 * h * a1, u)
+            a3 = pin.aba(model, data, q + 0.5 * h * (v + 0.5 * h * a1), v + 0.5 * h * a2, u)
+            a4 = pin.aba(model, data, q + h * (v + 0.5 * h * a2), v + h * a3, u)
+            q, v = q + h * v + h * h / 6.0 * (a1 + a2 + a3), v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        return q, v
+
     def command(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         law = self.law
         if self.estimator is not None:
-            self.estimator.update(q, v, *(self._last if self._last is not None else (None, None)))
+            # the measured change is over the sample delay + 1 samples ago: pair it with the torque sent then
+            old = self._sent[0] if len(self._sent) == self._sent.maxlen else (None, None)
+            self.estimator.update(q, v, *old)
+        self._observe(q, v)
+        q, v = self._predict(q, v)
         held = law.modes == LawMode.HELD
         near = np.abs(q - self.qf) <= self.land_tol
-        stray = held & ~near & (np.abs(v) < 1e-2)
-        if stray.any():
+        stray = held & ~near
+        if not held.all():
+            # while other joints move, a held joint drifting under the coupling-torque error is left to the
+            # PID correction; only a large excursion re-plans it (a cold re-plan would also reset the others)
+            stray &= np.abs(q - self.qf) > self.STRAY_WHILE_MOVING * self.land_tol
+        on_schedule = self._k % self.every == 0
+        if stray.any() and (held.all() or on_schedule):
+            # at once when every joint is held (a re-move); while others move at the re-plan rate only
+            # (a cold re-plan fails while a decelerating joint cannot avoid overshooting)
             self._replan(q, v, True, held & near)
-        elif self._k % self.every == 0 and not held.all():
+        elif on_schedule and np.any(law.modes == LawMode.ACCEL):
             self._replan(q, v, False, held & near)
         self._k += 1
-        law.hold_scale = 1.0 / self._rho()
+        rho = self._rho()
+        law.authority = rho
+        law.hold_scale = 1.0 / rho
         before = law.modes.copy()
         tau = law.command(t, q, v)
         after = law.modes
         hold_now = after == LawMode.HELD
         if hold_now.any():
-            corr = self.pid.command(q, v)
+            corr = self.pid.command(q, v) - self.disturbance
             self.pid.integral[~hold_now] = 0.0
             tau = np.where(hold_now, np.clip(tau + corr, -self.arm.effort_limit, self.arm.effort_limit), tau)
         bang = (before == after) & (after != LawMode.HELD) & (np.abs(np.abs(tau) - self.arm.effort_limit) < 1e-12)
-        self._last = (tau.copy(), bang)
+        self._sent.append((tau.copy(), bang))
+        self._held_sent.append(hold_now.copy())
         return tau
 
     @property

@@ -14,6 +14,16 @@ t = q̇/|q̈|) is applied as the sample's *impulse-matched* torque f·τ_before 
 f = (predicted instant)/dt; the mode changes from the next sample on. Without it the switch and the
 stop are up to one sample late and the landing misses by ~|q̇|·dt (1e-3 rad on the 2R arm).
 
+**Terminal guidance** (``guidance=True``, the re-planning controller; off for the thesis scheme):
+the last moving joint i, decelerating, with remaining distance d_i = s_i·(qf_i − q_i) > 0 and speed w_i = s_i·q̇_i > 0
+needs the constant deceleration a_req = w_i²/(2·d_i) to stop *at* its target; where the full bang
+torque would decelerate harder (predicted on the model with the applied torque scaled by the
+authority ``authority`` ρ, see :mod:`~znw_pin.closed_loop.estimation`), the decelerating torque is
+reduced to give a_req (one linear correction through (M⁻¹)_ii·ρ_i). Where a_req exceeds the bang
+deceleration nothing can be done (the torque stays at its bound): the re-planner therefore plans the
+deceleration with a small authority margin. ``decel_fraction`` reports a_req/a_full per joint (1:
+not guided).
+
 Units: positions rad or m, velocities rad/s or m/s, torques N·m or N, times s.
 """
 
@@ -59,8 +69,9 @@ class SampledZnwLaw:
         hold_gain: Per joint factor on the holding torque of held joints (1: the model's).
     """
 
-    def __init__(self, arm: Arm, dt: float) -> None:
+    def __init__(self, arm: Arm, dt: float, *, guidance: bool = False) -> None:
         self.arm = arm
+        self.guidance = bool(guidance)
         self.dt = float(dt)
         self.data = arm.new_data()
         n = arm.n
@@ -69,6 +80,8 @@ class SampledZnwLaw:
         self.qf = np.zeros(n)
         self.switch_position = np.full(n, np.nan)
         self.hold_scale = np.ones(n)
+        self.authority = np.ones(n)
+        self.decel_fraction = np.ones(n)
         self.transitions: list[tuple[float, int, str]] = []
         self.all_held_time = np.nan
 
@@ -104,9 +117,42 @@ class SampledZnwLaw:
         tau[modes == LawMode.DECEL] = (-self.direction * lim)[modes == LawMode.DECEL]
         held = modes == LawMode.HELD
         if held.any():
-            full = holding_torque(self.arm.model, self.data, q, v, held, tau)
+            full = holding_torque(self.arm.model, self.data, q, v, held, self.authority * tau)
             tau[held] = full[held] * self.hold_scale[held]
         return tau
+
+    def _guide(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Terminal guidance of the decelerating joints (module docstring); returns (τ, predicted q̈)."""
+        s = self.direction
+        dec = np.flatnonzero(self.modes == LawMode.DECEL)
+        if dec.size != 1 or np.count_nonzero(self.modes != LawMode.HELD) != 1:
+            # only the last moving joint: while others still switch, the coupling changes its bang
+            # deceleration ahead and a constant-deceleration cut made now can make it overshoot later
+            return tau, a
+        d = s * (self.qf - q)
+        w = s * v
+        minv_diag = None
+        changed = False
+        for i in dec:
+            a_full = -s[i] * a[i]
+            if d[i] <= 0 or w[i] <= 0 or a_full <= 0:
+                continue
+            a_req = w[i] * w[i] / (2.0 * d[i])
+            if a_req >= a_full:
+                continue
+            if minv_diag is None:
+                M = np.array(pin.crba(self.arm.model, self.data, q))
+                M = np.triu(M) + np.triu(M, 1).T
+                minv_diag = np.diag(np.linalg.inv(M))
+            # q̈_i changes by (M⁻¹)_ii·ρ_i per unit of τ_i: bring the deceleration down to a_req
+            dtau = s[i] * (a_full - a_req) / (minv_diag[i] * self.authority[i])
+            lim = self.arm.effort_limit[i]
+            tau[i] = float(np.clip(tau[i] + dtau, -lim, lim))
+            self.decel_fraction[i] = a_req / a_full
+            changed = True
+        if changed:
+            a = np.array(pin.aba(self.arm.model, self.data, q, v, self.authority * tau))
+        return tau, a
 
     def command(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The torque to hold over the coming sample, N·m or N (modes advance as a side effect)."""
@@ -123,7 +169,10 @@ class SampledZnwLaw:
             if not np.isfinite(self.all_held_time):
                 self.all_held_time = t
             return tau
-        a = np.array(pin.aba(self.arm.model, self.data, q, v, tau))
+        a = np.array(pin.aba(self.arm.model, self.data, q, v, self.authority * tau))
+        self.decel_fraction[:] = 1.0
+        if self.guidance:
+            tau, a = self._guide(q, v, tau, a)
         after = self.modes.copy()
         frac = np.ones(q.size)
         for i in range(q.size):
@@ -142,10 +191,10 @@ class SampledZnwLaw:
             tau = np.where(changed, frac * tau + (1.0 - frac) * tau_after, tau)
         held = self.modes == LawMode.HELD
         if held.any():  # held joints: the holding torque at the predicted mid-sample state (ZOH mean)
-            a = np.array(pin.aba(self.arm.model, self.data, q, v, tau))
+            a = np.array(pin.aba(self.arm.model, self.data, q, v, self.authority * tau))
             h = 0.5 * self.dt
             qm, vm = q + h * v + 0.5 * h * h * a, v + h * a
-            full = holding_torque(self.arm.model, self.data, qm, vm, held, tau)
+            full = holding_torque(self.arm.model, self.data, qm, vm, held, self.authority * tau)
             tau[held] = full[held] * self.hold_scale[held]
         if changed.any():
             for i in np.flatnonzero(changed):
