@@ -1,6 +1,6 @@
 """ZNW fuzz: random moves within the joint limits; counts per status, share solved, median/max solve time.
 
-    python benchmarks/znw_fuzz.py [--n 1000] [--arms ur5 panda two_link_ibm7535 rp_arm] [--seed 0]
+    python benchmarks/znw_fuzz.py [--n 1000] [--arms two_link_ibm7535 rp_set1 ur5 panda ...] [--seed 0] [--verify]
 
 Crashes and not_converged must both be 0.
 """
@@ -18,8 +18,9 @@ import numpy as np
 from znw_pin import load_arm, solve_znw
 from znw_pin.exceptions import ConfigurationError
 
-ARMS = {"ur5": ("ur5", None), "panda": ("panda", [f"panda_joint{i}" for i in range(1, 8)]),
-        "two_link_ibm7535": ("two_link_ibm7535", None)}
+ARMS = {"two_link_ibm7535": ("two_link_ibm7535", None), "two_link_small": ("two_link_small", None),
+        "two_link_large": ("two_link_large", None), "rp_set1": ("rp_set1", None), "rp_set2": ("rp_set2", None),
+        "ur5": ("ur5", None), "panda": ("panda", [f"panda_joint{i}" for i in range(1, 8)])}
 
 
 def _box(arm):
@@ -43,6 +44,8 @@ def main() -> None:
         lo, hi = _box(arm)
         counts: collections.Counter = collections.Counter()
         times = []
+        vtimes = []
+        multi = 0
         crashes = 0
         for _ in range(a.n):
             q0 = rng.uniform(lo, hi)
@@ -58,13 +61,19 @@ def main() -> None:
                 continue
             counts[str(r.status)] += 1
             times.append(r.solve_time_s)
+            if a.verify:
+                vtimes.append(r.verify_time_s)
+            if r.details.get("n_roots", 0) > 1:
+                multi += 1
         total = sum(counts.values())
         print(f"{key}: n={a.n} crashes={crashes} not_converged={counts.get('not_converged', 0)}")
         for k, v in counts.most_common():
             print(f"   {k:28s} {v:6d}")
         if times:
             print(f"   solved share {counts.get('solved', 0) / max(total, 1):.3f}; solve time median {statistics.median(times) * 1e3:.2f} ms, "
-                  f"max {max(times) * 1e3:.1f} ms")
+                  f"max {max(times) * 1e3:.1f} ms; moves with several roots {multi}")
+        if vtimes:
+            print(f"   verify time median {statistics.median(vtimes) * 1e3:.2f} ms, max {max(vtimes) * 1e3:.1f} ms")
 
 
 if __name__ == "__main__":

@@ -72,6 +72,14 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
     eng = compiled_dynamics(arm.model)
     details: dict = {"engine": eng.backend, "compile_time_s": eng.compile_time_s, "engine_build_time_s": eng.build_time_s,
                      "engine_library": eng.library}
+    qf_req = qfa
+    if v0 is None:
+        # a joint closer to its target than the arrival margin cannot come to rest `margin` short of
+        # it: it is already there (within 10·margin, far inside the verification's 1e-8)
+        near = (np.abs(qfa - q0a) > HOLD_TOL) & (np.abs(qfa - q0a) <= 10.0 * margin)
+        if near.any():
+            qfa = np.where(near, q0a, qfa)
+            details["at_target_within_margin"] = [arm.joint_names[i] for i in np.flatnonzero(near)]
     dq = qfa - q0a
     s = np.sign(dq)
     s[np.abs(dq) <= HOLD_TOL] = 0.0
@@ -163,14 +171,16 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
         final = simulate_policy(arm, q0a, qfa, qsw, t_max=t_max + 1.0, method="DOP853", rtol=1e-12, atol=1e-12,
                                 dense=trajectory, velocity_limit=vmax if np.isfinite(vmax).any() else None,
                                 v0=v0a if v0 is not None else None)
-        resim_err = TerminalError.from_state(final.final_q, final.final_v, qfa, "DOP853 rtol=1e-12 (pin.aba)", final.tf)
+        resim_err = TerminalError.from_state(final.final_q, final.final_v, qf_req, "DOP853 rtol=1e-12 (pin.aba)", final.tf)
         details["resim_tf"] = final.tf
         details["resim_switch_time"] = final.switch_time
+        t_verified = time.perf_counter()
         if trajectory and final.segments and final.segments[0].sol is not None:
             try:
-                traj = sample_trajectory(arm, q0a, qfa, final, qsw, samples=samples)
+                traj = sample_trajectory(arm, q0a, qfa, final, qsw, samples=samples, velocity_limit=vmax)
             except Exception as exc:  # noqa: BLE001 - sampling is an extra, never a failure of the solve
                 logger.warning("trajectory sampling failed: %s", exc)
+        details["trajectory_time_s"] = time.perf_counter() - t_verified
         if status == "solved" and resimulate:
             ok_arrive = final.status == "arrived" and resim_err.position <= 1e-8 and resim_err.velocity <= 1e-6
             if not ok_arrive:
@@ -180,7 +190,8 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
             elif final.peak_hold_ratio > 1.0 + 1e-7 or final.peak_cruise_ratio > 1.0 + 1e-7:
                 status, message = "resimulation_failed", (
                     f"re-simulation: locked-joint torque reaches {max(final.peak_hold_ratio, final.peak_cruise_ratio):.6f} x bound")
-    verify_time = time.perf_counter() - tv if (resimulate or trajectory) else 0.0
+    # the independent re-simulation only (trajectory sampling: details["trajectory_time_s"])
+    verify_time = t_verified - tv if (resimulate or trajectory) else 0.0
     sw_pos = np.where(moving & np.isfinite(r.switch_time), qsw, np.nan)
     arrival_kind = []
     for i in range(n):
@@ -192,7 +203,7 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
             arrival_kind.append("")
     peak = 1.0 if moving.any() else 0.0
     peak = max(peak, float(np.max(r.peak_locked_ratio)) if n else 0.0)
-    rollout_err = TerminalError.from_state(r.final_x[:n], r.final_x[n:], qfa, f"fixed-step DOP853 h={h:.3g} s ({eng.backend})", r.tf)
+    rollout_err = TerminalError.from_state(r.final_x[:n], r.final_x[n:], qf_req, f"fixed-step DOP853 h={h:.3g} s ({eng.backend})", r.tf)
     alpha_full = np.full(n, np.nan)
     alpha_full[free] = sr.alpha
     jq = None if sr.jacobian is None else np.asarray(sr.jacobian) / dq[free][None, :]
@@ -201,7 +212,7 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
                 sr.n_rollouts, verify_time)
     return ZnwResult(
         status=status, found=status == "solved", message=message, method="root", arm=arm.name,
-        joint_names=arm.joint_names, q0=q0a, qf=qfa, effort_limit=arm.effort_limit.copy(),
+        joint_names=arm.joint_names, q0=q0a, qf=qf_req, effort_limit=arm.effort_limit.copy(),
         switch_position=sw_pos, switch_time=np.where(moving, r.switch_time, np.nan),
         arrival_time=np.where(moving, r.stop_time, 0.0), arrival_kind=arrival_kind, tf=r.tf,
         peak_torque_ratio=peak, residual=np.where(moving, r.residual, 0.0), terminal_error=resim_err,

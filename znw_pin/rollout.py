@@ -193,22 +193,24 @@ def rollout(
             elif m == Mode.DECEL:
                 bang[i] = -s[i] * tau_max[i]
 
+        hold = _Holding(model, data, held, bang)
+
         def rhs(_t: float, yy: np.ndarray) -> np.ndarray:
             counter["rhs"] += 1
             q = yy[:n]
             v = yy[n:]
-            tau = holding_torque(model, data, q, v, held, bang) if held.any() else bang
+            tau = hold(q, v)
             a = pin.aba(model, data, q, v, tau)
-            if held.any():
+            if hold.any:
                 a = np.array(a)
                 a[held] = 0.0  # exact by construction; remove round-off drift
             return np.concatenate([v, a])
 
-        return rhs, held, bang
+        return rhs, held, bang, hold
 
     while any(m != Mode.HELD for m in modes):
         md = tuple(modes)
-        rhs, held, bang = make_rhs(md)
+        rhs, held, bang, hold = make_rhs(md)
         events = []
         owners: list[tuple[int, str]] = []
         for i, m in enumerate(md):
@@ -257,7 +259,7 @@ def rollout(
             for k in range(sol.t.size):
                 q = sol.y[:n, k]
                 v = sol.y[n:, k]
-                tau = holding_torque(model, data, q, v, held, bang)
+                tau = hold(q, v)
                 ratio = np.abs(tau) / tau_max
                 for j in np.flatnonzero(held):
                     tgt = peak_cruise if is_cruise[j] else peak_hold
@@ -324,6 +326,44 @@ def rollout(
         peak_hold_time=peak_hold_t[0],
         peak_cruise_time=peak_cruise[2],
     )
+
+
+class _Holding:
+    """:func:`znw_pin.holding.holding_torque` for one fixed held/moving split, with the index sets
+    precomputed (the verifier's right-hand side calls it at every stage)."""
+
+    def __init__(self, model: pin.Model, data: pin.Data, held: np.ndarray, bang: np.ndarray) -> None:
+        self.model, self.data = model, data
+        self.held = np.asarray(held, bool)
+        self.bang = np.asarray(bang, float)
+        self.any = bool(self.held.any())
+        self.all = bool(self.held.all())
+        F = np.flatnonzero(~self.held)
+        H = np.flatnonzero(self.held)
+        self.F, self.H = F, H
+        self.FF = np.ix_(F, F)
+        self.HF = np.ix_(H, F)
+        n = self.held.size
+        self.upper = np.triu(np.ones((n, n), bool))
+
+    def __call__(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        if not self.any:
+            return self.bang
+        h = pin.nonLinearEffects(self.model, self.data, q, v)
+        out = self.bang.copy()
+        if self.all:
+            out[:] = h
+            return out
+        M = pin.crba(self.model, self.data, q)
+        M = np.where(self.upper, M, M.T)
+        F = self.F
+        rhs = out[F] - h[F]
+        if F.size == 1:
+            qdd_F = rhs / M[F[0], F[0]]
+        else:
+            qdd_F = np.linalg.solve(M[self.FF], rhs)
+        out[self.H] = M[self.HF] @ qdd_F + h[self.H]
+        return out
 
 
 def _mark_arrival(i, kind, t, y, n, s, qf, modes, arrival_time, arrival_kind, residual, q_arr, v_arr, a_dec):

@@ -143,14 +143,19 @@ def simulate_policy(
     # With an arrival tolerance the joint can enter and leave the arrival band within one long step
     # (it turns back near its rest point), so bound the step; with arrival_tol = 0 a step over the
     # target and back is caught by the rest event (q̇ = 0), whose residual s·(q − qf) is then correct.
-    max_step = t_est / 200.0 if arrival_tol > 0 else t_max / 1000.0
+    # (t_est/20: a rest-to-rest arc of a joint spans several steps; measured: the same t_f to 1e-14 as
+    # t_max/1000 on the thesis arms at half the right-hand-side evaluations.)
+    max_step = t_est / 200.0 if arrival_tol > 0 else max(t_max / 1000.0, t_est / 20.0)
     return rollout(arm, policy, t_max, method=method, rtol=rtol, atol=atol, dense=dense, arrival_tol=arrival_tol, max_step=max_step,
                    v0=v0)
 
 
-def sample_trajectory(arm: Arm, q0: np.ndarray, qf: np.ndarray, r: Rollout, switch_position: np.ndarray, samples: int = 400) -> Trajectory:
-    """Sample a dense rollout: states, accelerations, torques and per-link work."""
-    policy = ZnwPolicy(q0, qf, switch_position, arm.effort_limit)
+def sample_trajectory(arm: Arm, q0: np.ndarray, qf: np.ndarray, r: Rollout, switch_position: np.ndarray, samples: int = 400,
+                      velocity_limit: np.ndarray | None = None) -> Trajectory:
+    """Sample a dense rollout: states, accelerations, torques and per-link work. Held and cruising
+    joints have q̈ = 0 and their locking torque from RNEA."""
+    vl = None if velocity_limit is None else np.asarray(velocity_limit, float)
+    policy = ZnwPolicy(q0, qf, switch_position, arm.effort_limit, vl)
     data = arm.new_data()
     n = arm.n
     ts, qs, vs, as_, taus = [], [], [], [], []
@@ -166,7 +171,7 @@ def sample_trajectory(arm: Arm, q0: np.ndarray, qf: np.ndarray, r: Rollout, swit
             v = yy[n:, j]
             tau = policy_torque(arm, data, policy, seg.modes, q, v)
             a = np.array(pin.aba(arm.model, data, q, v, tau))
-            a[[m == Mode.HELD for m in seg.modes]] = 0.0
+            a[[m in (Mode.HELD, Mode.CRUISE) for m in seg.modes]] = 0.0  # locked: q̈ = 0 by construction
             ts.append(tj)
             qs.append(q)
             vs.append(v)
