@@ -59,7 +59,10 @@ def test_moves_file_csv_and_jsonl(tmp_path: Path) -> None:
     ms = list(file_moves(c))
     assert [m.label for m in ms] == ["case2", "", "bad"]
     assert ms[0].q0 == (0.76, 0.2618) and ms[1].q0 == (pytest.approx(math.pi / 4), 0.0) and ms[1].qf == (0.0, 0.0)
-    assert ms[2].error and "row 3" in ms[2].error
+    assert ms[2].error and "row 3" in ms[2].error and ms[0].methods is None
+    c2 = tmp_path / "m2.csv"
+    c2.write_text("q0,methods\n0.1 0.2,znw emtc\n0.3 0.4,\n")
+    assert [m.methods for m in file_moves(c2)] == [("znw", "emtc"), None]
     j = tmp_path / "m.jsonl"
     j.write_text('{"q0": [0.76, 0.2618], "qf": [0, 0]}\n\n{"q0": "oops"}\n[1, 2]\n')
     ms = list(file_moves(j))
@@ -169,13 +172,16 @@ def _first_moves(seed: int, k: int):
     return [next(it) for _ in range(k)]
 
 
-def test_toppra_method_rows(tmp_path: Path) -> None:
+def test_toppra_method_rows_and_per_move_methods(tmp_path: Path) -> None:
     pytest.importorskip("toppra")
+    moves = tmp_path / "m.jsonl"
+    moves.write_text('{"q0": [0.76, 0.2618]}\n{"q0": [0.3, 0.1], "methods": ["toppra"]}\n')
     out = tmp_path / "sw"
-    assert main(["sweep", ARM, "--grid", "0.76", "0.2618", "--methods", "znw,toppra", "--out", str(out), "--workers", "1",
+    assert main(["sweep", ARM, "--moves", str(moves), "--methods", "znw,toppra", "--out", str(out), "--workers", "1",
                  "--quiet"]) == 0
     rows = _table(out)
-    assert [r["method"] for r in rows] == ["znw", "toppra"]
+    assert [(r["move_id"], r["method"]) for r in rows] == [(0, "znw"), (0, "toppra"), (1, "toppra")]
+    rows = rows[:2]
     z, t = rows
     assert t["status"] == "solved" and t["tf"] > z["tf"] * 0.9 and t["peak_torque_ratio"] == pytest.approx(1, abs=2e-3)
     assert t["regime"] == "torque" and z["regime"] == "torque"

@@ -85,7 +85,7 @@ def _moves_table(rows: list[dict[str, Any]], methods: Sequence[str], ids: Sequen
         for m in methods:
             r = by.get((k, m))
             if r is None:
-                cells.append("—")
+                cells.append("not run")
             elif r["found"]:
                 cells.append(f"{r['tf']:.4f}")
             else:

@@ -14,10 +14,12 @@ the Cartesian product, q0 outer (last joint fastest), qf inner.
 ``--random N --seed S`` draws q0 uniformly inside the joint limits, clipped to [-pi, pi] (rad) or
 [-1, 1] (m) where a limit is wider or absent; ``--random-goal`` draws qf the same way.
 
-``--moves FILE``: CSV with a header naming the columns ``q0`` and (optional) ``qf`` and ``label``,
+``--moves FILE``: CSV with a header naming the columns ``q0`` and (optional) ``qf``, ``label`` and
+``methods`` (a subset of the sweep's methods for that move, separated by spaces or ``;``, e.g. to run
+the slow EMTC on a few moves only),
 each configuration a list of numbers separated by spaces (``"0.76 0.2618","0 0",case1``), or JSON
 lines (``.jsonl``/``.ndjson``/``.json``), one object per line: ``{"q0": [0.76, 0.2618], "qf": [0, 0],
-"label": "case1"}``. Blank lines and lines starting with ``#`` are skipped. A line that cannot be read
+"label": "case1", "methods": ["znw", "emtc"]}``. Blank lines and lines starting with ``#`` are skipped. A line that cannot be read
 becomes a move with ``error`` set: the sweep writes it as an ``invalid_input`` row instead of failing.
 """
 
@@ -41,13 +43,15 @@ __all__ = ["Move", "parse_axis", "grid_moves", "random_moves", "file_moves", "ch
 
 @dataclass(frozen=True)
 class Move:
-    """One rest-to-rest motion: ``q0 -> qf`` (rad or m); ``error`` set when the input could not be read."""
+    """One rest-to-rest motion: ``q0 -> qf`` (rad or m); ``error`` set when the input could not be read;
+    ``methods``: the only methods to run on it (None: all the sweep's)."""
 
     move_id: int
     q0: tuple[float, ...]
     qf: tuple[float, ...]
     label: str = ""
     error: str = ""
+    methods: tuple[str, ...] | None = None
 
 
 def parse_axis(item: str, option: str) -> list[float]:
@@ -137,6 +141,12 @@ def _numbers(value: object, what: str) -> tuple[float, ...]:
 
 def _record_move(k: int, rec: dict[str, object], default_qf: tuple[float, ...] | None, where: str) -> Move:
     label = str(rec.get("label") or "")
+    ms = rec.get("methods")
+    methods = None
+    if isinstance(ms, str) and ms.strip():
+        methods = tuple(m for m in ms.replace(";", " ").replace(",", " ").split() if m)
+    elif isinstance(ms, list) and ms:
+        methods = tuple(str(m) for m in ms)
     try:
         if "q0" not in rec or rec["q0"] in (None, ""):
             raise ValueError("q0: missing")
@@ -144,7 +154,7 @@ def _record_move(k: int, rec: dict[str, object], default_qf: tuple[float, ...] |
         qf = _numbers(rec["qf"], "qf") if rec.get("qf") not in (None, "") else (default_qf or tuple([0.0] * len(q0)))
     except (ValueError, TypeError, ArgumentError) as exc:
         return Move(k, (), (), label, f"{where}: {exc}; fix the line (q0 and qf: lists of numbers, rad or m)")
-    return Move(k, q0, qf, label)
+    return Move(k, q0, qf, label, methods=methods)
 
 
 def file_moves(path: str | Path, qf: Sequence[float] | None = None) -> Iterator[Move]:

@@ -48,9 +48,12 @@ def _solve_one(move: Move, method: str, task: ChunkTask, arm_name: str) -> dict[
 
 
 def solve_chunk(task: ChunkTask) -> tuple[int, list[dict[str, Any]]]:
-    """``(task.index, rows)``: one row per move and method, in move order then method order."""
+    """``(task.index, rows)``: one row per move and method (the move's own ``methods`` only, when it names
+    some), in move order then method order."""
     rows = []
     for move in task.moves:
         for method in task.methods:
+            if move.methods is not None and method not in move.methods:
+                continue
             rows.append(_solve_one(move, method, task, task.arm.name))
     return task.index, rows
