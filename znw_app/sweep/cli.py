@@ -3,7 +3,7 @@
 Examples::
 
     znw sweep two_link_ibm7535 --random 10000 --seed 1 --methods znw --verify engine --out sweep-2r
-    znw sweep two_link_ibm7535 --grid -1.5:1.5:31 -1.5:1.5:31 --methods znw,emtc --out map-2r
+    znw sweep two_link_ibm7535 --grid=-1.5:1.5:31,-1.5:1.5:31 --methods znw,emtc --out map-2r
     znw sweep ur5 --moves moves.jsonl --methods znw,toppra --csv --out ur5-sweep
     znw sweep ur5 --moves moves.csv --dask tcp://10.0.0.5:8786
 
@@ -28,7 +28,8 @@ __all__ = ["add_sweep_command", "DEFAULT_OUT", "moves_from_args"]
 DEFAULT_OUT = "znw-sweep"
 
 _GRID_HELP = ("q0 grid, one item per moving joint: LO:HI:N (N values from LO to HI inclusive; pi arithmetic allowed) "
-              "or a fixed VALUE, e.g. --grid -pi/2:pi/2:21 -1:1:21")
+              "or a fixed VALUE, separated by spaces or commas; write --grid=... when it starts with '-', e.g. "
+              "--grid=-pi/2:pi/2:21,-1:1:21")
 
 
 def add_sweep_command(sub: Any) -> None:
@@ -75,6 +76,9 @@ def moves_from_args(args: argparse.Namespace, n_joints: int, lower: Any, upper: 
     qf = parse_numbers(args.qf, "--qf")
     if qf is not None and len(qf) != n_joints:
         raise ArgumentError(f"--qf: expected {n_joints} values (one per moving joint), got {len(qf)}")
+    for name in ("grid", "grid_goal"):
+        if getattr(args, name):
+            setattr(args, name, [item for tok in getattr(args, name) for item in tok.split(",") if item.strip()])
     if args.grid_goal and not args.grid:
         raise ArgumentError("--grid-goal: goes with --grid")
     if args.random_goal and args.random is None:

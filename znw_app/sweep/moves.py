@@ -8,6 +8,8 @@ Every source is an iterator, so a sweep of any size holds only the moves in flig
     LO:HI:N   N values evenly spaced from LO to HI inclusive (LO, HI accept pi arithmetic: -pi/2:pi/2:21)
     VALUE     that joint fixed
 
+Items are separated by spaces or commas; on the command line write ``--grid=-1:1:21,-pi/2:pi/2:21``
+when the first item starts with ``-`` (argparse would read it as an option).
 ``--grid-goal`` takes the same syntax for qf (otherwise qf is ``--qf``, default zeros); the moves are
 the Cartesian product, q0 outer (last joint fastest), qf inner.
 
