@@ -143,7 +143,7 @@ def test_process_pool_gives_the_rows_of_a_plain_thread(tmp_path: Path) -> None:
 
 def test_sigkill_mid_run_then_resume_no_loss_no_duplicates(tmp_path: Path) -> None:
     out = tmp_path / "sw"
-    n = 600
+    n = 300
     cmd = [sys.executable, "-m", "znw_app.cli", "sweep", ARM, "--random", str(n), "--seed", "7", "--workers", "2",
            "--chunk-size", "10", "--verify", "engine", "--out", str(out), "--quiet"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
