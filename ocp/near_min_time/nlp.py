@@ -49,6 +49,8 @@ class StructureProblem:
     t_scale: float
     #: Joints whose velocity limit is imposed (None: every finite one).
     v_active: np.ndarray | None = None
+    #: Fraction of the torque bound kept free on locked arcs (after a re-simulation found more between steps).
+    torque_backoff: float = 0.0
 
     def rollout(self, plan: BangBangPlan) -> PhaseRollout:
         """Shoot ``plan`` from rest at q0."""
@@ -76,8 +78,9 @@ class StructureProblem:
         """Per cruise arc or hold, max |τ_i|/τ_max,i of the locked joint on the step grid (0 if empty)."""
         out = []
         for i, a, b in plan.locked_arcs():
-            k0, k1 = self._step_at(r, a), self._step_at(r, b)
-            seg = r.tau_steps[k0:k1, i] if k1 > k0 else np.zeros(1)
+            j0, j1 = int(np.argmin(np.abs(r.bounds - a))), int(np.argmin(np.abs(r.bounds - b)))
+            k0, k1 = int(r.first_step[j0]), int(r.first_step[j1])
+            seg = np.concatenate([r.tau_steps[k0:k1, i], r.tau_start[j0:j1, i], [0.0]])
             out.append(float(np.max(np.abs(seg))) / self.u_max[i])
         return np.array(out)
 
@@ -96,7 +99,7 @@ class StructureProblem:
         if lo.any():
             out.append((np.min(r.x[:, :n], axis=0) - self.q_lower)[lo])
         if plan is not None and plan.has_cruise:
-            out.append(1.0 - self.cruise_torque(r, plan))
+            out.append(1.0 - self.torque_backoff - self.cruise_torque(r, plan))
         return np.concatenate(out) if out else np.zeros(0)
 
 
@@ -138,13 +141,14 @@ class _Evaluator:
         key = z.tobytes()
         if key != self._key:
             finite = bool(np.all(np.isfinite(z)))
-            r = self.prob.rollout(self.plan.with_vector(z)) if finite else None
+            pl = self.plan.with_vector(z) if finite else None
+            r = self.prob.rollout(pl) if finite else None
             self.n_rollouts += int(finite)
             if r is None or not r.ok:
                 g = np.full(2 * len(self.prob.q0) + len(self.plan.cruise_arcs()), 1e3)
                 p = np.full(self._path_size(), -1e3)
             else:
-                g, p = self.prob.terminal(r, self.plan), self.prob.path(r, self.plan)
+                g, p = self.prob.terminal(r, pl), self.prob.path(r, pl)
             self._key, self._val = key, (g, p)
         return self._val
 
@@ -201,7 +205,8 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
     m = z0.size
     grad = np.zeros(m)
     grad[-1] = 1.0
-    bounds = [(0.0, None)] * (m - 1) + [(1e-6 * prob.t_scale, None)]
+    # a box against runaway iterates: t_f within [t_s/4, 4 t_s] of the plan's scale t_s
+    bounds = [(0.0, 4.0 * prob.t_scale)] * (m - 1) + [(0.25 * prob.t_scale, 4.0 * prob.t_scale)]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = minimize(lambda z: z[-1], z0, jac=lambda z: grad, method="SLSQP", constraints=cons, bounds=bounds,

@@ -66,6 +66,9 @@ logger = logging.getLogger(__name__)
 #: The independent re-simulation, as reported with terminal errors.
 INTEGRATOR = "scipy DOP853 rtol=1e-11 on pinocchio.aba (phase by phase)"
 
+#: The message of a re-simulated locked arc (cruise or hold) whose torque exceeds the bound.
+TORQUE_MESSAGE = "a locked joint (cruise arc or hold) needs {:.6f} x its torque bound in the re-simulation (reported, not clipped)"
+
 #: Arcs shorter than this fraction of t_f are removed.
 COLLAPSE_FRACTION = 1e-7
 
@@ -203,7 +206,7 @@ def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_
                                 [f"ZNW structure ({znw.status}): switch, arrive, hold; t_f x {tf_scale:g}"])
             for i in range(n):
                 if s[i] == 0:
-                    plan = plan._with_joint(i, 1.0, [("h", 0.0, tz)])
+                    plan = plan._with_joint(i, 1.0, [("s", 0.25 * tz, 0.25 * tz), ("s", 0.75 * tz, 0.75 * tz)])
                     continue
                 k = float(tf_scale)
                 evs = [("s", sw[i] * k, sw[i] * k)]
@@ -211,7 +214,14 @@ def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_
                     evs.append(("h", arr[i] * k, tz))
                 plan = plan._with_joint(i, float(s[i]), evs)
             plans.append(plan)
-    return plans
+    # distinct seeds only
+    out, seen = [], set()
+    for p in plans:
+        key = (tuple(p.first_sign), tuple(p.events), tuple(np.round(p.to_vector(), 9)))
+        if key not in seen:
+            seen.add(key)
+            out.append(p)
+    return out
 
 
 def _refined_view(plan: BangBangPlan, prob: StructureProblem) -> RefinedSolution:
@@ -576,7 +586,10 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         try:
             m = m if m is not None else simulate_plan(arm, pl, q0a)
             te_, pv_, ex_, sp_, msg_ = verify_plan(arm, pl, q0a, qfa, vmax, m)
-            return m, te_, pv_, ex_, sp_, msg_, cruise_torque_ratio(arm, pl, m)
+            cr_ = cruise_torque_ratio(arm, pl, m)
+            if not msg_ and cr_ > 1.0 + 1e-6:
+                msg_ = TORQUE_MESSAGE.format(cr_)
+            return m, te_, pv_, ex_, sp_, msg_, cr_
         except OcpError as exc:
             return None, None, float("nan"), 0.0, [[math.nan] * len(x) for x in pl.switches], str(exc), float("nan")
 
@@ -590,22 +603,23 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         # the fixed-step rollouts were too coarse for this plan: re-solve its structure on 4x finer steps,
         # with the position limits it left backed off by twice the excess
         back = 2.0 * excess if "position limit" in msg else 0.0
-        for h, off in ((shooter.h / 4.0, 0.0), (shooter.h, back), (shooter.h / 4.0, back)):
-            if h == shooter.h and off == 0.0:
+        tb = min(0.5, 1.0 - 1.0 / cruise_ratio) if msg.startswith(TORQUE_MESSAGE[:12]) else 0.0
+        for h, off, tback in ((shooter.h / 4.0, 0.0, 0.0), (shooter.h, back, tb), (shooter.h / 4.0, back, tb)):
+            if h == shooter.h and off == 0.0 and tback == 0.0:
                 continue
             fine = StructureProblem(Shooter(shooter.eng, h), q0a, qfa, prob.u_max, vmax, prob.q_lower + off,
-                                    prob.q_upper - off, prob.t_scale, v_active)
+                                    prob.q_upper - off, prob.t_scale, v_active, torque_backoff=tback)
             out = solve_structure(fine, plan, max_iterations=max_iterations)
             n_roll += out.n_rollouts
             record(out, f"re-solved on {shooter.h / h:g}x finer steps, position limits backed off by {off:.3g}, "
-                        "after a failed re-simulation")
+                        f"locked torques by {tback:.3g}, after a failed re-simulation")
             if out.feasible:
                 plan2 = out.plan.cleaned(COLLAPSE_FRACTION * out.plan.tf)
                 res2 = check(plan2)
                 if not res2[5]:
                     plan, (motion, te, peak_v, excess, sw_pos, msg, cruise_ratio), chk = plan2, res2, None
                     break
-            if back == 0.0:
+            if back == 0.0 and tb == 0.0:
                 break
     if msg:
         # the next-best structures that verify (at most three tried)
@@ -622,11 +636,10 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 break
     for o in tried:
         o.pop("_out", None)
-    if msg:
+    if msg.startswith(TORQUE_MESSAGE[:12]):
+        status, message = MultiStatus.TORQUE_LIMIT_EXCEEDED, msg
+    elif msg:
         status, message = MultiStatus.RESIMULATION_FAILED, msg
-    elif cruise_ratio > 1.0 + 1e-6:
-        status = MultiStatus.TORQUE_LIMIT_EXCEEDED
-        message = f"a cruise arc needs {cruise_ratio:.6f} x the torque bound (reported, not clipped)"
     peak_tau = max(1.0, cruise_ratio) if np.isfinite(cruise_ratio) else float("nan")
     pmp = None
     if pmp_check and te is not None and plan.has_cruise:

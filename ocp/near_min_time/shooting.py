@@ -40,7 +40,8 @@ typedef long long int casadi_int;
 typedef int (*step_fn)(const double**, double**, casadi_int*, double*, int);
 typedef int (*work_fn)(casadi_int*, casadi_int*, casadi_int*, casadi_int*);
 int nmt_rollout(void* stepv, void* workv, int n, int P, const double* dur, const double* tau,
-                const double* wmask, const int* nst, const double* x0, double* xs, double* taus) {
+                const double* wmask, const int* nst, const double* x0, double* xs, double* taus,
+                double* tstart) {
   step_fn step = (step_fn)stepv;
   work_fn work = (work_fn)workv;
   casadi_int sz_arg, sz_res, sz_iw, sz_w;
@@ -52,6 +53,8 @@ int nmt_rollout(void* stepv, void* workv, int n, int P, const double* dur, const
   int nx = 2 * n, p, k, i, rc = 0;
   double* p_buf = (double*)calloc(nx, sizeof(double));
   double* dx = (double*)calloc(nx, sizeof(double));
+  double* xtmp = (double*)calloc(nx, sizeof(double));
+  double h0 = 0.0;
   double h;
   memcpy(xs, x0, nx * sizeof(double));
   double* x = xs;
@@ -59,6 +62,10 @@ int nmt_rollout(void* stepv, void* workv, int n, int P, const double* dur, const
   for (p = 0; p < P && !rc; ++p) {
     for (i = 0; i < n; ++i) { p_buf[i] = tau[p * n + i]; p_buf[n + i] = wmask[p * n + i]; }
     h = nst[p] > 0 ? dur[p] / nst[p] : 0.0;
+    /* the torque at the phase's first state under the phase's control (a zero-length step) */
+    arg[0] = x; arg[1] = &h0; arg[2] = p_buf;
+    res[0] = xtmp; res[1] = dx; res[2] = tstart + p * n;
+    if (step(arg, res, iw, w, 0)) { rc = 1; break; }
     for (k = 0; k < nst[p]; ++k) {
       arg[0] = x; arg[1] = &h; arg[2] = p_buf;
       res[0] = x + nx; res[1] = dx; res[2] = tn;
@@ -66,7 +73,7 @@ int nmt_rollout(void* stepv, void* workv, int n, int P, const double* dur, const
       x += nx; tn += n;
     }
   }
-  free(arg); free(res); free(iw); free(w); free(p_buf); free(dx);
+  free(arg); free(res); free(iw); free(w); free(p_buf); free(dx); free(xtmp);
   return rc;
 }
 """
@@ -107,7 +114,7 @@ def _driver() -> ctypes.CDLL | None:
         cdll = ctypes.CDLL(str(lib))
         fn = cdll.nmt_rollout
         vp = ctypes.c_void_p
-        fn.argtypes = [vp, vp, ctypes.c_int, ctypes.c_int, vp, vp, vp, vp, vp, vp, vp]
+        fn.argtypes = [vp, vp, ctypes.c_int, ctypes.c_int, vp, vp, vp, vp, vp, vp, vp, vp]
         fn.restype = ctypes.c_int
         _DRIVER = cdll
         return cdll
@@ -127,6 +134,8 @@ class PhaseRollout:
         tau_steps: Torque applied at the step instants ``t[1:]``, shape (K, n) (for a locked joint
             the torque that keeps q̈_i = 0, from the engine's RNEA).
         first_step: Index into ``t``/``x`` of every phase boundary, shape (P+1,).
+        tau_start: Torque applied at every phase's first state under that phase's control, shape (P, n)
+            (where a locked joint's torque jumps, when another joint switches).
     """
 
     bounds: np.ndarray
@@ -137,6 +146,7 @@ class PhaseRollout:
     w: np.ndarray | None = None
     tau_steps: np.ndarray | None = None
     first_step: np.ndarray | None = None
+    tau_start: np.ndarray | None = None
 
     @property
     def end_state(self) -> np.ndarray:
@@ -186,17 +196,19 @@ class Shooter:
         if not (np.all(np.isfinite(dur)) and dur.sum() <= 1e4 * self.h):  # a runaway iterate: no rollout
             P = len(dur)
             return PhaseRollout(bounds, np.zeros((P, n)), bounds[:1], np.full((1, 2 * n), np.nan), False,
-                                np.ones((P, n)), np.zeros((0, n)), np.zeros(P + 1, int))
+                                np.ones((P, n)), np.zeros((0, n)), np.zeros(P + 1, int), np.zeros((P, n)))
         nst = np.ascontiguousarray(self.steps(dur))
         tau = np.ascontiguousarray(np.asarray(tau, float).reshape(len(dur), n))
         w = np.ones_like(tau) if w is None else np.ascontiguousarray(np.asarray(w, float).reshape(len(dur), n))
         K = int(nst.sum())
         xs = np.zeros((K + 1, 2 * n))
         taus = np.zeros((max(K, 1), n))
+        tstart = np.zeros((max(len(dur), 1), n))
         x0 = np.ascontiguousarray(np.asarray(x0, float))
         if self._c is not None:
             rc = self._c(self._step_addr, self._work_addr, n, len(dur), dur.ctypes.data, tau.ctypes.data,
-                         w.ctypes.data, nst.ctypes.data, x0.ctypes.data, xs.ctypes.data, taus.ctypes.data)
+                         w.ctypes.data, nst.ctypes.data, x0.ctypes.data, xs.ctypes.data, taus.ctypes.data,
+                         tstart.ctypes.data)
             ok = rc == 0
         else:
             xs[0] = x0
@@ -207,6 +219,7 @@ class Shooter:
                     continue
                 h = dur[p] / nst[p]
                 par = np.concatenate([tau[p], w[p]])
+                tstart[p] = np.asarray(self.eng.step(xs[k], 0.0, par)[2]).reshape(-1)
                 for _ in range(nst[p]):
                     res = self.eng.step(xs[k], h, par)
                     xs[k + 1] = np.asarray(res[0]).reshape(-1)
@@ -215,4 +228,5 @@ class Shooter:
         t = np.concatenate([[bounds[0]]] + [bounds[p] + (np.arange(1, nst[p] + 1) * dur[p] / nst[p])
                                              for p in range(len(dur)) if nst[p] > 0])
         ok = ok and bool(np.all(np.isfinite(xs[-1])))
-        return PhaseRollout(bounds, tau, t, xs, ok, w, taus[:K], np.concatenate([[0], np.cumsum(nst)]).astype(int))
+        return PhaseRollout(bounds, tau, t, xs, ok, w, taus[:K], np.concatenate([[0], np.cumsum(nst)]).astype(int),
+                            tstart[:len(dur)])
