@@ -44,7 +44,7 @@ def method_summary(rows: Sequence[dict[str, Any]], methods: Sequence[str]) -> li
             st[r["status"]] = st.get(r["status"], 0) + 1
         reg: dict[str, int] = {}
         for r in ok:
-            if r["regime"]:
+            if r["regime"] and r["tf"] > 0:
                 reg[r["regime"]] = reg.get(r["regime"], 0) + 1
         tf = _finite([r["tf"] for r in ok])
         sv = _finite([r["solve_time_s"] for r in rs])
@@ -98,8 +98,11 @@ def select_moves(rows: Sequence[dict[str, Any]], names: Sequence[str]) -> list[i
 
 
 def move_regime(rows_of_move: Sequence[dict[str, Any]]) -> str:
-    """"velocity-limited", "torque-limited", or "unknown" from the verified rows of one move."""
-    regs = {r["regime"] for r in rows_of_move if r["found"] and r["regime"]}
+    """"velocity-limited", "torque-limited", "no motion" (q0 = qf) or "unknown" from the verified rows of one move."""
+    moving = [r for r in rows_of_move if r["found"]]
+    if moving and all(r["tf"] == 0 for r in moving):
+        return "no motion"
+    regs = {r["regime"] for r in moving if r["regime"] and r["tf"] > 0}
     if "velocity" in regs:
         return "velocity-limited"
     if "torque" in regs:

@@ -105,6 +105,8 @@ def row_from_result(move: Move, method: str, arm: str, res: dict[str, Any], wall
     if not te and "znw" in res:  # engine-only verification: the compiled rollout's own end state
         te = (res["znw"] or {}).get("rollout_terminal_error") or {}
     pv, regime = _regime(method, res)
+    if _num(res.get("tf")) == 0.0:
+        regime = ""  # q0 = qf: no motion, no regime
     row.update({
         "status": str(res.get("status")),
         "found": bool(res.get("found")),
