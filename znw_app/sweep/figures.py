@@ -96,7 +96,7 @@ def plot_maps(rows: Sequence[dict[str, Any]], path: Path, joint_labels: Sequence
     code = np.array([cats.index(s) for s in statuses], float)
     cmap = ListedColormap([STATUS_COLOURS.get(c, "#999999") for c in cats])
 
-    fig, ax = plt.subplots(2, 2, figsize=(12, 10.5), constrained_layout=True)
+    fig, ax = plt.subplots(2, 2, figsize=(12, 10.5), constrained_layout=True, sharex=True, sharey=True)
     _draw(ax[0, 0], q0s, tf_z, "ZNW t_f [s]", "t_f [s]")
     if np.isfinite(tf_e).any():
         _draw(ax[0, 1], q0s, tf_e, "EMTC t_f [s]", "t_f [s]")
