@@ -50,6 +50,9 @@ logger = logging.getLogger(__name__)
 VERIFY_POSITION_TOL = 1e-6
 VERIFY_VELOCITY_TOL = 1e-6
 
+#: Guesses of the direct multi-start when ``solve_emtc(starts=None)`` falls back to it.
+DEFAULT_STARTS = 4
+
 
 class EmtcStatus(StrEnum):
     """Status of :func:`solve_emtc`.
@@ -259,7 +262,7 @@ def solve_emtc(
     qf: Sequence[float] | None = None,
     *,
     nodes: int = 100,
-    starts: int = 4,
+    starts: int | None = None,
     seed: int = 0,
     refine: bool = True,
     znw_warm_start: bool = True,
@@ -276,7 +279,14 @@ def solve_emtc(
         q0: Start configuration (rest), rad or m.
         qf: Target configuration (rest), rad or m; default zeros.
         nodes: Mesh intervals of the direct multiple-shooting solves.
-        starts: Number of initial guesses: ZNW, straight line, then ``starts - 2`` random ones.
+        starts: Number of initial guesses of the direct multi-start: ZNW, straight line, then
+            ``starts - 2`` random ones. ``None`` (default): first the fast path
+            (:mod:`ocp.fast_path`: a bang-bang plan of :func:`ocp.near_min_time.solve_multi` refined
+            directly by :func:`ocp.core.bang_refine.refine_bang_bang`); it is returned -- without
+            the direct multi-start, which the message says -- only when it is verified (independent
+            re-simulation), passes the Pontryagin check and no invariant fails; otherwise the
+            multi-start runs with :data:`DEFAULT_STARTS` guesses. An integer forces the full
+            multi-start with that many guesses.
         seed: Seed of the random guesses.
         refine: Refine the switching times of the best direct optimum.
         znw_warm_start: Use the ZNW solution as the first guess. ZNW can be slow where its root
@@ -303,7 +313,7 @@ def solve_emtc(
     t_start = time.perf_counter()
     if int(nodes) < 4:
         raise OcpError(f"nodes: need at least 4 mesh intervals, got {nodes}")
-    if int(starts) < 1:
+    if starts is not None and int(starts) < 1:
         raise OcpError(f"starts: need at least 1, got {starts}")
     q0a = arm.as_configuration(q0, "q0")
     qfa = np.zeros(arm.n) if qf is None else arm.as_configuration(qf, "qf")
@@ -313,6 +323,16 @@ def solve_emtc(
     if np.all(qfa == q0a):
         return _at_rest(arm, q0a, common, time.perf_counter() - t_start)
     problem = build_problem(arm, q0a, qfa, velocity_limits=velocity_limits)
+    fast_note = ""
+    if starts is None and refine:
+        fast = _fast_path(arm, problem, common, q0a, qfa, znw_result, znw_warm_start, velocity_limits, t_start,
+                          check_invariants)
+        if isinstance(fast, EmtcResult):
+            return fast
+        fast_note = fast
+        starts = DEFAULT_STARTS
+    elif starts is None:
+        starts = DEFAULT_STARTS
     guesses: list[Guess | None] = []
     znw_tf = float("nan")
     zr_used: Any = znw_result
@@ -336,6 +356,8 @@ def solve_emtc(
     res = solve(problem, int(nodes), guesses, refine=refine, ipopt_options=ipopt_options,
                 refine_options=refine_options)
     result = _finish(arm, problem, res, guesses, int(nodes), common, q0a, qfa, znw_tf, t_start)
+    if fast_note:
+        result.message = (result.message + "; " if result.message else "") + fast_note
     if not check_invariants or result.status != EmtcStatus.SOLVED:
         return result
     toppra_traj = _toppra_motion(arm, problem, q0a, qfa)
@@ -369,6 +391,46 @@ def solve_emtc(
             result.message = ("local optimum, not the minimum: " + "; ".join(c.message for c in failed)
                               + (f" ({result.message})" if result.message else ""))
     result.invariants = invs
+    if fast_note and fast_note not in result.message:
+        result.message = (result.message + "; " if result.message else "") + fast_note
+    result.solve_time_s = time.perf_counter() - t_start
+    return result
+
+
+def _fast_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any], q0a: np.ndarray, qfa: np.ndarray,
+               znw_result: Any, znw_warm_start: bool, velocity_limits: bool, t_start: float,
+               check_invariants: bool) -> "EmtcResult | str":
+    """The fast path of :mod:`ocp.fast_path`, verified like a multi-start answer: the result, or a note
+    on why the multi-start runs instead."""
+    from .fast_path import fast_refined, plan_summary
+
+    fp = fast_refined(arm, problem, velocity_limits=velocity_limits)
+    if fp.result is None:
+        return f"multi-start run because the fast path did not apply: {fp.reason}"
+    zr: Any = znw_result
+    znw_tf = float("nan")
+    if znw_warm_start or znw_result is not None:
+        try:
+            if zr is None:
+                zr = solve_znw(arm, q0a, qfa, trajectory=problem.v_max is not None)
+            znw_tf = float(zr.tf) if zr.found else float("nan")
+        except Exception as exc:  # noqa: BLE001 - the ZNW invariant is then not applicable
+            logger.info("emtc: ZNW (invariant) failed: %s", exc)
+            zr = None
+    result = _finish(arm, problem, fp.result, [], 0, common, q0a, qfa, znw_tf, t_start)
+    if result.status != EmtcStatus.SOLVED or result.pmp_ok is not True:
+        why = result.message or f"status {result.status}, Pontryagin {result.pmp_ok}"
+        return f"multi-start run because the fast path's extremal was rejected: {why}"
+    if check_invariants:
+        invs = _invariants(arm, problem, result, zr, q0a, qfa, _toppra_motion(arm, problem, q0a, qfa))
+        failed = [c for c in invs if c.passed is False]
+        if failed:
+            return ("multi-start run because the fast path's extremal fails an invariant: "
+                    + "; ".join(c.message for c in failed))
+        result.invariants = invs
+    result.message = (f"fast path: {plan_summary(fp)}; verified (independent re-simulation, Pontryagin check"
+                      + (", invariants" if check_invariants else "") + "), so the direct multi-start was "
+                      "skipped (local_optima lists only this extremal; starts=N forces the multi-start)")
     result.solve_time_s = time.perf_counter() - t_start
     return result
 
