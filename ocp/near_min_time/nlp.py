@@ -51,6 +51,8 @@ class StructureProblem:
     v_active: np.ndarray | None = None
     #: Fraction of the torque bound kept free on locked arcs (after a re-simulation found more between steps).
     torque_backoff: float = 0.0
+    #: Impose the torque bound on locked arcs (False: the relaxed problem whose excess shows where to split).
+    locked_torque: bool = True
 
     def rollout(self, plan: BangBangPlan) -> PhaseRollout:
         """Shoot ``plan`` from rest at q0."""
@@ -64,8 +66,8 @@ class StructureProblem:
         x = r.end_state
         out = [x[:n] - self.qf, x[n:] * (0.5 * self.t_scale)]
         if plan is not None and plan.has_cruise:
-            out.append(np.array([(r.x[self._step_at(r, a), n + i] - sg * self.v_max[i]) * (0.5 * self.t_scale)
-                                 for i, _k, a, _b, sg in plan.cruise_arcs()]))
+            vs = [(i, r.x[self._step_at(r, a), n + i]) for i, _k, a, _b, _sg in plan.cruise_arcs()]
+            out.append(np.array([(v - np.sign(v) * self.v_max[i]) * (0.5 * self.t_scale) for i, v in vs]))
         return np.concatenate(out)
 
     @staticmethod
@@ -98,7 +100,7 @@ class StructureProblem:
         lo = np.isfinite(self.q_lower)
         if lo.any():
             out.append((np.min(r.x[:, :n], axis=0) - self.q_lower)[lo])
-        if plan is not None and plan.has_cruise:
+        if plan is not None and plan.has_cruise and self.locked_torque:
             out.append(1.0 - self.torque_backoff - self.cruise_torque(r, plan))
         return np.concatenate(out) if out else np.zeros(0)
 
@@ -156,7 +158,7 @@ class _Evaluator:
         pr = self.prob
         vm = np.isfinite(pr.v_max) if pr.v_active is None else pr.v_active
         return int(np.sum(vm) + np.isfinite(pr.q_upper).sum() + np.isfinite(pr.q_lower).sum()
-                   + len(self.plan.locked_arcs()))
+                   + (len(self.plan.locked_arcs()) if pr.locked_torque else 0))
 
     def jac(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         key = z.tobytes()

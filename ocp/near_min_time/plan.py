@@ -10,6 +10,10 @@ t_f (the structure of the exact minimum-time motions of the thesis arms). An eve
   that keeps its acceleration zero, given by the dynamics and checked against the bound, never
   clipped); the torque after the exit has the opposite sign of the one before the entry
   (accelerate, cruise, brake), or
+* a **cruise arc keeping the sign** (``"k"``): the same, but the torque after the exit has the sign
+  of the one before the entry (a boundary arc interrupted where holding the joint at v_max would
+  need more than the bound: the joint saturates with the sign of the excess, slows below v_max,
+  and rejoins the limit), or
 * a **hold** (``"h"``, last event only): one instant, the arrival, from which the joint is locked
   until t_f (at rest at its target, with the holding torque; the ZNW structure: switch once, arrive,
   hold). Its rest is the terminal velocity equation itself (the velocity is constant while locked).
@@ -55,7 +59,8 @@ class BangBangPlan:
         if self.events is None:
             self.events = ["s" * len(s) for s in self.switches]
         for s, e in zip(self.switches, self.events):
-            if len(s) != e.count("s") + e.count("h") + 2 * e.count("c") or ("h" in e and e[-1:] != "h") \
+            if len(s) != e.count("s") + e.count("h") + 2 * (e.count("c") + e.count("k")) \
+                    or ("h" in e and e[-1:] != "h") \
                     or e.count("h") > 1:
                 raise ValueError(f"events {e!r} do not match {len(s)} instants")
 
@@ -72,7 +77,7 @@ class BangBangPlan:
     @property
     def has_cruise(self) -> bool:
         """True when some joint has a cruise arc or a hold (a locked joint)."""
-        return any("c" in e or "h" in e for e in self.events)
+        return any(("c" in e) or ("k" in e) or ("h" in e) for e in self.events)
 
     def copy(self) -> BangBangPlan:
         """A deep copy."""
@@ -124,7 +129,7 @@ class BangBangPlan:
                 out.append(("h", float(s[k]), float(self.tf)))
                 k += 1
             else:
-                out.append(("c", float(s[k]), float(s[k + 1])))
+                out.append((e, float(s[k]), float(s[k + 1])))
                 k += 2
         return out
 
@@ -136,18 +141,19 @@ class BangBangPlan:
             sign = self.first_sign[i]
             k = 0
             for kind, a, b in self.event_list(i):
-                if kind == "c":
+                if kind in "ck":
                     out.append((i, off + k, a, b, float(sign)))
                     k += 2
                 else:
                     k += 1
-                sign = -sign
+                if kind != "k":
+                    sign = -sign
             off += self.sizes[i]
         return out
 
     def locked_arcs(self) -> list[tuple[int, float, float]]:
         """All intervals in which a joint is locked (cruise arcs and holds) as ``(joint, start, end)``, s."""
-        return [(i, a, b) for i in range(self.n) for kind, a, b in self.event_list(i) if kind in "ch"]
+        return [(i, a, b) for i in range(self.n) for kind, a, b in self.event_list(i) if kind in "ckh"]
 
     @staticmethod
     def _from_events(first_sign: float, evs: list[tuple[str, float, float]]) -> tuple[float, np.ndarray, str]:
@@ -155,7 +161,7 @@ class BangBangPlan:
         inst: list[float] = []
         kinds = ""
         for kind, a, b in evs:
-            inst += [a, b] if kind == "c" else [a]
+            inst += [a, b] if kind in "ck" else [a]
             kinds += kind
         return first_sign, np.array(inst, float), kinds
 
@@ -187,8 +193,9 @@ class BangBangPlan:
             sign = np.full(len(mids), self.first_sign[i] * u_max[i])
             for kind, a, b in self.event_list(i):
                 after = mids > b
-                sign[after] = -sign[after]
-                if kind == "c":
+                if kind != "k":
+                    sign[after] = -sign[after]
+                if kind in "ck":
                     w[(mids > a) & (mids < b), i] = 0.0
                 elif kind == "h":
                     w[mids > a, i] = 0.0
@@ -210,10 +217,11 @@ class BangBangPlan:
                     c = "+" if sign > 0 else "-"
                     if not pat or pat[-1] != c:
                         pat += c
-                if kind in "ch" and b > a:
-                    pat += kind
+                if kind in "ckh" and b > a:
+                    pat += "c" if kind == "k" else kind
                 t0 = max(t0, b)
-                sign = -sign
+                if kind != "k":
+                    sign = -sign
             out.append(pat)
         return out
 
@@ -227,7 +235,7 @@ class BangBangPlan:
             sig = float(self.first_sign[i])
             evs = [(k, min(max(a, 0.0), self.tf), min(max(b, 0.0), self.tf)) for k, a, b in self.event_list(i)]
             evs = [("s", 0.5 * (a + b), 0.5 * (a + b)) if k == "c" and b - a <= tol else (k, a, b) for k, a, b in evs]
-            evs = [e for e in evs if not (e[0] == "h" and self.tf - e[1] <= tol)]
+            evs = [e for e in evs if not (e[0] == "h" and self.tf - e[1] <= tol) and not (e[0] == "k" and e[2] - e[1] <= tol)]
             changed = True
             while changed and evs:
                 changed = False
@@ -255,7 +263,7 @@ class BangBangPlan:
         b = float(np.clip(t + width / 2, 0.0, self.tf))
         evs = self.event_list(joint)
         sig = float(self.first_sign[joint])
-        if any(k in "ch" and ea < b and eb > a for k, ea, eb in evs):
+        if any(k in "ckh" and ea < b and eb > a for k, ea, eb in evs):
             return self.copy()  # never inside a cruise arc
         if a <= 0.0:  # at the start: flip the first sign, switch back at b
             return self._with_joint(joint, -sig, evs + [("s", b, b)])
@@ -278,3 +286,19 @@ class BangBangPlan:
         b = min(hi, ts + width / 2)
         evs[k] = ("c", a, b)
         return self._with_joint(joint, float(self.first_sign[joint]), evs)
+
+    def with_split(self, joint: int, t_lo: float, t_hi: float, sign: float) -> BangBangPlan:
+        """The plan with joint's cruise arc that contains ``[t_lo, t_hi]`` split into two cruise arcs
+        with a bang arc of torque sign ``sign`` between them (where holding the joint at v_max needs
+        more than the bound); unchanged if no cruise arc contains it."""
+        evs = self.event_list(joint)
+        before = float(self.first_sign[joint])
+        for k, (kind, a, b) in enumerate(evs):
+            if kind in "ck" and a < t_lo and t_hi < b:
+                after = -before if kind == "c" else before
+                first = ("k" if sign == before else "c", a, t_lo)
+                second = ("c" if after == -sign else "k", t_hi, b)
+                return self._with_joint(joint, float(self.first_sign[joint]), evs[:k] + [first, second] + evs[k + 1:])
+            if kind != "k":
+                before = -before
+        return self.copy()

@@ -339,6 +339,47 @@ def _cruise_candidates(prob: StructureProblem, plan: BangBangPlan, over: bool = 
     return out
 
 
+def _split_violations(prob: StructureProblem, plan: BangBangPlan) -> BangBangPlan | None:
+    """``plan`` with every cruise arc whose locked torque exceeds the bound on the rollout split
+    around the excess (:meth:`BangBangPlan.with_split`: a bang arc with the sign of the excess
+    torque over the grid instants where it exceeds); None when no arc exceeds."""
+    r = prob.rollout(plan)
+    if not r.ok:
+        return None
+    out, changed = plan, False
+    for i, a, b in plan.locked_arcs():
+        if b >= plan.tf - 1e-12 * plan.tf and any(k == "h" and ea == a for k, ea, _eb in plan.event_list(i)):
+            continue  # a hold is not split
+        j0, j1 = int(np.argmin(np.abs(r.bounds - a))), int(np.argmin(np.abs(r.bounds - b)))
+        k0, k1 = int(r.first_step[j0]), int(r.first_step[j1])
+        if k1 <= k0 + 2:
+            continue
+        tq = r.tau_steps[k0:k1, i] / prob.u_max[i]
+        ts = r.t[k0 + 1:k1 + 1]
+        over = np.abs(tq) > 1.0
+        if not over.any():
+            continue
+        k = int(np.argmax(np.abs(tq)))
+        sign = float(np.sign(tq[k]))
+        idx = np.flatnonzero(over & (np.sign(tq) == sign))
+        lo, hi = float(ts[idx[0]]), float(ts[idx[-1]])
+        h = float(np.median(np.diff(ts)))
+        lo, hi = max(a + 0.5 * h, lo - 0.5 * h), min(b - 0.5 * h, hi + 0.5 * h)
+        if hi > lo:
+            # the saturated arc lasts until |v| is back at the limit: shoot with the second arc's
+            # entry at the old exit and take the first grid instant after `hi` where |v| >= v_max
+            trial = out.with_split(i, lo, b - 1e-9 * plan.tf, sign)
+            rt = prob.rollout(trial)
+            re_entry = hi
+            if rt.ok:
+                vv = np.abs(rt.x[:, plan.n + i])
+                after = np.flatnonzero((rt.t > hi) & (rt.t < b) & (vv >= prob.v_max[i]))
+                re_entry = float(rt.t[after[0]]) if after.size else 0.5 * (hi + b)
+            out = out.with_split(i, lo, min(max(re_entry, hi), b - 1e-6 * plan.tf), sign)
+            changed = True
+    return out if changed else None
+
+
 def _insertions(chk: PontryaginCheck, plan: BangBangPlan, threshold: float = 0.02) -> list[tuple[float, int, float]]:
     """Candidate arcs ``(violation, joint, t)``: per joint, the worst instant where ``τ_i S_i > 0``."""
     if chk.passed is None or chk.t.size == 0:
@@ -516,6 +557,29 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 for i, t in cand:
                     pl = pl.with_cruise(i, t, 0.05 * pl.tf)
                 run(pl, "continuation: motion without velocity limits, cruise arcs where it exceeds them")
+            if best is not None:
+                break
+    if best is None and cruise and v_active.any():
+        # cruise arcs whose torque exceeds the bound: solve without that bound, split the arcs
+        # around the excess (saturated with its sign), solve again with it (two rounds)
+        relaxed = StructureProblem(shooter, q0a, qfa, prob.u_max, vmax, prob.q_lower, prob.q_upper, prob.t_scale,
+                                   v_active, locked_torque=False)
+        pool = sorted((o["_out"] for o in tried if o.get("_out") is not None and o["_out"].plan.has_cruise),
+                      key=lambda o: o.residual)
+        starts = [o.plan for o in pool[:2]] + [sd for sd in seeds if sd.has_cruise][:2]
+        for pl in starts:
+            for _round in range(2):
+                o = solve_structure(relaxed, pl, max_iterations=max_iterations)
+                n_roll += o.n_rollouts
+                if not o.feasible:
+                    break
+                sp = _split_violations(relaxed, o.plan)
+                if sp is None:
+                    break
+                out = run(sp, "cruise arcs split where holding v_max needs more than the torque bound")
+                if out.feasible:
+                    break
+                pl = out.plan
             if best is not None:
                 break
     # cruise arcs where a velocity limit is active
