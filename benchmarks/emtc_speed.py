@@ -51,7 +51,8 @@ def _run_emtc(name: str, queue: mp.Queue) -> None:
     r = solve_emtc(arm, q0, qf, velocity_limits=vel)
     wall = time.perf_counter() - t0
     queue.put({"wall_s": wall, "status": str(r.status), "tf": r.tf, "pmp_ok": r.pmp_ok,
-               "peak_velocity_ratio": r.peak_velocity_ratio,
+               "patterns": list(r.patterns), "fast_path": r.message.startswith("fast path"),
+               "message": r.message, "peak_velocity_ratio": r.peak_velocity_ratio,
                "invariants": [c.to_dict() for c in r.invariants]})
 
 
@@ -127,9 +128,11 @@ def main(argv: list[str] | None = None) -> int:
         if not args.json:
             last = runs[-1]
             tf = last.get("tf")
-            print(f"{name:10s} target {TARGETS[name]:6.1f} s   median {statistics.median(walls):8.2f} s   "
-                  f"status {last.get('status')}   tf {tf if tf is None or not math.isfinite(tf) else round(tf, 6)}"
-                  f"   pmp {last.get('pmp_ok')}", flush=True)
+            med = statistics.median(walls)
+            print(f"{name:10s} target {TARGETS[name]:6.1f} s   median {med:8.2f} s "
+                  f"{'(met)' if med <= TARGETS[name] else '(MISSED)':8s}  status {last.get('status')}   "
+                  f"tf {tf if tf is None or not math.isfinite(tf) else round(tf, 6)}   pmp {last.get('pmp_ok')}   "
+                  f"fast path {last.get('fast_path')}", flush=True)
     if args.json:
         print(json.dumps({"rows": rows, "one_time": one_time, "cpu_count": os.cpu_count(),
                           "compiled_nlp": os.environ.get("OCP_COMPILED_NLP", "")}, indent=2, default=str))

@@ -3,7 +3,7 @@
 :func:`ocp.emtc.solve_emtc` (with ``starts=None``, its default) tries this first:
 
 1. :func:`ocp.near_min_time.solve_multi` plans a bang-bang motion (compiled rollouts, SLSQP on
-   the switching instants; its own ZNW seed);
+   the switching instants), once from its ZNW seed and once from its double-integrator seed;
 2. when the plan is purely bang-bang (no cruise arcs), its switching structure goes straight to
    the switching-time refinement :func:`ocp.core.bang_refine.refine_bang_bang` (exact
    sensitivities, reduced-space Newton) -- no direct multiple-shooting solve;
@@ -60,39 +60,67 @@ def bang_bang_plan_structure(switch_times: Sequence[Sequence[float]], patterns: 
 
 
 def fast_refined(arm: Arm, problem: TimeOptimalProblem, *, velocity_limits: bool) -> FastPlan:
-    """Plan with :func:`solve_multi` and refine its bang-bang structure (see the module docstring)."""
+    """Plan with :func:`solve_multi` from two seeds (its ZNW seed and its decoupled double-integrator
+    seed: like the multi-start's ZNW and straight-line starts, they can reach different extremals,
+    e.g. thesis 2R case 4) and refine every distinct bang-bang plan (see the module docstring);
+    the refined extremal with the least t_f is returned, the others are its local optima."""
     from .near_min_time import solve_multi
 
     nan = float("nan")
-    t0 = time.perf_counter()
-    try:
-        plan = solve_multi(arm, problem.q0, problem.qf, velocity_limits=velocity_limits, pmp_check=False)
-    except Exception as exc:  # noqa: BLE001 - the fast path is optional
-        return FastPlan(None, f"near-minimum-time planner failed: {exc}", [], nan, time.perf_counter() - t0, 0.0)
-    t_plan = time.perf_counter() - t0
-    pats = list(plan.patterns)
-    if not plan.found:
-        return FastPlan(None, f"near-minimum-time plan not verified ({plan.status})", pats, float(plan.tf), t_plan, 0.0)
-    if any(set(p) - set("+-") for p in pats):
-        return FastPlan(None, f"plan {'/'.join(pats)} has non-bang arcs (cruise arcs are not refined on the fast "
-                        "path)", pats, float(plan.tf), t_plan, 0.0)
-    t1 = time.perf_counter()
-    structure = bang_bang_plan_structure(plan.switch_times, pats, float(plan.tf))
-    ref = refine_bang_bang(arm.model, problem, structure)
-    t_ref = time.perf_counter() - t1
-    if not ref.found:
-        return FastPlan(None, f"bang-bang refinement failed ({ref.status})", pats, float(plan.tf), t_plan, t_ref)
-    if ref.path_violation > 1e-6:
-        return FastPlan(None, f"refined plan violates the state bounds by {ref.path_violation:.2g}", pats,
-                        float(plan.tf), t_plan, t_ref)
-    res = OcpResult(True, float(ref.tf), ref, None, ref.structure, list(ref.patterns),
-                    [LocalOptimum(float(ref.tf), tuple(ref.patterns))], [ref], [], exact=True)
-    logger.info("emtc fast path: plan %s tf=%.9g (%.2f s) refined to tf=%.12g (%.2f s)", "/".join(pats), plan.tf,
-                t_plan, ref.tf, t_ref)
-    return FastPlan(res, "ok", pats, float(plan.tf), t_plan, t_ref)
+    t_plan = t_ref = 0.0
+    reasons: list[str] = []
+    refined = []
+    seen: list[tuple[tuple[str, ...], float]] = []
+    plan_pats: list[str] = []
+    plan_tf = nan
+    for znw_seed in (True, False):
+        t0 = time.perf_counter()
+        try:
+            plan = solve_multi(arm, problem.q0, problem.qf, velocity_limits=velocity_limits, pmp_check=False,
+                               znw_seed=znw_seed)
+        except Exception as exc:  # noqa: BLE001 - the fast path is optional
+            reasons.append(f"near-minimum-time planner failed: {exc}")
+            t_plan += time.perf_counter() - t0
+            continue
+        t_plan += time.perf_counter() - t0
+        pats = list(plan.patterns)
+        if not plan.found:
+            reasons.append(f"near-minimum-time plan not verified ({plan.status})")
+            continue
+        if any(set(p) - set("+-") for p in pats):
+            reasons.append(f"plan {'/'.join(pats)} has non-bang arcs (cruise arcs are not refined on the fast path)")
+            continue
+        key = (tuple(pats), float(plan.tf))
+        if any(k[0] == key[0] and abs(k[1] - key[1]) <= 1e-6 * key[1] for k in seen):
+            continue
+        seen.append(key)
+        t1 = time.perf_counter()
+        structure = bang_bang_plan_structure(plan.switch_times, pats, float(plan.tf))
+        ref = refine_bang_bang(arm.model, problem, structure)
+        t_ref += time.perf_counter() - t1
+        if not ref.found:
+            reasons.append(f"bang-bang refinement of {'/'.join(pats)} failed ({ref.status})")
+            continue
+        if ref.path_violation > 1e-6:
+            reasons.append(f"refined plan {'/'.join(pats)} violates the state bounds by {ref.path_violation:.2g}")
+            continue
+        refined.append((ref, pats, float(plan.tf)))
+    if not refined:
+        return FastPlan(None, "; ".join(reasons) or "no plan", plan_pats, plan_tf, t_plan, t_ref)
+    refined.sort(key=lambda e: e[0].tf)
+    ref, plan_pats, plan_tf = refined[0]
+    optima = sorted({(round(r.tf, 12), tuple(r.patterns)): LocalOptimum(float(r.tf), tuple(r.patterns))
+                     for r, _, _ in refined}.values(), key=lambda o: o.tf)
+    res = OcpResult(True, float(ref.tf), ref, None, ref.structure, list(ref.patterns), optima,
+                    [r for r, _, _ in refined], [], exact=True)
+    logger.info("emtc fast path: plan %s tf=%.9g refined to tf=%.12g (plans %.2f s, refinements %.2f s)",
+                "/".join(plan_pats), plan_tf, ref.tf, t_plan, t_ref)
+    return FastPlan(res, "ok", plan_pats, plan_tf, t_plan, t_ref)
 
 
 def plan_summary(fp: FastPlan) -> str:
     """One sentence on the fast path, for the result message."""
-    return (f"bang-bang plan {'/'.join(fp.plan_patterns)} (t_f {fp.plan_tf:.9g} s, {fp.plan_time_s:.2f} s) "
-            f"refined by sensitivities ({fp.refine_time_s:.2f} s)")
+    n_opt = len(fp.result.local_optima) if fp.result is not None else 0
+    return (f"best of the bang-bang plans of solve_multi from its ZNW and double-integrator seeds: "
+            f"{'/'.join(fp.plan_patterns)} (t_f {fp.plan_tf:.9g} s; plans {fp.plan_time_s:.2f} s), refined by "
+            f"sensitivities ({fp.refine_time_s:.2f} s; {n_opt} distinct extremal{'s' if n_opt != 1 else ''})")

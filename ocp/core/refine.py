@@ -108,6 +108,12 @@ class RefinedSolution:
 
     def phase_control(self, p: int, s: float) -> FloatArray:
         """Control [N*m or N] of phase ``p`` at normalized phase time ``s`` in [0, 1]."""
+        const = self.__dict__.setdefault("_constant_phase", {})
+        if p not in const:  # a phase whose controls are all constant (bang arcs): cached
+            rows = [np.asarray(nodes, dtype=float).reshape(-1) for nodes in self._phase_controls[p]]
+            const[p] = np.array([r[0] for r in rows]) if all(np.all(r == r[0]) for r in rows) else None
+        if const[p] is not None:
+            return const[p].copy()
         out = np.empty(len(self._phase_controls[p]))
         for j, nodes in enumerate(self._phase_controls[p]):
             nodes = np.asarray(nodes, dtype=float).reshape(-1)
