@@ -57,8 +57,25 @@ def random_moves(arm, n: int, seed: int, span: float) -> list[tuple[np.ndarray, 
     return out
 
 
-def run_move(arm, q0, qf, emtc_starts: int) -> dict:
+def multi_record(m, wall: float, cpu: float) -> dict:
+    """The JSON record of one planner answer (``wall``/``cpu``: its wall and process CPU time, s)."""
+    return {"status": str(m.status), "found": m.found, "tf": m.tf if math.isfinite(m.tf) else None,
+            "time_s": wall, "cpu_s": cpu, "solve_time_s": m.solve_time_s, "patterns": m.patterns,
+            "terminal_position": m.terminal_error.position if m.terminal_error else None,
+            "terminal_velocity": m.terminal_error.velocity if m.terminal_error else None,
+            "peak_velocity_ratio": m.peak_velocity_ratio, "peak_torque_ratio": m.peak_torque_ratio,
+            "message": m.message, "pmp_passed": (m.pmp or {}).get("passed"), "n_rollouts": m.n_rollouts}
+
+
+def solve_multi_timed(arm, q0, qf) -> dict:
     from ocp import solve_multi
+
+    t, c = time.perf_counter(), time.process_time()
+    m = solve_multi(arm, q0, qf)
+    return multi_record(m, time.perf_counter() - t, time.process_time() - c)
+
+
+def run_move(arm, q0, qf, emtc_starts: int) -> dict:
     from ocp.emtc import solve_emtc
     from znw_pin import solve_znw
 
@@ -67,21 +84,15 @@ def run_move(arm, q0, qf, emtc_starts: int) -> dict:
     z = solve_znw(arm, q0, qf, trajectory=False)
     rec["znw"] = {"status": str(z.status), "found": z.found, "tf": z.tf if math.isfinite(z.tf) else None,
                   "time_s": time.perf_counter() - t}
-    t = time.perf_counter()
-    m = solve_multi(arm, q0, qf)
-    rec["multi"] = {"status": str(m.status), "found": m.found, "tf": m.tf if math.isfinite(m.tf) else None,
-                    "time_s": time.perf_counter() - t, "solve_time_s": m.solve_time_s, "patterns": m.patterns,
-                    "terminal_position": m.terminal_error.position if m.terminal_error else None,
-                    "terminal_velocity": m.terminal_error.velocity if m.terminal_error else None,
-                    "peak_velocity_ratio": m.peak_velocity_ratio, "message": m.message,
-                    "pmp_passed": (m.pmp or {}).get("passed")}
-    t = time.perf_counter()
+    rec["multi"] = solve_multi_timed(arm, q0, qf)
+    t, c = time.perf_counter(), time.process_time()
     try:
         e = solve_emtc(arm, q0, qf, starts=emtc_starts)
         rec["emtc"] = {"status": str(e.status), "found": e.found, "tf": e.tf if math.isfinite(e.tf) else None,
-                       "time_s": time.perf_counter() - t, "patterns": e.patterns}
+                       "time_s": time.perf_counter() - t, "cpu_s": time.process_time() - c, "patterns": e.patterns}
     except Exception as exc:  # noqa: BLE001 - a benchmark records failures
-        rec["emtc"] = {"status": f"error: {exc}", "found": False, "tf": None, "time_s": time.perf_counter() - t}
+        rec["emtc"] = {"status": f"error: {exc}", "found": False, "tf": None, "time_s": time.perf_counter() - t,
+                       "cpu_s": time.process_time() - c}
     return rec
 
 
@@ -93,6 +104,8 @@ def summarize(rows: list[dict]) -> dict:
     ratios = [r["multi"]["tf"] / r["emtc"]["tf"] - 1.0 for r in with_emtc if r["multi"]["found"] and r["emtc"]["tf"]]
     within = [r for r in with_emtc if r["multi"]["found"] and r["multi"]["tf"] <= 1.01 * r["emtc"]["tf"]]
     tratio = [r["multi"]["time_s"] / r["emtc"]["time_s"] for r in rows if r["emtc"]["time_s"] > 0]
+    cratio = [r["multi"]["cpu_s"] / r["emtc"]["cpu_s"] for r in rows
+              if r["emtc"].get("cpu_s") and r["multi"].get("cpu_s")]
     missed = [r for r in verified_emtc if not r["multi"]["found"]]
     znw_bad = [r for r in rows if not r["znw"]["found"]]
     znw_bad_served = [r for r in znw_bad if r["multi"]["found"]]
@@ -105,6 +118,9 @@ def summarize(rows: list[dict]) -> dict:
         "median_gap_pct": 100 * float(np.median(ratios)) if ratios else float("nan"),
         "max_gap_pct": 100 * float(np.max(ratios)) if ratios else float("nan"),
         "median_time_ratio": float(np.median(tratio)) if tratio else float("nan"),
+        "median_cpu_ratio": float(np.median(cratio)) if cratio else float("nan"),
+        "multi_failures": [f"#{r.get('index')}: {r['multi']['status']}" for r in rows if not r["multi"]["found"]],
+        "emtc_failures": [f"#{r.get('index')}: {r['emtc']['status']}" for r in rows if not r["emtc"]["found"]],
         "median_multi_time_s": float(np.median([r["multi"]["time_s"] for r in rows])) if rows else float("nan"),
         "median_emtc_time_s": float(np.median([r["emtc"]["time_s"] for r in rows])) if rows else float("nan"),
         "multi_missed_verified_emtc": len(missed),
@@ -124,6 +140,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="near_min_time_bench")
     ap.add_argument("--rerun-multi", action="store_true",
                     help="re-solve only the planner on the moves already in --out (EMTC kept), e.g. after a change")
+    ap.add_argument("--summary-only", action="store_true",
+                    help="no solving: the table and histogram of the moves already in --out (any number per arm)")
     args = ap.parse_args(argv)
     from znw_pin import load_arm
 
@@ -136,24 +154,19 @@ def main(argv: list[str] | None = None) -> int:
             r = json.loads(line)
             done[(r["arm"], r["index"])] = r
     if args.rerun_multi:
-        from ocp import solve_multi
         from znw_pin import load_arm as _load
 
         arms = {}
         for k_, rec in sorted(done.items()):
+            if rec["arm"] not in args.arms:
+                continue
             if rec["arm"] not in arms:
                 arms[rec["arm"]] = _load(ARMS[rec["arm"]][0], **ARMS[rec["arm"]][1])
-            t = time.perf_counter()
-            m = solve_multi(arms[rec["arm"]], rec["q0"], rec["qf"])
-            rec["multi"] = {"status": str(m.status), "found": m.found, "tf": m.tf if math.isfinite(m.tf) else None,
-                            "time_s": time.perf_counter() - t, "solve_time_s": m.solve_time_s, "patterns": m.patterns,
-                            "terminal_position": m.terminal_error.position if m.terminal_error else None,
-                            "terminal_velocity": m.terminal_error.velocity if m.terminal_error else None,
-                            "peak_velocity_ratio": m.peak_velocity_ratio, "message": m.message,
-                            "pmp_passed": (m.pmp or {}).get("passed")}
-            print(f"{k_}: multi {m.status} {m.tf:.6f} vs emtc {rec['emtc']['tf']} ({m.solve_time_s:.3f} s)", flush=True)
+            rec["multi"] = m = solve_multi_timed(arms[rec["arm"]], np.asarray(rec["q0"]), np.asarray(rec["qf"]))
+            print(f"{k_}: multi {m['status']} {m['tf']} {m['patterns']} vs emtc {rec['emtc']['status']} {rec['emtc']['tf']} "
+                  f"({m['time_s']:.3f} s)", flush=True)
         path.write_text("".join(json.dumps(r) + "\n" for r in done.values()))
-    for key in args.arms:
+    for key in [] if args.summary_only else args.arms:
         name, kw = ARMS[key]
         arm = load_arm(name, **kw)
         for k, (q0, qf) in enumerate(random_moves(arm, args.n, args.seed, args.span)):
@@ -169,16 +182,21 @@ def main(argv: list[str] | None = None) -> int:
                   f"({e['time_s']:.2f} s), znw {rec['znw']['status']} {rec['znw']['tf']}", flush=True)
     stats = {}
     print("\n| arm | moves | EMTC t_f (verified) | multi verified | within 1 % of EMTC | median gap % | max gap % | "
-          "median time multi/EMTC | median multi s | median EMTC s | verified EMTC missed | ZNW not found (multi found) |")
+          "median time multi/EMTC (wall; CPU) | median multi s | median EMTC s | verified EMTC missed | "
+          "ZNW not found (multi found) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for key in args.arms:
-        rows = [r for (a, _k), r in sorted(done.items()) if a == key and _k < args.n]
+        rows = [r for (a, _k), r in sorted(done.items()) if a == key and (args.summary_only or _k < args.n)]
         st = summarize(rows)
         stats[key] = st
         print(f"| {key} | {st['moves']} | {st['emtc_tf']} ({st['emtc_verified']}) | {st['multi_verified']} | "
               f"{100 * st['within_1pct']:.0f} % | {st['median_gap_pct']:.3f} | {st['max_gap_pct']:.3f} | "
-              f"{st['median_time_ratio']:.3f} | {st['median_multi_time_s']:.3f} | {st['median_emtc_time_s']:.2f} | "
+              f"{st['median_time_ratio']:.3f}; {st['median_cpu_ratio']:.3f} | {st['median_multi_time_s']:.3f} | "
+              f"{st['median_emtc_time_s']:.2f} | "
               f"{st['multi_missed_verified_emtc']} | {st['znw_not_found']} ({st['znw_not_found_multi_found']}) |")
+    for key, st in stats.items():
+        if st["multi_failures"] or st["emtc_failures"]:
+            print(f"{key}: multi not verified {st['multi_failures']}; EMTC not verified {st['emtc_failures']}")
     (out / "summary.json").write_text(json.dumps({k: {kk: vv for kk, vv in v.items()} for k, v in stats.items()}, indent=1))
     import matplotlib
 

@@ -11,7 +11,9 @@ import pytest
 
 from ocp import solve_multi
 from ocp.near_min_time import BangBangPlan, MultiStatus
-from ocp.near_min_time.planner import simulate_plan
+from ocp.near_min_time.nlp import StructureProblem
+from ocp.near_min_time.planner import cruise_torque_ratio, locked_dynamics, simulate_plan
+from ocp.near_min_time.shooting import Shooter
 from znw_pin import load_arm, solve_znw
 from znw_pin.cases import get_case
 from znw_app.cli import main
@@ -27,11 +29,14 @@ def _assert_verified(r, arm) -> None:
     assert te is not None and te.position <= 1e-6 and te.velocity <= 1e-6
     # bang-bang: every joint at its bound, never above
     assert r.peak_torque_ratio == pytest.approx(1.0)
-    plan = BangBangPlan(np.array([1.0 if p[0] == "+" else -1.0 for p in r.patterns]),
-                        [np.asarray(s) for s in r.switch_times], r.tf)
+    plan = r.plan()
     _bounds, tau = plan.phases(arm.effort_limit)
     assert np.all(np.abs(tau) <= arm.effort_limit * (1 + 1e-12))
     assert plan.patterns() == r.patterns
+    # the independent re-simulation of the reported plan: at rest at the target, locked torques in bounds
+    m = simulate_plan(arm, plan, np.asarray(r.q0, float))
+    assert np.max(np.abs(m.end_state - np.concatenate([r.qf, np.zeros(arm.n)]))) < 1e-6
+    assert cruise_torque_ratio(arm, plan, m) <= 1.0 + 1e-6
 
 
 def test_one_link_horizontal_closed_form() -> None:
@@ -103,3 +108,107 @@ def test_rest_move_is_trivial() -> None:
     arm = load_arm("rp_set1")
     r = solve_multi(arm, [0.2, 0.3], [0.2, 0.3])
     assert r.found and r.tf == 0.0
+
+
+# -- cruise arcs (velocity-limit boundary arcs) ------------------------------------------------------
+
+def test_one_link_cruise_closed_form() -> None:
+    """Accelerate, cruise at v_max, brake: t_f = d/v + v/a (a = τ_max/I), entry v/a, exit t_f − v/a."""
+    v = 0.5
+    arm = load_arm("one_link_horizontal", velocity_limit=[v])
+    inertia = pin.crba(arm.model, arm.new_data(), np.array([1.0]))[0, 0]
+    a = arm.effort_limit[0] / inertia
+    d = 1.0
+    assert math.sqrt(a * d) > v  # the bang-bang motion would exceed the limit
+    r = solve_multi(arm, [1.0], [0.0])
+    _assert_verified(r, arm)
+    tf = d / v + v / a
+    assert r.tf == pytest.approx(tf, rel=1e-9)
+    assert r.patterns == ["-c+"]
+    assert r.switch_times[0] == pytest.approx([v / a, tf - v / a], rel=1e-8)
+    assert r.peak_velocity_ratio == pytest.approx(1.0, abs=1e-6)
+    assert r.pmp is not None and r.pmp["passed"] is None  # the unconstrained minimum principle is not applied
+
+
+def test_vertical_link_cruise_torque_is_gravity_within_bound() -> None:
+    """With gravity the cruise torque is the gravity torque (from the dynamics, not clipped); the
+    re-simulation on the locked dynamics ends at rest at the target and the torque stays in bounds."""
+    case = get_case("one_link_vertical_case1")
+    arm0 = load_arm(case.arm, gravity=case.gravity)
+    r0 = solve_multi(arm0, case.q0, case.qf)
+    plan0 = BangBangPlan(np.array([1.0 if r0.patterns[0][0] == "+" else -1.0]), [np.asarray(r0.switch_times[0])], r0.tf)
+    m0 = simulate_plan(arm0, plan0, np.asarray(case.q0, float))
+    peak = max(float(np.max(np.abs(sol(np.linspace(m0.bounds[p], m0.bounds[p + 1], 50))[1]))) for p, sol in m0.dense.items())
+    arm = load_arm(case.arm, gravity=case.gravity, velocity_limit=[0.6 * peak])
+    r = solve_multi(arm, case.q0, case.qf)
+    _assert_verified(r, arm)
+    assert "c" in r.patterns[0] and r.tf > r0.tf
+    assert r.peak_velocity_ratio <= 1.0 + 1e-6
+    # the locked joint's torque is the gravity (holding) torque at its re-simulated positions
+    plan = r.plan()
+    assert plan.patterns() == r.patterns and "c" in plan.events[0]
+    m = simulate_plan(arm, plan, np.asarray(case.q0, float))
+    ratio = cruise_torque_ratio(arm, plan, m)
+    assert 0.0 < ratio <= 1.0
+    entry = plan.locked_arcs()[0][1]
+    p = next(p for p in m.dense if m.bounds[p] >= entry - 1e-12)
+    x = m.dense[p](0.5 * (m.bounds[p] + m.bounds[p + 1]))
+    tau_hold = pin.rnea(arm.model, arm.new_data(), x[:1], x[1:], np.zeros(1))
+    _acc, torque = locked_dynamics(arm.model, np.array([False]))
+    assert torque(x[:1], x[1:], np.zeros(1)) == pytest.approx(tau_hold, rel=1e-9, abs=1e-12)
+
+
+def test_locked_dynamics_match_the_engine() -> None:
+    """The verification's locked dynamics (CRBA + NLE) equal the compiled engine's masked step (RNEA)."""
+    arm = load_arm("two_link_ibm7535")
+    plan = BangBangPlan(np.array([-1.0, 1.0]), [np.array([0.2, 0.6, 0.9]), np.array([0.3, 0.7])], 1.2,
+                        events=["cs", "ss"])
+    shooter = Shooter.for_model(arm.model, 0.01)
+    prob = StructureProblem(shooter, np.array([0.975, 0.0]), np.zeros(2), arm.effort_limit, np.array([1.3, 100.0]),
+                            arm.q_lower, arm.q_upper, 1.2)
+    r = prob.rollout(plan)
+    k0, k1 = int(r.first_step[1]), int(r.first_step[3])
+    assert np.allclose(r.x[k0:k1 + 1, 2], r.x[k0, 2], rtol=0, atol=1e-14)  # locked: constant velocity
+    _b, tau, _w = plan.phases_masked(arm.effort_limit)
+    _acc, torque = locked_dynamics(arm.model, np.array([False, True]))
+    for k in range(k0 + 1, k1 + 1):
+        p = int(np.searchsorted(r.bounds, r.t[k] - 1e-12) - 1)
+        assert torque(r.x[k, :2], r.x[k, 2:], tau[p])[0] == pytest.approx(r.tau_steps[k - 1, 0], rel=1e-9)
+    m = simulate_plan(arm, plan, np.array([0.975, 0.0]))
+    assert np.allclose(m.end_state, r.end_state, atol=1e-6)
+    assert cruise_torque_ratio(arm, plan, m) == pytest.approx(float(prob.cruise_torque(r, plan)[0]), rel=1e-2)
+
+
+def test_cruise_torque_above_the_bound_is_reported_not_clipped() -> None:
+    """The locked joint of a cruise arc gets the torque the dynamics need; above the bound it is reported."""
+    arm = load_arm("two_link_ibm7535")
+    plan = BangBangPlan(np.array([-1.0, 1.0]), [np.array([0.0723, 0.6685]), np.array([0.1270, 0.6780])], 1.1815,
+                        events=["c", "ss"])
+    m = simulate_plan(arm, plan, np.array([0.975, 0.0]))
+    assert cruise_torque_ratio(arm, plan, m) > 1.3
+
+
+def test_plan_events_round_trip() -> None:
+    plan = BangBangPlan(np.array([1.0, -1.0]), [np.array([0.3, 0.7]), np.array([0.2, 0.5])], 1.0)
+    c = plan.with_cruise(0, 0.35, 0.1)
+    assert c.events == ["cs", "ss"] and c.patterns() == ["+c-+", "-+-"]
+    assert c.with_vector(c.to_vector()).events == c.events
+    assert c.cleaned(0.2).patterns() == ["+-+", "+-"]  # a short cruise becomes a switch
+    k = BangBangPlan(np.array([-1.0]), [np.array([0.1, 0.7])], 1.2, events=["c"]).with_split(0, 0.3, 0.4, -1.0)
+    assert k.events == ["kc"] and k.patterns() == ["-c-c+"]
+    _b, tau, w = k.phases_masked(np.array([2.0]))
+    assert tau[:, 0].tolist() == [-2, -2, -2, -2, 2] and w[:, 0].tolist() == [1, 0, 1, 0, 1]
+    h = BangBangPlan(np.array([1.0]), [np.array([0.4, 0.8])], 1.0, events=["sh"])
+    assert h.patterns() == ["+-h"] and h.locked_arcs() == [(0, 0.8, 1.0)]
+
+
+def test_znw_structure_seed_never_worse_than_znw() -> None:
+    """rp_set1 move whose bang-bang optima are slower than ZNW: the ZNW structure (switch, arrive,
+    hold) is a seed of the plan, so the answer is at least as fast as ZNW (EMTC: 1.986719 s)."""
+    arm = load_arm("rp_set1")
+    q0 = [0.5478467492858172, -0.15150713218002682]
+    qf = [-1.8361059042552212, -0.5162002048389182]
+    z = solve_znw(arm, q0, qf, trajectory=False)
+    r = solve_multi(arm, q0, qf)
+    _assert_verified(r, arm)
+    assert r.tf <= z.tf * (1 + 1e-7)

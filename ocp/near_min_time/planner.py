@@ -723,4 +723,5 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                        switch_times=[[float(t) for t in s] for s in plan.switches], switch_positions=sw_pos,
                        patterns=plan.patterns(), terminal_error=te, peak_torque_ratio=peak_tau, peak_velocity_ratio=peak_v,
                        solve_time_s=solve_time, verify_time_s=verify_time, znw_status=znw_status, znw_tf=znw_tf,
-                       n_rollouts=n_roll, structures=tried, pmp=pmp, **common)
+                       n_rollouts=n_roll, structures=tried, pmp=pmp, first_sign=[float(x) for x in plan.first_sign],
+                       events=list(plan.events), **common)

@@ -86,6 +86,19 @@ class MultiResult:
     structures: list[dict[str, Any]] = field(default_factory=list)
     pmp: dict[str, Any] | None = None
     method: str = "multi"
+    #: Per joint, the first torque sign (±1) and the kinds of its events (``"s"`` switch, ``"c"``/``"k"``
+    #: cruise arc flipping/keeping the sign, ``"h"`` hold); see :class:`ocp.near_min_time.BangBangPlan`.
+    first_sign: list[float] = field(default_factory=list)
+    events: list[str] = field(default_factory=list)
+
+    def plan(self):
+        """The answer as a :class:`ocp.near_min_time.BangBangPlan` (None without one)."""
+        from .plan import BangBangPlan
+
+        if not self.first_sign or not math.isfinite(self.tf):
+            return None
+        return BangBangPlan(np.asarray(self.first_sign, float), [np.asarray(s, float) for s in self.switch_times],
+                            float(self.tf), events=list(self.events))
 
     def __post_init__(self) -> None:
         self.status = MultiStatus(self.status)
@@ -108,5 +121,7 @@ class MultiResult:
                 "n_rollouts": self.n_rollouts,
                 "structures": self.structures,
                 "pmp": self.pmp,
+                "first_sign": list(self.first_sign),
+                "events": list(self.events),
             }},
         )
