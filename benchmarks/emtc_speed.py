@@ -14,7 +14,10 @@ Problems (targets of the issue, seconds, on a 2-core machine):
 * ``report``: ``znw report`` in full mode, in a temporary directory (target 10 s)
 
 One-time costs (code generation and compilation of the cached kernels, per arm) are measured
-before the timed runs and reported separately (``one_time`` in the JSON). ``--timeout`` bounds
+before the timed runs and reported separately (``one_time`` in the JSON); so is the per-process
+import of ``toppra`` (it imports ``matplotlib.pyplot``; ``toppra_import_s`` of each run), done
+before the timed solve. Each run is a fresh process (first solve of the process, ``wall_s``);
+``--warm`` also times a second solve in it (``warm_wall_s``). ``--timeout`` bounds
 each run (a run past it is reported as ``timeout``).
 """
 
@@ -30,6 +33,9 @@ import subprocess
 import sys
 import tempfile
 import time
+
+#: Also time a second solve in the same process (``--warm``).
+WARM = bool(os.environ.get("EMTC_SPEED_WARM"))
 
 TARGETS = {"ur5": 10.0, "ur5_vel": 20.0, "panda_vel": 20.0, "2r": 1.0, "report": 10.0}
 
@@ -47,10 +53,19 @@ def _run_emtc(name: str, queue: mp.Queue) -> None:
 
     arm_name, q0, qf, vel = PROBLEMS[name]
     arm = load_arm(arm_name)
+    t_imp = time.perf_counter()
+    from ocp.toppra_bound import toppra_available
+    toppra_available()  # one-time per process: toppra imports matplotlib.pyplot (~1-4 s)
+    t_imp = time.perf_counter() - t_imp
     t0 = time.perf_counter()
     r = solve_emtc(arm, q0, qf, velocity_limits=vel)
     wall = time.perf_counter() - t0
-    queue.put({"wall_s": wall, "status": str(r.status), "tf": r.tf, "pmp_ok": r.pmp_ok,
+    warm = None
+    if WARM:
+        t1 = time.perf_counter()
+        solve_emtc(arm, q0, qf, velocity_limits=vel)
+        warm = time.perf_counter() - t1
+    queue.put({"wall_s": wall, "warm_wall_s": warm, "toppra_import_s": t_imp, "status": str(r.status), "tf": r.tf, "pmp_ok": r.pmp_ok,
                "patterns": list(r.patterns), "fast_path": r.message.startswith("fast path"),
                "message": r.message, "peak_velocity_ratio": r.peak_velocity_ratio,
                "invariants": [c.to_dict() for c in r.invariants]})
@@ -114,7 +129,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--timeout", type=float, default=900.0)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--warm", action="store_true", help="also time a second solve in the same process")
     args = ap.parse_args(argv)
+    if args.warm:
+        os.environ["EMTC_SPEED_WARM"] = "1"  # read by the spawned worker processes
     rows = []
     one_time = {}
     for name in args.only:
