@@ -207,8 +207,8 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
     m = z0.size
     grad = np.zeros(m)
     grad[-1] = 1.0
-    # a box against runaway iterates: t_f within [t_s/4, 4 t_s] of the plan's scale t_s
-    bounds = [(0.0, 4.0 * prob.t_scale)] * (m - 1) + [(0.25 * prob.t_scale, 4.0 * prob.t_scale)]
+    # against collapsing iterates: t_f ≥ t_s/20 (t_s the plan's scale); no upper box (it changes SLSQP's path)
+    bounds = [(0.0, None)] * (m - 1) + [(0.05 * prob.t_scale, None)]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = minimize(lambda z: z[-1], z0, jac=lambda z: grad, method="SLSQP", constraints=cons, bounds=bounds,

@@ -184,22 +184,27 @@ class BangBangPlan:
         """Phase boundaries (P+1,), the bang-bang torque (P, n) and the drive mask (P, n): 1 where the
         joint applies its torque, 0 where it is locked on a cruise arc."""
         tf = float(self.tf)
-        pts = sorted({0.0, tf, *(min(max(float(t), 0.0), tf) for sw in self.switches for t in sw)})
-        bounds = np.array(pts)
+        allt = np.concatenate([np.asarray(s, float) for s in self.switches] + [[0.0, tf]])
+        bounds = np.unique(np.clip(allt, 0.0, tf))
         mids = 0.5 * (bounds[:-1] + bounds[1:])
         tau = np.empty((len(mids), self.n))
         w = np.ones((len(mids), self.n))
         for i in range(self.n):
-            sign = np.full(len(mids), self.first_sign[i] * u_max[i])
+            ev = self.events[i]
+            if "c" not in ev and "k" not in ev and "h" not in ev:  # plain switches
+                cnt = np.searchsorted(self.switches[i], mids) if len(ev) else np.zeros(len(mids), int)
+                tau[:, i] = (self.first_sign[i] * u_max[i]) * (1.0 - 2.0 * (cnt % 2))
+                continue
+            flips, locks = [], []
             for kind, a, b in self.event_list(i):
-                after = mids > b
                 if kind != "k":
-                    sign[after] = -sign[after]
-                if kind in "ck":
-                    w[(mids > a) & (mids < b), i] = 0.0
-                elif kind == "h":
-                    w[mids > a, i] = 0.0
-            tau[:, i] = sign
+                    flips.append(b)
+                if kind in "ckh":
+                    locks.append((a, b if kind != "h" else np.inf))
+            cnt = np.searchsorted(np.asarray(flips), mids) if flips else np.zeros(len(mids), int)
+            tau[:, i] = (self.first_sign[i] * u_max[i]) * (1.0 - 2.0 * (cnt % 2))
+            for a, b in locks:
+                w[(mids > a) & (mids < b), i] = 0.0
         return bounds, tau, w
 
     def patterns(self) -> list[str]:

@@ -225,8 +225,10 @@ class Shooter:
                     xs[k + 1] = np.asarray(res[0]).reshape(-1)
                     taus[k] = np.asarray(res[2]).reshape(-1)
                     k += 1
-        t = np.concatenate([[bounds[0]]] + [bounds[p] + (np.arange(1, nst[p] + 1) * dur[p] / nst[p])
-                                             for p in range(len(dur)) if nst[p] > 0])
+        pidx = np.repeat(np.arange(len(dur)), nst)
+        start = np.concatenate([[0], np.cumsum(nst)])
+        local = np.arange(1, K + 1) - start[pidx]
+        hstep = np.where(nst > 0, dur / np.maximum(nst, 1), 0.0)
+        t = np.concatenate([[bounds[0]], bounds[pidx] + local * hstep[pidx]])
         ok = ok and bool(np.all(np.isfinite(xs[-1])))
-        return PhaseRollout(bounds, tau, t, xs, ok, w, taus[:K], np.concatenate([[0], np.cumsum(nst)]).astype(int),
-                            tstart[:len(dur)])
+        return PhaseRollout(bounds, tau, t, xs, ok, w, taus[:K], start.astype(int), tstart[:len(dur)])
