@@ -282,7 +282,7 @@ def solve_emtc(
         starts: Number of initial guesses of the direct multi-start: ZNW, straight line, then
             ``starts - 2`` random ones. ``None`` (default): first the fast path
             (:mod:`ocp.fast_path`: a bang-bang plan of :func:`ocp.near_min_time.solve_multi` refined
-            directly by :func:`ocp.core.bang_refine.refine_bang_bang`); it is returned -- without
+            directly by :func:`ocp.bang_refine.refine_bang_bang`); it is returned -- without
             the direct multi-start, which the message says -- only when it is verified (independent
             re-simulation), passes the Pontryagin check and no invariant fails; otherwise the
             multi-start runs with :data:`DEFAULT_STARTS` guesses. An integer forces the full

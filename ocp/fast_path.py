@@ -5,7 +5,7 @@
 1. :func:`ocp.near_min_time.solve_multi` plans a bang-bang motion (compiled rollouts, SLSQP on
    the switching instants), once from its ZNW seed and once from its double-integrator seed;
 2. when the plan is purely bang-bang (no cruise arcs), its switching structure goes straight to
-   the switching-time refinement :func:`ocp.core.bang_refine.refine_bang_bang` (exact
+   the switching-time refinement :func:`ocp.bang_refine.refine_bang_bang` (exact
    sensitivities, reduced-space Newton) -- no direct multiple-shooting solve;
 3. :func:`ocp.emtc.solve_emtc` then re-simulates the refined control independently, checks the
    minimum principle and both invariants (:mod:`ocp.invariants`); only when all of them pass is
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 from znw_pin import Arm
 
-from .core.bang_refine import refine_bang_bang
+from .bang_refine import refine_bang_bang
 from .core.multistart import LocalOptimum, OcpResult
 from .core.problem import TimeOptimalProblem
 from .core.structure import Arc

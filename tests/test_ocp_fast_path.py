@@ -1,12 +1,12 @@
 """The EMTC fast path (:mod:`ocp.fast_path`) and the bang-bang sensitivity refinement
-(:mod:`ocp.core.bang_refine`): same extremals as the direct multi-start, verified the same way."""
+(:mod:`ocp.bang_refine`): same extremals as the direct multi-start, verified the same way."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from ocp.core.bang_refine import bang_bang_phases, refine_bang_bang
+from ocp.bang_refine import bang_bang_phases, refine_bang_bang
 from ocp.emtc import build_problem, solve_emtc
 from ocp.fast_path import bang_bang_plan_structure
 from ocp.phase_simulation import simulate_phases

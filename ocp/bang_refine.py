@@ -27,9 +27,9 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
 
-from .problem import TimeOptimalProblem
-from .refine import RefinedSolution
-from .structure import Arc, arc_sign, pattern
+from .core.problem import TimeOptimalProblem
+from .core.refine import RefinedSolution
+from .core.structure import Arc, arc_sign, pattern
 
 __all__ = ["refine_bang_bang", "bang_bang_phases"]
 
