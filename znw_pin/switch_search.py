@@ -8,10 +8,16 @@ Route (measured, see ``benchmarks/znw_speed.py``): a rollout is one call into C 
 2R arm, ~1–3 ms on UR5/Panda), so a forward-difference Jacobian (m + 1 rollouts) is cheaper and
 more robust than AD through the event-located integration. The iteration is a Levenberg–Marquardt
 step (damping adapted by the ratio of actual to predicted decrease) on ‖g‖, with the α box
-enforced by clipping; each joint's residual is monotone in its own α, which the Jacobian's
-diagonal carries. When the LM iteration stalls, Gauss–Seidel sweeps of 1-D Brent solves (each
-joint in turn, the others fixed) give a new start. A warm start (previous α and Jacobian) first
+enforced by clipping, Broyden updates between forward-difference Jacobians, and an exit when
+max|g| has not halved in ``STALL_WINDOW`` iterations. A warm start (previous α and Jacobian) first
 tries chord steps with the old Jacobian (one rollout per iteration).
+
+With gravity the residual is discontinuous (a link's rest position jumps where it passes over
+the top; see :mod:`znw_pin.switch_scan`), so a local search alone can end on a jump. The global
+stage of :mod:`znw_pin.switch_scan` follows: grid scan + multi-start (≤ 3 unknowns, always: the
+distinct roots give ``n_roots``) or Halton starts (more unknowns, when the first search failed,
+within a rollout budget), local searches on a coarser step polished on the fine one; with no root
+the result carries the evidence on slices through the best point found.
 """
 
 from __future__ import annotations
