@@ -91,6 +91,37 @@ def _decoupled_times(arm: Arm, q0: np.ndarray, qf: np.ndarray, v_max: np.ndarray
     return t
 
 
+def _cruise_hold_seed(arm: Arm, q0: np.ndarray, qf: np.ndarray, v_max: np.ndarray, tf_scale: float) -> BangBangPlan:
+    """The ZNW structure under velocity limits: every joint makes one velocity-limited rest-to-rest
+    leg toward its target (switch, or accelerate-cruise-brake) with its gravity-aware acceleration
+    ``(τ_max − s·g_i)/M_ii`` at q0 and ``(τ_max + s·g_i)/M_ii`` at q_f (the smaller), then holds until
+    the slowest joint arrives; joints that do not move switch at t_f/4 and 3t_f/4."""
+    n = arm.n
+    s = np.sign(qf - q0)
+    data = arm.new_data()
+    M = pin.crba(arm.model, data, q0)
+    g0 = pin.computeGeneralizedGravity(arm.model, data, q0)
+    gf = pin.computeGeneralizedGravity(arm.model, data, qf)
+    u = np.asarray(arm.effort_limit, float)
+    m = np.maximum(np.diag(M), 1e-12)
+    alpha = np.minimum(u - s * g0, u + s * gf) / m
+    alpha = np.maximum(alpha, 0.1 * u / m)
+    d = np.abs(qf - q0)
+    T = np.array([_leg_time(d[i], alpha[i], v_max[i]) * tf_scale if s[i] != 0 else 0.0 for i in range(n)])
+    tf = float(np.max(T)) if np.max(T) > 0 else 1.0
+    plan = BangBangPlan(np.where(s != 0, s, 1.0), [np.zeros(0)] * n, tf,
+                        [f"velocity-limited ZNW structure (one leg per joint, hold), t_f x {tf_scale:g}"])
+    for i in range(n):
+        if s[i] == 0:
+            plan = plan._with_joint(i, 1.0, [("s", 0.25 * tf, 0.25 * tf), ("s", 0.75 * tf, 0.75 * tf)])
+            continue
+        evs = [(k, a * tf_scale, b * tf_scale) for k, a, b in _leg_events(0.0, d[i], alpha[i], v_max[i])]
+        if T[i] < tf * (1 - 1e-9):
+            evs.append(("h", T[i], tf))
+        plan = plan._with_joint(i, float(s[i]), evs)
+    return plan
+
+
 def _leg_time(d: float, alpha: float, vmax: float) -> float:
     """Rest-to-rest time of a double integrator (``±alpha``, ``|v| ≤ vmax``) over the distance ``d``, s."""
     d = max(d, 0.0)
@@ -214,6 +245,8 @@ def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_
                     evs.append(("h", arr[i] * k, tz))
                 plan = plan._with_joint(i, float(s[i]), evs)
             plans.append(plan)
+    if v_max is not None and np.isfinite(v_max).any():
+        plans.append(_cruise_hold_seed(arm, q0, qf, v_max, tf_scale))
     # distinct seeds only
     out, seen = [], set()
     for p in plans:
