@@ -75,8 +75,20 @@ def solve_multi_timed(arm, q0, qf) -> dict:
     return multi_record(m, time.perf_counter() - t, time.process_time() - c)
 
 
-def run_move(arm, q0, qf, emtc_starts: int) -> dict:
+def solve_emtc_timed(arm, q0, qf, emtc_starts: int) -> dict:
     from ocp.emtc import solve_emtc
+
+    t, c = time.perf_counter(), time.process_time()
+    try:
+        e = solve_emtc(arm, q0, qf, starts=emtc_starts)
+        return {"status": str(e.status), "found": e.found, "tf": e.tf if math.isfinite(e.tf) else None,
+                "time_s": time.perf_counter() - t, "cpu_s": time.process_time() - c, "patterns": e.patterns}
+    except Exception as exc:  # noqa: BLE001 - a benchmark records failures
+        return {"status": f"error: {exc}", "found": False, "tf": None, "time_s": time.perf_counter() - t,
+                "cpu_s": time.process_time() - c}
+
+
+def run_move(arm, q0, qf, emtc_starts: int) -> dict:
     from znw_pin import solve_znw
 
     rec: dict = {"q0": q0.tolist(), "qf": qf.tolist()}
@@ -85,14 +97,7 @@ def run_move(arm, q0, qf, emtc_starts: int) -> dict:
     rec["znw"] = {"status": str(z.status), "found": z.found, "tf": z.tf if math.isfinite(z.tf) else None,
                   "time_s": time.perf_counter() - t}
     rec["multi"] = solve_multi_timed(arm, q0, qf)
-    t, c = time.perf_counter(), time.process_time()
-    try:
-        e = solve_emtc(arm, q0, qf, starts=emtc_starts)
-        rec["emtc"] = {"status": str(e.status), "found": e.found, "tf": e.tf if math.isfinite(e.tf) else None,
-                       "time_s": time.perf_counter() - t, "cpu_s": time.process_time() - c, "patterns": e.patterns}
-    except Exception as exc:  # noqa: BLE001 - a benchmark records failures
-        rec["emtc"] = {"status": f"error: {exc}", "found": False, "tf": None, "time_s": time.perf_counter() - t,
-                       "cpu_s": time.process_time() - c}
+    rec["emtc"] = solve_emtc_timed(arm, q0, qf, emtc_starts)
     return rec
 
 
@@ -140,6 +145,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="near_min_time_bench")
     ap.add_argument("--rerun-multi", action="store_true",
                     help="re-solve only the planner on the moves already in --out (EMTC kept), e.g. after a change")
+    ap.add_argument("--rerun-emtc", action="store_true",
+                    help="with --rerun-multi: re-solve EMTC too (both timed under the same load)")
     ap.add_argument("--summary-only", action="store_true",
                     help="no solving: the table and histogram of the moves already in --out (any number per arm)")
     args = ap.parse_args(argv)
@@ -162,6 +169,9 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             if rec["arm"] not in arms:
                 arms[rec["arm"]] = _load(ARMS[rec["arm"]][0], **ARMS[rec["arm"]][1])
+            if args.rerun_emtc:
+                rec["emtc"] = solve_emtc_timed(arms[rec["arm"]], np.asarray(rec["q0"]), np.asarray(rec["qf"]),
+                                               args.emtc_starts)
             rec["multi"] = m = solve_multi_timed(arms[rec["arm"]], np.asarray(rec["q0"]), np.asarray(rec["qf"]))
             print(f"{k_}: multi {m['status']} {m['tf']} {m['patterns']} vs emtc {rec['emtc']['status']} {rec['emtc']['tf']} "
                   f"({m['time_s']:.3f} s)", flush=True)
