@@ -42,22 +42,26 @@ class StudyOptions:
 
     Attributes:
         nodes: Mesh intervals of the direct OCP solves.
-        starts: Multi-start guesses (ZNW, straight line, random).
+        starts: Multi-start guesses (ZNW, straight line, random); None (the default) lets
+            :func:`ocp.emtc.solve_emtc` take its fast path — the bang-bang plans of the
+            near-minimum-time planner refined by sensitivities, returned only when re-simulated,
+            Pontryagin-checked and consistent with the invariants — and fall back to 4 starts
+            otherwise.
         mesh: Meshes of the mesh-independence study (empty: skipped).
         seed: Seed of the random starts.
     """
 
     nodes: int = 100
-    starts: int = 4
+    starts: int | None = None
     mesh: tuple[int, ...] = (100, 200, 400)
     seed: int = 0
 
     @classmethod
     def fast(cls) -> "StudyOptions":
-        """CI mode: no mesh study. The starts stay at 4: with only the ZNW and straight-line starts,
-        two_link_case2 lands on the thesis' local extremal (t_f 1.023701 s) instead of the optimum
-        1.005388 s that a random start finds, so fewer starts would change the numbers."""
-        return cls(nodes=100, starts=4, mesh=())
+        """CI mode: no mesh study; the same EMTC solves (with only the ZNW and straight-line
+        starts, two_link_case2 would land on the thesis' local extremal, t_f 1.023701 s, instead of
+        the optimum 1.005388 s, so neither mode cuts the starts below what finds it)."""
+        return cls(nodes=100, starts=None, mesh=())
 
 
 @dataclass
