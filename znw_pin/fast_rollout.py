@@ -31,7 +31,7 @@ import numpy as np
 
 from .compiled import CompiledDynamics
 
-__all__ = ["FastMode", "FastRollout", "fast_rollout"]
+__all__ = ["FastMode", "FastRollout", "fast_rollout", "BatchResiduals"]
 
 logger = logging.getLogger(__name__)
 
@@ -325,3 +325,54 @@ def _c_fast_rollout(eng, q0, v0, qf, direction, switch_position, effort_limit, v
     kinds = [{0: "", 1: "hold", 2: "cruise"}[int(k)] for k in peak_k]
     return FastRollout(status, stop_time, stop_pos, residual, switch_time, cruise, peak, peak_t, kinds,
                        qmin, qmax, tqmin, tqmax, vpeak, float(out[1]), x, int(out[2]))
+
+
+class BatchResiduals:
+    """Stop positions of many rollouts that differ only in the switching positions (the grid scan of
+    :mod:`znw_pin.switch_scan`): one C call per rollout on buffers allocated once, no
+    :class:`FastRollout` built (~12 µs per 2R rollout at 5× the fine step instead of ~60 µs through
+    :func:`fast_rollout`). Falls back to :func:`fast_rollout` on the VM engine.
+
+    ``__call__(qsw_batch)`` (N × n) returns (residual N × n, status N: 0 arrived, 1 timeout, 2 failure);
+    residual s_i·(q_stop,i − qf_i), nan for a joint that never came to rest.
+    """
+
+    def __init__(self, eng, q0, v0, qf, direction, effort_limit, velocity_limit, h, t_max, modes0=None, t0=0.0):
+        self.eng, self.n = eng, eng.n
+        self.args = (q0, v0, qf, direction, effort_limit, velocity_limit, h, t_max, modes0, t0)
+        n = self.n
+        self._bufs = [np.ascontiguousarray(a, dtype=float).copy() for a in (q0, v0, qf, direction)]
+        self._qsw = np.zeros(n)
+        self._tail = [np.ascontiguousarray(a, dtype=float).copy() for a in (effort_limit, velocity_limit)]
+        self._modes = None if modes0 is None else np.ascontiguousarray([int(m) for m in modes0], dtype=np.intc)
+        self._out = np.zeros(3 + 15 * n)
+        self._ptrs = [b.ctypes.data for b in self._bufs] + [self._qsw.ctypes.data] + [b.ctypes.data for b in self._tail]
+        self._mp = None if self._modes is None else self._modes.ctypes.data
+        self._h, self._t0, self._tmax = float(h), float(t0), float(t_max)
+        self._s = self._bufs[3]
+        self._qf = self._bufs[2]
+
+    def __call__(self, qsw_batch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        Q = np.atleast_2d(np.asarray(qsw_batch, float))
+        N, n = Q.shape[0], self.n
+        res = np.empty((N, n))
+        st = np.empty(N, dtype=int)
+        fn = self.eng.c_rollout
+        if fn is None:
+            q0, v0, qf, d, tau, vmax, h, tmax, modes0, t0 = self.args
+            for k in range(N):
+                r = fast_rollout(self.eng, q0, v0, qf, d, Q[k], tau, vmax, h, tmax, modes0=modes0, t0=t0)
+                res[k] = r.residual
+                st[k] = {"arrived": 0, "timeout": 1}.get(r.status, 2)
+            return res, st
+        out = self._out
+        op = out.ctypes.data
+        sp = slice(3 + n, 3 + 2 * n)
+        for k in range(N):
+            self._qsw[:] = Q[k]
+            fn(n, *self._ptrs, self._mp, self._h, self._t0, self._tmax, op)
+            st[k] = int(out[0])
+            res[k] = out[sp]
+        res = self._s * (res - self._qf)
+        res[:, self._s == 0] = 0.0
+        return res, st

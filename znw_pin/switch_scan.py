@@ -68,24 +68,32 @@ def _nodes(k: int, alpha_min: float) -> np.ndarray:
     return x
 
 
-def scan_starts(resid, m: int, alpha_min: float) -> tuple[list[np.ndarray], int]:
+def scan_starts(resid, m: int, alpha_min: float, resid_batch=None) -> tuple[list[np.ndarray], int]:
     """Grid scan of [alpha_min, 1]^m; starts at the centres of the cells over whose corners every
     residual changes sign, best (smallest corner residual) first, then the best grid point.
-    ``resid(alpha) -> g``.
+    ``resid(alpha) -> g``; ``resid_batch(alphas N×m) -> g N×m`` (optional, one call for the grid).
     Returns (starts, number of scan points)."""
     k = SCAN_POINTS[m]
     ax = _nodes(k, alpha_min)
     grid = np.empty((k,) * m + (m,))
-    for idx in itertools.product(range(k), repeat=m):
-        grid[idx] = resid(ax[list(idx)])
+    idxs = list(itertools.product(range(k), repeat=m))
+    if resid_batch is not None:
+        vals = resid_batch(np.array([ax[list(idx)] for idx in idxs]))
+        grid[...] = np.asarray(vals).reshape((k,) * m + (m,))  # itertools.product order = C order
+    else:
+        for idx in idxs:
+            grid[idx] = resid(ax[list(idx)])
+    # corners of every cell at once: min / max of each residual component and the best corner max|g|
+    corners = [grid[tuple(slice(c_, k - 1 + c_) for c_ in c)] for c in itertools.product((0, 1), repeat=m)]
+    C = np.stack(corners)  # (2^m, (k-1,)*m, m)
+    lo_ok = np.all(np.min(C, axis=0) <= 0.0, axis=-1)
+    hi_ok = np.all(np.max(C, axis=0) >= 0.0, axis=-1)
+    score_all = np.min(np.max(np.abs(C), axis=-1), axis=0)
     cells = []
-    for idx in itertools.product(range(k - 1), repeat=m):
-        corners = np.array([grid[tuple(np.add(idx, c))] for c in itertools.product((0, 1), repeat=m)])
-        if np.all(np.min(corners, axis=0) <= 0.0) and np.all(np.max(corners, axis=0) >= 0.0):
-            score = float(np.min(np.max(np.abs(corners), axis=1)))
-            lo = ax[list(idx)]
-            hi = ax[[i + 1 for i in idx]]
-            cells.append((score, 0.5 * (lo + hi)))
+    for idx in zip(*np.nonzero(lo_ok & hi_ok)):
+        lo = ax[list(idx)]
+        hi = ax[[i + 1 for i in idx]]
+        cells.append((float(score_all[idx]), 0.5 * (lo + hi)))
     cells.sort(key=lambda c: c[0])
     flat = grid.reshape(-1, m)
     best = np.unravel_index(int(np.argmin(np.max(np.abs(flat), axis=1))), (k,) * m)

@@ -30,7 +30,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from .compiled import CompiledDynamics
-from .fast_rollout import FastMode, FastRollout, fast_rollout
+from .fast_rollout import BatchResiduals, FastMode, FastRollout, fast_rollout
 from .switch_scan import MAX_STARTS, SAME_ROOT, SCAN_MAX_DIM, SCAN_POINTS, Root, distinct, halton_starts, scan_starts, slice_evidence
 
 __all__ = ["SearchProblem", "SearchResult", "search_switches"]
@@ -40,6 +40,10 @@ logger = logging.getLogger(__name__)
 ALPHA_MIN = 1e-9
 #: The global stage's scan rolls out with this multiple of the fine step (only signs are used).
 SCAN_STEP_FACTOR = 2.5
+#: The grid of the scan (signs only) rolls out with this multiple of the fine step: measured on the
+#: 2R arms, the residuals at 5× agree with the fine step to ~1e-8 rad, and a rollout costs ~12 µs
+#: instead of ~16 µs (2.5×) / ~28 µs (1×) in C (the rest is event location).
+SCAN_GRID_FACTOR = 5.0
 #: LM gives up when max|g| has not halved over this many iterations.
 STALL_WINDOW = 6
 #: The coarse-step stage of a local search stops at this max|g| (rad or m), then the fine step polishes.
@@ -152,6 +156,7 @@ def search_switches(prob: SearchProblem, alpha0: np.ndarray | None = None, jacob
         return SearchResult(np.zeros(0), r, True, 0.0, G.n, None, "none", roots=[Root(np.zeros(0), r, 0.0)])
     names = names if names is not None else [f"joint{i}" for i in range(prob.q_start.size)]
     alpha = np.full(m, 0.5) if alpha0 is None else np.clip(np.asarray(alpha0, float), ALPHA_MIN, 1.0)
+    alpha_first = alpha.copy()
     g, r = G(alpha)
     hist: list = []
     roots: list[Root] = []
@@ -187,7 +192,7 @@ def search_switches(prob: SearchProblem, alpha0: np.ndarray | None = None, jacob
     coverage: dict = {"local_starts": 0 if scan_first else 1, "scan_points": 0}
     evidence: list = []
     if scan or not roots:
-        _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts)
+        _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts, alpha_first)
         how = how + "+scan" if m <= SCAN_MAX_DIM else how + "+multistart"
     roots = distinct(roots)
     if roots:
@@ -200,7 +205,7 @@ def search_switches(prob: SearchProblem, alpha0: np.ndarray | None = None, jacob
     return SearchResult(a_best, r_best, False, float(np.max(np.abs(g_best))), G.n, J, how, hist, [], evidence, coverage)
 
 
-def _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts) -> None:
+def _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts, alpha_first=None) -> None:
     """Scan / multi-start (see :mod:`znw_pin.switch_scan`); appends to ``roots``."""
     h_scan = SCAN_STEP_FACTOR * prob.h
     dq = np.abs(prob.qf - prob.q_start)[prob.free]
@@ -211,13 +216,26 @@ def _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts
         res = rr.residual[prob.free]
         return np.where(np.isfinite(res), res, dq + 1.0) + prob.margin
 
+    batch = BatchResiduals(prob.eng, prob.q_start, prob.v_start, prob.qf, prob.direction, prob.effort_limit,
+                           prob.velocity_limit, SCAN_GRID_FACTOR * prob.h, prob.t_max, prob.modes0, prob.t0)
+
+    def coarse_batch(alphas):
+        alphas = np.clip(np.atleast_2d(alphas), ALPHA_MIN, 1.0)
+        G.n += alphas.shape[0]
+        Q = np.repeat(prob.fixed_switch[None, :], alphas.shape[0], axis=0)
+        Q[:, prob.free] = prob.q_start[prob.free] + alphas * (prob.qf - prob.q_start)[prob.free]
+        res, _st = batch(Q)
+        res = res[:, prob.free]
+        return np.where(np.isfinite(res), res, dq + 1.0) + prob.margin
+
     n0 = G.n
     Gc = _Counter(dataclasses.replace(prob, h=h_scan))
     Gc.parent = G
+    coverage["scan_step"] = SCAN_GRID_FACTOR * prob.h
     if m == 1:
         ax = np.linspace(0.0, 1.0, SCAN_POINTS[1])
         ax[0] = ALPHA_MIN
-        vals = [coarse(np.array([a]))[0] for a in ax]
+        vals = list(coarse_batch(ax[:, None])[:, 0])
         coverage["scan_points"] = len(ax)
         f = lambda xv: G(np.array([xv]))[0][0]  # noqa: E731
         for a, b, ga, gb in zip(ax[:-1], ax[1:], vals[:-1], vals[1:]):
@@ -233,8 +251,10 @@ def _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts
                     roots.append(Root(np.array([x]), r1, float(abs(g1[0]))))
         return
     if m <= SCAN_MAX_DIM:
-        starts, npts = scan_starts(coarse, m, ALPHA_MIN)
-        starts = starts[:MAX_STARTS - 1] + [np.full(m, 0.5)] + starts[MAX_STARTS - 1:]
+        starts, npts = scan_starts(coarse, m, ALPHA_MIN, resid_batch=coarse_batch)
+        if alpha_first is None or np.max(np.abs(alpha_first - 0.5)) > 0.0:
+            # the centre as a start too (unless the first local search already started there)
+            starts = starts[:MAX_STARTS - 1] + [np.full(m, 0.5)] + starts[MAX_STARTS - 1:]
         coverage["scan_points"] = npts
         width = 1.0 / (SCAN_POINTS[m] - 1)
         iters = min(max_iterations, 40)
