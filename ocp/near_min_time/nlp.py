@@ -193,10 +193,15 @@ class _Evaluator:
 
 
 def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 1e-9, max_iterations: int = 60,
-                    polish: int = 8) -> NlpOutcome:
-    """Minimize t_f on the structure of ``plan``, starting from its instants (see module docstring)."""
+                    polish: int = 8, restore_first: float = 0.0) -> NlpOutcome:
+    """Minimize t_f on the structure of ``plan``, starting from its instants (see module docstring);
+    ``restore_first > 0``: when the seed misses the terminal equations by more, Levenberg–Marquardt on
+    them (t_f free) before SLSQP."""
     ev = _Evaluator(prob, plan)
     z0 = plan.to_vector()
+    if restore_first and np.max(np.abs(ev.values(z0)[0])) > restore_first:
+        # far from the terminal conditions (a crude seed): first restore them, t_f free, then minimize
+        z0 = _feasibility(ev, z0, plan, tol, iterations=40, free_tf=True)
     A = plan.order_constraints()
     cons = [
         {"type": "eq", "fun": lambda z: ev.values(z)[0], "jac": lambda z: ev.jac(z)[0]},
@@ -253,17 +258,24 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
     return NlpOutcome(plan.with_vector(z), feasible, resid, margin, ev.n_rollouts, str(res.message))
 
 
-def _feasibility(ev: _Evaluator, z: np.ndarray, plan: BangBangPlan, tol: float, iterations: int = 25) -> np.ndarray:
-    """Levenberg–Marquardt on the terminal equations over the switches, t_f frozen (minimum-norm steps)."""
+def _feasibility(ev: _Evaluator, z: np.ndarray, plan: BangBangPlan, tol: float, iterations: int = 25,
+                 free_tf: bool = False) -> np.ndarray:
+    """Levenberg–Marquardt on the terminal equations over the switches, t_f frozen unless ``free_tf``
+    (minimum-norm steps)."""
     mu = 1e-6
     g, _ = ev.values(z)
     for _ in range(iterations):
         if np.max(np.abs(g)) <= 0.1 * tol:
             break
-        J = ev.jac(z)[0][:, :-1]
+        J = ev.jac(z)[0] if free_tf else ev.jac(z)[0][:, :-1]
         if not np.all(np.isfinite(J)):
             break
-        step = np.concatenate([J.T @ np.linalg.solve(J @ J.T + mu * np.eye(J.shape[0]), -g), [0.0]])
+        try:
+            step = J.T @ np.linalg.solve(J @ J.T + mu * np.eye(J.shape[0]), -g)
+        except np.linalg.LinAlgError:
+            break
+        step = step if free_tf else np.concatenate([step, [0.0]])
+        step *= min(1.0, 0.25 * z[-1] / max(float(np.max(np.abs(step))), 1e-300))
         zn = _project(z + step, plan)
         gn, _ = ev.values(zn)
         if np.linalg.norm(gn) < np.linalg.norm(g):

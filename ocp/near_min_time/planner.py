@@ -537,7 +537,10 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
 
     def run(plan: BangBangPlan, how: str, iterations: int | None = None) -> NlpOutcome:
         nonlocal n_roll, best, best_bb
-        out = solve_structure(prob, plan, max_iterations=iterations or max_iterations)
+        # crude velocity-limited seeds (locked arcs from the decoupled model) first restore the terminal
+        # conditions by Levenberg–Marquardt
+        out = solve_structure(prob, plan, max_iterations=iterations or max_iterations,
+                              restore_first=0.1 if plan.has_cruise else 0.0)
         n_roll += out.n_rollouts
         if iterations is None and not out.feasible and out.message.startswith("Iteration limit"):
             out = solve_structure(prob, out.plan, max_iterations=max_iterations)  # one more round
