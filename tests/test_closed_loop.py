@@ -135,3 +135,60 @@ def test_library_errors_are_znw_errors(two_link):
         LoopSettings(rate=0)
     with pytest.raises(ZnwError, match="controllers"):
         run_monte_carlo(arm, Q0, QF, [])
+
+
+def test_delay_is_compensated_replan_lands(two_link):
+    arm, plan, g = two_link
+    st = LoopSettings(t_end=3.0, position_noise=1e-4, velocity_noise=1e-4, delay=3)
+    c = ReplanZnwController(arm, plan, g, st.dt, engine_replanner(), delay=3)
+    r = simulate_loop(perturbed_plant(arm, 0.2, np.random.default_rng(5)), c, Q0, QF, st, np.random.default_rng(2))
+    assert r.landing.landed and r.landing.final_error <= 1e-3
+
+
+@pytest.mark.parametrize("spec", ["step:0.3:0.05", "impulse:0.5:0.3:0.02", "random:0.02:0.05"])
+def test_disturbances_are_rejected_by_replan(two_link, spec):
+    arm, plan, g = two_link
+    st = LoopSettings(t_end=3.0, position_noise=1e-4, velocity_noise=1e-4)
+    c = ReplanZnwController(arm, plan, g, st.dt, engine_replanner())
+    r = simulate_loop(nominal_plant(arm), c, Q0, QF, st, np.random.default_rng(4), parse_disturbance(spec))
+    # a step within the controller's authority (5 % of the bound, and the impulse) is rejected: landed at rest
+    if not spec.startswith("random"):
+        assert r.landing.landed and r.landing.final_error <= 1e-3
+    else:  # persistent random torque noise: runs, stays near the target
+        assert np.max(np.abs(r.q[-1] - QF)) < 1e-2
+
+
+def test_step_disturbance_rejected_by_pid_on_gravity_arm():
+    arm = load_arm("ur5", joints=["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"])
+    q0, qf = np.array([0.3, -0.2, 0.2]), np.zeros(3)
+    st = LoopSettings(t_end=4.0)
+    r = simulate_loop(nominal_plant(arm), PidController(arm, qf, default_gains(arm, qf), st.dt), q0, qf, st,
+                      np.random.default_rng(0), parse_disturbance("step:0.2:0.02"))
+    assert r.landing.landed and r.landing.final_error <= 1e-3  # the integral term removes the constant torque
+
+
+def test_workers_do_not_change_the_numbers(two_link):
+    arm, plan, _ = two_link
+    lib = library_controllers()
+    kw = dict(runs=2, seed=1, mismatch=0.2, plan=plan, reference=False,
+              settings=LoopSettings(t_end=2.0, position_noise=1e-4, velocity_noise=1e-4))
+    a = run_monte_carlo(arm, Q0, QF, [lib["open-loop-znw"]], workers=1, **kw)
+    b = run_monte_carlo(arm, Q0, QF, [lib["open-loop-znw"]], workers=2, **kw)
+    assert [x["final_error"] for x in a.controllers[0].per_run] == [x["final_error"] for x in b.controllers[0].per_run]
+
+
+def test_controller_and_monte_carlo_bad_inputs(two_link):
+    arm, plan, g = two_link
+    with pytest.raises(ZnwError, match="margin"):
+        ReplanZnwController(arm, plan, g, 1e-3, engine_replanner(), margin=0.7)
+    with pytest.raises(ZnwError, match="delay"):
+        ReplanZnwController(arm, plan, g, 1e-3, engine_replanner(), delay=-1)
+    with pytest.raises(ZnwError, match="period"):
+        ReplanZnwController(arm, plan, g, 1e-3, engine_replanner(), period=0.0)
+    lib = library_controllers()
+    with pytest.raises(ZnwError, match="workers"):
+        run_monte_carlo(arm, Q0, QF, [lib["pd"]], workers=0)
+    with pytest.raises(ZnwError, match="reference_engine"):
+        run_monte_carlo(arm, Q0, QF, [lib["pd"]], reference_engine="c")
+    with pytest.raises(ZnwError, match="disturbance"):
+        parse_disturbance("impulse:0.1:0.2:-1")

@@ -1,4 +1,5 @@
-"""Slew-rate ZNW (znw_pin.slew): a solved answer re-simulated by an independent integrator, and bad rates."""
+"""Slew-rate ZNW (znw_pin.slew): the fast RK4 rollout against the event-located DOP853 one, a solve verified
+by an independent re-simulation at three rates (slow) and at one rate from a nearby start (fast), bad inputs."""
 
 from __future__ import annotations
 
@@ -7,29 +8,70 @@ import pytest
 
 from znw_pin import load_arm
 from znw_pin.exceptions import ZnwError
-from znw_pin.slew import simulate_slew_policy, solve_slew_znw
+from znw_pin.slew import SlewZnwResult, _fast_rollout, simulate_slew_policy, solve_slew_znw
+
+Q0, QF = np.array([0.975, 0.0]), np.zeros(2)
+#: 2R case 1, rates (R, 10 R) N·m/s: switching and final-ramp positions of joint 1 and t_f (solved, Radau 1e-15)
+SOLVED = {1000.0: (0.52867878, 0.00030728, 1.17509368), 250.0: (0.63806582, 0.00491646, 1.25416224),
+          100.0: (0.79847307, 0.03072785, 1.42668623)}
 
 
-def test_bad_rate_is_a_clear_error():
-    arm = load_arm("two_link_ibm7535")
+@pytest.fixture(scope="module")
+def arm():
+    return load_arm("two_link_ibm7535")
+
+
+def test_bad_rate_is_a_clear_error(arm):
     with pytest.raises(ZnwError, match="rate"):
-        solve_slew_znw(arm, [0.975, 0], [0, 0], [0.0, 1.0])
+        solve_slew_znw(arm, Q0, QF, [0.0, 1.0])
+    with pytest.raises(ZnwError, match="steps"):
+        solve_slew_znw(arm, Q0, QF, 250.0, steps=3)
+    with pytest.raises(ZnwError, match="continuation"):
+        solve_slew_znw(arm, Q0, QF, 250.0, continuation=1.0)
 
 
-def test_rollout_ramps_respect_the_rate():
-    arm = load_arm("two_link_ibm7535")
-    q0, qf = np.array([0.975, 0.0]), np.zeros(2)
-    r = simulate_slew_policy(arm, q0, qf, np.array([0.6380658197108593, 0.0]), np.array([0.004916456232506994, 0.0]),
+def test_rollout_ramps_respect_the_rate(arm):
+    r = simulate_slew_policy(arm, Q0, QF, np.array([0.6380658197108593, 0.0]), np.array([0.004916456232506994, 0.0]),
                              np.array([250.0, 2500.0]), 6.0)
     assert r.status == "arrived"
     # the switch is a ramp: 2·25 N·m at 250 N·m/s after the switch, then the final ramp of 0.1 s
     assert r.final_ramp_time[0] - r.switch_time[0] > 0.2
-    assert np.max(np.abs(r.q - qf)) < 1e-6 and np.max(np.abs(r.v)) < 1e-5
+    assert np.max(np.abs(r.q - QF)) < 1e-6 and np.max(np.abs(r.v)) < 1e-5
+
+
+@pytest.mark.parametrize("rate", [1000.0, 100.0])
+def test_fast_rollout_matches_dop853(arm, rate):
+    qsw, qr, tf = SOLVED[rate]
+    args = (arm, Q0, QF, np.array([qsw, 0.0]), np.array([qr, 0.0]), np.array([rate, 10 * rate]), 8.0)
+    ref = simulate_slew_policy(*args)
+    fast = _fast_rollout(*args, 1.15 / 40)
+    assert ref.status == fast.status == "arrived"
+    assert abs(fast.tf - ref.tf) < 1e-9 and abs(fast.tf - tf) < 1e-6
+    assert np.allclose(fast.q, ref.q, atol=1e-9) and np.allclose(fast.v, ref.v, atol=1e-8)
+    assert np.allclose(fast.switch_time, ref.switch_time, atol=1e-9, equal_nan=True)
+
+
+def test_stop_before_final_ramp_position_starts_the_final_ramp(arm):
+    # qr behind the point where the joint stops: the final ramp starts at the stop (no reversal, no timeout)
+    args = (arm, Q0, QF, np.array([0.6, 0.0]), np.array([-0.05, 0.0]), np.array([250.0, 2500.0]), 8.0)
+    for r in (simulate_slew_policy(*args), _fast_rollout(*args, 1.15 / 40)):
+        assert r.status == "arrived" and np.isfinite(r.final_ramp_time[0])
+
+
+def test_one_stage_solve_from_a_nearby_start_is_verified(arm):
+    qsw, qr, _ = SOLVED[250.0]
+    start = SlewZnwResult("solved", True, np.nan, np.nan, np.array([250.0, 2500.0]), np.array([qsw + 2e-3, np.nan]),
+                          np.array([qr - 1e-3, np.nan]), 0.0, 0.0, 0.0, 0.0, 0.0)
+    r = solve_slew_znw(arm, Q0, QF, [250.0, 2500.0], start=start)
+    assert r.found and r.stages == 1 and r.verify_error < 1e-8 and r.verify_velocity < 1e-8
+    assert abs(r.switch_position[0] - qsw) < 1e-6 and r.tf > r.tf_step
 
 
 @pytest.mark.slow
-def test_slew_znw_solved_and_verified_by_radau():
-    arm = load_arm("two_link_ibm7535")
-    r = solve_slew_znw(arm, [0.975, 0], [0, 0], [250.0, 2500.0])
+@pytest.mark.parametrize("rate", [1000.0, 250.0, 100.0])
+def test_slew_znw_three_rates_by_continuation_verified(arm, rate):
+    r = solve_slew_znw(arm, Q0, QF, [rate, 10 * rate])
+    qsw, qr, tf = SOLVED[rate]
     assert r.found and r.verify_error < 1e-8 and r.verify_velocity < 1e-8
+    assert abs(r.tf - tf) < 1e-6 and abs(r.switch_position[0] - qsw) < 1e-6
     assert r.tf > r.tf_step  # ramps cost time
