@@ -80,9 +80,10 @@ def solve_emtc_timed(arm, q0, qf, emtc_starts: int) -> dict:
 
     t, c = time.perf_counter(), time.process_time()
     try:
-        e = solve_emtc(arm, q0, qf, starts=emtc_starts)
+        e = solve_emtc(arm, q0, qf, starts=emtc_starts or None)
         return {"status": str(e.status), "found": e.found, "tf": e.tf if math.isfinite(e.tf) else None,
-                "time_s": time.perf_counter() - t, "cpu_s": time.process_time() - c, "patterns": e.patterns}
+                "time_s": time.perf_counter() - t, "cpu_s": time.process_time() - c, "patterns": e.patterns,
+                "message": getattr(e, "message", "")}
     except Exception as exc:  # noqa: BLE001 - a benchmark records failures
         return {"status": f"error: {exc}", "found": False, "tf": None, "time_s": time.perf_counter() - t,
                 "cpu_s": time.process_time() - c}
@@ -141,7 +142,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n", type=int, default=20, help="moves per arm")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--span", type=float, default=2.0, help="sample within ±span of zero (and the limits)")
-    ap.add_argument("--emtc-starts", type=int, default=4)
+    ap.add_argument("--emtc-starts", type=int, default=4,
+                    help="EMTC multi-start count; 0 = solve_emtc's default (starts=None: its fast path, which "
+                         "refines a bang-bang plan of solve_multi, then the multi-start if that fails)")
     ap.add_argument("--out", default="near_min_time_bench")
     ap.add_argument("--rerun-multi", action="store_true",
                     help="re-solve only the planner on the moves already in --out (EMTC kept), e.g. after a change")
