@@ -6,7 +6,9 @@
 * Monte Carlo: ``--runs`` (default 100) runs, ±20 % link mass/COM/inertia, noise 1e-4 rad and 1e-4 rad/s,
   every controller, on both arms.
 
-Usage: python benchmarks/closed_loop.py [--runs 100] [--repeats 5] [--arms 2r ur5]
+* slew (``--slew [R ...]``): step-switch ZNW vs slew-rate ZNW on 2R case 1 at 1000, 250, 100 N·m/s.
+
+Usage: python benchmarks/closed_loop.py [--runs 100] [--repeats 5] [--arms 2r ur5] [--workers 2] [--slew]
 """
 
 from __future__ import annotations
@@ -38,6 +40,23 @@ ARMS = {
 }
 
 
+def slew_table(rates: list[float]) -> list[dict]:
+    """Step-switch ZNW vs slew-rate ZNW on 2R case 1 (q0 = (0.975, 0), qf = 0), each rate solved by continuation."""
+    from znw_pin.slew import solve_slew_znw  # noqa: PLC0415
+
+    arm = load_arm("two_link_ibm7535")
+    rows = []
+    print(f"{'rate N·m/s':>12}{'ZNW step t_f':>14}{'slew ZNW t_f':>14}{'increase':>10}{'q_sw':>12}{'q_r':>12}"
+          f"{'verify err':>12}{'verifier':>9}{'solve s':>9}{'rollouts':>9}")
+    for R in rates:
+        r = solve_slew_znw(arm, [0.975, 0.0], [0.0, 0.0], [R, 10 * R])
+        print(f"{R:>12g}{r.tf_step:>14.6f}{r.tf:>14.6f}{100 * (r.tf / r.tf_step - 1):>9.2f}%{r.switch_position[0]:>12.6f}"
+              f"{r.final_ramp_position[0]:>12.6f}{max(r.verify_error, r.verify_velocity):>12.1e}{str(r.verifier):>9}"
+              f"{r.solve_time_s:>9.2f}{r.rollouts:>9d}")
+        rows.append(r.to_dict())
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=100)
@@ -47,6 +66,9 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2, help="processes of the Monte Carlo (default 2)")
     ap.add_argument("--skip-cost", action="store_true", help="only the Monte Carlo tables")
     ap.add_argument("--skip-mc", action="store_true", help="only the cost and nominal figures")
+    ap.add_argument("--slew", nargs="*", type=float, metavar="R",
+                    help="also the slew-rate ZNW on 2R case 1 at these rates of joint 1 (N·m/s; joint 2: 10 R); "
+                         "default 1000 250 100 when given without values")
     args = ap.parse_args()
     out = {}
     for key in args.arms:
@@ -89,6 +111,8 @@ def main() -> None:
         print(f"[{arm.name}] replan: landed within 1e-3 rad at rest AND motion time <= 1.05 x true-plant ZNW t_f in "
               f"{len(ok)}/{rep.runs} runs")
         out[key].update({"monte_carlo": mc.to_dict(), "replan_target_runs": len(ok)})
+    if args.slew is not None:
+        out["slew"] = slew_table(args.slew or [1000.0, 250.0, 100.0])
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=2)
