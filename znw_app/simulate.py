@@ -37,6 +37,7 @@ def add_simulate_command(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--t-end", dest="t_end", metavar="T", help="horizon, s (default 5 t_f + 1)")
     p.add_argument("--runs", default="1", metavar="N", help="Monte Carlo runs (default 1)")
     p.add_argument("--seed", default="0", metavar="S", help="seed (default 0)")
+    p.add_argument("--workers", default="1", metavar="N", help="processes the runs are spread over (default 1)")
     p.add_argument("--json", action="store_true", help="print a JSON object instead of the table")
     p.add_argument("--plot", metavar="FILE.png", help="figure of run 0: q, q̇, τ per controller vs the nominal motion")
     p.set_defaults(handler=_run_simulate)
@@ -66,6 +67,7 @@ def _run_simulate(args: argparse.Namespace) -> int:
     runs = _int(args.runs, "--runs", 1)
     seed = _int(args.seed, "--seed", 0)
     delay = _int(args.delay, "--delay", 0)
+    workers = _int(args.workers, "--workers", 1)
     rate = _positive(args.rate, "--rate")
     replan_rate = _positive(args.replan_rate, "--replan-rate")
     rl = parse_numbers(args.rate_limit, "--rate-limit")
@@ -101,7 +103,7 @@ def _run_simulate(args: argparse.Namespace) -> int:
     with tqdm(total=runs * len(specs), desc="znw simulate", unit="run", file=sys.stderr, leave=False) as bar:
         result = run_monte_carlo(arm, q0, qf, specs, settings=settings, runs=runs, seed=seed, mismatch=mismatch,
                                  disturbance=disturbance, reference=mismatch > 0, keep_runs=bool(args.plot), plan=plan,
-                                 progress=bar.update)
+                                 progress=bar.update, workers=workers)
     if args.plot:
         use_headless_backend()
         from znw_pin.closed_loop.figures import plot_runs  # noqa: PLC0415 - matplotlib only when drawing

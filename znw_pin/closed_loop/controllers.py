@@ -47,9 +47,8 @@ REPLAN_RULE = (
     "(delay-compensated) state on the model with bounds rho*tau_max (online authority estimate; (1 - margin) "
     "on the joint arriving last, margin 0.01); the last moving joint under terminal guidance (deceleration cut "
     "to v^2/(2 d) where the bang would stop short); held joints: model holding torque/rho - observed torque "
-    "error + PD correction; a joint that comes to rest outside land_tol (1e-3 rad; 3 land_tol while others move) "
-    "triggers a cold re-plan of a new motion; joints at rest within land_tol are held (model holding torque/rho "
-    "+ PID correction); no PD takeover")
+    "error + PD correction; a held joint outside land_tol (1e-3 rad; while others move: 3 land_tol, at the "
+    "re-plan rate) triggers a cold re-plan of a new motion; no PD takeover")
 
 
 class Controller:

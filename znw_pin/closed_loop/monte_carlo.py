@@ -58,6 +58,7 @@ class Context:
     plan: ZnwResult
     gains: PidGains
     dt: float
+    delay: int = 0
 
 
 @dataclass(frozen=True)
@@ -74,7 +75,7 @@ def library_controllers(replan_period: float = 0.01) -> dict[str, ControllerSpec
     return {
         "thesis": ControllerSpec("thesis", lambda c: ThesisZnwController(c.arm, c.plan, c.gains, c.dt)),
         "replan": ControllerSpec("replan", lambda c: ReplanZnwController(c.arm, c.plan, c.gains, c.dt, engine_replanner(),
-                                                                        period=replan_period)),
+                                                                        period=replan_period, delay=c.delay)),
         "pd": ControllerSpec("pd", lambda c: PidController(c.arm, c.qf, c.gains, c.dt)),
         "open-loop-znw": ControllerSpec("open-loop-znw", lambda c: OpenLoopController(
             "open-loop-znw", znw_torque_schedule(c.arm, c.plan), c.dt), open_loop=True),
@@ -322,7 +323,7 @@ def run_monte_carlo(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, s
     base = settings if settings is not None else LoopSettings(t_end=5.0 * plan.tf + 1.0)
     dist = disturbance if disturbance is not None else NoDisturbance()
     gains = default_gains(arm, qfa)
-    ctx = Context(arm, q0a, qfa, plan, gains, base.dt)
+    ctx = Context(arm, q0a, qfa, plan, gains, base.dt, base.delay)  # the replan controller knows the delay
     job = _Job(arm, q0a, qfa, list(specs), base, dist, ctx, plant_options or {}, seed, mismatch, reference,
                reference_engine, keep_runs, plan)
     per: dict[str, list[dict[str, Any]]] = {s.name: [] for s in specs}
