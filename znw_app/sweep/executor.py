@@ -45,7 +45,10 @@ def make_executor(workers: int | None = None, dask_address: str | None = None) -
             raise ArgumentError(f"--dask: cannot reach the scheduler at {dask_address} ({exc}); start it with "
                                 "`dask scheduler` and workers with `dask worker ADDRESS`") from exc
         try:
-            yield client.get_executor()
+            ex = client.get_executor()
+            # the runner keeps 2 chunks in flight per worker thread of the cluster
+            ex.znw_parallelism = max(1, sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values()))
+            yield ex
         finally:
             client.close()
         return

@@ -110,7 +110,8 @@ def run_sweep(
         return SweepSummary(store.root, int(manifest.get("rows") or 0), int(total or 0), 0, _counts(store),
                             time.perf_counter() - t0)
     done = store.done_chunks()
-    limit = max_in_flight or max(4, 2 * int(getattr(executor, "_max_workers", 2) or 2))
+    parallel = getattr(executor, "_max_workers", None) or getattr(executor, "znw_parallelism", None) or 2
+    limit = max_in_flight or max(4, 2 * int(parallel))
     bar = tqdm(total=total, unit="move", file=sys.stderr, disable=not progress, dynamic_ncols=True, smoothing=0.05,
                desc=f"sweep {arm.name}")
     in_flight: dict[Future, int] = {}
