@@ -743,7 +743,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     peak_tau = max(1.0, cruise_ratio) if np.isfinite(cruise_ratio) else float("nan")
     pmp = None
     if pmp_check and te is not None and plan.has_cruise:
-        pmp = {"passed": None, "message": "not checked: the plan has cruise arcs (velocity-limit boundary arcs; "
+        pmp = {"passed": None, "message": "not checked: the plan has locked arcs (cruise at the velocity limit or hold; "
                                           "the unconstrained minimum principle does not apply there)"}
     elif pmp_check and te is not None:
         if chk is None:
@@ -753,6 +753,11 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 chk = None
         pmp = chk.to_dict() if chk is not None else None
     verify_time = time.perf_counter() - tv
+    bb = None
+    if plan.has_cruise and best_bb is not None:
+        bb = {"tf": float(best_bb.plan.tf), "patterns": best_bb.plan.patterns(),
+              "switch_times": [[float(t) for t in sw] for sw in best_bb.plan.switches],
+              "first_sign": [float(x) for x in best_bb.plan.first_sign]}
     logger.info("multi on %s: %s tf=%.9g %s (%d rollouts) in %.3f s", arm.name, status, plan.tf, plan.patterns(),
                 n_roll, solve_time)
     return MultiResult(status, status == MultiStatus.SOLVED, message, tf=float(plan.tf),
@@ -760,4 +765,4 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                        patterns=plan.patterns(), terminal_error=te, peak_torque_ratio=peak_tau, peak_velocity_ratio=peak_v,
                        solve_time_s=solve_time, verify_time_s=verify_time, znw_status=znw_status, znw_tf=znw_tf,
                        n_rollouts=n_roll, structures=tried, pmp=pmp, first_sign=[float(x) for x in plan.first_sign],
-                       events=list(plan.events), **common)
+                       events=list(plan.events), bang_bang=bb, **common)

@@ -90,6 +90,10 @@ class MultiResult:
     #: cruise arc flipping/keeping the sign, ``"h"`` hold); see :class:`ocp.near_min_time.BangBangPlan`.
     first_sign: list[float] = field(default_factory=list)
     events: list[str] = field(default_factory=list)
+    #: When the answer has locked arcs (cruise or hold): the best purely bang-bang plan the planner
+    #: met (``tf``, ``patterns``, ``switch_times``, ``first_sign``; its own rollouts only, not re-simulated),
+    #: e.g. for a switching-time refinement that handles bang arcs only; else None.
+    bang_bang: dict[str, Any] | None = None
 
     def plan(self):
         """The answer as a :class:`ocp.near_min_time.BangBangPlan` (None without one)."""
@@ -123,5 +127,6 @@ class MultiResult:
                 "pmp": self.pmp,
                 "first_sign": list(self.first_sign),
                 "events": list(self.events),
+                "bang_bang": self.bang_bang,
             }},
         )
