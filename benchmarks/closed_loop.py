@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
 import numpy as np
@@ -23,6 +24,7 @@ from ocp.playback import emtc_playback_spec
 from znw_pin import load_arm, solve_znw
 from znw_pin.closed_loop import (
     LoopSettings,
+    MonteCarloResult,
     ReplanZnwController,
     ThesisZnwController,
     default_gains,
@@ -32,6 +34,7 @@ from znw_pin.closed_loop import (
     run_monte_carlo,
     simulate_loop,
 )
+from znw_pin.closed_loop.monte_carlo import summarize
 
 ARMS = {
     "2r": (lambda: load_arm("two_link_ibm7535"), [0.975, 0.0], [0.0, 0.0]),
@@ -65,6 +68,8 @@ def main() -> None:
     ap.add_argument("--json", metavar="FILE")
     ap.add_argument("--workers", type=int, default=2, help="processes of the Monte Carlo (default 2)")
     ap.add_argument("--skip-cost", action="store_true", help="only the Monte Carlo tables")
+    ap.add_argument("--rows", metavar="PREFIX", help="save per-run rows to PREFIX.<arm>.jsonl as they come and resume "
+                                                       "from the runs already there")
     ap.add_argument("--skip-mc", action="store_true", help="only the cost and nominal figures")
     ap.add_argument("--slew", nargs="*", type=float, metavar="R",
                     help="also the slew-rate ZNW on 2R case 1 at these rates of joint 1 (N·m/s; joint 2: 10 R); "
@@ -99,11 +104,34 @@ def main() -> None:
         lib = library_controllers()
         t0 = time.perf_counter()
         specs = [lib["thesis"], lib["replan"], lib["pd"], emtc_playback_spec(arm, q0, qf), lib["open-loop-znw"]]
-        mc = run_monte_carlo(arm, q0, qf, specs, runs=args.runs, seed=0, mismatch=0.2, plan=plan, workers=args.workers,
-                             settings=LoopSettings(t_end=5 * plan.tf + 1, position_noise=1e-4, velocity_noise=1e-4))
+        done: list[dict] = []
+        path = f"{args.rows}.{key}.jsonl" if args.rows else None
+        if path and os.path.exists(path):
+            with open(path) as fh:
+                done = [json.loads(line) for line in fh if line.strip()]
+            done = done[: args.runs]
+        fh = open(path, "a") if path else None  # noqa: SIM115
+
+        def save(rows: dict) -> None:
+            if fh is not None:
+                fh.write(json.dumps(rows, default=float) + "\n")
+                fh.flush()
+
+        mc = None
+        if len(done) < args.runs:
+            mc = run_monte_carlo(arm, q0, qf, specs, runs=args.runs - len(done), first_run=len(done), seed=0, mismatch=0.2,
+                                 plan=plan, workers=args.workers, on_run=save,
+                                 settings=LoopSettings(t_end=5 * plan.tf + 1, position_noise=1e-4, velocity_noise=1e-4))
+        if fh is not None:
+            fh.close()
+        if done:  # the saved runs and the new ones together
+            per = {s.name: [d[s.name] for d in done] + (next(c for c in mc.controllers if c.name == s.name).per_run
+                                                        if mc is not None else []) for s in specs}
+            settings = mc.settings if mc is not None else {"reference": "ZNW t_f solved on each true plant"}
+            mc = MonteCarloResult(summarize(per), {**settings, "runs": args.runs}, plan)
         print(f"[{arm.name}] Monte Carlo: {args.runs} runs, ±20 % link mass/COM/inertia, noise 1e-4 rad, 1e-4 rad/s "
-              f"({time.perf_counter() - t0:.0f} s wall, {args.workers} processes); nominal ZNW t_f = {plan.tf:.6f} s; "
-              f"reference: {mc.settings['reference']}")
+              f"({time.perf_counter() - t0:.0f} s wall, {args.workers} processes, {len(done)} runs resumed); "
+              f"nominal ZNW t_f = {plan.tf:.6f} s; reference: {mc.settings['reference']}")
         print(mc.table())
         rep = next(c for c in mc.controllers if c.name == "replan")
         ok = [x for x in rep.per_run if x["landed"] and x["final_error"] <= 1e-3

@@ -251,12 +251,12 @@ def _fork_run(r: int):
     return _one_run(_FORK_JOB, r)
 
 
-def _map_runs(job: _Job, runs: int, workers: int, progress):
+def _map_runs(job: _Job, runs: range, workers: int, progress):
     """Run results in run order; ``workers`` > 1: a fork process pool (the job, lambdas included, is
     inherited, not pickled)."""
     nspec = len(job.specs)
-    if workers <= 1 or runs == 1 or "fork" not in mp.get_all_start_methods():
-        for r in range(runs):
+    if workers <= 1 or len(runs) == 1 or "fork" not in mp.get_all_start_methods():
+        for r in runs:
             out = _one_run(job, r)
             if progress is not None:
                 progress(nspec)
@@ -265,8 +265,8 @@ def _map_runs(job: _Job, runs: int, workers: int, progress):
     global _FORK_JOB
     _FORK_JOB = job
     try:
-        with mp.get_context("fork").Pool(min(workers, runs)) as pool:
-            for out in pool.imap(_fork_run, range(runs)):
+        with mp.get_context("fork").Pool(min(workers, len(runs))) as pool:
+            for out in pool.imap(_fork_run, runs):
                 if progress is not None:
                     progress(nspec)
                 yield out
@@ -279,7 +279,8 @@ def run_monte_carlo(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, s
                     disturbance: Disturbance | None = None, reference: bool = True, keep_runs: bool = False,
                     plan: ZnwResult | None = None, progress: Callable[[int], None] | None = None,
                     plant_options: dict[str, Any] | None = None, workers: int = 1,
-                    reference_engine: str = "auto") -> MonteCarloResult:
+                    reference_engine: str = "auto", first_run: int = 0,
+                    on_run: Callable[[dict[str, dict[str, Any]]], None] | None = None) -> MonteCarloResult:
     """Run every controller of ``specs`` on ``runs`` plants and summarise.
 
     Args:
@@ -295,6 +296,8 @@ def run_monte_carlo(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, s
         plan: The offline ZNW plan on the model (default: solved here, torque bounds only).
         progress: Called with 1 after each (run, controller).
         plant_options: damping=, coulomb=, armature= of the plant (default: the URDF's).
+        first_run: Index of the first run (runs first_run … first_run + runs − 1: a Monte Carlo in blocks).
+        on_run: Called with ``{controller: row}`` after each run (e.g. to save rows as they come).
         workers: Processes (fork) the runs are spread over; 1: in this process. Results do not
             depend on it (each run has its own generator).
         reference_engine: Engine of the true-plant ZNW reference: "vm" (CasADi VM: no C compile per
@@ -330,19 +333,28 @@ def run_monte_carlo(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, s
     kept: dict[str, list[LoopRun]] = {s.name: [] for s in specs}
     ref_tf: list[float] = []
     ref_wall: list[float] = []
-    for rows, runs_kept, tf_true, wall in _map_runs(job, int(runs), int(workers), progress):
+    for rows, runs_kept, tf_true, wall in _map_runs(job, range(int(first_run), int(first_run) + int(runs)), int(workers),
+                                                    progress):
+        if on_run is not None:
+            on_run(rows)
         ref_tf.append(tf_true)
         ref_wall.append(wall)
         for name in per:
             per[name].append(rows[name])
             if keep_runs:
                 kept[name].append(runs_kept[name])
+    summaries = summarize(per, reference)
+    return _finish(arm, q0a, qfa, base, dist, plan, gains, summaries, kept, ref_tf, ref_wall, runs, seed, mismatch,
+                   reference, reference_engine, workers, keep_runs)
+
+
+def summarize(per: dict[str, list[dict[str, Any]]], reference: bool = True) -> list[ControllerSummary]:
+    """Summaries from per-run rows (``{controller: [row of run r, ...]}``, rows as in ``per_run``)."""
     summaries = []
-    for spec in specs:
-        rows = per[spec.name]
+    for name, rows in per.items():
         landed = [x for x in rows if x["landed"]]
         summaries.append(ControllerSummary(
-            name=spec.name, runs=len(rows), landed_fraction=len(landed) / len(rows),
+            name=name, runs=len(rows), landed_fraction=len(landed) / len(rows),
             final_error_max=_max([x["final_error"] for x in rows]),
             settling_time_median=_median([x["settling_time"] for x in landed]),
             motion_time_median=_median([x["motion_time"] for x in landed]),
@@ -355,6 +367,11 @@ def run_monte_carlo(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, s
             on_time_fraction=(float(np.mean([x["landed"] and x["motion_time"] <= 1.05 * x["reference_tf"] for x in rows]))
                               if reference else float("nan")),
             per_run=rows))
+    return summaries
+
+
+def _finish(arm, q0a, qfa, base, dist, plan, gains, summaries, kept, ref_tf, ref_wall, runs, seed, mismatch, reference,
+            reference_engine, workers, keep_runs) -> MonteCarloResult:
     settings_out = {
         "arm": arm.name, "joints": list(arm.joint_names), "q0": q0a.tolist(), "qf": qfa.tolist(),
         "rate_hz": base.rate, "substeps": base.substeps, "t_end": base.t_end, "mismatch": mismatch,
