@@ -14,6 +14,7 @@ Units: times s, states ``x = (q, v)`` rad or m and rad/s or m/s, torques N·m or
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import logging
 import os
@@ -120,7 +121,7 @@ def _driver() -> ctypes.CDLL | None:
         return cdll
 
 
-@dataclass(frozen=True)
+@dataclass
 class PhaseRollout:
     """A shot bang-bang motion.
 
@@ -140,13 +141,25 @@ class PhaseRollout:
 
     bounds: np.ndarray
     tau: np.ndarray
-    t: np.ndarray
+    t_given: np.ndarray | None
     x: np.ndarray
     ok: bool
     w: np.ndarray | None = None
     tau_steps: np.ndarray | None = None
     first_step: np.ndarray | None = None
     tau_start: np.ndarray | None = None
+
+    @functools.cached_property
+    def t(self) -> np.ndarray:
+        """Step instants, s, shape (K+1,) (computed on first use)."""
+        if self.t_given is not None:
+            return self.t_given
+        dur = np.diff(self.bounds)
+        nst = np.diff(self.first_step)
+        pidx = np.repeat(np.arange(len(dur)), nst)
+        local = np.arange(1, int(nst.sum()) + 1) - self.first_step[pidx]
+        hstep = np.where(nst > 0, dur / np.maximum(nst, 1), 0.0)
+        return np.concatenate([[self.bounds[0]], self.bounds[pidx] + local * hstep[pidx]])
 
     @property
     def end_state(self) -> np.ndarray:
@@ -225,10 +238,7 @@ class Shooter:
                     xs[k + 1] = np.asarray(res[0]).reshape(-1)
                     taus[k] = np.asarray(res[2]).reshape(-1)
                     k += 1
-        pidx = np.repeat(np.arange(len(dur)), nst)
-        start = np.concatenate([[0], np.cumsum(nst)])
-        local = np.arange(1, K + 1) - start[pidx]
-        hstep = np.where(nst > 0, dur / np.maximum(nst, 1), 0.0)
-        t = np.concatenate([[bounds[0]], bounds[pidx] + local * hstep[pidx]])
-        ok = ok and bool(np.all(np.isfinite(xs[-1])))
-        return PhaseRollout(bounds, tau, t, xs, ok, w, taus[:K], start.astype(int), tstart[:len(dur)])
+        start = np.zeros(len(dur) + 1, int)
+        np.cumsum(nst, out=start[1:])
+        ok = ok and bool(np.isfinite(xs[-1]).all())
+        return PhaseRollout(bounds, tau, None, xs, ok, w, taus[:K], start, tstart[:len(dur)])
