@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import json
 import statistics
 import time
 import traceback
@@ -36,7 +37,10 @@ def main() -> None:
     ap.add_argument("--arms", nargs="*", default=list(ARMS))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--verify", action="store_true", help="also run the independent re-simulation")
+    ap.add_argument("--dump", default=None, help="write one JSON line per move (q0, qf, status, times, rollouts) to this file")
+    ap.add_argument("--slowest", type=int, default=3, help="print the slowest moves")
     a = ap.parse_args()
+    dump = open(a.dump, "w") if a.dump else None  # noqa: SIM115
     rng = np.random.default_rng(a.seed)
     for key in a.arms:
         spec, joints = ARMS.get(key, (key, None))
@@ -47,6 +51,7 @@ def main() -> None:
         vtimes = []
         multi = 0
         crashes = 0
+        slow = []
         for _ in range(a.n):
             q0 = rng.uniform(lo, hi)
             qf = rng.uniform(lo, hi)
@@ -61,6 +66,14 @@ def main() -> None:
                 continue
             counts[str(r.status)] += 1
             times.append(r.solve_time_s)
+            slow.append((r.solve_time_s, str(r.status), r.n_rollouts, q0.tolist(), qf.tolist()))
+            if dump:
+                dump.write(json.dumps({"arm": key, "q0": q0.tolist(), "qf": qf.tolist(), "status": str(r.status),
+                                       "solve_time_s": r.solve_time_s, "verify_time_s": r.verify_time_s,
+                                       "n_rollouts": r.n_rollouts, "n_roots": r.details.get("n_roots"),
+                                       "search": r.details.get("root_search"), "polish": r.details.get("verifier_polish"),
+                                       "message": r.message}) + "\n")
+                dump.flush()
             if a.verify:
                 vtimes.append(r.verify_time_s)
             if r.details.get("n_roots", 0) > 1:
@@ -74,6 +87,8 @@ def main() -> None:
                   f"max {max(times) * 1e3:.1f} ms; moves with several roots {multi}")
         if vtimes:
             print(f"   verify time median {statistics.median(vtimes) * 1e3:.2f} ms, max {max(vtimes) * 1e3:.1f} ms")
+        for t, st, nr, q0_, qf_ in sorted(slow, reverse=True)[:a.slowest]:
+            print(f"   slow: {t * 1e3:.1f} ms {st} {nr} rollouts q0={np.round(q0_, 6).tolist()} qf={np.round(qf_, 6).tolist()}")
 
 
 if __name__ == "__main__":

@@ -180,6 +180,7 @@ def _model_key(model: pin.Model, fold_steps: int) -> str:
     joints = _parse(model)
     hsh = hashlib.sha256()
     hsh.update(f"{ENGINE_VERSION}|{ca.__version__}|{fold_steps}|{model.nv}".encode())
+    hsh.update(DRIVER_SOURCE.encode())  # a changed C driver is a new library
     for j in joints:
         for arr in (j.R_place, j.p_place, j.S, j.Y, np.array([j.parent, j.idx_q, j.armature, j.aligned], float), j.axis):
             hsh.update(np.ascontiguousarray(np.asarray(arr, dtype=float)).tobytes())
@@ -268,6 +269,7 @@ class CompiledDynamics:
     key: str = ""
     stats: dict = field(default_factory=dict)
     c_rollout: object | None = None  # ctypes znw_rollout of the library (None for the VM)
+    c_rollout_batch: object | None = None  # ctypes znw_rollout_batch (N rollouts, one call; None for the VM)
 
 
 def compiled_dynamics(model: pin.Model, *, compile: bool | None = None, fold_steps: int = FOLD_STEPS) -> CompiledDynamics:
@@ -323,6 +325,7 @@ def _compiled_dynamics(model: pin.Model, compile: bool | None, fold_steps: int) 
                 out = CompiledDynamics(model.nv, *raw, fold_steps, "c", compile_time,
                                        time.perf_counter() - t0, str(lib), key)
                 out.c_rollout = _c_rollout(cdll)
+                out.c_rollout_batch = _c_rollout_batch(cdll)
         if out is None:
             fs = _build_functions(model, fold_steps)
             raw = [RawFunction(fn, None) for fn in fs]
@@ -336,6 +339,17 @@ def _c_rollout(cdll: ctypes.CDLL):
     fn = cdll.znw_rollout
     dp = ctypes.c_void_p
     fn.argtypes = [ctypes.c_int, dp, dp, dp, dp, dp, dp, dp, dp, ctypes.c_double, ctypes.c_double, ctypes.c_double, dp]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+def _c_rollout_batch(cdll: ctypes.CDLL):
+    fn = getattr(cdll, "znw_rollout_batch", None)
+    if fn is None:
+        return None
+    dp = ctypes.c_void_p
+    fn.argtypes = [ctypes.c_int, ctypes.c_int, dp, dp, dp, dp, dp, dp, dp, dp, ctypes.c_double, ctypes.c_double,
+                   ctypes.c_double, dp]
     fn.restype = ctypes.c_int
     return fn
 

@@ -329,7 +329,8 @@ def _c_fast_rollout(eng, q0, v0, qf, direction, switch_position, effort_limit, v
 
 class BatchResiduals:
     """Stop positions of many rollouts that differ only in the switching positions (the grid scan of
-    :mod:`znw_pin.switch_scan`): one C call per rollout on buffers allocated once, no
+    :mod:`znw_pin.switch_scan`): one C call for the batch (``znw_rollout_batch``; one call per
+    rollout on buffers allocated once with an older library), no
     :class:`FastRollout` built (~12 µs per 2R rollout at 5× the fine step instead of ~60 µs through
     :func:`fast_rollout`). Falls back to :func:`fast_rollout` on the VM engine.
 
@@ -365,14 +366,24 @@ class BatchResiduals:
                 res[k] = r.residual
                 st[k] = {"arrived": 0, "timeout": 1}.get(r.status, 2)
             return res, st
-        out = self._out
-        op = out.ctypes.data
-        sp = slice(3 + n, 3 + 2 * n)
-        for k in range(N):
-            self._qsw[:] = Q[k]
-            fn(n, *self._ptrs, self._mp, self._h, self._t0, self._tmax, op)
-            st[k] = int(out[0])
-            res[k] = out[sp]
+        bfn = getattr(self.eng, "c_rollout_batch", None)
+        if bfn is not None:
+            Qc = np.ascontiguousarray(Q)
+            outb = np.zeros((N, 3 + 15 * n))
+            p = self._ptrs
+            bfn(n, N, p[0], p[1], p[2], p[3], Qc.ctypes.data, p[5], p[6], self._mp, self._h, self._t0, self._tmax,
+                outb.ctypes.data)
+            st[:] = outb[:, 0].astype(int)
+            res[:] = outb[:, 3 + n:3 + 2 * n]
+        else:
+            out = self._out
+            op = out.ctypes.data
+            sp = slice(3 + n, 3 + 2 * n)
+            for k in range(N):
+                self._qsw[:] = Q[k]
+                fn(n, *self._ptrs, self._mp, self._h, self._t0, self._tmax, op)
+                st[k] = int(out[0])
+                res[k] = out[sp]
         res = self._s * (res - self._qf)
         res[:, self._s == 0] = 0.0
         return res, st

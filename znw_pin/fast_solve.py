@@ -29,7 +29,7 @@ from .exceptions import ConfigurationError
 from .fast_rollout import FastMode
 from .result import TerminalError, ZnwResult
 from .rollout import HOLD_TOL
-from .switch_search import ALPHA_MIN, SCAN_MAX_DIM, SearchProblem, search_switches, start_modes
+from .switch_search import ALPHA_MIN, SCAN_MAX_DIM, SearchProblem, engine_jacobian, search_switches, start_modes
 from .solver import _validate, arm_velocity_limit, estimate_motion_time, sample_trajectory, simulate_policy
 
 __all__ = ["solve_fast"]
@@ -38,6 +38,17 @@ logger = logging.getLogger(__name__)
 
 #: Relative slack of the bound checks (round-off of the event location and RNEA).
 BOUND_SLACK = 1e-9
+#: The verification's end state farther than this from the target (rad or m) triggers the polish on
+#: the verifier (10·margin: the engine's root is margin short of the target).
+POLISH_ABOVE = 1e-9
+#: The polish stops when the verifier's rest positions are within this of margin short of the target.
+POLISH_TOL = 2e-11
+#: Newton/Broyden steps of the polish at most (one verifier run each).
+POLISH_ITERS = 4
+#: The verifier the polish drives (its residual) and the independent final check (a fresh run at
+#: another tolerance: other steps, other event locations; it must agree to the 1e-8 acceptance).
+POLISH_RTOL = 1e-12
+CHECK_RTOL = 1e-13
 
 
 def _velocity_limits(arm: Arm, velocity_limits) -> np.ndarray:
@@ -171,7 +182,41 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
         final = simulate_policy(arm, q0a, qfa, qsw, t_max=t_max + 1.0, method="DOP853", rtol=1e-12, atol=1e-12,
                                 dense=trajectory, velocity_limit=vmax if np.isfinite(vmax).any() else None,
                                 v0=v0a if v0 is not None else None)
-        resim_err = TerminalError.from_state(final.final_q, final.final_v, qf_req, "DOP853 rtol=1e-12 (pin.aba)", final.tf)
+        integ = "DOP853 rtol=1e-12 (pin.aba)"
+        if status == "solved" and resimulate and free.any() and final.status == "arrived":
+            e0 = TerminalError.from_state(final.final_q, final.final_v, qf_req, integ, final.tf)
+            if e0.position > POLISH_ABOVE or e0.velocity > 1e-6:
+                # ill-conditioned root (e.g. a link passing near the top): the engine's fixed-step error is
+                # amplified in the rest positions. Newton/Broyden on the verifier's residual, the Jacobian
+                # from the engine; then an independent fresh check at another tolerance.
+                tp = time.perf_counter()
+
+                def sim(qs, rtol=POLISH_RTOL, dense=False):
+                    return simulate_policy(arm, q0a, qfa, qs, t_max=t_max + 1.0, method="DOP853", rtol=rtol, atol=rtol,
+                                           dense=dense, velocity_limit=vmax if np.isfinite(vmax).any() else None,
+                                           v0=v0a if v0 is not None else None)
+
+                a_pol, info = _polish_on_verifier(prob, sr, final, sim)
+                info["position_error_before"] = e0.position
+                info["polish_time_s"] = time.perf_counter() - tp
+                if info["accepted"]:
+                    sr.alpha = a_pol
+                    qsw = prob.qsw(a_pol)
+                    r = prob.rollout(a_pol)  # the engine at the polished switches: times, bounds (re-checked)
+                    sr.rollout = r
+                    sr.n_rollouts += 1
+                    st2, msg2, viol2 = _classify_root(arm, r, vmax)
+                    if st2 != "solved":
+                        status, message = st2, msg2
+                        details["violation"] = viol2
+                    info["engine_residual_at_polished"] = float(np.max(np.abs(r.residual[free] + margin)))
+                elapsed += info["polish_time_s"]  # the polish changes the answer: it is solve time
+                tv = time.perf_counter()
+                final = sim(qsw, rtol=CHECK_RTOL, dense=trajectory)
+                integ = f"DOP853 rtol=atol={CHECK_RTOL:g} (pin.aba), fresh run after a polish on rtol={POLISH_RTOL:g}"
+                info["check"] = integ
+                details["verifier_polish"] = info
+        resim_err = TerminalError.from_state(final.final_q, final.final_v, qf_req, integ, final.tf)
         details["resim_tf"] = final.tf
         details["resim_switch_time"] = final.switch_time
         t_verified = time.perf_counter()
@@ -222,6 +267,46 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
         cruise=[c if c is None else [float(c[0]), float(c[1])] for c in r.cruise],
         verify_time_s=verify_time, v0=None if v0 is None else v0a, warm_state=warm_state,
     )
+
+
+def _polish_on_verifier(prob: SearchProblem, sr, final, sim) -> tuple[np.ndarray, dict]:
+    """Newton/Broyden on the verifier's residual g_v(α) = s·(q_rest − qf) + margin of the free joints
+    (``sim(qsw)`` -> its rollout), starting from the engine's root with the engine's Jacobian.
+    Returns the best α (smallest max|g_v|) and a record; ``accepted`` when it improved on the start."""
+    free = prob.free
+    margin = prob.margin
+    alpha = np.asarray(sr.alpha, float).copy()
+    n_eng = 0
+    J = None if sr.jacobian is None else np.array(sr.jacobian, float)
+    if J is None or J.shape != (alpha.size, alpha.size):
+        J, n_eng = engine_jacobian(prob, alpha)
+    g = final.residual[free] + margin
+    hist = [float(np.max(np.abs(g)))]
+    best = (hist[0], alpha.copy())
+    runs = 0
+    for _ in range(POLISH_ITERS):
+        if best[0] <= POLISH_TOL:
+            break
+        try:
+            d = -np.linalg.solve(J, g)
+        except np.linalg.LinAlgError:
+            d = -np.linalg.lstsq(J, g, rcond=None)[0]
+        a2 = np.clip(alpha + d, ALPHA_MIN, 1.0)
+        f2 = sim(prob.qsw(a2))
+        runs += 1
+        if f2.status != "arrived":
+            break
+        g2 = f2.residual[free] + margin
+        step = a2 - alpha
+        if step @ step > 0:
+            J = J + np.outer(g2 - g - J @ step, step) / (step @ step)
+        hist.append(float(np.max(np.abs(g2))))
+        if hist[-1] < best[0]:
+            best = (hist[-1], a2.copy())
+        alpha, g = a2, g2
+    return best[1], {"iterations": runs, "residual_history": hist, "engine_jacobian_rollouts": n_eng,
+                     "accepted": bool(best[0] < hist[0]), "converged": bool(best[0] <= POLISH_TOL),
+                     "switch_fraction_change": float(np.max(np.abs(best[1] - sr.alpha)))}
 
 
 def _classify(arm: Arm, prob: SearchProblem, sr, qf: np.ndarray, vmax: np.ndarray, moving: np.ndarray):

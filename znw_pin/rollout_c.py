@@ -15,6 +15,8 @@ SOURCE = r"""/* Event-located fixed-step ZNW rollout in C: the loop of znw_pin/f
  * Output layout (doubles): [status, tf, n_steps] then n-blocks: stop_time, stop_pos, switch_time,
  * cruise_t0, cruise_t1, peak_ratio, peak_time, peak_kind (1 hold, 2 cruise), q_min, t_q_min,
  * q_max, t_q_max, v_peak, then the final state x (2n).
+ * Status 2 (step failure) also when the state stops being finite (a too coarse step) or the step
+ * calls exceed their bound; znw_rollout_batch runs N rollouts in one call.
  */
 #include <math.h>
 #include <stdlib.h>
@@ -94,6 +96,9 @@ int znw_rollout(int n, const double* q0, const double* v0, const double* qf, con
   int i, e;
   double t = t0;
   long nsteps = 0;
+  /* bound on the step calls: tmax/h plain steps plus event locations (<= 11 calls per event, 3n events) */
+  double max_steps_d = (tmax - t0) / h + 2.0 + 40.0 * (3.0 * n + 1.0);
+  long max_steps = isfinite(max_steps_d) && max_steps_d < 1e9 ? (long)max_steps_d : 1000000000L;
   int status = 0; /* 0 arrived, 1 timeout, 2 step failure */
   for (i = 0; i < n; ++i) {
     x[i] = q0[i];
@@ -126,7 +131,8 @@ int znw_rollout(int n, const double* q0, const double* v0, const double* qf, con
     int active = 0;
     for (i = 0; i < n; ++i) active |= modes[i] != 2;
     if (!active) break;
-    if (t >= tmax) { status = 1; break; }
+    if (!(t < tmax)) { status = isfinite(t) ? 1 : 2; break; }
+    if (nsteps > max_steps) { status = 2; break; }
     for (i = 0; i < n; ++i) {
       double tau = 0.0, w = 0.0;
       if (modes[i] == 0) { tau = s[i] * taumax[i]; w = 1.0; }
@@ -156,6 +162,10 @@ int znw_rollout(int n, const double* q0, const double* v0, const double* qf, con
         }
       }
       if (e_first < 0) {
+        for (i = 0; i < nx; ++i) {
+          if (!isfinite(xn[i])) { status = 2; break; }
+        }
+        if (status) break;
         tnew = t + h;
         xacc = xn;
         tauacc = taun;
@@ -178,6 +188,7 @@ int znw_rollout(int n, const double* q0, const double* v0, const double* qf, con
           fresh = 0;
         }
         if (status) break;
+        if (!isfinite(theta)) { status = 2; break; } /* a non-finite state: t would become nan and never reach tmax */
         if (!fresh) { do_step(&st, x, theta, p, xe, dxe, taue); ++nsteps; }
         tnew = t + theta;
         xacc = xe;
@@ -234,5 +245,16 @@ int znw_rollout(int n, const double* q0, const double* v0, const double* qf, con
   free(st.iw);
   free(st.w);
   return status;
+}
+
+/* N rollouts that differ in the switching positions only (qsw: N x n, row-major); out: N x (3 + 15 n). */
+int znw_rollout_batch(int n, int N, const double* q0, const double* v0, const double* qf, const double* s,
+                      const double* qsw, const double* taumax, const double* vmax, const int* modes_in, double h,
+                      double t0, double tmax, double* out) {
+  int k, bad = 0;
+  for (k = 0; k < N; ++k) {
+    bad |= znw_rollout(n, q0, v0, qf, s, qsw + (long)k * n, taumax, vmax, modes_in, h, t0, tmax, out + (long)k * (3 + 15 * n));
+  }
+  return bad;
 }
 """

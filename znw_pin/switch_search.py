@@ -33,17 +33,19 @@ from .compiled import CompiledDynamics
 from .fast_rollout import BatchResiduals, FastMode, FastRollout, fast_rollout
 from .switch_scan import MAX_STARTS, SAME_ROOT, SCAN_MAX_DIM, SCAN_POINTS, Root, distinct, halton_starts, scan_starts, slice_evidence
 
-__all__ = ["SearchProblem", "SearchResult", "search_switches"]
+__all__ = ["SearchProblem", "SearchResult", "search_switches", "engine_jacobian"]
 
 logger = logging.getLogger(__name__)
 
 ALPHA_MIN = 1e-9
 #: The global stage's scan rolls out with this multiple of the fine step (only signs are used).
 SCAN_STEP_FACTOR = 2.5
-#: The grid of the scan (signs only) rolls out with this multiple of the fine step: measured on the
-#: 2R arms, the residuals at 5× agree with the fine step to ~1e-8 rad, and a rollout costs ~12 µs
-#: instead of ~16 µs (2.5×) / ~28 µs (1×) in C (the rest is event location).
-SCAN_GRID_FACTOR = 5.0
+#: The grid of the scan (signs only) rolls out with this multiple of the fine step. Measured on the
+#: 2R arm (benchmark move): residuals at 2.5× / 5× / 10× agree with the fine step to 1e-8 / 7e-8 /
+#: 3e-7 rad, a rollout costs ~16 / ~12 / ~11 µs against ~28 µs (1×) — the rest is event location —
+#: but 5× diverges on long fast moves (fuzz: a 2R whirl of t_est = 2.7 s), so 2.5×, the step the
+#: local searches were validated on; a grid point whose coarse rollout fails is redone on the fine step.
+SCAN_GRID_FACTOR = 2.5
 #: LM gives up when max|g| has not halved over this many iterations.
 STALL_WINDOW = 6
 #: The coarse-step stage of a local search stops at this max|g| (rad or m), then the fine step polishes.
@@ -137,6 +139,14 @@ def _jacobian(G: _Counter, alpha: np.ndarray, g: np.ndarray) -> np.ndarray:
     return J
 
 
+def engine_jacobian(prob: SearchProblem, alpha: np.ndarray) -> tuple[np.ndarray, int]:
+    """Forward-difference d g / d α on the fine-step engine at ``alpha`` (m + 1 rollouts)."""
+    G = _Counter(prob)
+    a = np.clip(np.asarray(alpha, float), ALPHA_MIN, 1.0)
+    g, _ = G(a)
+    return _jacobian(G, a, g), G.n
+
+
 def search_switches(prob: SearchProblem, alpha0: np.ndarray | None = None, jacobian0: np.ndarray | None = None,
                     max_iterations: int = 40, scan: bool = True, names=None,
                     max_rollouts: int | None = None) -> SearchResult:
@@ -219,12 +229,19 @@ def _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts
     batch = BatchResiduals(prob.eng, prob.q_start, prob.v_start, prob.qf, prob.direction, prob.effort_limit,
                            prob.velocity_limit, SCAN_GRID_FACTOR * prob.h, prob.t_max, prob.modes0, prob.t0)
 
+    fine_batch = BatchResiduals(prob.eng, prob.q_start, prob.v_start, prob.qf, prob.direction, prob.effort_limit,
+                                prob.velocity_limit, prob.h, prob.t_max, prob.modes0, prob.t0)
+
     def coarse_batch(alphas):
         alphas = np.clip(np.atleast_2d(alphas), ALPHA_MIN, 1.0)
         G.n += alphas.shape[0]
         Q = np.repeat(prob.fixed_switch[None, :], alphas.shape[0], axis=0)
         Q[:, prob.free] = prob.q_start[prob.free] + alphas * (prob.qf - prob.q_start)[prob.free]
-        res, _st = batch(Q)
+        res, st = batch(Q)
+        bad = np.flatnonzero(st == 2)
+        if bad.size:  # the coarse step failed (non-finite state): the fine step decides
+            G.n += bad.size
+            res[bad] = fine_batch(Q[bad])[0]
         res = res[:, prob.free]
         return np.where(np.isfinite(res), res, dq + 1.0) + prob.margin
 
