@@ -82,23 +82,28 @@ def main() -> None:
         plan = solve_znw(arm, q0, qf, velocity_limits=False)
         gains = default_gains(arm, np.asarray(qf))
         st = LoopSettings(t_end=1.0, stop_when_settled=False)
-        walls, replan_s, n_replans = [], [], []
+        walls, cpus, replan_s, n_replans = [], [], [], []
         for _ in range(0 if args.skip_cost else args.repeats):
             c = ReplanZnwController(arm, plan, gains, st.dt, engine_replanner())
+            cpu0 = time.process_time()
             r = simulate_loop(nominal_plant(arm), c, np.asarray(q0), np.asarray(qf), st, np.random.default_rng(0))
+            cpus.append(time.process_time() - cpu0)
             walls.append(r.wall_time_s)
             replan_s.append(r.info["replan_time_s"])
             n_replans.append(r.info["replans"])
         if walls:
-            print(f"[{arm.name}] one simulated second, 1 kHz, re-plan 100 Hz: median wall {np.median(walls):.3f} s of "
-                  f"{args.repeats} (re-planning {np.median(replan_s):.3f} s in {int(np.median(n_replans))} re-plans)")
+            print(f"[{arm.name}] one simulated second, 1 kHz, re-plan 100 Hz (while a joint accelerates): median wall "
+                  f"{np.median(walls):.3f} s, CPU {np.median(cpus):.3f} s of {args.repeats} (re-planning "
+                  f"{np.median(replan_s):.3f} s wall in {int(np.median(n_replans))} re-plans; load average "
+                  f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
         c = ThesisZnwController(arm, plan, gains, st.dt)
         r = simulate_loop(nominal_plant(arm), c, np.asarray(q0), np.asarray(qf),
                           LoopSettings(t_end=2 * plan.tf + 0.5), np.random.default_rng(0))
         print(f"[{arm.name}] thesis scheme, nominal model, no noise: PD on at {r.takeover_time} (nan = never); "
               f"ZNW law holds every joint at {r.znw_end_time:.6f} s vs offline t_f {plan.tf:.6f} s; "
               f"final error {r.landing.final_error:.2e}")
-        out[key] = {"cost_wall_s_per_simulated_s": float(np.median(walls)) if walls else None}
+        out[key] = {"cost_wall_s_per_simulated_s": float(np.median(walls)) if walls else None,
+                    "cost_cpu_s_per_simulated_s": float(np.median(cpus)) if cpus else None}
         if args.skip_mc:
             continue
         lib = library_controllers()
