@@ -11,11 +11,24 @@
    "away" of ``a = (t_f⁰² − t_i²)/(4 t_f⁰)`` (t_i: the joint's own ZNW arrival time; 0 for the slowest
    joint), then the ZNW switch fraction; or ``(s, −s, s)`` (overshoot and return). Joints that do
    not move get switches at ``t_f⁰/4, 3t_f⁰/4``. Several first-sign combinations are solved
-   (:func:`seed_plans`); when none is feasible, again with a 1.3× longer horizon.
+   (:func:`seed_plans`); when none is feasible, again with a 1.3× longer horizon. Further seeds:
+   the ZNW structure itself (one switch, arrive, **hold** at the target with the holding torque:
+   the answer is never slower than a ZNW motion it can reproduce), and, where a velocity limit
+   binds, **cruise arcs** (the joint locked at ±v_max, its torque from the dynamics): joints
+   whose double integrator would exceed v_max get two velocity-limited rest-to-rest legs
+   (away/forward or forward/back) that take t_f⁰, and a velocity-limited ZNW structure (one
+   gravity-aware leg per joint, then hold). Crude seeds with locked arcs first restore the
+   terminal conditions by Levenberg–Marquardt (t_f free).
 2. **NLP on a structure** (:func:`~ocp.near_min_time.nlp.solve_structure`): SLSQP over the switching
    instants and t_f, minimize t_f subject to rest at the target, the switch order, velocity and
    position limits, on the compiled fixed-step DOP853 rollout (:mod:`~ocp.near_min_time.shooting`).
-   Arcs that collapse are removed (:meth:`BangBangPlan.cleaned`).
+   Arcs that collapse are removed (:meth:`BangBangPlan.cleaned`). A cruise arc adds its entry
+   equation (|v| = v_max) and its torque bound on the step grid and at every phase start.
+   **Cruise rules**: where the motion touches a velocity limit outside a cruise arc, the joint's
+   nearest switch is widened into a cruise arc (kept when t_f drops); with no feasible seed, the
+   motion without velocity limits gets cruise arcs where it exceeds them (continuation); a cruise
+   arc whose holding torque exceeds the bound is split around the excess (a saturated arc with the
+   sign of the excess between two cruise arcs, found on the problem without that bound).
 3. **Structure rule**: the switching functions ``S_i = (M⁻¹λ_v)_i`` of the current solution, with
    costates by backward integration on Pinocchio's ABA derivatives and ``λ(t_f)`` fitted to the
    minimum principle (:func:`ocp.pontryagin.check_pontryagin`). Where ``τ_i·S_i > 0`` (the sign the
@@ -27,7 +40,12 @@
    re-simulated phase by phase with adaptive DOP853 (rtol 1e-11) on ``pinocchio.aba``
    (:func:`ocp.core.resimulation.integrate_phases`); the answer is ``solved`` only when it ends at
    rest at the target (:data:`ocp.emtc.VERIFY_POSITION_TOL`, :data:`ocp.emtc.VERIFY_VELOCITY_TOL`)
-   within the velocity and position limits.
+   within the velocity and position limits; phases with a locked joint are integrated on the
+   locked dynamics from Pinocchio's CRBA and non-linear effects (:func:`locked_dynamics`), and the
+   locked joint's torque is checked against its bound (``torque_limit_exceeded`` when above; never
+   clipped). A plan whose re-simulation fails is re-solved on 4x finer steps, with the position
+   limits and locked torques it exceeded backed off, else the next-best structure that verifies
+   is returned.
 
 Units: times s, positions rad or m, velocities rad/s or m/s, torques N·m or N.
 The module logs to ``logging.getLogger("ocp.near_min_time")`` (silent unless configured).
