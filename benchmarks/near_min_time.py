@@ -89,7 +89,19 @@ def solve_emtc_timed(arm, q0, qf, emtc_starts: int) -> dict:
                 "cpu_s": time.process_time() - c}
 
 
-def run_move(arm, q0, qf, emtc_starts: int) -> dict:
+def toppra_timed(arm, q0, qf) -> dict:
+    """TOPP-RA on the straight joint-space path (same torque and velocity limits): a feasible motion,
+    so an upper bound on EMTC (:mod:`ocp.toppra_bound`; None without toppra)."""
+    from ocp.emtc import velocity_limit
+    from ocp.toppra_bound import straight_path_time
+
+    t = time.perf_counter()
+    vm = velocity_limit(arm)
+    tf = straight_path_time(arm.model, q0, qf, arm.effort_limit, np.where(np.isfinite(vm), vm, 1e6))
+    return {"tf": tf, "time_s": time.perf_counter() - t}
+
+
+def run_move(arm, q0, qf, emtc_starts: int, emtc: bool = True) -> dict:
     from znw_pin import solve_znw
 
     rec: dict = {"q0": q0.tolist(), "qf": qf.tolist()}
@@ -98,7 +110,9 @@ def run_move(arm, q0, qf, emtc_starts: int) -> dict:
     rec["znw"] = {"status": str(z.status), "found": z.found, "tf": z.tf if math.isfinite(z.tf) else None,
                   "time_s": time.perf_counter() - t}
     rec["multi"] = solve_multi_timed(arm, q0, qf)
-    rec["emtc"] = solve_emtc_timed(arm, q0, qf, emtc_starts)
+    rec["toppra"] = toppra_timed(arm, q0, qf)
+    rec["emtc"] = (solve_emtc_timed(arm, q0, qf, emtc_starts) if emtc else
+                   {"status": "not run (--no-emtc)", "found": False, "tf": None, "time_s": 0.0, "cpu_s": 0.0})
     return rec
 
 
@@ -113,6 +127,8 @@ def summarize(rows: list[dict]) -> dict:
     cratio = [r["multi"]["cpu_s"] / r["emtc"]["cpu_s"] for r in rows
               if r["emtc"].get("cpu_s") and r["multi"].get("cpu_s")]
     missed = [r for r in verified_emtc if not r["multi"]["found"]]
+    topp = [r for r in rows if (r.get("toppra") or {}).get("tf") and r["multi"]["found"]]
+    topp_le = [r for r in topp if r["multi"]["tf"] <= r["toppra"]["tf"] * (1 + 1e-9)]
     znw_bad = [r for r in rows if not r["znw"]["found"]]
     znw_bad_served = [r for r in znw_bad if r["multi"]["found"]]
     return {
@@ -132,6 +148,10 @@ def summarize(rows: list[dict]) -> dict:
         "multi_missed_verified_emtc": len(missed),
         "znw_not_found": len(znw_bad),
         "znw_not_found_multi_found": len(znw_bad_served),
+        "multi_le_toppra": f"{len(topp_le)}/{len(topp)}",
+        "median_multi_over_toppra": float(np.median([r["multi"]["tf"] / r["toppra"]["tf"] for r in topp]))
+        if topp else float("nan"),
+        "multi_over_znw": [r["multi"]["tf"] / r["znw"]["tf"] for r in rows if r["multi"]["found"] and r["znw"]["tf"]],
         "ratios": ratios,
     }
 
@@ -150,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="re-solve only the planner on the moves already in --out (EMTC kept), e.g. after a change")
     ap.add_argument("--rerun-emtc", action="store_true",
                     help="with --rerun-multi: re-solve EMTC too (both timed under the same load)")
+    ap.add_argument("--no-emtc", action="store_true", help="ZNW, multi and TOPP-RA only (EMTC not run)")
     ap.add_argument("--summary-only", action="store_true",
                     help="no solving: the table and histogram of the moves already in --out (any number per arm)")
     args = ap.parse_args(argv)
@@ -185,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
         for k, (q0, qf) in enumerate(random_moves(arm, args.n, args.seed, args.span)):
             if (key, k) in done:
                 continue
-            rec = run_move(arm, q0, qf, args.emtc_starts)
+            rec = run_move(arm, q0, qf, args.emtc_starts, emtc=not args.no_emtc)
             rec.update(arm=key, index=k)
             done[(key, k)] = rec
             with path.open("a") as fh:
@@ -208,6 +229,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{st['median_emtc_time_s']:.2f} | "
               f"{st['multi_missed_verified_emtc']} | {st['znw_not_found']} ({st['znw_not_found_multi_found']}) |")
     for key, st in stats.items():
+        oz = st["multi_over_znw"]
+        print(f"{key}: multi <= TOPP-RA straight path on {st['multi_le_toppra']} (median multi/TOPP-RA "
+              f"{st['median_multi_over_toppra']:.3f}); median multi/ZNW t_f {np.median(oz) if oz else float('nan'):.3f}")
         if st["multi_failures"] or st["emtc_failures"]:
             print(f"{key}: multi not verified {st['multi_failures']}; EMTC not verified {st['emtc_failures']}")
     (out / "summary.json").write_text(json.dumps({k: {kk: vv for kk, vv in v.items()} for k, v in stats.items()}, indent=1))
