@@ -5,6 +5,12 @@ Target (issue 12): 10 000 random moves of the 2R IBM arm (``two_link_ibm7535``),
 samples the RSS of the process and all its children every 0.1 s (from /proc) and prints the peak of
 their sum.
 
+Measured (2 cores shared with other jobs, load average ~6-11; peak RSS is the sum over the 3
+processes, so shared pages count three times):
+
+    --verify engine       10 000 moves  54.2 s  586 MiB  (9584 solved, 386 holding_torque_exceeded, 30 not_converged)
+    --verify independent  10 000 moves 256.1 s  576 MiB  (mean 49.6 ms a move per worker under that load)
+
     python benchmarks/sweep_scale.py                       # 10 000 moves, --verify engine, 2 workers
     python benchmarks/sweep_scale.py --verify independent  # every move re-simulated by the scipy rollout
     python benchmarks/sweep_scale.py --moves 2000 --json
