@@ -69,6 +69,12 @@ def _check_answer(arm, r):
         for e in v["evidence"]:
             if e["kind"] == "rest_position_jumps":
                 assert e["stops_short_by"] > 0 and e["overshoot"] > 0 and e["fraction_interval"] < 1e-9
+    elif r.status == "no_solution":
+        # a sampled search (> 3 unknowns) or a rollout budget ran out without a root or an obstruction:
+        # said so, with what was searched — never a silent number
+        v = r.details["violation"]
+        assert v["kind"] == "search_budget_exhausted" and "budget" in r.message and "not proven" in r.message
+        assert v["search"]["rollouts"] >= 1 and np.isfinite(v["best_residual"])
     else:
         assert r.status == "resimulation_failed", r.status
         assert r.message

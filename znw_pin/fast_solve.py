@@ -29,7 +29,8 @@ from .exceptions import ConfigurationError
 from .fast_rollout import FastMode
 from .result import TerminalError, ZnwResult
 from .rollout import HOLD_TOL
-from .switch_search import ALPHA_MIN, SCAN_MAX_DIM, SearchProblem, engine_jacobian, search_switches, start_modes
+from .switch_search import (ALPHA_MIN, SCAN_MAX_DIM, SearchProblem, engine_jacobian, refine_on_finer_step, search_switches,
+                            start_modes)
 from .solver import _validate, arm_velocity_limit, estimate_motion_time, sample_trajectory, simulate_policy
 
 __all__ = ["solve_fast"]
@@ -183,7 +184,7 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
                                 dense=trajectory, velocity_limit=vmax if np.isfinite(vmax).any() else None,
                                 v0=v0a if v0 is not None else None)
         integ = "DOP853 rtol=1e-12 (pin.aba)"
-        if status == "solved" and resimulate and free.any() and final.status == "arrived":
+        if sr.converged and resimulate and free.any() and final.status == "arrived":
             e0 = TerminalError.from_state(final.final_q, final.final_v, qf_req, integ, final.tf)
             if e0.position > POLISH_ABOVE or e0.velocity > 1e-6:
                 # ill-conditioned root (e.g. a link passing near the top): the engine's fixed-step error is
@@ -205,9 +206,9 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
                     r = prob.rollout(a_pol)  # the engine at the polished switches: times, bounds (re-checked)
                     sr.rollout = r
                     sr.n_rollouts += 1
-                    st2, msg2, viol2 = _classify_root(arm, r, vmax)
-                    if st2 != "solved":
-                        status, message = st2, msg2
+                    status, message, viol2 = _classify_root(arm, r, vmax)
+                    details.pop("violation", None)
+                    if viol2:
                         details["violation"] = viol2
                     info["engine_residual_at_polished"] = float(np.max(np.abs(r.residual[free] + margin)))
                 elapsed += info["polish_time_s"]  # the polish changes the answer: it is solve time
@@ -226,6 +227,10 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
             except Exception as exc:  # noqa: BLE001 - sampling is an extra, never a failure of the solve
                 logger.warning("trajectory sampling failed: %s", exc)
         details["trajectory_time_s"] = time.perf_counter() - t_verified
+        pol = details.get("verifier_polish")
+        if pol is not None and not pol.get("converged") and status != "solved":
+            message = (f"{message} (the accurate re-simulation ends {resim_err.position:.2e} from the target: an "
+                       f"ill-conditioned root, the polish on it reached {min(pol['residual_history']):.2e})")
         if status == "solved" and resimulate:
             ok_arrive = final.status == "arrived" and resim_err.position <= 1e-8 and resim_err.velocity <= 1e-6
             if not ok_arrive:
@@ -237,6 +242,11 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
                     f"re-simulation: locked-joint torque reaches {max(final.peak_hold_ratio, final.peak_cruise_ratio):.6f} x bound")
     # the independent re-simulation only (trajectory sampling: details["trajectory_time_s"])
     verify_time = t_verified - tv if (resimulate or trajectory) else 0.0
+    res_report = r.residual
+    pol = details.get("verifier_polish", {})
+    if pol.get("converged") and final is not None and final.status == "arrived":
+        res_report = np.asarray(final.residual, float)  # the accurate integrator's (the engine's is off on this root)
+        details["residual_from"] = "verifier check run (after the polish)"
     sw_pos = np.where(moving & np.isfinite(r.switch_time), qsw, np.nan)
     arrival_kind = []
     for i in range(n):
@@ -260,7 +270,7 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
         joint_names=arm.joint_names, q0=q0a, qf=qf_req, effort_limit=arm.effort_limit.copy(),
         switch_position=sw_pos, switch_time=np.where(moving, r.switch_time, np.nan),
         arrival_time=np.where(moving, r.stop_time, 0.0), arrival_kind=arrival_kind, tf=r.tf,
-        peak_torque_ratio=peak, residual=np.where(moving, r.residual, 0.0), terminal_error=resim_err,
+        peak_torque_ratio=peak, residual=np.where(moving, res_report, 0.0), terminal_error=resim_err,
         rollout_terminal_error=rollout_err, trajectory=traj, solve_time_s=elapsed, n_rollouts=sr.n_rollouts,
         details=details, units=tuple(arm.units()),
         velocity_limit=[float(x) if np.isfinite(x) else None for x in vmax],
@@ -278,12 +288,27 @@ def _polish_on_verifier(prob: SearchProblem, sr, final, sim) -> tuple[np.ndarray
     alpha = np.asarray(sr.alpha, float).copy()
     n_eng = 0
     J = None if sr.jacobian is None else np.array(sr.jacobian, float)
-    if J is None or J.shape != (alpha.size, alpha.size):
-        J, n_eng = engine_jacobian(prob, alpha)
     g = final.residual[free] + margin
     hist = [float(np.max(np.abs(g)))]
     best = (hist[0], alpha.copy())
     runs = 0
+    refined = False
+    if hist[0] > 1e3 * POLISH_TOL:
+        # first the engine's root on a 4x finer step (its error shrinks ~4^8): a better start and Jacobian
+        a_f, J_f, ok_f, n_f = refine_on_finer_step(prob, alpha)
+        n_eng += n_f
+        if ok_f:
+            f2 = sim(prob.qsw(a_f))
+            runs += 1
+            if f2.status == "arrived":
+                g2 = f2.residual[free] + margin
+                hist.append(float(np.max(np.abs(g2))))
+                if hist[-1] < best[0]:
+                    best = (hist[-1], a_f.copy())
+                    alpha, g, J, refined = a_f, g2, J_f, True
+    if J is None or J.shape != (alpha.size, alpha.size):
+        J, n_j = engine_jacobian(prob, alpha)
+        n_eng += n_j
     for _ in range(POLISH_ITERS):
         if best[0] <= POLISH_TOL:
             break
@@ -304,7 +329,7 @@ def _polish_on_verifier(prob: SearchProblem, sr, final, sim) -> tuple[np.ndarray
         if hist[-1] < best[0]:
             best = (hist[-1], a2.copy())
         alpha, g = a2, g2
-    return best[1], {"iterations": runs, "residual_history": hist, "engine_jacobian_rollouts": n_eng,
+    return best[1], {"iterations": runs, "residual_history": hist, "engine_rollouts": n_eng, "finer_step_start": refined,
                      "accepted": bool(best[0] < hist[0]), "converged": bool(best[0] <= POLISH_TOL),
                      "switch_fraction_change": float(np.max(np.abs(best[1] - sr.alpha)))}
 
@@ -323,6 +348,21 @@ def _classify(arm: Arm, prob: SearchProblem, sr, qf: np.ndarray, vmax: np.ndarra
     if r.status != "arrived" and not ev:
         bad = [names[i] for i in range(arm.n) if moving[i] and not np.isfinite(r.stop_time[i])]
         ev = [{"joint": j, "kind": "never_stops"} for j in bad]
+    exhaustive = int(prob.free.sum()) <= SCAN_MAX_DIM and not cov.get("budget_exhausted") and not cov.get("evidence_budget_exhausted")
+    if not ev and not exhaustive:
+        # a sampled search (Halton starts) or a budget ran out, and the slices through the best point
+        # show no obstruction: unresolved — not claimed impossible
+        a_full = np.full(arm.n, np.nan)
+        a_full[prob.free] = sr.alpha
+        rec = {"kind": "search_budget_exhausted", "joint": None, "search": cov, "best_residual": sr.residual_norm,
+               "best_switch_position": prob.qsw(sr.alpha).tolist(),
+               "evidence": [{"joint": None, "kind": "search_budget_exhausted", "best_residual": sr.residual_norm}]}
+        what = (f"local search, {cov.get('scan_points', 0)} Halton points, {cov.get('local_starts', 1)} local searches"
+                if int(prob.free.sum()) > SCAN_MAX_DIM else
+                f"{cov.get('scan_points', 0)} scan points, {cov.get('local_starts', 1)} local searches")
+        return "no_solution", (f"no switching positions found within the rollout budget ({sr.n_rollouts} rollouts: {what}, "
+                               f"{cov.get('evidence_slices', 0)} evidence slices): best max|residual| {sr.residual_norm:.3g} "
+                               "rad or m; unresolved — not proven impossible"), rec
     if not ev:
         # no obstruction on the slices through the best point: report what the search covered
         ev = [{"joint": None, "kind": "no_root_found", "best_residual": sr.residual_norm}]

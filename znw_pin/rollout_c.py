@@ -229,6 +229,28 @@ int znw_rollout(int n, const double* q0, const double* v0, const double* qf, con
         stop_pos[i] = x[i];
       }
     }
+    /* the locking torques right after the events (a joint just held or cruising: its torque jumps
+       here, and the next sample is a step later) -- a zero-length step gives tau at x, new modes */
+    {
+      int locked = 0;
+      for (i = 0; i < n; ++i) {
+        double tau = 0.0, w = 0.0;
+        if (modes[i] == 0) { tau = s[i] * taumax[i]; w = 1.0; }
+        else if (modes[i] == 1) { tau = -s[i] * taumax[i]; w = 1.0; }
+        p[i] = tau;
+        p[n + i] = w;
+        locked |= modes[i] == 2 || modes[i] == 3;
+      }
+      if (locked) {
+        if (do_step(&st, x, 0.0, p, xe, dxe, taue)) { status = 2; break; }
+        for (i = 0; i < n; ++i) {
+          if (modes[i] == 2 || modes[i] == 3) {
+            double r = fabs(taue[i]) / taumax[i];
+            if (r > peak[i]) { peak[i] = r; peak_t[i] = t; peak_k[i] = modes[i] == 2 ? 1.0 : 2.0; }
+          }
+        }
+      }
+    }
   }
   double tf = -INFINITY;
   for (i = 0; i < n; ++i) {

@@ -119,15 +119,27 @@ def halton_starts(resid, m: int, n_points: int, alpha_min: float) -> list[np.nda
     return [p[1] for p in pts]
 
 
-def slice_evidence(G, alpha: np.ndarray, free_idx: np.ndarray, names, alpha_min: float, tol: float) -> list[dict]:
+def slice_evidence(G, alpha: np.ndarray, free_idx: np.ndarray, names, alpha_min: float, tol: float,
+                   max_rollouts: int | None = None, bisect_to: float = 1e-13, coverage: dict | None = None) -> list[dict]:
     """Why the one-switch law misses, on slices through ``alpha`` (one fraction varied, the others
-    fixed). ``G(alpha) -> (g, rollout)`` with g = residual + margin of the free joints."""
+    fixed). ``G(alpha) -> (g, rollout)`` with g = residual + margin of the free joints (``G.n`` counts).
+    ``max_rollouts``: stop starting new slices beyond this many rollouts (``coverage["evidence_budget_exhausted"]``);
+    ``bisect_to``: width of the located jump in the switch fraction."""
+    n0 = G.n
     g0, r0 = G(alpha)
     ev: list[dict] = []
+    sliced = 0
     for k in np.argsort(-np.abs(g0)):  # worst joint first; one obstruction is enough
         i = free_idx[k]
         if abs(g0[k]) <= tol or ev:
             continue
+        if max_rollouts is not None and G.n - n0 + 2 + int(np.ceil(np.log2(1.0 / bisect_to))) > max_rollouts:
+            if coverage is not None:
+                coverage["evidence_budget_exhausted"] = True
+            break
+        sliced += 1
+        if coverage is not None:
+            coverage["evidence_slices"] = sliced
 
         def gk(x, k=k):
             a = alpha.copy()
@@ -146,14 +158,14 @@ def slice_evidence(G, alpha: np.ndarray, free_idx: np.ndarray, names, alpha_min:
             rec.update(kind="overshoots_decelerating_from_start", overshoot=float(g_lo))
         else:
             a, b, ga, gb, ra, rb = alpha_min, 1.0, g_lo, g_hi, r_lo, r_hi
-            for _ in range(44):
+            for _ in range(64):
                 c = 0.5 * (a + b)
                 gc, rc = gk(c)
                 if gc < 0.0:
                     a, ga, ra = c, gc, rc
                 else:
                     b, gb, rb = c, gc, rc
-                if b - a <= 1e-13:
+                if b - a <= bisect_to:
                     break
             if gb - ga <= JUMP_MIN:
                 continue  # a genuine root of this joint's residual on the slice: not the obstruction

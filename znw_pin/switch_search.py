@@ -33,7 +33,7 @@ from .compiled import CompiledDynamics
 from .fast_rollout import BatchResiduals, FastMode, FastRollout, fast_rollout
 from .switch_scan import MAX_STARTS, SAME_ROOT, SCAN_MAX_DIM, SCAN_POINTS, Root, distinct, halton_starts, scan_starts, slice_evidence
 
-__all__ = ["SearchProblem", "SearchResult", "search_switches", "engine_jacobian"]
+__all__ = ["SearchProblem", "SearchResult", "search_switches", "engine_jacobian", "refine_on_finer_step"]
 
 logger = logging.getLogger(__name__)
 
@@ -46,6 +46,20 @@ SCAN_STEP_FACTOR = 2.5
 #: but 5× diverges on long fast moves (fuzz: a 2R whirl of t_est = 2.7 s), so 2.5×, the step the
 #: local searches were validated on; a grid point whose coarse rollout fails is redone on the fine step.
 SCAN_GRID_FACTOR = 2.5
+#: Rollout budgets beyond SCAN_MAX_DIM unknowns (6-7 joints: ~0.5-1.5 ms a rollout), measured on the
+#: UR5 fuzz: a converging local search takes 18-40 rollouts; a move without a root took 473 (22 local,
+#: 173 Halton + multi-start, 277 slice evidence: 6 slices x 46) = 2.2 s. Now at most
+#: 12(m+1) + 60 + 6m + 80 (~270 for m = 6) rollouts.
+LOCAL_BUDGET_PER_UNKNOWN = 12
+GLOBAL_BUDGET_BASE = 60
+GLOBAL_BUDGET_PER_UNKNOWN = 6
+#: Up to SCAN_MAX_DIM unknowns: rollouts of the local searches started from the scan at most
+#: (2R fuzz: up to 5 starts took 335 rollouts, ~50 ms on a loaded machine).
+SCAN_STARTS_BUDGET = 160
+#: A coarse-step root whose fine-step residual exceeds this (rad or m) is an artefact of the coarse step.
+COARSE_TRUST = 1e-4
+#: Slice evidence beyond SCAN_MAX_DIM unknowns: slices (2 ends + ~34 bisection steps to 1e-10) within this many rollouts.
+EVIDENCE_BUDGET = 80
 #: LM gives up when max|g| has not halved over this many iterations.
 STALL_WINDOW = 6
 #: The coarse-step stage of a local search stops at this max|g| (rad or m), then the fine step polishes.
@@ -147,6 +161,18 @@ def engine_jacobian(prob: SearchProblem, alpha: np.ndarray) -> tuple[np.ndarray,
     return _jacobian(G, a, g), G.n
 
 
+def refine_on_finer_step(prob: SearchProblem, alpha: np.ndarray, factor: int = 4,
+                         max_iterations: int = 20) -> tuple[np.ndarray, np.ndarray | None, bool, int]:
+    """Local search from ``alpha`` on the engine at step h/``factor`` (the verifier disagrees with the
+    fine step on an ill-conditioned root). Returns (alpha, Jacobian, converged, rollouts)."""
+    P = dataclasses.replace(prob, h=prob.h / factor)
+    G = _Counter(P)
+    a = np.clip(np.asarray(alpha, float), ALPHA_MIN, 1.0)
+    g, r = G(a)
+    a1, g1, _r1, J, ok = _lm(G, a, g, r, 0.5 * prob.margin, max_iterations, [])
+    return a1, J, ok, G.n
+
+
 def search_switches(prob: SearchProblem, alpha0: np.ndarray | None = None, jacobian0: np.ndarray | None = None,
                     max_iterations: int = 40, scan: bool = True, names=None,
                     max_rollouts: int | None = None) -> SearchResult:
@@ -195,7 +221,8 @@ def search_switches(prob: SearchProblem, alpha0: np.ndarray | None = None, jacob
         if m == 1:
             alpha, g, r, how = _brent_1d(G, alpha, g, r)
         else:
-            alpha, g, r, J, _ok = _lm(G, alpha, g, r, tol, max_iterations, hist)
+            alpha, g, r, J, _ok = _lm(G, alpha, g, r, tol, max_iterations, hist,
+                                      budget=None if m <= SCAN_MAX_DIM else G.n + LOCAL_BUDGET_PER_UNKNOWN * (m + 1))
             how = "lm"
     if np.max(np.abs(g)) <= tol:
         roots.append(Root(alpha.copy(), r, float(np.max(np.abs(g)))))
@@ -210,7 +237,11 @@ def search_switches(prob: SearchProblem, alpha0: np.ndarray | None = None, jacob
         jac = J if (J is not None and np.max(np.abs(first.alpha - alpha)) <= SAME_ROOT) else None
         return SearchResult(first.alpha, first.rollout, True, first.residual_norm, G.n, jac, how, hist, roots, [], coverage)
     nrm, a_best, r_best = G.best
-    evidence = slice_evidence(G, a_best, np.flatnonzero(prob.free), names, ALPHA_MIN, tol)
+    big = m > SCAN_MAX_DIM
+    evidence = slice_evidence(G, a_best, np.flatnonzero(prob.free), names, ALPHA_MIN, tol,
+                              max_rollouts=EVIDENCE_BUDGET if big else None, bisect_to=1e-10 if big else 1e-13,
+                              coverage=coverage)
+    coverage["rollouts"] = G.n
     g_best = r_best.residual[prob.free] + prob.margin
     return SearchResult(a_best, r_best, False, float(np.max(np.abs(g_best))), G.n, J, how, hist, [], evidence, coverage)
 
@@ -282,25 +313,67 @@ def _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts
         coverage["scan_points"] = 4 * m + 8
         width = 0.0
         iters = 12
-    budget = max_rollouts if max_rollouts is not None else (10**9 if m <= SCAN_MAX_DIM else 120 + 20 * m)
-    for a0 in starts[:MAX_STARTS]:
-        if G.n - n0 >= budget:
-            coverage["budget_exhausted"] = True
-            break
-        if width and any(np.max(np.abs(a0 - rt.alpha)) <= width for rt in roots):
-            continue
-        coverage["local_starts"] += 1
-        # coarse step first (only the last digits need the fine step), then polish on the fine one
-        gc0, rc0 = Gc(a0)
-        ac, gc, rc, Jc, okc = _lm(Gc, a0, gc0, rc0, COARSE_TOL, iters, [], budget=n0 + budget)
-        if not okc:
-            continue
-        g0, r0 = G(ac)
-        a1, g1, r1, _J, ok = _lm(G, ac, g0, r0, tol, 10, [], budget=n0 + budget + 20, J0=Jc)
-        if ok:
-            roots.append(Root(a1.copy(), r1, float(np.max(np.abs(g1)))))
-            if m > SCAN_MAX_DIM:
-                return
+    if max_rollouts is not None:
+        budget = max_rollouts
+    elif m <= SCAN_MAX_DIM:
+        budget = G.n - n0 + SCAN_STARTS_BUDGET  # the scan's points plus the local searches from it
+    else:
+        budget = GLOBAL_BUDGET_BASE + GLOBAL_BUDGET_PER_UNKNOWN * m
+    coverage["global_budget"] = int(budget)
+    false_roots: list[np.ndarray] = []
+
+    def run(starts, fine: bool) -> bool:
+        """Local searches from ``starts``; False when a coarse-step root is not one on the fine step
+        (the coarse step is unreliable on this move: the caller redoes the stage on the fine step)."""
+        for a0 in starts[:MAX_STARTS]:
+            if G.n - n0 >= budget:
+                coverage["budget_exhausted"] = True
+                return True
+            if width and any(np.max(np.abs(a0 - rt.alpha)) <= width for rt in roots):
+                continue
+            coverage["local_starts"] += 1
+            if fine:
+                g0, r0 = G(a0)
+                a1, g1, r1, _J, ok = _lm(G, a0, g0, r0, tol, iters, [], budget=n0 + budget)
+            else:
+                # coarse step first (only the last digits need the fine step), then polish on the fine one
+                gc0, rc0 = Gc(a0)
+                ac, gc, rc, Jc, okc = _lm(Gc, a0, gc0, rc0, COARSE_TOL, iters, [], budget=n0 + budget)
+                if not okc or any(np.max(np.abs(ac - f)) <= SAME_ROOT for f in false_roots):
+                    continue
+                g0, r0 = G(ac)
+                if np.max(np.abs(g0)) > COARSE_TRUST:
+                    false_roots.append(ac)
+                    coverage.setdefault("coarse_false_roots", []).append(ac.tolist())
+                    if m <= SCAN_MAX_DIM:
+                        return False
+                    continue
+                a1, g1, r1, _J, ok = _lm(G, ac, g0, r0, tol, 10, [], budget=n0 + budget + 20, J0=Jc)
+            if ok and not any(np.max(np.abs(a1 - rt.alpha)) <= SAME_ROOT for rt in roots):
+                roots.append(Root(a1.copy(), r1, float(np.max(np.abs(g1)))))
+                if m > SCAN_MAX_DIM:
+                    return True
+        return True
+
+    if not run(starts, False):
+        # a coarse-step root that the fine step does not confirm: the coarse step's signs are not to be
+        # trusted on this move either -> the scan and the local searches again, on the fine step
+        coverage["coarse_step_unreliable"] = True
+
+        def fine_g(alphas):
+            alphas = np.clip(np.atleast_2d(alphas), ALPHA_MIN, 1.0)
+            G.n += alphas.shape[0]
+            Q = np.repeat(prob.fixed_switch[None, :], alphas.shape[0], axis=0)
+            Q[:, prob.free] = prob.q_start[prob.free] + alphas * (prob.qf - prob.q_start)[prob.free]
+            res = fine_batch(Q)[0][:, prob.free]
+            return np.where(np.isfinite(res), res, dq + 1.0) + prob.margin
+
+        starts2, npts2 = scan_starts(coarse, m, ALPHA_MIN, resid_batch=fine_g)
+        coverage["scan_points"] += npts2
+        coverage["scan_step"] = prob.h
+        budget += npts2
+        coverage["global_budget"] = int(budget)
+        run(starts2, True)
 
 
 def _brent_1d(G, alpha, g, r):
