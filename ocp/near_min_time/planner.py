@@ -613,14 +613,31 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 run(pl, "continuation: motion without velocity limits, cruise arcs where it exceeds them")
             if best is not None:
                 break
-    if best is None and cruise and v_active.any():
+    # infeasible plans with locked arcs that meet the terminal conditions faster than the best
+    better = [o["_out"] for o in tried if o.get("_out") is not None and o["_out"].plan.has_cruise
+              and not o["_out"].feasible and o["_out"].residual < 1e-6
+              and (best is None or o["_out"].plan.tf < best.plan.tf * (1 - 1e-3))]
+    if better and cruise and v_active.any():
+        # ... where they exceed a velocity limit outside their cruise arcs: cruise arcs there
+        for o in sorted(better, key=lambda o: o.plan.tf)[:2]:
+            cand = _cruise_candidates(prob, o.plan, over=True)
+            if cand:
+                pl = o.plan
+                for i, t in cand:
+                    pl = pl.with_cruise(i, t, 0.02 * pl.tf)
+                run(pl, "cruise arcs where a faster infeasible plan exceeds the velocity limit on "
+                        + ", ".join(arm.joint_names[i] for i, _t in cand))
+        better = [o for o in better if best is None or o.plan.tf < best.plan.tf * (1 - 1e-3)]
+    if (best is None or better) and cruise and v_active.any():
         # cruise arcs whose torque exceeds the bound: solve without that bound, split the arcs
         # around the excess (saturated with its sign), solve again with it (two rounds)
         relaxed = StructureProblem(shooter, q0a, qfa, prob.u_max, vmax, prob.q_lower, prob.q_upper, prob.t_scale,
                                    v_active, locked_torque=False)
         pool = sorted((o["_out"] for o in tried if o.get("_out") is not None and o["_out"].plan.has_cruise),
                       key=lambda o: o.residual)
-        starts = [o.plan for o in pool[:2]] + [sd for sd in seeds if sd.has_cruise][:2]
+        starts = ([o.plan for o in sorted(better, key=lambda o: o.plan.tf)[:2]] if best is not None else
+                  [o.plan for o in pool[:2]] + [sd for sd in seeds if sd.has_cruise][:2])
+        before_split = best.plan.tf if best is not None else math.inf
         for pl in starts:
             for _round in range(2):
                 o = solve_structure(relaxed, pl, max_iterations=max_iterations)
@@ -634,7 +651,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 if out.feasible:
                     break
                 pl = out.plan
-            if best is not None:
+            if best is not None and best.plan.tf < before_split:
                 break
     # cruise arcs where a velocity limit is active
     for _ in range(int(max_structure_updates) if cruise else 0):
