@@ -307,22 +307,28 @@ def fast_rollout(
                        q_min, q_max, t_qmin, t_qmax, v_peak, tf, x, n_steps, samples)
 
 
+_C_STATUS = {0: "arrived", 1: "timeout"}
+_KINDS = {0: "", 1: "hold", 2: "cruise"}
+
+
 def _c_fast_rollout(eng, q0, v0, qf, direction, switch_position, effort_limit, velocity_limit, h, t_max, modes0, t0):
     n = eng.n
     arrs = [np.ascontiguousarray(a, dtype=float) for a in (q0, v0, qf, direction, switch_position, effort_limit, velocity_limit)]
     modes = None if modes0 is None else np.ascontiguousarray([int(m) for m in modes0], dtype=np.intc)
     out = np.zeros(3 + 15 * n)
-    eng.c_rollout(n, *[a.ctypes.data for a in arrs], None if modes is None else modes.ctypes.data,
+    eng.c_rollout(n, arrs[0].ctypes.data, arrs[1].ctypes.data, arrs[2].ctypes.data, arrs[3].ctypes.data,
+                  arrs[4].ctypes.data, arrs[5].ctypes.data, arrs[6].ctypes.data, None if modes is None else modes.ctypes.data,
                   float(h), float(t0), float(t_max), out.ctypes.data)
-    status = {0: "arrived", 1: "timeout"}.get(int(out[0]), "integration_failed")
-    b = [out[3 + k * n: 3 + (k + 1) * n].copy() for k in range(13)]
+    status = _C_STATUS.get(int(out[0]), "integration_failed")
+    b = out[3:3 + 13 * n].reshape(13, n)  # views of the fresh buffer (no copies)
     stop_time, stop_pos, switch_time, cr0, cr1, peak, peak_t, peak_k, qmin, tqmin, qmax, tqmax, vpeak = b
-    x = out[3 + 13 * n:3 + 15 * n].copy()
-    s = np.asarray(direction, float)
-    residual = s * (stop_pos - np.asarray(qf, float))
+    x = out[3 + 13 * n:3 + 15 * n]
+    s = arrs[3]
+    residual = s * (stop_pos - arrs[2])
     residual[s == 0] = 0.0
-    cruise = [None if not np.isfinite(cr0[i]) else [float(cr0[i]), float(cr1[i])] for i in range(n)]
-    kinds = [{0: "", 1: "hold", 2: "cruise"}[int(k)] for k in peak_k]
+    c0, c1, pk = cr0.tolist(), cr1.tolist(), peak_k.tolist()
+    cruise = [None if c0[i] != c0[i] or abs(c0[i]) == float("inf") else [c0[i], c1[i]] for i in range(n)]
+    kinds = [_KINDS[int(k)] for k in pk]
     return FastRollout(status, stop_time, stop_pos, residual, switch_time, cruise, peak, peak_t, kinds,
                        qmin, qmax, tqmin, tqmax, vpeak, float(out[1]), x, int(out[2]))
 
