@@ -1,5 +1,8 @@
 """ZNW fast-engine timings: median solve and verify times against the issue-9 targets (table and --json).
 
+Solve times are wall (``solve_time_s``, the targets' measure) and CPU (``time.process_time`` around
+the solve: on a shared machine the wall time includes waiting for a processor).
+
     python benchmarks/znw_speed.py [--repeat 7] [--json]
 """
 
@@ -37,15 +40,20 @@ def main() -> None:
         t0 = time.perf_counter()
         eng = compiled_dynamics(arm.model)
         first = time.perf_counter() - t0
-        ts, vs, r = [], [], None
+        ts, vs, cs, r = [], [], [], None
         for _ in range(a.repeat):
-            r = solve_znw(arm, q0, qf, trajectory=False)
+            r = solve_znw(arm, q0, qf, trajectory=False, resimulate=False)
+            c0 = time.process_time()
+            r = solve_znw(arm, q0, qf, trajectory=False, resimulate=False)
+            cs.append(time.process_time() - c0)  # CPU of the solve alone (the machine may be shared)
             ts.append(r.solve_time_s)
-            vs.append(r.verify_time_s)
+            rv = solve_znw(arm, q0, qf, trajectory=False)
+            vs.append(rv.verify_time_s)
         rows.append({"case": label, "status": str(r.status), "tf": r.tf, "solve_time_s": statistics.median(ts),
+                     "solve_cpu_s": statistics.median(cs),
                      "target_s": target, "verify_time_s": statistics.median(vs), "verify_target_s": vtarget,
                      "n_rollouts": r.n_rollouts, "compile_time_s": eng.compile_time_s, "engine_load_s": first,
-                     "backend": eng.backend, "terminal_error": r.terminal_error.position if r.terminal_error else None,
+                     "backend": eng.backend, "terminal_error": rv.terminal_error.position if rv.terminal_error else None,
                      "message": r.message})
     for label, spec, q0, qf, target in REPLANS:
         arm = load_arm(spec)
@@ -54,24 +62,27 @@ def main() -> None:
         tmid = 0.5 * float(np.nanmin(r.switch_time[np.isfinite(r.switch_time)]))
         k = int(np.searchsorted(tr.t, tmid))
         q, v = tr.q[k] + 1e-3, tr.v[k]
-        ts = []
+        ts, cs = [], []
         rp = None
         for _ in range(a.repeat * 3):
+            c0 = time.process_time()
             rp = replan(arm, q, v, r)
+            cs.append(time.process_time() - c0)
             ts.append(rp.solve_time_s)
         rv = replan(arm, q, v, r, resimulate=True)
         rows.append({"case": label, "status": str(rp.status), "tf": rp.tf, "solve_time_s": statistics.median(ts),
+                     "solve_cpu_s": statistics.median(cs),
                      "target_s": target, "verify_time_s": rv.verify_time_s, "verify_target_s": None,
                      "n_rollouts": rp.n_rollouts, "compile_time_s": 0.0, "backend": "c",
                      "terminal_error": rv.terminal_error.position, "message": f"from t={tr.t[k]:.4f} s, |v|max={np.abs(v).max():.3f}; base plan {r.status}"})
     if a.json:
         print(json.dumps(rows, indent=1))
         return
-    print(f"{'case':30s} {'status':26s} {'t_f [s]':>10s} {'solve [ms]':>11s} {'target':>7s} {'verify [ms]':>11s} {'target':>7s} {'rollouts':>8s} {'compile [s]':>11s} {'|q-qf|':>9s}")
+    print(f"{'case':30s} {'status':26s} {'t_f [s]':>10s} {'solve [ms]':>11s} {'cpu [ms]':>9s} {'target':>7s} {'verify [ms]':>11s} {'target':>7s} {'rollouts':>8s} {'compile [s]':>11s} {'|q-qf|':>9s}")
     for r in rows:
         vt = f"{r['verify_target_s'] * 1e3:.0f}" if r["verify_target_s"] else "-"
         te = f"{r['terminal_error']:.1e}" if r["terminal_error"] is not None else "-"
-        print(f"{r['case']:30s} {r['status']:26s} {r['tf']:10.6f} {r['solve_time_s'] * 1e3:11.2f} {r['target_s'] * 1e3:7.0f} "
+        print(f"{r['case']:30s} {r['status']:26s} {r['tf']:10.6f} {r['solve_time_s'] * 1e3:11.2f} {r['solve_cpu_s'] * 1e3:9.2f} {r['target_s'] * 1e3:7.0f} "
               f"{r['verify_time_s'] * 1e3:11.1f} {vt:>7s} {r['n_rollouts']:8d} {r['compile_time_s']:11.2f} {te:>9s}")
 
 

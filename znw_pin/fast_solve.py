@@ -12,6 +12,13 @@ Route (the README's "fast engine"):
    the time and the amount, with the switching positions that bring every joint to rest.
 4. Verification — the event-located scipy DOP853 rollout of :mod:`znw_pin.rollout` on
    ``pin.aba`` (independent integrator and dynamics code), timed separately (``verify_time_s``).
+5. Polish on the verifier, when that run ends more than ``POLISH_ABOVE`` from the target (an
+   ill-conditioned root — a link passing near the top amplifies the engine's fixed-step error):
+   the engine's root on a 4× finer step, then Newton/Broyden steps whose residual is the verifier's
+   (DOP853 rtol=atol=1e-12) and whose Jacobian is the engine's; the answer (switching positions,
+   engine times and bounds, re-classified) moves to the polished root (``details["verifier_polish"]``;
+   its time counts as solve time). The verdict then comes from a *fresh* run at rtol=atol=1e-13
+   (other steps and event locations than the runs the polish drove to zero), not from the polish.
 """
 
 from __future__ import annotations

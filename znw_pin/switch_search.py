@@ -18,6 +18,15 @@ stage of :mod:`znw_pin.switch_scan` follows: grid scan + multi-start (≤ 3 unkn
 distinct roots give ``n_roots``) or Halton starts (more unknowns, when the first search failed,
 within a rollout budget), local searches on a coarser step polished on the fine one; with no root
 the result carries the evidence on slices through the best point found.
+
+Cost (2R benchmark move, ``benchmarks/znw_speed.py``): the local search runs first (5 rollouts);
+the uniqueness scan's 81 grid points are one C call (``znw_rollout_batch``, 2.5× step, ~16 µs a
+point) instead of 81 Python-level rollouts, and the centre is not searched twice: 87 rollouts,
+~2.6 ms CPU (was 97 rollouts, ~20 ms). A coarse-step root that the fine step does not confirm
+(|g| > ``COARSE_TRUST``) marks the coarse step unreliable on that move: the scan and the local
+searches are redone on the fine step (``coverage["coarse_step_unreliable"]``). Budgets bound the
+worst case: ``SCAN_STARTS_BUDGET`` rollouts for the local searches from the scan (≤ 3 unknowns),
+12(m+1) + 60 + 6m + ``EVIDENCE_BUDGET`` beyond; ``coverage`` says when one ran out.
 """
 
 from __future__ import annotations
