@@ -552,6 +552,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     tried: list[dict[str, Any]] = []
     best: NlpOutcome | None = None
     best_bb: NlpOutcome | None = None  # the best without locked joints (where the switching-function rule applies)
+    near: list[NlpOutcome] = []  # screening outcomes at the target but outside a limit
 
     def run(plan: BangBangPlan, how: str, iterations: int | None = None) -> NlpOutcome:
         nonlocal n_roll, best, best_bb
@@ -564,6 +565,8 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             out = solve_structure(prob, out.plan, max_iterations=max_iterations)  # one more round
             n_roll += out.n_rollouts
         if iterations is not None and not out.feasible:
+            if out.residual < 1e-6 and out.plan.has_cruise:
+                near.append(out)  # at the target but off a limit: a start for the cruise rules
             return out  # a screening run: not recorded
         if out.feasible:
             out.plan = out.plan.cleaned(COLLAPSE_FRACTION * out.plan.tf)
@@ -614,20 +617,27 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             if best is not None:
                 break
     # infeasible plans with locked arcs that meet the terminal conditions faster than the best
-    better = [o["_out"] for o in tried if o.get("_out") is not None and o["_out"].plan.has_cruise
-              and not o["_out"].feasible and o["_out"].residual < 1e-6
-              and (best is None or o["_out"].plan.tf < best.plan.tf * (1 - 1e-3))]
+    better = [o for o in [t["_out"] for t in tried if t.get("_out") is not None] + near
+              if o.plan.has_cruise and not o.feasible and o.residual < 1e-6
+              and (best is None or o.plan.tf < best.plan.tf * (1 - 1e-3))]
     if better and cruise and v_active.any():
         # ... where they exceed a velocity limit outside their cruise arcs: cruise arcs there
         for o in sorted(better, key=lambda o: o.plan.tf)[:2]:
-            cand = _cruise_candidates(prob, o.plan, over=True)
-            if cand:
-                pl = o.plan
+            cur = o
+            for _round in range(3):  # a new cruise arc can move the excess to the next velocity peak
+                cand = _cruise_candidates(prob, cur.plan, over=True)
+                if not cand:
+                    break
+                pl = cur.plan
                 for i, t in cand:
                     pl = pl.with_cruise(i, t, 0.02 * pl.tf)
-                run(pl, "cruise arcs where a faster infeasible plan exceeds the velocity limit on "
-                        + ", ".join(arm.joint_names[i] for i, _t in cand))
-        better = [o for o in better if best is None or o.plan.tf < best.plan.tf * (1 - 1e-3)]
+                cur = run(pl, "cruise arcs where a faster infeasible plan exceeds the velocity limit on "
+                              + ", ".join(arm.joint_names[i] for i, _t in cand))
+                if cur.feasible or cur.residual > 1e-6:
+                    break
+        better = [o for o in [t["_out"] for t in tried if t.get("_out") is not None] + near
+                  if o.plan.has_cruise and not o.feasible and o.residual < 1e-6
+                  and (best is None or o.plan.tf < best.plan.tf * (1 - 1e-3))]
     if (best is None or better) and cruise and v_active.any():
         # cruise arcs whose torque exceeds the bound: solve without that bound, split the arcs
         # around the excess (saturated with its sign), solve again with it (two rounds)
@@ -635,8 +645,9 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                                    v_active, locked_torque=False)
         pool = sorted((o["_out"] for o in tried if o.get("_out") is not None and o["_out"].plan.has_cruise),
                       key=lambda o: o.residual)
-        starts = ([o.plan for o in sorted(better, key=lambda o: o.plan.tf)[:2]] if best is not None else
-                  [o.plan for o in pool[:2]] + [sd for sd in seeds if sd.has_cruise][:2])
+        by_margin = sorted(better, key=lambda o: -o.path_margin)[:2]  # the nearest to feasible first
+        starts = ([o.plan for o in by_margin] if best is not None else
+                  [o.plan for o in by_margin] + [o.plan for o in pool[:2]] + [sd for sd in seeds if sd.has_cruise][:1])
         before_split = best.plan.tf if best is not None else math.inf
         for pl in starts:
             for _round in range(2):
