@@ -123,6 +123,7 @@ def summarize(rows: list[dict]) -> dict:
     verified_emtc = [r for r in rows if r["emtc"]["found"]]
     ratios = [r["multi"]["tf"] / r["emtc"]["tf"] - 1.0 for r in with_emtc if r["multi"]["found"] and r["emtc"]["tf"]]
     within = [r for r in with_emtc if r["multi"]["found"] and r["multi"]["tf"] <= 1.01 * r["emtc"]["tf"]]
+    within_v = [r for r in verified_emtc if r["multi"]["found"] and r["multi"]["tf"] <= 1.01 * r["emtc"]["tf"]]
     tratio = [r["multi"]["time_s"] / r["emtc"]["time_s"] for r in rows if r["emtc"]["time_s"] > 0]
     cratio = [r["multi"]["cpu_s"] / r["emtc"]["cpu_s"] for r in rows
               if r["emtc"].get("cpu_s") and r["multi"].get("cpu_s")]
@@ -137,6 +138,7 @@ def summarize(rows: list[dict]) -> dict:
         "emtc_verified": len(verified_emtc),
         "multi_verified": sum(r["multi"]["found"] for r in rows),
         "within_1pct": len(within) / len(with_emtc) if with_emtc else float("nan"),
+        "within_1pct_of_verified": f"{len(within_v)}/{len(verified_emtc)}",
         "median_gap_pct": 100 * float(np.median(ratios)) if ratios else float("nan"),
         "max_gap_pct": 100 * float(np.max(ratios)) if ratios else float("nan"),
         "median_time_ratio": float(np.median(tratio)) if tratio else float("nan"),
@@ -230,6 +232,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{st['multi_missed_verified_emtc']} | {st['znw_not_found']} ({st['znw_not_found_multi_found']}) |")
     for key, st in stats.items():
         oz = st["multi_over_znw"]
+        print(f"{key}: within 1 % of a verified EMTC t_f: {st['within_1pct_of_verified']}")
         print(f"{key}: multi <= TOPP-RA straight path on {st['multi_le_toppra']} (median multi/TOPP-RA "
               f"{st['median_multi_over_toppra']:.3f}); median multi/ZNW t_f {np.median(oz) if oz else float('nan'):.3f}")
         if st["multi_failures"] or st["emtc_failures"]:
