@@ -212,3 +212,19 @@ def test_znw_structure_seed_never_worse_than_znw() -> None:
     r = solve_multi(arm, q0, qf)
     _assert_verified(r, arm)
     assert r.tf <= z.tf * (1 + 1e-7)
+
+
+@pytest.mark.slow
+def test_ur5_three_joints_urdf_limits_cruise_and_toppra_bound() -> None:
+    """UR5 pan/lift/elbow with gravity and URDF limits (3.15 rad/s, 150 N·m): the move needs cruise
+    arcs; the verified answer beats the TOPP-RA straight-path motion (a feasible motion: 0.5106 s)
+    and the ZNW time whose holding torque is above the bound (0.4994 s). Slow: the UR5 engine's C
+    compile takes about a minute on a fresh machine."""
+    arm = load_arm("ur5", joints=["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"])
+    q0 = [0.4615404459250154, -0.46528978295246626, 1.988839743156844]
+    qf = [1.9233413551049203, 0.7421679379227788, 0.6018371050712652]
+    r = solve_multi(arm, q0, qf)
+    _assert_verified(r, arm)
+    assert any("c" in p for p in r.patterns)
+    assert r.peak_velocity_ratio == pytest.approx(1.0, abs=1e-6)
+    assert r.tf < 0.5106 and r.tf < 0.4994
