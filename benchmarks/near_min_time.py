@@ -243,7 +243,11 @@ def main(argv: list[str] | None = None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4))
+    topp = {key: [r["multi"]["tf"] / r["toppra"]["tf"] - 1.0 for (a, _k), r in sorted(done.items())
+                  if a == key and r["multi"]["found"] and (r.get("toppra") or {}).get("tf")] for key in args.arms}
+    two = any(topp.values())
+    fig, axes = plt.subplots(1, 2 if two else 1, figsize=(12 if two else 7, 4))
+    ax = axes[0] if two else axes
     for key, st in stats.items():
         if st["ratios"]:
             ax.hist(100 * np.asarray(st["ratios"]), bins=30, alpha=0.6, label=f"{key} ({len(st['ratios'])})")
@@ -251,6 +255,14 @@ def main(argv: list[str] | None = None) -> int:
     ax.set_xlabel("t_f(multi) / t_f(EMTC) − 1  [%]")
     ax.set_ylabel("moves")
     ax.legend()
+    if two:
+        ax2 = axes[1]
+        for key, v in topp.items():
+            if v:
+                ax2.hist(100 * np.asarray(v), bins=20, alpha=0.6, label=f"{key} ({len(v)})")
+        ax2.axvline(0.0, color="k", ls="--", lw=1)
+        ax2.set_xlabel("t_f(multi) / t_f(TOPP-RA straight path) − 1  [%]  (TOPP-RA ≥ EMTC)")
+        ax2.legend()
     fig.tight_layout()
     fig.savefig(out / "near_min_time_hist.png", dpi=120)
     print(f"histogram: {out / 'near_min_time_hist.png'}")
