@@ -120,20 +120,45 @@ def halton_starts(resid, m: int, n_points: int, alpha_min: float) -> list[np.nda
 
 
 def slice_evidence(G, alpha: np.ndarray, free_idx: np.ndarray, names, alpha_min: float, tol: float,
-                   max_rollouts: int | None = None, bisect_to: float = 1e-13, coverage: dict | None = None) -> list[dict]:
+                   max_rollouts: int | None = None, bisect_to: float = 1e-13, coverage: dict | None = None,
+                   ends_first: bool = False) -> list[dict]:
     """Why the one-switch law misses, on slices through ``alpha`` (one fraction varied, the others
     fixed). ``G(alpha) -> (g, rollout)`` with g = residual + margin of the free joints (``G.n`` counts).
     ``max_rollouts``: stop starting new slices beyond this many rollouts (``coverage["evidence_budget_exhausted"]``);
-    ``bisect_to``: width of the located jump in the switch fraction."""
+    ``bisect_to``: width of the located jump in the switch fraction; ``ends_first``: the slice ends of
+    every joint (the cheap obstructions) before any bisection."""
     n0 = G.n
     g0, r0 = G(alpha)
     ev: list[dict] = []
     sliced = 0
+    ends: dict = {}
+    if ends_first:
+        # the cheap obstructions of every joint first (2 rollouts a joint), the bisections after
+        for k in np.argsort(-np.abs(g0)):
+            if abs(g0[k]) <= tol:
+                continue
+            i = free_idx[k]
+            a = alpha.copy()
+            a[k] = alpha_min
+            g_lo, r_lo = G(a)
+            a[k] = 1.0
+            g_hi, r_hi = G(a)
+            ends[k] = (g_lo[k], r_lo, g_hi[k], r_hi)
+            rec = {"joint": names[i], "switch_fractions": alpha.tolist(), "varied": int(k)}
+            if not np.isfinite(r_hi.stop_time[i]) or not np.isfinite(r_lo.stop_time[i]):
+                rec.update(kind="never_stops", at_fraction=1.0 if not np.isfinite(r_hi.stop_time[i]) else alpha_min)
+            elif g_hi[k] < 0.0:
+                rec.update(kind="short_at_full_torque", stops_short_by=float(-g_hi[k]))
+            elif g_lo[k] > 0.0:
+                rec.update(kind="overshoots_decelerating_from_start", overshoot=float(g_lo[k]))
+            else:
+                continue
+            return [rec]
     for k in np.argsort(-np.abs(g0)):  # worst joint first; one obstruction is enough
         i = free_idx[k]
         if abs(g0[k]) <= tol or ev:
             continue
-        if max_rollouts is not None and G.n - n0 + 2 + int(np.ceil(np.log2(1.0 / bisect_to))) > max_rollouts:
+        if max_rollouts is not None and G.n - n0 + (0 if k in ends else 2) + int(np.ceil(np.log2(1.0 / bisect_to))) > max_rollouts:
             if coverage is not None:
                 coverage["evidence_budget_exhausted"] = True
             break
@@ -147,8 +172,11 @@ def slice_evidence(G, alpha: np.ndarray, free_idx: np.ndarray, names, alpha_min:
             g, r = G(a)
             return g[k], r
 
-        g_lo, r_lo = gk(alpha_min)
-        g_hi, r_hi = gk(1.0)
+        if k in ends:
+            g_lo, r_lo, g_hi, r_hi = ends[k]
+        else:
+            g_lo, r_lo = gk(alpha_min)
+            g_hi, r_hi = gk(1.0)
         rec: dict = {"joint": names[i], "switch_fractions": alpha.tolist(), "varied": int(k)}
         if not np.isfinite(r_hi.stop_time[i]) or not np.isfinite(r_lo.stop_time[i]):
             rec.update(kind="never_stops", at_fraction=1.0 if not np.isfinite(r_hi.stop_time[i]) else alpha_min)

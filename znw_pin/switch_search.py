@@ -59,16 +59,22 @@ SCAN_GRID_FACTOR = 2.5
 #: UR5 fuzz: a converging local search takes 18-40 rollouts; a move without a root took 473 (22 local,
 #: 173 Halton + multi-start, 277 slice evidence: 6 slices x 46) = 2.2 s. Now at most
 #: 12(m+1) + 60 + 6m + 80 (~270 for m = 6) rollouts.
-LOCAL_BUDGET_PER_UNKNOWN = 12
+#: The first local search: 7(m+1) rollouts (UR5/Panda fuzz: a converging first search took <= 41; the
+#: roots the previous unbounded search found in 118-163 rollouts came from the Halton starts);
+#: the whole search 32(m+1) (UR5 224, Panda 256: ~0.15 / ~0.4 s CPU): the global stage gets what the
+#: first search left minus EVIDENCE_BUDGET, the evidence what is left then (at least EVIDENCE_BUDGET).
+LOCAL_BUDGET_PER_UNKNOWN = 7
+TOTAL_BUDGET_PER_UNKNOWN = 32
 GLOBAL_BUDGET_BASE = 60
 GLOBAL_BUDGET_PER_UNKNOWN = 6
 #: Up to SCAN_MAX_DIM unknowns: rollouts of the local searches started from the scan at most
 #: (2R fuzz: up to 5 starts took 335 rollouts, ~50 ms on a loaded machine).
 SCAN_STARTS_BUDGET = 160
-#: A coarse-step root whose fine-step residual exceeds this (rad or m) is an artefact of the coarse step.
+#: A coarse-step root whose fine-step residual exceeds this (rad or m) and from which the fine-step
+#: polish fails is an artefact of the coarse step.
 COARSE_TRUST = 1e-4
 #: Slice evidence beyond SCAN_MAX_DIM unknowns: slices (2 ends + ~34 bisection steps to 1e-10) within this many rollouts.
-EVIDENCE_BUDGET = 80
+EVIDENCE_BUDGET = 40
 #: LM gives up when max|g| has not halved over this many iterations.
 STALL_WINDOW = 6
 #: The coarse-step stage of a local search stops at this max|g| (rad or m), then the fine step polishes.
@@ -231,12 +237,17 @@ def search_switches(prob: SearchProblem, alpha0: np.ndarray | None = None, jacob
             alpha, g, r, how = _brent_1d(G, alpha, g, r)
         else:
             alpha, g, r, J, _ok = _lm(G, alpha, g, r, tol, max_iterations, hist,
-                                      budget=None if m <= SCAN_MAX_DIM else G.n + LOCAL_BUDGET_PER_UNKNOWN * (m + 1))
+                                      budget=None if m <= SCAN_MAX_DIM else LOCAL_BUDGET_PER_UNKNOWN * (m + 1))
             how = "lm"
     if np.max(np.abs(g)) <= tol:
         roots.append(Root(alpha.copy(), r, float(np.max(np.abs(g)))))
     coverage: dict = {"local_starts": 0 if scan_first else 1, "scan_points": 0}
     evidence: list = []
+    total_budget = TOTAL_BUDGET_PER_UNKNOWN * (m + 1)
+    if m > SCAN_MAX_DIM:
+        coverage["total_budget"] = total_budget
+        if max_rollouts is None:
+            max_rollouts = max(0, total_budget - G.n - EVIDENCE_BUDGET)
     if scan or not roots:
         _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts, alpha_first)
         how = how + "+scan" if m <= SCAN_MAX_DIM else how + "+multistart"
@@ -248,8 +259,8 @@ def search_switches(prob: SearchProblem, alpha0: np.ndarray | None = None, jacob
     nrm, a_best, r_best = G.best
     big = m > SCAN_MAX_DIM
     evidence = slice_evidence(G, a_best, np.flatnonzero(prob.free), names, ALPHA_MIN, tol,
-                              max_rollouts=EVIDENCE_BUDGET if big else None, bisect_to=1e-10 if big else 1e-13,
-                              coverage=coverage)
+                              max_rollouts=max(EVIDENCE_BUDGET, total_budget - G.n) if big else None,
+                              bisect_to=1e-10 if big else 1e-13, coverage=coverage, ends_first=big)
     coverage["rollouts"] = G.n
     g_best = r_best.residual[prob.free] + prob.margin
     return SearchResult(a_best, r_best, False, float(np.max(np.abs(g_best))), G.n, J, how, hist, [], evidence, coverage)
@@ -318,6 +329,10 @@ def _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts
     else:
         if roots:
             return
+        if max_rollouts is not None and max_rollouts < 5 * m + 9:  # not even the sample and one Jacobian
+            coverage["budget_exhausted"] = True
+            coverage["global_budget"] = int(max_rollouts)
+            return
         starts = halton_starts(coarse, m, 4 * m + 8, ALPHA_MIN)
         coverage["scan_points"] = 4 * m + 8
         width = 0.0
@@ -351,13 +366,14 @@ def _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts
                 if not okc or any(np.max(np.abs(ac - f)) <= SAME_ROOT for f in false_roots):
                     continue
                 g0, r0 = G(ac)
-                if np.max(np.abs(g0)) > COARSE_TRUST:
+                a1, g1, r1, _J, ok = _lm(G, ac, g0, r0, tol, 10, [], budget=n0 + budget + 20, J0=Jc)
+                if not ok and np.max(np.abs(g0)) > COARSE_TRUST:
+                    # a coarse-step root the fine step neither confirms nor reaches
                     false_roots.append(ac)
                     coverage.setdefault("coarse_false_roots", []).append(ac.tolist())
                     if m <= SCAN_MAX_DIM:
                         return False
                     continue
-                a1, g1, r1, _J, ok = _lm(G, ac, g0, r0, tol, 10, [], budget=n0 + budget + 20, J0=Jc)
             if ok and not any(np.max(np.abs(a1 - rt.alpha)) <= SAME_ROOT for rt in roots):
                 roots.append(Root(a1.copy(), r1, float(np.max(np.abs(g1)))))
                 if m > SCAN_MAX_DIM:
