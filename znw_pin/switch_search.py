@@ -73,7 +73,8 @@ SCAN_STARTS_BUDGET = 160
 #: A coarse-step root whose fine-step residual exceeds this (rad or m) and from which the fine-step
 #: polish fails is an artefact of the coarse step.
 COARSE_TRUST = 1e-4
-#: Slice evidence beyond SCAN_MAX_DIM unknowns: slices (2 ends + ~34 bisection steps to 1e-10) within this many rollouts.
+#: Slice evidence beyond SCAN_MAX_DIM unknowns: the slice ends of every joint (2m) and one bisection
+#: (~34 steps to 1e-10) within EVIDENCE_BUDGET + 2m rollouts, reserved from the total.
 EVIDENCE_BUDGET = 40
 #: LM gives up when max|g| has not halved over this many iterations.
 STALL_WINDOW = 6
@@ -247,7 +248,7 @@ def search_switches(prob: SearchProblem, alpha0: np.ndarray | None = None, jacob
     if m > SCAN_MAX_DIM:
         coverage["total_budget"] = total_budget
         if max_rollouts is None:
-            max_rollouts = max(0, total_budget - G.n - EVIDENCE_BUDGET)
+            max_rollouts = max(0, total_budget - G.n - EVIDENCE_BUDGET - 2 * m)
     if scan or not roots:
         _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts, alpha_first)
         how = how + "+scan" if m <= SCAN_MAX_DIM else how + "+multistart"
@@ -259,7 +260,7 @@ def search_switches(prob: SearchProblem, alpha0: np.ndarray | None = None, jacob
     nrm, a_best, r_best = G.best
     big = m > SCAN_MAX_DIM
     evidence = slice_evidence(G, a_best, np.flatnonzero(prob.free), names, ALPHA_MIN, tol,
-                              max_rollouts=max(EVIDENCE_BUDGET, total_budget - G.n) if big else None,
+                              max_rollouts=max(EVIDENCE_BUDGET + 2 * m, total_budget - G.n) if big else None,
                               bisect_to=1e-10 if big else 1e-13, coverage=coverage, ends_first=big)
     coverage["rollouts"] = G.n
     g_best = r_best.residual[prob.free] + prob.margin
