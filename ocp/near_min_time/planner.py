@@ -403,10 +403,13 @@ def _split_violations(prob: StructureProblem, plan: BangBangPlan) -> BangBangPla
             continue  # a hold is not split
         j0, j1 = int(np.argmin(np.abs(r.bounds - a))), int(np.argmin(np.abs(r.bounds - b)))
         k0, k1 = int(r.first_step[j0]), int(r.first_step[j1])
-        if k1 <= k0 + 2:
+        if k1 <= k0:
             continue
-        tq = r.tau_steps[k0:k1, i] / prob.u_max[i]
-        ts = r.t[k0 + 1:k1 + 1]
+        # the grid torques and those at every phase start (where another joint switches)
+        tq = np.concatenate([r.tau_steps[k0:k1, i], r.tau_start[j0:j1, i]]) / prob.u_max[i]
+        ts = np.concatenate([r.t[k0 + 1:k1 + 1], r.bounds[j0:j1]])
+        order = np.argsort(ts, kind="stable")
+        tq, ts = tq[order], ts[order]
         over = np.abs(tq) > 1.0
         if not over.any():
             continue
@@ -414,7 +417,7 @@ def _split_violations(prob: StructureProblem, plan: BangBangPlan) -> BangBangPla
         sign = float(np.sign(tq[k]))
         idx = np.flatnonzero(over & (np.sign(tq) == sign))
         lo, hi = float(ts[idx[0]]), float(ts[idx[-1]])
-        h = float(np.median(np.diff(ts)))
+        h = float(np.median(np.diff(ts))) if len(ts) > 1 else (b - a) / 4
         lo, hi = max(a + 0.5 * h, lo - 0.5 * h), min(b - 0.5 * h, hi + 0.5 * h)
         if hi > lo:
             # the saturated arc lasts until |v| is back at the limit: shoot with the second arc's
