@@ -69,7 +69,7 @@ def _check_answer(arm, r):
         for e in v["evidence"]:
             if e["kind"] == "rest_position_jumps":
                 assert e["stops_short_by"] > 0 and e["overshoot"] > 0 and e["fraction_interval"] < 1e-9
-    elif r.status == "no_solution":
+    elif r.status == "search_budget_exhausted":
         # a sampled search (> 3 unknowns) or a rollout budget ran out without a root or an obstruction:
         # said so, with what was searched — never a silent number
         v = r.details["violation"]

@@ -367,7 +367,7 @@ def _classify(arm: Arm, prob: SearchProblem, sr, qf: np.ndarray, vmax: np.ndarra
         what = (f"local search, {cov.get('scan_points', 0)} Halton points, {cov.get('local_starts', 1)} local searches"
                 if int(prob.free.sum()) > SCAN_MAX_DIM else
                 f"{cov.get('scan_points', 0)} scan points, {cov.get('local_starts', 1)} local searches")
-        return "no_solution", (f"no switching positions found within the rollout budget ({sr.n_rollouts} rollouts: {what}, "
+        return "search_budget_exhausted", (f"no switching positions found within the rollout budget ({sr.n_rollouts} rollouts: {what}, "
                                f"{cov.get('evidence_slices', 0)} evidence slices): best max|residual| {sr.residual_norm:.3g} "
                                "rad or m; unresolved — not proven impossible"), rec
     if not ev:

@@ -71,6 +71,9 @@ class ZnwStatus(StrEnum):
       motion leaves a joint's position limits (``details["violation"]``: joint, time, amount).
     * ``velocity_limit_exceeded``: the switching positions bring every joint to rest, but a joint
       not cruising (e.g. pushed by the coupling while decelerating) exceeds its velocity limit.
+    * ``search_budget_exhausted``: the root search spent its rollout budget (6-7 joints) without
+      finding switching positions or an obstruction: unresolved, not proven impossible;
+      ``details["violation"]`` says what was searched and the best residual.
     """
 
     SOLVED = "solved"
@@ -82,6 +85,7 @@ class ZnwStatus(StrEnum):
     CRUISE_TORQUE_EXCEEDED = "cruise_torque_exceeded"
     POSITION_LIMIT_EXCEEDED = "position_limit_exceeded"
     VELOCITY_LIMIT_EXCEEDED = "velocity_limit_exceeded"
+    SEARCH_BUDGET_EXHAUSTED = "search_budget_exhausted"
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ _DPI = 90
 STATUS_COLOURS = {
     "solved": "#d9d9d9", "holding_torque_exceeded": "#e41a1c", "cannot_arrive": "#377eb8", "not_converged": "#984ea3",
     "resimulation_failed": "#ff7f00", "cruise_torque_exceeded": "#a65628", "position_limit_exceeded": "#f781bf",
-    "velocity_limit_exceeded": "#4daf4a", "invalid_input": "#000000", "error": "#666666", "no_solution": "#ffff33",
+    "velocity_limit_exceeded": "#4daf4a", "invalid_input": "#000000", "error": "#666666", "no_solution": "#ffff33", "search_budget_exhausted": "#f0e442",
 }
 
 
