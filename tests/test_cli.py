@@ -74,3 +74,20 @@ def test_arms_lists_the_thesis_arms(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["arms"]) == 0
     out = capsys.readouterr().out
     assert "two_link_ibm7535" in out and "example-robot-data robots:" in out
+
+
+def test_velocity_limit_options_reach_both_solvers(capsys: pytest.CaptureFixture[str]) -> None:
+    # one link, 1 rad, 1 rad/s² at full torque: with a 0.8 rad/s limit it accelerates, cruises and
+    # brakes, t_f = d/v + v/a = 2.05 s; without the limit it is the bang-bang 2 s
+    base = ["one_link_horizontal", "--q0", "1", "--velocity-limit", "0.8", "--json"]
+    assert main(["solve", *base]) == 0
+    z = json.loads(capsys.readouterr().out)
+    assert z["tf"] == pytest.approx(2.05, abs=1e-8)
+    assert z["joints"][0]["velocity_limit"] == 0.8
+    assert z["joints"][0]["cruise"][1] - z["joints"][0]["cruise"][0] == pytest.approx(1.0 / 0.8 - 0.8, abs=1e-8)
+    assert main(["solve", *base, "--no-velocity-limits"]) == 0
+    free = json.loads(capsys.readouterr().out)
+    assert free["tf"] == pytest.approx(2.0, abs=1e-8) and free["joints"][0]["cruise"] is None
+    assert main(["compare", *base, "--no-velocity-limits"]) == 0
+    c = json.loads(capsys.readouterr().out)
+    assert c["znw"]["tf"] == pytest.approx(2.0, abs=1e-8) and c["emtc"]["emtc"]["velocity_limits"] is False

@@ -31,7 +31,9 @@ __all__ = ["build_parser", "main"]
 
 def _add_ocp_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--nodes", type=int, default=100, metavar="N", help="mesh intervals of the direct solves (default 100)")
-    p.add_argument("--starts", type=int, default=4, metavar="K", help="initial guesses: ZNW, straight line, K-2 random (default 4)")
+    p.add_argument("--starts", type=int, default=None, metavar="K",
+                   help="force the direct multi-start with K guesses (ZNW, straight line, K-2 random); default: the "
+                        "fast path (bang-bang plans refined and verified), falling back to 4 starts")
     p.add_argument("--seed", type=int, default=0, help="seed of the random guesses")
     p.add_argument("--json", action="store_true", help="print a JSON object instead of a summary")
     p.add_argument("--velocity-limits", action="store_true", dest="velocity_limits", default=True,
@@ -97,11 +99,12 @@ def _run_solve(args: argparse.Namespace) -> int:
     if args.method == "multi":
         from ocp.near_min_time import solve_multi  # noqa: PLC0415
 
-        m = solve_multi(arm, parse_numbers(args.q0, "--q0"), parse_numbers(args.qf, "--qf"))
+        m = solve_multi(arm, parse_numbers(args.q0, "--q0"), parse_numbers(args.qf, "--qf"),
+                        velocity_limits=args.velocity_limits)
         print(json.dumps(m.to_dict(), indent=2) if args.json else format_multi(m))
         return 0 if m.found else 1
     r = solve_znw(arm, parse_numbers(args.q0, "--q0"), parse_numbers(args.qf, "--qf"), method=args.method,
-                  trajectory=bool(args.plot) or not args.json)
+                  trajectory=bool(args.plot) or not args.json, velocity_limits=args.velocity_limits)
     if args.plot:
         use_headless_backend()
         from znw_pin.plotting import plot_znw  # noqa: PLC0415 - matplotlib only when drawing
@@ -119,7 +122,7 @@ def _run_solve(args: argparse.Namespace) -> int:
 def _check_ocp_options(args: argparse.Namespace) -> None:
     if args.nodes < 4:
         raise ArgumentError(f"--nodes: need at least 4, got {args.nodes}")
-    if args.starts < 1:
+    if args.starts is not None and args.starts < 1:
         raise ArgumentError(f"--starts: need at least 1, got {args.starts}")
 
 
@@ -171,7 +174,7 @@ def _run_compare(args: argparse.Namespace) -> int:
     _check_ocp_options(args)
     arm = arm_from_args(args)
     r, q0, qf = _solve_emtc(args, arm)
-    z = solve_znw(arm, q0, qf, trajectory=False)
+    z = solve_znw(arm, q0, qf, trajectory=False, velocity_limits=args.velocity_limits)
     err = 100.0 * (z.tf / r.tf - 1.0) if (z.found and r.found and r.tf > 0) else float("nan")
     if args.json:
         out = {"znw": z.to_dict(), "emtc": r.to_dict(), "error_percent": err if math.isfinite(err) else None}
@@ -194,6 +197,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ZnwError as exc:
         print(f"znw: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. `znw ... | head`: the reader has gone, nothing left to say
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -22,10 +22,15 @@ def format_znw(r: ZnwResult, units: Sequence[str]) -> str:
     lines = [f"ZNW ({r.method}) on {r.arm}: {r.status}" + (f" — {r.message}" if r.message else "")]
     lines.append(f"  t_f = {r.tf:.6f} s   peak |tau|/limit = {r.peak_torque_ratio:.4f}   solve {r.solve_time_s:.3f} s "
                  f"({r.n_rollouts} rollouts)")
-    lines.append(f"  {'joint':<22}{'q0':>10}{'qf':>10}{'q_sw':>12}{'t_sw [s]':>11}{'t_arr [s]':>11}  arrival")
+    vlim = [v for v in (r.velocity_limit or []) if v is not None]
+    lines.append("  limits: torque bounds, " + ("velocity limits (" + ", ".join(f"{v:g}" for v in vlim) + ")"
+                 if vlim else "no velocity limits") + ", position limits")
+    lines.append(f"  {'joint':<22}{'q0':>10}{'qf':>10}{'q_sw':>12}{'t_sw [s]':>11}{'t_arr [s]':>11}  arrival   cruise [s]")
     for i, name in enumerate(r.joint_names):
+        cr = r.cruise[i] if r.cruise and i < len(r.cruise) else None
+        cruise = f"{cr[0]:.4f}-{cr[1]:.4f}" if cr else "-"
         lines.append(f"  {name + ' [' + units[i] + ']':<22}{r.q0[i]:>10.4f}{r.qf[i]:>10.4f}{_t(r.switch_position[i]):>12}"
-                     f"{_t(r.switch_time[i]):>11}{_t(r.arrival_time[i]):>11}  {r.arrival_kind[i] or '-'}")
+                     f"{_t(r.switch_time[i]):>11}{_t(r.arrival_time[i]):>11}  {r.arrival_kind[i] or '-':<9} {cruise}")
     te = r.terminal_error
     if te is not None:
         lines.append(f"  re-simulation ({te.integrator}): |q - qf| = {te.position:.2e}, |qdot| = {te.velocity:.2e} "
