@@ -46,18 +46,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
-from .casadi_dynamics import (
-    _act_force,
-    _act_inv,
-    _act_inv_matrix,
-    _const,
-    _cross_force,
-    _cross_motion,
-    _gravity_bias,
-    _joint_transform,
-    _parse,
-    inverse_dynamics,
-)
+from .casadi_dynamics import _parse, inverse_dynamics, masked_forward_dynamics
 
 from .rollout_c import SOURCE as DRIVER_SOURCE
 
@@ -85,59 +74,9 @@ def cache_dir() -> Path:
 
 
 def masked_aba(model: pin.Model) -> ca.Function:
-    """``a = aba_w(q, v, tau, w)``: ABA with joints where ``w_i = 0`` locked (q̈_i = 0)."""
-    joints = _parse(model)
-    n = len(joints)
-    q = ca.SX.sym("q", n)
-    v = ca.SX.sym("v", n)
-    tau = ca.SX.sym("tau", n)
-    w = ca.SX.sym("w", n)
-    Rs, ps, vel, cs, IA, pA = [], [], [], [], [], []
-    Ss = [_const(j.S) for j in joints]
-    for k, j in enumerate(joints):
-        R, p = _joint_transform(j, q[j.idx_q])
-        vJ = Ss[k] * v[j.idx_v]
-        if j.parent > 0:
-            vi = _act_inv(R, p, vel[j.parent - 1]) + vJ
-            ci = _cross_motion(vi, vJ)
-        else:
-            vi = vJ
-            ci = ca.SX.zeros(6, 1)
-        Y = _const(j.Y)
-        Rs.append(R)
-        ps.append(p)
-        vel.append(vi)
-        cs.append(ci)
-        IA.append(Y)
-        pA.append(_cross_force(vi, ca.mtimes(Y, vi)))
-    Us: list = [None] * n
-    Dinv: list = [None] * n
-    us: list = [None] * n
-    for k in range(n - 1, -1, -1):
-        j = joints[k]
-        S = Ss[k]
-        U = ca.mtimes(IA[k], S)
-        D = ca.dot(S, U) + j.armature
-        di = w[j.idx_v] / D  # locked joint: no projection, q̈ = 0
-        ui = tau[j.idx_v] - ca.dot(S, pA[k])
-        Us[k], Dinv[k], us[k] = U, di, ui
-        if j.parent > 0:
-            Ia = IA[k] - ca.mtimes(U * di, U.T)
-            pa = pA[k] + ca.mtimes(Ia, cs[k]) + U * (di * ui)
-            X = _act_inv_matrix(Rs[k], ps[k])
-            lam = j.parent - 1
-            IA[lam] = IA[lam] + ca.mtimes(X.T, ca.mtimes(Ia, X))
-            pA[lam] = pA[lam] + _act_force(Rs[k], ps[k], pa)
-    a0 = _gravity_bias(model)
-    acc = []
-    qdd = [ca.SX(0)] * n
-    for k, j in enumerate(joints):
-        parent_acc = acc[j.parent - 1] if j.parent > 0 else a0
-        ai = _act_inv(Rs[k], ps[k], parent_acc) + cs[k]
-        qk = Dinv[k] * (us[k] - ca.dot(Us[k], ai))
-        qdd[j.idx_v] = qk
-        acc.append(ai + Ss[k] * qk)
-    return ca.Function("aba_w", [q, v, tau, w], [ca.vertcat(*qdd)], ["q", "v", "tau", "w"], ["a"])
+    """``a = aba_w(q, v, tau, w)``: ABA with joints where ``w_i = 0`` locked (q̈_i = 0); see
+    :func:`znw_pin.casadi_dynamics.masked_forward_dynamics`."""
+    return masked_forward_dynamics(model)
 
 
 def _build_functions(model: pin.Model, fold_steps: int) -> list[ca.Function]:
