@@ -37,6 +37,7 @@ from .exceptions import OcpError
 from . import compiled_nlp as _compiled_nlp  # noqa: F401 - registers the kernel compiler
 from .invariants import InvariantCheck, check_toppra, check_znw
 from .phase_simulation import INTEGRATOR, PhaseMotion, simulate_phases
+from .verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
 from .pontryagin import PontryaginCheck, check_pontryagin
 from .transcription import Guess, RefinedSolution, TimeOptimalProblem, default_guess, solve
 
@@ -45,10 +46,6 @@ __all__ = ["EmtcResult", "EmtcStatus", "LocalOptimum", "build_problem", "solve_e
 
 logger = logging.getLogger(__name__)
 
-#: A refined optimum is verified when its independent re-simulation ends within these of rest at the
-#: target: rad or m, and rad/s or m/s.
-VERIFY_POSITION_TOL = 1e-6
-VERIFY_VELOCITY_TOL = 1e-6
 
 #: Guesses of the direct multi-start when ``solve_emtc(starts=None)`` falls back to it.
 DEFAULT_STARTS = 4
@@ -221,13 +218,6 @@ def resimulate(arm: Arm, ref: RefinedSolution, q0: np.ndarray, qf: np.ndarray,
     n = arm.model.nv
     x = m.end_state
     return TerminalError.from_state(x[:n], x[n:], qf, INTEGRATOR, float(m.bounds[-1]))
-
-
-def velocity_limit(arm: Arm) -> np.ndarray:
-    """The velocity limits of the arm's joints, rad/s or m/s (:attr:`znw_pin.Arm.velocity_limit`: the
-    URDF's, or the ``load_arm(velocity_limit=...)`` override; inf where there is none)."""
-    v = np.asarray(arm.velocity_limit, dtype=float).reshape(-1)[: arm.n]
-    return np.where(np.isfinite(v) & (v > 0), v, np.inf)
 
 
 def build_problem(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None, *,

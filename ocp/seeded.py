@@ -30,7 +30,8 @@ import numpy as np
 from znw_pin import Arm
 from znw_pin.result import StrEnum, TerminalError, joint_record, result_envelope
 
-from .emtc import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, build_problem, resimulate
+from .emtc import build_problem, resimulate
+from .verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL
 from .exceptions import OcpError
 from .core.resimulation import dop853_flow, integrate_phases
 from .phase_simulation import aba_acceleration, simulate_phases

@@ -67,7 +67,7 @@ from znw_pin.result import TerminalError
 
 from ..core.refine import RefinedSolution
 from ..core.resimulation import PhaseMotion, dop853_flow, integrate_phases
-from ..emtc import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
+from ..verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
 from ..exceptions import OcpError
 from ..phase_simulation import aba_acceleration
 from ..pontryagin import PontryaginCheck, check_pontryagin
