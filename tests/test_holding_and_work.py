@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from znw_pin import holding_torque, load_arm, simulate_policy, solve_znw
-from znw_pin.solver import sample_trajectory
+from znw_pin.motion import sample_trajectory
 
 RNG = np.random.default_rng(7)
 

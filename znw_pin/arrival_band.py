@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .arm import Arm
-from .solver import simulate_policy
+from .motion import simulate_policy
 
 __all__ = ["band_entry_time"]
 

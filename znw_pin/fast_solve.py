@@ -38,7 +38,7 @@ from .result import TerminalError, ZnwResult
 from .rollout import HOLD_TOL
 from .switch_search import (ALPHA_MIN, SCAN_MAX_DIM, SearchProblem, engine_jacobian, refine_on_finer_step, search_switches,
                             start_modes)
-from .solver import _validate, arm_velocity_limit, estimate_motion_time, sample_trajectory, simulate_policy
+from .motion import _validate, arm_velocity_limit, estimate_motion_time, sample_trajectory, simulate_policy
 
 __all__ = ["solve_fast"]
 

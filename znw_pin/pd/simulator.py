@@ -32,7 +32,7 @@ import pinocchio as pin
 from ..arm import Arm
 from ..exceptions import ConfigurationError
 from ..result import TerminalError, Trajectory
-from ..solver import estimate_motion_time
+from ..motion import estimate_motion_time
 from .inputs import UnitLabels, per_joint, unit_labels
 from .integrate import PiecewiseIntegrator
 from .law import SaturatedPd, closed_loop_eigenvalues
