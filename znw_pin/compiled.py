@@ -293,10 +293,14 @@ def _c_rollout_batch(cdll: ctypes.CDLL):
     return fn
 
 
-def _compile(funcs: list[ca.Function], lib: Path, cc: str) -> None:
+def _build(funcs: list[ca.Function], lib: Path, cc: str, *, name: str, opt: str, timeout: float,
+           extra: dict[str, str] | None = None) -> None:
+    """Generate ``funcs`` as ``name`` (one translation unit), compile it with the ``extra`` C sources
+    into a temporary directory next to ``lib`` and replace ``lib`` atomically (concurrent processes
+    see a whole library or none). Raises on failure."""
     lib.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
-        cg = ca.CodeGenerator("znw_gen.c", {"with_header": False})
+        cg = ca.CodeGenerator(name, {"with_header": False})
         for fn in funcs:
             cg.add(fn)
         cwd = os.getcwd()
@@ -305,13 +309,18 @@ def _compile(funcs: list[ca.Function], lib: Path, cc: str) -> None:
             cg.generate()
         finally:
             os.chdir(cwd)
-        src = Path(tmp) / "znw_gen.c"
-        drv = Path(tmp) / "znw_driver.c"
-        drv.write_text(DRIVER_SOURCE)
+        sources = [Path(tmp) / name]
+        for fname, text in (extra or {}).items():
+            (Path(tmp) / fname).write_text(text)
+            sources.append(Path(tmp) / fname)
         so_tmp = Path(tmp) / "out.so"
-        subprocess.run([cc, "-O2", "-fPIC", "-shared", str(src), str(drv), "-o", str(so_tmp), "-lm"], check=True,
-                       capture_output=True, timeout=600)
-        os.replace(so_tmp, lib)  # atomic: concurrent processes see a whole library or none
+        subprocess.run([cc, opt, "-fPIC", "-shared", *map(str, sources), "-o", str(so_tmp), "-lm"], check=True,
+                       capture_output=True, timeout=timeout)
+        os.replace(so_tmp, lib)
+
+
+def _compile(funcs: list[ca.Function], lib: Path, cc: str) -> None:
+    _build(funcs, lib, cc, name="znw_gen.c", opt="-O2", timeout=600, extra={"znw_driver.c": DRIVER_SOURCE})
 
 
 def compile_library(funcs: list[ca.Function], lib: Path, *, opt: str = "-O1", timeout: float = 1800.0) -> bool:
@@ -326,22 +335,8 @@ def compile_library(funcs: list[ca.Function], lib: Path, *, opt: str = "-O1", ti
     if cc is None:
         return False
     lib = Path(lib)
-    lib.parent.mkdir(parents=True, exist_ok=True)
     try:
-        with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
-            cg = ca.CodeGenerator("gen.c", {"with_header": False})
-            for fn in funcs:
-                cg.add(fn)
-            cwd = os.getcwd()
-            try:
-                os.chdir(tmp)
-                cg.generate()
-            finally:
-                os.chdir(cwd)
-            so_tmp = Path(tmp) / "out.so"
-            subprocess.run([cc, opt, "-fPIC", "-shared", str(Path(tmp) / "gen.c"), "-o", str(so_tmp), "-lm"],
-                           check=True, capture_output=True, timeout=timeout)
-            os.replace(so_tmp, lib)
+        _build(funcs, lib, cc, name="gen.c", opt=opt, timeout=timeout)
     except (OSError, subprocess.SubprocessError) as exc:
         logger.warning("C compilation of %s failed: %s", lib.name, exc)
         return False

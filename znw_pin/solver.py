@@ -366,8 +366,12 @@ def _link_kinetic_energy(arm: Arm, q: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.array([0.5 * data.v[i].vector @ (arm.model.inertias[i].matrix() @ data.v[i].vector) for i in range(1, arm.model.njoints)])
 
 
-def _thesis_search(arm, q0, qf, moving, t_max, opts: ThesisSearchOptions, counter, want_dense):
-    """Grid search of listing A.7 (Fig. 6.4). Returns (qsw, rollout, accepted, message, details)."""
+def _thesis_search(arm, q0, qf, moving, t_max, opts: ThesisSearchOptions, counter, want_dense,
+                   simulate=simulate_policy):
+    """Grid search of listing A.7 (Fig. 6.4). Returns (qsw, rollout, accepted, message, details).
+
+    ``simulate(arm, q0, qf, qsw, t_max=, arrival_tol=, dense=)`` is the rollout of one grid point:
+    the event-located law by default, the sampled decision loop in :mod:`znw_pin.thesis_loop`."""
     n = arm.n
     s = np.sign(qf - q0)
     s[~moving] = 0.0
@@ -380,7 +384,7 @@ def _thesis_search(arm, q0, qf, moving, t_max, opts: ThesisSearchOptions, counte
         tried = 0
         while True:
             qsw = qf - s * k * step
-            r = simulate_policy(arm, q0, qf, qsw, t_max=t_max, arrival_tol=opts.arrival_tol)
+            r = simulate(arm, q0, qf, qsw, t_max=t_max, arrival_tol=opts.arrival_tol)
             counter["n"] += 1
             tried += 1
             last = (qsw, r)
@@ -389,7 +393,7 @@ def _thesis_search(arm, q0, qf, moving, t_max, opts: ThesisSearchOptions, counte
                 ke = _link_kinetic_energy(arm, r.final_q, r.final_v)
                 if pos_ok and np.all(np.abs(ke) < opts.work_tol):
                     passes.append({"step": step, "rollouts": tried})
-                    rd = simulate_policy(arm, q0, qf, qsw, t_max=t_max, arrival_tol=opts.arrival_tol, dense=want_dense) if want_dense else r
+                    rd = simulate(arm, q0, qf, qsw, t_max=t_max, arrival_tol=opts.arrival_tol, dense=want_dense) if want_dense else r
                     return qsw, rd, True, "", {"thesis_step": step, "thesis_halvings": halvings, "thesis_passes": passes,
                                                "thesis_final_link_kinetic_energy": ke, "thesis_options": opts.__dict__}
             if counter["n"] >= opts.max_rollouts:

@@ -18,7 +18,7 @@ Here the integration is fixed-step RK4 on ``pin.aba`` (``substeps`` per 1 ms sam
 holding torque is the exact one that gives ``q̈_held = 0`` for the arm's full dynamics (A.7's
 closed forms are that torque for the 2R arm, the link-1 one approximately). The grid over the
 switching positions (start at the target, step 0.01, joint 1 fastest, step halved when a
-whole grid fails) is :func:`znw_pin.solver._thesis_search`, reused with this rollout in place
+whole grid fails) is :func:`znw_pin.solver._thesis_search`, reused with this rollout passed in place
 of the exact event-located one.
 """
 
@@ -27,7 +27,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 from typing import Sequence
-from unittest import mock
 
 import numpy as np
 import pinocchio as pin
@@ -160,8 +159,7 @@ def thesis_sampled_search(arm: Arm, q0: Sequence[float], qf: Sequence[float], *,
                                       substeps=substeps)
 
     counter = {"n": 0}
-    with mock.patch.object(_solver, "simulate_policy", _rollout):
-        qsw, r, ok, msg, det = _solver._thesis_search(arm, q0, qf, moving, t_stop, opts, counter, False)
+    qsw, r, ok, msg, det = _solver._thesis_search(arm, q0, qf, moving, t_stop, opts, counter, False, simulate=_rollout)
     ke = _solver._link_kinetic_energy(arm, r.final_q, r.final_v)
     return ThesisLoopResult(switch_position=np.asarray(qsw, dtype=float), tf=float(r.tf),
                             arrival_times=np.asarray(r.arrival_times), rollouts=counter["n"], accepted=bool(ok),
