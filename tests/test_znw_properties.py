@@ -99,25 +99,25 @@ def thesis_move(draw, arms=tuple(THESIS_ARMS)):
     return spec, q0, qf
 
 
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(thesis_move())
-def test_thesis_arms_every_answer_verified_or_explained(move):
+def _verified_or_explained(move) -> None:
     spec, q0, qf = move
     arm = _arm(spec)
     r = _solve_or_refuse(arm, q0, qf, trajectory=True, samples=120)
     if r is not None:
         _check_answer(arm, r)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(thesis_move())
+def test_thesis_arms_every_answer_verified_or_explained(move):
+    _verified_or_explained(move)
 
 
 @pytest.mark.slow
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(thesis_move())
 def test_thesis_arms_every_answer_verified_or_explained_many(move):
-    spec, q0, qf = move
-    arm = _arm(spec)
-    r = _solve_or_refuse(arm, q0, qf, trajectory=True, samples=120)
-    if r is not None:
-        _check_answer(arm, r)
+    _verified_or_explained(move)
 
 
 @pytest.mark.slow
@@ -217,3 +217,13 @@ def test_cruising_joint_has_zero_acceleration_in_samples():
         assert inside.any()
         assert np.all(tr.a[inside, i] == 0.0)
         assert np.allclose(np.abs(tr.v[inside, i]), 1.0, atol=1e-9)
+
+
+def test_an_unconfirmed_root_is_not_reported_as_a_bound_violation():
+    # found by hypothesis: the engine's root on this move is ill-conditioned (link 2 whirls past the
+    # top) and the accurate integrator ends 3 rad away; a "holding torque exceeded at these switching
+    # positions" claim would be unverified, so it must come back as a failed re-simulation
+    arm = _arm("two_link_small")
+    r = solve_znw(arm, [1.5 * np.pi, -2 * np.pi], [-2 * np.pi, 0.75 * np.pi], samples=120)
+    _check_answer(arm, r)
+    assert r.status == "resimulation_failed" and "not confirmed" in r.message

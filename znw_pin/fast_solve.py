@@ -236,8 +236,12 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
         details["trajectory_time_s"] = time.perf_counter() - t_verified
         pol = details.get("verifier_polish")
         if pol is not None and not pol.get("converged") and status != "solved":
-            message = (f"{message} (the accurate re-simulation ends {resim_err.position:.2e} from the target: an "
-                       f"ill-conditioned root, the polish on it reached {min(pol['residual_history']):.2e})")
+            # a bound-violation status claims switching positions that bring every joint to rest: where
+            # the accurate integrator disagrees, that claim is not verified
+            status, message = "resimulation_failed", (
+                f"{message.split(' — ')[0]}, but the root is not confirmed: the accurate re-simulation ends "
+                f"{resim_err.position:.2e} from the target (an ill-conditioned root; the polish on it reached "
+                f"{min(pol['residual_history']):.2e})")
         if status == "solved" and resimulate:
             ok_arrive = final.status == "arrived" and resim_err.position <= 1e-8 and resim_err.velocity <= 1e-6
             if not ok_arrive:
