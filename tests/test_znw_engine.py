@@ -69,3 +69,25 @@ def test_ur5_velocity_limits_reported():
         assert v["ratio"] > 1.0 and v["joint"] in arm.joint_names
     d = r.to_dict()
     assert "velocity_limit" in d["joints"][0] and "cruise" in d["joints"][0]
+
+
+def test_ur5_root_census_is_opt_in_and_keeps_the_answer():
+    """Six unknowns: the default search stops at the first root and says uniqueness was not searched;
+    ``all_roots=True`` spends more rollouts on a Halton multi-start, returns the fastest admissible root
+    (here the same one: no other set was found) and says the census ran."""
+    arm = load_arm("ur5")
+    q0, qf = [0, -1, 1, 0, 0, 0], [1, -0.5, 0.3, 0.5, 0.5, 0.5]
+    a = solve_znw(arm, q0, qf, trajectory=False, resimulate=False)
+    b = solve_znw(arm, q0, qf, trajectory=False, resimulate=False, all_roots=True)
+    assert a.details["root_search"]["uniqueness"] == "not searched"
+    assert b.details["root_search"]["uniqueness"] == "sampled census"
+    assert b.details["root_search"]["local_starts"] > a.details["root_search"]["local_starts"]
+    assert b.details["n_roots"] >= 1 and b.status == a.status
+    if b.details["n_roots"] == 1:
+        assert b.tf == pytest.approx(a.tf, abs=1e-9)
+    else:
+        assert b.tf <= a.tf + 1e-9 or b.status != "solved"
+    # three unknowns are always scanned
+    arm3 = load_arm("ur5", joints=["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"])
+    c = solve_znw(arm3, [0.8, -0.6, 0.7], [0, 0, 0], trajectory=False, resimulate=False)
+    assert c.details["root_search"]["uniqueness"] == "grid scan"

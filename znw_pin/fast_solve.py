@@ -73,9 +73,11 @@ def _velocity_limits(arm: Arm, velocity_limits) -> np.ndarray:
 def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, margin: float = 1e-10,
                resimulate: bool = True, trajectory: bool = True, samples: int = 400, max_iterations: int = 60,
                velocity_limits=True, v0: Sequence[float] | None = None, warm: ZnwResult | None = None,
-               steps: int = 60, scan: bool = True) -> ZnwResult:
+               steps: int = 60, scan: bool = True, all_roots: bool = False) -> ZnwResult:
     """See :func:`znw_pin.solve_znw` (method "root", engine "fast"). ``scan``: run the global stage of
-    the switch search (:mod:`znw_pin.switch_scan`; uniqueness) even when the local search converged."""
+    the switch search (:mod:`znw_pin.switch_scan`; uniqueness) even when the local search converged.
+    ``all_roots``: with more than ``SCAN_MAX_DIM`` unknowns, also a sampled census of the roots
+    (:func:`znw_pin.switch_search.search_switches`)."""
     t_start = time.perf_counter()
     n = arm.n
     if v0 is None:
@@ -154,7 +156,7 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
                 Jq = np.asarray(J, float)[np.ix_(keep, keep)]
                 jac0 = Jq * dq[free][None, :]
     sr = search_switches(prob, alpha0, jac0, max_iterations=max_iterations, scan=scan and warm is None,
-                         names=arm.joint_names)
+                         names=arm.joint_names, all_roots=all_roots and warm is None)
     graded = []
     if sr.converged and len(sr.roots) > 1:
         # several switching-position sets bring every joint to rest: the fastest admissible one
@@ -173,7 +175,14 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
     if violation:
         details["violation"] = violation
     details["n_roots"] = len(sr.roots) if free.any() else (1 if sr.converged else 0)
-    details["root_search"] = dict(sr.coverage, uniqueness_searched=bool(scan and warm is None and int(free.sum()) <= SCAN_MAX_DIM))
+    m_free = int(free.sum())
+    if not (scan and warm is None) or m_free == 0:
+        uniqueness = "not searched"
+    elif m_free <= SCAN_MAX_DIM:
+        uniqueness = "grid scan"
+    else:
+        uniqueness = "sampled census" if sr.coverage.get("all_roots") else "not searched"
+    details["root_search"] = dict(sr.coverage, uniqueness_searched=uniqueness != "not searched", uniqueness=uniqueness)
     if graded:
         details["roots"] = [{"switch_position": prob.qsw(x[2].alpha).tolist(), "tf": x[1], "status": x[3]} for x in graded]
         note = (f"{len(graded)} sets of switching positions bring every joint to rest; the fastest admissible one "

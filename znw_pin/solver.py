@@ -86,6 +86,7 @@ def solve_znw(
     warm: ZnwResult | None = None,
     engine: str = "fast",
     steps: int = 60,
+    all_roots: bool = False,
 ) -> ZnwResult:
     """Find the ZNW switching positions that bring every joint to rest at its target.
 
@@ -111,6 +112,10 @@ def solve_znw(
         engine: "fast" (default; compiled fixed-step engine, :mod:`znw_pin.fast_rollout`) or "scipy"
             (the former root finder on the scipy rollout; torque bounds only, from rest).
         steps: Fixed steps of the fast engine per estimated motion time.
+        all_roots: Also look for other switching-position sets on arms with more than three moving
+            joints (a sampled census: a Halton multi-start after the first root, ~24·(m+1) more
+            rollouts; up to three joints the box is always scanned). ``details["root_search"]["uniqueness"]``
+            says which search ran; ``details["n_roots"]`` how many sets it found.
 
     Returns:
         A :class:`ZnwResult`; failures come back as a status with a reason, not as exceptions.
@@ -130,7 +135,8 @@ def solve_znw(
     from .fast_solve import solve_fast  # noqa: PLC0415 - the engine loads CasADi/compiles lazily
 
     return solve_fast(arm, q0, qf, margin=margin, resimulate=resimulate, trajectory=trajectory, samples=samples,
-                      max_iterations=max_iterations, velocity_limits=velocity_limits, v0=v0, warm=warm, steps=steps)
+                      max_iterations=max_iterations, velocity_limits=velocity_limits, v0=v0, warm=warm, steps=steps,
+                      all_roots=all_roots)
 
 
 def _solve_znw_scipy(

@@ -76,6 +76,9 @@ COARSE_TRUST = 1e-4
 #: Slice evidence beyond SCAN_MAX_DIM unknowns: the slice ends of every joint (2m) and one bisection
 #: (~34 steps to 1e-10) within EVIDENCE_BUDGET + 2m rollouts, reserved from the total.
 EVIDENCE_BUDGET = 40
+#: ``all_roots`` beyond SCAN_MAX_DIM unknowns: extra rollouts of the census (Halton sample + local
+#: searches from its 5 best points), per unknown + 1.
+ALL_ROOTS_BUDGET_PER_UNKNOWN = 24
 #: LM gives up when max|g| has not halved over this many iterations.
 STALL_WINDOW = 6
 #: The coarse-step stage of a local search stops at this max|g| (rad or m), then the fine step polishes.
@@ -191,7 +194,7 @@ def refine_on_finer_step(prob: SearchProblem, alpha: np.ndarray, factor: int = 4
 
 def search_switches(prob: SearchProblem, alpha0: np.ndarray | None = None, jacobian0: np.ndarray | None = None,
                     max_iterations: int = 40, scan: bool = True, names=None,
-                    max_rollouts: int | None = None) -> SearchResult:
+                    max_rollouts: int | None = None, all_roots: bool = False) -> SearchResult:
     """Solve g(α) = 0 (converged when max|g| ≤ margin/2); every root found is in ``roots``.
 
     Stages: chord steps on ``jacobian0`` (warm start); Brent (one unknown) or Levenberg–Marquardt
@@ -199,6 +202,9 @@ def search_switches(prob: SearchProblem, alpha0: np.ndarray | None = None, jacob
     :mod:`znw_pin.switch_scan` — grid scan and multi-start for up to ``SCAN_MAX_DIM`` unknowns,
     Halton starts beyond — and, when no root is found, the evidence on slices through the best point.
     ``max_rollouts`` bounds the global stage (default: 120 + 20·m rollouts for m > ``SCAN_MAX_DIM``).
+    ``all_roots`` (m > ``SCAN_MAX_DIM``): the Halton multi-start runs even after a root was found and
+    keeps every distinct root within ``ALL_ROOTS_BUDGET_PER_UNKNOWN``·(m+1) more rollouts (a sampled
+    census, not a proof of uniqueness); without it the search stops at the first root.
     """
     m = int(prob.free.sum())
     tol = 0.5 * prob.margin
@@ -245,12 +251,16 @@ def search_switches(prob: SearchProblem, alpha0: np.ndarray | None = None, jacob
     coverage: dict = {"local_starts": 0 if scan_first else 1, "scan_points": 0}
     evidence: list = []
     total_budget = TOTAL_BUDGET_PER_UNKNOWN * (m + 1)
+    census = all_roots and m > SCAN_MAX_DIM
     if m > SCAN_MAX_DIM:
+        if census:
+            total_budget += ALL_ROOTS_BUDGET_PER_UNKNOWN * (m + 1)
+            coverage["all_roots"] = True
         coverage["total_budget"] = total_budget
         if max_rollouts is None:
             max_rollouts = max(0, total_budget - G.n - EVIDENCE_BUDGET - 2 * m)
     if scan or not roots:
-        _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts, alpha_first)
+        _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts, alpha_first, census)
         how = how + "+scan" if m <= SCAN_MAX_DIM else how + "+multistart"
     roots = distinct(roots)
     if roots:
@@ -267,8 +277,10 @@ def search_switches(prob: SearchProblem, alpha0: np.ndarray | None = None, jacob
     return SearchResult(a_best, r_best, False, float(np.max(np.abs(g_best))), G.n, J, how, hist, [], evidence, coverage)
 
 
-def _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts, alpha_first=None) -> None:
-    """Scan / multi-start (see :mod:`znw_pin.switch_scan`); appends to ``roots``."""
+def _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts, alpha_first=None,
+                  census: bool = False) -> None:
+    """Scan / multi-start (see :mod:`znw_pin.switch_scan`); appends to ``roots``. ``census`` (more than
+    ``SCAN_MAX_DIM`` unknowns): the multi-start runs although a root is known, and keeps every root."""
     h_scan = SCAN_STEP_FACTOR * prob.h
     dq = np.abs(prob.qf - prob.q_start)[prob.free]
 
@@ -328,7 +340,7 @@ def _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts
         width = 1.0 / (SCAN_POINTS[m] - 1)
         iters = min(max_iterations, 40)
     else:
-        if roots:
+        if roots and not census:
             return
         if max_rollouts is not None and max_rollouts < 5 * m + 9:  # not even the sample and one Jacobian
             coverage["budget_exhausted"] = True
@@ -377,7 +389,7 @@ def _global_stage(prob, G, m, tol, max_iterations, roots, coverage, max_rollouts
                     continue
             if ok and not any(np.max(np.abs(a1 - rt.alpha)) <= SAME_ROOT for rt in roots):
                 roots.append(Root(a1.copy(), r1, float(np.max(np.abs(g1)))))
-                if m > SCAN_MAX_DIM:
+                if m > SCAN_MAX_DIM and not census:
                     return True
         return True
 
