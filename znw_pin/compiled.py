@@ -92,7 +92,7 @@ def _build_functions(model: pin.Model, fold_steps: int) -> list[ca.Function]:
         return ca.vertcat(xx[n:], aba(xx[:n], xx[n:], tau, w))
 
     fx = f(x)
-    A, B, C = _dop.A, _dop.B, _dop.C
+    A, B = _dop.A, _dop.B
     ks = []
     for s in range(_dop.N_STAGES):
         xs = x

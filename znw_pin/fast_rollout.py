@@ -116,9 +116,7 @@ def fast_rollout(
     """
     if eng.c_rollout is not None and not record:
         return _c_fast_rollout(eng, q0, v0, qf, direction, switch_position, effort_limit, velocity_limit, h, t_max, modes0, t0)
-    if eng.fold is None:
-        from .compiled import compiled_dynamics  # the VM functions (Python reference driver)
-
+    if eng.fold is None:  # the Python reference driver needs the VM functions
         raise RuntimeError("record=True needs the VM engine: compiled_dynamics(model, compile=False)")
     n = eng.n
     K = eng.fold_steps
@@ -190,7 +188,6 @@ def fast_rollout(
         return G
 
     def bookkeeping(ts: np.ndarray, X: np.ndarray, T: np.ndarray) -> None:
-        nonlocal q_min, q_max
         q = X[:n]
         lo = np.argmin(q, axis=1)
         hi = np.argmax(q, axis=1)
