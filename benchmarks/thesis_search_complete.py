@@ -3,6 +3,9 @@
 Compares where it lands with the printed switching positions / t_f and with our exact ZNW
 (solve_znw). Usage: python benchmarks/thesis_search_complete.py [case_id ...] [--budget SECONDS]
 (--budget caps rollouts per case by time: the search is given max_rollouts from a timing probe).
+
+``--printed``: no search; one run of the A.7 loop at the printed switching positions and one at our
+exact ZNW ones, per case (where does the listing's own loop take the printed answer?).
 """
 from __future__ import annotations
 
@@ -37,7 +40,30 @@ def run_case(c, budget):
             f"n={r.rollouts:6d} KE={_fmt(r.kinetic_energy)} {dt:6.1f}s {r.message}")
 
 
+def printed_case(c):
+    """The A.7 loop at the printed and at the exact switching positions (a joint without a printed
+    switch: its target, i.e. accelerate all the way, as the listing's grid starts)."""
+    arm = load_arm(c.arm, gravity=c.gravity)
+    ex = solve_znw(arm, c.q0, c.qf, trajectory=False, resimulate=False)
+    p = c.znw
+    printed = np.array([c.qf[i] if x is None else x for i, x in enumerate(p["switch_position"])], float)
+    out = []
+    for label, sw in (("printed", printed), ("exact", np.asarray(ex.switch_position, float))):
+        r = thesis_sampled_rollout(arm, c.q0, c.qf, sw, substeps=4)
+        out.append(f"{c.id:24s} {label:7s} qsw={_fmt(sw):>18s} A.7: {r.status:8s} t_f={r.tf:7.4f} arrivals={_fmt(r.arrival_times)} "
+                   f"q-qf={_fmt(np.asarray(r.final_q) - c.qf)} v={_fmt(r.final_v)}")
+    out.append(f"{'':24s} printed t_f {p['tf']:.4f}, arrivals {p['arrival_time']}; exact ZNW t_f {ex.tf:.4f}")
+    return "\n".join(out)
+
+
 def main(argv):
+    if "--printed" in argv:
+        argv = [a for a in argv if a != "--printed"]
+        cases = [c for c in load_cases() if not argv or c.id in argv]
+        with ProcessPoolExecutor(2) as ex:
+            for block in ex.map(printed_case, cases):
+                print(block, flush=True)
+        return
     budget = 0.0
     if "--budget" in argv:
         i = argv.index("--budget"); budget = float(argv[i + 1]); argv = argv[:i] + argv[i + 2:]
