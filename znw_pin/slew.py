@@ -21,10 +21,14 @@ Units: positions rad or m, velocities rad/s or m/s, torques N·m or N, rates N·
 
 from __future__ import annotations
 
+import ctypes
+import hashlib
+import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
@@ -52,6 +56,7 @@ class SlewRollout:
     final_ramp_time: np.ndarray
     arrival_time: np.ndarray
     peak_hold_rate_ratio: float
+    final_ramp_position: np.ndarray | None = None
 
 
 @dataclass
@@ -123,13 +128,17 @@ def simulate_slew_policy(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarr
         ph = phase.copy()
         rc = reached.copy()
 
-        def rhs(_t, yy, ph=ph):
+        # the ramp direction of each joint over this segment: it holds until the ramp reaches its target,
+        # which ends the segment (an event), so the right-hand side is smooth inside the segment (an
+        # implicit integrator's stages past the crossing would otherwise see the direction flip)
+        dta = np.zeros(n)
+        for i in np.flatnonzero((ph != HELD) & ~rc):
+            dta[i] = rate[i] * np.sign(target(i, ph[i], y, ph) - y[2 * n + i])
+
+        def rhs(_t, yy, ph=ph, dta=dta):
             q, v, ta, tau, held = torques(yy, ph)
             a = np.array(pin.aba(model, data, q, v, tau))
             a[held] = 0.0
-            dta = np.zeros(n)
-            for i in np.flatnonzero(~held & ~rc):
-                dta[i] = rate[i] * np.sign(target(i, ph[i], yy, ph) - ta[i])
             return np.concatenate([v, a, dta])
 
         events, owners = [], []
@@ -177,84 +186,128 @@ def simulate_slew_policy(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarr
     return SlewRollout("arrived", float(np.nanmax(arr_t)), y[:n], y[n:2 * n], sw_t, fr_t, arr_t, peak_rate)
 
 
+# --------------------------------------------------------------------------- #
+# Compiled slew engine: one RK4 step of (q, q̇, τ) and the holding targets, as C
+# --------------------------------------------------------------------------- #
+#: Bump when the generated slew functions change (part of the cache key).
+SLEW_ENGINE_VERSION = "slew-engine-1"
+_ENGINES: dict[int, tuple[pin.Model, "_SlewEngine"]] = {}
+
+
+class _SlewEngine:
+    """``step(y, h, p) -> (y⁺, H⁺)`` and ``hold(y, p) -> H`` for one model (compiled C, or CasADi's VM
+    without a compiler). ``y = (q, q̇, τ)``, ``p = (w, d, rate)``: w_i = 1 joint i driven by τ_i, 0 held
+    (q̈_i = 0, locked-joint ABA); τ̇_i = d_i·rate_i; ``H_i``: the torque that would keep q̈_i = 0 with
+    joint i held too (RNEA of the locked ABA), the target of a final ramp."""
+
+    def __init__(self, model: pin.Model):
+        from .compiled import RawFunction, cache_dir, compile_library  # noqa: PLC0415 - casadi only when used
+        from .compiled import _model_key  # noqa: PLC0415
+
+        n = model.nv
+        self.n = n
+        funcs = self._functions(model)
+        key = hashlib.sha256(f"{_model_key(model, 1)}|{SLEW_ENGINE_VERSION}|{ca.__version__}".encode()).hexdigest()[:24]
+        lib = cache_dir() / f"slew_{key}.so"
+        cdll = None
+        if os.environ.get("ZNW_PIN_NO_COMPILE") is None and (lib.exists() or compile_library(funcs, lib, opt="-O2")):
+            try:
+                cdll = ctypes.CDLL(str(lib))
+            except OSError:
+                cdll = None
+        self.backend = "c" if cdll is not None else "vm"
+        self._step = RawFunction(funcs[0], cdll)
+        self._hold = RawFunction(funcs[1], cdll)
+
+    @staticmethod
+    def _functions(model: pin.Model) -> list[ca.Function]:
+        from .casadi_dynamics import inverse_dynamics, masked_forward_dynamics  # noqa: PLC0415
+
+        n = model.nv
+        aba = masked_forward_dynamics(model)
+        rnea = inverse_dynamics(model, backend="native")
+        y = ca.SX.sym("y", 3 * n)
+        p = ca.SX.sym("p", 3 * n)
+        h = ca.SX.sym("h")
+        w, d, rate = p[:n], p[n:2 * n], p[2 * n:]
+
+        def f(yy):
+            return ca.vertcat(yy[n:2 * n], aba(yy[:n], yy[n:2 * n], yy[2 * n:], w), rate * d)
+
+        def hold(yy):
+            out = []
+            for i in range(n):
+                wi = ca.vertcat(*[0 if k == i else w[k] for k in range(n)])
+                a = aba(yy[:n], yy[n:2 * n], yy[2 * n:], wi)
+                out.append(rnea(yy[:n], yy[n:2 * n], a)[i])
+            return ca.vertcat(*out)
+
+        k1 = f(y)
+        k2 = f(y + 0.5 * h * k1)
+        k3 = f(y + 0.5 * h * k2)
+        k4 = f(y + h * k3)
+        yn = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        step = ca.Function("slew_step", [y, h, p], [yn, hold(yn)])
+        yh = ca.SX.sym("y", 3 * n)
+        holdf = ca.Function("slew_hold", [yh, p], [hold(yh)])
+        return [step, holdf]
+
+    def step(self, y: np.ndarray, h: float, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        yn, hn = self._step(y, h, p)
+        return yn.reshape(-1), hn.reshape(-1)
+
+    def hold(self, y: np.ndarray, p: np.ndarray) -> np.ndarray:
+        return self._hold(y, p)[0].reshape(-1)
+
+
+def _engine(model: pin.Model) -> _SlewEngine:
+    """The slew engine of ``model`` (memoised per model object; compiled once per model, cached on disk)."""
+    hit = _ENGINES.get(id(model))
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    eng = _SlewEngine(model)
+    _ENGINES[id(model)] = (model, eng)  # the model is kept alive: its id stays unique
+    return eng
+
+
 def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr: np.ndarray, rate: np.ndarray,
-                  t_max: float, h: float) -> SlewRollout:
-    """The law of :func:`simulate_slew_policy` on fixed RK4 steps h (s), every phase change located
-    inside its step (Illinois regula falsi on the event function of a partial RK4 step), so that the
-    steps end on the kinks of the torque ramps. ~10x faster than the DOP853 rollout; the answer is
-    verified by the independent Radau re-simulation."""
-    model, data = arm.model, arm.new_data()
+                  t_max: float, h: float, *, final_speed: np.ndarray | None = None) -> SlewRollout:
+    """The law of :func:`simulate_slew_policy` on fixed RK4 steps h (s) of the compiled slew engine, every
+    phase change located inside its step (Illinois regula falsi on the event function of a partial RK4
+    step), so that the steps end on the kinks of the torque ramps. The answer is verified by the
+    independent Radau re-simulation on ``pin.aba``.
+
+    ``final_speed`` (the search's parametrisation, rad/s or m/s per joint): the final ramp of joint i
+    starts when s_i·q̇_i falls to ``final_speed[i]`` instead of at the position ``qr[i]`` (ignored then).
+    The arrival residual is then smooth in the unknowns everywhere (a position trigger has a flat
+    region where the joint stops short of qr); the position where it starts is
+    :attr:`SlewRollout.final_ramp_position`, and the position law with that qr is the same motion.
+    """
+    eng = _engine(arm.model)
     n = arm.n
     s = np.sign(qf - q0)
     s[np.abs(qf - q0) <= 1e-12] = 0.0
-    lim = arm.effort_limit
+    lim = np.asarray(arm.effort_limit, dtype=float)
     phase = np.where(s == 0, HELD, ACCEL)
     reached = np.zeros(n, dtype=bool)
-    tau0 = np.array(pin.computeGeneralizedGravity(model, data, q0))
+    tau0 = np.array(pin.computeGeneralizedGravity(arm.model, arm.new_data(), q0))
     y = np.concatenate([q0, np.zeros(n), tau0])
     sw_t, fr_t, arr_t = np.full(n, np.nan), np.full(n, np.nan), np.where(s == 0, 0.0, np.nan)
+    fr_q = np.full(n, np.nan)
+    speed = final_speed is not None
+    p = np.zeros(3 * n)
+    p[2 * n:] = rate
 
-    cache: dict = {}
-
-    def mh(yy):
-        """M(q) (symmetric) and h(q, q̇) of the state, memoised on its bytes (events and ramps reuse them)."""
-        key = yy[:2 * n].tobytes()
-        hit = cache.get(key)
-        if hit is None:
-            q, v = yy[:n], yy[n:2 * n]
-            M = np.array(pin.crba(model, data, q))
-            M = np.triu(M) + np.triu(M, 1).T
-            hit = (M, np.array(pin.nonLinearEffects(model, data, q, v)))
-            if len(cache) > 64:
-                cache.clear()
-            cache[key] = hit
-        return hit
-
-    def accel(yy, held):
-        """q̈ (held joints: 0) with the moving joints under their applied torque (holding_torque's split)."""
-        M, hv = mh(yy)
-        ta = yy[2 * n:]
-        a = np.zeros(n)
-        F = ~held
-        if F.any():
-            a[F] = np.linalg.solve(M[np.ix_(F, F)], ta[F] - hv[F])
-        return a
-
-    def final_target(i, yy, ph):
-        M, hv = mh(yy)
-        held = (ph == HELD).copy()
-        held[i] = True
-        F = ~held
-        if not F.any():
-            return float(hv[i])
-        aF = np.linalg.solve(M[np.ix_(F, F)], yy[2 * n:][F] - hv[F])
-        return float(M[i, F] @ aF + hv[i])
-
-    def directions(yy, ph, rc):
-        """Per joint, the sign of the ramp over the coming step (0: not ramping), fixed over the step so
-        that a ramp crosses its target inside the step instead of chattering about it."""
-        d = np.zeros(n)
+    def set_params(ph, rc, yy, H):
+        """w (driven mask) and the ramp direction per joint, fixed over the coming step so that a ramp
+        crosses its target inside the step instead of chattering about it."""
+        p[:n] = ph != HELD
+        p[n:2 * n] = 0.0
         for i in np.flatnonzero((ph != HELD) & ~rc):
-            if ph[i] == ACCEL:
-                tgt = s[i] * lim[i]
-            elif ph[i] == DECEL:
-                tgt = -s[i] * lim[i]
-            else:
-                tgt = final_target(i, yy, ph)
-            d[i] = np.sign(tgt - yy[2 * n + i])
-        return d
+            tgt = s[i] * lim[i] if ph[i] == ACCEL else -s[i] * lim[i] if ph[i] == DECEL else H[i]
+            p[n + i] = np.sign(tgt - yy[2 * n + i])
 
-    def rhs(yy, ph, sg):
-        return np.concatenate([yy[n:2 * n], accel(yy, ph == HELD), rate * sg])
-
-    def rk4(yy, dt, ph, sg):
-        k1 = rhs(yy, ph, sg)
-        k2 = rhs(yy + 0.5 * dt * k1, ph, sg)
-        k3 = rhs(yy + 0.5 * dt * k2, ph, sg)
-        k4 = rhs(yy + dt * k3, ph, sg)
-        return yy + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-    def events(yy, ph, rc, y_ref):
+    def events(yy, H, ph, rc, y_ref, H_ref):
         """(value, owner, new phase) of every event; an event fires when its value crosses to >= 0.
         Torque-reaching events take their direction from the step start ``y_ref``."""
         out = []
@@ -262,31 +315,36 @@ def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr:
             if ph[i] == ACCEL:
                 out.append((s[i] * (yy[i] - qsw[i]), i, DECEL))
             elif ph[i] == DECEL:
-                out.append((s[i] * (yy[i] - qr[i]), i, FINAL))
-                out.append((-s[i] * yy[n + i], i, FINAL))  # stopped before qr: the final ramp starts there
+                if speed:
+                    out.append((final_speed[i] - s[i] * yy[n + i], i, FINAL))
+                else:
+                    out.append((s[i] * (yy[i] - qr[i]), i, FINAL))
+                    out.append((-s[i] * yy[n + i], i, FINAL))  # stopped before qr: the final ramp starts there
             else:
-                sg = np.sign(final_target(i, y_ref, ph) - y_ref[2 * n + i])
-                out.append((sg * (yy[2 * n + i] - final_target(i, yy, ph)), i, HELD))
+                sg = np.sign(H_ref[i] - y_ref[2 * n + i])
+                out.append((sg * (yy[2 * n + i] - H[i]), i, HELD))
             if ph[i] in (ACCEL, DECEL) and not rc[i]:
                 tgt = (s[i] if ph[i] == ACCEL else -s[i]) * lim[i]
                 sg = np.sign(tgt - y_ref[2 * n + i])
                 out.append((sg * (yy[2 * n + i] - tgt), i, -1))
         return out
 
+    p[:n] = phase != HELD
+    H = eng.hold(y, p)
     t = 0.0
     while np.any(phase != HELD):
         if t > t_max:
-            return SlewRollout("timeout", np.nan, y[:n], y[n:2 * n], sw_t, fr_t, arr_t, 0.0)
+            return SlewRollout("timeout", np.nan, y[:n], y[n:2 * n], sw_t, fr_t, arr_t, 0.0, fr_q)
         ph, rc = phase.copy(), reached.copy()
-        sg = directions(y, ph, rc)
-        ev0 = events(y, ph, rc, y)
-        y1 = rk4(y, h, ph, sg)
-        ev1 = events(y1, ph, rc, y)
+        set_params(ph, rc, y, H)
+        ev0 = events(y, H, ph, rc, y, H)
+        y1, H1 = eng.step(y, h, p)
+        ev1 = events(y1, H1, ph, rc, y, H)
         fired = [k for k in range(len(ev1)) if ev1[k][0] >= 0.0 and ev0[k][0] < 0.0]
         if not fired:
-            y, t = y1, t + h
+            y, H, t = y1, H1, t + h
             continue
-        best = (np.inf, None, None)
+        best_th, best_k = np.inf, -1
         for k in fired:
             lo, hi, glo, ghi = 0.0, 1.0, ev0[k][0], ev1[k][0]
             side = 0
@@ -294,7 +352,10 @@ def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr:
             for _ in range(60):
                 th = lo - glo * (hi - lo) / (ghi - glo) if ghi != glo else 0.5 * (lo + hi)
                 th = min(max(th, lo), hi)
-                g = events(rk4(y, th * h, ph, sg), ph, rc, y)[k][0]
+                if th >= best_th:  # an earlier event already fires before this one can
+                    break
+                yy, HH = eng.step(y, th * h, p)
+                g = events(yy, HH, ph, rc, y, H)[k][0]
                 if abs(g) < 1e-15 or hi - lo < 1e-14:
                     break
                 if g < 0:
@@ -307,12 +368,11 @@ def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr:
                     if side == 1:
                         glo *= 0.5
                     side = 1
-            if th < best[0]:
-                best = (th, k, None)
-        th, k, _ = best
-        y = rk4(y, th * h, ph, sg)
-        t = t + th * h
-        _, i, new = ev1[k]
+            if th < best_th:
+                best_th, best_k = th, k
+        y, H = eng.step(y, best_th * h, p)
+        t = t + best_th * h
+        _, i, new = ev1[best_k]
         if new == -1:  # ramp complete: the torque stays at its bound
             reached[i] = True
             y[2 * n + i] = (s[i] if phase[i] == ACCEL else -s[i]) * lim[i]
@@ -320,10 +380,64 @@ def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr:
         reached[i] = False
         phase[i] = new
         (sw_t if new == DECEL else fr_t if new == FINAL else arr_t)[i] = t
-        if new == DECEL and s[i] * (y[i] - qr[i]) >= 0:
+        if new == FINAL:
+            fr_q[i] = y[i]
+        # a joint passing both trigger points at once goes straight to FINAL
+        if new == DECEL and (final_speed[i] - s[i] * y[n + i] >= 0 if speed else s[i] * (y[i] - qr[i]) >= 0):
             phase[i] = FINAL
-            fr_t[i] = t
-    return SlewRollout("arrived", float(np.nanmax(arr_t)), y[:n], y[n:2 * n], sw_t, fr_t, arr_t, 0.0)
+            fr_t[i], fr_q[i] = t, y[i]
+        if new == HELD:  # the mask changed: the final-ramp targets of the others change with it
+            p[:n] = phase != HELD
+            H = eng.hold(y, p)
+    return SlewRollout("arrived", float(np.nanmax(arr_t)), y[:n], y[n:2 * n], sw_t, fr_t, arr_t, 0.0, fr_q)
+
+
+def rate_limited_double_integrator(distance: float, accel: float, ramp_time: float) -> dict[str, float]:
+    """Time-optimal rest-to-rest motion of q̈ = u/J, |u| ≤ U, |u̇| ≤ R, u = 0 at both ends (the jerk-limited
+    double integrator; the slew ZNW law and the slew EMTC of one link without gravity).
+
+    With A = U/J (``accel``, rad/s² or m/s²), T = U/R (``ramp_time``, s) and D (``distance``, rad or m):
+    the acceleration ramps up (T), stays at A (t1), ramps to −A (2T), stays (t1), ramps to 0 (T);
+    the motion is point-symmetric about its midpoint, so D = V·(2T + t1) with V = A(T + t1), giving
+    t1 = (−3T + √(T² + 4D/A))/2 and t_f = T + √(T² + 4D/A), valid when D ≥ 2AT². Below that the
+    acceleration never saturates: ramps τ, 2τ, τ with τ = (DT/(2A))^(1/3), t_f = 4τ.
+
+    Returns ``tf`` (s), ``hold`` (t1, s; 0 when unsaturated), ``peak_accel`` (rad/s²), ``switch_distance``
+    (distance covered when the decelerating ramp starts) and ``final_speed`` (speed when the final
+    ramp starts, rad/s or m/s), ``final_ramp_distance`` (distance to go then).
+    """
+    D, A, T = float(distance), float(accel), float(ramp_time)
+    if D <= 0 or A <= 0 or T < 0:
+        raise ConfigurationError(f"rate_limited_double_integrator: need distance > 0, accel > 0, ramp_time >= 0, "
+                                 f"got {distance!r}, {accel!r}, {ramp_time!r}")
+    if D >= 2.0 * A * T * T:
+        root_ = np.sqrt(T * T + 4.0 * D / A)
+        t1 = 0.5 * (root_ - 3.0 * T)
+        Ap, Tr, tf = A, T, T + root_
+    else:
+        Tr = (D * T / (2.0 * A)) ** (1.0 / 3.0)
+        t1, Ap, tf = 0.0, A * Tr / T, 4.0 * Tr
+    V = Ap * (Tr + t1)
+    return {"tf": tf, "hold": t1, "peak_accel": Ap, "switch_distance": 0.5 * D - V * Tr + Ap * Tr * Tr / 6.0,
+            "final_speed": 0.5 * Ap * Tr, "final_ramp_distance": Ap * Tr * Tr / 6.0}
+
+
+def _guess(step, q0: np.ndarray, qf: np.ndarray, moving: np.ndarray, lim: np.ndarray, rate: np.ndarray) -> np.ndarray:
+    """(qsw, final speed) of the moving joints: the step-switch ZNW answer shifted as the ramps shift the
+    rate-limited double integrator (:func:`rate_limited_double_integrator`) with the step motion's mean
+    acceleration 4D/t_arrival²; exact when the joint is one (e.g. 2R case 1: the held joint makes joint 1
+    a constant inertia without gravity)."""
+    s = np.sign(qf - q0)
+    qsw, vr = [], []
+    for i in np.flatnonzero(moving):
+        D = abs(qf[i] - q0[i])
+        ta = float(step.arrival_time[i]) if np.isfinite(step.arrival_time[i]) and step.arrival_time[i] > 0 else step.tf
+        A = 4.0 * D / ta**2
+        c = rate_limited_double_integrator(D, A, lim[i] / rate[i])
+        base = step.switch_position[i] if np.isfinite(step.switch_position[i]) else q0[i] + s[i] * 0.5 * D
+        qsw.append(base + s[i] * (c["switch_distance"] - 0.5 * D))
+        vr.append(c["final_speed"])
+    return np.array(qsw + vr)
 
 
 def solve_slew_znw(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, rate: float | Sequence[float], *,
@@ -331,11 +445,14 @@ def solve_slew_znw(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, ra
                    verify: bool = True) -> SlewZnwResult:
     """Switching and final-ramp positions of the slew-rate ZNW law (module docstring).
 
-    Continuation in the rate: from the step-switch ZNW answer at a rate so high that the ramps last
-    1 % of its t_f, down to ``rate`` by factors ``continuation`` (each stage MINPACK hybr from the
-    previous answer), or from ``start`` (an answer at a higher rate). Rollouts of the search: fixed RK4
-    steps (``steps`` per step-switch t_f) with the phase changes located inside the steps
-    (:func:`_fast_rollout`); the answer is verified by the Radau re-simulation (``verify``), timed apart.
+    The search runs on the final-ramp *speed* (:func:`_fast_rollout` ``final_speed``: smooth residuals)
+    from the step-switch ZNW answer shifted by the ramps (:func:`_guess`), MINPACK hybr at the target rate
+    at once; when that does not converge, by continuation in the rate from a rate whose ramps last 1 % of
+    the step t_f, down by factors ``continuation``. ``start`` (an answer at another rate): one hybr
+    solve on the positions from it. The final-ramp positions are those of the solved motion; the
+    position law with them is rolled out again (and polished by hybr if it is not at rest). Rollouts:
+    fixed RK4 steps (``steps`` per step-switch t_f) with the phase changes located inside the steps;
+    the answer is verified by the Radau re-simulation (``verify``), timed apart.
 
     Raises:
         ConfigurationError: a rate that is not a finite positive number per joint (N·m/s or N/s), or
@@ -355,59 +472,79 @@ def solve_slew_znw(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, ra
     step = solve_znw(arm, q0a, qfa, velocity_limits=False, trajectory=False, resimulate=False)
     moving = np.abs(qfa - q0a) > 1e-12
     m = int(moving.sum())
-    s = np.sign(qfa - q0a)
-    data = arm.new_data()
-    M = np.array(pin.crba(arm.model, data, qfa))
-    acc = arm.effort_limit / np.diag(M)
+    lim = np.asarray(arm.effort_limit, dtype=float)
     h = max(step.tf, 1e-3) / steps
     scale = max(step.tf, 1e-3)
-
-    def unpack(x):
-        qsw, qr = qfa.copy(), qfa.copy()
-        qsw[moving], qr[moving] = x[:m], x[m:]
-        return qsw, qr
-
     nfev = [0]
 
-    def solve_at(rr, x0):
-        T = arm.effort_limit / rr
-        t_max = 4.0 * step.tf + 4.0 * float(np.max(T)) + 1.0
+    def t_max_of(rr):
+        return 4.0 * step.tf + 4.0 * float(np.max(lim / rr)) + 1.0
 
-        def G(x):
-            qsw, qr = unpack(x)
-            ro = _fast_rollout(arm, q0a, qfa, qsw, qr, rr, t_max, h)
-            if ro.status != "arrived":
-                return np.ones(2 * m)
-            return np.concatenate([(ro.q - qfa)[moving], (ro.v * scale)[moving]])
+    def full(x):
+        out = qfa.copy()
+        out[moving] = x
+        return out
 
+    def residual(ro):
+        if ro.status != "arrived":
+            return np.ones(2 * m)
+        return np.concatenate([(ro.q - qfa)[moving], (ro.v * scale)[moving]])
+
+    def hybr(G, x0):
         sol = root(G, x0, method="hybr", options={"xtol": 1e-12, "maxfev": 60})
         nfev[0] += sol.nfev
-        if not (np.all(np.isfinite(sol.fun)) and np.max(np.abs(sol.fun)) < 1e-10):
+        ok = bool(np.all(np.isfinite(sol.fun)) and np.max(np.abs(sol.fun)) < 1e-10)
+        return sol.x, ok, sol
+
+    def speed_solve(rr, x0):
+        def G(x):
+            vr = np.zeros(arm.n)
+            vr[moving] = x[m:]
+            return residual(_fast_rollout(arm, q0a, qfa, full(x[:m]), qfa, rr, t_max_of(rr), h, final_speed=vr))
+        return hybr(G, x0)
+
+    def position_solve(rr, x0):
+        def G(x):
+            return residual(_fast_rollout(arm, q0a, qfa, full(x[:m]), full(x[m:]), rr, t_max_of(rr), h))
+        x, ok, sol = hybr(G, x0)
+        if not ok:
             sol2 = root(G, x0, method="lm", options={"xtol": 1e-13, "ftol": 1e-15, "maxiter": 400})
             nfev[0] += sol2.nfev
             if np.max(np.abs(sol2.fun)) < np.max(np.abs(sol.fun)):
-                sol = sol2
-        return sol.x, t_max
+                x = sol2.x
+        return x
 
-    # the continuation path of rates (per joint, the same factors)
+    stages = 1
     if start is not None and start.found:
-        x = np.concatenate([start.switch_position[moving], start.final_ramp_position[moving]])
-        r_hi = np.asarray(start.rate, float)
+        xp = position_solve(r, np.concatenate([start.switch_position[moving], start.final_ramp_position[moving]]))
     else:
-        r_hi = np.maximum(r, 2.0 * arm.effort_limit / (0.01 * max(step.tf, 1e-3)))
-        T = arm.effort_limit / r_hi
-        x = np.concatenate([step.switch_position[moving], (qfa - s * acc * T**2 / 6.0)[moving]])
-    rates = []
-    f = float(np.max(r_hi / r))
-    while f > 1.0 + 1e-12:
-        rates.append(r * f)
-        f /= continuation
-    rates.append(r)
-    t_max = 0.0
-    for rr in rates:
-        x, t_max = solve_at(np.maximum(rr, r), x)
-    qsw, qr = unpack(x)
+        x, ok, _ = speed_solve(r, _guess(step, q0a, qfa, moving, lim, r))
+        if not ok:  # continuation in the rate
+            r_hi = np.maximum(r, 2.0 * lim / (0.01 * max(step.tf, 1e-3)))
+            f = float(np.max(r_hi / r))
+            path = []
+            while f > 1.0 + 1e-12:
+                path.append(np.maximum(r * f, r))
+                f /= continuation
+            path.append(r)
+            x = _guess(step, q0a, qfa, moving, lim, path[0])
+            for rr in path:
+                x, ok, _ = speed_solve(rr, x)
+            stages = 1 + len(path)
+        vr = np.zeros(arm.n)
+        vr[moving] = x[m:]
+        ro = _fast_rollout(arm, q0a, qfa, full(x[:m]), qfa, r, t_max_of(r), h, final_speed=vr)
+        nfev[0] += 1
+        qr = ro.final_ramp_position if ro.final_ramp_position is not None else np.full(arm.n, np.nan)
+        xp = np.concatenate([x[:m], np.where(np.isfinite(qr), qr, qfa)[moving]])
+        # the position law with the final-ramp positions of that motion: the same motion, or polished
+        if np.max(np.abs(residual(_fast_rollout(arm, q0a, qfa, full(xp[:m]), full(xp[m:]), r, t_max_of(r), h)))) >= 1e-10:
+            xp = position_solve(r, xp)
+        nfev[0] += 1
+    qsw, qr = full(xp[:m]), full(xp[m:])
+    t_max = t_max_of(r)
     ro = _fast_rollout(arm, q0a, qfa, qsw, qr, r, t_max, h)
+    nfev[0] += 1
     solve_s = time.perf_counter() - t_start
     err = float(np.max(np.abs(ro.q - qfa)))
     verr = vvel = float("nan")
@@ -416,18 +553,18 @@ def solve_slew_znw(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, ra
     if verify:
         tv = time.perf_counter()
         for method, rtol in (("Radau", 1e-10), ("DOP853", 1e-12)):  # Radau can fail at a ramp kink: then DOP853
-            vr = simulate_slew_policy(arm, q0a, qfa, qsw, qr, r, t_max, method=method, rtol=rtol, atol=1e-12)
-            if vr.status == "arrived":
+            vr_ = simulate_slew_policy(arm, q0a, qfa, qsw, qr, r, t_max, method=method, rtol=rtol, atol=1e-12)
+            if vr_.status == "arrived":
                 verifier = method
                 break
-        verr, vvel = float(np.max(np.abs(vr.q - qfa))), float(np.max(np.abs(vr.v)))
+        verr, vvel = float(np.max(np.abs(vr_.q - qfa))), float(np.max(np.abs(vr_.v)))
         verify_s = time.perf_counter() - tv
     found = ro.status == "arrived" and err < 1e-8 and (not verify or (verr < 1e-6 and vvel < 1e-5))
     res = SlewZnwResult("solved" if found else "not_converged", found, ro.tf, step.tf, r,
                         np.where(moving, qsw, np.nan), np.where(moving, qr, np.nan), err,
                         float(np.max(np.abs(ro.v))), verr, vvel, solve_s)
     res.verify_time_s = verify_s
-    res.stages = len(rates)
+    res.stages = stages
     res.rollouts = nfev[0]
     res.verifier = verifier
     return res
