@@ -43,7 +43,9 @@ def test_files_and_sections(report: Path) -> None:
     assert "## Summary" in md and "## Moves" in md and "### move 0 (case2)" in md and "A test report." in md
     assert "invalid_input" in md and "torque-limited" in md
     res = json.loads((report / "results.json").read_text())
-    assert res["schema"] == 1 and [s["method"] for s in res["summary"]][0] == "znw"
+    assert res["schema"] == 2 and len(res["studies"]) == 1 and res["comparisons"] == []
+    res = res["studies"][0]
+    assert [s["method"] for s in res["summary"]][0] == "znw"
     z = res["summary"][0]
     assert z["moves"] == 4 and z["found"] == 3 and z["statuses"]["invalid_input"] == 1
     assert [d["move_id"] for d in res["details"]] == [0, 2]
@@ -77,3 +79,65 @@ def test_to_html_embed_switch(tmp_path: Path) -> None:
     assert "base64" in to_html(blocks, "t", tmp_path)
     linked = to_html(blocks, "t", tmp_path, embed=False)
     assert "src='f/a.png'" in linked and "base64" not in linked
+
+
+@pytest.fixture(scope="module")
+def emtc_grid(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 2x2 grid of starts of the 2R arm, goal (0, 0), solved by ZNW and EMTC (torque bounds only)."""
+    out = tmp_path_factory.mktemp("emtc") / "sweep"
+    assert main(["sweep", ARM, "--grid=0.3:0.6:2,-0.2:0.2:2", "--methods", "znw,emtc", "--no-velocity-limits",
+                 "--emtc-starts", "1", "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    return out
+
+
+def test_maps_with_emtc_columns(emtc_grid: Path) -> None:
+    from znw_app.sweep.figures import map_values  # noqa: PLC0415
+    from znw_app.sweep.store import SweepStore  # noqa: PLC0415
+
+    rows = list(SweepStore(emtc_grid).iter_rows())
+    v = map_values(rows)
+    assert v is not None and v["q0"].shape == (4, 2) and v["emtc_status"] == ["solved"] * 4
+    z, e, pct = v["tf_znw"], v["tf_emtc"], v["error_percent"]
+    # EMTC is the minimum time: never above ZNW (to its mesh/refinement tolerance); the error map is their ratio
+    assert (e > 0).all() and (e <= z * (1 + 1e-6)).all()
+    assert pct == pytest.approx(100 * (z / e - 1), rel=1e-12)
+
+
+def test_report_on_the_emtc_grid(emtc_grid: Path, tmp_path: Path) -> None:
+    assert main(["report", "--sweep", str(emtc_grid), "--out", str(tmp_path / "r"), "--no-embed", "--quiet"]) == 0
+    md = (tmp_path / "r" / "index.md").read_text()
+    assert (tmp_path / "r" / "figures" / "maps.png").is_file() and "| znw vs emtc | 4 |" in md
+    assert "znw/emtc − 1 [%]" in md and "ZNW, EMTC" not in md and "ZNW and EMTC on `two_link_ibm7535`" in md
+    res = json.loads((tmp_path / "r" / "results.json").read_text())["studies"][0]
+    (pair,) = res["pairs"]
+    assert pair["a"] == "znw" and pair["b"] == "emtc" and pair["n"] == 4 and pair["min"] >= -1e-4
+
+
+def test_report_of_several_studies(tmp_path: Path) -> None:
+    """A folder of sweeps: one section per study (title from note.md), figures per study, the moves side by side."""
+    root = tmp_path / "sweeps"
+    grid = ["--grid=1.2:1.5:2,0.5"]
+    for name, flags in (("a_torque", ["--no-velocity-limits"]), ("b_velocity", ["--velocity-limit", "1.5"])):
+        assert main(["sweep", ARM, *grid, "--methods", "znw", "--verify", "engine", "--out", str(root / name),
+                     "--workers", "1", "--quiet", *flags]) == 0
+    (root / "b_velocity" / "note.md").write_text("# Slow joints\n\nAt 1.5 rad/s\nevery joint cruises.\n")
+    out = tmp_path / "rep"
+    assert main(["report", "--sweep", str(root), "--out", str(out), "--no-embed", "--quiet", "--detail", "1"]) == 0
+    md = (out / "index.md").read_text()
+    assert "## `two_link_ibm7535`, 2 moving joints: torque bounds only" in md and "## Slow joints" in md
+    assert "> At 1.5 rad/s every joint cruises." in md and "## The same moves under each set of limits" in md
+    assert '<a id="a_torque-move-1"></a>' in md and '<a id="b_velocity-move-1"></a>' in md
+    assert "| znw t_f [s], torque only | regime, torque only | znw t_f [s], velocity limits | regime, velocity limits |" in md
+    for name in ("a_torque", "b_velocity"):
+        assert (out / "figures" / name / "maps.png").is_file() and (out / "figures" / name / "move_1.png").is_file()
+    res = json.loads((out / "results.json").read_text())
+    assert [s["name"] for s in res["studies"]] == ["a_torque", "b_velocity"]
+    assert [s["velocity_limits"] for s in res["studies"]] == [False, True]
+    assert res["comparisons"] == [{"arm": ARM, "joints": ["q1", "q2"], "studies": ["a_torque", "b_velocity"],
+                                   "moves": 2}]
+    tv = {s["name"]: {r["move_id"]: r for r in s["rows"]} for s in res["studies"]}
+    for k in (0, 1):  # the same moves, slower and cruising under the velocity limit
+        assert tv["b_velocity"][k]["tf"] > tv["a_torque"][k]["tf"]
+        assert (tv["a_torque"][k]["regime"], tv["b_velocity"][k]["regime"]) == ("torque", "velocity")
+    html = (out / "index.html").read_text()
+    assert "base64" not in html and "src='figures/b_velocity/maps.png'" in html and "href='#study-b_velocity'" in html

@@ -197,3 +197,20 @@ def test_emtc_method_row(tmp_path: Path) -> None:
                  "--quiet"]) == 0
     z, e = _table(out)
     assert e["status"] == "solved" and e["tf"] == pytest.approx(1.005388, abs=1e-5)
+
+
+def test_no_velocity_limits_flag_reaches_the_methods(tmp_path: Path) -> None:
+    """`--no-velocity-limits` means what it means in `znw solve`: torque bounds only (recorded in the manifest);
+    with a 1.5 rad/s limit the same move cruises (velocity regime) and takes longer."""
+    runs = {}
+    for name, flags in (("vel", []), ("torque", ["--no-velocity-limits"])):
+        out = tmp_path / name
+        assert main(["sweep", ARM, "--grid", "1.5", "0.5", "--velocity-limit", "1.5", "--methods", "znw",
+                     "--verify", "engine", "--out", str(out), "--workers", "1", "--quiet", *flags]) == 0
+        manifest = json.loads((out / "sweep.json").read_text())
+        assert manifest["options"]["velocity_limits"] is (name == "vel")
+        (runs[name],) = _table(out)
+    v, t = runs["vel"], runs["torque"]
+    assert v["status"] == t["status"] == "solved"
+    assert v["regime"] == "velocity" and t["regime"] == "torque"
+    assert v["tf"] > t["tf"] * 1.01

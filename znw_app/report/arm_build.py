@@ -1,17 +1,22 @@
 """``znw report --arm ARM --moves FILE`` / ``--sweep DIR``: the comparison report for any arm.
 
-The same kind of report as the thesis one (:mod:`znw_app.report.build`), built on a sweep table:
+The same kind of report as the thesis one (:mod:`znw_app.report.build`), built on sweep tables:
 ``index.md``, ``index.html`` (self-contained, or figures linked with ``--no-embed``),
-``results.json`` (summary, pairs, every row, the named moves) and ``figures/``. Sections: what was
-compared, the summary per method, the pairwise time ratios, the maps (2-joint arms) and
-histograms/scatter plots, the table of moves with their regime, and one section per named move
-(its rows and a figure of the ZNW and TOPP-RA motions, re-solved with trajectories).
+``results.json`` (per study: summary, pairs, every row, the named moves) and ``figures/``.
+Sections: what was compared, then per study (one sweep; ``--sweep DIR`` may be a folder of sweep
+folders, :mod:`znw_app.report.arm_studies`) the summary per method, the pairwise time ratios, the
+maps (2-joint arms) and histograms/scatter plots, the table of moves with their t_f, solve times,
+ZNW/EMTC ratio and regime, and one section per named move (its rows and a figure of the ZNW and
+TOPP-RA motions, re-solved with trajectories); last, when several studies share an arm, its moves
+side by side under each set of limits.
+
+results.json (schema 2): ``{"schema", "generator", "studies": [{"name", "title", "arm", "joints",
+"velocity_limits", "sweep", "summary", "pairs", "details", "rows"}], "comparisons", "report_time_s"}``.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -23,15 +28,15 @@ from znw_pin import Arm, __version__, arm_velocity_limit, solve_znw
 
 from ..backend import use_headless_backend
 from ..exceptions import ReportError
-from ..sweep.arm_spec import ArmSpec
-from ..sweep.store import RESULTS, SweepStore
+from .arm_studies import Study, find_study_dirs, load_study
 from .arm_study import default_pairs, jsonable_row, method_summary, move_regime, pair_summary, select_moves
-from .document import Block, Heading, Image, Paragraph, Table, to_html, to_markdown
+from .arm_tables import comparison_table, detail_blocks, moves_table, pair_table, summary_table
+from .document import Block, Heading, Image, Paragraph, to_html, to_markdown
 
 __all__ = ["build_arm_report", "ARM_RESULTS_SCHEMA", "MAX_MOVE_ROWS"]
 
 #: Layout version of the arm report's results.json.
-ARM_RESULTS_SCHEMA = 1
+ARM_RESULTS_SCHEMA = 2
 #: Moves listed in the moves table (and rows kept in results.json: every row up to 20x this).
 MAX_MOVE_ROWS = 60
 
@@ -47,62 +52,18 @@ _METHOD_TEXT = {
 _NAMES = {"znw": "ZNW", "emtc": "EMTC", "toppra": "TOPP-RA", "multi": "multi"}
 
 
+_VERIFIED = ("Verified: re-simulated to rest at the target with the torques within their bounds (ZNW: "
+             "independent DOP853 re-simulation, or the compiled engine's own end state for sweeps run with "
+             "`--verify engine`; EMTC: DOP853 on `pinocchio.aba` plus a Pontryagin check; TOPP-RA: the "
+             "spline sampled and its torques recomputed with `pin.rnea`). TOPP-RA is optimal on the straight "
+             "path only, so its t_f bounds the free-path minimum from above. Regime: **velocity-limited** when "
+             "a joint reaches its velocity limit (ZNW cruises; TOPP-RA/EMTC max |q̇|/limit ≥ 0.995), else "
+             "**torque-limited**.")
+
+
 def _title(methods: Sequence[str]) -> str:
     names = [_NAMES.get(m, m) for m in methods]
     return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
-
-
-def _f(x: Any, nd: int = 4) -> str:
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "—"
-    return f"{x:.{nd}f}"
-
-
-def _vec(v: Sequence[float]) -> str:
-    return "(" + ", ".join(f"{x:.3g}" for x in v) + ")" if v else "—"
-
-
-def _summary_table(summ: list[dict[str, Any]]) -> Table:
-    rows = []
-    for s in summ:
-        st = ", ".join(f"{k} {v}" for k, v in s["statuses"].items())
-        reg = ", ".join(f"{k} {v}" for k, v in s["regimes"].items()) or "—"
-        rows.append([s["method"], str(s["moves"]), str(s["found"]), st, _f(s["tf_median"]),
-                     f"{_f(s['tf_min'])} – {_f(s['tf_max'])}",
-                     f"{_f(s['solve_time_median'], 3)} / {_f(s['solve_time_max'], 3)}",
-                     "—" if s["terminal_error_max"] is None else f"{s['terminal_error_max']:.1e}",
-                     _f(s["peak_torque_ratio_max"]), reg])
-    return Table(["method", "moves", "verified", "statuses", "median t_f [s]", "t_f range [s]",
-                  "solve time median / max [s]", "worst terminal error [rad]", "max peak τ/limit", "regime (verified)"],
-                 rows, caption="Summary per method", align=["l", "r", "r", "l", "r", "r", "r", "r", "r", "l"])
-
-
-def _pair_table(pairs: list[dict[str, Any]]) -> Table:
-    rows = [[f"{p['a']} vs {p['b']}", str(p["n"]), _f(p["median"], 2), _f(p["mean"], 2),
-             f"{_f(p['min'], 2)} – {_f(p['max'], 2)}"] for p in pairs]
-    return Table(["100·(t_f A / t_f B − 1)", "moves (both verified)", "median %", "mean %", "range %"], rows,
-                 caption="Motion times, pairwise", align=["l", "r", "r", "r", "r"])
-
-
-def _moves_table(rows: list[dict[str, Any]], methods: Sequence[str], ids: Sequence[int]) -> Table:
-    by = {(r["move_id"], r["method"]): r for r in rows}
-    out = []
-    for k in ids:
-        first = next(by[(k, m)] for m in methods if (k, m) in by)
-        cells = [f"{k}" + (f" ({first['label']})" if first["label"] else ""), _vec(first["q0"]), _vec(first["qf"])]
-        for m in methods:
-            r = by.get((k, m))
-            if r is None:
-                cells.append("not run")
-            elif r["found"]:
-                cells.append(f"{r['tf']:.4f}")
-            else:
-                cells.append(f"— ({r['status']})")
-        cells.append(move_regime([by[(k, m)] for m in methods if (k, m) in by]))
-        out.append(cells)
-    return Table(["move", "q0", "qf"] + [f"{m} t_f [s]" for m in methods] + ["regime"], out,
-                 caption="Moves (t_f of the verified answers; otherwise the status)",
-                 align=["l", "l", "l"] + ["r"] * len(methods) + ["l"])
 
 
 def _detail_figure(arm: Arm, q0: Sequence[float], qf: Sequence[float], velocity_limits: bool, path: Path,
@@ -149,26 +110,144 @@ def _detail_figure(arm: Arm, q0: Sequence[float], qf: Sequence[float], velocity_
     return path
 
 
-def _detail_blocks(k: int, rows_k: list[dict[str, Any]], fig: str | None) -> list[Block]:
-    r0 = rows_k[0]
-    name = f"move {k}" + (f" ({r0['label']})" if r0["label"] else "")
-    out: list[Block] = [Heading(name, 3, anchor=f"move-{k}"),
-                        Paragraph(f"q0 = {_vec(r0['q0'])} → qf = {_vec(r0['qf'])}; distance {_f(r0['distance'], 3)} rad; "
-                                  f"**{move_regime(rows_k)}**.")]
-    table = []
-    for r in rows_k:
-        sw = "; ".join(", ".join(f"{t:.4f}" for t in ts) or "—" for ts in r["switch_times"]) or "—"
-        pats = " / ".join(p or "·" for p in r["patterns"]) or "—"
-        table.append([r["method"], r["status"], _f(r["tf"]), _f(r["solve_time_s"], 3), pats, sw,
-                      "—" if not math.isfinite(r["terminal_position_error"]) else f"{r['terminal_position_error']:.1e}",
-                      _f(r["peak_torque_ratio"]), _f(r["peak_velocity_ratio"], 3), r["regime"] or "—",
-                      r["message"][:160] or ""])
-    out.append(Table(["method", "status", "t_f [s]", "solve [s]", "patterns", "switch times per joint [s]",
-                      "terminal error", "peak τ/limit", "peak q̇/limit", "regime", "message"], table,
-                     align=["l", "l", "r", "r", "l", "l", "r", "r", "r", "l", "l"]))
-    if fig:
-        out.append(Image(fig, f"{name}: ZNW and TOPP-RA motions"))
-    return out
+def _arm_sentence(st: Study) -> str:
+    arm = st.arm
+    vlim = ", ".join(f"{v:g}" for v in arm_velocity_limit(arm))
+    return (f"Arm `{arm.name}`, moving joints {', '.join(arm.joint_names)} (the others locked); torque bounds "
+            f"({', '.join(f'{e:g}' for e in arm.effort_limit)}) N·m; velocity limits ({vlim}) rad/s "
+            f"{'imposed' if st.velocity_limits else 'not imposed (torque bounds only)'}; gravity "
+            f"{np.linalg.norm(arm.model.gravity.linear):g} m/s².")
+
+
+def _source_text(st: Study) -> str:
+    src = st.manifest["source"]
+    ids = {r["move_id"] for r in st.rows}
+    text = f"{len(ids)} moves × {len(st.methods)} methods; moves: {src.get('kind')}"
+    if src.get("path"):
+        text += f" `{Path(src['path']).name}`"
+    elif src.get("kind") == "grid":
+        text += " q0 " + " × ".join(f"`{g}`" for g in src.get("q0") or [])
+        if src.get("qf_grid"):
+            text += ", qf " + " × ".join(f"`{g}`" for g in src["qf_grid"])
+        else:
+            text += ", qf " + ("(" + ", ".join(f"{x:g}" for x in src["qf"]) + ")" if src.get("qf") else "zeros")
+    elif src.get("kind") == "random":
+        text += f" {src.get('n')} (seed {src.get('seed')})"
+    return text
+
+
+def _study_figures(st: Study, out: Path, fig_dir: Path, pairs: list[tuple[str, str]]) -> list[tuple[str, str]]:
+    from ..sweep.figures import plot_maps, plot_ratio_histograms, plot_tf_vs_distance  # noqa: PLC0415
+
+    rows, figs = st.rows, []
+    if st.arm.n == 2:
+        goal = rows[0]["qf"] if len({tuple(r["qf"]) for r in rows}) == 1 and rows[0]["qf"] else None
+        p = plot_maps(rows, fig_dir / "maps.png", st.arm.joint_names, goal)
+        if p:
+            figs.append((p.relative_to(out).as_posix(),
+                         "maps over the start configuration: ZNW t_f, EMTC t_f, error %, ZNW status"))
+    p = plot_ratio_histograms(rows, pairs, fig_dir / "ratio_histograms.png")
+    if p:
+        figs.append((p.relative_to(out).as_posix(), "histograms of the motion-time ratios"))
+    p = plot_tf_vs_distance(rows, st.methods, fig_dir / "tf_vs_distance.png")
+    if p:
+        figs.append((p.relative_to(out).as_posix(), "t_f against the joint-space distance"))
+    return figs
+
+
+def _detail_ids(studies: list[Study], names: Sequence[str]) -> list[list[int]]:
+    """Per study, the ids of the named moves it holds; ReportError for a name no study holds."""
+    per: list[list[int]] = [[] for _ in studies]
+    for n in names:
+        hit = False
+        for i, st in enumerate(studies):
+            try:
+                k = select_moves(st.rows, [n])[0]
+            except KeyError:
+                continue
+            hit = True
+            if k not in per[i]:
+                per[i].append(k)
+        if not hit:
+            raise ReportError(f"--detail: no move {n!r} in the sweep; give a move id (0, 1, ...) or a label "
+                              "of the moves file")
+    return per
+
+
+def _study_section(st: Study, out: Path, single: bool, ids_detail: list[int], say: Callable[[str], None],
+                   t0: float) -> tuple[list[Block], dict[str, Any]]:
+    lv = 2 if single else 3
+    fig_dir = out / "figures" if single else out / "figures" / st.name
+    try:
+        fig_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ReportError(f"--out: cannot create {str(out)!r} ({exc.strerror or exc}); choose a writable folder") from exc
+    rows, methods = st.rows, st.methods
+    summ = method_summary(rows, methods)
+    pairs = default_pairs(methods)
+    psum = pair_summary(rows, pairs)
+    ids = sorted({r["move_id"] for r in rows})
+    figs = _study_figures(st, out, fig_dir, pairs)
+    say(f"{st.name}: summary figures drawn ({time.perf_counter() - t0:.1f} s)")
+    detail_figs: dict[int, str | None] = {}
+    for k in ids_detail:
+        r0 = next(r for r in rows if r["move_id"] == k)
+        p = None
+        if r0["q0"]:
+            try:
+                p = _detail_figure(st.arm, r0["q0"], r0["qf"], st.velocity_limits, fig_dir / f"move_{k}.png",
+                                   f"move {k}", "toppra" in methods)
+            except Exception as exc:  # noqa: BLE001 - a figure that cannot be drawn is noted, not fatal
+                say(f"{st.name} move {k}: no figure ({type(exc).__name__}: {exc})")
+        detail_figs[k] = p.relative_to(out).as_posix() if p else None
+        say(f"{st.name} move {k}: figure drawn ({time.perf_counter() - t0:.1f} s)")
+    blocks: list[Block] = []
+    if not single:
+        blocks += [Heading(st.title, 2, anchor=f"study-{st.name}"),
+                   Paragraph(f"Sweep `{st.name}` ({_source_text(st)}). {_arm_sentence(st)}")]
+        blocks += [Paragraph(n, "note") for n in st.notes]
+    blocks += [Heading("Summary", lv), summary_table(summ)]
+    if psum:
+        blocks.append(pair_table(psum))
+    blocks += [Image(p, alt) for p, alt in figs]
+    shown = ids[:MAX_MOVE_ROWS]
+    blocks += [Heading("Moves", lv), moves_table(rows, methods, shown)]
+    if len(ids) > len(shown):
+        blocks.append(Paragraph(f"The first {len(shown)} of {len(ids)} moves; every row is in the sweep's results.parquet."))
+    if ids_detail:
+        blocks.append(Heading("Selected moves", lv))
+        for k in ids_detail:
+            blocks += detail_blocks(k, [r for r in rows if r["move_id"] == k], detail_figs.get(k), lv + 1,
+                                    f"move-{k}" if single else f"{st.name}-move-{k}")
+    res = {"name": st.name, "title": st.title, "arm": st.spec.to_dict(), "joints": list(st.arm.joint_names),
+           "velocity_limits": st.velocity_limits,
+           "sweep": {k: st.manifest.get(k) for k in ("methods", "options", "source", "moves", "rows")},
+           "summary": summ, "pairs": psum,
+           "details": [{"move_id": k, "regime": move_regime([r for r in rows if r["move_id"] == k]),
+                        "figure": detail_figs.get(k)} for k in ids_detail],
+           "rows": [jsonable_row(r) for r in rows] if len(rows) <= 20 * MAX_MOVE_ROWS else None}
+    return blocks, res
+
+
+def _comparisons(studies: list[Study]) -> tuple[list[Block], list[dict[str, Any]]]:
+    """Side-by-side tables of the studies that share an arm and its moving joints."""
+    groups: dict[tuple[str, tuple[str, ...]], list[Study]] = {}
+    for st in studies:
+        groups.setdefault(st.arm_key, []).append(st)
+    blocks: list[Block] = []
+    meta = []
+    for (name, joints), sts in groups.items():
+        if len(sts) < 2:
+            continue
+        t = comparison_table([(s.short, s.methods, s.rows) for s in sts],
+                             f"`{name}`, {len(joints)} moving joints: t_f [s] of the verified answers per study")
+        if t is None:
+            continue
+        if not blocks:
+            blocks.append(Heading("The same moves under each set of limits", 2, anchor="side-by-side"))
+        blocks.append(t)
+        meta.append({"arm": name, "joints": list(joints), "studies": [s.name for s in sts], "moves": len(t.rows)})
+    return blocks, meta
 
 
 def build_arm_report(
@@ -180,12 +259,14 @@ def build_arm_report(
     notes: Sequence[str] = (),
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
-    """Write the arm report of the finished sweep in ``sweep`` into ``out``; returns the results.json content.
+    """Write the arm report of the finished sweep(s) in ``sweep`` into ``out``; returns the results.json content.
 
     Args:
         out: Output folder (created).
-        sweep: A sweep folder (``znw sweep --out``) with ``results.parquet``.
-        detail: Moves to give a section each: move ids or labels of the moves file.
+        sweep: A sweep folder (``znw sweep --out``) with ``results.parquet``, or a folder of such sweep
+            folders, one study each (:mod:`znw_app.report.arm_studies`).
+        detail: Moves to give a section each: move ids or labels of the moves file (in every study that
+            holds them).
         embed: Embed the figures in index.html (False: link figures/*.png).
         notes: Extra paragraphs for the introduction (e.g. why a method ran on fewer moves).
         progress: Called with one-line progress notes.
@@ -195,112 +276,49 @@ def build_arm_report(
     """
     t0 = time.perf_counter()
     say = progress or (lambda _m: None)
-    store = SweepStore(sweep)
-    manifest = store.read_manifest()
-    if manifest is None or not (store.root / RESULTS).exists():
-        raise ReportError(f"--sweep: {sweep} holds no finished sweep (no sweep.json + results.parquet); run "
-                          "`znw sweep ... --out DIR` first")
-    rows = list(store.iter_rows())
-    methods = list(manifest["methods"])
-    spec = ArmSpec.from_dict(manifest["arm"])
-    arm = spec.load()
-    vel = bool(manifest["options"].get("velocity_limits", True))
-    try:
-        detail_ids = select_moves(rows, detail)
-    except KeyError as exc:
-        raise ReportError(f"--detail: no move {exc.args[0]!r} in the sweep; give a move id (0, 1, ...) or a label "
-                          "of the moves file") from None
+    studies = [load_study(d) for d in find_study_dirs(sweep)]
+    single = len(studies) == 1
+    detail_ids = _detail_ids(studies, detail)
     out = Path(out)
-    fig_dir = out / "figures"
     try:
-        fig_dir.mkdir(parents=True, exist_ok=True)
+        out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ReportError(f"--out: cannot create {str(out)!r} ({exc.strerror or exc}); choose a writable folder") from exc
     use_headless_backend()
-    from ..sweep.figures import plot_maps, plot_ratio_histograms, plot_tf_vs_distance  # noqa: PLC0415
-
-    summ = method_summary(rows, methods)
-    pairs = default_pairs(methods)
-    psum = pair_summary(rows, pairs)
-    ids = sorted({r["move_id"] for r in rows})
-    figs: list[tuple[str, str]] = []
-    if arm.n == 2:
-        goal = rows[0]["qf"] if len({tuple(r["qf"]) for r in rows}) == 1 and rows[0]["qf"] else None
-        p = plot_maps(rows, fig_dir / "maps.png", arm.joint_names, goal)
-        if p:
-            figs.append((str(p.relative_to(out)), "maps over the start configuration: ZNW t_f, EMTC t_f, error %, ZNW status"))
-    p = plot_ratio_histograms(rows, pairs, fig_dir / "ratio_histograms.png")
-    if p:
-        figs.append((str(p.relative_to(out)), "histograms of the motion-time ratios"))
-    p = plot_tf_vs_distance(rows, methods, fig_dir / "tf_vs_distance.png")
-    if p:
-        figs.append((str(p.relative_to(out)), "t_f against the joint-space distance"))
-    say(f"summary figures drawn ({time.perf_counter() - t0:.1f} s)")
-    detail_figs: dict[int, str | None] = {}
-    for k in detail_ids:
-        r0 = next(r for r in rows if r["move_id"] == k)
-        if not r0["q0"]:
-            detail_figs[k] = None
-            continue
-        try:
-            p = _detail_figure(arm, r0["q0"], r0["qf"], vel, fig_dir / f"move_{k}.png", f"move {k}",
-                               "toppra" in methods)
-        except Exception as exc:  # noqa: BLE001 - a figure that cannot be drawn is noted, not fatal
-            say(f"move {k}: no figure ({type(exc).__name__}: {exc})")
-            p = None
-        detail_figs[k] = str(p.relative_to(out)) if p else None
-        say(f"move {k}: figure drawn ({time.perf_counter() - t0:.1f} s)")
-
-    src = manifest["source"]
-    vlim = ", ".join(f"{v:g}" for v in arm_velocity_limit(arm))
+    methods: list[str] = []
+    for st in studies:
+        methods += [m for m in st.methods if m not in methods]
+    arm_names = sorted({st.arm.name for st in studies})
+    title = f"{_title(methods)} on " + ", ".join(f"`{a}`" for a in arm_names)
+    if single:
+        st = studies[0]
+        intro = (f"Generated by `znw report` (znw-pin {__version__}) from the sweep `{Path(sweep).name}` "
+                 f"({_source_text(st)}). {_arm_sentence(st)} ")
+    else:
+        listing = "; ".join(f"[{st.title}](#study-{st.name}) (`{st.name}`, {_source_text(st)})" for st in studies)
+        intro = (f"Generated by `znw report` (znw-pin {__version__}) from the {len(studies)} sweeps in "
+                 f"`{Path(sweep).name}`: {listing}. ")
     blocks: list[Block] = [
-        Heading(f"{_title(methods)} on `{arm.name}`", 1),
-        Paragraph(f"Generated by `znw report` (znw-pin {__version__}) from the sweep `{Path(sweep).name}` "
-                  f"({len(ids)} moves × {len(methods)} methods; moves: {src.get('kind')}"
-                  + (f" `{Path(src['path']).name}`" if src.get("path") else "") + "). "
-                  f"Arm `{arm.name}`, moving joints {', '.join(arm.joint_names)} (the others locked); torque bounds "
-                  f"({', '.join(f'{e:g}' for e in arm.effort_limit)}) N·m; velocity limits ({vlim}) rad/s "
-                  f"{'imposed' if vel else 'not imposed (torque bounds only)'}; gravity {np.linalg.norm(arm.model.gravity.linear):g} m/s². "
-                  "Every row of `results.json` (and of the sweep's `results.parquet`) is one move and method."),
+        Heading(title, 1),
+        Paragraph(intro + "Every row of `results.json` (and of the sweeps' `results.parquet`) is one move and method."),
         Paragraph("\n".join(_METHOD_TEXT.get(m, m) for m in methods), "list"),
-        Paragraph("Verified: re-simulated to rest at the target with the torques within their bounds (ZNW: "
-                  "independent DOP853 re-simulation, or the compiled engine's own end state for sweeps run with "
-                  "`--verify engine`; EMTC: DOP853 on `pinocchio.aba` plus a Pontryagin check; TOPP-RA: the "
-                  "spline sampled and its torques recomputed with `pin.rnea`). TOPP-RA is optimal on the straight "
-                  "path only, so its t_f bounds the free-path minimum from above. Regime: **velocity-limited** when "
-                  "a joint reaches its velocity limit (ZNW cruises; TOPP-RA/EMTC max |q̇|/limit ≥ 0.995), else "
-                  "**torque-limited**."),
+        Paragraph(_VERIFIED),
     ]
-    for n in notes:
-        blocks.append(Paragraph(n, "note"))
-    blocks += [Heading("Summary", 2), _summary_table(summ)]
-    if psum:
-        blocks.append(_pair_table(psum))
-    blocks += [Image(p, alt) for p, alt in figs]
-    shown = ids[:MAX_MOVE_ROWS]
-    blocks += [Heading("Moves", 2), _moves_table(rows, methods, shown)]
-    if len(ids) > len(shown):
-        blocks.append(Paragraph(f"The first {len(shown)} of {len(ids)} moves; every row is in the sweep's results.parquet."))
-    if detail_ids:
-        blocks.append(Heading("Selected moves", 2))
-        for k in detail_ids:
-            blocks += _detail_blocks(k, [r for r in rows if r["move_id"] == k], detail_figs.get(k))
+    blocks += [Paragraph(n, "note") for n in notes]
+    if single:
+        blocks += [Paragraph(n, "note") for n in studies[0].notes]
+    parts = []
+    for st, ids_d in zip(studies, detail_ids, strict=True):
+        b, res = _study_section(st, out, single, ids_d, say, t0)
+        blocks += b
+        parts.append(res)
+    cmp_blocks, cmp_meta = _comparisons(studies)
+    blocks += cmp_blocks
     elapsed = time.perf_counter() - t0
-    results = {
-        "schema": ARM_RESULTS_SCHEMA,
-        "generator": f"znw-pin {__version__}",
-        "arm": spec.to_dict(),
-        "joints": list(arm.joint_names),
-        "sweep": {k: manifest.get(k) for k in ("methods", "options", "source", "moves", "rows")},
-        "summary": summ,
-        "pairs": psum,
-        "details": [{"move_id": k, "regime": move_regime([r for r in rows if r["move_id"] == k]),
-                     "figure": detail_figs.get(k)} for k in detail_ids],
-        "rows": [jsonable_row(r) for r in rows] if len(rows) <= 20 * MAX_MOVE_ROWS else None,
-        "report_time_s": elapsed,
-    }
+    results = {"schema": ARM_RESULTS_SCHEMA, "generator": f"znw-pin {__version__}", "studies": parts,
+               "comparisons": cmp_meta, "report_time_s": elapsed}
     (out / "results.json").write_text(json.dumps(results, indent=1, allow_nan=False) + "\n")
     (out / "index.md").write_text(to_markdown(blocks))
-    (out / "index.html").write_text(to_html(blocks, f"{_title(methods)} on {arm.name}", out, embed=embed))
+    (out / "index.html").write_text(to_html(blocks, title.replace("`", ""), out, embed=embed))
     say(f"report written to {out}/ (index.md, index.html, results.json, figures/) in {elapsed:.1f} s")
     return results

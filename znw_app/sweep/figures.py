@@ -1,6 +1,6 @@
 """Figures of a sweep (matplotlib; the application selects the Agg backend before drawing).
 
-* :func:`plot_maps` (2-joint arms): over the start configuration (q0_1, q0_2), the ZNW t_f, the
+* :func:`plot_maps` (2-joint arms; its values: :func:`map_values`): over the start configuration (q0_1, q0_2), the ZNW t_f, the
   EMTC t_f, the error 100·(t_f ZNW / t_f EMTC − 1) % and, where ZNW has no verified solution, why
   (categorical colours by status). A full grid is drawn as cells, other moves as dots.
 * :func:`plot_ratio_histograms`: histograms of 100·(t_f A / t_f B − 1) % for method pairs.
@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import ListedColormap
 
-__all__ = ["plot_maps", "plot_ratio_histograms", "plot_tf_vs_distance", "paired_percent", "STATUS_COLOURS"]
+__all__ = ["plot_maps", "map_values", "plot_ratio_histograms", "plot_tf_vs_distance", "paired_percent", "STATUS_COLOURS"]
 
 _DPI = 90
 
@@ -78,20 +78,37 @@ def _draw(ax: Any, q0s: np.ndarray, values: np.ndarray, title: str, label: str, 
     return m
 
 
-def plot_maps(rows: Sequence[dict[str, Any]], path: Path, joint_labels: Sequence[str] = ("q1", "q2"),
-              goal: Sequence[float] | None = None) -> Path | None:
-    """The four maps over q0 (2-joint arms; None when no ZNW rows). EMTC panels are empty without EMTC rows."""
+def map_values(rows: Sequence[dict[str, Any]]) -> dict[str, Any] | None:
+    """The values of :func:`plot_maps`, one entry per move ZNW ran on (None when no ZNW rows or not 2 joints).
+
+    Returns:
+        ``move_id`` (ids), ``q0`` (n x 2, rad), ``tf_znw`` and ``tf_emtc`` (s; NaN where that method has no
+        verified answer or did not run), ``error_percent`` (100·(t_f ZNW / t_f EMTC − 1) where both are
+        verified and t_f EMTC > 0, else NaN), ``znw_status`` and ``emtc_status`` (str per move; "" where
+        EMTC did not run).
+    """
     z = _by_method(rows, "znw")
     if not z or any(len(r["q0"]) != 2 for r in z.values()):
         return None
     e = _by_method(rows, "emtc")
     ids = sorted(z)
-    q0s = np.array([z[k]["q0"] for k in ids], float)
-    tf_z = np.array([z[k]["tf"] if z[k]["found"] else np.nan for k in ids])
-    tf_e = np.array([e[k]["tf"] if k in e and e[k]["found"] else np.nan for k in ids])
     pct = paired_percent(rows, "znw", "emtc")
-    err = np.array([pct.get(k, np.nan) for k in ids])
-    statuses = [z[k]["status"] for k in ids]
+    return {"move_id": ids, "q0": np.array([z[k]["q0"] for k in ids], float),
+            "tf_znw": np.array([z[k]["tf"] if z[k]["found"] else np.nan for k in ids]),
+            "tf_emtc": np.array([e[k]["tf"] if k in e and e[k]["found"] else np.nan for k in ids]),
+            "error_percent": np.array([pct.get(k, np.nan) for k in ids]),
+            "znw_status": [z[k]["status"] for k in ids],
+            "emtc_status": [e[k]["status"] if k in e else "" for k in ids]}
+
+
+def plot_maps(rows: Sequence[dict[str, Any]], path: Path, joint_labels: Sequence[str] = ("q1", "q2"),
+              goal: Sequence[float] | None = None) -> Path | None:
+    """The four maps over q0 (2-joint arms; None when no ZNW rows). EMTC panels are empty without EMTC rows."""
+    v = map_values(rows)
+    if v is None:
+        return None
+    ids, q0s, tf_z, tf_e, err, statuses = (v["move_id"], v["q0"], v["tf_znw"], v["tf_emtc"], v["error_percent"],
+                                           v["znw_status"])
     cats = [s for s in STATUS_COLOURS if s in set(statuses)] + sorted(set(statuses) - set(STATUS_COLOURS))
     code = np.array([cats.index(s) for s in statuses], float)
     cmap = ListedColormap([STATUS_COLOURS.get(c, "#999999") for c in cats])
@@ -100,6 +117,12 @@ def plot_maps(rows: Sequence[dict[str, Any]], path: Path, joint_labels: Sequence
     _draw(ax[0, 0], q0s, tf_z, "ZNW t_f [s]", "t_f [s]")
     if np.isfinite(tf_e).any():
         _draw(ax[0, 1], q0s, tf_e, "EMTC t_f [s]", "t_f [s]")
+        bad = np.array([bool(st) and not np.isfinite(t) for st, t in zip(v["emtc_status"], tf_e, strict=True)])
+        if bad.any():
+            kinds = sorted({st for st, b in zip(v["emtc_status"], bad, strict=True) if b})
+            ax[0, 1].scatter(q0s[bad, 0], q0s[bad, 1], marker="x", color="k", s=30,
+                             label=f"not verified ({int(bad.sum())}: {', '.join(kinds)})")
+            ax[0, 1].legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.08))
         _draw(ax[1, 0], q0s, err, "error % = 100·(t_f ZNW / t_f EMTC − 1)", "%", cmap="magma")
     else:
         for a, t in ((ax[0, 1], "EMTC t_f: not in this sweep"), (ax[1, 0], "error %: needs EMTC rows")):
