@@ -39,7 +39,7 @@ from .exceptions import ConfigurationError
 from .holding import holding_torque
 from .solver import solve_znw
 
-__all__ = ["SlewZnwResult", "solve_slew_znw", "simulate_slew_policy"]
+__all__ = ["SlewZnwResult", "solve_slew_znw", "simulate_slew_policy", "slew_znw_trajectory", "rate_limited_double_integrator"]
 
 ACCEL, DECEL, FINAL, HELD = 0, 1, 2, 3
 
@@ -271,7 +271,8 @@ def _engine(model: pin.Model) -> _SlewEngine:
 
 
 def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr: np.ndarray, rate: np.ndarray,
-                  t_max: float, h: float, *, final_speed: np.ndarray | None = None) -> SlewRollout:
+                  t_max: float, h: float, *, final_speed: np.ndarray | None = None,
+                  record: list | None = None) -> SlewRollout:
     """The law of :func:`simulate_slew_policy` on fixed RK4 steps h (s) of the compiled slew engine, every
     phase change located inside its step (Illinois regula falsi on the event function of a partial RK4
     step), so that the steps end on the kinks of the torque ramps. The answer is verified by the
@@ -282,6 +283,9 @@ def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr:
     The arrival residual is then smooth in the unknowns everywhere (a position trigger has a flat
     region where the joint stops short of qr); the position where it starts is
     :attr:`SlewRollout.final_ramp_position`, and the position law with that qr is the same motion.
+
+    ``record``: a list to which ``(t, q, q̇, τ applied)`` is appended at the start and after every step
+    and event (held joints: their holding torque).
     """
     eng = _engine(arm.model)
     n = arm.n
@@ -332,6 +336,13 @@ def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr:
     p[:n] = phase != HELD
     H = eng.hold(y, p)
     t = 0.0
+
+    def rec():
+        if record is not None:
+            w = p[:n] > 0.5
+            record.append((t, y[:n].copy(), y[n:2 * n].copy(), np.where(w, y[2 * n:], H)))
+
+    rec()
     while np.any(phase != HELD):
         if t > t_max:
             return SlewRollout("timeout", np.nan, y[:n], y[n:2 * n], sw_t, fr_t, arr_t, 0.0, fr_q)
@@ -343,6 +354,7 @@ def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr:
         fired = [k for k in range(len(ev1)) if ev1[k][0] >= 0.0 and ev0[k][0] < 0.0]
         if not fired:
             y, H, t = y1, H1, t + h
+            rec()
             continue
         best_th, best_k = np.inf, -1
         for k in fired:
@@ -372,6 +384,7 @@ def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr:
                 best_th, best_k = th, k
         y, H = eng.step(y, best_th * h, p)
         t = t + best_th * h
+        rec()
         _, i, new = ev1[best_k]
         if new == -1:  # ramp complete: the torque stays at its bound
             reached[i] = True
@@ -389,7 +402,30 @@ def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr:
         if new == HELD:  # the mask changed: the final-ramp targets of the others change with it
             p[:n] = phase != HELD
             H = eng.hold(y, p)
+            rec()
     return SlewRollout("arrived", float(np.nanmax(arr_t)), y[:n], y[n:2 * n], sw_t, fr_t, arr_t, 0.0, fr_q)
+
+
+def slew_znw_trajectory(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, result: SlewZnwResult,
+                        steps: int = 60) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The motion of a slew ZNW answer: times (K,) s, q, q̇ (K, n) rad(/s) or m(/s) and the applied torque
+    τ (K, n) N·m or N (held joints: their holding torque), from the rollout of the search (fixed RK4
+    steps, ``steps`` per step-switch t_f, events located; sample instants are not uniform)."""
+    q0a = arm.as_configuration(q0, "q0")
+    qfa = arm.as_configuration(np.zeros(arm.n) if qf is None else qf, "qf")
+    moving = np.abs(qfa - q0a) > 1e-12
+    qsw = np.where(moving, result.switch_position, qfa)
+    qr = np.where(moving, result.final_ramp_position, qfa)
+    if not np.all(np.isfinite(qsw)) or not np.all(np.isfinite(qr)):
+        raise ConfigurationError("result: the slew ZNW answer has no switching/final-ramp positions (not solved)")
+    rate = np.asarray(result.rate, dtype=float)
+    lim = np.asarray(arm.effort_limit, dtype=float)
+    t_max = 4.0 * max(result.tf_step, 1e-3) + 4.0 * float(np.max(lim / rate)) + 1.0
+    rec: list = []
+    _fast_rollout(arm, q0a, qfa, qsw, qr, rate, t_max, max(result.tf_step, 1e-3) / steps, record=rec)
+    t = np.array([r[0] for r in rec])
+    keep = np.append(np.diff(t) > 1e-12, True)
+    return t[keep], np.array([r[1] for r in rec])[keep], np.array([r[2] for r in rec])[keep], np.array([r[3] for r in rec])[keep]
 
 
 def rate_limited_double_integrator(distance: float, accel: float, ramp_time: float) -> dict[str, float]:
