@@ -214,3 +214,12 @@ def test_no_velocity_limits_flag_reaches_the_methods(tmp_path: Path) -> None:
     assert v["status"] == t["status"] == "solved"
     assert v["regime"] == "velocity" and t["regime"] == "torque"
     assert v["tf"] > t["tf"] * 1.01
+
+
+def test_merged_table_is_one_row_group_not_one_per_part(tmp_path: Path) -> None:
+    out = tmp_path / "sw"
+    assert main(["sweep", ARM, "--grid=0.2:0.8:4,0.1", "--methods", "znw", "--verify", "engine", "--chunk-size", "1",
+                 "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    f = pq.ParquetFile(out / "results.parquet")
+    assert f.metadata.num_rows == 4 and f.metadata.num_row_groups == 1
+    assert [r["move_id"] for r in _table(out)] == [0, 1, 2, 3]

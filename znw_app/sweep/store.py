@@ -9,7 +9,10 @@ Layout of ``DIR``::
     results.parquet            every row, merged from the parts in chunk order when all are done
     results.csv                the same table as CSV (``--csv``; list cells as JSON)
 
-Resuming skips the chunks whose part exists. The merge streams part by part (bounded memory).
+Resuming skips the chunks whose part exists. The merge streams part by part (bounded memory: at
+most :data:`ROW_GROUP_ROWS` rows held), writing one row group per ``ROW_GROUP_ROWS`` rows (one per
+part would put a schema's worth of statistics per chunk in the footer: 0.6 MB for 225 one-move
+chunks).
 """
 
 from __future__ import annotations
@@ -27,11 +30,13 @@ import pyarrow.parquet as pq
 from ..exceptions import ArgumentError
 from .rows import SCHEMA, csv_value
 
-__all__ = ["SweepStore", "MANIFEST", "RESULTS", "MANIFEST_VERSION"]
+__all__ = ["SweepStore", "MANIFEST", "RESULTS", "MANIFEST_VERSION", "ROW_GROUP_ROWS"]
 
 MANIFEST = "sweep.json"
 RESULTS = "results.parquet"
 MANIFEST_VERSION = 1
+#: Rows per row group of results.parquet (the merge holds at most about this many rows).
+ROW_GROUP_ROWS = 20_000
 
 
 def _atomic_write_bytes(path: Path, write: Any) -> None:
@@ -122,11 +127,19 @@ class SweepStore:
 
         def write(tmp: Path) -> None:
             nonlocal n
+            buf: list[pa.Table] = []
+            held = 0
             with pq.ParquetWriter(tmp, SCHEMA) as w:
                 for part in self._sorted_parts():
                     t = pq.read_table(part, schema=SCHEMA)
                     n += t.num_rows
-                    w.write_table(t)
+                    buf.append(t)
+                    held += t.num_rows
+                    if held >= ROW_GROUP_ROWS:  # one row group per ~ROW_GROUP_ROWS rows, not one per part
+                        w.write_table(pa.concat_tables(buf), row_group_size=held)
+                        buf, held = [], 0
+                if buf:
+                    w.write_table(pa.concat_tables(buf), row_group_size=held)
 
         _atomic_write_bytes(out, write)
         if csv_copy:
