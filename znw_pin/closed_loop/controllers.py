@@ -30,6 +30,7 @@ from ..exceptions import ConfigurationError
 from ..holding import holding_torque
 from ..pd.law import SaturatedPd
 from ..result import ZnwResult
+from .capture import CAPTURE_BANDWIDTH, capture_acceleration, held_inertia
 from .estimation import AuthorityEstimator
 from .gains import PidGains
 from .replanner import Replanner
@@ -160,30 +161,43 @@ class ReplanZnwController(Controller):
             the torque applied then, and the law acts on the state predicted forward over the delay
             (model with authority ρ, the commands already sent).
         prior_weight: Weight of the prior ρ = 1 of the estimator, samples.
+        capture_bandwidth: ω of the held joints' capture law (:mod:`~znw_pin.closed_loop.capture`), rad/s.
+        capture_range: A held joint farther than this many ``land_tol`` from its target is re-moved by a
+            cold ZNW re-plan (at the re-plan rate, not again for :attr:`RETRY_AFTER` re-plan periods after
+            a failed one); nearer, the capture law alone brings it in.
+
+    ``gains`` is not used by this controller (the capture law replaces the PID); it keeps the common
+    factory signature.
     """
 
     name = "replan"
-    #: While other joints move, a held joint is re-planned only beyond this many land_tol.
-    STRAY_WHILE_MOVING = 3.0
+    #: Re-plan periods without a cold re-move after one failed.
+    RETRY_AFTER = 5
     #: Per-sample gain of the held joints' disturbance observer.
     OBSERVER_GAIN = 0.2
 
     def __init__(self, arm: Arm, plan: ZnwResult, gains: PidGains, dt: float, replanner: Replanner, *,
                  period: float = 0.01, land_tol: float = 1e-3, adapt: bool = True, margin: float = 0.01,
-                 delay: int = 0, prior_weight: float = 2.0) -> None:
+                 delay: int = 0, prior_weight: float = 2.0, capture_bandwidth: float = CAPTURE_BANDWIDTH,
+                 capture_range: float = 20.0) -> None:
         if not (np.isfinite(margin) and 0.0 <= margin < 0.5):
             raise ConfigurationError(f"margin: {margin!r} must be a fraction in [0, 0.5)")
         if int(delay) != delay or delay < 0:
             raise ConfigurationError(f"delay: {delay!r} must be a whole number of samples >= 0")
         if not (np.isfinite(period) and period > 0):
             raise ConfigurationError(f"period: {period!r} must be a re-plan period > 0 s")
+        if not (np.isfinite(capture_bandwidth) and capture_bandwidth > 0):
+            raise ConfigurationError(f"capture_bandwidth: {capture_bandwidth!r} must be > 0 rad/s")
+        if not (np.isfinite(capture_range) and capture_range >= 1):
+            raise ConfigurationError(f"capture_range: {capture_range!r} must be >= 1 (a multiple of land_tol)")
         self.arm = arm
         self.law = SampledZnwLaw(arm, dt, guidance=True)
         self.law.set_plan(plan.q0, plan.qf, _switch_positions(plan))
-        self.pid = PidLaw(arm, plan.qf, gains, dt)
-        self.pid.pd.gravity_compensation = False  # the holding torque carries the gravity
         self.qf = plan.qf
         self.dt = dt
+        self.capture_bandwidth = float(capture_bandwidth)
+        self.capture_range = float(capture_range)
+        self._retry_at = 0
         self.every = max(1, int(round(period / dt)))
         self.replanner = replanner
         self.plan: ZnwResult | None = plan
@@ -246,6 +260,16 @@ class ReplanZnwController(Controller):
         else:
             self.law.update_switches(p.switch_position)
 
+    def _capture(self, q: np.ndarray, v: np.ndarray, held: np.ndarray) -> np.ndarray:
+        """The capture law's torque on top of the holding torque (zero on the moving joints), N·m or N."""
+        out = np.zeros(self.arm.n)
+        S = held_inertia(self.arm.model, self.data, q, held)
+        rho = self._rho()[held]
+        a_max = rho * self.arm.effort_limit[held] / np.diag(S)
+        a_des = capture_acceleration(q[held], v[held], self.qf[held], self.capture_bandwidth, a_max)
+        out[held] = S @ a_des / rho
+        return out
+
     def _observe(self, q: np.ndarray, v: np.ndarray) -> None:
         prev, self._prev_meas = self._prev_meas, (q.copy(), v.copy())
         if prev is None or len(self._sent) < self._sent.maxlen:
@@ -287,19 +311,16 @@ class ReplanZnwController(Controller):
         self._observe(q, v)
         q, v = self._predict(q, v)
         held = law.modes == LawMode.HELD
-        near = np.abs(q - self.qf) <= self.land_tol
-        stray = held & ~near
-        if not held.all():
-            # while other joints move, a held joint drifting under the coupling-torque error is left to the
-            # PID correction; only a large excursion re-plans it (a cold re-plan would also reset the others)
-            stray &= np.abs(q - self.qf) > self.STRAY_WHILE_MOVING * self.land_tol
+        stray = held & (np.abs(q - self.qf) > self.capture_range * self.land_tol)
         on_schedule = self._k % self.every == 0
-        if stray.any() and (held.all() or on_schedule):
-            # at once when every joint is held (a re-move); while others move at the re-plan rate only
-            # (a cold re-plan fails while a decelerating joint cannot avoid overshooting)
-            self._replan(q, v, True, held & near)
+        if stray.any() and held.all() and on_schedule and self._k >= self._retry_at:
+            # a large excursion of a held joint: a new ZNW motion (cold: it resets the others too)
+            fails = self.failures
+            self._replan(q, v, True, held & ~stray)
+            if self.failures > fails:
+                self._retry_at = self._k + self.RETRY_AFTER * self.every
         elif on_schedule and np.any(law.modes == LawMode.ACCEL):
-            self._replan(q, v, False, held & near)
+            self._replan(q, v, False, held)  # held joints: planned at their target (the capture law holds them)
         self._k += 1
         rho = self._rho()
         law.authority = rho
@@ -309,8 +330,7 @@ class ReplanZnwController(Controller):
         after = law.modes
         hold_now = after == LawMode.HELD
         if hold_now.any():
-            corr = self.pid.command(q, v) - self.disturbance
-            self.pid.integral[~hold_now] = 0.0
+            corr = self._capture(q, v, hold_now) - self.disturbance
             tau = np.where(hold_now, np.clip(tau + corr, -self.arm.effort_limit, self.arm.effort_limit), tau)
         bang = (before == after) & (after != LawMode.HELD) & (np.abs(np.abs(tau) - self.arm.effort_limit) < 1e-12)
         self._sent.append((tau.copy(), bang))
