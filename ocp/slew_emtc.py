@@ -14,13 +14,19 @@ two compare like for like. Velocity limits are not imposed (the thesis' torque-o
 ``solve_emtc(velocity_limits=False)``).
 
 Transcription (written here, on :func:`znw_pin.casadi_dynamics.forward_dynamics`): direct multiple
-shooting on a uniform mesh of N intervals, u piecewise constant (so τ is piecewise linear: exactly
-the class of the ZNW ramps), RK4 with ``substeps`` steps per interval, scaled variables
-(τ/τmax, u/R), IPOPT. It is seeded from the slew ZNW motion (:func:`znw_pin.slew.solve_slew_znw`),
-and by default solved again on 2N intervals from the N answer (the mesh check:
-:attr:`SlewEmtcResult.mesh`; the answer is the 2N one). A uniform mesh puts the ramp kinks on mesh
-points only approximately, so the direct t_f is an upper bound of the continuous optimum within
-the mesh error the check shows.
+shooting, u piecewise constant (so τ is piecewise linear: exactly the class of the ZNW ramps), RK4
+sub-steps, scaled variables (τ/τmax, u/R), IPOPT.
+
+1. Uniform mesh of N intervals, t_f free, seeded from the slew ZNW motion
+   (:func:`znw_pin.slew.solve_slew_znw`); then 2N intervals from the N answer (the mesh check,
+   :attr:`SlewEmtcResult.mesh`). A uniform mesh puts the ramp kinks on mesh points only
+   approximately, so these t_f are upper bounds that converge like O(h).
+2. Switching-time refinement: the τ̇ arcs (+R, −R, 0) of the 2N answer (:func:`_arcs`), cut into
+   phases at every joint's switches, each phase with free duration and ~2N·d/t_f RK4 intervals;
+   minimise the sum of the durations. The switches are then placed exactly; t_f differs from the
+   continuous optimum of that structure only by the RK4 error (``mesh["refined_tf"]``). If the 2N
+   answer has a singular arc (intermediate τ̇ over several intervals) or the refinement fails, the
+   2N answer is returned and the message says so.
 
 Verification, independent of the transcription: the piecewise-linear τ of the answer applied on
 ``pinocchio.aba`` interval by interval with SciPy's DOP853 (rtol 1e-11): terminal error, peak
@@ -383,7 +389,8 @@ def solve_slew_emtc(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, r
         q0, qf: Start and target configurations (rest), rad or m; qf None: zeros.
         rate: Slew-rate bounds R_i, N·m/s or N/s (one for every joint, or one per joint).
         nodes: Intervals N of the first mesh (the answer's mesh is 2N with ``mesh_check``).
-        substeps: RK4 steps per interval.
+        substeps: RK4 steps per interval of the refined answer (~2·``nodes`` intervals); the uniform
+            meshes use half as many (at least 1).
         mesh_check: Solve again on 2N intervals from the N answer; :attr:`SlewEmtcResult.mesh`.
         refine: Read the τ̇ arcs (±R, 0) of the finest uniform answer and solve again with that
             structure and free arc durations (the switches exactly placed; ~``nodes`` RK4 intervals).
@@ -429,7 +436,8 @@ def solve_slew_emtc(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, r
     xf = np.concatenate([qfa, np.zeros(n), gf / lim])
     if znw is None:
         znw = solve_slew_znw(arm, q0a, qfa, r)
-    F = _interval_map(arm, r, substeps)
+    F = _interval_map(arm, r, max(1, substeps // 2))  # the uniform meshes: their answer seeds the refinement
+    F_ref = _interval_map(arm, r, substeps) if refine else F
     if znw.found:
         tf0, X0, U0 = _seed(arm, znw, q0a, qfa, nodes)
     else:  # a straight line at the step ZNW time plus the ramps, τ at the holding torques
@@ -464,7 +472,7 @@ def solve_slew_emtc(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, r
             notes.append("switching-time refinement skipped (a singular arc: intermediate τ̇ over several "
                          "intervals): uniform-mesh answer")
         else:
-            okr, rsr, Hr, Xr, Ur, it = _refine(arm, F, arcs, float(H.sum()), t_u, X, x0, xf, nodes, ipopt_options)
+            okr, rsr, Hr, Xr, Ur, it = _refine(arm, F_ref, arcs, float(H.sum()), t_u, X, x0, xf, 2 * nodes, ipopt_options)
             its.append(it)
             if okr and Hr.sum() <= H.sum() + 1e-9:
                 mesh["refined_tf"] = float(Hr.sum())
