@@ -11,12 +11,14 @@ TOPP-RA motions, re-solved with trajectories); last, when several studies share 
 side by side under each set of limits.
 
 results.json (schema 2): ``{"schema", "generator", "studies": [{"name", "title", "arm", "joints",
-"velocity_limits", "sweep", "summary", "pairs", "details", "rows"}], "comparisons", "report_time_s"}``.
+"velocity_limits", "sweep", "summary", "pairs", "details", "rows" (up to MAX_JSON_ROWS, else null),
+"rows_file" (the sweep's table, relative to the report folder)}], "comparisons", "report_time_s"}``.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -28,17 +30,20 @@ from znw_pin import Arm, __version__, arm_velocity_limit, solve_znw
 
 from ..backend import use_headless_backend
 from ..exceptions import ReportError
+from ..sweep.store import RESULTS
 from .arm_studies import Study, find_study_dirs, load_study
 from .arm_study import default_pairs, jsonable_row, method_summary, move_regime, pair_summary, select_moves
 from .arm_tables import comparison_table, detail_blocks, moves_table, pair_table, summary_table
 from .document import Block, Heading, Image, Paragraph, to_html, to_markdown
 
-__all__ = ["build_arm_report", "ARM_RESULTS_SCHEMA", "MAX_MOVE_ROWS"]
+__all__ = ["build_arm_report", "ARM_RESULTS_SCHEMA", "MAX_MOVE_ROWS", "MAX_JSON_ROWS"]
 
 #: Layout version of the arm report's results.json.
 ARM_RESULTS_SCHEMA = 2
-#: Moves listed in the moves table (and rows kept in results.json: every row up to 20x this).
+#: Moves listed in the moves table.
 MAX_MOVE_ROWS = 60
+#: A study's rows are copied into results.json up to this many (beyond: None; every row is in ``rows_file``).
+MAX_JSON_ROWS = 240
 
 _METHOD_TEXT = {
     "znw": "ZNW (zero-net-work bang-bang, one switch per joint; cruises at a velocity limit when it reaches one)",
@@ -95,7 +100,8 @@ def _detail_figure(arm: Arm, q0: Sequence[float], qf: Sequence[float], velocity_
         if velocity_limits and np.isfinite(vmax[i]):
             for sg in (1, -1):
                 ax[1].axhline(sg * vmax[i], color=c, ls=":", lw=0.8)
-    for a, t, yl in ((ax[0], "positions (solid ZNW, dashed TOPP-RA)", "q [rad]"),
+    pos_title = "positions (solid ZNW, dashed TOPP-RA)" if tp is not None else "positions (ZNW)"
+    for a, t, yl in ((ax[0], pos_title, "q [rad]"),
                      (ax[1], "velocities (dotted: limits)", "q̇ [rad/s]"), (ax[2], "torques / bound", "τ / τ_max")):
         a.set_title(t, fontsize=11)
         a.set_xlabel("time [s]")
@@ -218,14 +224,16 @@ def _study_section(st: Study, out: Path, single: bool, ids_detail: list[int], sa
         blocks.append(Heading("Selected moves", lv))
         for k in ids_detail:
             blocks += detail_blocks(k, [r for r in rows if r["move_id"] == k], detail_figs.get(k), lv + 1,
-                                    f"move-{k}" if single else f"{st.name}-move-{k}")
+                                    f"move-{k}" if single else f"{st.name}-move-{k}",
+                                    "ZNW and TOPP-RA motions" if "toppra" in methods else "ZNW motion")
     res = {"name": st.name, "title": st.title, "arm": st.spec.to_dict(), "joints": list(st.arm.joint_names),
            "velocity_limits": st.velocity_limits,
            "sweep": {k: st.manifest.get(k) for k in ("methods", "options", "source", "moves", "rows")},
            "summary": summ, "pairs": psum,
            "details": [{"move_id": k, "regime": move_regime([r for r in rows if r["move_id"] == k]),
                         "figure": detail_figs.get(k)} for k in ids_detail],
-           "rows": [jsonable_row(r) for r in rows] if len(rows) <= 20 * MAX_MOVE_ROWS else None}
+           "rows": [jsonable_row(r) for r in rows] if len(rows) <= MAX_JSON_ROWS else None,
+           "rows_file": Path(os.path.relpath(st.root / RESULTS, out)).as_posix()}
     return blocks, res
 
 
@@ -300,13 +308,15 @@ def build_arm_report(
                  f"`{Path(sweep).name}`: {listing}. ")
     blocks: list[Block] = [
         Heading(title, 1),
-        Paragraph(intro + "Every row of `results.json` (and of the sweeps' `results.parquet`) is one move and method."),
+        Paragraph(intro + "Every row of `results.json` (and of the " + ("sweep's" if single else "sweeps'")
+                  + " `results.parquet`) is one move and method."),
         Paragraph("\n".join(_METHOD_TEXT.get(m, m) for m in methods), "list"),
         Paragraph(_VERIFIED),
     ]
     blocks += [Paragraph(n, "note") for n in notes]
     if single:
-        blocks += [Paragraph(n, "note") for n in studies[0].notes]
+        st = studies[0]
+        blocks += [Paragraph(n, "note") for n in ([f"**{st.title}**"] if st.titled else []) + st.notes]
     parts = []
     for st, ids_d in zip(studies, detail_ids, strict=True):
         b, res = _study_section(st, out, single, ids_d, say, t0)

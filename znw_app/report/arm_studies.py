@@ -42,6 +42,7 @@ class Study:
         spec: How the arm was loaded.
         arm: The arm.
         velocity_limits: Whether the sweep imposed the velocity limits.
+        titled: Whether ``note.md`` gave the title.
     """
 
     name: str
@@ -55,6 +56,7 @@ class Study:
     arm: Arm
     velocity_limits: bool
     notes: list[str] = field(default_factory=list)
+    titled: bool = False
 
     @property
     def arm_key(self) -> tuple[str, tuple[str, ...]]:
@@ -108,8 +110,10 @@ def load_study(root: Path) -> Study:
     vel = bool(manifest["options"].get("velocity_limits", True))
     short = "velocity limits" if vel else "torque only"
     title, notes = _read_note(root)
+    titled = title is not None
     if title is None:
         title = (f"`{arm.name}`, {arm.n} moving joints: "
                  + ("torque bounds and velocity limits" if vel else "torque bounds only"))
     return Study(name=root.name, root=root, title=title, short=short, manifest=manifest, rows=rows,
-                 methods=list(manifest["methods"]), spec=spec, arm=arm, velocity_limits=vel, notes=notes)
+                 methods=list(manifest["methods"]), spec=spec, arm=arm, velocity_limits=vel, notes=notes,
+                 titled=titled)

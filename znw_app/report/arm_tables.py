@@ -107,7 +107,7 @@ def moves_table(rows: list[dict[str, Any]], methods: Sequence[str], ids: Sequenc
 
 
 def detail_blocks(k: int, rows_k: list[dict[str, Any]], fig: str | None, level: int = 3,
-                  anchor: str | None = None) -> list[Block]:
+                  anchor: str | None = None, fig_alt: str = "ZNW and TOPP-RA motions") -> list[Block]:
     """Heading (``level``), q0 → qf and regime, every method's row in full, and the figure ``fig`` if any."""
     r0 = rows_k[0]
     name = move_name(k, r0["label"])
@@ -126,7 +126,7 @@ def detail_blocks(k: int, rows_k: list[dict[str, Any]], fig: str | None, level: 
                       "terminal error", "peak τ/limit", "peak q̇/limit", "regime", "message"], table,
                      align=["l", "l", "r", "r", "l", "l", "r", "r", "r", "l", "l"]))
     if fig:
-        out.append(Image(fig, f"{name}: ZNW and TOPP-RA motions"))
+        out.append(Image(fig, f"{name}: {fig_alt}"))
     return out
 
 

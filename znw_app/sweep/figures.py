@@ -122,7 +122,7 @@ def plot_maps(rows: Sequence[dict[str, Any]], path: Path, joint_labels: Sequence
             kinds = sorted({st for st, b in zip(v["emtc_status"], bad, strict=True) if b})
             ax[0, 1].scatter(q0s[bad, 0], q0s[bad, 1], marker="x", color="k", s=30,
                              label=f"not verified ({int(bad.sum())}: {', '.join(kinds)})")
-            ax[0, 1].legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.08))
+            ax[0, 1].legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.11))
         _draw(ax[1, 0], q0s, err, "error % = 100·(t_f ZNW / t_f EMTC − 1)", "%", cmap="magma")
     else:
         for a, t in ((ax[0, 1], "EMTC t_f: not in this sweep"), (ax[1, 0], "error %: needs EMTC rows")):
@@ -135,7 +135,7 @@ def plot_maps(rows: Sequence[dict[str, Any]], path: Path, joint_labels: Sequence
     counts = {c: statuses.count(c) for c in cats}
     handles = [plt.Rectangle((0, 0), 1, 1, color=STATUS_COLOURS.get(c, "#999999")) for c in cats]
     ax[1, 1].legend(handles, [f"{c} ({counts[c]})" for c in cats], fontsize=8, loc="upper center",
-                    bbox_to_anchor=(0.5, -0.08), ncol=2)
+                    bbox_to_anchor=(0.5, -0.11), ncol=2)
     for a in ax.flat:
         if a.axison:
             a.set_xlabel(f"q0 {joint_labels[0]} [rad]")
