@@ -192,3 +192,58 @@ def test_controller_and_monte_carlo_bad_inputs(two_link):
         run_monte_carlo(arm, Q0, QF, [lib["pd"]], reference_engine="c")
     with pytest.raises(ZnwError, match="disturbance"):
         parse_disturbance("impulse:0.1:0.2:-1")
+
+
+UR5_JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"]
+UR5_Q0 = [0.8, -0.6, 0.7]
+
+
+def test_capture_law_closed_forms(two_link):
+    from znw_pin.closed_loop.capture import CAPTURE_AUTHORITY, capture_acceleration, held_inertia
+
+    arm, _, _ = two_link
+    q, v, qf, w = np.array([1e-3, -2e-3]), np.array([0.01, 0.02]), np.zeros(2), 80.0
+    # near the target: the critically damped PD -w^2 e - 2 w v
+    assert np.allclose(capture_acceleration(q, v, qf, w, np.array([1e3, 1e3])), -w * w * q - 2 * w * v)
+    # far from it: the approach speed is the one that stops at alpha * a_max
+    e, a_max = np.array([0.5, -0.5]), np.array([10.0, 10.0])
+    a = capture_acceleration(e, np.zeros(2), qf, w, a_max)
+    assert np.allclose(a, -2 * w * np.sign(e) * np.sqrt(2 * CAPTURE_AUTHORITY * a_max * np.abs(e)))
+    # the held-joint inertia is the Schur complement: inv((M^-1)_HH)
+    import pinocchio as pin
+
+    qc = np.array([0.3, 1.1])
+    M = np.array(pin.crba(arm.model, arm.new_data(), qc))
+    M = np.triu(M) + np.triu(M, 1).T
+    S = held_inertia(arm.model, arm.new_data(), qc, np.array([False, True]))
+    assert np.allclose(S, 1.0 / np.linalg.inv(M)[1, 1])
+
+
+@pytest.fixture(scope="module")
+def ur5_3():
+    arm = load_arm("ur5", joints=UR5_JOINTS)
+    return arm, solve_znw(arm, UR5_Q0, np.zeros(3), velocity_limits=False)
+
+
+def _ur5_replan_run(ur5_3, run: int, reference: bool):
+    arm, plan = ur5_3
+    res = run_monte_carlo(arm, UR5_Q0, np.zeros(3), [library_controllers()["replan"]], runs=1, first_run=run, seed=0,
+                          mismatch=0.2, plan=plan, reference=reference,
+                          settings=LoopSettings(t_end=5 * plan.tf + 1, position_noise=1e-4, velocity_noise=1e-4))
+    return res.controllers[0].per_run[0]
+
+
+def test_ur5_3_mismatch_run_that_never_landed_now_lands(ur5_3):
+    # UR5-3 Monte Carlo run 12 (seed 0): with the soft PID on the held joints and cold re-moves at every
+    # stray, the shoulder lift and elbow never settled (2.5 s, 1243 failed re-plans); the capture law lands it
+    row = _ur5_replan_run(ur5_3, 12, reference=False)
+    assert row["landed"] and row["final_error"] <= 1e-3
+    assert row["peak_torque_ratio"] <= 1.0 + 1e-12  # never beyond the bounds
+    assert row["replan_failures"] <= 20
+
+
+@pytest.mark.slow
+def test_ur5_3_mismatch_run_lands_on_time(ur5_3):
+    # run 1 (seed 0): the elbow missed, was re-moved and crept in under the PID: 1.63 x the true-plant ZNW t_f
+    row = _ur5_replan_run(ur5_3, 1, reference=True)
+    assert row["landed"] and row["motion_time"] <= 1.05 * row["reference_tf"]

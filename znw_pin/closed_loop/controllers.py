@@ -6,7 +6,8 @@
 * :class:`ReplanZnwController`: the same law with its switching positions re-solved from the
   measured state every ``period`` (default 0.01 s, 100 Hz) by a
   :data:`~znw_pin.closed_loop.replanner.Replanner`, on the model with the torque bounds scaled by
-  the online authority estimate (:mod:`~znw_pin.closed_loop.estimation`); see :data:`REPLAN_RULE`.
+  the online authority estimate (:mod:`~znw_pin.closed_loop.estimation`); the joints it holds are
+  under the terminal capture law of :mod:`~znw_pin.closed_loop.capture`; see :data:`REPLAN_RULE`.
 * :class:`PidController`: the saturated PD of :mod:`znw_pin.pd` (its law :class:`znw_pin.pd.law.SaturatedPd`)
   with the thesis gains, + integral where gravity acts (:mod:`~znw_pin.closed_loop.gains`).
 * :class:`OpenLoopController`: playback of a torque schedule (sample averages), e.g.
@@ -46,10 +47,13 @@ THESIS_SWITCH_RULE = (
 REPLAN_RULE = (
     "switching positions re-solved every period (default 0.01 s) while a joint accelerates, from the measured "
     "(delay-compensated) state on the model with bounds rho*tau_max (online authority estimate; (1 - margin) "
-    "on the joint arriving last, margin 0.01); the last moving joint under terminal guidance (deceleration cut "
-    "to v^2/(2 d) where the bang would stop short); held joints: model holding torque/rho - observed torque "
-    "error + PD correction; a held joint outside land_tol (1e-3 rad; while others move: 3 land_tol, at the "
-    "re-plan rate) triggers a cold re-plan of a new motion; no PD takeover")
+    "on the joint arriving last, margin 0.01), held joints planned at their target; the last moving joint under "
+    "terminal guidance (deceleration cut to v^2/(2 d) where the bang would stop short); held joints (arrived, or "
+    "stopped short / past the target): capture law = model holding torque + S*a_des (S: held-joint inertia, "
+    "a_des = -2w(qdot - qdot_ref), qdot_ref = -sign(e) min(w|e|/2, sqrt(2*0.5*a_max|e|)), w = 80 rad/s), "
+    "divided by rho, minus the disturbance-observer torque error, clipped to the bounds; a held joint farther "
+    "than capture_range x land_tol (20 x 1e-3 rad) when every joint is held triggers a cold re-plan of a new "
+    "motion (at the re-plan rate; 5 periods of back-off after a failed one); no PD takeover")
 
 
 class Controller:
