@@ -201,19 +201,20 @@ def test_emtc_method_row(tmp_path: Path) -> None:
 
 def test_no_velocity_limits_flag_reaches_the_methods(tmp_path: Path) -> None:
     """`--no-velocity-limits` means what it means in `znw solve`: torque bounds only (recorded in the manifest);
-    with a 1.5 rad/s limit the same move cruises (velocity regime) and takes longer."""
+    with a 1.5 rad/s limit the same move cruises (velocity regime) and takes longer, for ZNW and the planner
+    (whose result does not say whether the limits were imposed: the sweep records its regime)."""
     runs = {}
     for name, flags in (("vel", []), ("torque", ["--no-velocity-limits"])):
         out = tmp_path / name
-        assert main(["sweep", ARM, "--grid", "1.5", "0.5", "--velocity-limit", "1.5", "--methods", "znw",
+        assert main(["sweep", ARM, "--grid", "1.5", "0.5", "--velocity-limit", "1.5", "--methods", "znw,multi",
                      "--verify", "engine", "--out", str(out), "--workers", "1", "--quiet", *flags]) == 0
         manifest = json.loads((out / "sweep.json").read_text())
         assert manifest["options"]["velocity_limits"] is (name == "vel")
-        (runs[name],) = _table(out)
-    v, t = runs["vel"], runs["torque"]
-    assert v["status"] == t["status"] == "solved"
-    assert v["regime"] == "velocity" and t["regime"] == "torque"
-    assert v["tf"] > t["tf"] * 1.01
+        runs[name] = _table(out)
+    for v, t in zip(runs["vel"], runs["torque"], strict=True):
+        assert v["method"] == t["method"] and v["status"] == t["status"] == "solved", (v["message"], t["message"])
+        assert v["regime"] == "velocity" and t["regime"] == "torque"
+        assert v["tf"] > t["tf"] * 1.01
 
 
 def test_merged_table_is_one_row_group_not_one_per_part(tmp_path: Path) -> None:

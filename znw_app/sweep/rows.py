@@ -79,7 +79,7 @@ def _base(move: Move, method: str, arm: str) -> dict[str, Any]:
             "qf": list(move.qf), "distance": dist, "max_distance": dmax}
 
 
-def _regime(method: str, res: dict[str, Any]) -> tuple[float, str]:
+def _regime(method: str, res: dict[str, Any], velocity_limits: bool | None) -> tuple[float, str]:
     if method == "toppra":
         t = res.get("toppra") or {}
         return _num(t.get("peak_velocity_ratio")), t.get("regime") or ""
@@ -89,6 +89,11 @@ def _regime(method: str, res: dict[str, Any]) -> tuple[float, str]:
         if not e.get("velocity_limits"):
             return pv, "torque" if math.isfinite(pv) else ""
         return pv, ("velocity" if pv >= 0.995 else "torque") if math.isfinite(pv) else ""
+    if "multi" in res:  # the planner's dict does not say whether the velocity limits were imposed: the sweep does
+        pv = _num((res["multi"] or {}).get("peak_velocity_ratio"))
+        if not res.get("found") or not math.isfinite(pv) or velocity_limits is None:
+            return pv, ""
+        return pv, "velocity" if velocity_limits and pv >= 0.995 else "torque"
     joints = res.get("joints") or []
     if joints and "cruise" in joints[0]:
         if not res.get("found"):
@@ -97,14 +102,16 @@ def _regime(method: str, res: dict[str, Any]) -> tuple[float, str]:
     return math.nan, ""
 
 
-def row_from_result(move: Move, method: str, arm: str, res: dict[str, Any], wall_time_s: float) -> dict[str, Any]:
-    """A table row from a result dict in the common shape (docs/results.md)."""
+def row_from_result(move: Move, method: str, arm: str, res: dict[str, Any], wall_time_s: float,
+                    velocity_limits: bool | None = None) -> dict[str, Any]:
+    """A table row from a result dict in the common shape (docs/results.md); ``velocity_limits``: whether the
+    method was asked to impose them (for the regime of results that do not say; None: unknown)."""
     row = _base(move, method, arm)
     joints = res.get("joints") or []
     te = res.get("terminal_error") or {}
     if not te and "znw" in res:  # engine-only verification: the compiled rollout's own end state
         te = (res["znw"] or {}).get("rollout_terminal_error") or {}
-    pv, regime = _regime(method, res)
+    pv, regime = _regime(method, res, velocity_limits)
     if _num(res.get("tf")) == 0.0:
         regime = ""  # q0 = qf: no motion, no regime
     row.update({

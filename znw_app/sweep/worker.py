@@ -44,7 +44,7 @@ def _solve_one(move: Move, method: str, task: ChunkTask, arm_name: str) -> dict[
         return failure_row(move, method, arm_name, INVALID_INPUT, str(exc), time.perf_counter() - t0)
     except Exception as exc:  # noqa: BLE001 - a bad move is a row, never a crashed sweep
         return failure_row(move, method, arm_name, ERROR, f"{type(exc).__name__}: {exc}", time.perf_counter() - t0)
-    return row_from_result(move, method, arm_name, res, time.perf_counter() - t0)
+    return row_from_result(move, method, arm_name, res, time.perf_counter() - t0, task.options.velocity_limits)
 
 
 def solve_chunk(task: ChunkTask) -> tuple[int, list[dict[str, Any]]]:
