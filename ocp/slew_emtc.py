@@ -474,7 +474,7 @@ def solve_slew_emtc(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, r
         else:
             okr, rsr, Hr, Xr, Ur, it = _refine(arm, F_ref, arcs, float(H.sum()), t_u, X, x0, xf, 2 * nodes, ipopt_options)
             its.append(it)
-            if okr and Hr.sum() <= H.sum() + 1e-9:
+            if okr and Hr.sum() <= H.sum() * (1 + 1e-6):  # not worse beyond the RK4 differences of the meshes
                 mesh["refined_tf"] = float(Hr.sum())
                 mesh["phases"] = int(len({ts for a in arcs for ts, _ in a[1:]}) + 1)
                 H, X, U = Hr, Xr, Ur

@@ -1,5 +1,7 @@
-"""Slew-rate ZNW (znw_pin.slew): the fast RK4 rollout against the event-located DOP853 one, a solve verified
-by an independent re-simulation at three rates (slow) and at one rate from a nearby start (fast), bad inputs."""
+"""Slew-rate ZNW (znw_pin.slew): the compiled RK4 rollout against the event-located DOP853 one, solves verified
+by the independent Radau re-simulation at three rates (against the closed form of the rate-limited double
+integrator), from a nearby start, by the continuation fallback; the motion within the actuator's bounds; bad
+inputs."""
 
 from __future__ import annotations
 
@@ -8,7 +10,9 @@ import pytest
 
 from znw_pin import load_arm
 from znw_pin.exceptions import ZnwError
-from znw_pin.slew import SlewZnwResult, _fast_rollout, simulate_slew_policy, solve_slew_znw
+from znw_pin import slew
+from znw_pin.slew import (SlewZnwResult, _fast_rollout, rate_limited_double_integrator, simulate_slew_policy,
+                          slew_znw_trajectory, solve_slew_znw)
 
 Q0, QF = np.array([0.975, 0.0]), np.zeros(2)
 #: 2R case 1, rates (R, 10 R) N·m/s: switching and final-ramp positions of joint 1 and t_f (solved, Radau 1e-15)
@@ -67,11 +71,37 @@ def test_one_stage_solve_from_a_nearby_start_is_verified(arm):
     assert abs(r.switch_position[0] - qsw) < 1e-6 and r.tf > r.tf_step
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("rate", [1000.0, 250.0, 100.0])
-def test_slew_znw_three_rates_by_continuation_verified(arm, rate):
+def test_slew_znw_three_rates_verified(arm, rate):
     r = solve_slew_znw(arm, Q0, QF, [rate, 10 * rate])
     qsw, qr, tf = SOLVED[rate]
-    assert r.found and r.verify_error < 1e-8 and r.verify_velocity < 1e-8
-    assert abs(r.tf - tf) < 1e-6 and abs(r.switch_position[0] - qsw) < 1e-6
+    assert r.found and r.verify_error < 1e-8 and r.verify_velocity < 1e-8 and r.verifier == "Radau"
+    assert abs(r.tf - tf) < 1e-6 and abs(r.switch_position[0] - qsw) < 1e-6 and abs(r.final_ramp_position[0] - qr) < 1e-6
     assert r.tf > r.tf_step  # ramps cost time
+    # joint 1 alone against a held joint 2 is a constant inertia without gravity: the closed form
+    D, A = 0.975, 4 * 0.975 / r.tf_step**2
+    c = rate_limited_double_integrator(D, A, 25.0 / rate)
+    assert abs(r.tf - c["tf"]) < 1e-8 and abs(r.final_ramp_position[0] - c["final_ramp_distance"]) < 1e-8
+    assert r.stages == 1  # the shifted step answer is close enough for one hybr solve
+
+
+def test_no_usable_guess_falls_back_to_continuation(arm, monkeypatch):
+    good = slew._guess
+
+    def poor_at_low_rates(step, q0, qf, moving, lim, rate):  # no usable guess at the target rate
+        return np.full(2, np.nan) if rate[0] < 500 else good(step, q0, qf, moving, lim, rate)
+
+    monkeypatch.setattr(slew, "_guess", poor_at_low_rates)
+    r = solve_slew_znw(arm, Q0, QF, [100.0, 1000.0])
+    qsw, qr, tf = SOLVED[100.0]
+    assert r.stages > 1 and r.found and abs(r.tf - tf) < 1e-6 and abs(r.switch_position[0] - qsw) < 1e-6
+
+
+def test_trajectory_respects_the_actuator(arm):
+    qsw, qr, tf = SOLVED[250.0]
+    r = solve_slew_znw(arm, Q0, QF, [250.0, 2500.0])
+    t, q, v, tau = slew_znw_trajectory(arm, Q0, QF, r)
+    assert t[0] == 0.0 and abs(t[-1] - r.tf) < 1e-12 and np.all(np.diff(t) > 0)
+    assert np.max(np.abs(q[-1] - QF)) < 1e-9 and np.max(np.abs(v[-1])) < 1e-9
+    assert np.all(np.abs(tau) <= arm.effort_limit * (1 + 1e-12))
+    assert np.all(np.abs(np.diff(tau, axis=0)) / np.diff(t)[:, None] <= np.array([250.0, 2500.0]) * (1 + 1e-6))

@@ -12,9 +12,19 @@ The law of moving joint i (s_i = sign(qf_i − q0_i)), applied torque τ_i a sta
 Unknowns per moving joint: qsw_i and qr_i; equations: q_i − qf_i = 0 and q̇_i = 0 when τ_i reaches the
 holding torque. Solved by MINPACK (``scipy.optimize.root``, hybr) on a fixed-step RK4 rollout whose
 steps end on every phase change (located inside its step; the torque is piecewise linear in time
-between them, so RK4 is near exact), by continuation in the rate from the step-switch ZNW answer at a
-rate whose ramps last 1 % of t_f; verified by re-simulating with Radau (independent integrator,
-event-located, on ``pin.aba``). With R → ∞ it tends to the step-switch ZNW.
+between them, so RK4 is near exact). The rollout's dynamics are one compiled CasADi function (RK4 step
+of (q, q̇, τ) with the locked-joint ABA and the final-ramp targets, C through
+:func:`znw_pin.compiled.compile_library`, cached on disk). The search runs on the final-ramp *speed*
+instead of qr (smooth residuals: a position trigger has a flat region where the joint stops short of
+it), from the step-switch ZNW answer shifted by the ramps of the rate-limited double integrator
+(:func:`rate_limited_double_integrator`, exact for one joint of constant inertia without gravity);
+continuation in the rate only when that fails. The final-ramp positions are read from the solved
+motion. Verified by re-simulating with Radau (independent integrator, event-located, on ``pin.aba``).
+With R → ∞ it tends to the step-switch ZNW.
+
+Known limit: with two or more moving joints (e.g. 2R (0.975, −1) → 0), the search converges on its
+rollout but the Radau/DOP853 re-simulations disagree with it and with each other (status
+``not_converged``): the answer is not claimed.
 
 Units: positions rad or m, velocities rad/s or m/s, torques N·m or N, rates N·m/s or N/s, times s.
 """
@@ -42,6 +52,7 @@ from .solver import solve_znw
 __all__ = ["SlewZnwResult", "solve_slew_znw", "simulate_slew_policy", "slew_znw_trajectory", "rate_limited_double_integrator"]
 
 ACCEL, DECEL, FINAL, HELD = 0, 1, 2, 3
+ARM = -2  # event code of the search rollout: the speed trigger of a decelerating joint is armed
 
 
 @dataclass
@@ -279,7 +290,9 @@ def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr:
     independent Radau re-simulation on ``pin.aba``.
 
     ``final_speed`` (the search's parametrisation, rad/s or m/s per joint): the final ramp of joint i
-    starts when s_i·q̇_i falls to ``final_speed[i]`` instead of at the position ``qr[i]`` (ignored then).
+    starts when s_i·q̇_i falls to ``final_speed[i]`` instead of at the position ``qr[i]`` (ignored then);
+    the trigger is armed once the joint decelerates (τ_i past H_i, the torque of q̈_i = 0), since
+    q̇_i still rises early in the switching ramp.
     The arrival residual is then smooth in the unknowns everywhere (a position trigger has a flat
     region where the joint stops short of qr); the position where it starts is
     :attr:`SlewRollout.final_ramp_position`, and the position law with that qr is the same motion.
@@ -299,6 +312,7 @@ def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr:
     sw_t, fr_t, arr_t = np.full(n, np.nan), np.full(n, np.nan), np.where(s == 0, 0.0, np.nan)
     fr_q = np.full(n, np.nan)
     speed = final_speed is not None
+    armed = np.zeros(n, dtype=bool)
     p = np.zeros(3 * n)
     p[2 * n:] = rate
 
@@ -319,7 +333,9 @@ def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr:
             if ph[i] == ACCEL:
                 out.append((s[i] * (yy[i] - qsw[i]), i, DECEL))
             elif ph[i] == DECEL:
-                if speed:
+                if speed and not armed[i]:  # the speed trigger waits for the deceleration (τ_i past H_i)
+                    out.append((-s[i] * (yy[2 * n + i] - H[i]), i, ARM))
+                elif speed:
                     out.append((final_speed[i] - s[i] * yy[n + i], i, FINAL))
                 else:
                     out.append((s[i] * (yy[i] - qr[i]), i, FINAL))
@@ -390,13 +406,22 @@ def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr:
             reached[i] = True
             y[2 * n + i] = (s[i] if phase[i] == ACCEL else -s[i]) * lim[i]
             continue
+        if new == ARM:
+            armed[i] = True
+            if final_speed[i] - s[i] * y[n + i] >= 0:  # already slower than the trigger speed
+                phase[i] = FINAL
+                fr_t[i], fr_q[i] = t, y[i]
+            continue
         reached[i] = False
         phase[i] = new
         (sw_t if new == DECEL else fr_t if new == FINAL else arr_t)[i] = t
         if new == FINAL:
             fr_q[i] = y[i]
+        if new == DECEL and speed and -s[i] * (y[2 * n + i] - H[i]) >= 0:  # decelerating already: armed
+            armed[i] = True
         # a joint passing both trigger points at once goes straight to FINAL
-        if new == DECEL and (final_speed[i] - s[i] * y[n + i] >= 0 if speed else s[i] * (y[i] - qr[i]) >= 0):
+        if new == DECEL and (armed[i] and final_speed[i] - s[i] * y[n + i] >= 0 if speed
+                             else s[i] * (y[i] - qr[i]) >= 0):
             phase[i] = FINAL
             fr_t[i], fr_q[i] = t, y[i]
         if new == HELD:  # the mask changed: the final-ramp targets of the others change with it
