@@ -86,7 +86,7 @@ def emtc_grid(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A 2x2 grid of starts of the 2R arm, goal (0, 0), solved by ZNW and EMTC (torque bounds only)."""
     out = tmp_path_factory.mktemp("emtc") / "sweep"
     assert main(["sweep", ARM, "--grid=0.3:0.6:2,-0.2:0.2:2", "--methods", "znw,emtc", "--no-velocity-limits",
-                 "--emtc-starts", "1", "--out", str(out), "--workers", "1", "--quiet"]) == 0
+                 "--out", str(out), "--workers", "1", "--quiet"]) == 0
     return out
 
 

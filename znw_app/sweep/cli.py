@@ -64,7 +64,8 @@ def add_sweep_command(sub: Any) -> None:
                    help="ZNW check: independent re-simulation (default, ~50 ms a 2R move) or the compiled engine's "
                         "own end state (~5 ms)")
     p.add_argument("--emtc-nodes", type=int, default=100, dest="emtc_nodes", metavar="N", help="EMTC mesh intervals")
-    p.add_argument("--emtc-starts", type=int, default=4, dest="emtc_starts", metavar="K", help="EMTC multi-start guesses")
+    p.add_argument("--emtc-starts", type=int, default=None, dest="emtc_starts", metavar="K",
+                   help="force the EMTC direct multi-start with K guesses (default: the fast path first, as `znw ocp`)")
     p.add_argument("--restart", action="store_true", help="discard a previous sweep in DIR instead of resuming it")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(handler=_run_sweep)

@@ -31,14 +31,16 @@ class MethodOptions:
         verify: ZNW verification: ``"independent"`` (re-simulated by the scipy DOP853 rollout, ~50 ms a
             move on the 2R arm) or ``"engine"`` (the compiled engine's own end state; ~10x faster).
         emtc_nodes: Mesh intervals of the EMTC direct solves.
-        emtc_starts: EMTC multi-start guesses.
+        emtc_starts: EMTC multi-start guesses; None (default): the fast path first, as in ``znw ocp``
+            (:func:`ocp.emtc.solve_emtc`: a verified, Pontryagin-checked bang-bang plan refined directly;
+            the multi-start only when it fails). An integer forces the full multi-start (~10x slower).
         seed: Seed of the EMTC random guesses.
     """
 
     velocity_limits: bool = True
     verify: str = "independent"
     emtc_nodes: int = 100
-    emtc_starts: int = 4
+    emtc_starts: int | None = None
     seed: int = 0
 
 
