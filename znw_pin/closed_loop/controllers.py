@@ -111,6 +111,18 @@ class PidController(Controller):
         return self.law.command(q, v)
 
 
+def _fit_scale(base: np.ndarray, corr: np.ndarray, limit: np.ndarray) -> float:
+    """Largest λ in [0, 1] with |base + λ·corr| <= limit wherever |base| <= limit (the capture's commanded
+    acceleration scaled as a whole, so that one saturating joint does not break the others' decoupling)."""
+    lam = 1.0
+    for b, c, lim in zip(base, corr, limit, strict=True):
+        if abs(b) > lim or c == 0.0:
+            continue
+        room = (lim - b) / c if c > 0 else (-lim - b) / c
+        lam = min(lam, room)
+    return max(0.0, lam)
+
+
 def _switch_positions(plan: ZnwResult) -> np.ndarray:
     return np.where(np.isfinite(plan.switch_position), plan.switch_position, plan.qf)
 
@@ -183,7 +195,7 @@ class ReplanZnwController(Controller):
     def __init__(self, arm: Arm, plan: ZnwResult, gains: PidGains, dt: float, replanner: Replanner, *,
                  period: float = 0.01, land_tol: float = 1e-3, adapt: bool = True, margin: float = 0.01,
                  delay: int = 0, prior_weight: float = 2.0, capture_bandwidth: float = CAPTURE_BANDWIDTH,
-                 capture_range: float = 20.0) -> None:
+                 capture_range: float = 20.0, incremental: bool = True) -> None:
         if not (np.isfinite(margin) and 0.0 <= margin < 0.5):
             raise ConfigurationError(f"margin: {margin!r} must be a fraction in [0, 0.5)")
         if int(delay) != delay or delay < 0:
@@ -201,6 +213,7 @@ class ReplanZnwController(Controller):
         self.dt = dt
         self.capture_bandwidth = float(capture_bandwidth)
         self.capture_range = float(capture_range)
+        self.incremental = bool(incremental)
         self._retry_at = 0
         self.every = max(1, int(round(period / dt)))
         self.replanner = replanner
@@ -312,6 +325,10 @@ class ReplanZnwController(Controller):
             # the measured change is over the sample delay + 1 samples ago: pair it with the torque sent then
             old = self._sent[0] if len(self._sent) == self._sent.maxlen else (None, None)
             self.estimator.update(q, v, *old)
+        if self.incremental and self._prev_meas is not None and len(self._sent) == self._sent.maxlen:
+            law.measured = ((v - self._prev_meas[1]) / self.dt, self._sent[0][0])
+        else:
+            law.measured = None
         self._observe(q, v)
         q, v = self._predict(q, v)
         held = law.modes == LawMode.HELD
@@ -334,8 +351,10 @@ class ReplanZnwController(Controller):
         after = law.modes
         hold_now = after == LawMode.HELD
         if hold_now.any():
-            corr = self._capture(q, v, hold_now) - self.disturbance
-            tau = np.where(hold_now, np.clip(tau + corr, -self.arm.effort_limit, self.arm.effort_limit), tau)
+            base = tau - self.disturbance
+            corr = self._capture(q, v, hold_now)
+            lam = _fit_scale(base[hold_now], corr[hold_now], self.arm.effort_limit[hold_now])
+            tau = np.where(hold_now, np.clip(base + lam * corr, -self.arm.effort_limit, self.arm.effort_limit), tau)
         bang = (before == after) & (after != LawMode.HELD) & (np.abs(np.abs(tau) - self.arm.effort_limit) < 1e-12)
         self._sent.append((tau.copy(), bang))
         self._held_sent.append(hold_now.copy())
