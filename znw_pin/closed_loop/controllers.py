@@ -195,7 +195,7 @@ class ReplanZnwController(Controller):
     def __init__(self, arm: Arm, plan: ZnwResult, gains: PidGains, dt: float, replanner: Replanner, *,
                  period: float = 0.01, land_tol: float = 1e-3, adapt: bool = True, margin: float = 0.01,
                  delay: int = 0, prior_weight: float = 2.0, capture_bandwidth: float = CAPTURE_BANDWIDTH,
-                 capture_range: float = 20.0, incremental: bool = True) -> None:
+                 capture_range: float = 20.0) -> None:
         if not (np.isfinite(margin) and 0.0 <= margin < 0.5):
             raise ConfigurationError(f"margin: {margin!r} must be a fraction in [0, 0.5)")
         if int(delay) != delay or delay < 0:
@@ -213,7 +213,6 @@ class ReplanZnwController(Controller):
         self.dt = dt
         self.capture_bandwidth = float(capture_bandwidth)
         self.capture_range = float(capture_range)
-        self.incremental = bool(incremental)
         self._retry_at = 0
         self.every = max(1, int(round(period / dt)))
         self.replanner = replanner
@@ -325,10 +324,6 @@ class ReplanZnwController(Controller):
             # the measured change is over the sample delay + 1 samples ago: pair it with the torque sent then
             old = self._sent[0] if len(self._sent) == self._sent.maxlen else (None, None)
             self.estimator.update(q, v, *old)
-        if self.incremental and self._prev_meas is not None and len(self._sent) == self._sent.maxlen:
-            law.measured = ((v - self._prev_meas[1]) / self.dt, self._sent[0][0])
-        else:
-            law.measured = None
         self._observe(q, v)
         q, v = self._predict(q, v)
         held = law.modes == LawMode.HELD

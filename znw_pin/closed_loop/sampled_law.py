@@ -82,9 +82,6 @@ class SampledZnwLaw:
         self.hold_scale = np.ones(n)
         self.authority = np.ones(n)
         self.decel_fraction = np.ones(n)
-        #: (q̈ measured over the last sample, the torque applied then) or None: the law's acceleration
-        #: predictions are then incremental (q̈ = q̈_meas + M⁻¹·ρ∘(τ − τ_meas)) instead of the model's.
-        self.measured: tuple[np.ndarray, np.ndarray] | None = None
         self.transitions: list[tuple[float, int, str]] = []
         self.all_held_time = np.nan
 
@@ -124,15 +121,6 @@ class SampledZnwLaw:
             tau[held] = full[held] * self.hold_scale[held]
         return tau
 
-    def _accel(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """Predicted q̈ under ``tau`` (see :attr:`measured`)."""
-        if self.measured is None:
-            return np.array(pin.aba(self.arm.model, self.data, q, v, self.authority * tau))
-        a_meas, tau_meas = self.measured
-        Minv = np.array(pin.computeMinverse(self.arm.model, self.data, q))
-        Minv = np.triu(Minv) + np.triu(Minv, 1).T
-        return a_meas + Minv @ (self.authority * (tau - tau_meas))
-
     def _guide(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Terminal guidance of the decelerating joints (module docstring); returns (τ, predicted q̈)."""
         s = self.direction
@@ -163,7 +151,7 @@ class SampledZnwLaw:
             self.decel_fraction[i] = a_req / a_full
             changed = True
         if changed:
-            a = self._accel(q, v, tau)
+            a = np.array(pin.aba(self.arm.model, self.data, q, v, self.authority * tau))
         return tau, a
 
     def command(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -181,7 +169,7 @@ class SampledZnwLaw:
             if not np.isfinite(self.all_held_time):
                 self.all_held_time = t
             return tau
-        a = self._accel(q, v, tau)
+        a = np.array(pin.aba(self.arm.model, self.data, q, v, self.authority * tau))
         self.decel_fraction[:] = 1.0
         if self.guidance:
             tau, a = self._guide(q, v, tau, a)
