@@ -97,6 +97,14 @@ def test_no_usable_guess_falls_back_to_continuation(arm, monkeypatch):
     assert r.stages > 1 and r.found and abs(r.tf - tf) < 1e-6 and abs(r.switch_position[0] - qsw) < 1e-6
 
 
+@pytest.mark.parametrize("q0", [[0.975, -1.0], [1.5, 1.0]])
+def test_two_moving_joints_verified(arm, q0):
+    # an event crossing twice inside a step (joint 2 passing qr, stopping, coming back) is located
+    r = solve_slew_znw(arm, q0, QF, [1000.0, 10000.0])
+    assert r.found and r.verify_error < 1e-6 and r.verify_velocity < 1e-5 and r.tf > r.tf_step
+    assert np.all(np.isfinite(r.switch_position)) and np.all(np.isfinite(r.final_ramp_position))
+
+
 def test_trajectory_respects_the_actuator(arm):
     qsw, qr, tf = SOLVED[250.0]
     r = solve_slew_znw(arm, Q0, QF, [250.0, 2500.0])

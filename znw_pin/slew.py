@@ -10,10 +10,10 @@ The law of moving joint i (s_i = sign(qf_i − q0_i)), applied torque τ_i a sta
   is not rate limited, its peak rate is reported).
 
 Unknowns per moving joint: qsw_i and qr_i; equations: q_i − qf_i = 0 and q̇_i = 0 when τ_i reaches the
-holding torque. Solved by MINPACK (``scipy.optimize.root``, hybr) on a fixed-step RK4 rollout whose
-steps end on every phase change (located inside its step; the torque is piecewise linear in time
-between them, so RK4 is near exact). The rollout's dynamics are one compiled CasADi function (RK4 step
-of (q, q̇, τ) with the locked-joint ABA and the final-ramp targets, C through
+holding torque. Solved by MINPACK (``scipy.optimize.root``, hybr) on a fixed-step rollout (the 8th-order DOP853 stage
+set) whose steps end on every phase change (located inside its step, including an event that crosses
+twice within one step). The rollout's dynamics are one compiled CasADi function (a step of (q, q̇, τ)
+with the locked-joint ABA and the final-ramp targets, C through
 :func:`znw_pin.compiled.compile_library`, cached on disk). The search runs on the final-ramp *speed*
 instead of qr (smooth residuals: a position trigger has a flat region where the joint stops short of
 it), from the step-switch ZNW answer shifted by the ramps of the rate-limited double integrator
@@ -21,10 +21,6 @@ it), from the step-switch ZNW answer shifted by the ramps of the rate-limited do
 continuation in the rate only when that fails. The final-ramp positions are read from the solved
 motion. Verified by re-simulating with Radau (independent integrator, event-located, on ``pin.aba``).
 With R → ∞ it tends to the step-switch ZNW.
-
-Known limit: with two or more moving joints (e.g. 2R (0.975, −1) → 0), the search converges on its
-rollout but the Radau/DOP853 re-simulations disagree with it and with each other (status
-``not_converged``): the answer is not claimed.
 
 Units: positions rad or m, velocities rad/s or m/s, torques N·m or N, rates N·m/s or N/s, times s.
 """
@@ -42,6 +38,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
+from scipy.integrate._ivp import dop853_coefficients as _dop
 from scipy.optimize import root
 
 from .arm import Arm
@@ -198,10 +195,10 @@ def simulate_slew_policy(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarr
 
 
 # --------------------------------------------------------------------------- #
-# Compiled slew engine: one RK4 step of (q, q̇, τ) and the holding targets, as C
+# Compiled slew engine: one fixed step (DOP853 stages) of (q, q̇, τ) and the holding targets, as C
 # --------------------------------------------------------------------------- #
 #: Bump when the generated slew functions change (part of the cache key).
-SLEW_ENGINE_VERSION = "slew-engine-1"
+SLEW_ENGINE_VERSION = "slew-engine-2"
 _ENGINES: dict[int, tuple[pin.Model, "_SlewEngine"]] = {}
 
 
@@ -253,11 +250,20 @@ class _SlewEngine:
                 out.append(rnea(yy[:n], yy[n:2 * n], a)[i])
             return ca.vertcat(*out)
 
-        k1 = f(y)
-        k2 = f(y + 0.5 * h * k1)
-        k3 = f(y + 0.5 * h * k2)
-        k4 = f(y + h * k3)
-        yn = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        # the 12-stage, 8th-order stage set of DOP853 at a fixed step (as the step-switch engine): RK4's
+        # h⁴ error reaches 1e-2 rad on 2R with two moving joints at 60 steps per t_f
+        A, B = _dop.A, _dop.B
+        ks = []
+        for st in range(_dop.N_STAGES):
+            ys = y
+            for j in range(st):
+                if A[st, j] != 0.0:
+                    ys = ys + h * A[st, j] * ks[j]
+            ks.append(f(ys))
+        yn = y
+        for st in range(_dop.N_STAGES):
+            if B[st] != 0.0:
+                yn = yn + h * B[st] * ks[st]
         step = ca.Function("slew_step", [y, h, p], [yn, hold(yn)])
         yh = ca.SX.sym("y", 3 * n)
         holdf = ca.Function("slew_hold", [yh, p], [hold(yh)])
@@ -284,9 +290,9 @@ def _engine(model: pin.Model) -> _SlewEngine:
 def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr: np.ndarray, rate: np.ndarray,
                   t_max: float, h: float, *, final_speed: np.ndarray | None = None,
                   record: list | None = None) -> SlewRollout:
-    """The law of :func:`simulate_slew_policy` on fixed RK4 steps h (s) of the compiled slew engine, every
-    phase change located inside its step (Illinois regula falsi on the event function of a partial RK4
-    step), so that the steps end on the kinks of the torque ramps. The answer is verified by the
+    """The law of :func:`simulate_slew_policy` on fixed steps h (s) of the compiled slew engine (DOP853
+    stages), every phase change located inside its step (Illinois regula falsi on the event function of
+    a partial step), so that the steps end on the kinks of the torque ramps. The answer is verified by the
     independent Radau re-simulation on ``pin.aba``.
 
     ``final_speed`` (the search's parametrisation, rad/s or m/s per joint): the final ramp of joint i
@@ -372,15 +378,15 @@ def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr:
             y, H, t = y1, H1, t + h
             rec()
             continue
-        best_th, best_k = np.inf, -1
-        for k in fired:
-            lo, hi, glo, ghi = 0.0, 1.0, ev0[k][0], ev1[k][0]
+        def locate(k, th_hi, g_hi, stop_at=np.inf):
+            """Where event k crosses 0 in [0, th_hi] (fraction of the step; Illinois regula falsi)."""
+            lo, hi, glo, ghi = 0.0, th_hi, ev0[k][0], g_hi
             side = 0
-            th = 1.0
+            th = th_hi
             for _ in range(60):
                 th = lo - glo * (hi - lo) / (ghi - glo) if ghi != glo else 0.5 * (lo + hi)
                 th = min(max(th, lo), hi)
-                if th >= best_th:  # an earlier event already fires before this one can
+                if th >= stop_at:  # an earlier event already fires before this one can
                     break
                 yy, HH = eng.step(y, th * h, p)
                 g = events(yy, HH, ph, rc, y, H)[k][0]
@@ -396,9 +402,26 @@ def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr:
                     if side == 1:
                         glo *= 0.5
                     side = 1
+            return th
+
+        best_th, best_k = np.inf, -1
+        for k in fired:
+            th = locate(k, 1.0, ev1[k][0], best_th)
             if th < best_th:
                 best_th, best_k = th, k
-        y, H = eng.step(y, best_th * h, p)
+        while True:
+            # an event that crossed twice inside the step (e.g. a joint passing qr, stopping and coming
+            # back within one step) is negative again at the step end: look for it before the located one
+            y_ev, H_ev = eng.step(y, best_th * h, p)
+            evs = events(y_ev, H_ev, ph, rc, y, H)
+            earlier = [k for k in range(len(evs)) if k != best_k and evs[k][0] > 0.0 and ev0[k][0] < 0.0]
+            if not earlier:
+                break
+            th, k = min((locate(k, best_th, evs[k][0]), k) for k in earlier)
+            if th >= best_th:
+                break
+            best_th, best_k = th, k
+        y, H = y_ev, H_ev
         t = t + best_th * h
         rec()
         _, i, new = ev1[best_k]
@@ -434,7 +457,7 @@ def _fast_rollout(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr:
 def slew_znw_trajectory(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, result: SlewZnwResult,
                         steps: int = 60) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The motion of a slew ZNW answer: times (K,) s, q, q̇ (K, n) rad(/s) or m(/s) and the applied torque
-    τ (K, n) N·m or N (held joints: their holding torque), from the rollout of the search (fixed RK4
+    τ (K, n) N·m or N (held joints: their holding torque), from the rollout of the search (fixed
     steps, ``steps`` per step-switch t_f, events located; sample instants are not uniform)."""
     q0a = arm.as_configuration(q0, "q0")
     qfa = arm.as_configuration(np.zeros(arm.n) if qf is None else qf, "qf")
@@ -512,7 +535,7 @@ def solve_slew_znw(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, ra
     the step t_f, down by factors ``continuation``. ``start`` (an answer at another rate): one hybr
     solve on the positions from it. The final-ramp positions are those of the solved motion; the
     position law with them is rolled out again (and polished by hybr if it is not at rest). Rollouts:
-    fixed RK4 steps (``steps`` per step-switch t_f) with the phase changes located inside the steps;
+    fixed steps (``steps`` per step-switch t_f) with the phase changes located inside the steps;
     the answer is verified by the Radau re-simulation (``verify``), timed apart.
 
     Raises:
