@@ -39,6 +39,7 @@ from .invariants import InvariantCheck, check_toppra, check_znw
 from .phase_simulation import INTEGRATOR, PhaseMotion, simulate_phases
 from .verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
 from .pontryagin import PontryaginCheck, check_pontryagin
+from .velocity_emtc import VelocityPlan, direct_as_refined, solve_velocity_limited, velocity_binds
 from .transcription import Guess, RefinedSolution, TimeOptimalProblem, default_guess, solve
 
 __all__ = ["EmtcResult", "EmtcStatus", "LocalOptimum", "build_problem", "solve_emtc", "resimulate", "velocity_limit",
@@ -314,12 +315,27 @@ def solve_emtc(
         return _at_rest(arm, q0a, common, time.perf_counter() - t_start)
     problem = build_problem(arm, q0a, qfa, velocity_limits=velocity_limits)
     fast_note = ""
+    if starts is None and refine and velocity_binds(problem):
+        vel = _velocity_path(arm, problem, common, q0a, qfa, znw_result, znw_warm_start, t_start, check_invariants)
+        if isinstance(vel, EmtcResult):
+            return vel
+        fast_note = vel
     if starts is None and refine:
         fast = _fast_path(arm, problem, common, q0a, qfa, znw_result, znw_warm_start, velocity_limits, t_start,
                           check_invariants)
         if isinstance(fast, EmtcResult):
             return fast
-        fast_note = fast
+        fast_note = (fast_note + "; " if fast_note else "") + fast
+        if problem.v_max is not None and not velocity_binds(problem) and np.all(np.isfinite(problem.v_max)):
+            # the limits may still bind through the coupling (e.g. a joint that does not move): the velocity
+            # path, returned only when it gives a verified refined extremal
+            vel = _velocity_path(arm, problem, common, q0a, qfa, znw_result, znw_warm_start, t_start,
+                                 check_invariants)
+            if isinstance(vel, EmtcResult) and vel.status == EmtcStatus.SOLVED:
+                vel.message += "; " + fast_note
+                return vel
+            if isinstance(vel, EmtcResult):
+                fast_note += f"; velocity-limited path gave {vel.status} ({vel.message[:200]})"
         starts = DEFAULT_STARTS
     elif starts is None:
         starts = DEFAULT_STARTS
@@ -423,6 +439,150 @@ def _fast_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any], q0
                       "skipped (local_optima lists only this extremal; starts=N forces the multi-start)")
     result.solve_time_s = time.perf_counter() - t_start
     return result
+
+
+#: A boundary-arc answer is re-simulated open loop (its piecewise-constant boundary torques): between
+#: RK4 nodes the boundary joint's velocity may exceed its limit by O(h^2); up to this fraction of the
+#: limit it is accepted (and reported as ``peak_velocity_ratio``), beyond it the answer is not verified.
+VELOCITY_EXCESS_TOL = 1e-3
+
+
+def _motion_peaks(arm: Arm, ref: RefinedSolution, motion: PhaseMotion, samples: int = 12) -> tuple[float, float]:
+    """``(peak |tau|/effort_limit, peak |v|/velocity limit)`` of a re-simulated motion (dense samples)."""
+    n = arm.n
+    vl = velocity_limit(arm)
+    pt = float(np.max(np.abs(ref.tau) / arm.effort_limit)) if np.size(ref.tau) else 0.0
+    pv = 0.0
+    for p, dense in motion.dense.items():
+        for t in np.linspace(motion.bounds[p], motion.bounds[p + 1], samples):
+            y = dense(t)
+            pv = max(pv, float(np.max(np.abs(y[n:]) / vl)))
+            pt = max(pt, float(np.max(np.abs(motion.tau(ref, p, t)) / arm.effort_limit)))
+    return pt, pv
+
+
+def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any], q0a: np.ndarray, qfa: np.ndarray,
+                   znw_result: Any, znw_warm_start: bool, t_start: float,
+                   check_invariants: bool) -> "EmtcResult | str":
+    """The velocity-limited path of :mod:`ocp.velocity_emtc` with its verification: a ``solved`` result
+    (refined boundary-arc extremal, verified), a ``direct_only`` one (verified direct value), a
+    ``local_optimum`` (an invariant fails after the extra start), or a note on why the fast path and the
+    multi-start run instead."""
+    import dataclasses
+
+    from znw_pin.casadi_dynamics import inverse_dynamics
+
+    pr = dataclasses.replace(problem, inverse_dynamics=inverse_dynamics(arm.model))
+    toppra_traj = _toppra_motion(arm, problem, q0a, qfa)
+    plan = solve_velocity_limited(pr, toppra_traj)
+    if plan.direct is None:
+        return f"velocity-limited path failed ({plan.reason})"
+    zr: Any = znw_result
+    znw_tf = float("nan")
+    if znw_warm_start or znw_result is not None:
+        try:
+            if zr is None:
+                zr = solve_znw(arm, q0a, qfa, trajectory=True)
+            znw_tf = float(zr.tf) if zr.found else float("nan")
+        except Exception as exc:  # noqa: BLE001 - the ZNW invariant is then not applicable
+            logger.info("emtc: ZNW (invariant) failed: %s", exc)
+            zr = None
+    result = _velocity_result(arm, problem, plan, common, q0a, qfa, znw_tf, t_start)
+    if check_invariants:
+        invs = _invariants(arm, problem, result, zr, q0a, qfa, toppra_traj)
+        if any(c.passed is False for c in invs):
+            logger.warning("emtc: invariant failed on the velocity path (%s); adding the straight-line start",
+                           "; ".join(c.message for c in invs if c.passed is False))
+            plan2 = solve_velocity_limited(pr, None) if toppra_traj is not None else None
+            if plan2 is not None and plan2.direct is not None:
+                r2 = _velocity_result(arm, problem, plan2, common, q0a, qfa, znw_tf, t_start)
+                if (r2.found, -r2.tf) > (result.found, -result.tf):
+                    result = r2
+                result.local_optima = sorted({(o.tf, o.patterns): o for o in result.local_optima
+                                              + r2.local_optima}.values(), key=lambda o: o.tf)
+            invs = _invariants(arm, problem, result, zr, q0a, qfa, toppra_traj)
+            failed = [c for c in invs if c.passed is False]
+            if failed and result.status == EmtcStatus.SOLVED:
+                result.status = EmtcStatus.LOCAL_OPTIMUM
+            if failed:
+                result.message = ("local optimum, not the minimum: " + "; ".join(c.message for c in failed)
+                                  + f" ({result.message})")
+        result.invariants = invs
+    result.solve_time_s = time.perf_counter() - t_start
+    return result
+
+
+def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, common: dict[str, Any],
+                     q0a: np.ndarray, qfa: np.ndarray, znw_tf: float, t_start: float) -> "EmtcResult":
+    """The :class:`EmtcResult` of a velocity plan, re-simulated independently (open loop, DOP853 on
+    ``pinocchio.aba``): ``solved`` for a refined extremal that ends at rest at the target within the
+    limits (velocity up to :data:`VELOCITY_EXCESS_TOL`), else ``direct_only`` with the direct value's
+    own re-simulation."""
+    timing = ", ".join(f"{k} {v:.2f} s" for k, v in plan.timings.items())
+    head = (f"velocity-limited path ({plan.seed} seed, lifted direct 40 -> 100 intervals, boundary-arc "
+            f"refinement; {timing})")
+    why = plan.reason
+    ref = plan.refined
+    if ref is not None:
+        try:
+            motion = simulate_phases(arm.model, ref, q0a)
+            te = resimulate(arm, ref, q0a, qfa, motion)
+            peak_t, peak_v = _motion_peaks(arm, ref, motion)
+        except OcpError as exc:
+            te, why = None, f"the refined control's independent re-simulation failed: {exc}"
+        if te is not None:
+            ok_end = te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL
+            ok_lim = peak_v <= 1.0 + VELOCITY_EXCESS_TOL and peak_t <= 1.0 + 1e-9
+            if ok_end and ok_lim:
+                pmp = check_pontryagin(arm.model, ref, q0a, arm.effort_limit, q_lower=arm.q_lower,
+                                       q_upper=arm.q_upper, v_max=problem.v_max, motion=motion)
+                if pmp.passed is not False:
+                    msg = (f"{head}: refined extremal {'/'.join(ref.patterns)} verified (independent re-simulation "
+                           f"{te.position:.1e} / {te.velocity:.1e} from rest at the target, peak |v|/limit "
+                           f"{peak_v:.6f}, peak |tau|/limit {peak_t:.6f}); Pontryagin: {pmp.message}")
+                    return EmtcResult(
+                        status=EmtcStatus.SOLVED, found=True, message=msg, tf=float(ref.tf),
+                        switch_times=[[float(t) for t in sw] for sw in ref.switching_times],
+                        patterns=list(ref.patterns), local_optima=[LocalOptimum(float(ref.tf), tuple(ref.patterns))],
+                        terminal_error=te, peak_torque_ratio=peak_t, peak_velocity_ratio=peak_v,
+                        pmp_ok=pmp.passed, solve_time_s=time.perf_counter() - t_start, znw_tf=znw_tf, refined=ref,
+                        pmp=pmp, **common)
+                why = f"the refined extremal {'/'.join(ref.patterns)} fails the Pontryagin check: {pmp.message}"
+            else:
+                why = (f"the refined extremal {'/'.join(ref.patterns)} is not verified: re-simulation ends "
+                       f"{te.position:.2e} / {te.velocity:.2e} from rest at the target, peak |v|/limit "
+                       f"{peak_v:.6f}, peak |tau|/limit {peak_t:.6f}")
+    direct = plan.direct
+    assert direct is not None
+    dref = direct_as_refined(direct)
+    te_d: TerminalError | None = None
+    peak_t = peak_v = float("nan")
+    try:
+        motion_d = simulate_phases(arm.model, dref, q0a)
+        te_d = resimulate(arm, dref, q0a, qfa, motion_d)
+        peak_t, peak_v = _motion_peaks(arm, dref, motion_d)
+        resim = (f"its piecewise-constant torques re-simulated independently end {te_d.position:.1e} / "
+                 f"{te_d.velocity:.1e} from rest at the target, peak |v|/limit {peak_v:.6f}, peak |tau|/limit "
+                 f"{peak_t:.6f}")
+    except OcpError as exc:
+        resim = f"its independent re-simulation failed: {exc}"
+    structure = detect_boundary_structure_of(direct, problem)
+    msg = (f"mesh-limited direct value only ({direct.nodes} intervals), not an exact extremal: {why}; {resim}; "
+           f"{head}")
+    return EmtcResult(
+        status=EmtcStatus.DIRECT_ONLY, found=False, message=msg, tf=float(direct.tf),
+        switch_times=[[float(a.t_end) for a in arcs[:-1]] for arcs in structure],
+        patterns=list(plan.structure_patterns),
+        local_optima=[LocalOptimum(float(direct.tf), tuple(plan.structure_patterns))],
+        terminal_error=te_d, peak_torque_ratio=peak_t, peak_velocity_ratio=peak_v, pmp_ok=None,
+        solve_time_s=time.perf_counter() - t_start, znw_tf=znw_tf, **common)
+
+
+def detect_boundary_structure_of(direct: Any, problem: TimeOptimalProblem) -> list[list[Any]]:
+    """The boundary-arc structure of a direct solution (:func:`ocp.boundary_refine.detect_boundary_structure`)."""
+    from .boundary_refine import detect_boundary_structure
+
+    return detect_boundary_structure(direct, problem)
 
 
 def _toppra_motion(arm: Arm, problem: TimeOptimalProblem, q0: np.ndarray, qf: np.ndarray) -> Any:

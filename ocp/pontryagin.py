@@ -25,7 +25,11 @@ Dimensionless measures (``λ₀ = 1`` normalization):
 * ``singular_residual``: ``max |S_i| / max_t |S_i|`` over unsaturated samples (0 if none).
 
 The unconstrained minimum principle does not apply where a joint position or velocity limit is
-active; the check then reports ``passed = None``.
+active; the check then reports ``passed = None``. On a solution with **boundary arcs** (phase kinds
+``'c'``/``'k'`` of :mod:`ocp.boundary_refine`: a joint held at its velocity limit, torque interior) the
+message says what is and is not verified: not H = 0 nor the sign conditions (the costate of the
+state-constrained problem may jump at the junctions and needs the constraint multiplier, not computed
+here); only that the boundary-arc torques stay strictly inside their bounds.
 """
 
 from __future__ import annotations
@@ -42,6 +46,10 @@ from scipy.integrate import solve_ivp
 from .core.refine import RefinedSolution
 from .exceptions import OcpError
 from .phase_simulation import PhaseMotion, simulate_phases
+
+#: Phase kinds of a boundary arc (as :data:`ocp.boundary_refine.BOUNDARY_KINDS`; not imported: that
+#: module imports the compiled kernels).
+BOUNDARY_KINDS = "ck"
 
 __all__ = ["PontryaginCheck", "check_pontryagin", "DEFAULT_TOLERANCES"]
 
@@ -161,6 +169,22 @@ def check_pontryagin(
             return _not_applicable(f"joint {j} reaches its position limit: state-constrained arc, "
                                    "the unconstrained minimum principle does not apply", n)
 
+    boundary = sorted({j for kinds in refined.phase_kinds for j, k in enumerate(kinds) if k in BOUNDARY_KINDS})
+    if boundary:
+        ratio = 0.0
+        for p, kinds in enumerate(refined.phase_kinds):
+            for j, k in enumerate(kinds):
+                if k in BOUNDARY_KINDS and refined._phase_controls:
+                    ratio = max(ratio, float(np.max(np.abs(refined._phase_controls[p][j]))) / float(u_max[j]))
+        interior = ratio < 1.0
+        return _not_applicable(
+            f"not verified on boundary arcs (joint{'s' if len(boundary) > 1 else ''} "
+            f"{', '.join(str(j) for j in boundary)} held at the velocity limit): with |v_i| <= v_max,i active the "
+            "costate may jump at the junctions and H and the switching functions need the multiplier of the "
+            "state constraint, which this check does not compute, so neither H = 0 nor the sign conditions are "
+            "checked anywhere on this motion; checked: the boundary-arc torques "
+            + (f"stay interior (max |tau|/limit {ratio:.4f} < 1)" if interior else
+               f"reach the torque bound (max |tau|/limit {ratio:.4f}): not a pure boundary arc"), n)
     if v_max is not None:
         vm = np.asarray(v_max, float)
         ratio = np.max(np.abs(refined.v) / vm, axis=0)

@@ -24,7 +24,7 @@ from .ipopt import WARM_START_OPTIONS, solve_nlp, solver_options
 from .problem import FloatArray, ProblemDefinitionError, TimeOptimalProblem
 from .rk4 import make_interval, make_rk4_step
 
-__all__ = ["DirectSolution", "solve_direct"]
+__all__ = ["DirectSolution", "acceleration_scale", "solve_direct"]
 
 logger = logging.getLogger(__name__)
 
@@ -131,15 +131,22 @@ def solve_direct(
         from .lifted import step_kernel
 
         kernel = step_kernel(problem)
-        nlp_l = _lifted_direct_nlp(problem, kernel, nodes)
+        a_scale = acceleration_scale(problem)
+        nlp_l = _lifted_direct_nlp(problem, kernel, nodes, a_scale)
         h0 = np.full(nodes, tf0 / nodes)
         a0 = _stage_guess(kernel, x0g[:, :-1], u0g, u0g, h0)
-        w0 = np.concatenate([w0, a0.ravel(order="F")])
+        ou = 1 + 2 * n * (nodes + 1)
+        u_tile = np.tile(problem.u_max, nodes)
+        w0[ou:] /= u_tile
+        lbx[ou:] /= u_tile
+        ubx[ou:] /= u_tile
+        w0 = np.concatenate([w0, (a0 / np.tile(a_scale, 4)[:, None]).ravel(order="F")])
         lbx = np.concatenate([lbx, np.full(a0.size, -np.inf)])
         ubx = np.concatenate([ubx, np.full(a0.size, np.inf)])
         opts = solver_options(defaults, ipopt_options)
         opts.update(nlp_l.options)
         out = solve_nlp("znw_direct", nlp_l.nlp, opts, w0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
+        out.x[ou:nw_base] *= u_tile
     else:
         nlp = _direct_nlp(problem, nodes, substeps)
         out = solve_nlp("znw_direct", nlp, solver_options(defaults, ipopt_options), w0,
@@ -176,8 +183,28 @@ def _stage_guess(kernel: Any, X: FloatArray, UA: FloatArray, UB: FloatArray, H: 
     return np.where(np.isfinite(a), a, 0.0)
 
 
-def _lifted_direct_nlp(problem: TimeOptimalProblem, kernel: Any, nodes: int) -> Any:
-    """The direct NLP with lifted RK4 steps: ``w = [t_f, vec(X), vec(U), vec(A)]``."""
+def acceleration_scale(problem: TimeOptimalProblem) -> FloatArray:
+    """Per coordinate, the acceleration its full torque gives at rest at ``q0`` (``|f_i(q0, 0, u_max,i e_i) -
+    f_i(q0, 0, 0)|``, [unit]/s^2): the scale of the lifted NLPs' stage-acceleration variables."""
+    n = problem.n
+    z = np.zeros(n)
+    a_rest = np.asarray(problem.dynamics(problem.q0, z, z), dtype=float).reshape(-1)
+    out = np.empty(n)
+    for i in range(n):
+        u = np.zeros(n)
+        u[i] = problem.u_max[i]
+        out[i] = abs(float(np.asarray(problem.dynamics(problem.q0, z, u), dtype=float).reshape(-1)[i]) - a_rest[i])
+    return np.where(np.isfinite(out) & (out > 0), out, 1.0)
+
+
+def _lifted_direct_nlp(problem: TimeOptimalProblem, kernel: Any, nodes: int, a_scale: FloatArray) -> Any:
+    """The direct NLP with lifted RK4 steps: ``w = [t_f, vec(X), vec(U / u_max), vec(A / a_scale)]``.
+
+    The controls are scaled by ``u_max`` and the stage accelerations by ``a_scale``
+    (:func:`acceleration_scale`), so that every variable is of order one: unscaled, IPOPT's inertia
+    correction (one ``delta I`` for all variables) crawled on the UR5-6 velocity-limited move (3000
+    iterations without convergence at N = 40; scaled: 254 iterations, 3.5 s).
+    """
     from .lifted import StepMap, lifted_nlp
 
     n, N = problem.n, nodes
@@ -188,10 +215,10 @@ def _lifted_direct_nlp(problem: TimeOptimalProblem, kernel: Any, nodes: int) -> 
     k = np.arange(N)
     sm = StepMap(kernel, N, nw)
     sm.var(kernel.ix, k, ox + nx * k[:, None] + np.arange(nx)[None, :])
-    sm.var(kernel.iua, k, ou + n * k[:, None] + np.arange(n)[None, :])
-    sm.var(kernel.iub, k, ou + n * k[:, None] + np.arange(n)[None, :])
+    sm.var(kernel.iua, k, ou + n * k[:, None] + np.arange(n)[None, :], problem.u_max)
+    sm.var(kernel.iub, k, ou + n * k[:, None] + np.arange(n)[None, :], problem.u_max)
     sm.var(kernel.ih, k, np.zeros((N, 1), dtype=np.int64), 1.0 / N)
-    sm.var(kernel.ia, k, oa + 4 * n * k[:, None] + np.arange(4 * n)[None, :])
+    sm.var(kernel.ia, k, oa + 4 * n * k[:, None] + np.arange(4 * n)[None, :], np.tile(a_scale, 4))
     sm.var(kernel.ixn, k, ox + nx * (k[:, None] + 1) + np.arange(nx)[None, :])
     c = np.zeros(nw)
     c[0] = 1.0

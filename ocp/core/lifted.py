@@ -278,11 +278,12 @@ class LiftedNlp:
 
 
 def lifted_nlp(kernel: StepKernel, P: sp.spmatrix, b: FloatArray, c: FloatArray,
-               A_lin: sp.spmatrix | None = None) -> LiftedNlp:
+               A_lin: sp.spmatrix | None = None, r_diag: FloatArray | None = None) -> LiftedNlp:
     """Assemble the lifted NLP of ``K = P.shape[0] / nz`` steps with ``z = P w + b``.
 
-    Objective ``c^T w`` (linear); constraints ``G(z_k) = 0`` for every step (rows ``6n k ..``),
-    then ``A_lin w`` (bounds given by the caller).
+    Objective ``c^T w`` (linear), plus ``0.5 sum_i r_i w_i^2`` when ``r_diag`` is given (a diagonal
+    regularization, e.g. of the controls); constraints ``G(z_k) = 0`` for every step (rows
+    ``6n k ..``), then ``A_lin w`` (bounds given by the caller).
     """
     nz, n6 = kernel.nz, 6 * kernel.n
     P = sp.csr_matrix(P)
@@ -300,6 +301,10 @@ def lifted_nlp(kernel: StepKernel, P: sp.spmatrix, b: FloatArray, c: FloatArray,
     lin = _to_dm(A_lin) if A_lin is not None and A_lin.shape[0] > 0 else None
     g = ca.vertcat(g_dyn, ca.mtimes(lin, w)) if lin is not None else g_dyn
     f = ca.dot(ca.DM(np.asarray(c, float)), w)
+    rd = None
+    if r_diag is not None and np.any(np.asarray(r_diag) != 0):
+        rd = ca.DM(np.asarray(r_diag, float))
+        f = f + 0.5 * ca.dot(rd, w * w)
     # Jacobian: blockdiag(J_k) P
     spJ = kernel.JG.sparsity_out(0)
     diag_J = ca.Sparsity.diagcat([spJ] * K) if hasattr(ca.Sparsity, "diagcat") else ca.diagcat(*[spJ] * K)
@@ -316,7 +321,10 @@ def lifted_nlp(kernel: StepKernel, P: sp.spmatrix, b: FloatArray, c: FloatArray,
     diag_H = ca.Sparsity.diagcat([spH] * K) if hasattr(ca.Sparsity, "diagcat") else ca.diagcat(*[spH] * K)
     Hblk = ca.sparsity_cast(HGm(Z, mu), diag_H)
     Pt = _to_dm(P.T)
-    Hw = ca.triu(ca.mtimes(Pt, ca.mtimes(Hblk, Pdm)))
+    Hw = ca.mtimes(Pt, ca.mtimes(Hblk, Pdm))
+    if rd is not None:
+        Hw = Hw + lam_f * ca.diag(rd)
+    Hw = ca.triu(Hw)
     hess = ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [Hw], ["x", "p", "lam_f", "lam_g"],
                        ["triu_hess_gamma_x_x"])
     opts = {"jac_g": jac_g, "hess_lag": hess, "calc_lam_p": False, "calc_lam_x": False}

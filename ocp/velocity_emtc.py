@@ -1,0 +1,159 @@
+"""EMTC where velocity limits bind: direct transcription seeded from TOPP-RA, then boundary-arc refinement.
+
+:func:`ocp.emtc.solve_emtc` takes this path first (instead of the bang-bang fast path of
+:mod:`ocp.fast_path`, whose plans cannot cruise at a limit where a wrist's holding torque exceeds its
+bound) when :func:`velocity_binds`: some joint's decoupled double integrator (full torque from rest
+at ``q0``) would exceed its velocity limit. Stages (measured on the UR5-6 velocity-limited move of
+``benchmarks/emtc_speed.py``, before: 22 s in the planner without a plan, then > 280 s in the first
+unlifted direct solve of the multi-start without finishing):
+
+1. **Seed**: the TOPP-RA motion on the straight joint-space path under the same torque and velocity
+   limits (:mod:`ocp.toppra_bound`; a feasible motion, also the invariant's bound); without
+   ``toppra``, the straight-line default guess.
+2. **Direct transcription, coarse to fine**: :func:`ocp.core.direct.solve_direct` on the compiled
+   lifted RK4 kernels (exact Hessians, :mod:`ocp.core.lifted`; velocity limits are simple bounds of
+   the node states; variables scaled), ``coarse`` intervals from the seed, then ``fine`` intervals
+   warm-started from it.
+3. **Boundary-arc refinement** (:func:`ocp.boundary_refine.refine_boundary`) of the structure read
+   off the fine solution (arcs ``+ - s`` and boundary arcs ``c``/``k``), IPOPT bounded by
+   ``refine_wall_s``. Accepted when it converges to ``t_f <=`` the fine direct ``t_f`` (1e-6
+   relative).
+
+The caller (:func:`ocp.emtc.solve_emtc`) re-simulates whatever comes out independently and reports
+``solved`` only for a refined, verified extremal; a verified direct value alone is ``direct_only``.
+
+Units: s, rad or m, rad/s or m/s, N·m or N.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .boundary_refine import detect_boundary_structure, refine_boundary
+from .core.direct import DirectSolution, acceleration_scale, solve_direct
+from .core.guess import Guess, default_guess
+from .core.problem import TimeOptimalProblem
+from .core.refine import RefinedSolution
+
+__all__ = ["VelocityPlan", "velocity_binds", "solve_velocity_limited", "direct_as_refined"]
+
+logger = logging.getLogger(__name__)
+
+#: IPOPT options of the direct solves of this path (the refinement makes ``t_f`` exact).
+_DIRECT_OPTIONS: dict[str, Any] = {"lifted": True, "tol": 1e-7, "acceptable_tol": 1e-5, "max_iter": 400}
+
+
+def velocity_binds(problem: TimeOptimalProblem) -> bool:
+    """Whether some joint's decoupled double integrator, full torque from rest at ``q0`` for half of
+    its move, would pass its velocity limit: ``sqrt(alpha_i |qf_i - q0_i|) > v_max,i`` with ``alpha_i``
+    the acceleration of its full torque at ``q0`` (:func:`ocp.core.direct.acceleration_scale`)."""
+    if problem.v_max is None:
+        return False
+    alpha = acceleration_scale(problem)
+    peak = np.sqrt(alpha * np.abs(problem.qf - problem.q0))
+    return bool(np.any(np.isfinite(problem.v_max) & (peak > problem.v_max)))
+
+
+@dataclass
+class VelocityPlan:
+    """Outcome of :func:`solve_velocity_limited`.
+
+    Attributes:
+        direct: The fine direct solution (None when no direct solve converged).
+        refined: The accepted boundary-arc refinement (None when not accepted; ``reason`` says why).
+        structure_patterns: Per joint, the pattern read off the direct solution.
+        reason: What happened, one sentence.
+        timings: Wall time of each stage, s (``seed``, ``coarse``, ``fine``, ``refine``).
+        seed: ``"toppra"`` or ``"straight line"``.
+    """
+
+    direct: DirectSolution | None
+    refined: RefinedSolution | None
+    structure_patterns: list[str]
+    reason: str
+    timings: dict[str, float] = field(default_factory=dict)
+    seed: str = ""
+
+
+def _toppra_guess(traj: Any, nodes: int) -> Guess:
+    t = np.linspace(0.0, float(traj.duration), nodes + 1)
+    return Guess(tf=float(traj.duration), t=t, q=np.asarray(traj(t)), v=np.asarray(traj(t, 1)))
+
+
+def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None, *, coarse: int = 40,
+                           fine: int = 100, refine_steps: int = 160,
+                           refine_wall_s: float = 6.0) -> VelocityPlan:
+    """Direct transcription (coarse to fine) and boundary-arc refinement (see the module docstring).
+
+    Args:
+        problem: The problem (its ``inverse_dynamics`` is used by the kernels when set).
+        toppra_traj: The TOPP-RA straight-path motion (seed), or None (straight-line guess).
+        coarse, fine: Mesh intervals of the two direct solves.
+        refine_steps: RK4 steps of the refinement.
+        refine_wall_s: Wall-time budget of the refinement's IPOPT, s.
+    """
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    seed = "toppra" if toppra_traj is not None else "straight line"
+    guess = _toppra_guess(toppra_traj, coarse) if toppra_traj is not None else default_guess(problem, coarse)
+    timings["seed"] = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    sol_c = solve_direct(problem, coarse, guess, dict(_DIRECT_OPTIONS))
+    timings["coarse"] = time.perf_counter() - t1
+    if not sol_c.found:
+        return VelocityPlan(None, None, [], f"the coarse direct solve ({coarse} intervals, {seed} seed) did not "
+                            f"converge ({sol_c.status})", timings, seed)
+    t2 = time.perf_counter()
+    sol_f = solve_direct(problem, fine, sol_c.as_guess(), dict(_DIRECT_OPTIONS), warm=True)
+    if not sol_f.found:
+        sol_f = solve_direct(problem, fine, sol_c.as_guess(), dict(_DIRECT_OPTIONS))
+    timings["fine"] = time.perf_counter() - t2
+    if not sol_f.found:
+        return VelocityPlan(None, None, [], f"the fine direct solve ({fine} intervals) did not converge "
+                            f"({sol_f.status})", timings, seed)
+    structure = detect_boundary_structure(sol_f, problem)
+    pats = ["".join(a.kind for a in arcs) for arcs in structure]
+    t3 = time.perf_counter()
+    try:
+        ref = refine_boundary(problem, structure, sol_f, steps_total=refine_steps,
+                              ipopt_options={"max_wall_time": float(refine_wall_s)})
+    except Exception as exc:  # noqa: BLE001 - reported, the direct value remains
+        timings["refine"] = time.perf_counter() - t3
+        return VelocityPlan(sol_f, None, pats, f"boundary-arc refinement of {'/'.join(pats)} failed: {exc}",
+                            timings, seed)
+    timings["refine"] = time.perf_counter() - t3
+    if not ref.found:
+        return VelocityPlan(sol_f, None, pats, f"boundary-arc refinement of {'/'.join(pats)} did not converge "
+                            f"({ref.status}, {timings['refine']:.1f} s)", timings, seed)
+    if not ref.tf <= sol_f.tf * (1.0 + 1e-6):
+        return VelocityPlan(sol_f, None, pats, f"boundary-arc refinement of {'/'.join(pats)} ended above the direct "
+                            f"t_f ({ref.tf:.9g} vs {sol_f.tf:.9g} s): the structure read off the mesh is wrong",
+                            timings, seed)
+    if ref.path_violation > 1e-6:
+        return VelocityPlan(sol_f, None, pats, f"boundary-arc refinement violates the state bounds by "
+                            f"{ref.path_violation:.2g}", timings, seed)
+    logger.info("velocity path: direct %d/%d tf=%.9g, refined %s tf=%.12g (%s)", coarse, fine, sol_f.tf,
+                "/".join(ref.patterns), ref.tf, ", ".join(f"{k} {v:.2f}s" for k, v in timings.items()))
+    return VelocityPlan(sol_f, ref, pats, "ok", timings, seed)
+
+
+def direct_as_refined(sol: DirectSolution) -> RefinedSolution:
+    """A direct solution as a :class:`RefinedSolution` of ``N`` constant-control phases (for its
+    independent re-simulation only; ``found`` is False: it is not a refined extremal)."""
+    n = sol.tau.shape[1]
+    N = sol.tau.shape[0]
+    tf = float(sol.tf)
+    return RefinedSolution(
+        found=False, status="direct (mesh-limited)", tf=tf, switching_times=[[] for _ in range(n)],
+        patterns=["" for _ in range(n)], structure=[], input_patterns=[], phase_durations=np.full(N, tf / N),
+        phase_kinds=["s" * n] * N, collapsed_phases=[], spurious_arcs=[], t=np.asarray(sol.t, float),
+        q=np.asarray(sol.q, float), v=np.asarray(sol.v, float), tau=np.asarray(sol.tau, float),
+        terminal_defect=math.nan, iterations=sol.iterations, solve_time_s=sol.solve_time_s,
+        _phase_controls=[[np.full(2, sol.tau[k, j]) for j in range(n)] for k in range(N)],
+    )
