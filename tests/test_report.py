@@ -12,12 +12,15 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from znw_app.cli import main
 from znw_app.report import build_report
+from znw_app.exceptions import ReportError
 from znw_app.report.build import RESULTS_SCHEMA
+from znw_app.report.closed_loop import ClosedLoopOptions
 from znw_pin.result import SCHEMA_VERSION
 from znw_pin.cases import load_cases
 
@@ -110,7 +113,7 @@ def test_reproducible_thesis_values_stay_reproduced(rebuilt: dict) -> None:
 
 def test_report_command_writes_md_html_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "rep"
-    rc = main(["report", "--out", str(out), "--fast", "--cases", "one_link_horizontal_sim1", "--quiet"])
+    rc = main(["report", "--out", str(out), "--fast", "--cases", "one_link_horizontal_sim1", "--quiet", "--no-closed-loop"])
     assert rc == 0
     md = (out / "index.md").read_text()
     html = (out / "index.html").read_text()
@@ -136,3 +139,113 @@ def test_report_refuses_an_output_folder_it_cannot_create(capsys: pytest.Capture
     assert main(["report", "--out", "/proc/znw-report", "--cases", "one_link_horizontal_sim1", "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--out" in err[0] and "/proc/znw-report" in err[0]
+
+
+def _without_timings(results: dict) -> dict:
+    """results.json without the wall/CPU times (which differ between any two builds)."""
+    def strip(x):
+        if isinstance(x, dict):
+            return {k: strip(v) for k, v in x.items() if k != "timings" and not k.endswith("_time_s")}
+        if isinstance(x, list):
+            return [strip(v) for v in x]
+        return x
+    out = strip(results)
+    for c in out["cases"]:  # result messages quote the planner's wall times ("plans 0.12 s")
+        c["emtc"]["best"].pop("message", None)
+        c["emtc"]["best"].get("emtc", {}).pop("message", None)
+    return out
+
+
+def test_worker_pool_gives_the_numbers_of_one_process(tmp_path: Path) -> None:
+    ids = ["one_link_vertical_case1", "one_link_horizontal_sim1", "one_link_vertical_case2"]
+    one = build_report(tmp_path / "one", ids, fast=True, figures=False, workers=1)
+    two = build_report(tmp_path / "two", ids, fast=True, figures=False, workers=2)
+    assert [c["id"] for c in two["cases"]] == ids  # case order, whatever order the tasks finished in
+    assert two["timings"]["workers"] == 2 and one["timings"]["workers"] == 1
+    assert _without_timings(one) == _without_timings(two)
+    for stage in ("znw", "emtc", "seeded", "pd"):
+        assert two["timings"]["stage_sums"][stage]["wall_s"] > 0.0, stage
+
+
+def test_report_rejects_bad_workers(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["report", "--out", str(tmp_path), "--cases", "one_link_horizontal_sim1", "--workers", "0",
+                 "--quiet", "--no-closed-loop"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--workers" in err[0]
+
+
+# --- the closed-loop section (issue 11 section 4) ----------------------------------------------------
+
+#: The cheapest controller (open-loop ZNW playback, 2·t_f + 0.5 s per run): the section's code path
+#: with 2 runs in a few seconds; the slow test below runs all five controllers.
+_CHEAP = ClosedLoopOptions(runs=2, block=1, controllers=("open-loop-znw",))
+
+
+def test_closed_loop_section_in_md_html_json(tmp_path: Path) -> None:
+    out = tmp_path / "rep"
+    res = build_report(out, ["one_link_horizontal_sim1"], fast=True, embed=False, workers=2, closed_loop=_CHEAP)
+    cl = res["closed_loop"]
+    assert json.loads((out / "results.json").read_text())["closed_loop"] == cl
+    assert cl["runs"] == 2 and cl["settings"]["runs"] == 2 and cl["settings"]["seed"] == 0
+    assert cl["settings"]["mismatch"] == 0.2 and cl["settings"]["position_noise"] == 1e-4
+    assert cl["settings"]["rate_hz"] == 1000.0 and "at target" in cl["settings"]["criterion"]["text"]
+    (row,) = cl["controllers"]
+    assert row["name"] == "open-loop-znw" and row["runs"] == 2
+    for key in ("landed_fraction", "final_error_max", "settling_time_median", "motion_time_median",
+                "peak_torque_ratio_max"):
+        assert key in row, key
+    # open-loop playback of the model's ZNW torques on a ±20 % plant misses (issue 11: "show by how much")
+    assert row["landed_fraction"] == 0.0 and row["final_error_max"] > 1e-2
+    assert 0.99 <= row["peak_torque_ratio_max"] <= 1.0 + 1e-9
+    md = (out / "index.md").read_text()
+    html = (out / "index.html").read_text()
+    assert "## Closed loop: the thesis scheme under model mismatch (2R, case 1)" in md
+    assert "| open-loop-znw | 2 | 0 % |" in md and "benchmarks/closed_loop.py" in md and "2 runs" in md
+    assert f"figures/{Path(cl['figure']).name}" in md and (out / cl["figure"]).stat().st_size > 10_000
+    assert "<h2 id='closed-loop'>" in html and "<td class='l'>open-loop-znw</td>" in html
+    assert res["timings"]["closed_loop"]["blocks_cpu_s"] > 0.0
+
+
+def test_closed_loop_blocks_give_the_table_of_one_block(tmp_path: Path) -> None:
+    from znw_app.report.closed_loop import assemble_closed_loop, run_closed_loop_block  # noqa: PLC0415
+
+    opt = ClosedLoopOptions(runs=2, block=2, controllers=("open-loop-znw",))
+    one = assemble_closed_loop(opt, [run_closed_loop_block(b, None) for b in opt.blocks()])
+    two = assemble_closed_loop(_CHEAP, [run_closed_loop_block(b, None) for b in _CHEAP.blocks()])
+    assert len(opt.blocks()) == 1 and len(_CHEAP.blocks()) == 2
+
+    def table(sec: Any) -> list[dict]:  # without the wall time per simulated second
+        return [{k: v for k, v in c.to_dict().items() if not k.startswith("wall_time")} for c in sec.controllers]
+
+    assert table(one) == table(two)
+
+
+def test_closed_loop_options_reject_bad_input(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(ReportError, match="closed loop controllers: nope"):
+        ClosedLoopOptions(controllers=("nope",))
+    with pytest.raises(ReportError, match="--closed-loop-runs"):
+        ClosedLoopOptions(runs=0)
+    assert main(["report", "--no-closed-loop", "--closed-loop-runs", "3", "--quiet"]) == 2
+    assert "--closed-loop-runs" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_closed_loop_section_every_controller(tmp_path: Path) -> None:
+    """All five controllers, 2 runs: the thesis scheme's PD takes over under mismatch, the re-planning
+    controller lands, and the thesis/replan/pd/open-loop-znw rows are those of the library's
+    two_link_case1_mismatch_study with the same runs and seed."""
+    from znw_pin.closed_loop.figures import two_link_case1_mismatch_study  # noqa: PLC0415
+
+    res = build_report(tmp_path / "rep", ["one_link_horizontal_sim1"], fast=True, figures=False,
+                       closed_loop=ClosedLoopOptions(runs=2, block=1))
+    rows = {r["name"]: r for r in res["closed_loop"]["controllers"]}
+    assert list(rows) == ["thesis", "replan", "pd", "open-loop-emtc", "open-loop-znw"]
+    assert rows["thesis"]["pd_takeover_fraction"] == 1.0
+    assert rows["replan"]["landed_fraction"] == 1.0 and rows["replan"]["final_error_max"] <= 1e-3
+    assert rows["open-loop-emtc"]["landed_fraction"] == 0.0
+    _, lib_rows = two_link_case1_mismatch_study(runs=2, seed=0, mismatch=0.2, noise=1e-4)
+    for lib in lib_rows:
+        ours = rows[lib["name"]]
+        for key in ("landed_fraction", "final_error_max", "settling_time_median", "motion_time_median",
+                    "peak_torque_ratio_max"):
+            assert ours[key] == lib[key], (lib["name"], key, ours[key], lib[key])

@@ -1,17 +1,26 @@
 """``znw report``: the thesis comparison, case by case, as index.md, index.html and results.json.
 
-:func:`build_report` studies every selected case (:func:`znw_app.report.study.study_case`), draws its
-figures, and writes ``index.md`` (figures linked), ``index.html`` (figures embedded) and
-``results.json`` (every number) into the output folder. Progress goes to the ``progress``
-callback (the CLI prints it to stderr), one line per case with the elapsed time.
+:func:`build_report` studies every selected case (:func:`znw_app.report.study.study_case`) and draws
+its figures, one task per case over a process pool (``workers``, default one per CPU; the cases are
+independent, and the results are assembled in case order, so the report does not depend on the
+pool), then writes ``index.md`` (figures linked), ``index.html`` (figures embedded, or linked with
+``embed=False``) and ``results.json`` (every number, plus the wall time of every stage under
+``timings``) into the output folder. With ``closed_loop`` (the default) it adds the closed-loop
+section (:mod:`znw_app.report.closed_loop`: the thesis scheme under model mismatch on 2R case 1 and
+its Monte Carlo table), whose run blocks are tasks of the same pool. Progress goes to the
+``progress`` callback (the CLI prints it to stderr), one line per finished task with the elapsed time.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import multiprocessing as mp
+import os
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -22,12 +31,66 @@ from ..backend import use_headless_backend
 from ..exceptions import ReportError
 from .document import Block, Heading, Image, Paragraph, Table, to_html, to_markdown
 from .figures import plot_case, plot_pd, plot_summary, plot_switching
+from .closed_loop import ClosedLoopOptions, assemble_closed_loop, closed_loop_blocks, run_closed_loop_block
 from .study import EMTC_ABS_TOL_S, CaseStudy, StudyOptions, joint_values, study_case
+from .timing import StageClock
 
-__all__ = ["build_report", "select_cases", "RESULTS_SCHEMA"]
+__all__ = ["build_report", "select_cases", "default_workers", "RESULTS_SCHEMA", "CaseOutput"]
 
 #: Version of the layout of results.json (2: every solver result in the common shape, schema_version 2).
 RESULTS_SCHEMA = 2
+
+
+def default_workers() -> int:
+    """One worker process per CPU this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+@dataclass
+class CaseOutput:
+    """What a case task returns: the case's ``results.json`` entry, its figures (paths relative to the
+    report folder) and the wall and CPU time of each stage (:data:`STAGES`)."""
+
+    numbers: dict[str, Any]
+    figures: list[str] = field(default_factory=list)
+    clock: StageClock = field(default_factory=StageClock)
+
+    @property
+    def wall_s(self) -> float:
+        """Wall time of the task, s."""
+        return sum(self.clock.wall.values())
+
+
+def _case_figures(s: CaseStudy, out: Path) -> list[str]:
+    fig_dir = out / "figures"
+    cid = s.case.id
+    paths = [plot_case(s, fig_dir / f"{cid}_motion.png"), plot_switching(s, fig_dir / f"{cid}_switching.png"),
+             plot_pd(s, fig_dir / f"{cid}_pd.png")]
+    if s.seeded is not None and s.seeded.pmp is not None and s.seeded.pmp.passed is False:
+        # the evidence that the printed structure is not an extremal
+        paths.append(plot_switching(s, fig_dir / f"{cid}_seeded_switching.png", which="seeded"))
+    return [str(p.relative_to(out)) for p in paths if p is not None]
+
+
+def run_case(case: ThesisCase, options: StudyOptions, out: Path, figures: bool) -> CaseOutput:
+    """One case task: study it and draw its figures into ``out/figures`` (runs in a worker process)."""
+    s = study_case(case, options)
+    clock = StageClock()
+    figs = _case_figures(s, out) if figures else []
+    clock.lap("figures")
+    s.clock.merge(clock)
+    return CaseOutput(s.numbers, figs, s.clock)
+
+
+def _pool(workers: int) -> ProcessPoolExecutor:
+    """Worker processes forked from this one (the modules are already imported: no start-up cost);
+    spawned where fork is not available."""
+    method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+    return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context(method),
+                               initializer=use_headless_backend)
 
 
 def select_cases(ids: Sequence[str] | None) -> list[ThesisCase]:
@@ -56,10 +119,9 @@ def _pct(x: Any) -> str:
     return "0.000 %" if abs(100 * x) < 5e-4 else f"{100 * x:+.3f} %"
 
 
-def _summary(studies: list[CaseStudy]) -> Table:
+def _summary(numbers: list[dict[str, Any]]) -> Table:
     rows = []
-    for s in studies:
-        n = s.numbers
+    for n in numbers:
         z, e = n["znw"], n["emtc"]
         sd = e["seeded"]
         v = n["verification"]
@@ -208,8 +270,7 @@ def _pd_blocks(n: dict[str, Any]) -> list[Block]:
     return blocks
 
 
-def _case_blocks(s: CaseStudy, figs: dict[str, list[str]]) -> list[Block]:
-    n = s.numbers
+def _case_blocks(n: dict[str, Any], figs: dict[str, list[str]]) -> list[Block]:
     q0 = ", ".join(_f(x, 4) for x in n["q0"])
     qf = ", ".join(_f(x, 4) for x in n["qf"])
     bounds = ", ".join(f"{b:g}" for b in n["effort_limit"])
@@ -270,6 +331,8 @@ def build_report(
     progress: Callable[[str], None] | None = None,
     figures: bool = True,
     embed: bool = True,
+    workers: int | None = None,
+    closed_loop: bool | ClosedLoopOptions = False,
 ) -> dict[str, Any]:
     """Write the report into ``out`` and return the ``results.json`` content.
 
@@ -278,17 +341,26 @@ def build_report(
         case_ids: Case ids to include (default all).
         fast: CI mode (:meth:`StudyOptions.fast`) unless ``options`` is given.
         options: Explicit study options.
-        progress: Called with one line per step (case id, elapsed s).
+        progress: Called with one line per finished task (case id, its time, elapsed s).
         figures: Draw the figures (the drift test skips them).
         embed: Embed the figures in index.html as base64 (self-contained); False (``--no-embed``):
             link them as figures/*.png, so the report stores each PNG once.
+        workers: Worker processes (default :func:`default_workers`, at most one per task); 1: every
+            task in this process. The numbers do not depend on it.
+        closed_loop: Add the closed-loop section (True: :class:`ClosedLoopOptions` defaults; or the
+            options). The command line adds it unless ``--no-closed-loop``.
+
+    Raises:
+        ReportError: unknown case id, an output folder that cannot be created, bad workers.
     """
     t_start = time.perf_counter()
     opt = options or (StudyOptions.fast() if fast else StudyOptions())
     mode = "fast" if fast else "full"
     cases = select_cases(case_ids)
+    cl_opt = ClosedLoopOptions() if closed_loop is True else (closed_loop or None)
+    if workers is not None and (int(workers) != workers or workers < 1):
+        raise ReportError(f"--workers: {workers!r} must be a whole number >= 1")
     out = Path(out)
-    fig_dir = out / "figures"
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / "figures").mkdir(exist_ok=True)
@@ -297,43 +369,92 @@ def build_report(
                           "choose a writable folder") from exc
     use_headless_backend()
     say = progress or (lambda _msg: None)
-    studies: list[CaseStudy] = []
-    figs: dict[str, list[str]] = {}
-    for k, case in enumerate(cases, 1):
-        t_case = time.perf_counter()
-        s = study_case(case, opt)
-        studies.append(s)
-        if figures:
-            paths = [plot_case(s, fig_dir / f"{case.id}_motion.png"), plot_switching(s, fig_dir / f"{case.id}_switching.png"),
-                     plot_pd(s, fig_dir / f"{case.id}_pd.png")]
-            if s.seeded is not None and s.seeded.pmp is not None and s.seeded.pmp.passed is False:
-                # the evidence that the printed structure is not an extremal
-                paths.append(plot_switching(s, fig_dir / f"{case.id}_seeded_switching.png", which="seeded"))
-            figs[case.id] = [str(p.relative_to(out)) for p in paths if p is not None]
-        n = s.numbers
-        say(f"[{k}/{len(cases)}] {case.id}: ZNW t_f {_f(n['znw']['ours']['tf'], 4)} s, EMTC t_f "
-            f"{_f(n['emtc']['best']['tf'], 4)} s, verification {'pass' if n['verification']['passed'] else 'FAIL'} "
-            f"({time.perf_counter() - t_case:.1f} s; {time.perf_counter() - t_start:.1f} s elapsed)")
+
+    # tasks, the longest first (2-joint cases, then 1-joint; closed-loop blocks before the cases)
+    tasks: list[tuple[str, Callable[..., Any], tuple[Any, ...]]] = []
+    if cl_opt is not None:
+        tasks += [(f"closed loop runs {b.first_run}-{b.first_run + b.runs - 1}", run_closed_loop_block,
+                   (b, out if figures else None)) for b in cl_opt.blocks()]
+    order = sorted(range(len(cases)), key=lambda k: (-len(cases[k].q0), k))
+    tasks += [(cases[k].id, run_case, (cases[k], opt, out, figures)) for k in order]
+    n_work = min(int(workers) if workers is not None else default_workers(), len(tasks))
+    done: dict[str, Any] = {}
+
+    def report_done(name: str, res: Any) -> None:
+        done[name] = res
+        if isinstance(res, CaseOutput):
+            n = res.numbers
+            say(f"[{len(done)}/{len(tasks)}] {name}: ZNW t_f {_f(n['znw']['ours']['tf'], 4)} s, EMTC t_f "
+                f"{_f(n['emtc']['best']['tf'], 4)} s, verification {'pass' if n['verification']['passed'] else 'FAIL'} "
+                f"({res.wall_s:.1f} s; {time.perf_counter() - t_start:.1f} s elapsed)")
+        else:
+            say(f"[{len(done)}/{len(tasks)}] {name} ({res.wall_s:.1f} s; {time.perf_counter() - t_start:.1f} s elapsed)")
+
+    if n_work <= 1:
+        for name, fn, args in tasks:
+            report_done(name, fn(*args))
+    else:
+        say(f"{len(tasks)} tasks over {n_work} worker processes")
+        with _pool(n_work) as pool:
+            futures: dict[Future[Any], int] = {pool.submit(fn, *args): k for k, (_, fn, args) in enumerate(tasks)}
+            pending = set(futures)
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in sorted(finished, key=futures.__getitem__):
+                    report_done(tasks[futures[fut]][0], fut.result())
+    outputs: list[CaseOutput] = [done[c.id] for c in cases]
+    t_cases = time.perf_counter()
+    numbers = [o.numbers for o in outputs]
+    figs = {o.numbers["id"]: o.figures for o in outputs}
+    cl_section = None
+    if cl_opt is not None:
+        cl_section = assemble_closed_loop(cl_opt, [done[name] for name, fn, _ in tasks if fn is run_closed_loop_block])
     elapsed = time.perf_counter() - t_start
-    blocks: list[Block] = _intro(opt, mode, elapsed, len(studies))
-    blocks += [Heading("Summary", 2), _summary(studies)]
+    blocks: list[Block] = _intro(opt, mode, elapsed, len(numbers))
+    blocks += [Heading("Summary", 2), _summary(numbers)]
+    t_fig = time.perf_counter()
     if figures:
-        summary_fig = plot_summary([s.numbers for s in studies], fig_dir / "summary_error_percent.png")
+        summary_fig = plot_summary(numbers, out / "figures" / "summary_error_percent.png")
         blocks.append(Image(str(summary_fig.relative_to(out)), "error % per case, thesis vs ours"))
+    t_fig = time.perf_counter() - t_fig
     blocks += [Heading("Cases", 2)]
-    for s in studies:
-        blocks += _case_blocks(s, figs)
+    for n in numbers:
+        blocks += _case_blocks(n, figs)
+    if cl_section is not None:
+        blocks += closed_loop_blocks(cl_section)
     results = {
         "schema": RESULTS_SCHEMA,
         "generator": f"znw-pin {__version__}",
         "mode": mode,
         "options": {"nodes": opt.nodes, "starts": opt.starts, "mesh": list(opt.mesh), "seed": opt.seed},
         "run_time_s": elapsed,
-        "cases": [s.numbers for s in studies],
+        "cases": numbers,
     }
+    if cl_section is not None:
+        results["closed_loop"] = cl_section.to_json()
+    results["timings"] = _timings(outputs, cl_section, n_work, t_cases - t_start, t_fig, elapsed)
     (out / "results.json").write_text(json.dumps(results, indent=1, allow_nan=False) + "\n")
     (out / "index.md").write_text(to_markdown(blocks))
     if figures:
         (out / "index.html").write_text(to_html(blocks, "ZNW vs exact minimum time: thesis cases", out, embed=embed))
+    elapsed = time.perf_counter() - t_start
+    results["timings"]["wall_s"] = elapsed  # with the files written (results.json holds build_s)
     say(f"report written to {out}/ (index.md, index.html, results.json) in {elapsed:.1f} s")
     return results
+
+
+#: Stages of a case task, in the order of ``timings``.
+STAGES = ("znw", "emtc", "seeded", "mesh", "pd", "figures")
+
+
+def _timings(outputs: list[CaseOutput], cl: Any, workers: int, tasks_s: float, summary_fig_s: float,
+             elapsed: float) -> dict[str, Any]:
+    """Wall and CPU times, s: per case and stage, their sums over the cases (spread over the workers),
+    the closed-loop blocks, the task phase and the whole build (timings: not compared between builds)."""
+    per_case = {o.numbers["id"]: o.clock.to_dict() for o in outputs}
+    sums = {k: {u: sum(c.get(k, {}).get(u, 0.0) for c in per_case.values()) for u in ("wall_s", "cpu_s")}
+            for k in (*STAGES, "total")}
+    return {"workers": workers, "tasks_s": tasks_s, "summary_figure_s": summary_fig_s, "build_s": elapsed,
+            "stage_sums": sums, "cases": per_case,
+            "closed_loop": ({"blocks_wall_s": sum(cl.block_wall_s), "blocks_cpu_s": sum(cl.block_cpu_s)}
+                            if cl is not None else None)}

@@ -14,6 +14,7 @@ from typing import Any
 
 from ..exceptions import ArgumentError
 from .build import build_report
+from .closed_loop import ClosedLoopOptions
 
 __all__ = ["add_report_command", "DEFAULT_OUT"]
 
@@ -32,6 +33,13 @@ def add_report_command(sub: Any) -> None:
     p.add_argument("--no-embed", action="store_false", dest="embed",
                    help="link the figures (figures/*.png) from index.html instead of embedding them as base64")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--no-closed-loop", action="store_false", dest="closed_loop",
+                   help="thesis report: leave out the closed-loop section (2R case 1 under model mismatch, Monte Carlo)")
+    p.add_argument("--closed-loop-runs", type=int, metavar="N", default=None,
+                   help=f"thesis report: Monte Carlo runs of the closed-loop section (default "
+                        f"{ClosedLoopOptions().runs}; benchmarks/closed_loop.py gives the 100-run table)")
+    p.add_argument("--workers", type=int, metavar="K",
+                   help="worker processes (default: one per CPU; thesis report: 1 runs every case in this process)")
     g = p.add_argument_group("arm report (instead of the thesis cases)")
     g.add_argument("--arm", help="arm to study (thesis name, URDF path or example-robot-data robot); needs --moves")
     g.add_argument("--moves", metavar="FILE", help="moves file (CSV or JSON lines of q0, qf; see `znw sweep --help`)")
@@ -40,7 +48,6 @@ def add_report_command(sub: Any) -> None:
     g.add_argument("--detail", nargs="+", default=[], metavar="MOVE",
                    help="moves given a section each (move id or label)")
     g.add_argument("--note", action="append", default=[], metavar="TEXT", help="a paragraph for the introduction")
-    g.add_argument("--workers", type=int, metavar="K", help="with --moves: worker processes (default: one per CPU)")
     g.add_argument("--joints", nargs="+", metavar="NAME", help="moving joints; the others are locked")
     g.add_argument("--lock", nargs="+", metavar="NAME=VALUE", help="values of locked joints, rad or m")
     g.add_argument("--effort", nargs="+", metavar="T", help="torque/force bounds, N·m or N")
@@ -62,8 +69,8 @@ def _say(args: argparse.Namespace) -> Any:
 def _run_arm_report(args: argparse.Namespace) -> int:
     from .arm_build import build_arm_report  # noqa: PLC0415 - pyarrow only for arm reports
 
-    if args.fast or args.cases:
-        raise ArgumentError("--fast/--cases: thesis report options; drop them with --arm/--sweep")
+    if args.fast or args.cases or args.closed_loop_runs is not None:
+        raise ArgumentError("--fast/--cases/--closed-loop-runs: thesis report options; drop them with --arm/--sweep")
     out = Path(args.out)
     sweep_dir = Path(args.sweep) if args.sweep else out / "sweep"
     if args.moves:
@@ -99,7 +106,13 @@ def _run_arm_report(args: argparse.Namespace) -> int:
 def _run_report(args: argparse.Namespace) -> int:
     if args.arm or args.moves or args.sweep:
         return _run_arm_report(args)
-    results = build_report(Path(args.out), args.cases, fast=args.fast, progress=_say(args), embed=args.embed)
+    closed_loop: bool | ClosedLoopOptions = args.closed_loop
+    if args.closed_loop_runs is not None:
+        if not args.closed_loop:
+            raise ArgumentError("--closed-loop-runs: drop it with --no-closed-loop")
+        closed_loop = ClosedLoopOptions(runs=args.closed_loop_runs)
+    results = build_report(Path(args.out), args.cases, fast=args.fast, progress=_say(args), embed=args.embed,
+                           workers=args.workers, closed_loop=closed_loop)
     failed = [c["id"] for c in results["cases"] if not c["verification"]["passed"]]
     print(f"{Path(args.out) / 'index.html'}")
     if failed:

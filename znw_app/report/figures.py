@@ -1,9 +1,14 @@
-"""Figures of the comparison report, in the style of the thesis' figures (matplotlib; :func:`znw_app.report.build.build_report` selects the Agg backend).
+"""Figures of the comparison report, in the style of the thesis' figures (matplotlib ``Figure`` objects
+drawn straight to PNG by the Agg canvas; no pyplot state, no backend selected here).
 
 Per case: ``<id>_motion.png`` (positions, velocities, controls with bounds for ZNW and EMTC on the
 same axes, and the work done on each link under ZNW, as Figs. 5.9, 6.10-6.11) and
 ``<id>_switching.png`` (the EMTC controls with their switching functions, as Figs. 4.13, 4.19);
 ``<id>_pd.png`` where the thesis gives a PD baseline (Figs. 6.6-6.9).
+
+Layout: fixed margins per figure (``subplots_adjust``) instead of matplotlib's constrained layout,
+which measured as about half of the drawing time of each figure (every tick label's extent is
+computed several times); the figure sizes and fonts are the same as before.
 """
 
 from __future__ import annotations
@@ -11,18 +16,25 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib import rcParams
+from matplotlib.figure import Figure
 
-from ocp.plotting import plot_switching_functions
+__all__ = ["plot_case", "plot_switching", "plot_pd", "plot_summary", "DPI"]
 
-__all__ = ["plot_case", "plot_switching", "plot_pd"]
-
-_DPI = 100
+#: Resolution of every PNG, dots per inch (figures are 10-12 in wide: 1000-1200 px).
+DPI = 100
+_VERDICT = {True: "satisfied", False: "VIOLATED", None: "not applicable"}
 
 
 def _colors() -> list[str]:
-    return plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    return rcParams["axes.prop_cycle"].by_key()["color"]
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=DPI)
+    return path
 
 
 def _emtc_arrays(study: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
@@ -42,7 +54,9 @@ def plot_case(study: Any, path: Path) -> Path:
     em = _emtc_arrays(study)
     units, eunits = arm.units(), arm.effort_units()
     c = _colors()
-    fig, ax = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
+    fig = Figure(figsize=(12, 8))
+    fig.subplots_adjust(left=0.065, right=0.985, bottom=0.065, top=0.875, wspace=0.2, hspace=0.3)
+    ax = fig.subplots(2, 2)
     for i, name in enumerate(arm.joint_names):
         col = c[i % len(c)]
         if tr is not None:
@@ -83,14 +97,12 @@ def plot_case(study: Any, path: Path) -> Path:
     tf_e = study.emtc.tf
     fig.suptitle(f"{study.case.id}: {study.case.title}\nZNW t_f = {z.tf:.4f} s, EMTC t_f = {tf_e:.4f} s",
                  fontsize=13)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_switching(study: Any, path: Path, which: str = "best") -> Path | None:
-    """Per joint: EMTC control τ/τ_max and the normalized switching function −S/max|S| (Pontryagin).
+    """Per joint: EMTC control τ/τ_max and the normalized switching function −S/max|S| (Pontryagin),
+    as :func:`ocp.plotting.plot_switching_functions` draws them (Figs. 4.13, 4.19).
 
     ``which``: ``"best"`` (our optimum) or ``"seeded"`` (the thesis-seeded extremal).
     """
@@ -105,7 +117,29 @@ def plot_switching(study: Any, path: Path, which: str = "best") -> Path | None:
         label = "EMTC"
     if chk is None or chk.t.size == 0:
         return None
-    return plot_switching_functions(chk, study.arm, patterns, path, study.case.id, label)
+    arm = study.arm
+    n = arm.n
+    height = 3.2 * n + 0.8
+    fig = Figure(figsize=(10, height))
+    # fixed margins in inches: 1.0 in for the two-line title, 0.55 in for the x label
+    fig.subplots_adjust(left=0.085, right=0.985, bottom=0.55 / height, top=1.0 - 1.0 / height, hspace=0.34)
+    axes = fig.subplots(n, 1, squeeze=False)[:, 0]
+    for i, a in enumerate(axes):
+        s = chk.switching_functions[:, i]
+        scale = float(np.max(np.abs(s))) or 1.0
+        a.plot(chk.t, chk.tau[:, i] / arm.effort_limit[i], color="C0", lw=2, label=f"τ / τ_max ({label})")
+        a.plot(chk.t, -s / scale, color="C3", ls="--", label="−S / max|S|  (S = M⁻¹λ_v)")
+        a.axhline(0, color="k", lw=0.6)
+        a.set_ylim(-1.15, 1.15)
+        a.set_ylabel(f"{arm.joint_names[i]} (normalized)", fontsize=11)
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=9, loc="best", framealpha=0.9)
+        a.set_title(f"{arm.joint_names[i]}: pattern {patterns[i] if i < len(patterns) else '?'}", fontsize=11)
+    axes[-1].set_xlabel("time [s]", fontsize=11)
+    fig.suptitle(f"{study.case.id}: {label} controls and switching functions (τ = −τ_max·sign S on saturated arcs)\n"
+                 f"minimum principle {_VERDICT[chk.passed]}: max|H| = {chk.max_abs_hamiltonian:.1e}, sign violation "
+                 f"{chk.sign_violation:.1e}", fontsize=12)
+    return _save(fig, path)
 
 
 def plot_pd(study: Any, path: Path) -> Path | None:
@@ -118,7 +152,9 @@ def plot_pd(study: Any, path: Path) -> Path | None:
     tr = z.trajectory
     em = _emtc_arrays(study)
     c = _colors()
-    fig, ax = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)
+    fig = Figure(figsize=(12, 4.5))
+    fig.subplots_adjust(left=0.065, right=0.985, bottom=0.12, top=0.86, wspace=0.2)
+    ax = fig.subplots(1, 2)
     for i, name in enumerate(arm.joint_names):
         col = c[i % len(c)]
         ax[0].plot(ptr.t, ptr.q[:, i], color=col, ls="-.", label=f"{name} PD")
@@ -145,10 +181,7 @@ def plot_pd(study: Any, path: Path) -> Path | None:
         a.legend(fontsize=9)
     fig.suptitle(f"{study.case.id}: saturated PD (settles at {pd.tf:.4f} s) vs ZNW ({z.tf:.4f} s) and EMTC "
                  f"({study.emtc.tf:.4f} s)", fontsize=12)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_summary(numbers: list[dict[str, Any]], path: Path) -> Path:
@@ -157,7 +190,9 @@ def plot_summary(numbers: list[dict[str, Any]], path: Path) -> Path:
     th = [n["error_percent"]["thesis"] for n in numbers]
     ours = [n["error_percent"]["ours"] for n in numbers]
     x = np.arange(len(ids))
-    fig, ax = plt.subplots(figsize=(12, 4.8), constrained_layout=True)
+    fig = Figure(figsize=(12, 4.8))
+    fig.subplots_adjust(left=0.07, right=0.985, bottom=0.27, top=0.93)
+    ax = fig.subplots()
     w = 0.38
     ax.bar(x - w / 2, [np.nan if v is None else v for v in th], w, label="thesis", color="0.6")
     ax.bar(x + w / 2, [np.nan if v is None else v for v in ours], w, label="ours", color="C0")
@@ -169,7 +204,4 @@ def plot_summary(numbers: list[dict[str, Any]], path: Path) -> Path:
     ax.set_title("How far ZNW is from the minimum time, per thesis case", fontsize=12)
     ax.grid(True, axis="y", alpha=0.3)
     ax.legend(fontsize=10)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
-    return path
+    return _save(fig, path)

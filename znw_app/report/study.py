@@ -12,7 +12,6 @@ Units: rad or m, s, N·m or N; "rel" differences are (ours − thesis)/|thesis|.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,7 +24,9 @@ from znw_pin.result import ZnwResult, json_float
 
 from ocp.emtc import EmtcResult, build_problem, solve_emtc
 from ocp.seeded import SeededExtremal, seeded_extremal
-from ocp.transcription import Guess, default_guess, mesh_study
+from ocp.transcription import Guess, default_guess, mesh_study, solve_direct
+
+from .timing import StageClock
 
 __all__ = ["CaseStudy", "StudyOptions", "study_case", "explanations", "EMTC_ABS_TOL_S", "ERROR_PERCENT_ABS_TOL"]
 
@@ -75,6 +76,8 @@ class CaseStudy:
     seeded: SeededExtremal | None
     pd: Any | None = None
     arm: Any = field(default=None, repr=False)
+    #: Wall and CPU time of each stage, s: ``znw``, ``emtc``, ``seeded``, ``mesh``, ``pd`` (not in ``numbers``).
+    clock: StageClock = field(default_factory=StageClock)
 
 
 def _rel(ours: float, thesis: float) -> float | None:
@@ -138,7 +141,7 @@ def study_case(case: ThesisCase, options: StudyOptions | None = None) -> CaseStu
     arm = load_arm(case.arm, gravity=case.gravity)
     names = list(arm.joint_names)
     units = list(arm.units())
-    t0 = time.perf_counter()
+    clock = StageClock()
 
     # --- ZNW ---------------------------------------------------------------------------------
     z = solve_znw(arm, case.q0, case.qf)  # also the EMTC warm start (same sampling as solve_emtc's own)
@@ -167,14 +170,16 @@ def study_case(case: ThesisCase, options: StudyOptions | None = None) -> CaseStu
             if math.isfinite(printed):
                 rows.append(_row(quantity, nm, printed, float(getattr(z, key)[i]), tol, unit, "ZNW"))
     rows.append(_row("t_f", None, _nan(th_z.get("tf")), z.tf, chk.get("tf_band_abs", 1e-4), "s", "ZNW"))
-    znw_time = time.perf_counter() - t0
+    znw_time = clock.lap("znw")
 
     # --- EMTC ----------------------------------------------------------------------------------
     e = solve_emtc(arm, case.q0, case.qf, nodes=opt.nodes, starts=opt.starts, seed=opt.seed, znw_result=z)
+    clock.lap("emtc")
     th_e = case.emtc
     seeded: SeededExtremal | None = None
     if th_e.get("switch_times") and math.isfinite(_nan(th_e.get("tf"))):
         seeded = seeded_extremal(arm, case.q0, case.qf, th_e["switch_times"], float(th_e["tf"]))
+    clock.lap("seeded")
     printed_tf_e = _nan(th_e.get("tf"))
     e_tol = float(chk.get("emtc_time_abs", EMTC_ABS_TOL_S))
     rows.append(_row("t_f (our best)", None, printed_tf_e, e.tf, e_tol, "s", "EMTC"))
@@ -189,10 +194,7 @@ def study_case(case: ThesisCase, options: StudyOptions | None = None) -> CaseStu
                                  "EMTC"))
     mesh: dict[str, Any] | None = None
     if opt.mesh:
-        problem = build_problem(arm, case.q0, case.qf)
-        # start from the refined optimum, so that every mesh tracks the same extremal
-        guess = _refined_guess(e.refined) if e.refined is not None else default_guess(problem, min(opt.mesh))
-        direct = mesh_study(problem, opt.mesh, guess=guess)
+        direct = _mesh_study(arm, case, e, opt.mesh)
         mesh = {"direct_tf": {str(k): json_float(v) for k, v in direct.items()}, "refined_tf": json_float(e.tf),
                 "rel_gap": {str(k): json_float(_rel(v, e.tf)) for k, v in direct.items()}}
 
@@ -200,6 +202,7 @@ def study_case(case: ThesisCase, options: StudyOptions | None = None) -> CaseStu
     err_ours = 100.0 * (z.tf / e.tf - 1.0) if (z.found and e.found) else math.nan
     err_seeded = 100.0 * (z.tf / seeded.tf - 1.0) if (seeded is not None and seeded.found and z.found) else math.nan
     err_thesis = _nan(case.thesis.get("error_percent"))
+    clock.lap("mesh")
     pd = _pd_study(case, arm)
     pd_numbers = None
     if pd is not None:
@@ -244,7 +247,33 @@ def study_case(case: ThesisCase, options: StudyOptions | None = None) -> CaseStu
     }
     numbers["verification"] = _verification(numbers)
     numbers["explanations"] = explanations(numbers)
-    return CaseStudy(case=case, numbers=numbers, znw=z, emtc=e, seeded=seeded, pd=pd, arm=arm)
+    clock.lap("pd")
+    return CaseStudy(case=case, numbers=numbers, znw=z, emtc=e, seeded=seeded, pd=pd, arm=arm, clock=clock)
+
+
+def _mesh_study(arm: Any, case: ThesisCase, e: EmtcResult, meshes: tuple[int, ...]) -> dict[int, float]:
+    """Direct t_f [s] on each mesh, every mesh started from the refined optimum (the same extremal).
+
+    The coarsest mesh is solved from the refined optimum as :func:`ocp.transcription.mesh_study`
+    solves its first mesh; each finer mesh is then warm-started (IPOPT warm-start options) from the
+    refined optimum itself rather than from the previous mesh's solution, so the meshes are
+    independent solves of the same NLPs. Measured on the thesis cases: the same t_f to 1e-9 s on
+    every mesh, and 20-30 IPOPT iterations instead of up to 227 on 2R cases 1 and 2 (whose N = 200
+    and 400 solves, started from the coarser mesh's optimum, crawled along the bang-bang switches).
+    A failed warm solve is retried from the refined optimum without the warm-start options (as
+    ``mesh_study`` retries). Without a refined optimum: ``mesh_study`` from the default guess.
+    """
+    problem = build_problem(arm, case.q0, case.qf)
+    if e.refined is None:
+        return mesh_study(problem, meshes, guess=default_guess(problem, min(meshes)))
+    guess = _refined_guess(e.refined)
+    out: dict[int, float] = {}
+    for k, n_nodes in enumerate(sorted(int(m) for m in meshes)):
+        sol = solve_direct(problem, n_nodes, guess, warm=k > 0)
+        if k > 0 and not sol.found:
+            sol = solve_direct(problem, n_nodes, guess)
+        out[n_nodes] = sol.tf if sol.found else float("nan")
+    return out
 
 
 def _refined_guess(ref: Any) -> Guess:
