@@ -83,10 +83,12 @@ def test_to_html_embed_switch(tmp_path: Path) -> None:
 
 @pytest.fixture(scope="module")
 def emtc_grid(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A 2x2 grid of starts of the 2R arm, goal (0, 0), solved by ZNW and EMTC (torque bounds only)."""
+    """A 2x2 grid of starts of the 2R arm, goal (0, 0), solved by ZNW and EMTC (torque bounds only; --emtc-fast:
+    the fast path first, 2 s here, instead of the default 4-start multi-start)."""
     out = tmp_path_factory.mktemp("emtc") / "sweep"
     assert main(["sweep", ARM, "--grid=0.3:0.6:2,-0.2:0.2:2", "--methods", "znw,emtc", "--no-velocity-limits",
-                 "--out", str(out), "--workers", "1", "--quiet"]) == 0
+                 "--emtc-fast", "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    assert json.loads((out / "sweep.json").read_text())["options"]["emtc_starts"] is None
     return out
 
 
@@ -97,6 +99,7 @@ def test_maps_with_emtc_columns(emtc_grid: Path) -> None:
     rows = list(SweepStore(emtc_grid).iter_rows())
     v = map_values(rows)
     assert v is not None and v["q0"].shape == (4, 2) and v["emtc_status"] == ["solved"] * 4
+    assert all("fast path" in r["message"] for r in rows if r["method"] == "emtc")
     z, e, pct = v["tf_znw"], v["tf_emtc"], v["error_percent"]
     # EMTC is the minimum time: never above ZNW (to its mesh/refinement tolerance); the error map is their ratio
     assert (e > 0).all() and (e <= z * (1 + 1e-6)).all()

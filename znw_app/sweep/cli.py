@@ -64,8 +64,13 @@ def add_sweep_command(sub: Any) -> None:
                    help="ZNW check: independent re-simulation (default, ~50 ms a 2R move) or the compiled engine's "
                         "own end state (~5 ms)")
     p.add_argument("--emtc-nodes", type=int, default=100, dest="emtc_nodes", metavar="N", help="EMTC mesh intervals")
-    p.add_argument("--emtc-starts", type=int, default=None, dest="emtc_starts", metavar="K",
-                   help="force the EMTC direct multi-start with K guesses (default: the fast path first, as `znw ocp`)")
+    em = p.add_mutually_exclusive_group()
+    em.add_argument("--emtc-starts", type=int, default=4, dest="emtc_starts", metavar="K",
+                    help="EMTC direct multi-start guesses (default 4)")
+    em.add_argument("--emtc-fast", action="store_const", const=None, dest="emtc_starts",
+                    help="EMTC: the fast path first, as `znw ocp` (the planner's bang-bang plan refined; the "
+                         "multi-start only if it fails); faster where it applies, but it may return a higher local "
+                         "minimum")
     p.add_argument("--restart", action="store_true", help="discard a previous sweep in DIR instead of resuming it")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(handler=_run_sweep)

@@ -31,16 +31,18 @@ class MethodOptions:
         verify: ZNW verification: ``"independent"`` (re-simulated by the scipy DOP853 rollout, ~50 ms a
             move on the 2R arm) or ``"engine"`` (the compiled engine's own end state; ~10x faster).
         emtc_nodes: Mesh intervals of the EMTC direct solves.
-        emtc_starts: EMTC multi-start guesses; None (default): the fast path first, as in ``znw ocp``
-            (:func:`ocp.emtc.solve_emtc`: a verified, Pontryagin-checked bang-bang plan refined directly;
-            the multi-start only when it fails). An integer forces the full multi-start (~10x slower).
+        emtc_starts: EMTC direct multi-start guesses (default 4). None: the fast path first, as ``znw ocp``
+            does (:func:`ocp.emtc.solve_emtc`: a verified, Pontryagin-checked bang-bang plan of the planner,
+            refined directly; the multi-start only when it fails). The fast path is not the default here:
+            on the 2R IBM arm's grid of starts it returned verified but higher t_f than the 4-start
+            multi-start on 5 of 23 moves (up to +25 %), never lower, and was not faster under load.
         seed: Seed of the EMTC random guesses.
     """
 
     velocity_limits: bool = True
     verify: str = "independent"
     emtc_nodes: int = 100
-    emtc_starts: int | None = None
+    emtc_starts: int | None = 4
     seed: int = 0
 
 
