@@ -118,3 +118,22 @@ def test_slew_emtc_below_slew_znw_on_2r_case_1():
     assert e.terminal_error.position < 1e-6 and e.peak_torque_ratio <= 1 + 1e-6 and e.peak_rate_ratio <= 1 + 1e-6
     tN, t2N = e.mesh["tf"]
     assert tN >= t2N >= e.tf  # the uniform meshes are upper bounds of the refined answer
+
+
+def test_cli_rate_limit_json_and_bad_rates(capsys):
+    import json
+
+    from znw_app.cli import main
+
+    assert main(["ocp", "one_link_horizontal", "--q0", "1", "--rate-limit", "20", "--nodes", "20", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["method"] == "slew_emtc" and d["found"] and abs(d["tf"] - rate_limited_double_integrator(1, 1, 0.5)["tf"]) < 1e-7
+    assert main(["solve", "one_link_horizontal", "--q0", "1", "--rate-limit", "20", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["method"] == "slew_znw" and d["found"] and d["rate"] == [20.0]
+    for cmd in ("solve", "ocp"):
+        assert main([cmd, "two_link_ibm7535", "--q0", "0.975", "0", "--rate-limit", "0", "1"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--rate-limit" in err[0] and "> 0" in err[0]
+    assert main(["solve", "two_link_ibm7535", "--q0", "0.975", "0", "--rate-limit", "1", "2", "3"]) == 2
+    assert "--rate-limit" in capsys.readouterr().err

@@ -17,7 +17,8 @@ from znw_pin import Arm, load_arm
 
 from .exceptions import ArgumentError
 
-__all__ = ["parse_number", "parse_numbers", "parse_locks", "add_arm_arguments", "arm_from_args"]
+__all__ = ["parse_number", "parse_numbers", "parse_locks", "add_arm_arguments", "arm_from_args", "add_rate_limit_argument",
+           "rate_limits_from_args"]
 
 
 _BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
@@ -105,3 +106,24 @@ def arm_from_args(args: argparse.Namespace) -> Arm:
     for note in arm.notes:
         print(f"znw: note: {note}", file=sys.stderr)
     return arm
+
+
+def add_rate_limit_argument(p: argparse.ArgumentParser, what: str) -> None:
+    """``--rate-limit R [R ...]``: slew-rate bounds of the actuators (:mod:`znw_pin.slew`)."""
+    p.add_argument("--rate-limit", nargs="+", dest="rate_limit", metavar="R",
+                   help=f"actuator slew-rate bounds |dτ/dt| <= R, N·m/s or N/s: one for all or one per joint ({what})")
+
+
+def rate_limits_from_args(args: argparse.Namespace, arm: Arm) -> list[float] | None:
+    """The ``--rate-limit`` values, one per joint (None when not given).
+
+    Raises:
+        ArgumentError: not numbers, not > 0, or neither one value nor one per joint.
+    """
+    if getattr(args, "rate_limit", None) is None:
+        return None
+    rates = parse_numbers(args.rate_limit, "--rate-limit") or []
+    if len(rates) not in (1, arm.n) or any(r <= 0 for r in rates):
+        raise ArgumentError(f"--rate-limit: expected 1 or {arm.n} slew-rate bounds > 0 (N·m/s or N/s), got "
+                            f"{' '.join(args.rate_limit)}")
+    return rates * arm.n if len(rates) == 1 else rates

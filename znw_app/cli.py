@@ -18,7 +18,8 @@ from ocp.seeded import seeded_extremal
 from znw_pin import Arm, available_arms, load_arm, solve_znw
 from znw_pin.exceptions import ZnwError
 
-from .arguments import add_arm_arguments, arm_from_args, parse_number, parse_numbers
+from .arguments import (add_arm_arguments, add_rate_limit_argument, arm_from_args, parse_number, parse_numbers,
+                        rate_limits_from_args)
 from .backend import use_headless_backend
 from .exceptions import ArgumentError
 from .formatting import format_emtc, format_multi, format_znw
@@ -55,6 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="root finder (default), the thesis' grid search, or the near-minimum-time multi-switch planner")
     p.add_argument("--json", action="store_true", help="print a JSON object instead of a summary")
     p.add_argument("--plot", metavar="FILE.png", help="write a figure of q, q̇, τ and the work per link")
+    add_rate_limit_argument(p, "slew-rate ZNW: each switch a ramp; torque and rate bounds only")
     p.set_defaults(handler=_run_solve)
 
     p = sub.add_parser("ocp", help="exact minimum-time (EMTC) motion by direct transcription + switching-time refinement")
@@ -65,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "list per joint ('-' for none), e.g. --switch-times 0.5417 0.0875,0.5872")
     p.add_argument("--switch-tf", metavar="TF", dest="switch_tf", help="final time of the --switch-times seed, s (required with it)")
     p.add_argument("--plot", metavar="FILE.png", help="write a figure of q, q̇, τ and the switching functions")
+    add_rate_limit_argument(p, "slew-rate EMTC: τ a state, dτ/dt the control; torque and rate bounds only")
     p.set_defaults(handler=_run_ocp)
 
     p = sub.add_parser("compare", help="ZNW vs exact minimum time: both t_f and the error 100*(tf_znw/tf_emtc - 1) %%")
@@ -94,8 +97,59 @@ def _run_arms(_args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_slew_znw(args: argparse.Namespace, arm: Arm, rates: list[float]) -> int:
+    from znw_pin.slew import solve_slew_znw  # noqa: PLC0415
+
+    if args.method != "root" or args.plot:
+        raise ArgumentError("--rate-limit: goes with the default --method root and without --plot")
+    q0, qf = parse_numbers(args.q0, "--q0"), parse_numbers(args.qf, "--qf")
+    r = solve_slew_znw(arm, q0, qf, rates)
+    if args.json:
+        out = {"method": "slew_znw", "arm": arm.name, "joints": list(arm.joint_names), "velocity_limits": False,
+               **r.to_dict()}
+        print(json.dumps(out, indent=2))
+    else:
+        names = arm.joint_names
+        print(f"{arm.name}: slew-rate ZNW {r.status}: t_f = {r.tf:.6f} s (step-switch {r.tf_step:.6f} s, "
+              f"+{100 * (r.tf / r.tf_step - 1):.2f} %); torque and rate bounds only")
+        for i, name in enumerate(names):
+            if math.isfinite(r.switch_position[i]):
+                print(f"  {name}: rate {r.rate[i]:g}, switch at {r.switch_position[i]:.8f}, final ramp at "
+                      f"{r.final_ramp_position[i]:.8f}")
+            else:
+                print(f"  {name}: rate {r.rate[i]:g}, held")
+        print(f"  re-simulation ({r.verifier}): |q - qf| {r.verify_error:.1e}, |v| {r.verify_velocity:.1e}; "
+              f"solve {r.solve_time_s:.3f} s, verify {r.verify_time_s:.3f} s")
+    return 0 if r.found else 1
+
+
+def _run_slew_emtc(args: argparse.Namespace, arm: Arm, rates: list[float]) -> int:
+    from ocp.slew_emtc import solve_slew_emtc  # noqa: PLC0415
+
+    if args.switch_times is not None or args.starts is not None or args.plot:
+        raise ArgumentError("--rate-limit: goes without --switch-times, --starts and --plot")
+    r = solve_slew_emtc(arm, parse_numbers(args.q0, "--q0"), parse_numbers(args.qf, "--qf"), rates, nodes=args.nodes)
+    if args.json:
+        print(json.dumps(r.to_dict(), indent=2))
+    else:
+        te = r.terminal_error
+        print(f"{arm.name}: slew-rate EMTC {r.status}: t_f = {r.tf:.6f} s; torque and rate bounds only"
+              + (f" ({r.message})" if r.message else ""))
+        print("  mesh: " + ", ".join(f"{n} intervals {t:.6f} s" for n, t in zip(r.mesh["nodes"], r.mesh["tf"]))
+              + (f", refined {r.mesh['refined_tf']:.6f} s" if math.isfinite(r.mesh.get("refined_tf", math.nan)) else ""))
+        if te is not None:
+            print(f"  re-simulation ({te.integrator}): |q - qf| {te.position:.1e}, |v| {te.velocity:.1e}; peak |τ|/τmax "
+                  f"{r.peak_torque_ratio:.6f}, |dτ/dt|/R {r.peak_rate_ratio:.6f}; {r.solve_time_s:.2f} s")
+            pats, _ = r.rate_patterns()
+            print("  dτ/dt patterns: " + ", ".join(f"{n} {p}" for n, p in zip(r.joint_names, pats, strict=True)))
+    return 0 if r.found else 1
+
+
 def _run_solve(args: argparse.Namespace) -> int:
     arm = arm_from_args(args)
+    rates = rate_limits_from_args(args, arm)
+    if rates is not None:
+        return _run_slew_znw(args, arm, rates)
     if args.method == "multi":
         from ocp.near_min_time import solve_multi  # noqa: PLC0415
 
@@ -145,6 +199,9 @@ def _run_ocp(args: argparse.Namespace) -> int:
         raise ArgumentError("--switch-times and --switch-tf go together: give the seed's switching instants and its final time")
     _check_ocp_options(args)
     arm = arm_from_args(args)
+    rates = rate_limits_from_args(args, arm)
+    if rates is not None:
+        return _run_slew_emtc(args, arm, rates)
     seed_lists = _seed_lists(args.switch_times, arm.n) if args.switch_times is not None else None
     seed_tf = parse_number(args.switch_tf, "--switch-tf") if args.switch_tf is not None else None
     r, q0, qf = _solve_emtc(args, arm)
