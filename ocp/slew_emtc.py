@@ -451,10 +451,10 @@ def solve_slew_emtc(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, r
     its: list[int] = []
     notes: list[str] = []
     N = nodes
-    X, U = X0, U0
+    X, U, H = X0, U0, np.full(nodes, tf0 / nodes)
     for k, NN in enumerate([N, 2 * N] if mesh_check else [N]):
         if k:  # the N answer on 2N intervals: exact midpoints, u repeated
-            Xm = np.array(F.map(N)(X[:, :N], U, ca.DM(0.5 * H)[:, 0].T))
+            Xm = np.array(F.map(N)(X[:, :N], U, (0.5 * H)[None, :]))
             X2 = np.empty((3 * n, NN + 1))
             X2[:, 0::2], X2[:, 1::2] = X, Xm
             X, U, tf0 = X2, np.repeat(U, 2, axis=1), float(H.sum())
