@@ -113,3 +113,17 @@ def test_trajectory_respects_the_actuator(arm):
     assert np.max(np.abs(q[-1] - QF)) < 1e-9 and np.max(np.abs(v[-1])) < 1e-9
     assert np.all(np.abs(tau) <= arm.effort_limit * (1 + 1e-12))
     assert np.all(np.abs(np.diff(tau, axis=0)) / np.diff(t)[:, None] <= np.array([250.0, 2500.0]) * (1 + 1e-6))
+
+
+def test_held_joint_pushed_faster_than_its_rate_is_a_status(arm):
+    # joint 2 moves, joint 1 held: its holding torque follows M12·q̈2, i.e. ~M12/M22 = 2.66 x joint 2's rate
+    r = solve_slew_znw(arm, [0.0, 0.3], QF, [250.0, 250.0])
+    assert r.status == "rate_limit_exceeded" and not r.found and "q1" in r.message
+    assert 2.5 < r.peak_rate_ratio < 2.8 and r.peak_torque_ratio <= 1 + 1e-9
+    ok = solve_slew_znw(arm, [0.0, 0.3], QF, [2500.0, 250.0])  # joint 1 rate 10x: within
+    assert ok.found and ok.peak_rate_ratio <= 1 + 1e-6 and abs(ok.tf - r.tf) < 1e-12
+
+
+def test_held_joint_over_its_torque_bound_is_a_status(arm):
+    r = solve_slew_znw(arm, [0.0, 0.975], QF, [2500.0, 250.0])
+    assert r.status == "holding_torque_exceeded" and not r.found and r.peak_torque_ratio > 1.05 and "q1" in r.message

@@ -7,7 +7,7 @@ The law of moving joint i (s_i = sign(qf_i − q0_i)), applied torque τ_i a sta
 * ``FINAL``: from the final-ramp position qr_i on (or where the joint stops before it), τ_i ramps toward the holding torque (which keeps
   q̈_i = 0 given the others' torques), reached at rest at the target;
 * ``HELD``: the holding torque (joints with q0_i = qf_i are held from the start; their holding torque
-  is not rate limited, its peak rate is reported).
+  is not rate limited by the law: its peak rate is checked against R_i, status ``rate_limit_exceeded``).
 
 Unknowns per moving joint: qsw_i and qr_i; equations: q_i − qf_i = 0 and q̇_i = 0 when τ_i reaches the
 holding torque. Solved by MINPACK (``scipy.optimize.root``, hybr) on a fixed-step rollout (the 8th-order DOP853 stage
@@ -69,7 +69,15 @@ class SlewRollout:
 
 @dataclass
 class SlewZnwResult:
-    """Slew-rate ZNW answer (times s, positions rad or m)."""
+    """Slew-rate ZNW answer (times s, positions rad or m).
+
+    ``status``: ``solved`` (``found``: at rest at the target in the search rollout and in the Radau
+    re-simulation, torques and rates within their bounds), ``not_converged``, ``holding_torque_exceeded``
+    (a held joint needs more than its torque bound) or ``rate_limit_exceeded`` (a held joint's holding
+    torque changes faster than its rate bound); ``message`` says which joint. ``peak_torque_ratio`` and
+    ``peak_rate_ratio``: max over joints of max |τ_i|/τmax_i and |τ̇_i|/R_i, from the applied torques at
+    the search rollout's steps and events (finite differences between them for the rate).
+    """
 
     status: str
     found: bool
@@ -87,6 +95,9 @@ class SlewZnwResult:
     stages: int = 1
     rollouts: int = 0
     verifier: str | None = None
+    message: str = ""
+    peak_torque_ratio: float = float("nan")
+    peak_rate_ratio: float = float("nan")
 
     def to_dict(self) -> dict:
         """JSON-ready dict."""
@@ -97,7 +108,8 @@ class SlewZnwResult:
                 "terminal_error": self.terminal_error, "verify_error": self.verify_error,
                 "verify_velocity": self.verify_velocity, "solve_time_s": self.solve_time_s,
                 "verify_time_s": self.verify_time_s, "stages": self.stages, "rollouts": self.rollouts,
-                "verifier": self.verifier}
+                "verifier": self.verifier, "message": self.message, "peak_torque_ratio": self.peak_torque_ratio,
+                "peak_rate_ratio": self.peak_rate_ratio}
 
 
 def simulate_slew_policy(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr: np.ndarray, rate: np.ndarray,
@@ -627,8 +639,18 @@ def solve_slew_znw(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, ra
         nfev[0] += 1
     qsw, qr = full(xp[:m]), full(xp[m:])
     t_max = t_max_of(r)
-    ro = _fast_rollout(arm, q0a, qfa, qsw, qr, r, t_max, h)
+    rec: list = []
+    ro = _fast_rollout(arm, q0a, qfa, qsw, qr, r, t_max, h, record=rec)
     nfev[0] += 1
+    # the applied torques at the rollout's steps and events: held joints get their holding torque,
+    # which is not rate limited by the law, so its bound and rate are checked here
+    tt = np.array([x[0] for x in rec])
+    taus = np.array([x[3] for x in rec])
+    dt = np.diff(tt)
+    ok_dt = dt > 1e-12
+    tau_ratio = np.max(np.abs(taus), axis=0) / lim
+    rate_ratio = (np.max(np.abs(np.diff(taus, axis=0)[ok_dt]) / dt[ok_dt, None], axis=0) / r
+                  if ok_dt.any() else np.zeros(arm.n))
     solve_s = time.perf_counter() - t_start
     err = float(np.max(np.abs(ro.q - qfa)))
     verr = vvel = float("nan")
@@ -644,9 +666,24 @@ def solve_slew_znw(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, ra
         verr, vvel = float(np.max(np.abs(vr_.q - qfa))), float(np.max(np.abs(vr_.v)))
         verify_s = time.perf_counter() - tv
     found = ro.status == "arrived" and err < 1e-8 and (not verify or (verr < 1e-6 and vvel < 1e-5))
-    res = SlewZnwResult("solved" if found else "not_converged", found, ro.tf, step.tf, r,
+    status, message = ("solved", "") if found else ("not_converged", "the search or its re-simulation does not end at rest "
+                                                    "at the target")
+    names = arm.joint_names
+    if found and tau_ratio.max() > 1 + 1e-9:
+        i = int(np.argmax(tau_ratio))
+        status, found = "holding_torque_exceeded", False
+        message = f"joint {names[i]}: the torque that holds it needs {tau_ratio[i]:.6f} x its bound"
+    elif found and rate_ratio.max() > 1 + 1e-6:
+        i = int(np.argmax(rate_ratio))
+        status, found = "rate_limit_exceeded", False
+        message = (f"joint {names[i]}: its holding torque changes at {rate_ratio[i]:.4f} x its rate bound "
+                   f"(the others' ramps push it); raise its rate bound")
+    res = SlewZnwResult(status, found, ro.tf, step.tf, r,
                         np.where(moving, qsw, np.nan), np.where(moving, qr, np.nan), err,
                         float(np.max(np.abs(ro.v))), verr, vvel, solve_s)
+    res.message = message
+    res.peak_torque_ratio = float(tau_ratio.max())
+    res.peak_rate_ratio = float(rate_ratio.max())
     res.verify_time_s = verify_s
     res.stages = stages
     res.rollouts = nfev[0]
