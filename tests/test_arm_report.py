@@ -124,11 +124,13 @@ def test_report_of_several_studies(tmp_path: Path) -> None:
         assert main(["sweep", ARM, *grid, "--methods", "znw", "--verify", "engine", "--out", str(root / name),
                      "--workers", "1", "--quiet", *flags]) == 0
     (root / "b_velocity" / "note.md").write_text("# Slow joints\n\nAt 1.5 rad/s\nevery joint cruises.\n")
+    (root / "note.md").write_text("# Two sets of limits\n\nThe introduction.\n")
     out = tmp_path / "rep"
     assert main(["report", "--sweep", str(root), "--out", str(out), "--no-embed", "--quiet", "--detail", "1"]) == 0
     md = (out / "index.md").read_text()
     assert "## `two_link_ibm7535`, 2 moving joints: torque bounds only" in md and "## Slow joints" in md
     assert "> At 1.5 rad/s every joint cruises." in md and "## The same moves under each set of limits" in md
+    assert md.startswith("# Two sets of limits\n") and "> The introduction." in md
     assert '<a id="a_torque-move-1"></a>' in md and '<a id="b_velocity-move-1"></a>' in md
     assert "| znw t_f [s], torque only | regime, torque only | znw t_f [s], velocity limits | regime, velocity limits |" in md
     for name in ("a_torque", "b_velocity"):

@@ -5,7 +5,7 @@ the report has one study; otherwise every sub-folder of ``DIR`` that holds one i
 order of their names (e.g. ``ur5_3_torque/``, ``ur5_3_velocity/``, ``ur5_6_torque/``). A study folder
 may hold a ``note.md``: a first line ``# Title`` names the study (default: the arm, its moving joints
 and its limits), the other paragraphs (separated by blank lines) are printed at the top of the study's
-section.
+section. In a folder of sweeps, its own ``note.md`` gives the report's title and introduction notes.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from ..exceptions import ReportError
 from ..sweep.arm_spec import ArmSpec
 from ..sweep.store import MANIFEST, RESULTS, SweepStore
 
-__all__ = ["Study", "find_study_dirs", "load_study", "NOTE_FILE"]
+__all__ = ["Study", "find_study_dirs", "load_study", "read_note", "NOTE_FILE"]
 
 #: Optional title and notes of a study, in its sweep folder.
 NOTE_FILE = "note.md"
@@ -84,7 +84,8 @@ def find_study_dirs(sweep: str | Path) -> list[Path]:
     return subs
 
 
-def _read_note(root: Path) -> tuple[str | None, list[str]]:
+def read_note(root: Path) -> tuple[str | None, list[str]]:
+    """``(title or None, paragraphs)`` of ``root/note.md`` (``(None, [])`` without one)."""
     f = root / NOTE_FILE
     if not f.is_file():
         return None, []
@@ -109,7 +110,7 @@ def load_study(root: Path) -> Study:
     arm = spec.load()
     vel = bool(manifest["options"].get("velocity_limits", True))
     short = "velocity limits" if vel else "torque only"
-    title, notes = _read_note(root)
+    title, notes = read_note(root)
     titled = title is not None
     if title is None:
         title = (f"`{arm.name}`, {arm.n} moving joints: "
