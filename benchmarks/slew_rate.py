@@ -3,7 +3,8 @@
 Per rate R (N·m/s; joint 1: R, joint 2: 10 R, as ``benchmarks/closed_loop.py --slew``): the step-switch
 ZNW t_f, the torque-only EMTC t_f (``solve_emtc(velocity_limits=False)``), the slew ZNW t_f and the slew
 EMTC t_f (each verified by its own independent re-simulation), the ZNW/EMTC gap in %, the slew EMTC's
-mesh check (t_f on N and 2N uniform intervals, then refined) and the solve times; then the slew ZNW
+mesh check (t_f on N and 2N uniform intervals, then refined), the peak |τ|/τmax and |τ̇|/R of the
+slew EMTC (and |τ̇|/R of the slew ZNW, whose held joint follows its holding torque) and the solve times; then the slew ZNW
 solve time alone, median of ``--repeats`` (search and verification apart). Checks printed: slew EMTC
 ≤ slew ZNW at every rate, and the slew EMTC decreasing toward the step EMTC as R grows.
 
@@ -66,15 +67,17 @@ def main() -> None:
           f"t_f = {r0['emtc_step_tf']:.6f} s ({r0['time_s']['emtc_step']:.2f} s); step gap "
           f"{r0['step_gap_percent']:.2f} %")
     print(f"{'R N·m/s':>9}{'slew ZNW':>11}{'slew EMTC':>11}{'gap %':>8}{'EMTC N':>11}{'EMTC 2N':>11}"
-          f"{'ZNW +%':>8}{'EMTC +%':>8}{'resim err':>11}{'tau pk':>9}{'rate pk':>9}{'t ZNW s':>9}{'t EMTC s':>9}")
+          f"{'ZNW +%':>8}{'EMTC +%':>8}{'resim err':>11}{'tau pk':>9}{'rate pk':>9}{'ZNW rate pk':>12}{'t ZNW s':>9}"
+          f"{'t EMTC s':>9}")
     for r in rows:
         m = r["slew_emtc_mesh"]["tf"]
         print(f"{r['rate']:>9.0f}{r['slew_znw_tf']:>11.6f}{r['slew_emtc_tf']:>11.6f}{r['gap_percent']:>8.2f}"
               f"{m[0]:>11.6f}{m[-1]:>11.6f}{100 * (r['slew_znw_tf'] / r['znw_step_tf'] - 1):>8.2f}"
               f"{100 * (r['slew_emtc_tf'] / r['emtc_step_tf'] - 1):>8.2f}{r['slew_emtc_terminal_error']:>11.1e}"
               f"{r['slew_emtc_peak_torque_ratio']:>9.6f}{r['slew_emtc_peak_rate_ratio']:>9.6f}"
+              f"{r['slew_znw_peak_rate_ratio']:>12.6f}"
               f"{r['time_s']['slew_znw']:>9.3f}{r['time_s']['slew_emtc']:>9.2f}"
-              f"{'' if r['slew_znw_found'] and r['slew_emtc_found'] else '  NOT VERIFIED: ' + r['slew_emtc_status']}")
+              f"{'' if r['slew_znw_found'] and r['slew_emtc_found'] else '  NOT VERIFIED: ' + r['slew_znw_status'] + ' / ' + r['slew_emtc_status']}")
     print("slew ZNW solve alone (median of %d): " % args.repeats + "; ".join(
         f"R={t['rate']:.0f}: search {t['solve_s_median'] * 1e3:.1f} ms, verify {t['verify_s_median'] * 1e3:.0f} ms, "
         f"{t['rollouts']} rollouts" for t in timing))

@@ -68,6 +68,9 @@ CASE1_QF = (0.0, 0.0)
 #: Bounds are met when the peaks are within this relative margin of 1 (IPOPT's bound tolerance).
 BOUND_TOL = 1e-6
 INTEGRATOR = "DOP853"
+#: slew EMTC ≤ slew ZNW is checked within this relative margin (the RK4 error of the transcription, ~1e-9
+#: on the thesis arms; the two are equal on one link, where the ZNW law has the optimal structure).
+INVARIANT_RTOL = 1e-7
 
 
 class SlewEmtcStatus(StrEnum):
@@ -104,7 +107,7 @@ class SlewEmtcResult:
         terminal_error: Independent re-simulation's end-state error (None when not re-simulated).
         peak_torque_ratio: max_i max_t |τ_i|/τmax_i; peak_rate_ratio: max_i max_t |τ̇_i|/R_i.
         seed_tf: t_f of the slew ZNW motion it was seeded from, s (nan: no seed).
-        solve_time_s: Wall time (including the seed and the re-simulation), s.
+        solve_time_s: Wall time (the re-simulation included; the seed too when not given as ``znw``), s.
         ipopt_iterations: IPOPT iterations per mesh.
     """
 
@@ -520,7 +523,8 @@ def slew_comparison(rates: Sequence[float] = (1000.0, 250.0, 100.0), *, arm: Arm
     closed-loop benchmark; None: R for every joint). Per row: the step-switch ZNW t_f and the
     torque-only EMTC t_f (both independent of R), the slew ZNW and slew EMTC t_f (each verified by
     its own re-simulation), the ZNW/EMTC gaps in % (100·(ZNW/EMTC − 1)), whether slew EMTC ≤ slew ZNW
-    holds, the slew EMTC's mesh check, re-simulation error, peaks, and solve times (s).
+    holds (both verified; within :data:`INVARIANT_RTOL`, the transcription's RK4 error, where the two
+    coincide as on one link), the slew EMTC's mesh check, re-simulation error, peaks, and solve times (s).
     """
     from .emtc import solve_emtc  # noqa: PLC0415 - the torque-only EMTC only here
 
@@ -542,13 +546,15 @@ def slew_comparison(rates: Sequence[float] = (1000.0, 250.0, 100.0), *, arm: Arm
             "znw_step_tf": float(step.tf), "znw_step_found": bool(step.found),
             "emtc_step_tf": float(emtc.tf), "emtc_step_found": bool(emtc.found),
             "step_gap_percent": 100.0 * (step.tf / emtc.tf - 1.0),
-            "slew_znw_tf": float(z.tf), "slew_znw_found": bool(z.found), "slew_znw_verify_error": z.verify_error,
+            "slew_znw_tf": float(z.tf), "slew_znw_found": bool(z.found), "slew_znw_status": z.status,
+            "slew_znw_verify_error": z.verify_error, "slew_znw_peak_torque_ratio": z.peak_torque_ratio,
+            "slew_znw_peak_rate_ratio": z.peak_rate_ratio,
             "slew_emtc_tf": float(e.tf), "slew_emtc_found": bool(e.found), "slew_emtc_status": str(e.status),
             "slew_emtc_mesh": e.mesh,
             "slew_emtc_terminal_error": e.terminal_error.position if e.terminal_error is not None else math.nan,
             "slew_emtc_terminal_velocity": e.terminal_error.velocity if e.terminal_error is not None else math.nan,
             "slew_emtc_peak_torque_ratio": e.peak_torque_ratio, "slew_emtc_peak_rate_ratio": e.peak_rate_ratio,
-            "gap_percent": gap, "emtc_le_znw": bool(z.found and e.found and e.tf <= z.tf),
+            "gap_percent": gap, "emtc_le_znw": bool(z.found and e.found and e.tf <= z.tf * (1 + INVARIANT_RTOL)),
             "time_s": {"znw_step": step_s, "emtc_step": emtc_s, "slew_znw": z.solve_time_s + z.verify_time_s,
                        "slew_emtc": e.solve_time_s},
         })

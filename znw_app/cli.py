@@ -111,7 +111,7 @@ def _run_slew_znw(args: argparse.Namespace, arm: Arm, rates: list[float]) -> int
     else:
         names = arm.joint_names
         print(f"{arm.name}: slew-rate ZNW {r.status}: t_f = {r.tf:.6f} s (step-switch {r.tf_step:.6f} s, "
-              f"+{100 * (r.tf / r.tf_step - 1):.2f} %); torque and rate bounds only")
+              f"+{100 * (r.tf / r.tf_step - 1):.2f} %); torque and rate bounds only" + (f" ({r.message})" if r.message else ""))
         for i, name in enumerate(names):
             if math.isfinite(r.switch_position[i]):
                 print(f"  {name}: rate {r.rate[i]:g}, switch at {r.switch_position[i]:.8f}, final ramp at "
