@@ -35,7 +35,7 @@ from .capture import CAPTURE_BANDWIDTH, capture_acceleration, held_inertia
 from .estimation import AuthorityEstimator
 from .gains import PidGains
 from .replanner import Replanner
-from .sampled_law import LawMode, SampledZnwLaw
+from .sampled_law import _ACCEL, _DECEL, _HELD, LawMode, SampledZnwLaw
 
 __all__ = ["Controller", "PidLaw", "ThesisZnwController", "ReplanZnwController", "PidController",
            "OpenLoopController", "znw_torque_schedule", "THESIS_SWITCH_RULE", "REPLAN_RULE"]
@@ -246,7 +246,7 @@ class ReplanZnwController(Controller):
             if np.isfinite(at).any():
                 last[int(np.argmax(at))] = True
         scale = rho * np.where(last, 1.0 - self.margin, 1.0)
-        dec = self.law.modes == LawMode.DECEL
+        dec = self.law.modes == _DECEL
         # decelerating joints under terminal guidance: the deceleration they actually use
         scale = np.where(dec, rho * np.minimum(1.0, self.law.decel_fraction), scale)
         arm_est = dataclasses.replace(self.arm, effort_limit=self.arm.effort_limit * scale)
@@ -326,7 +326,7 @@ class ReplanZnwController(Controller):
             self.estimator.update(q, v, *old)
         self._observe(q, v)
         q, v = self._predict(q, v)
-        held = law.modes == LawMode.HELD
+        held = law.modes == _HELD
         stray = held & (np.abs(q - self.qf) > self.capture_range * self.land_tol)
         on_schedule = self._k % self.every == 0
         if stray.any() and held.all() and on_schedule and self._k >= self._retry_at:
@@ -335,7 +335,7 @@ class ReplanZnwController(Controller):
             self._replan(q, v, True, held & ~stray)
             if self.failures > fails:
                 self._retry_at = self._k + self.RETRY_AFTER * self.every
-        elif on_schedule and np.any(law.modes == LawMode.ACCEL):
+        elif on_schedule and np.any(law.modes == _ACCEL):
             self._replan(q, v, False, held)  # held joints: planned at their target (the capture law holds them)
         self._k += 1
         rho = self._rho()
@@ -344,13 +344,13 @@ class ReplanZnwController(Controller):
         before = law.modes.copy()
         tau = law.command(t, q, v)
         after = law.modes
-        hold_now = after == LawMode.HELD
+        hold_now = after == _HELD
         if hold_now.any():
             base = tau - self.disturbance
             corr = self._capture(q, v, hold_now)
             lam = _fit_scale(base[hold_now], corr[hold_now], self.arm.effort_limit[hold_now])
             tau = np.where(hold_now, np.clip(base + lam * corr, -self.arm.effort_limit, self.arm.effort_limit), tau)
-        bang = (before == after) & (after != LawMode.HELD) & (np.abs(np.abs(tau) - self.arm.effort_limit) < 1e-12)
+        bang = (before == after) & (after != _HELD) & (np.abs(np.abs(tau) - self.arm.effort_limit) < 1e-12)
         self._sent.append((tau.copy(), bang))
         self._held_sent.append(hold_now.copy())
         return tau

@@ -10,6 +10,7 @@ Units: positions rad or m, velocities rad/s or m/s, torques N·m or N, times s.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from typing import Any
 
@@ -62,6 +63,11 @@ def two_link_case1_mismatch_study(runs: int = 20, seed: int = 0, mismatch: float
 
     Controllers: thesis, replan, pd, open-loop-znw (the EMTC playback needs :mod:`ocp`:
     add :func:`ocp.playback.emtc_playback_spec` through :func:`run_monte_carlo` for it).
+
+    Cost: the runs go over a fork process pool of min(2, CPUs) workers (the numbers do not depend on
+    it), and each run ends once landed and at rest for the criterion's hold (0.2 s;
+    :attr:`LoopSettings.stop_when_settled`); about 2 s of CPU per run (the thesis scheme and PD alone
+    simulate ~4.4 s each).
     """
     from ..arm import load_arm  # noqa: PLC0415
     from .loop import LoopSettings  # noqa: PLC0415
@@ -75,6 +81,6 @@ def two_link_case1_mismatch_study(runs: int = 20, seed: int = 0, mismatch: float
     plan = solve_znw(arm, [0.975, 0.0], [0.0, 0.0], velocity_limits=False)
     st = LoopSettings(t_end=5.0 * plan.tf + 1.0, position_noise=noise, velocity_noise=noise)
     res = run_monte_carlo(arm, [0.975, 0.0], [0.0, 0.0], specs, settings=st, runs=runs, seed=seed, mismatch=mismatch,
-                          keep_runs=True, plan=plan)
+                          keep_runs=True, plan=plan, workers=max(1, min(2, os.cpu_count() or 1)))
     fig = plot_runs(arm, plan, {k: v[0] for k, v in res.runs.items()}, path=path)
     return fig, [c.to_dict() for c in res.controllers]

@@ -109,6 +109,7 @@ def simulate_loop(plant: Plant, controller: Controller, q0: np.ndarray, qf: np.n
     q = np.asarray(q0, float).copy()
     v = np.zeros(n)
     act.reset(np.array(pin.computeGeneralizedGravity(plant.arm.model, plant.arm.new_data(), q)))
+    ideal = act.rate is None and act.lag == 0.0
     ts = np.empty(K + 1)
     qs = np.empty((K + 1, n))
     vs = np.empty((K + 1, n))
@@ -128,9 +129,13 @@ def simulate_loop(plant: Plant, controller: Controller, q0: np.ndarray, qf: np.n
         peak = max(peak, float(np.max(np.abs(u) / lim)))
         d = dist.torque(t)
         tau_prev = act.tau.copy()
-        for _ in range(settings.substeps):
-            a0, a1 = act.advance(u, h)
-            q, v = plant.step(q, v, a0 + d, a1 + d, h)
+        if ideal:  # saturation only: the applied torque is constant over the sample
+            a0, _ = act.advance(u, h)
+            q, v = plant.step_constant(q, v, a0 + d, h, settings.substeps)
+        else:
+            for _ in range(settings.substeps):
+                a0, a1 = act.advance(u, h)
+                q, v = plant.step(q, v, a0 + d, a1 + d, h)
         if act.rate is not None:
             peak_rate = max(peak_rate, float(np.max(np.abs(act.tau - tau_prev) / dt / act.rate)))
         uc[k], ua[k] = u, act.tau

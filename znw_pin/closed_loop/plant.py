@@ -63,6 +63,8 @@ class Plant:
 
     def __post_init__(self) -> None:
         self._data = self.arm.model.createData()
+        self._model = self.arm.model
+        self._frictionless = not (np.any(self.damping) or np.any(self.coulomb))
 
     @property
     def n(self) -> int:
@@ -76,8 +78,10 @@ class Plant:
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """q̈, rad/s² or m/s², under applied torque ``tau`` (friction subtracted)."""
+        if self._frictionless:
+            return pin.aba(self._model, self._data, q, v, tau)
         f = self.damping * v + self.coulomb * np.tanh(v / COULOMB_SMOOTHING)
-        return pin.aba(self.arm.model, self._data, q, v, tau - f)
+        return pin.aba(self._model, self._data, q, v, tau - f)
 
     def step(self, q: np.ndarray, v: np.ndarray, tau0: np.ndarray, tau1: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
         """One RK4 step of length h (s), applied torque linear from tau0 to tau1 over it."""
@@ -91,6 +95,22 @@ class Plant:
         a4 = self.acceleration(q4, v4, tau1)
         return (q + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4),
                 v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4))
+
+    def step_constant(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """``steps`` RK4 steps of length h (s) under the constant applied torque ``tau`` (the same
+        arithmetic as :meth:`step` with tau0 = tau1)."""
+        acc = self.acceleration
+        hh, h6 = 0.5 * h, h / 6.0
+        for _ in range(steps):
+            a1 = acc(q, v, tau)
+            v2 = v + hh * a1
+            a2 = acc(q + hh * v, v2, tau)
+            v3 = v + hh * a2
+            a3 = acc(q + hh * v2, v3, tau)
+            v4 = v + h * a3
+            a4 = acc(q + h * v3, v4, tau)
+            q, v = q + h6 * (v + 2.0 * v2 + 2.0 * v3 + v4), v + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        return q, v
 
 
 def _per_joint(value: float | np.ndarray | None, default: np.ndarray, name: str, n: int) -> np.ndarray:

@@ -48,6 +48,10 @@ class LawMode(enum.IntEnum):
     HELD = 2
 
 
+#: The modes as plain ints (an enum attribute lookup per use costs more than the law's arithmetic).
+_ACCEL, _DECEL, _HELD = int(LawMode.ACCEL), int(LawMode.DECEL), int(LawMode.HELD)
+
+
 def _crossing_time(d: float, w: float, b: float) -> float:
     """Smallest t > 0 with w·t + ½·b·t² = d (d > 0), inf if none."""
     if abs(b) < 1e-12:
@@ -75,7 +79,7 @@ class SampledZnwLaw:
         self.dt = float(dt)
         self.data = arm.new_data()
         n = arm.n
-        self.modes = np.full(n, LawMode.HELD)
+        self.modes = np.full(n, _HELD)
         self.direction = np.zeros(n)
         self.qf = np.zeros(n)
         self.switch_position = np.full(n, np.nan)
@@ -97,25 +101,25 @@ class SampledZnwLaw:
         self.switch_position = np.asarray(switch_position, dtype=float).copy()
         for i in range(q.size):
             if s[i] == 0:
-                self.modes[i] = LawMode.HELD
+                self.modes[i] = _HELD
             elif np.isfinite(self.switch_position[i]) and s[i] * (self.switch_position[i] - q[i]) > 0:
-                self.modes[i] = LawMode.ACCEL
+                self.modes[i] = _ACCEL
             else:
-                self.modes[i] = LawMode.DECEL
-        self.all_held_time = np.nan if np.any(self.modes != LawMode.HELD) else self.all_held_time
+                self.modes[i] = _DECEL
+        self.all_held_time = np.nan if np.any(self.modes != _HELD) else self.all_held_time
 
     def update_switches(self, switch_position: np.ndarray) -> None:
         """New switching positions for the joints still accelerating (finite entries only)."""
-        for i in np.flatnonzero(self.modes == LawMode.ACCEL):
+        for i in np.flatnonzero(self.modes == _ACCEL):
             if np.isfinite(switch_position[i]):
                 self.switch_position[i] = switch_position[i]
 
     def _torque(self, q: np.ndarray, v: np.ndarray, modes: np.ndarray) -> np.ndarray:
         tau = np.zeros(self.arm.n)
         lim = self.arm.effort_limit
-        tau[modes == LawMode.ACCEL] = (self.direction * lim)[modes == LawMode.ACCEL]
-        tau[modes == LawMode.DECEL] = (-self.direction * lim)[modes == LawMode.DECEL]
-        held = modes == LawMode.HELD
+        tau[modes == _ACCEL] = (self.direction * lim)[modes == _ACCEL]
+        tau[modes == _DECEL] = (-self.direction * lim)[modes == _DECEL]
+        held = modes == _HELD
         if held.any():
             full = holding_torque(self.arm.model, self.data, q, v, held, self.authority * tau)
             tau[held] = full[held] * self.hold_scale[held]
@@ -124,8 +128,8 @@ class SampledZnwLaw:
     def _guide(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Terminal guidance of the decelerating joints (module docstring); returns (τ, predicted q̈)."""
         s = self.direction
-        dec = np.flatnonzero(self.modes == LawMode.DECEL)
-        if dec.size != 1 or np.count_nonzero(self.modes != LawMode.HELD) != 1:
+        dec = np.flatnonzero(self.modes == _DECEL)
+        if dec.size != 1 or np.count_nonzero(self.modes != _HELD) != 1:
             # only the last moving joint: while others still switch, the coupling changes its bang
             # deceleration ahead and a constant-deceleration cut made now can make it overshoot later
             return tau, a
@@ -158,14 +162,14 @@ class SampledZnwLaw:
         """The torque to hold over the coming sample, N·m or N (modes advance as a side effect)."""
         s = self.direction
         for i in range(q.size):  # transitions already passed (late by less than a sample)
-            if self.modes[i] == LawMode.ACCEL and s[i] * (q[i] - self.switch_position[i]) >= 0:
-                self.modes[i] = LawMode.DECEL
+            if self.modes[i] == _ACCEL and s[i] * (q[i] - self.switch_position[i]) >= 0:
+                self.modes[i] = _DECEL
                 self.transitions.append((t, i, "switch"))
-            if self.modes[i] == LawMode.DECEL and s[i] * v[i] <= 0:
-                self.modes[i] = LawMode.HELD
+            if self.modes[i] == _DECEL and s[i] * v[i] <= 0:
+                self.modes[i] = _HELD
                 self.transitions.append((t, i, "stop"))
         tau = self._torque(q, v, self.modes)
-        if np.all(self.modes == LawMode.HELD):
+        if np.all(self.modes == _HELD):
             if not np.isfinite(self.all_held_time):
                 self.all_held_time = t
             return tau
@@ -177,19 +181,19 @@ class SampledZnwLaw:
         frac = np.ones(q.size)
         for i in range(q.size):
             w, b = s[i] * v[i], s[i] * a[i]
-            if self.modes[i] == LawMode.ACCEL:
+            if self.modes[i] == _ACCEL:
                 tc = _crossing_time(s[i] * (self.switch_position[i] - q[i]), w, b)
                 if tc < self.dt:
-                    after[i], frac[i] = LawMode.DECEL, tc / self.dt
-            elif self.modes[i] == LawMode.DECEL and b < 0:
+                    after[i], frac[i] = _DECEL, tc / self.dt
+            elif self.modes[i] == _DECEL and b < 0:
                 ts = w / (-b)
                 if ts < self.dt:
-                    after[i], frac[i] = LawMode.HELD, ts / self.dt
+                    after[i], frac[i] = _HELD, ts / self.dt
         changed = after != self.modes
         if changed.any():
             tau_after = self._torque(q, v, after)
             tau = np.where(changed, frac * tau + (1.0 - frac) * tau_after, tau)
-        held = self.modes == LawMode.HELD
+        held = self.modes == _HELD
         if held.any():  # held joints: the holding torque at the predicted mid-sample state (ZOH mean)
             a = np.array(pin.aba(self.arm.model, self.data, q, v, self.authority * tau))
             h = 0.5 * self.dt
@@ -198,8 +202,8 @@ class SampledZnwLaw:
             tau[held] = full[held] * self.hold_scale[held]
         if changed.any():
             for i in np.flatnonzero(changed):
-                self.transitions.append((t + frac[i] * self.dt, int(i), "switch" if after[i] == LawMode.DECEL else "stop"))
+                self.transitions.append((t + frac[i] * self.dt, int(i), "switch" if after[i] == _DECEL else "stop"))
             self.modes = after
-            if np.all(self.modes == LawMode.HELD):
+            if np.all(self.modes == _HELD):
                 self.all_held_time = t + float(np.max(frac[changed])) * self.dt
         return tau
