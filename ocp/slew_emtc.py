@@ -51,6 +51,7 @@ from scipy.integrate import solve_ivp
 
 from znw_pin import Arm, load_arm, solve_znw
 from znw_pin.casadi_dynamics import forward_dynamics
+from znw_pin.exceptions import ZnwError
 from znw_pin.result import StrEnum, TerminalError, joint_record, result_envelope
 from znw_pin.slew import SlewZnwResult, slew_znw_trajectory, solve_slew_znw
 
@@ -106,7 +107,8 @@ class SlewEmtcResult:
         t: Node times (nodes + 1,); q, v, tau: node states (nodes + 1, n); u: τ̇ per interval (nodes, n).
         terminal_error: Independent re-simulation's end-state error (None when not re-simulated).
         peak_torque_ratio: max_i max_t |τ_i|/τmax_i; peak_rate_ratio: max_i max_t |τ̇_i|/R_i.
-        seed_tf: t_f of the slew ZNW motion it was seeded from, s (nan: no seed).
+        seed_tf: t_f of the slew ZNW motion it was seeded from, s (nan: a straight-line seed). A ZNW motion
+            that arrives at rest seeds it even when a held joint breaks a bound (its status says so).
         solve_time_s: Wall time (the re-simulation included; the seed too when not given as ``znw``), s.
         ipopt_iterations: IPOPT iterations per mesh.
     """
@@ -441,15 +443,20 @@ def solve_slew_emtc(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, r
         znw = solve_slew_znw(arm, q0a, qfa, r)
     F = _interval_map(arm, r, max(1, substeps // 2))  # the uniform meshes: their answer seeds the refinement
     F_ref = _interval_map(arm, r, substeps) if refine else F
-    if znw.found:
-        tf0, X0, U0 = _seed(arm, znw, q0a, qfa, nodes)
-    else:  # a straight line at the step ZNW time plus the ramps, τ at the holding torques
+    seeded = False
+    if znw.found or znw.status in ("rate_limit_exceeded", "holding_torque_exceeded"):  # a motion to rest: a guess
+        try:
+            tf0, X0, U0 = _seed(arm, znw, q0a, qfa, nodes)
+            seeded = True
+        except ZnwError as exc:
+            logger.info("slew emtc: no seed from the slew ZNW answer: %s", exc)
+    if not seeded:  # a straight line at the step ZNW time plus the ramps, τ at the holding torques
         tf0 = float(znw.tf_step if math.isfinite(znw.tf_step) else 1.0) + float(np.max(lim / r))
         s = np.linspace(0.0, 1.0, nodes + 1)
         X0 = np.vstack([q0a[:, None] + np.outer(qfa - q0a, s), np.outer(qfa - q0a, np.ones(nodes + 1)) / tf0,
                         (x0[2 * n:, None] * (1 - s) + xf[2 * n:, None] * s)])
         U0 = np.zeros((n, nodes))
-    seed_tf = float(znw.tf) if znw.found else math.nan
+    seed_tf = float(znw.tf) if seeded else math.nan
     mesh: dict[str, Any] = {"nodes": [], "tf": [], "refined_tf": math.nan, "phases": 0}
     its: list[int] = []
     notes: list[str] = []

@@ -137,3 +137,14 @@ def test_cli_rate_limit_json_and_bad_rates(capsys):
         assert len(err) == 1 and "--rate-limit" in err[0] and "> 0" in err[0]
     assert main(["solve", "two_link_ibm7535", "--q0", "0.975", "0", "--rate-limit", "1", "2", "3"]) == 2
     assert "--rate-limit" in capsys.readouterr().err
+
+
+def test_slew_emtc_where_the_slew_znw_breaks_a_rate_bound():
+    # joint 2 moves at 250 N·m/s, joint 1 (also 250) would have to follow its holding torque at ~2.7 x that:
+    # the ZNW answer is refused, but seeds the EMTC, which moves joint 1 within its bounds (and takes longer)
+    arm = load_arm("two_link_ibm7535")
+    z = solve_slew_znw(arm, [0.0, 0.3], [0.0, 0.0], 250.0)
+    e = solve_slew_emtc(arm, [0.0, 0.3], [0.0, 0.0], 250.0, nodes=50, znw=z)
+    assert z.status == "rate_limit_exceeded" and e.found and e.seed_tf == z.tf
+    assert e.peak_rate_ratio <= 1 + 1e-6 and e.peak_torque_ratio <= 1 + 1e-6 and e.terminal_error.position < 1e-6
+    assert e.tf > z.tf
