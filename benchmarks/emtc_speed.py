@@ -4,7 +4,10 @@ Pontryagin check, invariants) on the target problems, medians over ``--repeats``
     python benchmarks/emtc_speed.py                  # every problem, table
     python benchmarks/emtc_speed.py --only 2r report --repeats 3 --json
 
-Problems (targets of the issue, seconds, on a 2-core machine):
+Problems (targets of the issue, seconds, on a 2-core machine); the table gives per row the status,
+t_f, the Pontryagin verdict, the path that answered (``fast``: bang-bang fast path; ``velocity``: the
+velocity-limited path of ``ocp.velocity_emtc``; ``multi-start``), and the independent re-simulation
+(terminal position/velocity error, peak |tau|/limit and |v|/limit):
 
 * ``ur5``: UR5-6 torque only, q0 = [0.8,-0.6,0.7,0.5,0.6,0.9] -> 0 (target 10 s)
 * ``ur5_vel``: the same with the URDF velocity limits (target 20 s)
@@ -65,9 +68,14 @@ def _run_emtc(name: str, queue: mp.Queue) -> None:
         t1 = time.perf_counter()
         solve_emtc(arm, q0, qf, velocity_limits=vel)
         warm = time.perf_counter() - t1
+    te = r.terminal_error
+    path = ("fast" if r.message.startswith("fast path") else
+            "velocity" if "velocity-limited path (" in r.message else "multi-start")
     queue.put({"wall_s": wall, "warm_wall_s": warm, "toppra_import_s": t_imp, "status": str(r.status), "tf": r.tf, "pmp_ok": r.pmp_ok,
-               "patterns": list(r.patterns), "fast_path": r.message.startswith("fast path"),
+               "patterns": list(r.patterns), "fast_path": r.message.startswith("fast path"), "path": path,
                "message": r.message, "peak_velocity_ratio": r.peak_velocity_ratio,
+               "peak_torque_ratio": r.peak_torque_ratio,
+               "terminal_error": None if te is None else {"position": te.position, "velocity": te.velocity},
                "invariants": [c.to_dict() for c in r.invariants]})
 
 
@@ -147,10 +155,16 @@ def main(argv: list[str] | None = None) -> int:
             last = runs[-1]
             tf = last.get("tf")
             med = statistics.median(walls)
+            te = last.get("terminal_error") or {}
+            extra = ""
+            if te:
+                extra = (f"   resim {te.get('position', float('nan')):.1e}/{te.get('velocity', float('nan')):.1e}"
+                         f"   peak tau {last.get('peak_torque_ratio', float('nan')):.4f}"
+                         f" v {last.get('peak_velocity_ratio', float('nan')):.4f}")
             print(f"{name:10s} target {TARGETS[name]:6.1f} s   median {med:8.2f} s "
                   f"{'(met)' if med <= TARGETS[name] else '(MISSED)':8s}  status {last.get('status')}   "
                   f"tf {tf if tf is None or not math.isfinite(tf) else round(tf, 6)}   pmp {last.get('pmp_ok')}   "
-                  f"fast path {last.get('fast_path')}", flush=True)
+                  f"path {last.get('path')}{extra}", flush=True)
     if args.json:
         print(json.dumps({"rows": rows, "one_time": one_time, "cpu_count": os.cpu_count(),
                           "compiled_nlp": os.environ.get("OCP_COMPILED_NLP", "")}, indent=2, default=str))

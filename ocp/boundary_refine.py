@@ -201,7 +201,7 @@ class _Layout:
 
 def refine_boundary(problem: TimeOptimalProblem, structure: Sequence[Sequence[Arc]], direct: DirectSolution, *,
                     steps_total: int = 160, min_steps: int = 3, collapse_tol: float = 1e-6,
-                    ipopt_options: dict[str, Any] | None = None) -> RefinedSolution:
+                    ipopt_options: dict[str, Any] | None = None, warm: bool = True) -> RefinedSolution:
     """Refine a structure with boundary arcs (see the module docstring); never raises on non-convergence.
 
     Args:
@@ -213,6 +213,8 @@ def refine_boundary(problem: TimeOptimalProblem, structure: Sequence[Sequence[Ar
         min_steps: At least this many steps per phase.
         collapse_tol: Phases/arcs shorter than ``collapse_tol * t_f`` are reported collapsed.
         ipopt_options: Extra IPOPT options.
+        warm: First try IPOPT's warm start (:data:`ocp.core.ipopt.WARM_START_OPTIONS`), then the cold one;
+            False: cold only.
 
     Returns:
         A :class:`ocp.core.refine.RefinedSolution` whose ``phase_kinds`` may contain ``'c'``/``'k'``.
@@ -325,7 +327,8 @@ def refine_boundary(problem: TimeOptimalProblem, structure: Sequence[Sequence[Ar
     w0[L.oa:] = A0.ravel(order="F")
 
     out = None
-    for label, extra in (("warm", WARM_START_OPTIONS), ("cold", {})):
+    attempts = (("warm", WARM_START_OPTIONS), ("cold", {})) if warm else (("cold", {}),)
+    for label, extra in attempts:
         opts = solver_options({**_REFINE_IPOPT, **extra}, ipopt_options)
         opts.update(nl.options)
         out = solve_nlp("znw_boundary_refine", nl.nlp, opts, w0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)

@@ -58,7 +58,10 @@ class EmtcStatus(StrEnum):
     * ``solved``: switching times refined to an exact bang-bang(-singular) extremal, re-simulated
       independently to rest at the target (``found`` is True).
     * ``direct_only``: only the mesh-limited direct value is available (the refinement does not
-      handle the structure, e.g. velocity-constrained arcs); not verified, ``found`` is False.
+      handle the structure or did not converge); ``found`` is False. On the velocity-limited path
+      (:mod:`ocp.velocity_emtc`) its piecewise-constant torques are still re-simulated independently:
+      ``terminal_error``, ``peak_torque_ratio`` and ``peak_velocity_ratio`` are those of that motion
+      and the message says why the refinement was not accepted.
     * ``not_converged``: no direct solve converged.
     * ``resimulation_failed``: the refined control, re-simulated independently, misses the target.
     * ``local_optimum``: a verified extremal (``found`` is True: refined and re-simulated), but an
@@ -271,13 +274,21 @@ def solve_emtc(
         qf: Target configuration (rest), rad or m; default zeros.
         nodes: Mesh intervals of the direct multiple-shooting solves.
         starts: Number of initial guesses of the direct multi-start: ZNW, straight line, then
-            ``starts - 2`` random ones. ``None`` (default): first the fast path
+            ``starts - 2`` random ones. ``None`` (default): where the velocity limits bind
+            (:func:`ocp.velocity_emtc.velocity_binds`), first the velocity-limited path
+            (:mod:`ocp.velocity_emtc`: TOPP-RA seed, lifted direct 40 -> 100 intervals, boundary-arc
+            refinement of :mod:`ocp.boundary_refine`), returned as ``solved`` (refined, re-simulated
+            independently, boundary-arc torques interior, invariants) or ``direct_only`` (refinement
+            not accepted; the direct motion re-simulated) -- the multi-start, which has no boundary
+            arcs, is not run then. Otherwise first the fast path
             (:mod:`ocp.fast_path`: a bang-bang plan of :func:`ocp.near_min_time.solve_multi` refined
             directly by :func:`ocp.bang_refine.refine_bang_bang`); it is returned -- without
             the direct multi-start, which the message says -- only when it is verified (independent
             re-simulation), passes the Pontryagin check and no invariant fails; otherwise the
-            multi-start runs with :data:`DEFAULT_STARTS` guesses. An integer forces the full
-            multi-start with that many guesses.
+            multi-start runs with :data:`DEFAULT_STARTS` guesses (when a plan of the fast path cruised
+            at a velocity limit, the velocity-limited path is tried first and returned if it gives a
+            verified refined extremal with boundary arcs). An integer forces the full multi-start
+            with that many guesses.
         seed: Seed of the random guesses.
         refine: Refine the switching times of the best direct optimum.
         znw_warm_start: Use the ZNW solution as the first guess. ZNW can be slow where its root
@@ -325,14 +336,17 @@ def solve_emtc(
                           check_invariants)
         if isinstance(fast, EmtcResult):
             return fast
+        fast, cruise = fast
         fast_note = (fast_note + "; " if fast_note else "") + fast
-        if problem.v_max is not None and not velocity_binds(problem) and np.all(np.isfinite(problem.v_max)):
-            # the limits may still bind through the coupling (e.g. a joint that does not move): the velocity
-            # path, returned only when it gives a verified refined extremal
+        if cruise and not velocity_binds(problem):
+            # a verified plan cruised at a limit: the limits bind through the coupling (e.g. on a joint
+            # that does not move); the velocity path, returned only for a verified refined extremal with
+            # boundary arcs
             vel = _velocity_path(arm, problem, common, q0a, qfa, znw_result, znw_warm_start, t_start,
                                  check_invariants)
-            if isinstance(vel, EmtcResult) and vel.status == EmtcStatus.SOLVED:
-                vel.message += "; " + fast_note
+            if (isinstance(vel, EmtcResult) and vel.status == EmtcStatus.SOLVED and vel.refined is not None
+                    and any(set(k) & set("ck") for k in vel.refined.phase_kinds)):
+                vel.message += "; tried first: " + fast_note.replace("multi-start run because ", "")
                 return vel
             if isinstance(vel, EmtcResult):
                 fast_note += f"; velocity-limited path gave {vel.status} ({vel.message[:200]})"
@@ -405,14 +419,15 @@ def solve_emtc(
 
 def _fast_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any], q0a: np.ndarray, qfa: np.ndarray,
                znw_result: Any, znw_warm_start: bool, velocity_limits: bool, t_start: float,
-               check_invariants: bool) -> "EmtcResult | str":
+               check_invariants: bool) -> "EmtcResult | tuple[str, bool]":
     """The fast path of :mod:`ocp.fast_path`, verified like a multi-start answer: the result, or a note
-    on why the multi-start runs instead."""
+    on why the multi-start runs instead with whether a plan cruised at a velocity limit."""
     from .fast_path import fast_refined, plan_summary
 
     fp = fast_refined(arm, problem, velocity_limits=velocity_limits)
+    cruise = fp.cruise
     if fp.result is None:
-        return f"multi-start run because the fast path did not apply: {fp.reason}"
+        return f"multi-start run because the fast path did not apply: {fp.reason}", cruise
     zr: Any = znw_result
     znw_tf = float("nan")
     if znw_warm_start or znw_result is not None:
@@ -426,13 +441,13 @@ def _fast_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any], q0
     result = _finish(arm, problem, fp.result, [], 0, common, q0a, qfa, znw_tf, t_start)
     if result.status != EmtcStatus.SOLVED or result.pmp_ok is not True:
         why = result.message or f"status {result.status}, Pontryagin {result.pmp_ok}"
-        return f"multi-start run because the fast path's extremal was rejected: {why}"
+        return f"multi-start run because the fast path's extremal was rejected: {why}", cruise
     if check_invariants:
         invs = _invariants(arm, problem, result, zr, q0a, qfa, _toppra_motion(arm, problem, q0a, qfa))
         failed = [c for c in invs if c.passed is False]
         if failed:
             return ("multi-start run because the fast path's extremal fails an invariant: "
-                    + "; ".join(c.message for c in failed))
+                    + "; ".join(c.message for c in failed)), cruise
         result.invariants = invs
     result.message = (f"fast path: {plan_summary(fp)}; verified (independent re-simulation, Pontryagin check"
                       + (", invariants" if check_invariants else "") + "), so the direct multi-start was "

@@ -45,6 +45,8 @@ class FastPlan:
     plan_tf: float
     plan_time_s: float
     refine_time_s: float
+    #: Some verified plan cruised at a velocity limit (arcs ``'c'``/``'k'``): the limits bind.
+    cruise: bool = False
 
 
 def bang_bang_plan_structure(switch_times: Sequence[Sequence[float]], patterns: Sequence[str],
@@ -73,6 +75,7 @@ def fast_refined(arm: Arm, problem: TimeOptimalProblem, *, velocity_limits: bool
     seen: list[tuple[tuple[str, ...], float]] = []
     plan_pats: list[str] = []
     plan_tf = nan
+    cruise = False
     for znw_seed in (True, False):
         t0 = time.perf_counter()
         try:
@@ -87,6 +90,8 @@ def fast_refined(arm: Arm, problem: TimeOptimalProblem, *, velocity_limits: bool
         if not plan.found:
             reasons.append(f"near-minimum-time plan not verified ({plan.status})")
             continue
+        if any(set(p) & set("ck") for p in pats):
+            cruise = True
         if any(set(p) - set("+-") for p in pats):
             reasons.append(f"plan {'/'.join(pats)} has non-bang arcs (cruise arcs are not refined on the fast path)")
             continue
@@ -106,7 +111,7 @@ def fast_refined(arm: Arm, problem: TimeOptimalProblem, *, velocity_limits: bool
             continue
         refined.append((ref, pats, float(plan.tf)))
     if not refined:
-        return FastPlan(None, "; ".join(reasons) or "no plan", plan_pats, plan_tf, t_plan, t_ref)
+        return FastPlan(None, "; ".join(reasons) or "no plan", plan_pats, plan_tf, t_plan, t_ref, cruise)
     refined.sort(key=lambda e: e[0].tf)
     ref, plan_pats, plan_tf = refined[0]
     optima = sorted({(round(r.tf, 12), tuple(r.patterns)): LocalOptimum(float(r.tf), tuple(r.patterns))
@@ -115,7 +120,7 @@ def fast_refined(arm: Arm, problem: TimeOptimalProblem, *, velocity_limits: bool
                     [r for r, _, _ in refined], [], exact=True)
     logger.info("emtc fast path: plan %s tf=%.9g refined to tf=%.12g (plans %.2f s, refinements %.2f s)",
                 "/".join(plan_pats), plan_tf, ref.tf, t_plan, t_ref)
-    return FastPlan(res, "ok", plan_pats, plan_tf, t_plan, t_ref)
+    return FastPlan(res, "ok", plan_pats, plan_tf, t_plan, t_ref, cruise)
 
 
 def plan_summary(fp: FastPlan) -> str:

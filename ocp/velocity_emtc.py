@@ -87,7 +87,7 @@ def _toppra_guess(traj: Any, nodes: int) -> Guess:
 
 
 def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None, *, coarse: int = 40,
-                           fine: int = 100, refine_steps: int = 160,
+                           fine: int = 100, refine_steps: int = 320,
                            refine_wall_s: float = 6.0) -> VelocityPlan:
     """Direct transcription (coarse to fine) and boundary-arc refinement (see the module docstring).
 

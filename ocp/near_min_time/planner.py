@@ -594,7 +594,8 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         screened.sort(key=lambda e: e[0])
         chosen = screened[:keep_seeds]
         # and the most promising seed without locked joints (the switching-function rule works on it)
-        chosen += [e for e in screened if not e[2].has_cruise and e not in chosen][:1]
+        # (identity, not ==: the entries hold dataclasses with arrays, whose == is ambiguous)
+        chosen += [e for e in screened if not e[2].has_cruise and not any(e is c for c in chosen)][:1]
         for _score, out, sd in chosen:
             if not out.feasible or out.message.startswith("Iteration limit"):
                 run(out.plan, sd.notes[0])

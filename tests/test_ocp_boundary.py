@@ -1,0 +1,134 @@
+"""Boundary-arc (velocity-constrained) refinement of EMTC (ocp.boundary_refine, ocp.velocity_emtc).
+
+The fast case: the thesis 2R arm (two_link_ibm7535, case 1: q0 = [0.975, 0] -> 0) with its velocity
+limits lowered to 4 rad/s (its torque-only optimum reaches 6.1 rad/s on the elbow), so that the elbow
+cruises at +4 rad/s on a boundary arc.
+
+Reference t_f: 1.0845694534 s, from the independent pipeline ``solve_emtc(..., starts=4)`` (unlifted
+direct multi-start, then the ``'s'``-arc refinement of :mod:`ocp.core.refine` with the velocity box
+on every RK4 substep: the boundary arc is a free piecewise-linear control there, not a kind), which
+the slow test recomputes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from znw_pin import load_arm
+from znw_pin.casadi_dynamics import inverse_dynamics
+
+from ocp.boundary_refine import (boundary_torque_ratio, detect_boundary_structure, refine_boundary,
+                                 simulate_boundary)
+from ocp.emtc import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, build_problem, resimulate, solve_emtc
+from ocp.invariants import check_toppra
+from ocp.phase_simulation import simulate_phases
+from ocp.pontryagin import check_pontryagin
+from ocp.toppra_bound import straight_path_motion, toppra_available
+from ocp.velocity_emtc import solve_velocity_limited, velocity_binds
+
+REF_TF = 1.0845694534  # s, independent pipeline (see the module docstring)
+Q0 = [0.975, 0.0]
+VMAX = 4.0
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return load_arm("two_link_ibm7535", velocity_limit=VMAX)
+
+
+@pytest.fixture(scope="module")
+def problem(arm):
+    pr = build_problem(arm, Q0)
+    return dataclasses.replace(pr, inverse_dynamics=inverse_dynamics(arm.model))
+
+
+@pytest.fixture(scope="module")
+def plan(arm, problem):
+    traj = straight_path_motion(arm.model, problem.q0, problem.qf, problem.u_max, problem.v_max) \
+        if toppra_available() else None
+    return solve_velocity_limited(problem, traj)
+
+
+def test_direct_structure_has_a_boundary_arc(plan, problem):
+    assert plan.direct is not None and plan.direct.found
+    pats = [("".join(a.kind for a in arcs)) for arcs in detect_boundary_structure(plan.direct, problem)]
+    assert "c" in pats[1] and "c" not in pats[0] and "k" not in pats[0]
+    # the direct motion rides the limit at its nodes (interior-point: within 1e-4) and never passes it there
+    assert VMAX * (1 - 1e-4) <= np.max(np.abs(plan.direct.v[:, 1])) <= VMAX * (1 + 1e-9)
+
+
+def test_refined_tf_matches_the_independent_solution(plan):
+    assert plan.refined is not None, plan.reason
+    ref = plan.refined
+    assert ref.found
+    assert ref.tf <= plan.direct.tf * (1 + 1e-6)  # the mesh bias removed, never worse
+    assert abs(ref.tf - REF_TF) <= 1e-6 * REF_TF
+    assert ref.patterns[1].count("c") == 1
+
+
+def test_refined_resimulation_and_limits(arm, problem, plan):
+    ref = plan.refined
+    motion = simulate_phases(arm.model, ref, problem.q0)  # open loop, DOP853 on pinocchio.aba
+    te = resimulate(arm, ref, problem.q0, problem.qf, motion)
+    assert te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL
+    peak_v = max(float(np.max(np.abs(motion.dense[p](t)[2:]) / VMAX))
+                 for p in motion.dense for t in np.linspace(motion.bounds[p], motion.bounds[p + 1], 9))
+    assert 1.0 - 1e-6 <= peak_v <= 1.0 + 1e-3  # at the limit, O(h^2) over it between nodes
+    ratio = boundary_torque_ratio(ref, problem.u_max)
+    assert 0.0 < ratio < 0.99  # the boundary-arc torque is interior
+    # with the elbow locked at its limit (its torque computed), the same controls end near the target
+    m2, peak_tau, peak_v2 = simulate_boundary(arm.model, ref, problem.q0, problem.u_max, problem.v_max)
+    assert peak_v2 <= 1.0 + 1e-6 and peak_tau <= 1.0 + 1e-9
+    assert np.max(np.abs(m2.end_state[:2] - problem.qf)) < 1e-4
+
+
+def test_invariant_below_the_straight_path(arm, problem, plan):
+    if not toppra_available():
+        pytest.skip("toppra not installed")
+    chk = check_toppra(plan.refined.tf, arm.model, problem.q0, problem.qf, problem.u_max, problem.v_max)
+    assert chk.passed is True and chk.bound_tf > plan.refined.tf
+
+
+def test_pontryagin_says_what_it_does_not_verify(arm, problem, plan):
+    chk = check_pontryagin(arm.model, plan.refined, problem.q0, arm.effort_limit, v_max=problem.v_max)
+    assert chk.passed is None
+    assert "not verified on boundary arcs" in chk.message and "stay interior" in chk.message
+
+
+def test_velocity_binds_rule(arm, problem):
+    assert not velocity_binds(problem)  # the elbow does not move: the coupling makes the limit bind
+    ur5 = load_arm("ur5")
+    assert velocity_binds(build_problem(ur5, [0.8, -0.6, 0.7, 0.5, 0.6, 0.9]))
+    assert not velocity_binds(build_problem(ur5, [0.8, -0.6, 0.7, 0.5, 0.6, 0.9], velocity_limits=False))
+
+
+def test_boundary_arc_on_a_joint_without_limit_is_rejected(plan, problem):
+    pr = dataclasses.replace(problem, v_max=None)
+    with pytest.raises(ValueError, match="without a velocity limit"):
+        refine_boundary(pr, detect_boundary_structure(plan.direct, problem), plan.direct)
+
+
+@pytest.mark.slow
+def test_independent_reference_and_solve_emtc(arm):
+    r_ms = solve_emtc(arm, Q0, starts=4)
+    assert r_ms.found and abs(r_ms.tf - REF_TF) <= 1e-9 * REF_TF + 1e-10
+    r = solve_emtc(arm, Q0)
+    assert r.found and r.status == "solved" and r.message.startswith("velocity-limited path")
+    assert abs(r.tf - r_ms.tf) <= 1e-6 * r_ms.tf
+    assert all(c.passed is not False for c in r.invariants)
+
+
+@pytest.mark.slow
+def test_ur5_velocity_limited():
+    ur5 = load_arm("ur5")
+    r = solve_emtc(ur5, [0.8, -0.6, 0.7, 0.5, 0.6, 0.9])
+    assert r.status in ("solved", "direct_only"), r.message
+    assert r.terminal_error is not None and r.terminal_error.position < 1e-5
+    assert r.peak_torque_ratio <= 1.0 + 1e-9 and r.peak_velocity_ratio <= 1.0 + 1e-3
+    tp = [c for c in r.invariants if c.name == "toppra"]
+    assert tp and tp[0].passed is not False
+    if r.status == "direct_only":
+        assert not r.found and "mesh-limited direct value only" in r.message
