@@ -77,7 +77,8 @@ def main() -> None:
               f"{r['slew_emtc_peak_torque_ratio']:>9.6f}{r['slew_emtc_peak_rate_ratio']:>9.6f}"
               f"{r['slew_znw_peak_rate_ratio']:>12.6f}"
               f"{r['time_s']['slew_znw']:>9.3f}{r['time_s']['slew_emtc']:>9.2f}"
-              f"{'' if r['slew_znw_found'] and r['slew_emtc_found'] else '  NOT VERIFIED: ' + r['slew_znw_status'] + ' / ' + r['slew_emtc_status']}")
+              + ("" if r["slew_znw_found"] and r["slew_emtc_found"]
+                 else f"  NOT VERIFIED: {r['slew_znw_status']} / {r['slew_emtc_status']}"))
     print("slew ZNW solve alone (median of %d): " % args.repeats + "; ".join(
         f"R={t['rate']:.0f}: search {t['solve_s_median'] * 1e3:.1f} ms, verify {t['verify_s_median'] * 1e3:.0f} ms, "
         f"{t['rollouts']} rollouts" for t in timing))

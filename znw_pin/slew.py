@@ -4,15 +4,16 @@ The law of moving joint i (s_i = sign(qf_i − q0_i)), applied torque τ_i a sta
 
 * ``ACCEL``: τ_i ramps (rate R_i) from its rest value (the holding torque at q0) to +s_i·τmax_i;
 * ``DECEL``: from the switching position qsw_i on, τ_i ramps to −s_i·τmax_i;
-* ``FINAL``: from the final-ramp position qr_i on (or where the joint stops before it), τ_i ramps toward the holding torque (which keeps
-  q̈_i = 0 given the others' torques), reached at rest at the target;
+* ``FINAL``: from the final-ramp position qr_i on (or where the joint stops before it), τ_i ramps
+  toward the holding torque (which keeps q̈_i = 0 given the others' torques), reached at rest at the
+  target;
 * ``HELD``: the holding torque (joints with q0_i = qf_i are held from the start; their holding torque
   is not rate limited by the law: its peak rate is checked against R_i, status ``rate_limit_exceeded``).
 
 Unknowns per moving joint: qsw_i and qr_i; equations: q_i − qf_i = 0 and q̇_i = 0 when τ_i reaches the
-holding torque. Solved by MINPACK (``scipy.optimize.root``, hybr) on a fixed-step rollout (the 8th-order DOP853 stage
-set) whose steps end on every phase change (located inside its step, including an event that crosses
-twice within one step). The rollout's dynamics are one compiled CasADi function (a step of (q, q̇, τ)
+holding torque. Solved by MINPACK (``scipy.optimize.root``, hybr) on a fixed-step rollout (the
+8th-order DOP853 stage set) whose steps end on every phase change (located inside its step, including
+an event that crosses twice within one step). The rollout's dynamics are one compiled CasADi function (a step of (q, q̇, τ)
 with the locked-joint ABA and the final-ramp targets, C through
 :func:`znw_pin.compiled.compile_library`, cached on disk). The search runs on the final-ramp *speed*
 instead of qr (smooth residuals: a position trigger has a flat region where the joint stops short of
@@ -114,7 +115,10 @@ class SlewZnwResult:
 
 def simulate_slew_policy(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarray, qr: np.ndarray, rate: np.ndarray,
                          t_max: float, method: str = "DOP853", rtol: float = 1e-11, atol: float = 1e-12) -> SlewRollout:
-    """Roll out the slew-rate ZNW law (module docstring) from rest at q0."""
+    """Roll out the slew-rate ZNW law (module docstring) from rest at q0: the independent verifier
+    (``pin.aba``, SciPy ``method``, event-located phase changes). Each segment between events keeps its
+    ramp directions (a ramp ends at its target, which is an event), so the right-hand side is smooth
+    inside a segment and an implicit integrator (Radau) does not see a direction flip in its stages."""
     model, data = arm.model, arm.new_data()
     n = arm.n
     s = np.sign(qf - q0)
