@@ -60,6 +60,30 @@ def slew_table(rates: list[float]) -> list[dict]:
     return rows
 
 
+def _targets(rep, cost: float | None, key: str) -> dict:
+    """The issue's targets (section 3) beside the measured figures of the re-planning controller."""
+    rows = [
+        {"target": "replan lands (1e-3 rad, at rest, held 0.2 s)", "goal": ">= 95 %",
+         "measured": 100 * rep.landed_fraction, "met": rep.landed_fraction >= 0.95},
+        {"target": "replan lands with motion time <= 1.05 x true-plant ZNW t_f", "goal": ">= 95 %",
+         "measured": 100 * rep.on_time_fraction, "met": rep.on_time_fraction >= 0.95},
+        {"target": "replan motion time / true-plant ZNW t_f (median, max over landed runs)", "goal": "<= 1.05",
+         "measured": [rep.motion_time_ratio_median, rep.motion_time_ratio_max], "met": rep.motion_time_ratio_max <= 1.05},
+    ]
+    if cost is not None:
+        rows.append({"target": "wall s per simulated s (1 kHz, re-plan 100 Hz, nominal, no early stop)",
+                     "goal": "<= 1 s" if key == "2r" else "stated", "measured": cost,
+                     "met": (cost <= 1.0) if key == "2r" else None})
+    lines = ["targets (issue 11, section 3):"]
+    for r in rows:
+        m = r["measured"]
+        shown = (f"{m[0]:.4f} / {m[1]:.4f}" if isinstance(m, list) else
+                 f"{m:.0f} %" if r["goal"].endswith("%") else f"{m:.3f}")
+        verdict = "" if r["met"] is None else ("  met" if r["met"] else "  NOT met")
+        lines.append(f"  {r['target']:<76} target {r['goal']:<9} measured {shown}{verdict}")
+    return {"rows": rows, "lines": lines}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=100)
@@ -92,6 +116,9 @@ def main() -> None:
             replan_s.append(r.info["replan_time_s"])
             n_replans.append(r.info["replans"])
         if walls:
+            cost_target = "target <= 1 s wall" if key == "2r" else "no target: stated"
+            print(f"[{arm.name}] cost {np.median(walls):.3f} s wall ({np.median(cpus):.3f} s CPU) per simulated second "
+                  f"[{cost_target}]")
             print(f"[{arm.name}] one simulated second, 1 kHz, re-plan 100 Hz (while a joint accelerates): median wall "
                   f"{np.median(walls):.3f} s, CPU {np.median(cpus):.3f} s of {args.repeats} (re-planning "
                   f"{np.median(replan_s):.3f} s wall in {int(np.median(n_replans))} re-plans; load average "
@@ -143,7 +170,10 @@ def main() -> None:
               and x["motion_time"] <= 1.05 * x["reference_tf"]]
         print(f"[{arm.name}] replan: landed within 1e-3 rad at rest AND motion time <= 1.05 x true-plant ZNW t_f in "
               f"{len(ok)}/{rep.runs} runs")
-        out[key].update({"monte_carlo": mc.to_dict(), "replan_target_runs": len(ok)})
+        targets = _targets(rep, out[key]["cost_wall_s_per_simulated_s"], key)
+        for line in targets["lines"]:
+            print(f"[{arm.name}] {line}")
+        out[key].update({"monte_carlo": mc.to_dict(), "replan_target_runs": len(ok), "targets": targets["rows"]})
     if args.slew is not None:
         out["slew"] = slew_table(args.slew or [1000.0, 250.0, 100.0])
     if args.json:
