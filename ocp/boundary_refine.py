@@ -160,7 +160,17 @@ class _Layout:
         events = structure_events(structure, tf)
         self.P = len(events) + 1
         self.times = np.array([0.0] + [e[0] for e in events] + [tf])
-        self.d0 = np.maximum(np.diff(self.times), 0.0)
+        d0 = np.maximum(np.diff(self.times), 0.0)
+        # events that coincide on the mesh (switches of different joints at one node) would start as
+        # phases of zero length, where a step's continuity is redundant with the pinned velocities of a
+        # boundary arc (no constraint qualification): every phase starts with at least 0.2 % of t_f
+        floor = 2e-3 * tf
+        short = d0 < floor
+        if np.any(short) and np.sum(d0[~short]) > 0:
+            extra = floor * np.sum(short) - np.sum(d0[short])
+            d0 = np.where(short, floor, d0 * (1.0 - extra / np.sum(d0[~short])))
+            self.times = np.concatenate([[0.0], np.cumsum(d0)])
+        self.d0 = d0
         arc_idx = np.zeros((self.P, n), dtype=int)
         cur = np.zeros(n, dtype=int)
         for p in range(self.P):

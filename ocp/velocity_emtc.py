@@ -121,7 +121,7 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
     pats = ["".join(a.kind for a in arcs) for arcs in structure]
     t3 = time.perf_counter()
     try:
-        ref = refine_boundary(problem, structure, sol_f, steps_total=refine_steps,
+        ref = refine_boundary(problem, structure, sol_f, steps_total=refine_steps, warm=False,
                               ipopt_options={"max_wall_time": float(refine_wall_s)})
     except Exception as exc:  # noqa: BLE001 - reported, the direct value remains
         timings["refine"] = time.perf_counter() - t3
