@@ -64,11 +64,11 @@ class ClosedLoopOptions:
             report uses all five; the tests use the cheap ones).
     """
 
-    runs: int = 6
+    runs: int = 4
     seed: int = 0
     mismatch: float = 0.2
     noise: float = 1e-4
-    block: int = 3
+    block: int = 2
     controllers: tuple[str, ...] = CONTROLLER_NAMES
 
     def __post_init__(self) -> None:
@@ -193,6 +193,10 @@ def assemble_closed_loop(options: ClosedLoopOptions, blocks: list[BlockOutput]) 
     return ClosedLoopSection(options, summaries, settings, figure, [b.wall_s for b in blocks], [b.cpu_s for b in blocks])
 
 
+def _runs(k: int) -> str:
+    return f"{k} run{'s' if k != 1 else ''}"
+
+
 def _g(x: float | None, fmt: str) -> str:
     return "—" if x is None or not math.isfinite(x) else format(x, fmt)
 
@@ -242,7 +246,7 @@ def closed_loop_blocks(sec: ClosedLoopSection) -> list[Block]:
     table = Table(["controller", "runs", "landed", "final error max [rad]", "settling time median [s]",
                    "motion time median [s]", "motion time / true-plant ZNW t_f (median)", "peak |τ|/limit max",
                    "PD took over"], rows,
-                  caption=f"Monte Carlo, {o.runs} runs (seed {o.seed}): ±{100 * o.mismatch:g} % link mismatch, "
+                  caption=f"Monte Carlo, {_runs(o.runs)} (seed {o.seed}): ±{100 * o.mismatch:g} % link mismatch, "
                           f"{o.noise:g} rad noise", align=["l", "r", "r", "r", "r", "r", "r", "r", "r"])
     gains = st.get("gains") or {}
     blocks: list[Block] = [
@@ -257,7 +261,7 @@ def closed_loop_blocks(sec: ClosedLoopSection) -> list[Block]:
             f"(zero-order-hold torque, {st.get('substeps')} RK4 steps per sample on `pinocchio.aba`), horizon "
             f"{_g(st.get('t_end'), '.3f')} s (open-loop playback: 2·t_f + 0.5 s). Run r uses "
             f"`numpy.random.default_rng([{o.seed}, r])`; every controller meets the same plant and noise. "
-            f"This report runs {o.runs} runs; `python benchmarks/closed_loop.py --arms 2r` gives the "
+            f"This report runs {_runs(o.runs)}; `python benchmarks/closed_loop.py --arms 2r` gives the "
             f"{FULL_RUNS}-run table of issue 11 (same settings and seed)."),
         Paragraph("\n".join([
             f"thesis: the offline switching positions applied to the measured state, with the PD/PID takeover: {st.get('thesis_switch_rule', '')}.",
@@ -266,8 +270,7 @@ def closed_loop_blocks(sec: ClosedLoopSection) -> list[Block]:
             "open-loop-emtc, open-loop-znw: playback of the EMTC and ZNW torques computed on the model "
             "(sample means over each period), then the holding torque.",
             f"Landing and settling: {crit}.",
-            f"Motion time / true-plant ZNW t_f: against the ZNW t_f solved on each run's true plant "
-            f"({st.get('reference') or 'not computed'}).",
+            f"Motion time / true-plant ZNW t_f: {st.get('reference') or 'not computed'}.",
         ]), "list"),
         table,
     ]
@@ -278,7 +281,7 @@ def closed_loop_blocks(sec: ClosedLoopSection) -> list[Block]:
         blocks.append(Image(sec.figure, "closed loop, 2R case 1 under mismatch: q, q̇, τ of the plant and the "
                                         "nominal ZNW motion; dotted red: the PD takes over"))
     blocks.append(Paragraph(f"Cost of this section: {sum(sec.block_wall_s):.1f} s of worker time "
-                            f"({sum(sec.block_cpu_s):.1f} s CPU) in "
-                            f"{len(sec.block_wall_s)} blocks of at most {o.block} runs, run beside the cases in the "
+                            f"({sum(sec.block_cpu_s):.1f} s CPU) in {len(sec.block_wall_s)} "
+                            f"block{'s' if len(sec.block_wall_s) != 1 else ''} of at most {_runs(o.block)}, run beside the cases in the "
                             "report's process pool (`znw report --no-closed-loop` leaves the section out).", "p"))
     return blocks
