@@ -249,3 +249,16 @@ def test_closed_loop_section_every_controller(tmp_path: Path) -> None:
         for key in ("landed_fraction", "final_error_max", "settling_time_median", "motion_time_median",
                     "peak_torque_ratio_max"):
             assert ours[key] == lib[key], (lib["name"], key, ours[key], lib[key])
+
+
+def test_a_failing_case_task_stops_the_report(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import znw_app.report.build as build  # noqa: PLC0415
+
+    def broken(case, options):  # inherited by the forked workers
+        raise ValueError(f"broken study of {case.id}")
+
+    monkeypatch.setattr(build, "study_case", broken)
+    with pytest.raises(ValueError, match="broken study of one_link_"):
+        build_report(tmp_path, ["one_link_horizontal_sim1", "one_link_vertical_case1"], fast=True, figures=False,
+                     workers=2)
+    assert not (tmp_path / "results.json").exists()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from .build import build_report, select_cases
+from .closed_loop import ClosedLoopOptions
 from .study import CaseStudy, StudyOptions, study_case
 
-__all__ = ["build_report", "select_cases", "CaseStudy", "StudyOptions", "study_case"]
+__all__ = ["build_report", "select_cases", "ClosedLoopOptions", "CaseStudy", "StudyOptions", "study_case"]

@@ -20,6 +20,7 @@ import os
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -404,10 +405,18 @@ def build_report(
         with _pool(n_work) as pool:
             futures: dict[Future[Any], int] = {pool.submit(fn, *args): k for k, (_, fn, args) in enumerate(tasks)}
             pending = set(futures)
-            while pending:
-                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in sorted(finished, key=futures.__getitem__):
-                    report_done(tasks[futures[fut]][0], fut.result())
+            try:
+                while pending:
+                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in sorted(finished, key=futures.__getitem__):
+                        report_done(tasks[futures[fut]][0], fut.result())
+            except BrokenProcessPool as exc:
+                pool.shutdown(cancel_futures=True)
+                raise ReportError(f"--workers: a worker process of the report died ({exc}); rerun with --workers 1 "
+                                  "to run every case in this process") from exc
+            except BaseException:
+                pool.shutdown(cancel_futures=True)  # a failed task: do not wait for the others
+                raise
     outputs: list[CaseOutput] = [done[c.id] for c in cases]
     t_cases = time.perf_counter()
     numbers = [o.numbers for o in outputs]
