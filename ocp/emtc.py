@@ -276,7 +276,7 @@ def solve_emtc(
         starts: Number of initial guesses of the direct multi-start: ZNW, straight line, then
             ``starts - 2`` random ones. ``None`` (default): where the velocity limits bind
             (:func:`ocp.velocity_emtc.velocity_binds`), first the velocity-limited path
-            (:mod:`ocp.velocity_emtc`: TOPP-RA seed, lifted direct 40 -> 100 intervals, boundary-arc
+            (:mod:`ocp.velocity_emtc`: TOPP-RA seed, lifted direct 40 -> 80 intervals, boundary-arc
             refinement of :mod:`ocp.boundary_refine`), returned as ``solved`` (refined, re-simulated
             independently, boundary-arc torques interior, invariants) or ``direct_only`` (refinement
             not accepted; the direct motion re-simulated) -- the multi-start, which has no boundary
@@ -534,8 +534,8 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
     limits (velocity up to :data:`VELOCITY_EXCESS_TOL`), else ``direct_only`` with the direct value's
     own re-simulation."""
     timing = ", ".join(f"{k} {v:.2f} s" for k, v in plan.timings.items())
-    head = (f"velocity-limited path ({plan.seed} seed, lifted direct 40 -> 100 intervals, boundary-arc "
-            f"refinement; {timing})")
+    head = (f"velocity-limited path ({plan.seed} seed, lifted direct 40 -> {plan.direct.nodes if plan.direct else '?'} "
+            f"intervals, boundary-arc refinement; {timing})")
     why = plan.reason
     ref = plan.refined
     if ref is not None:

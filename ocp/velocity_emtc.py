@@ -16,7 +16,8 @@ unlifted direct solve of the multi-start without finishing):
    warm-started from it.
 3. **Boundary-arc refinement** (:func:`ocp.boundary_refine.refine_boundary`) of the structure read
    off the fine solution (arcs ``+ - s`` and boundary arcs ``c``/``k``), IPOPT bounded by
-   ``refine_wall_s``. Accepted when it converges to ``t_f <=`` the fine direct ``t_f`` (1e-6
+   ``refine_wall_s`` (on the UR5-6 and Panda-7 moves it does not converge within it, and the answer
+   is ``direct_only``; on the 2R test case it converges in 0.2 s). Accepted when it converges to ``t_f <=`` the fine direct ``t_f`` (1e-6
    relative).
 
 The caller (:func:`ocp.emtc.solve_emtc`) re-simulates whatever comes out independently and reports
@@ -87,14 +88,16 @@ def _toppra_guess(traj: Any, nodes: int) -> Guess:
 
 
 def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None, *, coarse: int = 40,
-                           fine: int = 100, refine_steps: int = 320,
-                           refine_wall_s: float = 6.0) -> VelocityPlan:
+                           fine: int = 80, refine_steps: int = 320, fine_wall_s: float = 15.0,
+                           refine_wall_s: float = 4.0) -> VelocityPlan:
     """Direct transcription (coarse to fine) and boundary-arc refinement (see the module docstring).
 
     Args:
         problem: The problem (its ``inverse_dynamics`` is used by the kernels when set).
         toppra_traj: The TOPP-RA straight-path motion (seed), or None (straight-line guess).
-        coarse, fine: Mesh intervals of the two direct solves.
+        coarse, fine: Mesh intervals of the two direct solves (80: on the UR5-6 move 33 IPOPT iterations
+            from the coarse solution vs 74 with 100; on Panda-7 156 vs 232).
+        fine_wall_s: Wall-time budget of the fine solve's IPOPT, s; past it the coarse solution is used.
         refine_steps: RK4 steps of the refinement.
         refine_wall_s: Wall-time budget of the refinement's IPOPT, s.
     """
@@ -110,13 +113,14 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
         return VelocityPlan(None, None, [], f"the coarse direct solve ({coarse} intervals, {seed} seed) did not "
                             f"converge ({sol_c.status})", timings, seed)
     t2 = time.perf_counter()
-    sol_f = solve_direct(problem, fine, sol_c.as_guess(), dict(_DIRECT_OPTIONS), warm=True)
-    if not sol_f.found:
-        sol_f = solve_direct(problem, fine, sol_c.as_guess(), dict(_DIRECT_OPTIONS))
+    sol_f = solve_direct(problem, fine, sol_c.as_guess(), {**_DIRECT_OPTIONS, "max_wall_time": float(fine_wall_s)},
+                         warm=True)
     timings["fine"] = time.perf_counter() - t2
+    note = ""
     if not sol_f.found:
-        return VelocityPlan(None, None, [], f"the fine direct solve ({fine} intervals) did not converge "
-                            f"({sol_f.status})", timings, seed)
+        note = (f"the fine direct solve ({fine} intervals) did not converge ({sol_f.status}), the coarse one "
+                f"({coarse} intervals) is used; ")
+        sol_f = sol_c
     structure = detect_boundary_structure(sol_f, problem)
     pats = ["".join(a.kind for a in arcs) for arcs in structure]
     t3 = time.perf_counter()
@@ -125,14 +129,14 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
                               ipopt_options={"max_wall_time": float(refine_wall_s)})
     except Exception as exc:  # noqa: BLE001 - reported, the direct value remains
         timings["refine"] = time.perf_counter() - t3
-        return VelocityPlan(sol_f, None, pats, f"boundary-arc refinement of {'/'.join(pats)} failed: {exc}",
+        return VelocityPlan(sol_f, None, pats, note + f"boundary-arc refinement of {'/'.join(pats)} failed: {exc}",
                             timings, seed)
     timings["refine"] = time.perf_counter() - t3
     if not ref.found:
-        return VelocityPlan(sol_f, None, pats, f"boundary-arc refinement of {'/'.join(pats)} did not converge "
+        return VelocityPlan(sol_f, None, pats, note + f"boundary-arc refinement of {'/'.join(pats)} did not converge "
                             f"({ref.status}, {timings['refine']:.1f} s)", timings, seed)
     if not ref.tf <= sol_f.tf * (1.0 + 1e-6):
-        return VelocityPlan(sol_f, None, pats, f"boundary-arc refinement of {'/'.join(pats)} ended above the direct "
+        return VelocityPlan(sol_f, None, pats, note + f"boundary-arc refinement of {'/'.join(pats)} ended above the direct "
                             f"t_f ({ref.tf:.9g} vs {sol_f.tf:.9g} s): the structure read off the mesh is wrong",
                             timings, seed)
     if ref.path_violation > 1e-6:
@@ -140,7 +144,7 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
                             f"{ref.path_violation:.2g}", timings, seed)
     logger.info("velocity path: direct %d/%d tf=%.9g, refined %s tf=%.12g (%s)", coarse, fine, sol_f.tf,
                 "/".join(ref.patterns), ref.tf, ", ".join(f"{k} {v:.2f}s" for k, v in timings.items()))
-    return VelocityPlan(sol_f, ref, pats, "ok", timings, seed)
+    return VelocityPlan(sol_f, ref, pats, note + "ok", timings, seed)
 
 
 def direct_as_refined(sol: DirectSolution) -> RefinedSolution:
