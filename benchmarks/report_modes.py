@@ -3,8 +3,8 @@
 1. Full mode with figures, as a user runs it: `znw report --no-embed --no-closed-loop --out TMP` in a
    subprocess (interpreter start-up, imports, the worker pool, every figure, the files), wall time
    beside the 10 s target; then the wall and CPU time of each stage summed over the cases (from the
-   report's results.json ``timings``), and whether every number equals the committed
-   reports/thesis/results.json (timings excepted; relative 1e-9).
+   report's results.json ``timings``), and whether every number of every case equals the committed
+   reports/thesis/results.json (timings excepted; relative 1e-9; its closed-loop block is timed in 3.).
 2. --fast mode without figures, in this process, and whether it gives the same EMTC t_f as full mode.
 3. With --closed-loop: the closed-loop section alone (its Monte Carlo blocks, `--closed-loop-runs`),
    reported separately from the 10 s figure.
@@ -81,8 +81,9 @@ def main() -> None:
     slow = sorted(tm["cases"].items(), key=lambda kv: -kv[1]["total"]["wall_s"])[:3]
     print("  longest cases: " + ", ".join(f"{cid} {c['total']['wall_s']:.1f} s" for cid, c in slow))
     if COMMITTED.exists() and ids is None:
-        diff = _numbers_differ(json.loads(COMMITTED.read_text()), full)
-        print(f"same numbers as reports/thesis/results.json: {not diff}" + (f" ({len(diff)} differ: {diff[:5]})" if diff else ""))
+        committed = json.loads(COMMITTED.read_text())
+        diff = _numbers_differ({k: committed[k] for k in ("mode", "options", "cases")}, full)
+        print(f"same numbers as reports/thesis/results.json (every case): {not diff}" + (f" ({len(diff)} differ: {diff[:5]})" if diff else ""))
 
     with tempfile.TemporaryDirectory() as out:
         t = time.perf_counter()
