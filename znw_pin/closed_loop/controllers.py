@@ -32,7 +32,7 @@ from ..holding import holding_torque
 from ..pd.law import SaturatedPd
 from ..result import ZnwResult
 from .capture import CAPTURE_BANDWIDTH, capture_acceleration, held_inertia
-from .estimation import AuthorityEstimator
+from .estimation import AuthorityEstimator, GravityAuthorityEstimator
 from .gains import PidGains
 from .replanner import Replanner
 from .sampled_law import _ACCEL, _DECEL, _HELD, LawMode, SampledZnwLaw
@@ -78,6 +78,10 @@ class Controller:
     def info(self) -> dict:
         """Controller-specific statistics."""
         return {}
+
+    def at_rest(self, q: np.ndarray, tau: np.ndarray) -> None:
+        """Called once before the first sample: the arm rests at ``q`` held by the torque ``tau`` (N·m or N;
+        the measured holding torque). Default: ignored."""
 
 
 class PidLaw:
@@ -195,7 +199,7 @@ class ReplanZnwController(Controller):
     def __init__(self, arm: Arm, plan: ZnwResult, gains: PidGains, dt: float, replanner: Replanner, *,
                  period: float = 0.01, land_tol: float = 1e-3, adapt: bool = True, margin: float = 0.01,
                  delay: int = 0, prior_weight: float = 2.0, capture_bandwidth: float = CAPTURE_BANDWIDTH,
-                 capture_range: float = 20.0) -> None:
+                 capture_range: float = 20.0, gravity_estimate: bool = True) -> None:
         if not (np.isfinite(margin) and 0.0 <= margin < 0.5):
             raise ConfigurationError(f"margin: {margin!r} must be a fraction in [0, 0.5)")
         if int(delay) != delay or delay < 0:
@@ -220,7 +224,13 @@ class ReplanZnwController(Controller):
         self.land_tol = land_tol
         self.margin = float(margin)
         self.delay = int(delay)
-        self.estimator = AuthorityEstimator(arm, dt, prior_weight) if adapt else None
+        gravity = bool(np.any(np.abs(np.array(pin.computeGeneralizedGravity(arm.model, arm.new_data(), plan.qf))) > 1e-9))
+        if not adapt:
+            self.estimator = None
+        elif gravity and gravity_estimate:
+            self.estimator = GravityAuthorityEstimator(arm, dt)
+        else:
+            self.estimator = AuthorityEstimator(arm, dt, prior_weight)
         self.data = arm.new_data()
         self._k = 0
         self._sent: deque = deque(maxlen=self.delay + 1)  # (τ, bang) of the last delay + 1 samples
@@ -234,6 +244,17 @@ class ReplanZnwController(Controller):
         self.replan_time_s = 0.0
         self.failures = 0
 
+    def at_rest(self, q: np.ndarray, tau: np.ndarray) -> None:
+        if isinstance(self.estimator, GravityAuthorityEstimator):
+            self.estimator.at_rest(q, tau)
+
+    def _bias(self, q: np.ndarray) -> np.ndarray:
+        """Model-equivalent gravity error γ∘g(q) of the estimate, N·m or N (zero without one)."""
+        est = self.estimator
+        if isinstance(est, GravityAuthorityEstimator):
+            return est.gamma * est.gravity(q)
+        return np.zeros(self.arm.n)
+
     def _rho(self) -> np.ndarray:
         return self.estimator.rho if self.estimator is not None else np.ones(self.arm.n)
 
@@ -245,7 +266,10 @@ class ReplanZnwController(Controller):
             at = np.where(np.isfinite(self.plan.arrival_time), self.plan.arrival_time, -np.inf)
             if np.isfinite(at).any():
                 last[int(np.argmax(at))] = True
-        scale = rho * np.where(last, 1.0 - self.margin, 1.0)
+        # the planner's bound: the decelerating authority rho*tau_max - s*gamma*g at the mean of here and the target
+        b = rho * self.arm.effort_limit - self.law.direction * self._bias(0.5 * (q + self.qf))
+        scale = np.maximum(b, 0.5 * rho * self.arm.effort_limit) / self.arm.effort_limit
+        scale = scale * np.where(last, 1.0 - self.margin, 1.0)
         dec = self.law.modes == _DECEL
         # decelerating joints under terminal guidance: the deceleration they actually use
         scale = np.where(dec, rho * np.minimum(1.0, self.law.decel_fraction), scale)
@@ -297,7 +321,7 @@ class ReplanZnwController(Controller):
             return
         qm, vm = 0.5 * (q + prev[0]), 0.5 * (v + prev[1])
         a = (v - prev[1]) / self.dt
-        tau_eq = np.array(pin.rnea(self.arm.model, self.data, qm, vm, a)) / self._rho()
+        tau_eq = (np.array(pin.rnea(self.arm.model, self.data, qm, vm, a)) - self._bias(qm)) / self._rho()
         e = tau_eq - tau
         g = self.OBSERVER_GAIN
         self.disturbance = np.where(held, (1.0 - g) * self.disturbance + g * e, 0.0)
@@ -310,7 +334,7 @@ class ReplanZnwController(Controller):
         model, data = self.arm.model, self.data
         h = self.dt
         for tau, _ in list(self._sent)[-self.delay:]:
-            u = rho * tau
+            u = rho * tau + self._bias(q)
             a1 = pin.aba(model, data, q, v, u)
             a2 = pin.aba(model, data, q + 0.5 * h * v, v + 0.5 * h * a1, u)
             a3 = pin.aba(model, data, q + 0.5 * h * (v + 0.5 * h * a1), v + 0.5 * h * a2, u)
@@ -341,6 +365,7 @@ class ReplanZnwController(Controller):
         rho = self._rho()
         law.authority = rho
         law.hold_scale = 1.0 / rho
+        law.bias = self._bias(q)
         before = law.modes.copy()
         tau = law.command(t, q, v)
         after = law.modes

@@ -21,7 +21,77 @@ import pinocchio as pin
 from ..arm import Arm
 from .plant import COULOMB_SMOOTHING
 
-__all__ = ["AuthorityEstimator"]
+__all__ = ["AuthorityEstimator", "GravityAuthorityEstimator"]
+
+
+class GravityAuthorityEstimator:
+    """Per joint i, the model-equivalent torque of the plant τ_eq,i = ρ_i·(τ_i − friction_i) + γ_i·g_i(q)
+    (g: the model's gravity torque; ρ the torque authority, γ the relative gravity error), by Bayesian
+    least squares: prior ρ ~ (1, ``sigma_rho``), γ ~ (0, ``sigma_gamma``); data: the full-bang samples
+    (as :class:`AuthorityEstimator`, residual σ = ``sigma_torque``·τmax_i) and the torque that held the
+    arm at rest before the move (:meth:`at_rest`: τ_eq = g(q0), weight ``rest_weight`` samples), which
+    separates ρ from γ. The decelerating authority of a joint moving toward s_i = ±1 is then
+    ρ_i·τmax_i − s_i·γ_i·g_i(q).
+
+    Args:
+        arm: The controller's model.
+        dt: Sample period, s.
+    """
+
+    def __init__(self, arm: Arm, dt: float, sigma_rho: float = 0.2, sigma_gamma: float = 0.3,
+                 sigma_torque: float = 0.02, rest_weight: float = 50.0) -> None:
+        self.arm = arm
+        self.dt = dt
+        self.data = arm.new_data()
+        n = arm.n
+        self.rest_weight = float(rest_weight)
+        self._w = 1.0 / (sigma_torque * arm.effort_limit) ** 2
+        self._A = np.zeros((n, 2, 2))
+        self._A[:, 0, 0] = 1.0 / sigma_rho**2
+        self._A[:, 1, 1] = 1.0 / sigma_gamma**2
+        self._b = np.zeros((n, 2))
+        self._b[:, 0] = 1.0 / sigma_rho**2
+        self._theta = np.tile([1.0, 0.0], (n, 1))
+        self._prev: tuple[np.ndarray, np.ndarray] | None = None
+
+    @property
+    def rho(self) -> np.ndarray:
+        """ρ per joint (clipped to [0.5, 2])."""
+        return np.clip(self._theta[:, 0], 0.5, 2.0)
+
+    @property
+    def gamma(self) -> np.ndarray:
+        """γ per joint (clipped to [−1, 1])."""
+        return np.clip(self._theta[:, 1], -1.0, 1.0)
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """The model's gravity torque g(q), N·m or N."""
+        return np.array(pin.computeGeneralizedGravity(self.arm.model, self.data, q))
+
+    def _add(self, i: int, x: np.ndarray, y: float, weight: float) -> None:
+        self._A[i] += weight * np.outer(x, x)
+        self._b[i] += weight * x * y
+        self._theta[i] = np.linalg.solve(self._A[i], self._b[i])
+
+    def at_rest(self, q: np.ndarray, tau: np.ndarray) -> None:
+        """The torque ``tau`` (N·m or N) held the arm at rest at ``q``."""
+        g = self.gravity(q)
+        for i in np.flatnonzero(np.abs(g) > 1e-9):
+            self._add(int(i), np.array([tau[i], g[i]]), g[i], self.rest_weight * self._w[i])
+
+    def update(self, q: np.ndarray, v: np.ndarray, tau_last: np.ndarray | None, bang_last: np.ndarray | None) -> None:
+        """As :meth:`AuthorityEstimator.update`."""
+        if self._prev is not None and tau_last is not None and bang_last is not None and bang_last.any():
+            q0, v0 = self._prev
+            a = (v - v0) / self.dt
+            qm, vm = 0.5 * (q + q0), 0.5 * (v + v0)
+            model = self.arm.model
+            tau_eq = np.array(pin.rnea(model, self.data, qm, vm, a))
+            g = self.gravity(qm)
+            tau = tau_last - np.asarray(model.damping) * vm - np.asarray(model.friction) * np.tanh(vm / COULOMB_SMOOTHING)
+            for i in np.flatnonzero(bang_last):
+                self._add(int(i), np.array([tau[i], g[i]]), tau_eq[i], self._w[i])
+        self._prev = (q.copy(), v.copy())
 
 
 class AuthorityEstimator:

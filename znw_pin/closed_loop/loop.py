@@ -109,6 +109,7 @@ def simulate_loop(plant: Plant, controller: Controller, q0: np.ndarray, qf: np.n
     q = np.asarray(q0, float).copy()
     v = np.zeros(n)
     act.reset(np.array(pin.computeGeneralizedGravity(plant.arm.model, plant.arm.new_data(), q)))
+    controller.at_rest(q.copy(), act.tau.copy())  # the torque that held the plant at rest before the move
     ideal = act.rate is None and act.lag == 0.0
     ts = np.empty(K + 1)
     qs = np.empty((K + 1, n))

@@ -85,6 +85,9 @@ class SampledZnwLaw:
         self.switch_position = np.full(n, np.nan)
         self.hold_scale = np.ones(n)
         self.authority = np.ones(n)
+        #: Model-equivalent torque offset of the plant (N·m or N; e.g. its gravity error): the law predicts
+        #: with the model torque authority·τ + bias and holds with (holding torque − bias)·hold_scale.
+        self.bias = np.zeros(n)
         self.decel_fraction = np.ones(n)
         self.transitions: list[tuple[float, int, str]] = []
         self.all_held_time = np.nan
@@ -121,8 +124,8 @@ class SampledZnwLaw:
         tau[modes == _DECEL] = (-self.direction * lim)[modes == _DECEL]
         held = modes == _HELD
         if held.any():
-            full = holding_torque(self.arm.model, self.data, q, v, held, self.authority * tau)
-            tau[held] = full[held] * self.hold_scale[held]
+            full = holding_torque(self.arm.model, self.data, q, v, held, self.authority * tau + self.bias)
+            tau[held] = (full[held] - self.bias[held]) * self.hold_scale[held]
         return tau
 
     def _guide(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -155,7 +158,7 @@ class SampledZnwLaw:
             self.decel_fraction[i] = a_req / a_full
             changed = True
         if changed:
-            a = np.array(pin.aba(self.arm.model, self.data, q, v, self.authority * tau))
+            a = np.array(pin.aba(self.arm.model, self.data, q, v, self.authority * tau + self.bias))
         return tau, a
 
     def command(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -173,7 +176,7 @@ class SampledZnwLaw:
             if not np.isfinite(self.all_held_time):
                 self.all_held_time = t
             return tau
-        a = np.array(pin.aba(self.arm.model, self.data, q, v, self.authority * tau))
+        a = np.array(pin.aba(self.arm.model, self.data, q, v, self.authority * tau + self.bias))
         self.decel_fraction[:] = 1.0
         if self.guidance:
             tau, a = self._guide(q, v, tau, a)
@@ -195,11 +198,11 @@ class SampledZnwLaw:
             tau = np.where(changed, frac * tau + (1.0 - frac) * tau_after, tau)
         held = self.modes == _HELD
         if held.any():  # held joints: the holding torque at the predicted mid-sample state (ZOH mean)
-            a = np.array(pin.aba(self.arm.model, self.data, q, v, self.authority * tau))
+            a = np.array(pin.aba(self.arm.model, self.data, q, v, self.authority * tau + self.bias))
             h = 0.5 * self.dt
             qm, vm = q + h * v + 0.5 * h * h * a, v + h * a
-            full = holding_torque(self.arm.model, self.data, qm, vm, held, self.authority * tau)
-            tau[held] = full[held] * self.hold_scale[held]
+            full = holding_torque(self.arm.model, self.data, qm, vm, held, self.authority * tau + self.bias)
+            tau[held] = (full[held] - self.bias[held]) * self.hold_scale[held]
         if changed.any():
             for i in np.flatnonzero(changed):
                 self.transitions.append((t + frac[i] * self.dt, int(i), "switch" if after[i] == _DECEL else "stop"))
