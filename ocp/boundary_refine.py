@@ -39,7 +39,7 @@ import numpy as np
 
 from .core.direct import DirectSolution, acceleration_scale
 from .core.ipopt import WARM_START_OPTIONS, solve_nlp, solver_options
-from .core.lifted import StepMap, lifted_nlp, stage_guess, step_kernel
+from .compiled_nlp import StepMap, lifted_nlp, stage_guess, step_kernel  # registers the kernel compiler
 from .core.problem import FloatArray, TimeOptimalProblem
 from .core.refine import RefinedSolution
 from .core.structure import Arc, arc_sign, pattern, structure_events
@@ -244,7 +244,6 @@ def refine_boundary(problem: TimeOptimalProblem, structure: Sequence[Sequence[Ar
     M, P = L.M, L.P
     ph_of = L.phase_of_step()
     steps = np.arange(M)
-    local = steps - L.start[ph_of]
     sm = StepMap(kernel, M, L.nw)
     sm.var(kernel.ix, steps, L.ox + nx * steps[:, None] + np.arange(nx)[None, :])
     sm.var(kernel.ixn, steps, L.ox + nx * (steps[:, None] + 1) + np.arange(nx)[None, :])

@@ -581,7 +581,7 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
                  f"{peak_t:.6f}")
     except OcpError as exc:
         resim = f"its independent re-simulation failed: {exc}"
-    structure = detect_boundary_structure_of(direct, problem)
+    structure = _boundary_structure(direct, problem)
     msg = (f"mesh-limited direct value only ({direct.nodes} intervals), not an exact extremal: {why}; {resim}; "
            f"{head}")
     return EmtcResult(
@@ -593,7 +593,7 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
         solve_time_s=time.perf_counter() - t_start, znw_tf=znw_tf, **common)
 
 
-def detect_boundary_structure_of(direct: Any, problem: TimeOptimalProblem) -> list[list[Any]]:
+def _boundary_structure(direct: Any, problem: TimeOptimalProblem) -> list[list[Any]]:
     """The boundary-arc structure of a direct solution (:func:`ocp.boundary_refine.detect_boundary_structure`)."""
     from .boundary_refine import detect_boundary_structure
 

@@ -88,7 +88,7 @@ def _toppra_guess(traj: Any, nodes: int) -> Guess:
 
 
 def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None, *, coarse: int = 40,
-                           fine: int = 80, refine_steps: int = 320, fine_wall_s: float = 15.0,
+                           fine: int = 80, refine_steps: int = 320, fine_wall_s: float = 12.0,
                            refine_wall_s: float = 4.0) -> VelocityPlan:
     """Direct transcription (coarse to fine) and boundary-arc refinement (see the module docstring).
 
