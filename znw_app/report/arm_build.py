@@ -110,10 +110,9 @@ def _detail_figure(arm: Arm, q0: Sequence[float], qf: Sequence[float], velocity_
     ax[0].legend(fontsize=7, ncol=2)
     fig.suptitle(f"{title}: ZNW t_f {z.tf:.4f} s ({z.status})" +
                  (f", TOPP-RA t_f {_res['tf']:.4f} s" if tp is not None else ""), fontsize=12)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return path
+    from ..sweep.figures import save_png  # noqa: PLC0415
+
+    return save_png(fig, path, dpi=80)
 
 
 def _arm_sentence(st: Study) -> str:

@@ -28,7 +28,8 @@ def fmt(x: Any, nd: int = 4) -> str:
     """``x`` with ``nd`` decimals; an em dash for None or a non-finite number."""
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "—"
-    return f"{x:.{nd}f}"
+    s = f"{x:.{nd}f}"
+    return s[1:] if s.startswith("-") and float(s) == 0 else s  # no "-0.00"
 
 
 def vec(v: Sequence[float]) -> str:
@@ -97,7 +98,7 @@ def moves_table(rows: list[dict[str, Any]], methods: Sequence[str], ids: Sequenc
         for a in ratios:
             x, y = by.get((k, a)), by.get((k, "emtc"))
             ok = x is not None and y is not None and x["found"] and y["found"] and y["tf"] > 0
-            cells.append(f"{100.0 * (x['tf'] / y['tf'] - 1.0):.2f}" if ok else "—")  # type: ignore[index]
+            cells.append(fmt(100.0 * (x["tf"] / y["tf"] - 1.0), 2) if ok else "—")  # type: ignore[index]
         cells.append(move_regime([by[(k, m)] for m in methods if (k, m) in by]))
         out.append(cells)
     return Table(["move", "q0", "qf"] + [f"{m} t_f [s] (solve)" for m in methods]

@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import ListedColormap
 
-__all__ = ["plot_maps", "map_values", "plot_ratio_histograms", "plot_tf_vs_distance", "paired_percent", "STATUS_COLOURS"]
+__all__ = ["plot_maps", "map_values", "save_png", "plot_ratio_histograms", "plot_tf_vs_distance", "paired_percent", "STATUS_COLOURS"]
 
 _DPI = 90
 
@@ -30,6 +30,22 @@ STATUS_COLOURS = {
     "resimulation_failed": "#ff7f00", "cruise_torque_exceeded": "#a65628", "position_limit_exceeded": "#f781bf",
     "velocity_limit_exceeded": "#4daf4a", "invalid_input": "#000000", "error": "#666666", "no_solution": "#ffff33", "search_budget_exhausted": "#f0e442",
 }
+
+
+def save_png(fig: Any, path: Path, dpi: int = _DPI) -> Path:
+    """Save ``fig`` to ``path`` as a 256-colour palette PNG (line plots and colour maps lose nothing visible;
+    about 3x smaller than matplotlib's RGBA PNG), creating the folder; closes the figure."""
+    import io  # noqa: PLC0415
+
+    from PIL import Image  # noqa: PLC0415 - matplotlib's own dependency
+
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=dpi, format="png")
+    plt.close(fig)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with Image.open(buf) as im:
+        im.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(path, format="PNG", optimize=True)
+    return path
 
 
 def _by_method(rows: Sequence[dict[str, Any]], method: str) -> dict[int, dict[str, Any]]:
@@ -144,10 +160,7 @@ def plot_maps(rows: Sequence[dict[str, Any]], path: Path, joint_labels: Sequence
                 a.plot([goal[0]], [goal[1]], marker="*", color="w", mec="k", ms=12)
     fig.suptitle(f"maps over the start configuration ({len(ids)} moves" +
                  (f"; goal ★ ({goal[0]:g}, {goal[1]:g})" if goal is not None else "") + ")", fontsize=12)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def plot_ratio_histograms(rows: Sequence[dict[str, Any]], pairs: Sequence[tuple[str, str]], path: Path) -> Path | None:
@@ -165,10 +178,7 @@ def plot_ratio_histograms(rows: Sequence[dict[str, Any]], pairs: Sequence[tuple[
         ax.set_title(f"{a} vs {b} ({v.size} moves)", fontsize=11)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=9)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def plot_tf_vs_distance(rows: Sequence[dict[str, Any]], methods: Sequence[str], path: Path) -> Path | None:
@@ -191,7 +201,4 @@ def plot_tf_vs_distance(rows: Sequence[dict[str, Any]], methods: Sequence[str], 
     ax.set_title("motion time against the distance", fontsize=11)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=9)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
-    return path
+    return save_png(fig, path)

@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Regenerate reports/ur5/ from the repository root: four sweeps (each resumes after an interruption and
+# is skipped when complete), then the report. Usage:
+#   reports/ur5/regenerate.sh                          # as committed
+#   reports/ur5/regenerate.sh --with-velocity-emtc     # re-run the velocity-limited sweeps with emtc too
+# WORKERS=K sets the worker processes (default 2).
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+W="${WORKERS:-2}"
+S=reports/ur5/sweeps
+UR5_3=(--joints shoulder_pan_joint shoulder_lift_joint elbow_joint)
+VEL_METHODS=znw,toppra
+VEL_FLAGS=()
+if [[ "${1:-}" == "--with-velocity-emtc" ]]; then
+  VEL_METHODS=znw,toppra,emtc
+  VEL_FLAGS=(--restart)
+fi
+set -x
+znw sweep ur5 "${UR5_3[@]}" --moves reports/ur5/moves.csv --methods znw,emtc,toppra,multi --no-velocity-limits \
+  --workers "$W" --out "$S/ur5_3_torque"
+znw sweep ur5 "${UR5_3[@]}" --moves reports/ur5/moves.csv --methods "$VEL_METHODS" "${VEL_FLAGS[@]}" \
+  --workers "$W" --out "$S/ur5_3_velocity"
+# UR5-6 torque only: EMTC by its fast path (--emtc-fast); the default 4-start multi-start had not finished the
+# reference move after 20 min here (see sweeps/ur5_6_torque/note.md)
+znw sweep ur5 --moves reports/ur5/moves_ur5_6.csv --methods znw,emtc,toppra,multi --no-velocity-limits --emtc-fast \
+  --workers "$W" --out "$S/ur5_6_torque"
+znw sweep ur5 --moves reports/ur5/moves_ur5_6.csv --methods "$VEL_METHODS" "${VEL_FLAGS[@]}" \
+  --workers "$W" --out "$S/ur5_6_velocity"
+znw report --sweep "$S" --out reports/ur5 --no-embed --detail reference large random_1
