@@ -92,7 +92,7 @@ def _one_time(name: str, queue: mp.Queue) -> None:
     t0 = time.perf_counter()
     cd = compiled_dynamics(arm.model)
     out = {"znw_engine_s": time.perf_counter() - t0, "znw_engine_compile_s": cd.compile_time_s}
-    if compiled_enabled():
+    if compiled_enabled() or vel:  # the velocity-limited path always uses the lifted kernels
         pr = build_problem(arm, q0, qf, velocity_limits=vel)
         pr.inverse_dynamics = inverse_dynamics(arm.model)
         t1 = time.perf_counter()

@@ -13,12 +13,12 @@ unlifted direct solve of the multi-start without finishing):
 2. **Direct transcription, coarse to fine**: :func:`ocp.core.direct.solve_direct` on the compiled
    lifted RK4 kernels (exact Hessians, :mod:`ocp.core.lifted`; velocity limits are simple bounds of
    the node states; variables scaled), ``coarse`` intervals from the seed, then ``fine`` intervals
-   warm-started from it.
+   warm-started from it (within ``fine_max_iter`` iterations; past them the coarse solution is used).
 3. **Boundary-arc refinement** (:func:`ocp.boundary_refine.refine_boundary`) of the structure read
    off the fine solution (arcs ``+ - s`` and boundary arcs ``c``/``k``), IPOPT bounded by
-   ``refine_wall_s`` (on the UR5-6 and Panda-7 moves it does not converge within it, and the answer
-   is ``direct_only``; on the 2R test case it converges in 0.2 s). Accepted when it converges to ``t_f <=`` the fine direct ``t_f`` (1e-6
-   relative).
+   ``refine_max_iter`` iterations (on the UR5-6 and Panda-7 moves it does not converge within them,
+   and the answer is ``direct_only``; on the 2R test case it converges in 0.2 s). Accepted when it
+   converges to ``t_f <=`` the fine direct ``t_f`` (1e-6 relative).
 
 The caller (:func:`ocp.emtc.solve_emtc`) re-simulates whatever comes out independently and reports
 ``solved`` only for a refined, verified extremal; a verified direct value alone is ``direct_only``.
@@ -88,8 +88,8 @@ def _toppra_guess(traj: Any, nodes: int) -> Guess:
 
 
 def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None, *, coarse: int = 40,
-                           fine: int = 80, refine_steps: int = 320, fine_wall_s: float = 12.0,
-                           refine_wall_s: float = 4.0) -> VelocityPlan:
+                           fine: int = 80, refine_steps: int = 320, fine_max_iter: int = 250,
+                           refine_max_iter: int = 40) -> VelocityPlan:
     """Direct transcription (coarse to fine) and boundary-arc refinement (see the module docstring).
 
     Args:
@@ -97,9 +97,10 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
         toppra_traj: The TOPP-RA straight-path motion (seed), or None (straight-line guess).
         coarse, fine: Mesh intervals of the two direct solves (80: on the UR5-6 move 33 IPOPT iterations
             from the coarse solution vs 74 with 100; on Panda-7 156 vs 232).
-        fine_wall_s: Wall-time budget of the fine solve's IPOPT, s; past it the coarse solution is used.
+        fine_max_iter: IPOPT iterations of the fine solve; past them the coarse solution is used
+            (iteration budgets, not wall time, so that the answer does not depend on the machine's load).
         refine_steps: RK4 steps of the refinement.
-        refine_wall_s: Wall-time budget of the refinement's IPOPT, s.
+        refine_max_iter: IPOPT iterations of the refinement (the 2R test case converges in 5-10).
     """
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -113,7 +114,7 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
         return VelocityPlan(None, None, [], f"the coarse direct solve ({coarse} intervals, {seed} seed) did not "
                             f"converge ({sol_c.status})", timings, seed)
     t2 = time.perf_counter()
-    sol_f = solve_direct(problem, fine, sol_c.as_guess(), {**_DIRECT_OPTIONS, "max_wall_time": float(fine_wall_s)},
+    sol_f = solve_direct(problem, fine, sol_c.as_guess(), {**_DIRECT_OPTIONS, "max_iter": int(fine_max_iter)},
                          warm=True)
     timings["fine"] = time.perf_counter() - t2
     note = ""
@@ -126,7 +127,7 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
     t3 = time.perf_counter()
     try:
         ref = refine_boundary(problem, structure, sol_f, steps_total=refine_steps, warm=False,
-                              ipopt_options={"max_wall_time": float(refine_wall_s)})
+                              ipopt_options={"max_iter": int(refine_max_iter)})
     except Exception as exc:  # noqa: BLE001 - reported, the direct value remains
         timings["refine"] = time.perf_counter() - t3
         return VelocityPlan(sol_f, None, pats, note + f"boundary-arc refinement of {'/'.join(pats)} failed: {exc}",
