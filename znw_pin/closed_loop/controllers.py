@@ -199,9 +199,10 @@ class ReplanZnwController(Controller):
     def __init__(self, arm: Arm, plan: ZnwResult, gains: PidGains, dt: float, replanner: Replanner, *,
                  period: float = 0.01, land_tol: float = 1e-3, adapt: bool = True, margin: float = 0.01,
                  delay: int = 0, prior_weight: float = 2.0, capture_bandwidth: float = CAPTURE_BANDWIDTH,
-                 capture_range: float = 20.0, gravity_estimate: bool = True) -> None:
-        if not (np.isfinite(margin) and 0.0 <= margin < 0.5):
-            raise ConfigurationError(f"margin: {margin!r} must be a fraction in [0, 0.5)")
+                 capture_range: float = 20.0, gravity_estimate: bool = True, coupled_margin: float = 0.05) -> None:
+        for name, m in (("margin", margin), ("coupled_margin", coupled_margin)):
+            if not (np.isfinite(m) and 0.0 <= m < 0.5):
+                raise ConfigurationError(f"{name}: {m!r} must be a fraction in [0, 0.5)")
         if int(delay) != delay or delay < 0:
             raise ConfigurationError(f"delay: {delay!r} must be a whole number of samples >= 0")
         if not (np.isfinite(period) and period > 0):
@@ -223,6 +224,7 @@ class ReplanZnwController(Controller):
         self.plan: ZnwResult | None = plan
         self.land_tol = land_tol
         self.margin = float(margin)
+        self.coupled_margin = max(float(coupled_margin), self.margin)
         self.delay = int(delay)
         gravity = bool(np.any(np.abs(np.array(pin.computeGeneralizedGravity(arm.model, arm.new_data(), plan.qf))) > 1e-9))
         if not adapt:
@@ -262,14 +264,22 @@ class ReplanZnwController(Controller):
         rho = self._rho()
         # the margin goes to the joint that arrives last (the one the terminal guidance will land)
         last = np.zeros(self.arm.n, bool)
+        margin = self.margin
         if self.plan is not None and self.plan.arrival_time is not None:
             at = np.where(np.isfinite(self.plan.arrival_time), self.plan.arrival_time, -np.inf)
             if np.isfinite(at).any():
-                last[int(np.argmax(at))] = True
+                j = int(np.argmax(at))
+                last[j] = True
+                # other joints still moving while it decelerates: their motion (coupling) differs from the plan
+                # as much as their estimates err, so the last joint's deceleration needs more headroom
+                sw = self.plan.switch_time[j] if self.plan.switch_time is not None else np.nan
+                others = np.delete(at, j)
+                if np.isfinite(sw) and np.any(others > sw):
+                    margin = self.coupled_margin
         # the planner's bound: the decelerating authority rho*tau_max - s*gamma*g at the mean of here and the target
         b = rho * self.arm.effort_limit - self.law.direction * self._bias(0.5 * (q + self.qf))
         scale = np.maximum(b, 0.5 * rho * self.arm.effort_limit) / self.arm.effort_limit
-        scale = scale * np.where(last, 1.0 - self.margin, 1.0)
+        scale = scale * np.where(last, 1.0 - margin, 1.0)
         dec = self.law.modes == _DECEL
         # decelerating joints under terminal guidance: the deceleration they actually use
         scale = np.where(dec, rho * np.minimum(1.0, self.law.decel_fraction), scale)
