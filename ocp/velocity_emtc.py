@@ -89,7 +89,7 @@ def _toppra_guess(traj: Any, nodes: int) -> Guess:
 
 def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None, *, coarse: int = 40,
                            fine: int = 80, refine_steps: int = 320, fine_max_iter: int = 250,
-                           refine_max_iter: int = 40) -> VelocityPlan:
+                           refine_max_iter: int = 25) -> VelocityPlan:
     """Direct transcription (coarse to fine) and boundary-arc refinement (see the module docstring).
 
     Args:
