@@ -233,17 +233,36 @@ def _ur5_replan_run(ur5_3, run: int, reference: bool):
     return res.controllers[0].per_run[0]
 
 
-def test_ur5_3_mismatch_run_that_never_landed_now_lands(ur5_3):
+def test_ur5_3_mismatch_run_that_never_landed_now_lands_and_the_estimate_converges(ur5_3):
     # UR5-3 Monte Carlo run 12 (seed 0): with the soft PID on the held joints and cold re-moves at every
-    # stray, the shoulder lift and elbow never settled (2.5 s, 1243 failed re-plans); the capture law lands it
-    row = _ur5_replan_run(ur5_3, 12, reference=False)
-    assert row["landed"] and row["final_error"] <= 1e-3
-    assert row["peak_torque_ratio"] <= 1.0 + 1e-12  # never beyond the bounds
-    assert row["replan_failures"] <= 20
+    # stray, the shoulder lift and elbow never settled (2.5 s, 1243 failed re-plans); now it lands
+    import pinocchio as pin
+
+    arm, plan = ur5_3
+    rng = np.random.default_rng([0, 12])  # the Monte Carlo's draw of run 12
+    plant = perturbed_plant(arm, 0.2, rng)
+    st = LoopSettings(t_end=5 * plan.tf + 1, position_noise=1e-4, velocity_noise=1e-4)
+    c = ReplanZnwController(arm, plan, default_gains(arm, np.zeros(3)), st.dt, engine_replanner())
+    r = simulate_loop(plant, c, np.asarray(UR5_Q0), np.zeros(3), st, np.random.default_rng(int(rng.integers(2**31))))
+    assert r.landing.landed and r.landing.final_error <= 1e-3
+    assert r.peak_torque_ratio <= 1.0 + 1e-12  # never beyond the bounds
+    assert c.failures <= 20
+    # the pan (vertical axis, alone at the end) estimates the plant's torque authority M_model/M_plant at qf
+    qf = np.zeros(3)
+    Mm = pin.crba(arm.model, arm.new_data(), qf)
+    Mp = pin.crba(plant.arm.model, plant.arm.new_data(), qf)
+    assert abs(c.estimator.rho[0] / (Mm[0, 0] / Mp[0, 0]) - 1.0) < 5e-3
+    # the shoulder lift's gravity-aware estimate predicts the plant's holding torque at the target to 1 %
+    g = np.array(pin.computeGeneralizedGravity(arm.model, arm.new_data(), qf))
+    gp = np.array(pin.computeGeneralizedGravity(plant.arm.model, plant.arm.new_data(), qf))
+    pred = (g - c.estimator.gamma * g) / c.estimator.rho
+    assert abs(pred[1] - gp[1]) < 0.01 * abs(gp[1])
 
 
 @pytest.mark.slow
-def test_ur5_3_mismatch_run_lands_on_time(ur5_3):
-    # run 1 (seed 0): the elbow missed, was re-moved and crept in under the PID: 1.63 x the true-plant ZNW t_f
-    row = _ur5_replan_run(ur5_3, 1, reference=True)
+@pytest.mark.parametrize("run", [1, 12])
+def test_ur5_3_mismatch_run_lands_on_time(ur5_3, run):
+    # run 1 (seed 0): the elbow missed, was re-moved and crept in under the PID: 1.63 x the true-plant ZNW t_f;
+    # run 12: never landed, then (capture law, scalar authority) 1.18 x: the pan overshot under the coupling
+    row = _ur5_replan_run(ur5_3, run, reference=True)
     assert row["landed"] and row["motion_time"] <= 1.05 * row["reference_tf"]

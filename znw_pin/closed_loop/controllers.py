@@ -46,14 +46,18 @@ THESIS_SWITCH_RULE = (
     "by timeout x the offline t_f (default 1.5)")
 REPLAN_RULE = (
     "switching positions re-solved every period (default 0.01 s) while a joint accelerates, from the measured "
-    "(delay-compensated) state on the model with bounds rho*tau_max (online authority estimate; (1 - margin) "
-    "on the joint arriving last, margin 0.01), held joints planned at their target; the last moving joint under "
-    "terminal guidance (deceleration cut to v^2/(2 d) where the bang would stop short); held joints (arrived, or "
+    "(delay-compensated) state on the model with bounds = the estimated decelerating authority "
+    "rho*tau_max - s*gamma*g(q) (online estimate per joint: torque authority rho and, on gravity arms, the "
+    "relative gravity error gamma, from the full-bang samples and the torque that held the arm at rest "
+    "before the move), x (1 - margin) on the joint arriving last (margin 0.01; 0.05 while other joints still "
+    "move after its switch), held joints planned at their target; the last moving joint under terminal "
+    "guidance (deceleration cut to v^2/(2 d) where the bang would stop short); held joints (arrived, or "
     "stopped short / past the target): capture law = model holding torque + S*a_des (S: held-joint inertia, "
     "a_des = -2w(qdot - qdot_ref), qdot_ref = -sign(e) min(w|e|/2, sqrt(2*0.5*a_max|e|)), w = 80 rad/s), "
-    "divided by rho, minus the disturbance-observer torque error, clipped to the bounds; a held joint farther "
-    "than capture_range x land_tol (20 x 1e-3 rad) when every joint is held triggers a cold re-plan of a new "
-    "motion (at the re-plan rate; 5 periods of back-off after a failed one); no PD takeover")
+    "less the estimated gravity error, divided by rho, minus the disturbance-observer torque error, scaled "
+    "as a whole to fit the bounds; a held joint farther than capture_range x land_tol (20 x 1e-3 rad) when "
+    "every joint is held triggers a cold re-plan of a new motion (at the re-plan rate; 5 periods of back-off "
+    "after a failed one); no PD takeover")
 
 
 class Controller:
@@ -175,8 +179,12 @@ class ReplanZnwController(Controller):
         period: Re-plan period, s (default 0.01: 100 Hz).
         land_tol: A held joint farther than this from its target (rad or m) is re-planned.
         adapt: Estimate the torque authority ρ online (:mod:`~znw_pin.closed_loop.estimation`).
-        margin: The re-plan assumes the deceleration authority (1 − margin)·ρ·τmax, so that the
-            terminal guidance of the law has headroom (:mod:`~znw_pin.closed_loop.sampled_law`).
+        margin: The re-plan assumes the deceleration authority (1 − margin)·ρ·τmax for the joint arriving
+            last, so that the terminal guidance of the law has headroom (:mod:`~znw_pin.closed_loop.sampled_law`).
+        coupled_margin: That margin while the plan has other joints still moving after the last joint's
+            switch (their motion, hence the coupling torque on it, differs from the plan under model error).
+        gravity_estimate: On an arm with gravity, estimate the relative gravity error γ beside ρ
+            (:class:`~znw_pin.closed_loop.estimation.GravityAuthorityEstimator`; it uses :meth:`at_rest`).
         delay: Known measurement delay, samples: the estimator pairs each measured state change with
             the torque applied then, and the law acts on the state predicted forward over the delay
             (model with authority ρ, the commands already sent).

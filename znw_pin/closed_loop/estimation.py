@@ -1,4 +1,5 @@
-"""Online estimate of each joint's torque *authority* ρ_i (plant vs the controller's model).
+"""Online estimate of each joint's torque *authority* ρ_i (plant vs the controller's model), and on
+arms with gravity its relative gravity error γ_i (:class:`GravityAuthorityEstimator`).
 
 At every sample where joint i was under a full bang torque (no sub-sample transition), the
 measured acceleration a ≈ (q̇_k − q̇_{k−1})/dt gives the torque the *model* would need for that

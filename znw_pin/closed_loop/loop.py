@@ -1,5 +1,7 @@
 """The sampled closed loop: plant, sensor, controller, actuator and disturbance, one sample at a time.
 
+Before the first sample the arm rests at q0 held by its (plant) gravity torque, which the controller is
+told (:meth:`~znw_pin.closed_loop.controllers.Controller.at_rest`: the measured holding torque).
 Per sample k (period dt = 1/rate): the sensor measures the plant state (noise, delay); the
 controller returns a torque command, held over the sample (zero-order hold); the actuator turns it
 into the applied torque (saturation at the plant's bounds, optional slew-rate limit and lag); the
