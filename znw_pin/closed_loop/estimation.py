@@ -70,9 +70,11 @@ class GravityAuthorityEstimator:
         return np.array(pin.computeGeneralizedGravity(self.arm.model, self.data, q))
 
     def _add(self, i: int, x: np.ndarray, y: float, weight: float) -> None:
-        self._A[i] += weight * np.outer(x, x)
-        self._b[i] += weight * x * y
-        self._theta[i] = np.linalg.solve(self._A[i], self._b[i])
+        A, b = self._A[i], self._b[i]
+        A += weight * np.outer(x, x)
+        b += weight * y * x
+        det = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]  # > 0: the prior makes A positive definite
+        self._theta[i] = ((A[1, 1] * b[0] - A[0, 1] * b[1]) / det, (A[0, 0] * b[1] - A[1, 0] * b[0]) / det)
 
     def at_rest(self, q: np.ndarray, tau: np.ndarray) -> None:
         """The torque ``tau`` (N·m or N) held the arm at rest at ``q``."""
