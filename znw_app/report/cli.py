@@ -43,7 +43,8 @@ def add_report_command(sub: Any) -> None:
     g = p.add_argument_group("arm report (instead of the thesis cases)")
     g.add_argument("--arm", help="arm to study (thesis name, URDF path or example-robot-data robot); needs --moves")
     g.add_argument("--moves", metavar="FILE", help="moves file (CSV or JSON lines of q0, qf; see `znw sweep --help`)")
-    g.add_argument("--sweep", metavar="DIR", help="report on a finished `znw sweep --out DIR` instead")
+    g.add_argument("--sweep", metavar="DIR", help="report on a finished `znw sweep --out DIR` instead, or on a folder "
+                   "of such sweep folders (one study each, optional note.md; see znw_app.report.arm_studies)")
     g.add_argument("--methods", default="znw,toppra", metavar="M1,M2", help="with --moves: methods (default znw,toppra)")
     g.add_argument("--detail", nargs="+", default=[], metavar="MOVE",
                    help="moves given a section each (move id or label)")
