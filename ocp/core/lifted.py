@@ -70,7 +70,11 @@ def compiled_enabled() -> bool:
     lifted direct solve takes 0.16 s vs 0.28 s (same t_f to 2e-14, 32 vs 33 iterations); on the
     UR5-6 torque-only move from the straight-line guess it did not converge in 3000 iterations
     (145 ms/iteration, the unlifted NLP converges), so it is opt-in (``{"lifted": True}`` in the
-    direct IPOPT options, or the environment variable) until that is understood.
+    direct IPOPT options, or the environment variable) until that is understood. With the scaled
+    variables of :func:`ocp.core.direct.solve_direct` (controls / u_max, stage accelerations /
+    acceleration scale) it converges there (553 iterations, 35.7 s, t_f 0.209547 s) but to a worse
+    local optimum than the unlifted NLP (35 iterations, 17.8 s, t_f 0.208683 s; both on a loaded
+    2-core machine); the velocity-limited path (:mod:`ocp.velocity_emtc`) always uses it.
     """
     return os.environ.get("OCP_COMPILED_NLP", "") not in ("", "0")
 
