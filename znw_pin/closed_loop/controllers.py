@@ -50,8 +50,8 @@ REPLAN_RULE = (
     "rho*tau_max - s*gamma*g(q) (online estimate per joint: torque authority rho and, on gravity arms, the "
     "relative gravity error gamma, from the full-bang samples and the torque that held the arm at rest "
     "before the move), x (1 - margin) on the joint arriving last (margin 0.01; 0.05 while other joints still "
-    "move after its switch), held joints planned at their target; the last moving joint under terminal "
-    "guidance (deceleration cut to v^2/(2 d) where the bang would stop short); held joints (arrived, or "
+    "move after its switch), held joints planned at their target; once no joint accelerates, the joint "
+    "stopping last under terminal guidance (deceleration cut to v^2/(2 d) where the bang would stop short); held joints (arrived, or "
     "stopped short / past the target): capture law = model holding torque + S*a_des (S: held-joint inertia, "
     "a_des = -2w(qdot - qdot_ref), qdot_ref = -sign(e) min(w|e|/2, sqrt(2*0.5*a_max|e|)), w = 80 rad/s), "
     "less the estimated gravity error, divided by rho, minus the disturbance-observer torque error, scaled "
@@ -220,7 +220,7 @@ class ReplanZnwController(Controller):
         if not (np.isfinite(capture_range) and capture_range >= 1):
             raise ConfigurationError(f"capture_range: {capture_range!r} must be >= 1 (a multiple of land_tol)")
         self.arm = arm
-        self.law = SampledZnwLaw(arm, dt, guidance=True)
+        self.law = SampledZnwLaw(arm, dt, guidance=True, guide_latest=True)
         self.law.set_plan(plan.q0, plan.qf, _switch_positions(plan))
         self.qf = plan.qf
         self.dt = dt

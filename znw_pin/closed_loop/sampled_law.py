@@ -21,7 +21,8 @@ torque would decelerate harder (predicted on the model with the applied torque s
 authority ``authority`` ρ, see :mod:`~znw_pin.closed_loop.estimation`), the decelerating torque is
 reduced to give a_req (one linear correction through (M⁻¹)_ii·ρ_i). Where a_req exceeds the bang
 deceleration nothing can be done (the torque stays at its bound): the re-planner therefore plans the
-deceleration with a small authority margin. ``decel_fraction`` reports a_req/a_full per joint (1:
+deceleration with a small authority margin. With ``guide_latest`` the guidance also acts once every
+moving joint decelerates (none accelerates any more), on the one that stops last. ``decel_fraction`` reports a_req/a_full per joint (1:
 not guided).
 
 Units: positions rad or m, velocities rad/s or m/s, torques N·m or N, times s.
@@ -73,9 +74,10 @@ class SampledZnwLaw:
         hold_gain: Per joint factor on the holding torque of held joints (1: the model's).
     """
 
-    def __init__(self, arm: Arm, dt: float, *, guidance: bool = False) -> None:
+    def __init__(self, arm: Arm, dt: float, *, guidance: bool = False, guide_latest: bool = False) -> None:
         self.arm = arm
         self.guidance = bool(guidance)
+        self.guide_latest = bool(guide_latest)
         self.dt = float(dt)
         self.data = arm.new_data()
         n = arm.n
@@ -132,10 +134,17 @@ class SampledZnwLaw:
         """Terminal guidance of the decelerating joints (module docstring); returns (τ, predicted q̈)."""
         s = self.direction
         dec = np.flatnonzero(self.modes == _DECEL)
-        if dec.size != 1 or np.count_nonzero(self.modes != _HELD) != 1:
-            # only the last moving joint: while others still switch, the coupling changes its bang
-            # deceleration ahead and a constant-deceleration cut made now can make it overshoot later
+        if dec.size == 0 or np.any(self.modes == _ACCEL):
+            # while others still switch, the coupling changes the bang deceleration ahead and a
+            # constant-deceleration cut made now can make the joint overshoot later
             return tau, a
+        if dec.size > 1:
+            if not self.guide_latest:
+                return tau, a
+            # every moving joint decelerates: only the one that stops last (the longest w/|q̈|)
+            w_all = s[dec] * v[dec]
+            b_all = np.maximum(-s[dec] * a[dec], 1e-12)
+            dec = dec[[int(np.argmax(w_all / b_all))]]
         d = s * (self.qf - q)
         w = s * v
         minv_diag = None
