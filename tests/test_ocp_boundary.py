@@ -132,3 +132,26 @@ def test_ur5_velocity_limited():
     assert tp and tp[0].passed is not False
     if r.status == "direct_only":
         assert not r.found and "mesh-limited direct value only" in r.message
+
+
+def test_one_link_closed_form():
+    """One horizontal link (no gravity, constant inertia I): accelerate at alpha = u_max / I to the limit,
+    cruise, brake: t_f = d / v_max + v_max / alpha, pattern '+c-' (inertia from Pinocchio's CRBA)."""
+    import pinocchio as pin
+
+    probe = load_arm("one_link_horizontal")
+    inertia = float(pin.crba(probe.model, probe.new_data(), np.zeros(1))[0, 0])
+    alpha = float(probe.effort_limit[0]) / inertia
+    q0, d = [-0.6], 0.6
+    v_max = 0.5 * np.sqrt(alpha * d)  # half the bang-bang peak velocity: a long cruise
+    arm1 = load_arm("one_link_horizontal", velocity_limit=v_max)
+    expected = d / v_max + v_max / alpha
+    r = solve_emtc(arm1, q0)
+    assert r.status == "solved" and r.found, r.message
+    assert r.message.startswith("velocity-limited path")
+    assert r.patterns == ["+c-"]
+    assert abs(r.tf - expected) <= 1e-9 * expected
+    assert r.terminal_error.position <= VERIFY_POSITION_TOL and r.terminal_error.velocity <= VERIFY_VELOCITY_TOL
+    assert r.peak_velocity_ratio <= 1.0 + 1e-9 and r.peak_torque_ratio <= 1.0 + 1e-12
+    assert r.pmp_ok is None and "not verified on boundary arcs" in r.pmp.message
+    assert all(c.passed is not False for c in r.invariants)
