@@ -56,6 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="root finder (default), the thesis' grid search, or the near-minimum-time multi-switch planner")
     p.add_argument("--json", action="store_true", help="print a JSON object instead of a summary")
     p.add_argument("--plot", metavar="FILE.png", help="write a figure of q, q̇, τ and the work per link")
+    p.add_argument("--all-roots", action="store_true", dest="all_roots",
+                   help="root finder on more than three moving joints: also a sampled census of other switching-"
+                        "position sets (Halton multi-start; ~0.2-0.5 s more); up to three joints the box is always scanned")
     add_rate_limit_argument(p, "slew-rate ZNW: each switch a ramp; torque and rate bounds only")
     p.set_defaults(handler=_run_solve)
 
@@ -157,8 +160,11 @@ def _run_solve(args: argparse.Namespace) -> int:
                         velocity_limits=args.velocity_limits)
         print(json.dumps(m.to_dict(), indent=2) if args.json else format_multi(m))
         return 0 if m.found else 1
+    if args.all_roots and args.method != "root":
+        raise ArgumentError(f"--all-roots: applies to --method root, not {args.method}")
     r = solve_znw(arm, parse_numbers(args.q0, "--q0"), parse_numbers(args.qf, "--qf"), method=args.method,
-                  trajectory=bool(args.plot) or not args.json, velocity_limits=args.velocity_limits)
+                  trajectory=bool(args.plot) or not args.json, velocity_limits=args.velocity_limits,
+                  all_roots=args.all_roots)
     if args.plot:
         use_headless_backend()
         from znw_pin.plotting import plot_znw  # noqa: PLC0415 - matplotlib only when drawing

@@ -25,6 +25,13 @@ def format_znw(r: ZnwResult, units: Sequence[str]) -> str:
     vlim = [v for v in (r.velocity_limit or []) if v is not None]
     lines.append("  limits: torque bounds, " + ("velocity limits (" + ", ".join(f"{v:g}" for v in vlim) + ")"
                  if vlim else "no velocity limits") + ", position limits")
+    rs = (r.details or {}).get("root_search")
+    if rs is not None and "n_roots" in (r.details or {}):
+        how = rs.get("uniqueness", "not searched")
+        lines.append(f"  switching-position sets found: {r.details['n_roots']} (other sets: "
+                     + ("searched by a grid scan of the switch box" if how == "grid scan" else
+                        "a sampled census (Halton multi-start)" if how == "sampled census" else
+                        "not searched; --all-roots looks for them") + ")")
     lines.append(f"  {'joint':<22}{'q0':>10}{'qf':>10}{'q_sw':>12}{'t_sw [s]':>11}{'t_arr [s]':>11}  arrival   cruise [s]")
     for i, name in enumerate(r.joint_names):
         cr = r.cruise[i] if r.cruise and i < len(r.cruise) else None
