@@ -35,6 +35,7 @@ from znw_pin.result import StrEnum, TerminalError, joint_record, result_envelope
 from znw_pin.casadi_dynamics import forward_dynamics
 from .exceptions import OcpError
 from . import compiled_nlp as _compiled_nlp  # noqa: F401 - registers the kernel compiler
+from .global_audit import AUDIT_MAX_JOINTS, AUDIT_NODES, AUDIT_STARTS, AuditResult, audit_extremal
 from .invariants import InvariantCheck, check_toppra, check_znw
 from .phase_simulation import INTEGRATOR, PhaseMotion, simulate_phases
 from .verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
@@ -145,6 +146,8 @@ class EmtcResult:
     pmp: PontryaginCheck | None = field(default=None, repr=False)
     method: str = "emtc"
     invariants: list[InvariantCheck] = field(default_factory=list)
+    #: The fast path's global audit (:mod:`ocp.global_audit`), None when it did not run.
+    audit: AuditResult | None = field(default=None, repr=False)
 
     def switch_positions(self) -> list[list[float]] | None:
         """Per joint, its positions at its switching instants, rad or m (None when not refined)."""
@@ -157,7 +160,7 @@ class EmtcResult:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict in the common result shape (:func:`znw_pin.result.result_envelope`); the
         EMTC-specific fields (``pmp_ok``, ``pmp``, ``local_optima``, ``peak_velocity_ratio``,
-        ``znw_tf``, ``velocity_limits``) are nested under ``"emtc"``."""
+        ``znw_tf``, ``velocity_limits``, ``invariants``, ``audit``) are nested under ``"emtc"``."""
         sw_pos = self.switch_positions()
         joints = []
         for i, name in enumerate(self.joint_names):
@@ -181,6 +184,7 @@ class EmtcResult:
                 "velocity_limits": self.velocity_limits,
                 "znw_tf": self.znw_tf,
                 "invariants": [c.to_dict() for c in self.invariants],
+                "audit": self.audit.to_dict() if self.audit is not None else None,
             }},
         )
 
@@ -265,6 +269,7 @@ def solve_emtc(
     velocity_limits: bool = True,
     znw_result: ZnwResult | None = None,
     check_invariants: bool = True,
+    audit: bool = True,
 ) -> EmtcResult:
     """Exact minimum-time rest-to-rest motion ``q0 -> qf`` of ``arm`` under ``|tau_i| <= effort_limit_i``.
 
@@ -308,6 +313,9 @@ def solve_emtc(
             <= the TOPP-RA straight-path time when ``toppra`` is installed); on a failure add
             starts (seeded with the straight-path motion), and if it remains return
             ``local_optimum``. :attr:`EmtcResult.invariants` lists the checks.
+        audit: On the fast path, audit its extremal (:mod:`ocp.global_audit`: coarse direct solves
+            from random starts, up to :data:`ocp.global_audit.AUDIT_MAX_JOINTS` moving joints); when a
+            start reaches a lower t_f, the direct multi-start runs instead. :attr:`EmtcResult.audit`.
 
     Returns:
         An :class:`EmtcResult`.
@@ -333,7 +341,7 @@ def solve_emtc(
         fast_note = vel
     if starts is None and refine:
         fast = _fast_path(arm, problem, common, q0a, qfa, znw_result, znw_warm_start, velocity_limits, t_start,
-                          check_invariants)
+                          check_invariants, audit=audit, seed=seed)
         if isinstance(fast, EmtcResult):
             return fast
         fast, cruise = fast
@@ -419,7 +427,7 @@ def solve_emtc(
 
 def _fast_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any], q0a: np.ndarray, qfa: np.ndarray,
                znw_result: Any, znw_warm_start: bool, velocity_limits: bool, t_start: float,
-               check_invariants: bool) -> "EmtcResult | tuple[str, bool]":
+               check_invariants: bool, audit: bool = True, seed: int = 0) -> "EmtcResult | tuple[str, bool]":
     """The fast path of :mod:`ocp.fast_path`, verified like a multi-start answer: the result, or a note
     on why the multi-start runs instead with whether a plan cruised at a velocity limit."""
     from .fast_path import fast_refined, plan_summary
@@ -449,9 +457,22 @@ def _fast_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any], q0
             return ("multi-start run because the fast path's extremal fails an invariant: "
                     + "; ".join(c.message for c in failed)), cruise
         result.invariants = invs
+    audit_note = ""
+    if audit:
+        if arm.n <= AUDIT_MAX_JOINTS:
+            rng = np.random.default_rng(seed)
+            guesses = [_perturbed_guess(problem, AUDIT_NODES, rng) for _ in range(AUDIT_STARTS)]
+            au = audit_extremal(problem, float(result.tf), guesses)
+            result.audit = au
+            if au.passed is False:
+                return f"multi-start run because the fast path's extremal is a local one: {au.message}", cruise
+            audit_note = f"; {au.message}"
+        else:
+            audit_note = (f"; no global audit on {arm.n} moving joints (a coarse direct solve costs several times the "
+                          f"fast path there)")
     result.message = (f"fast path: {plan_summary(fp)}; verified (independent re-simulation, Pontryagin check"
-                      + (", invariants" if check_invariants else "") + "), so the direct multi-start was "
-                      "skipped (local_optima lists only this extremal; starts=N forces the multi-start)")
+                      + (", invariants" if check_invariants else "") + ")" + audit_note + ", so the direct "
+                      "multi-start was skipped (local_optima lists only this extremal; starts=N forces the multi-start)")
     result.solve_time_s = time.perf_counter() - t_start
     return result
 

@@ -40,3 +40,19 @@ def test_audit_passes_the_minimum():
     a = _audit(Q0_GOOD, TF_GOOD)
     assert a.passed is True, a.message
     assert TF_GOOD * (1 - 1e-9) <= a.best_tf <= TF_GOOD * 1.005
+
+
+def test_solve_emtc_does_not_return_the_fast_paths_local_extremal():
+    """End to end: the fast path finds the 1.6317 s extremal, the audit rejects it, the multi-start
+    returns the minimum (and says why it ran)."""
+    from ocp.emtc import solve_emtc
+
+    arm = load_arm("two_link_ibm7535")
+    r = solve_emtc(arm, Q0_LOCAL, None, velocity_limits=False)
+    assert r.status == "solved" and r.found
+    assert r.tf == pytest.approx(TF_MINIMUM, rel=1e-7)
+    assert "global audit failed" in r.message
+    g = solve_emtc(arm, Q0_GOOD, None, velocity_limits=False)
+    assert g.tf == pytest.approx(TF_GOOD, rel=1e-7)
+    d = g.to_dict()["emtc"]["audit"]
+    assert d["passed"] is True and d["nodes"] == AUDIT_NODES and len(d["tfs"]) == AUDIT_STARTS
