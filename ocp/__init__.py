@@ -9,6 +9,11 @@
   :mod:`ocp.plotting`.
 * :mod:`ocp.near_min_time`: the near-minimum-time planner (bang-bang, few switches, no costate
   guess, no transcription), :func:`solve_multi`.
+* :mod:`ocp.fast_path`, :mod:`ocp.bang_refine`, :mod:`ocp.global_audit`: the EMTC fast path, its
+  switching-time refinement by exact sensitivities, and the coarse multi-start that audits it;
+  :mod:`ocp.velocity_emtc`, :mod:`ocp.boundary_refine`: the velocity-limited path (boundary arcs).
+* :mod:`ocp.slew_emtc`: EMTC with slew-rate-limited actuators (τ a state, τ̇ the control),
+  :func:`solve_slew_emtc`, and the ZNW/EMTC comparison :func:`slew_comparison`.
 
 The library logger ``logging.getLogger("ocp")`` is silent unless the application configures logging.
 """
@@ -20,5 +25,6 @@ import logging
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 from .near_min_time import solve_multi  # noqa: E402
+from .slew_emtc import SlewEmtcResult, SlewEmtcStatus, slew_comparison, solve_slew_emtc  # noqa: E402
 
-__all__ = ["solve_multi"]
+__all__ = ["solve_multi", "SlewEmtcResult", "SlewEmtcStatus", "slew_comparison", "solve_slew_emtc"]
