@@ -11,7 +11,6 @@ import argparse
 import collections
 import json
 import statistics
-import time
 import traceback
 
 import numpy as np

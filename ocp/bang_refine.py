@@ -165,7 +165,6 @@ def refine_bang_bang(
     status = "bang-bang reduced-space Newton (sensitivities)"
     found = False
     iterations = 0
-    m = 2 * n
     ones = np.ones(P)
     try:
         d = d0.copy()

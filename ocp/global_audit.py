@@ -4,15 +4,16 @@ The fast path (:mod:`ocp.fast_path`) refines the near-minimum-time planner's ban
 two seeds (ZNW and a decoupled double integrator). Both seeds can lead to the same local extremal
 while a lower one exists, and a local extremal passes the independent re-simulation, the
 Pontryagin check and both invariants (EMTC <= ZNW, EMTC <= TOPP-RA straight path). Measured on
-the committed 2R grid (``reports/two_link``, torque bounds only): on 8 of the 31 moves checked the
-fast path's t_f was 3-25 % above the 4-start direct multi-start's.
+the committed 2R grid (``reports/two_link``, torque bounds only): on two samples of its moves (23
+and 30) the fast path's t_f was 3-25 % above the 4-start direct multi-start's on 5 and 3 moves.
 
 The audit solves the direct transcription on a coarse mesh (:data:`AUDIT_NODES` intervals) from
 random starts (the multi-start's perturbed straight lines). A coarse t_f below the extremal's by
-more than :data:`AUDIT_MARGIN` shows that the extremal is not the minimum. On those 31 moves the
-coarse t_f lay 0.00-0.11 % *above* the fast path's where that was the minimum (mesh error), and
-2.8-20 % below it where it was not; 2 starts took 0.1-0.3 s on the 2R arm. It is a check, not a
-proof: passing it means no start found a lower basin.
+more than :data:`AUDIT_MARGIN` shows that the extremal is not the minimum. On 16 of those moves
+the coarse t_f lay 0.00-0.11 % *above* the fast path's on the 8 where that was the minimum (mesh
+error), and 2.8-20 % below it on the 8 where it was not; 2 starts took 0.1-0.3 s on the 2R arm.
+With the audit, ``solve_emtc`` gave the multi-start's t_f on all 30 moves of the second sample.
+It is a check, not a proof: passing it means no start found a lower basin.
 
 Units: s.
 """
