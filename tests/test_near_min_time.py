@@ -228,3 +228,38 @@ def test_ur5_three_joints_urdf_limits_cruise_and_toppra_bound() -> None:
     assert any("c" in p for p in r.patterns)
     assert r.peak_velocity_ratio == pytest.approx(1.0, abs=1e-6)
     assert r.tf < 0.5106 and r.tf < 0.4994
+
+
+def test_fast_evaluator_equals_the_reference_rollout() -> None:
+    """The NLP's cached, batched plain-switch evaluation (C phases) returns bit for bit what the
+    reference path (plan -> phases -> Shooter.rollout -> terminal/path) gives, on random plans with
+    unsorted, shared and out-of-range instants; a cached point costs no rollout."""
+    from ocp.near_min_time.nlp import _Evaluator
+
+    arm = load_arm("two_link_ibm7535")
+    sh = Shooter.for_model(arm.model, 1.3 / 30)
+    prob = StructureProblem(sh, np.array([0.5, -0.9]), np.array([-1.8, -1.9]), np.asarray(arm.effort_limit, float),
+                            np.array([3.0, 4.0]), np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float),
+                            1.3, None)
+    rng = np.random.default_rng(1)
+    for trial in range(60):
+        sizes = [int(rng.integers(0, 5)), int(rng.integers(0, 5))]
+        tf = float(rng.uniform(0.5, 2.0))
+        sw = [rng.uniform(-0.1, 1.1 * tf, s) for s in sizes]
+        if trial % 3 and sizes[0] and sizes[1]:
+            sw[1][0] = sw[0][0]  # an instant shared by both joints
+        plan = BangBangPlan(rng.choice([-1.0, 1.0], 2), [np.sort(s) for s in sw], tf)
+        z = np.concatenate(sw + [[tf]])  # unsorted within a joint, as SLSQP iterates may be
+        pl = plan.with_vector(z)
+        r = prob.rollout(pl)
+        assert r.ok
+        ref = (prob.terminal(r, pl), prob.path(r, pl))
+        ev = _Evaluator(prob, plan)
+        got = [ev._plain_values(z), ev.values(z)]
+        if sh.has_plain_batch:
+            got.append(ev._plain_batch([z])[0])
+        for g, p in got:
+            assert np.array_equal(g, ref[0]) and np.array_equal(p, ref[1])
+        n0 = ev.n_rollouts
+        ev.values(z.copy())
+        assert ev.n_rollouts == n0  # cached by the bytes of z

@@ -129,30 +129,134 @@ class NlpOutcome:
 
 
 class _Evaluator:
+    """Terminal equations and path margins of one structure as functions of ``z``, with their
+    forward-difference Jacobians.
+
+    Every rollout is cached by the exact bytes of ``z`` (the values are a deterministic function of
+    ``z``), so a point that SLSQP, the Jacobian or the polish visit again costs no rollout. On a plan
+    with plain switches only (no cruise arc or hold) the phases are built directly from ``z``
+    (:meth:`_plain_values`: the same arithmetic as :meth:`BangBangPlan.with_vector`,
+    :meth:`BangBangPlan.phases_masked`, :meth:`Shooter.rollout`, :meth:`StructureProblem.terminal`
+    and :meth:`StructureProblem.path`, without building their objects).
+    """
+
     def __init__(self, prob: StructureProblem, plan: BangBangPlan):
         self.prob = prob
         self.plan = plan
         self.n_rollouts = 0
-        self._key: bytes | None = None
-        self._val: tuple[np.ndarray, np.ndarray] | None = None
+        self._cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
         self._jkey: bytes | None = None
         self._jac: tuple[np.ndarray, np.ndarray] | None = None
         self.delta = 1e-7 * max(prob.t_scale, 1e-3)
+        self._plain = not plan.has_cruise
+        if self._plain:
+            n = len(prob.q0)
+            offs = np.concatenate([[0], np.cumsum(plan.sizes)]).astype(int)
+            self._slices = [(int(offs[i]), int(offs[i + 1])) for i in range(plan.n)]
+            self._signed_u = [float(plan.first_sign[i] * prob.u_max[i]) for i in range(plan.n)]
+            self._x0 = np.ascontiguousarray(np.concatenate([prob.q0, np.zeros(n)]).astype(float))
+            vm = np.isfinite(prob.v_max) if prob.v_active is None else prob.v_active
+            self._vm = vm if vm.any() else None
+            hi, lo = np.isfinite(prob.q_upper), np.isfinite(prob.q_lower)
+            self._hi = hi if hi.any() else None
+            self._lo = lo if lo.any() else None
+            self._sizes = np.asarray(plan.sizes, dtype=np.int32)
+            self._su_arr = np.asarray(self._signed_u, float)
+        self._batch = self._plain and prob.shooter.has_plain_batch
 
     def values(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(terminal equations, path margins)`` at ``z`` (failure values when the rollout fails)."""
         key = z.tobytes()
-        if key != self._key:
+        val = self._cache.get(key)
+        if val is None:
             finite = bool(np.all(np.isfinite(z)))
-            pl = self.plan.with_vector(z) if finite else None
-            r = self.prob.rollout(pl) if finite else None
-            self.n_rollouts += int(finite)
-            if r is None or not r.ok:
-                g = np.full(2 * len(self.prob.q0) + len(self.plan.cruise_arcs()), 1e3)
-                p = np.full(self._path_size(), -1e3)
+            if finite and self._plain:
+                self.n_rollouts += 1
+                val = self._plain_batch([z])[0] if self._batch else self._plain_values(z)
             else:
-                g, p = self.prob.terminal(r, pl), self.prob.path(r, pl)
-            self._key, self._val = key, (g, p)
-        return self._val
+                pl = self.plan.with_vector(z) if finite else None
+                r = self.prob.rollout(pl) if finite else None
+                self.n_rollouts += int(finite)
+                val = None if r is None or not r.ok else (self.prob.terminal(r, pl), self.prob.path(r, pl))
+            if val is None:
+                val = self._failure()
+            self._cache[key] = val
+        return val
+
+    def _failure(self) -> tuple[np.ndarray, np.ndarray]:
+        return (np.full(2 * len(self.prob.q0) + len(self.plan.cruise_arcs()), 1e3), np.full(self._path_size(), -1e3))
+
+    def prefetch(self, zs: list[np.ndarray]) -> None:
+        """Shoot the points of ``zs`` not yet cached in one batch (plain plans with the compiled
+        driver; otherwise nothing: :meth:`values` shoots them one by one)."""
+        if not (self._plain and self._batch):
+            return
+        todo, seen = [], set()
+        for z in zs:
+            key = z.tobytes()
+            if key not in self._cache and key not in seen and bool(np.all(np.isfinite(z))):
+                seen.add(key)
+                todo.append(z)
+        if not todo:
+            return
+        self.n_rollouts += len(todo)
+        for z, val in zip(todo, self._plain_batch(todo)):
+            self._cache[z.tobytes()] = val if val is not None else self._failure()
+
+    def _plain_batch(self, zs: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray] | None]:
+        """:meth:`_plain_values` of several points in one call into C (:meth:`Shooter.plain_batch`)."""
+        prob = self.prob
+        n = len(self._signed_u)
+        status, xend, vabs, qmax, qmin = prob.shooter.plain_batch(np.array(zs, float), self._sizes, self._su_arr,
+                                                                  self._x0)
+        out: list[tuple[np.ndarray, np.ndarray] | None] = []
+        for b, z in enumerate(zs):
+            if status[b] == 2:  # the runaway test too close to call in C: the reference path
+                out.append(self._plain_values(z))
+                continue
+            x = xend[b]
+            if status[b] != 0 or not bool(np.isfinite(x).all()):
+                out.append(None)
+                continue
+            g = np.concatenate([x[:n] - prob.qf, x[n:] * (0.5 * prob.t_scale)])
+            parts = []
+            if self._vm is not None:
+                parts.append((prob.v_max - vabs[b])[self._vm])
+            if self._hi is not None:
+                parts.append((prob.q_upper - qmax[b])[self._hi])
+            if self._lo is not None:
+                parts.append((qmin[b] - prob.q_lower)[self._lo])
+            out.append((g, np.concatenate(parts) if parts else np.zeros(0)))
+        return out
+
+    def _plain_values(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """:meth:`values` of a plan with plain switches (None when the rollout fails)."""
+        prob, sh = self.prob, self.prob.shooter
+        n = len(self._signed_u)
+        segs = [np.sort(np.asarray(z[a:b], float)) for a, b in self._slices]
+        tf = float(z[-1])
+        bounds = np.unique(np.clip(np.concatenate(segs + [[0.0, tf]]), 0.0, tf))
+        dur = np.ascontiguousarray(np.maximum(np.diff(bounds), 0.0))
+        if not (np.all(np.isfinite(dur)) and dur.sum() <= 1e4 * sh.h):  # a runaway iterate: no rollout
+            return None
+        mids = 0.5 * (bounds[:-1] + bounds[1:])
+        tau = np.empty((len(mids), n))
+        for i, sw in enumerate(segs):
+            cnt = np.searchsorted(sw, mids) if len(sw) else np.zeros(len(mids), int)
+            tau[:, i] = self._signed_u[i] * (1.0 - 2.0 * (cnt % 2))
+        xs, _taus, _ts, ok = sh.shoot(self._x0, dur, tau, np.ones_like(tau), np.ascontiguousarray(sh.steps(dur)))
+        x = xs[-1]
+        if not (ok and bool(np.isfinite(x).all())):
+            return None
+        g = np.concatenate([x[:n] - prob.qf, x[n:] * (0.5 * prob.t_scale)])
+        out = []
+        if self._vm is not None:
+            out.append((prob.v_max - np.max(np.abs(xs[:, n:]), axis=0))[self._vm])
+        if self._hi is not None:
+            out.append((prob.q_upper - np.max(xs[:, :n], axis=0))[self._hi])
+        if self._lo is not None:
+            out.append((np.min(xs[:, :n], axis=0) - prob.q_lower)[self._lo])
+        return g, (np.concatenate(out) if out else np.zeros(0))
 
     def _path_size(self) -> int:
         pr = self.prob
@@ -178,12 +282,17 @@ class _Evaluator:
                     hi[k + j] = z[k + j + 1] if j < size - 1 else z[-1]
                 k += size
             lo[-1] = max([z[k - 1] for k in np.cumsum(sizes) if k > 0] + [0.0])
+            steps, points = [], []
             for j in range(m):
                 d = self.delta
                 if z[j] + d > hi[j] and z[j] - d >= lo[j]:
                     d = -d
                 zp = z.copy()
                 zp[j] += d
+                steps.append(d)
+                points.append(zp)
+            self.prefetch(points)  # the m shots in one batch
+            for j, (d, zp) in enumerate(zip(steps, points)):
                 g1, p1 = self.values(zp)
                 Jg[:, j] = (g1 - g0) / d
                 Jp[:, j] = (p1 - p0) / d

@@ -37,6 +37,7 @@ DRIVER_SOURCE = r"""/* near-minimum-time planner: fixed-step rollout of constant
    locked (cruise arcs); taus receives the applied torque at every step's new state. */
 #include <stdlib.h>
 #include <string.h>
+#include <math.h>
 typedef long long int casadi_int;
 typedef int (*step_fn)(const double**, double**, casadi_int*, double*, int);
 typedef int (*work_fn)(casadi_int*, casadi_int*, casadi_int*, casadi_int*);
@@ -77,6 +78,112 @@ int nmt_rollout(void* stepv, void* workv, int n, int P, const double* dur, const
   free(arg); free(res); free(iw); free(w); free(p_buf); free(dx); free(xtmp);
   return rc;
 }
+
+/* A batch of plain bang-bang plans (switches only, every joint driven), each given by its unknowns
+   z = (instants of joint 0 | ... | joint n-1 | t_f) (sizes[i] instants of joint i, m = sum + 1).
+   Per plan, with the arithmetic of BangBangPlan.with_vector / phases_masked and Shooter.steps /
+   rollout: each joint's instants sorted, the phase boundaries the sorted distinct values of all of
+   them clipped to [0, t_f] with 0 and t_f, ceil(d/h - 1e-9) steps per phase, the torque of joint i
+   su[i] * (1 - 2 (k % 2)) with k its instants below the phase middle. Outputs per plan: status
+   (0 ok, 1 a step failed or a runaway iterate, 2 the runaway test is too close to call here), the
+   end state (2n), max |v_i|, max q_i and min q_i over all step states (n each). */
+static int cmp_dbl(const void* a, const void* b) {
+  double x = *(const double*)a, y = *(const double*)b;
+  return (x > y) - (x < y);
+}
+int nmt_plain_batch(void* stepv, void* workv, int n, int m, int nb, const double* zs, const int* sizes,
+                    const double* su, double hnom, const double* x0, double* xend, double* vabs,
+                    double* qmax, double* qmin, int* status) {
+  step_fn step = (step_fn)stepv;
+  work_fn work = (work_fn)workv;
+  casadi_int sz_arg, sz_res, sz_iw, sz_w;
+  work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  const double** arg = (const double**)calloc(sz_arg > 3 ? sz_arg : 3, sizeof(double*));
+  double** res = (double**)calloc(sz_res > 3 ? sz_res : 3, sizeof(double*));
+  casadi_int* iw = (casadi_int*)calloc(sz_iw > 1 ? sz_iw : 1, sizeof(casadi_int));
+  double* w = (double*)calloc(sz_w > 1 ? sz_w : 1, sizeof(double));
+  int nx = 2 * n, b, i, j, p, k;
+  double* seg = (double*)calloc(m + 2, sizeof(double));
+  double* allt = (double*)calloc(m + 2, sizeof(double));
+  double* p_buf = (double*)calloc(nx, sizeof(double));
+  double* dx = (double*)calloc(nx, sizeof(double));
+  double* tq = (double*)calloc(n, sizeof(double));
+  double* xa = (double*)calloc(nx, sizeof(double));
+  double* xb = (double*)calloc(nx, sizeof(double));
+  int* off = (int*)calloc(n + 1, sizeof(int));
+  for (i = 0; i < n; ++i) off[i + 1] = off[i] + sizes[i];
+  for (b = 0; b < nb; ++b) {
+    const double* z = zs + (size_t)b * m;
+    double tf = z[m - 1];
+    int na = 0, nbd = 0, rc = 0;
+    /* per joint sorted instants (into seg, joint-major), then all of them with 0 and tf, clipped */
+    memcpy(seg, z, (m - 1) * sizeof(double));
+    for (i = 0; i < n; ++i) qsort(seg + off[i], sizes[i], sizeof(double), cmp_dbl);
+    for (j = 0; j < m - 1; ++j) allt[na++] = seg[j];
+    allt[na++] = 0.0;
+    allt[na++] = tf;
+    for (j = 0; j < na; ++j) {
+      double v = allt[j];
+      v = v < 0.0 ? 0.0 : v;
+      v = v > tf ? tf : v;
+      allt[j] = v;
+    }
+    qsort(allt, na, sizeof(double), cmp_dbl);
+    for (j = 0; j < na; ++j)
+      if (nbd == 0 || allt[j] != allt[nbd - 1]) allt[nbd++] = allt[j];
+    /* the runaway test of Shooter.rollout (sum of the durations <= 1e4 h) */
+    double tot = 0.0, lim = 1e4 * hnom;
+    for (p = 0; p + 1 < nbd; ++p) {
+      double d = allt[p + 1] - allt[p];
+      tot += d > 0.0 ? d : 0.0;
+    }
+    if (!(tot <= lim)) { status[b] = 1; continue; }
+    if (tot > lim * (1.0 - 1e-9)) { status[b] = 2; continue; }
+    memcpy(xa, x0, nx * sizeof(double));
+    for (i = 0; i < n; ++i) {
+      double v = xa[n + i] < 0 ? -xa[n + i] : xa[n + i];
+      vabs[(size_t)b * n + i] = v;
+      qmax[(size_t)b * n + i] = xa[i];
+      qmin[(size_t)b * n + i] = xa[i];
+    }
+    for (p = 0; p + 1 < nbd && !rc; ++p) {
+      double d = allt[p + 1] - allt[p];
+      d = d > 0.0 ? d : 0.0;
+      if (!(d > 0.0)) continue;
+      double c = ceil(d / hnom - 1e-9);
+      int nst = (int)(c > 1.0 ? c : 1.0);
+      double h = d / nst;
+      double mid = 0.5 * (allt[p] + allt[p + 1]);
+      for (i = 0; i < n; ++i) {
+        int cnt = 0;
+        for (j = off[i]; j < off[i + 1]; ++j) cnt += seg[j] < mid;
+        p_buf[i] = su[i] * (1.0 - 2.0 * (cnt % 2));
+        p_buf[n + i] = 1.0;
+      }
+      for (k = 0; k < nst; ++k) {
+        arg[0] = xa; arg[1] = &h; arg[2] = p_buf;
+        res[0] = xb; res[1] = dx; res[2] = tq;
+        if (step(arg, res, iw, w, 0)) { rc = 1; break; }
+        double* t = xa; xa = xb; xb = t;
+        for (i = 0; i < n; ++i) {
+          double v = xa[n + i] < 0 ? -xa[n + i] : xa[n + i];
+          double* pv = vabs + (size_t)b * n + i;
+          double* ph = qmax + (size_t)b * n + i;
+          double* pl = qmin + (size_t)b * n + i;
+          /* as numpy's max/min: a NaN propagates */
+          if (v > *pv || v != v) *pv = v;
+          if (xa[i] > *ph || xa[i] != xa[i]) *ph = xa[i];
+          if (xa[i] < *pl || xa[i] != xa[i]) *pl = xa[i];
+        }
+      }
+    }
+    memcpy(xend + (size_t)b * nx, xa, nx * sizeof(double));
+    status[b] = rc;
+  }
+  free(arg); free(res); free(iw); free(w); free(seg); free(allt); free(p_buf); free(dx); free(tq);
+  free(xa); free(xb); free(off);
+  return 0;
+}
 """
 
 _LOCK = threading.Lock()
@@ -106,7 +213,7 @@ def _driver() -> ctypes.CDLL | None:
                     out = os.path.join(tmp, "nmt.so")
                     with open(src, "w") as fh:
                         fh.write(DRIVER_SOURCE)
-                    subprocess.run([cc, "-O2", "-fPIC", "-shared", src, "-o", out], check=True, capture_output=True,
+                    subprocess.run([cc, "-O2", "-fPIC", "-shared", src, "-o", out, "-lm"], check=True, capture_output=True,
                                    timeout=120)
                     os.replace(out, lib)
             except (OSError, subprocess.SubprocessError) as exc:
@@ -117,6 +224,10 @@ def _driver() -> ctypes.CDLL | None:
         vp = ctypes.c_void_p
         fn.argtypes = [vp, vp, ctypes.c_int, ctypes.c_int, vp, vp, vp, vp, vp, vp, vp, vp]
         fn.restype = ctypes.c_int
+        fb = cdll.nmt_plain_batch
+        fb.argtypes = [vp, vp, ctypes.c_int, ctypes.c_int, ctypes.c_int, vp, vp, vp, ctypes.c_double, vp, vp, vp,
+                       vp, vp, vp]
+        fb.restype = ctypes.c_int
         _DRIVER = cdll
         return cdll
 
@@ -180,6 +291,7 @@ class Shooter:
         self.n = eng.n
         self.h = float(step_size)
         self._c = None
+        self._plain_c = None
         if eng.backend == "c" and eng.library is not None:
             drv = _driver()
             if drv is not None:
@@ -188,6 +300,7 @@ class Shooter:
                 self._step_addr = ctypes.cast(lib.znw_step, ctypes.c_void_p).value
                 self._work_addr = ctypes.cast(lib.znw_step_work, ctypes.c_void_p).value
                 self._c = drv.nmt_rollout
+                self._plain_c = drv.nmt_plain_batch
         self.backend = "c" if self._c is not None else "python"
 
     @classmethod
@@ -199,6 +312,87 @@ class Shooter:
         """Fixed steps per phase: ``ceil(d / h)`` (0 for an empty phase)."""
         d = np.maximum(np.asarray(durations, float), 0.0)
         return np.where(d > 0, np.maximum(1, np.ceil(d / self.h - 1e-9)), 0).astype(np.int32)
+
+    def shoot(self, x0: np.ndarray, dur: np.ndarray, tau: np.ndarray, w: np.ndarray,
+              nst: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+        """The bare integration behind :meth:`rollout` (no checks, no :class:`PhaseRollout`).
+
+        Args:
+            x0: Start state (q, v), contiguous float, shape (2n,).
+            dur: Phase durations, s, contiguous float, shape (P,).
+            tau: Torques per phase, contiguous float, shape (P, n).
+            w: Drive mask per phase, contiguous float, shape (P, n).
+            nst: Steps per phase (:meth:`steps`), contiguous int32, shape (P,).
+
+        Returns:
+            ``(xs, taus, tstart, ok)``: the states at the K+1 step instants (K = ``nst.sum()``), the
+            torque at every step's new state (shape (max(K, 1), n)), the torque at every phase start
+            (shape (max(P, 1), n)), and False when a step failed (the end state is not checked here).
+        """
+        n = self.n
+        K = int(nst.sum())
+        xs = np.zeros((K + 1, 2 * n))
+        taus = np.zeros((max(K, 1), n))
+        tstart = np.zeros((max(len(dur), 1), n))
+        if self._c is not None:
+            rc = self._c(self._step_addr, self._work_addr, n, len(dur), dur.ctypes.data, tau.ctypes.data,
+                         w.ctypes.data, nst.ctypes.data, x0.ctypes.data, xs.ctypes.data, taus.ctypes.data,
+                         tstart.ctypes.data)
+            return xs, taus, tstart, rc == 0
+        xs[0] = x0
+        k = 0
+        for p in range(len(dur)):
+            if nst[p] == 0:
+                continue
+            h = dur[p] / nst[p]
+            par = np.concatenate([tau[p], w[p]])
+            tstart[p] = np.asarray(self.eng.step(xs[k], 0.0, par)[2]).reshape(-1)
+            for _ in range(nst[p]):
+                res = self.eng.step(xs[k], h, par)
+                xs[k + 1] = np.asarray(res[0]).reshape(-1)
+                taus[k] = np.asarray(res[2]).reshape(-1)
+                k += 1
+        return xs, taus, tstart, True
+
+    @property
+    def has_plain_batch(self) -> bool:
+        """True when :meth:`plain_batch` is available (the compiled driver)."""
+        return self._plain_c is not None
+
+    def plain_batch(self, zs: np.ndarray, sizes: np.ndarray, signed_u: np.ndarray,
+                    x0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Shoot a batch of plans with plain switches in one call into C (``nmt_plain_batch`` of
+        :data:`DRIVER_SOURCE`; only with :attr:`has_plain_batch`).
+
+        The phases are built in C with the arithmetic of :meth:`BangBangPlan.with_vector`,
+        :meth:`BangBangPlan.phases_masked` and :meth:`steps`, and integrated like :meth:`rollout`,
+        so the end states and extrema are those of ``rollout`` on the same plan.
+
+        Args:
+            zs: Unknowns of the plans (:meth:`BangBangPlan.to_vector`), s, shape (B, m), finite.
+            sizes: Instants per joint, int, shape (n,) (``sum + 1 == m``).
+            signed_u: First sign times torque bound per joint, N·m or N, shape (n,).
+            x0: Start state (q, v), shape (2n,).
+
+        Returns:
+            ``(status, x_end, max|v|, max q, min q)``: per plan 0 when shot, 1 when a step failed or
+            the iterate ran away (the test of :meth:`rollout`), 2 when that test is too close to
+            call in C (shoot it with :meth:`rollout`); the end state (B, 2n); the extrema over the
+            step states (B, n) each.
+        """
+        n = self.n
+        zs = np.ascontiguousarray(zs, dtype=float)
+        B, m = zs.shape
+        sizes = np.ascontiguousarray(sizes, dtype=np.int32)
+        su = np.ascontiguousarray(signed_u, dtype=float)
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        xend = np.empty((B, 2 * n))
+        vabs, qmax, qmin = np.empty((B, n)), np.empty((B, n)), np.empty((B, n))
+        status = np.empty(B, dtype=np.int32)
+        self._plain_c(self._step_addr, self._work_addr, n, m, B, zs.ctypes.data, sizes.ctypes.data, su.ctypes.data,
+                      self.h, x0.ctypes.data, xend.ctypes.data, vabs.ctypes.data, qmax.ctypes.data, qmin.ctypes.data,
+                      status.ctypes.data)
+        return status, xend, vabs, qmax, qmin
 
     def rollout(self, x0: np.ndarray, bounds: np.ndarray, tau: np.ndarray, w: np.ndarray | None = None) -> PhaseRollout:
         """Integrate from ``x0`` through the phases ``[bounds[p], bounds[p+1]]`` with torques ``tau[p]``
@@ -214,30 +408,7 @@ class Shooter:
         tau = np.ascontiguousarray(np.asarray(tau, float).reshape(len(dur), n))
         w = np.ones_like(tau) if w is None else np.ascontiguousarray(np.asarray(w, float).reshape(len(dur), n))
         K = int(nst.sum())
-        xs = np.zeros((K + 1, 2 * n))
-        taus = np.zeros((max(K, 1), n))
-        tstart = np.zeros((max(len(dur), 1), n))
-        x0 = np.ascontiguousarray(np.asarray(x0, float))
-        if self._c is not None:
-            rc = self._c(self._step_addr, self._work_addr, n, len(dur), dur.ctypes.data, tau.ctypes.data,
-                         w.ctypes.data, nst.ctypes.data, x0.ctypes.data, xs.ctypes.data, taus.ctypes.data,
-                         tstart.ctypes.data)
-            ok = rc == 0
-        else:
-            xs[0] = x0
-            k = 0
-            ok = True
-            for p in range(len(dur)):
-                if nst[p] == 0:
-                    continue
-                h = dur[p] / nst[p]
-                par = np.concatenate([tau[p], w[p]])
-                tstart[p] = np.asarray(self.eng.step(xs[k], 0.0, par)[2]).reshape(-1)
-                for _ in range(nst[p]):
-                    res = self.eng.step(xs[k], h, par)
-                    xs[k + 1] = np.asarray(res[0]).reshape(-1)
-                    taus[k] = np.asarray(res[2]).reshape(-1)
-                    k += 1
+        xs, taus, tstart, ok = self.shoot(np.ascontiguousarray(np.asarray(x0, float)), dur, tau, w, nst)
         start = np.zeros(len(dur) + 1, int)
         np.cumsum(nst, out=start[1:])
         ok = ok and bool(np.isfinite(xs[-1]).all())
