@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import logging
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import minimize
@@ -53,6 +53,22 @@ class StructureProblem:
     torque_backoff: float = 0.0
     #: Impose the torque bound on locked arcs (False: the relaxed problem whose excess shows where to split).
     locked_torque: bool = True
+    #: The evaluated points per structure (:meth:`values_cache`); not part of the problem's data.
+    _values: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    #: Points cached per problem before the cache is emptied (a bound on its memory).
+    MAX_CACHED = 200_000
+
+    def values_cache(self, plan: BangBangPlan) -> dict[bytes, tuple[np.ndarray, np.ndarray]]:
+        """The cache of the NLP values (terminal equations, path margins) of ``plan``'s structure
+        (first signs and events), keyed by the bytes of the unknowns ``z``: the values are a
+        deterministic function of the structure and ``z`` on this problem, so every solve of the
+        same structure on it (a screening run, then its continuation) shares them."""
+        total = sum(len(c) for c in self._values.values())
+        if total > self.MAX_CACHED:
+            self._values.clear()
+        key = (plan.first_sign.tobytes(), tuple(plan.events))
+        return self._values.setdefault(key, {})
 
     def rollout(self, plan: BangBangPlan) -> PhaseRollout:
         """Shoot ``plan`` from rest at q0."""
@@ -132,8 +148,10 @@ class _Evaluator:
     """Terminal equations and path margins of one structure as functions of ``z``, with their
     forward-difference Jacobians.
 
-    Every rollout is cached by the exact bytes of ``z`` (the values are a deterministic function of
-    ``z``), so a point that SLSQP, the Jacobian or the polish visit again costs no rollout. On a plan
+    Every rollout is cached by the exact bytes of ``z`` in the problem's cache of the structure
+    (:meth:`StructureProblem.values_cache`; the values are a deterministic function of ``z``), so a
+    point that SLSQP, the Jacobian, the polish or a later solve of the same structure visit again
+    costs no rollout. On a plan
     with plain switches only (no cruise arc or hold) the phases are built directly from ``z``
     (:meth:`_plain_values`: the same arithmetic as :meth:`BangBangPlan.with_vector`,
     :meth:`BangBangPlan.phases_masked`, :meth:`Shooter.rollout`, :meth:`StructureProblem.terminal`
@@ -144,7 +162,7 @@ class _Evaluator:
         self.prob = prob
         self.plan = plan
         self.n_rollouts = 0
-        self._cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+        self._cache = prob.values_cache(plan)
         self._jkey: bytes | None = None
         self._jac: tuple[np.ndarray, np.ndarray] | None = None
         self.delta = 1e-7 * max(prob.t_scale, 1e-3)
