@@ -10,7 +10,9 @@ the arc before), and one inequality, its torque within the bound on the step gri
 (``1 − max|τ_i|/τ_max,i ≥ 0``; the torque of the locked joint comes from the engine's RNEA).
 
 Solver: SLSQP (SciPy) on forward-difference derivatives of the compiled rollout
-(:class:`ocp.near_min_time.shooting.Shooter`: one call into C per rollout), then Gauss–Newton
+(:class:`ocp.near_min_time.shooting.Shooter`; on plans with plain switches the phases are built in
+C and a Jacobian's m shots go in one call, :meth:`~ocp.near_min_time.shooting.Shooter.plain_batch`;
+every evaluated point is cached per structure, :meth:`StructureProblem.values_cache`), then Gauss–Newton
 polishing of the terminal equations (minimum-norm steps). A structure whose terminal equations
 cannot be met (SLSQP fails and the polish does not bring them below tolerance) is reported as
 infeasible, never clipped.

@@ -6,7 +6,10 @@ cached on disk) with every joint driven (``w = 1``). A small model-independent C
 once, < 0.2 s, cached next to the engine libraries in :func:`znw_pin.compiled.cache_dir`) loops over
 the phases and steps; it receives the address of ``znw_step`` of the arm's library, so no symbol is
 shared between models. Without a C compiler (or with the VM engine) the same loop runs in Python
-on :attr:`znw_pin.compiled.CompiledDynamics.step`.
+on :attr:`znw_pin.compiled.CompiledDynamics.step`. The driver also shoots batches of plans with
+plain switches from their unknowns alone (:meth:`Shooter.plain_batch`: the phases built in C with
+the arithmetic of the Python path, so the results are the same to the bit; only the end state and
+the extrema the NLP needs are returned).
 
 Units: times s, states ``x = (q, v)`` rad or m and rad/s or m/s, torques N·m or N.
 """
