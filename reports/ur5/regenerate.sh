@@ -2,18 +2,20 @@
 # Regenerate reports/ur5/ from the repository root: four sweeps (each resumes after an interruption and
 # is skipped when complete), then the report. Usage:
 #   reports/ur5/regenerate.sh                          # as committed
-#   reports/ur5/regenerate.sh --with-velocity-emtc     # re-run the velocity-limited sweeps with emtc too
+#   reports/ur5/regenerate.sh --restart-velocity       # discard and re-run the two velocity-limited sweeps
 # WORKERS=K sets the worker processes (default 2).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 W="${WORKERS:-2}"
 S=reports/ur5/sweeps
 UR5_3=(--joints shoulder_pan_joint shoulder_lift_joint elbow_joint)
-VEL_METHODS=znw,toppra
-VEL_FLAGS=()
-if [[ "${1:-}" == "--with-velocity-emtc" ]]; then
-  VEL_METHODS=znw,toppra,emtc
-  VEL_FLAGS=(--restart)
+# with the URDF velocity limits EMTC takes solve_emtc's default path (--emtc-fast: the velocity-limited path,
+# TOPP-RA seed + direct 40 -> 80 intervals + boundary-arc refinement); the 4-start multi-start has no boundary
+# arcs and took > 28 min a move here
+VEL_METHODS=znw,toppra,emtc
+VEL_FLAGS=(--emtc-fast)
+if [[ "${1:-}" == "--restart-velocity" ]]; then
+  VEL_FLAGS+=(--restart)
 fi
 set -x
 znw sweep ur5 "${UR5_3[@]}" --moves reports/ur5/moves.csv --methods znw,emtc,toppra,multi --no-velocity-limits \
