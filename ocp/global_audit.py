@@ -74,7 +74,7 @@ class AuditResult:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (no solution arrays)."""
         return {"passed": self.passed, "tf": self.tf, "best_tf": self.best_tf, "tfs": list(self.tfs),
-                "nodes": self.nodes, "margin": self.margin, "time_s": self.time_s, "message": self.message}
+                "nodes": self.nodes, "margin": self.margin, "solve_time_s": self.time_s, "message": self.message}
 
 
 def audit_extremal(problem: TimeOptimalProblem, tf: float, guesses: Sequence[Guess], *, nodes: int = AUDIT_NODES,
