@@ -212,11 +212,14 @@ def check_pontryagin(
     eye = np.eye(2 * n)
     phi_end = eye.copy()
     bwd: dict[int, Any] = {}
+    a_mat = np.zeros((2 * n, 2 * n))  # A = [[0, I], [∂q̈/∂q, ∂q̈/∂q̇]]; the lower rows refilled per call
+    a_mat[:n, n:] = np.eye(n)
     for p in reversed(phases):
         def adj(t: float, y: np.ndarray, p: int = p) -> np.ndarray:
             xs = fwd[p](t)
             dq, dv, _ = pin.computeABADerivatives(model, data, xs[:n], xs[n:], tau_of(p, t))
-            a_mat = np.block([[np.zeros((n, n)), np.eye(n)], [dq, dv]])
+            a_mat[n:, :n] = dq
+            a_mat[n:, n:] = dv
             return (-a_mat.T @ y.reshape(2 * n, 2 * n)).reshape(-1)
         sol = solve_ivp(adj, (bounds[p + 1], bounds[p]), phi_end.reshape(-1), method="DOP853", rtol=1e-10,
                         atol=1e-12, dense_output=True)
