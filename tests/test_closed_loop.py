@@ -260,9 +260,50 @@ def test_ur5_3_mismatch_run_that_never_landed_now_lands_and_the_estimate_converg
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("run", [1, 12])
+@pytest.mark.parametrize("run", [1, 12, 82])
 def test_ur5_3_mismatch_run_lands_on_time(ur5_3, run):
     # run 1 (seed 0): the elbow missed, was re-moved and crept in under the PID: 1.63 x the true-plant ZNW t_f;
     # run 12: never landed, then (capture law, scalar authority) 1.18 x: the pan overshot under the coupling
     row = _ur5_replan_run(ur5_3, run, reference=True)
     assert row["landed"] and row["motion_time"] <= 1.05 * row["reference_tf"]
+
+
+def test_ur5_3_coupling_residual_brings_the_pan_overshoot_run_on_time(ur5_3):
+    # UR5-3 Monte Carlo run 34 (seed 0, elbow ~25 % weaker than modelled): without the moving joints' torque
+    # residual the coupling mismatch made the pan overshoot and land at 1.137 x the true-plant ZNW t_f
+    arm, plan = ur5_3
+    rng = np.random.default_rng([0, 34])  # the Monte Carlo's draw of run 34
+    plant = perturbed_plant(arm, 0.2, rng)
+    seed = int(rng.integers(2**31))
+    ref = solve_znw(plant.arm, UR5_Q0, np.zeros(3), engine="scipy", velocity_limits=False, resimulate=False,
+                    trajectory=False)
+    st = LoopSettings(t_end=5 * plan.tf + 1, position_noise=1e-4, velocity_noise=1e-4)
+    times = {}
+    for gain in (0.0, 0.05):
+        c = ReplanZnwController(arm, plan, default_gains(arm, np.zeros(3)), st.dt, engine_replanner(), residual_gain=gain)
+        r = simulate_loop(plant, c, np.asarray(UR5_Q0), np.zeros(3), st, np.random.default_rng(seed))
+        assert r.landing.landed and r.peak_torque_ratio <= 1.0 + 1e-12
+        times[gain] = r.landing.motion_time / ref.tf
+    assert times[0.0] > 1.05 and times[0.05] <= 1.05
+    with pytest.raises(ZnwError, match="residual_gain"):
+        ReplanZnwController(arm, plan, default_gains(arm, np.zeros(3)), st.dt, engine_replanner(), residual_gain=1.0)
+
+
+def test_replan_residual_vanishes_on_the_nominal_model(ur5_3):
+    # on its own model (no noise) the measured residual of the moving joints is numerical only, and the
+    # re-planning controller lands at the offline ZNW t_f
+    arm, plan = ur5_3
+    st = LoopSettings(t_end=plan.tf + 0.4)
+    c = ReplanZnwController(arm, plan, default_gains(arm, np.zeros(3)), st.dt, engine_replanner())
+    peak = np.zeros(3)
+    command = c.command
+
+    def watched(t, q, v):
+        tau = command(t, q, v)
+        np.maximum(peak, np.abs(c.residual), out=peak)
+        return tau
+
+    c.command = watched
+    r = simulate_loop(nominal_plant(arm), c, np.asarray(UR5_Q0), np.zeros(3), st, np.random.default_rng(0))
+    assert r.landing.landed and abs(r.landing.motion_time - plan.tf) < 0.01
+    assert np.all(peak < 0.01 * arm.effort_limit)

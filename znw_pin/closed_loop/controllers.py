@@ -49,7 +49,9 @@ REPLAN_RULE = (
     "(delay-compensated) state on the model with bounds = the estimated decelerating authority "
     "rho*tau_max - s*gamma*g(q) (online estimate per joint: torque authority rho and, on gravity arms, the "
     "relative gravity error gamma, from the full-bang samples and the torque that held the arm at rest "
-    "before the move), x (1 - margin) on the joint arriving last (margin 0.01; 0.05 while other joints still "
+    "before the move; on a decelerating joint also - s*r, r the residual RNEA_model(measured q, qdot, qddot) "
+    "- rho*tau - gamma*g filtered over its motion (gain 0.05 per sample), which the law's predictions of "
+    "the moving joints use too), x (1 - margin) on the joint arriving last (margin 0.01; 0.05 while other joints still "
     "move after its switch), held joints planned at their target; once no joint accelerates, the joint "
     "stopping last under terminal guidance (deceleration cut to v^2/(2 d) where the bang would stop short); held joints (arrived, or "
     "stopped short / past the target): capture law = model holding torque + S*a_des (S: held-joint inertia, "
@@ -193,6 +195,11 @@ class ReplanZnwController(Controller):
         capture_range: A held joint farther than this many ``land_tol`` from its target is re-moved by a
             cold ZNW re-plan (at the re-plan rate, not again for :attr:`RETRY_AFTER` re-plan periods after
             a failed one); nearer, the capture law alone brings it in.
+        residual_gain: Per-sample gain (0 < g < 1; 0: off) of the filtered torque residual r of the moving
+            joints, r = RNEA_model(measured q, q̇, q̈) − ρ·τ − γ·g(q) (N·m or N; the coupling error that the
+            per-joint ρ, γ do not capture): the law's predictions of the moving joints (sub-sample switch
+            and stop, terminal guidance) add it to the model torque, and the re-plan takes a decelerating
+            joint's authority as ρ·τmax − s·(γ·g + r).
 
     ``gains`` is not used by this controller (the capture law replaces the PID); it keeps the common
     factory signature.
@@ -207,7 +214,8 @@ class ReplanZnwController(Controller):
     def __init__(self, arm: Arm, plan: ZnwResult, gains: PidGains, dt: float, replanner: Replanner, *,
                  period: float = 0.01, land_tol: float = 1e-3, adapt: bool = True, margin: float = 0.01,
                  delay: int = 0, prior_weight: float = 2.0, capture_bandwidth: float = CAPTURE_BANDWIDTH,
-                 capture_range: float = 20.0, gravity_estimate: bool = True, coupled_margin: float = 0.05) -> None:
+                 capture_range: float = 20.0, gravity_estimate: bool = True, coupled_margin: float = 0.05,
+                 residual_gain: float = 0.05) -> None:
         for name, m in (("margin", margin), ("coupled_margin", coupled_margin)):
             if not (np.isfinite(m) and 0.0 <= m < 0.5):
                 raise ConfigurationError(f"{name}: {m!r} must be a fraction in [0, 0.5)")
@@ -217,6 +225,8 @@ class ReplanZnwController(Controller):
             raise ConfigurationError(f"period: {period!r} must be a re-plan period > 0 s")
         if not (np.isfinite(capture_bandwidth) and capture_bandwidth > 0):
             raise ConfigurationError(f"capture_bandwidth: {capture_bandwidth!r} must be > 0 rad/s")
+        if not (np.isfinite(residual_gain) and 0.0 <= residual_gain < 1.0):
+            raise ConfigurationError(f"residual_gain: {residual_gain!r} must be a per-sample gain in [0, 1)")
         if not (np.isfinite(capture_range) and capture_range >= 1):
             raise ConfigurationError(f"capture_range: {capture_range!r} must be >= 1 (a multiple of land_tol)")
         self.arm = arm
@@ -226,6 +236,7 @@ class ReplanZnwController(Controller):
         self.dt = dt
         self.capture_bandwidth = float(capture_bandwidth)
         self.capture_range = float(capture_range)
+        self.residual_gain = float(residual_gain)
         self._retry_at = 0
         self.every = max(1, int(round(period / dt)))
         self.replanner = replanner
@@ -249,6 +260,8 @@ class ReplanZnwController(Controller):
         #: Disturbance observer of the held joints: the torque error e = RNEA_model(measured motion)/ρ − τ
         #: (first-order filter, gain :attr:`OBSERVER_GAIN` per sample); the held joints get τ_hold − e.
         self.disturbance = np.zeros(arm.n)
+        #: Moving joints: filtered model-equivalent torque residual RNEA_model(measured) − ρ·τ − γ·g, N·m or N.
+        self.residual = np.zeros(arm.n)
         self.n_replans = 0
         self.n_cold = 0
         self.replan_time_s = 0.0
@@ -286,11 +299,13 @@ class ReplanZnwController(Controller):
                     margin = self.coupled_margin
         # the planner's bound: the decelerating authority rho*tau_max - s*gamma*g at the mean of here and the target
         b = rho * self.arm.effort_limit - self.law.direction * self._bias(0.5 * (q + self.qf))
-        scale = np.maximum(b, 0.5 * rho * self.arm.effort_limit) / self.arm.effort_limit
-        scale = scale * np.where(last, 1.0 - margin, 1.0)
+        # (decelerating joints: also the coupling residual measured over their deceleration so far)
         dec = self.law.modes == _DECEL
-        # decelerating joints under terminal guidance: the deceleration they actually use
-        scale = np.where(dec, rho * np.minimum(1.0, self.law.decel_fraction), scale)
+        b = b - np.where(dec, self.law.direction * self.residual, 0.0)
+        scale = np.maximum(b, 0.5 * rho * self.arm.effort_limit) / self.arm.effort_limit
+        # decelerating joints: that full bang, or under terminal guidance the fraction of it they actually use;
+        # the others: x (1 - margin) on the joint arriving last
+        scale = np.where(dec, scale * np.minimum(1.0, self.law.decel_fraction), scale * np.where(last, 1.0 - margin, 1.0))
         arm_est = dataclasses.replace(self.arm, effort_limit=self.arm.effort_limit * scale)
         qp = np.where(landed, self.qf, q)
         vp = np.where(landed, 0.0, v)
@@ -334,13 +349,17 @@ class ReplanZnwController(Controller):
             return
         tau, _ = self._sent[0]
         held = self._held_sent[0]
-        if not held.any():
-            self.disturbance[:] = 0.0
-            return
         qm, vm = 0.5 * (q + prev[0]), 0.5 * (v + prev[1])
         a = (v - prev[1]) / self.dt
         tau_eq = (np.array(pin.rnea(self.arm.model, self.data, qm, vm, a)) - self._bias(qm)) / self._rho()
         e = tau_eq - tau
+        if self.residual_gain > 0:
+            # moving joints: the model-equivalent torque the plant needed beyond rho*tau + gamma*g (coupling error)
+            gr = self.residual_gain
+            self.residual = np.where(held, 0.0, (1.0 - gr) * self.residual + gr * self._rho() * e)
+        if not held.any():
+            self.disturbance[:] = 0.0
+            return
         g = self.OBSERVER_GAIN
         self.disturbance = np.where(held, (1.0 - g) * self.disturbance + g * e, 0.0)
 
@@ -384,6 +403,8 @@ class ReplanZnwController(Controller):
         law.authority = rho
         law.hold_scale = 1.0 / rho
         law.bias = self._bias(q)
+        # moving joints: the law predicts (sub-sample switch/stop, terminal guidance) with the measured residual too
+        law.bias = law.bias + np.where(law.modes == _HELD, 0.0, self.residual)
         before = law.modes.copy()
         tau = law.command(t, q, v)
         after = law.modes
