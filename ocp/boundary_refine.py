@@ -42,7 +42,8 @@ from .core.ipopt import WARM_START_OPTIONS, solve_nlp, solver_options
 from .compiled_nlp import StepMap, lifted_nlp, stage_guess, step_kernel  # registers the kernel compiler
 from .core.problem import FloatArray, TimeOptimalProblem
 from .core.refine import RefinedSolution
-from .core.structure import Arc, arc_sign, pattern, structure_events
+from .core.structure import (Arc, arc_sign, bang_labels, label_runs, merge_equal_runs, pattern, place_smeared_switch,
+                             runs_as_arcs, structure_events)
 
 __all__ = ["BOUNDARY_KINDS", "boundary_torque_ratio", "detect_boundary_structure", "locked_acceleration", "refine_boundary",
            "simulate_boundary"]
@@ -60,23 +61,7 @@ _REFINE_IPOPT: dict[str, Any] = {
 
 def _runs_to_arcs(labels: np.ndarray, r: np.ndarray, t: np.ndarray, min_nodes: int) -> list[Arc]:
     """Arcs of one joint from per-interval labels (``+ - s c k``), short runs merged shortest first."""
-    runs: list[list[Any]] = []
-    for k, lab in enumerate(labels):
-        if runs and runs[-1][0] == lab:
-            runs[-1][2] = k + 1
-            runs[-1][4] = t[k + 1]
-        else:
-            runs.append([str(lab), k, k + 1, t[k], t[k + 1]])
-
-    def normalize() -> None:
-        i = 0
-        while i < len(runs) - 1:
-            if runs[i][0] == runs[i + 1][0]:
-                runs[i][2], runs[i][4] = runs[i + 1][2], runs[i + 1][4]
-                del runs[i + 1]
-            else:
-                i += 1
-
+    runs = label_runs(labels, t)
     for _ in range(10 * len(runs) + 10):
         if len(runs) <= 1:
             break
@@ -112,17 +97,11 @@ def _runs_to_arcs(labels: np.ndarray, r: np.ndarray, t: np.ndarray, min_nodes: i
         elif left_run[0] == right_run[0]:
             run[0] = left_run[0]
         elif left_run[0] in "+-" and right_run[0] in "+-":
-            r_mean = float(np.mean(r[run[1]:run[2]]))
-            s_l, s_r = arc_sign(left_run[0]), arc_sign(right_run[0])
-            alpha = float(np.clip((r_mean - s_r) / (s_l - s_r), 0.0, 1.0))
-            t_switch = run[3] + alpha * (run[4] - run[3])
-            left_run[4], left_run[2] = t_switch, run[2]
-            right_run[3] = t_switch
-            del runs[i]
+            place_smeared_switch(runs, i, r)
         else:  # between a bang and a boundary arc (or 's'): the bang side takes it
             run[0] = left_run[0] if left_run[0] in "+-" else right_run[0]
-        normalize()
-    return [Arc(kind=run[0], t_start=float(run[3]), t_end=float(run[4])) for run in runs]  # type: ignore[arg-type]
+        merge_equal_runs(runs)
+    return runs_as_arcs(runs)
 
 
 def detect_boundary_structure(sol: DirectSolution, problem: TimeOptimalProblem, tol: float = 1e-3,
@@ -141,7 +120,7 @@ def detect_boundary_structure(sol: DirectSolution, problem: TimeOptimalProblem, 
     out = []
     for j in range(problem.n):
         r = tau[:, j] / problem.u_max[j]
-        lab = np.where(r >= 1.0 - tol, "+", np.where(r <= -(1.0 - tol), "-", "s")).astype("<U1")
+        lab = bang_labels(r, tol).astype("<U1")
         if math.isfinite(vb[j]):
             up = v[:, j] >= vb[j] * (1.0 - v_tol)
             dn = v[:, j] <= -vb[j] * (1.0 - v_tol)

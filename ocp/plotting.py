@@ -18,14 +18,16 @@ from znw_pin import Arm
 from .emtc import EmtcResult
 from .pontryagin import PontryaginCheck
 
-__all__ = ["plot_switching_functions", "plot_emtc"]
+__all__ = ["draw_switching_functions", "plot_switching_functions", "plot_emtc"]
 
 _DPI = 100
 _VERDICT = {True: "satisfied", False: "VIOLATED", None: "not applicable"}
 
 
-def _draw_switching(axes: Sequence[plt.Axes], chk: PontryaginCheck, arm: Arm, patterns: Sequence[str],
-                    label: str) -> None:
+def draw_switching_functions(axes: Sequence[plt.Axes], chk: PontryaginCheck, arm: Arm, patterns: Sequence[str],
+                             label: str) -> None:
+    """On one axes per joint: τ/τ_max of the checked control and −S/max|S| (S = M⁻¹λ_v, the
+    switching function of the Pontryagin check), with the joint's pattern as title."""
     for i, a in enumerate(axes):
         s = chk.switching_functions[:, i]
         scale = float(np.max(np.abs(s))) or 1.0
@@ -47,7 +49,7 @@ def plot_switching_functions(chk: PontryaginCheck, arm: Arm, patterns: Sequence[
         return None
     n = arm.n
     fig, axes = plt.subplots(n, 1, figsize=(10, 3.2 * n + 0.8), constrained_layout=True, squeeze=False)
-    _draw_switching(list(axes[:, 0]), chk, arm, patterns, label)
+    draw_switching_functions(list(axes[:, 0]), chk, arm, patterns, label)
     fig.suptitle(f"{title}: {label} controls and switching functions (τ = −τ_max·sign S on saturated arcs)\n"
                  f"minimum principle {_VERDICT[chk.passed]}: max|H| = {chk.max_abs_hamiltonian:.1e}, sign violation "
                  f"{chk.sign_violation:.1e}", fontsize=12)
@@ -85,7 +87,7 @@ def plot_emtc(r: EmtcResult, arm: Arm, path: str | Path, title: str | None = Non
         a.grid(True, alpha=0.3)
         a.legend(fontsize=8)
     if rows > 1 and r.pmp is not None:
-        _draw_switching([fig.add_subplot(grid[1 + i, :]) for i in range(n)], r.pmp, arm, r.patterns, "EMTC")
+        draw_switching_functions([fig.add_subplot(grid[1 + i, :]) for i in range(n)], r.pmp, arm, r.patterns, "EMTC")
     verdict = _VERDICT[r.pmp_ok]
     fig.suptitle(title or f"EMTC on {arm.name}: t_f = {r.tf:.6f} s ({r.status}); minimum principle {verdict}",
                  fontsize=13)

@@ -18,7 +18,8 @@ from ..exceptions import OcpError
 from .direct import DirectSolution
 from .problem import FloatArray, as_vector
 
-__all__ = ["Arc", "ArcKind", "StructureError", "arc_sign", "detect_structure", "pattern", "structure_events"]
+__all__ = ["Arc", "ArcKind", "StructureError", "arc_sign", "bang_labels", "detect_structure", "label_runs", "merge_equal_runs",
+           "pattern", "place_smeared_switch", "runs_as_arcs", "structure_events"]
 
 ArcKind = Literal["+", "-", "s"]
 
@@ -55,10 +56,15 @@ def arc_sign(kind: str) -> float:
     return 1.0 if kind == "+" else -1.0
 
 
-def _joint_arcs(r: FloatArray, t: FloatArray, tol: float, min_nodes: int) -> list[Arc]:
-    """Arcs of one joint from its normalized controls ``r = tau / u_max`` (per interval)."""
-    labels = np.where(r >= 1.0 - tol, "+", np.where(r <= -(1.0 - tol), "-", "s"))
-    # runs: [kind, k0, k1 (exclusive), t_start, t_end]
+def bang_labels(r: FloatArray, tol: float) -> np.ndarray:
+    """Per interval ``'+'``/``'-'`` where ``|r| >= 1 - tol`` (``r = tau / u_max``), else ``'s'``."""
+    return np.where(r >= 1.0 - tol, "+", np.where(r <= -(1.0 - tol), "-", "s"))
+
+
+def label_runs(labels: Sequence[str], t: FloatArray) -> list[list[Any]]:
+    """Runs of equal per-interval ``labels`` on the node times ``t``: ``[kind, k0, k1 (exclusive),
+    t_start, t_end]`` each (the working form of the run merging here and in
+    :mod:`ocp.boundary_refine`)."""
     runs: list[list[Any]] = []
     for k, lab in enumerate(labels):
         if runs and runs[-1][0] == lab:
@@ -66,17 +72,43 @@ def _joint_arcs(r: FloatArray, t: FloatArray, tol: float, min_nodes: int) -> lis
             runs[-1][4] = t[k + 1]
         else:
             runs.append([str(lab), k, k + 1, t[k], t[k + 1]])
+    return runs
 
-    def normalize() -> None:
-        i = 0
-        while i < len(runs) - 1:
-            if runs[i][0] == runs[i + 1][0]:
-                runs[i][2] = runs[i + 1][2]
-                runs[i][4] = runs[i + 1][4]
-                del runs[i + 1]
-            else:
-                i += 1
 
+def merge_equal_runs(runs: list[list[Any]]) -> None:
+    """Join neighbouring runs of the same kind, in place."""
+    i = 0
+    while i < len(runs) - 1:
+        if runs[i][0] == runs[i + 1][0]:
+            runs[i][2] = runs[i + 1][2]
+            runs[i][4] = runs[i + 1][4]
+            del runs[i + 1]
+        else:
+            i += 1
+
+
+def place_smeared_switch(runs: list[list[Any]], i: int, r: FloatArray) -> None:
+    """Run ``i`` lies between opposite bangs: a switch smeared over the mesh. Remove it and put the
+    switch where the impulse of the ideal switch equals that of the discrete controls ``r``."""
+    run, left_run, right_run = runs[i], runs[i - 1], runs[i + 1]
+    r_mean = float(np.mean(r[run[1] : run[2]]))
+    s_l, s_r = arc_sign(left_run[0]), arc_sign(right_run[0])
+    alpha = float(np.clip((r_mean - s_r) / (s_l - s_r), 0.0, 1.0))
+    t_switch = run[3] + alpha * (run[4] - run[3])
+    left_run[4] = t_switch
+    left_run[2] = run[2]
+    right_run[3] = t_switch
+    del runs[i]
+
+
+def runs_as_arcs(runs: list[list[Any]]) -> list[Arc]:
+    """The :class:`Arc` list of merged runs."""
+    return [Arc(kind=run[0], t_start=float(run[3]), t_end=float(run[4])) for run in runs]
+
+
+def _joint_arcs(r: FloatArray, t: FloatArray, tol: float, min_nodes: int) -> list[Arc]:
+    """Arcs of one joint from its normalized controls ``r = tau / u_max`` (per interval)."""
+    runs = label_runs(bang_labels(r, tol), t)
     while len(runs) > 1:
         best: int | None = None
         for i, run in enumerate(runs):
@@ -104,17 +136,9 @@ def _joint_arcs(r: FloatArray, t: FloatArray, tol: float, min_nodes: int) -> lis
         elif left_run[0] == right_run[0]:
             run[0] = left_run[0]
         else:
-            # a switch smeared over the run: place it where the impulse matches
-            r_mean = float(np.mean(r[run[1] : run[2]]))
-            s_l, s_r = arc_sign(left_run[0]), arc_sign(right_run[0])
-            alpha = float(np.clip((r_mean - s_r) / (s_l - s_r), 0.0, 1.0))
-            t_switch = run[3] + alpha * (run[4] - run[3])
-            left_run[4] = t_switch
-            left_run[2] = run[2]
-            right_run[3] = t_switch
-            del runs[i]
-        normalize()
-    return [Arc(kind=run[0], t_start=float(run[3]), t_end=float(run[4])) for run in runs]
+            place_smeared_switch(runs, i, r)
+        merge_equal_runs(runs)
+    return runs_as_arcs(runs)
 
 
 def detect_structure(

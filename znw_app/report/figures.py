@@ -20,6 +20,8 @@ import numpy as np
 from matplotlib import rcParams
 from matplotlib.figure import Figure
 
+from ocp.plotting import draw_switching_functions
+
 __all__ = ["plot_case", "plot_switching", "plot_pd", "plot_summary", "DPI"]
 
 #: Resolution of every PNG, dots per inch (figures are 10-12 in wide: 1000-1200 px).
@@ -124,18 +126,7 @@ def plot_switching(study: Any, path: Path, which: str = "best") -> Path | None:
     # fixed margins in inches: 1.0 in for the two-line title, 0.55 in for the x label
     fig.subplots_adjust(left=0.085, right=0.985, bottom=0.55 / height, top=1.0 - 1.0 / height, hspace=0.34)
     axes = fig.subplots(n, 1, squeeze=False)[:, 0]
-    for i, a in enumerate(axes):
-        s = chk.switching_functions[:, i]
-        scale = float(np.max(np.abs(s))) or 1.0
-        a.plot(chk.t, chk.tau[:, i] / arm.effort_limit[i], color="C0", lw=2, label=f"τ / τ_max ({label})")
-        a.plot(chk.t, -s / scale, color="C3", ls="--", label="−S / max|S|  (S = M⁻¹λ_v)")
-        a.axhline(0, color="k", lw=0.6)
-        a.set_ylim(-1.15, 1.15)
-        a.set_ylabel(f"{arm.joint_names[i]} (normalized)", fontsize=11)
-        a.grid(True, alpha=0.3)
-        a.legend(fontsize=9, loc="best", framealpha=0.9)
-        a.set_title(f"{arm.joint_names[i]}: pattern {patterns[i] if i < len(patterns) else '?'}", fontsize=11)
-    axes[-1].set_xlabel("time [s]", fontsize=11)
+    draw_switching_functions(list(axes), chk, arm, patterns, label)
     fig.suptitle(f"{study.case.id}: {label} controls and switching functions (τ = −τ_max·sign S on saturated arcs)\n"
                  f"minimum principle {_VERDICT[chk.passed]}: max|H| = {chk.max_abs_hamiltonian:.1e}, sign violation "
                  f"{chk.sign_violation:.1e}", fontsize=12)
