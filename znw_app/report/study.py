@@ -20,6 +20,7 @@ import numpy as np
 from znw_pin import load_arm, simulate_policy, solve_znw
 from znw_pin.arrival_band import band_entry_time
 from znw_pin.cases import ThesisCase
+from znw_pin.pd import evaluate_settling, simulate_pd
 from znw_pin.result import ZnwResult, json_float
 
 from ocp.emtc import EmtcResult, build_problem, solve_emtc
@@ -105,10 +106,6 @@ def _pd_study(case: ThesisCase, arm: Any) -> Any | None:
     pd_spec = case.thesis.get("pd")
     if not pd_spec:
         return None
-    try:
-        from znw_pin.pd import simulate_pd  # noqa: PLC0415 - optional baseline
-    except ImportError:  # pragma: no cover
-        return None
     return simulate_pd(arm, case.q0, case.qf, kp=pd_spec["kp"], kd=pd_spec["kd"])
 
 
@@ -124,8 +121,6 @@ _PD_CRITERIA: tuple[tuple[str, Any, Any, str], ...] = (
 
 
 def _pd_alternatives(pd: Any, q0: np.ndarray, qf: np.ndarray) -> list[dict[str, Any]]:
-    from znw_pin.pd import evaluate_settling  # noqa: PLC0415
-
     out = []
     span = np.abs(np.asarray(q0, float) - np.asarray(qf, float))
     for label, ptol, vtol, mode in _PD_CRITERIA:

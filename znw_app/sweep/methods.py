@@ -2,8 +2,8 @@
 
 Every entry returns a dict in the common result shape (docs/results.md). Built in: ``znw``
 (:func:`znw_pin.solve_znw`), ``emtc`` (:func:`ocp.emtc.solve_emtc`), ``toppra`` (straight path,
-:func:`znw_app.sweep.toppra_path.solve_toppra`) and ``multi`` (the near-minimum-time planner, when
-``znw_pin`` exports it as ``solve_multi``). Adding a method is one line::
+:func:`znw_app.sweep.toppra_path.solve_toppra`) and ``multi`` (the near-minimum-time planner,
+:func:`ocp.near_min_time.solve_multi`). Adding a method is one line::
 
     register_method("mine", lambda arm, q0, qf, opt: my_solver(arm, q0, qf).to_dict())
 """
@@ -68,19 +68,10 @@ def _toppra(arm: Arm, q0: Sequence[float], qf: Sequence[float], opt: MethodOptio
     return solve_toppra(arm, q0, qf, velocity_limits=opt.velocity_limits)
 
 
-def _multi_solver() -> Callable[..., Any] | None:
-    try:
-        from ocp.near_min_time import solve_multi  # noqa: PLC0415 - the planner of `znw solve --method multi`
-    except ImportError:
-        return getattr(znw_pin, "solve_multi", None)
-    return solve_multi
-
-
 def _multi(arm: Arm, q0: Sequence[float], qf: Sequence[float], opt: MethodOptions) -> dict[str, Any]:
-    solve = _multi_solver()
-    if solve is None:
-        raise ArgumentError("--methods multi: no near-minimum-time planner (ocp.near_min_time) here; drop 'multi'")
-    return solve(arm, q0, qf, velocity_limits=opt.velocity_limits).to_dict()
+    from ocp.near_min_time import solve_multi  # noqa: PLC0415 - importing ocp loads CasADi: only when asked
+
+    return solve_multi(arm, q0, qf, velocity_limits=opt.velocity_limits).to_dict()
 
 
 _REGISTRY: dict[str, SolveFn] = {"znw": _znw, "emtc": _emtc, "toppra": _toppra, "multi": _multi}
@@ -119,6 +110,4 @@ def check_methods(names: Sequence[str]) -> list[str]:
         from .toppra_path import _import_toppra  # noqa: PLC0415
 
         _import_toppra()
-    if "multi" in out and _multi_solver() is None:
-        raise ArgumentError("--methods multi: no near-minimum-time planner (ocp.near_min_time) here; drop 'multi'")
     return out

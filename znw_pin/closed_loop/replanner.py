@@ -17,6 +17,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..arm import Arm
+from ..replan import replan
 from ..result import ZnwResult
 from ..solver import solve_znw
 
@@ -33,13 +34,9 @@ def _cold(arm: Arm, q: np.ndarray, v: np.ndarray, qf: np.ndarray) -> ZnwResult:
 
 def engine_replanner() -> Replanner:
     """The engine's warm re-plan (cold solve when there is no usable previous plan)."""
-    try:
-        from ..replan import replan  # noqa: PLC0415 - issue 9's engine; absent in older versions
-    except ImportError:  # pragma: no cover - older engine: cold solves from the moving state
-        replan = None
 
     def plan(arm: Arm, q: np.ndarray, v: np.ndarray, qf: np.ndarray, previous: ZnwResult | None) -> ZnwResult:
-        if previous is not None and replan is not None:
+        if previous is not None:
             r = replan(arm, q, v, previous, qf)
             if r.status == "solved":
                 return r
