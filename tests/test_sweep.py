@@ -98,7 +98,10 @@ def test_cli_errors_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert "--methods: unknown method 'nope'" in capsys.readouterr().err
     assert main(["sweep", ARM, "--grid", "0:1:2", "--out", str(tmp_path / "b")]) == 2
     assert "--grid" in capsys.readouterr().err
-    assert main(["sweep", ARM, "--random", "3", "--q0", "1", "1", "--out", str(tmp_path / "c")]) == 2
+    with pytest.raises(SystemExit) as exit_info:  # the moves give q0: sweep has no --q0 option
+        main(["sweep", ARM, "--random", "3", "--q0", "1", "1", "--out", str(tmp_path / "c")])
+    assert exit_info.value.code == 2
+    assert "unrecognized arguments: --q0 1 1" in capsys.readouterr().err
     assert main(["sweep", ARM, "--grid=-1:1:3,-pi/4", "--out", str(tmp_path / "g"), "--quiet", "--workers", "1",
                  "--verify", "engine"]) == 0
     assert [r["q0"][0] for r in _table(tmp_path / "g")] == [-1.0, 0.0, 1.0]

@@ -81,10 +81,13 @@ def parse_locks(values: Sequence[str] | None) -> dict[str, float] | None:
     return out
 
 
-def add_arm_arguments(p: argparse.ArgumentParser, *, q0_required: bool = True) -> None:
-    """The arm, its motion and its options: ``arm --q0 --qf --joints --lock --effort --gravity``."""
+def add_arm_arguments(p: argparse.ArgumentParser, *, q0: bool = True) -> None:
+    """The arm, its motion and its options: ``arm --q0 --qf --joints --lock --effort --gravity``.
+
+    ``q0=False`` leaves out ``--q0`` (``znw sweep``, whose moves give the start configurations)."""
     p.add_argument("arm", help="thesis arm name, URDF path or example-robot-data robot (see `znw arms`)")
-    p.add_argument("--q0", nargs="+", required=q0_required, metavar="Q", help="start configuration, rad or m (accepts pi/4)")
+    if q0:
+        p.add_argument("--q0", nargs="+", required=True, metavar="Q", help="start configuration, rad or m (accepts pi/4)")
     p.add_argument("--qf", nargs="+", metavar="Q", help="target configuration, rad or m (default: zeros)")
     p.add_argument("--joints", nargs="+", metavar="NAME", help="moving joints; the others are locked (default: neutral)")
     p.add_argument("--lock", nargs="+", metavar="NAME=VALUE", help="values of locked joints, rad or m")

@@ -37,10 +37,7 @@ def add_sweep_command(sub: Any) -> None:
     p = sub.add_parser("sweep", help="many moves x methods -> a resumable Parquet table (process pool or Dask)",
                        description="Solve many rest-to-rest moves of one arm with several methods; one row per move "
                                    "and method in DIR/results.parquet. Re-running the same command resumes.")
-    add_arm_arguments(p, q0_required=False)
-    for action in p._actions:  # the moves give q0: hide the shared --q0 option (refused below)
-        if "--q0" in action.option_strings:
-            action.help = argparse.SUPPRESS
+    add_arm_arguments(p, q0=False)  # the moves give q0
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--grid", nargs="+", metavar="SPEC", help=_GRID_HELP)
     src.add_argument("--random", type=int, metavar="N",
@@ -105,8 +102,6 @@ def moves_from_args(args: argparse.Namespace, n_joints: int, lower: Any, upper: 
 
 
 def _run_sweep(args: argparse.Namespace) -> int:
-    if args.q0 is not None:
-        raise ArgumentError("--q0: the moves give q0; use --grid, --random or --moves (and --qf for a fixed goal)")
     methods = check_methods([m.strip() for m in args.methods.split(",") if m.strip()])
     if args.chunk_size is not None and args.chunk_size < 1:
         raise ArgumentError(f"--chunk-size: need at least 1, got {args.chunk_size}")
