@@ -281,36 +281,47 @@ def masked_forward_dynamics(model: pin.Model) -> ca.Function:
     return ca.Function("aba_w", [q, v, tau, w], [a], ["q", "v", "tau", "w"], ["a"])
 
 
+@dataclass(frozen=True)
+class _Kinematics:
+    """The forward velocity pass shared by ABA and RNEA, one entry a joint: the joint transforms
+    ``(Rs, ps)``, motion subspaces ``Ss``, spatial velocities ``vel`` and velocity-product
+    accelerations ``cs`` (``v_i x v_J``)."""
+
+    Rs: list[ca.SX]
+    ps: list[ca.SX]
+    Ss: list[ca.SX]
+    vel: list[ca.SX]
+    cs: list[ca.SX]
+
+
+def _kinematics(joints: list[_Joint], q: ca.SX, v: ca.SX) -> _Kinematics:
+    kin = _Kinematics([], [], [_const(j.S) for j in joints], [], [])
+    for k, j in enumerate(joints):
+        R, p = _joint_transform(j, q[j.idx_q])
+        vJ = kin.Ss[k] * v[j.idx_v]
+        if j.parent > 0:
+            vi = _act_inv(R, p, kin.vel[j.parent - 1]) + vJ
+            ci = _cross_motion(vi, vJ)
+        else:
+            vi = vJ
+            ci = ca.SX.zeros(6, 1)  # v_i x v_J = 0 when v_i = v_J
+        kin.Rs.append(R)
+        kin.ps.append(p)
+        kin.vel.append(vi)
+        kin.cs.append(ci)
+    return kin
+
+
 def _aba_expression(model: pin.Model, q: ca.SX, v: ca.SX, tau: ca.SX, w: ca.SX | None = None) -> ca.SX:
     """The ABA accelerations as an SX expression of (q, v, tau); ``w`` (0/1 per joint) locks joints."""
     joints = _parse(model)
     n = len(joints)
 
-    Rs: list[ca.SX] = []
-    ps: list[ca.SX] = []
-    vel: list[ca.SX] = []
-    cs: list[ca.SX] = []
-    IA: list[ca.SX] = []
-    pA: list[ca.SX] = []
-    Ss = [_const(j.S) for j in joints]
-
     # Pass 1: kinematics and bias forces.
-    for k, j in enumerate(joints):
-        R, p = _joint_transform(j, q[j.idx_q])
-        vJ = Ss[k] * v[j.idx_v]
-        if j.parent > 0:
-            vi = _act_inv(R, p, vel[j.parent - 1]) + vJ
-            ci = _cross_motion(vi, vJ)
-        else:
-            vi = vJ
-            ci = ca.SX.zeros(6, 1)  # v_i x v_J = 0 when v_i = v_J
-        Y = _const(j.Y)
-        Rs.append(R)
-        ps.append(p)
-        vel.append(vi)
-        cs.append(ci)
-        IA.append(Y)
-        pA.append(_cross_force(vi, ca.mtimes(Y, vi)))
+    kin = _kinematics(joints, q, v)
+    Rs, ps, Ss, cs = kin.Rs, kin.ps, kin.Ss, kin.cs
+    IA: list[ca.SX] = [_const(j.Y) for j in joints]
+    pA: list[ca.SX] = [_cross_force(vi, ca.mtimes(Y, vi)) for vi, Y in zip(kin.vel, IA, strict=True)]
 
     # Pass 2: articulated inertias, backward.
     Us: list[ca.SX] = [ca.SX()] * n
@@ -353,30 +364,21 @@ def _native_rnea(model: pin.Model) -> ca.Function:
     a = ca.SX.sym("a", model.nv)
 
     a0 = _gravity_bias(model)
-    Rs: list[ca.SX] = []
-    ps: list[ca.SX] = []
-    vel: list[ca.SX] = []
+    kin = _kinematics(joints, q, v)
+    Rs, ps, Ss = kin.Rs, kin.ps, kin.Ss
     acc: list[ca.SX] = []
     forces: list[ca.SX] = []
-    Ss = [_const(j.S) for j in joints]
 
     for k, j in enumerate(joints):
-        R, p = _joint_transform(j, q[j.idx_q])
-        vJ = Ss[k] * v[j.idx_v]
+        R, p, vi = Rs[k], ps[k], kin.vel[k]
         aJ = Ss[k] * a[j.idx_v]
         if j.parent > 0:
-            vi = _act_inv(R, p, vel[j.parent - 1]) + vJ
-            ai = _act_inv(R, p, acc[j.parent - 1]) + aJ + _cross_motion(vi, vJ)
+            ai = _act_inv(R, p, acc[j.parent - 1]) + aJ + kin.cs[k]
         else:
-            vi = vJ
             ai = _act_inv(R, p, a0) + aJ
         Y = _const(j.Y)
-        fi = ca.mtimes(Y, ai) + _cross_force(vi, ca.mtimes(Y, vi))
-        Rs.append(R)
-        ps.append(p)
-        vel.append(vi)
         acc.append(ai)
-        forces.append(fi)
+        forces.append(ca.mtimes(Y, ai) + _cross_force(vi, ca.mtimes(Y, vi)))
 
     tau = [ca.SX(0)] * model.nv
     for k in range(len(joints) - 1, -1, -1):

@@ -36,6 +36,7 @@ import subprocess
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -79,6 +80,24 @@ def masked_aba(model: pin.Model) -> ca.Function:
     return masked_forward_dynamics(model)
 
 
+def dop853_fixed_step(f: Callable[[ca.SX], ca.SX], x: ca.SX, h: ca.SX, fx: ca.SX | None = None) -> ca.SX:
+    """One fixed step ``x + h Σ b_s k_s`` of ``ẋ = f(x)`` with the 12 stages of DOP853 (scipy's 8th-order
+    tableau, no error estimate); ``fx``: ``f(x)`` when the caller has it already."""
+    A, B = _dop.A, _dop.B
+    ks = []
+    for s in range(_dop.N_STAGES):
+        xs = x
+        for j in range(s):
+            if A[s, j] != 0.0:
+                xs = xs + h * A[s, j] * ks[j]
+        ks.append(fx if s == 0 and fx is not None else f(xs))
+    xn = x
+    for s in range(_dop.N_STAGES):
+        if B[s] != 0.0:
+            xn = xn + h * B[s] * ks[s]
+    return xn
+
+
 def _build_functions(model: pin.Model, fold_steps: int) -> list[ca.Function]:
     n = model.nv
     aba = masked_aba(model)
@@ -92,18 +111,7 @@ def _build_functions(model: pin.Model, fold_steps: int) -> list[ca.Function]:
         return ca.vertcat(xx[n:], aba(xx[:n], xx[n:], tau, w))
 
     fx = f(x)
-    A, B = _dop.A, _dop.B
-    ks = []
-    for s in range(_dop.N_STAGES):
-        xs = x
-        for j in range(s):
-            if A[s, j] != 0.0:
-                xs = xs + h * A[s, j] * ks[j]
-        ks.append(fx if s == 0 else f(xs))
-    xn = x
-    for s in range(_dop.N_STAGES):
-        if B[s] != 0.0:
-            xn = xn + h * B[s] * ks[s]
+    xn = dop853_fixed_step(f, x, h, fx)
     # torque applied at the new state: driven joints their τ, locked joints the RNEA torque that
     # keeps q̈ = 0 (RNEA of the masked acceleration).
     an = aba(xn[:n], xn[n:], tau, w)

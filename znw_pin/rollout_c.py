@@ -63,6 +63,18 @@ static double ev_der(int e, int n, const double* s, const double* dx) {
   return -s[i] * dx[n + i];
 }
 
+/* p = (tau, w) of the modes: full torque s taumax (ACCEL), -s taumax (DECEL); held and cruising joints locked */
+static void set_controls(int n, const int* modes, const double* s, const double* taumax, double* p) {
+  int i;
+  for (i = 0; i < n; ++i) {
+    double tau = 0.0, w = 0.0;
+    if (modes[i] == 0) { tau = s[i] * taumax[i]; w = 1.0; }
+    else if (modes[i] == 1) { tau = -s[i] * taumax[i]; w = 1.0; }
+    p[i] = tau;
+    p[n + i] = w;
+  }
+}
+
 int znw_rollout(int n, const double* q0, const double* v0, const double* qf, const double* s, const double* qsw,
                 const double* taumax, const double* vmax, const int* modes_in, double h, double t0, double tmax,
                 double* out) {
@@ -79,20 +91,11 @@ int znw_rollout(int n, const double* q0, const double* v0, const double* qf, con
   double *taun = buf + 5 * nx, *taue = taun + n, *p = taue + n;  /* p: 2n */
   double *ga = p + nx, *gb = ga + 3 * n;                           /* 3n each */
   int* modes = (int*)calloc(n, sizeof(int));
-  double* stop_time = out + 3;
-  double* stop_pos = stop_time + n;
-  double* switch_time = stop_pos + n;
-  double* cr0 = switch_time + n;
-  double* cr1 = cr0 + n;
-  double* peak = cr1 + n;
-  double* peak_t = peak + n;
-  double* peak_k = peak_t + n;
-  double* qmin = peak_k + n;
-  double* tqmin = qmin + n;
-  double* qmax = tqmin + n;
-  double* tqmax = qmax + n;
-  double* vpeak = tqmax + n;
-  double* xout = vpeak + n;
+  double* blk = out + 3; /* the NB n-blocks of the output layout, in its order, then x */
+  double *stop_time = blk, *stop_pos = blk + n, *switch_time = blk + 2 * n, *cr0 = blk + 3 * n, *cr1 = blk + 4 * n;
+  double *peak = blk + 5 * n, *peak_t = blk + 6 * n, *peak_k = blk + 7 * n, *qmin = blk + 8 * n;
+  double *tqmin = blk + 9 * n, *qmax = blk + 10 * n, *tqmax = blk + 11 * n, *vpeak = blk + 12 * n;
+  double* xout = blk + NB * n;
   int i, e;
   double t = t0;
   long nsteps = 0;
@@ -133,13 +136,7 @@ int znw_rollout(int n, const double* q0, const double* v0, const double* qf, con
     if (!active) break;
     if (!(t < tmax)) { status = isfinite(t) ? 1 : 2; break; }
     if (nsteps > max_steps) { status = 2; break; }
-    for (i = 0; i < n; ++i) {
-      double tau = 0.0, w = 0.0;
-      if (modes[i] == 0) { tau = s[i] * taumax[i]; w = 1.0; }
-      else if (modes[i] == 1) { tau = -s[i] * taumax[i]; w = 1.0; }
-      p[i] = tau;
-      p[n + i] = w;
-    }
+    set_controls(n, modes, s, taumax, p);
     /* events already satisfied at the current state */
     int e_now = -1;
     for (e = 0; e < 3 * n; ++e) {
@@ -233,14 +230,8 @@ int znw_rollout(int n, const double* q0, const double* v0, const double* qf, con
        here, and the next sample is a step later) -- a zero-length step gives tau at x, new modes */
     {
       int locked = 0;
-      for (i = 0; i < n; ++i) {
-        double tau = 0.0, w = 0.0;
-        if (modes[i] == 0) { tau = s[i] * taumax[i]; w = 1.0; }
-        else if (modes[i] == 1) { tau = -s[i] * taumax[i]; w = 1.0; }
-        p[i] = tau;
-        p[n + i] = w;
-        locked |= modes[i] == 2 || modes[i] == 3;
-      }
+      set_controls(n, modes, s, taumax, p);
+      for (i = 0; i < n; ++i) locked |= modes[i] == 2 || modes[i] == 3;
       if (locked) {
         if (do_step(&st, x, 0.0, p, xe, dxe, taue)) { status = 2; break; }
         for (i = 0; i < n; ++i) {

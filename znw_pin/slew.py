@@ -39,7 +39,6 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
-from scipy.integrate._ivp import dop853_coefficients as _dop
 from scipy.optimize import root
 
 from .arm import Arm
@@ -246,6 +245,7 @@ class _SlewEngine:
     @staticmethod
     def _functions(model: pin.Model) -> list[ca.Function]:
         from .casadi_dynamics import inverse_dynamics, masked_forward_dynamics  # noqa: PLC0415
+        from .compiled import dop853_fixed_step  # noqa: PLC0415
 
         n = model.nv
         aba = masked_forward_dynamics(model)
@@ -268,18 +268,7 @@ class _SlewEngine:
 
         # the 12-stage, 8th-order stage set of DOP853 at a fixed step (as the step-switch engine): RK4's
         # h⁴ error reaches 1e-2 rad on 2R with two moving joints at 60 steps per t_f
-        A, B = _dop.A, _dop.B
-        ks = []
-        for st in range(_dop.N_STAGES):
-            ys = y
-            for j in range(st):
-                if A[st, j] != 0.0:
-                    ys = ys + h * A[st, j] * ks[j]
-            ks.append(f(ys))
-        yn = y
-        for st in range(_dop.N_STAGES):
-            if B[st] != 0.0:
-                yn = yn + h * B[st] * ks[st]
+        yn = dop853_fixed_step(f, y, h)
         step = ca.Function("slew_step", [y, h, p], [yn, hold(yn)])
         yh = ca.SX.sym("y", 3 * n)
         holdf = ca.Function("slew_hold", [yh, p], [hold(yh)])

@@ -139,41 +139,11 @@ def solve_znw(
                       all_roots=all_roots)
 
 
-def _solve_znw_scipy(
-    arm: Arm,
-    q0: Sequence[float],
-    qf: Sequence[float] | None = None,
-    method: str = "root",
-    *,
-    margin: float = 1e-10,
-    thesis: ThesisSearchOptions | None = None,
-    resimulate: bool = True,
-    trajectory: bool = True,
-    samples: int = 400,
-    max_iterations: int = 60,
-) -> ZnwResult:
-    """Find the ZNW switching positions that bring every joint to rest at its target.
-
-    Args:
-        arm: The arm (see :func:`znw_pin.load_arm`).
-        q0: Start configuration (rest), rad or m.
-        qf: Target configuration (rest), rad or m; default zeros.
-        method: "root" (default) or "thesis".
-        margin: "root": come to rest this far short of each target, rad or m.
-        thesis: Options of the "thesis" search.
-        resimulate: Re-simulate the answer with an independent integrator (Radau).
-        trajectory: Sample the trajectory (t, q, q̇, τ, per-link work).
-        samples: Approximate number of trajectory samples.
-        max_iterations: Newton iterations of the "root" method.
-
-    Returns:
-        A :class:`ZnwResult`; failures come back as a status with a reason, not as exceptions.
-
-    Raises:
-        ConfigurationError: bad q0/qf (shape, limits, not holdable against gravity), unknown method.
-    """
-    if method not in ("root", "thesis"):
-        raise ConfigurationError(f"method: {method!r} is not one of 'root', 'thesis'")
+def _solve_znw_scipy(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, method: str, *, margin: float,
+                     thesis: ThesisSearchOptions | None, resimulate: bool, trajectory: bool, samples: int,
+                     max_iterations: int) -> ZnwResult:
+    """:func:`solve_znw` with ``method="thesis"`` or ``engine="scipy"`` (arguments as there; the method already checked):
+    rollouts by the scipy DOP853 integrator, the answer re-simulated with Radau (rtol 1e-12)."""
     t_start = time.perf_counter()
     q0a, qfa = _validate(arm, q0, qf)
     dq = qfa - q0a
