@@ -24,7 +24,7 @@ from .ipopt import WARM_START_OPTIONS, solve_nlp, solver_options
 from .problem import FloatArray, ProblemDefinitionError, TimeOptimalProblem
 from .rk4 import make_interval, make_rk4_step
 
-__all__ = ["DirectSolution", "acceleration_scale", "solve_direct"]
+__all__ = ["DirectSolution", "acceleration_scale", "node_arrays", "solve_direct"]
 
 logger = logging.getLogger(__name__)
 
@@ -254,6 +254,12 @@ def _direct_bounds(problem: TimeOptimalProblem, nodes: int) -> tuple[FloatArray,
     return lbx, ubx
 
 
+def node_arrays(x: FloatArray, u: FloatArray, n: int) -> dict[str, FloatArray]:
+    """``{"q", "v", "tau"}``: one row a node (a control interval for ``tau``) of the state columns
+    ``x`` (2n, nodes + 1) and the control columns ``u`` (n, nodes)."""
+    return {"q": x[:n].T.copy(), "v": x[n:].T.copy(), "tau": u.T.copy()}
+
+
 def _unpack(wopt: FloatArray, lam: FloatArray, n: int, nodes: int, found: bool, status: str, iterations: int,
             elapsed: float, substeps: int) -> DirectSolution:
     """The :class:`DirectSolution` of the decision vector ``wopt`` and multipliers ``lam``."""
@@ -268,9 +274,7 @@ def _unpack(wopt: FloatArray, lam: FloatArray, n: int, nodes: int, found: bool, 
         status=status,
         tf=tf_opt,
         t=t_grid,
-        q=xs[:n].T.copy(),
-        v=xs[n:].T.copy(),
-        tau=us.T.copy(),
+        **node_arrays(xs, us, n),
         multipliers=lam.reshape((nx, nodes), order="F").T.copy(),
         iterations=iterations,
         solve_time_s=elapsed,

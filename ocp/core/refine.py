@@ -35,7 +35,7 @@ from typing import Any, Literal, Sequence
 
 import numpy as np
 
-from .direct import DirectSolution
+from .direct import DirectSolution, node_arrays
 from .ipopt import WARM_START_OPTIONS, NlpOutcome, solve_nlp, solver_options
 from .phase_shooting import PhaseNlp, phase_nlp
 from .phases import FreeControls, PhaseLayout, free_controls, phase_layout
@@ -293,9 +293,7 @@ def _refine_once(
         collapsed_phases=collapsed,
         spurious_arcs=spurious,
         t=t_fine,
-        q=x_num[:n].T.copy(),
-        v=x_num[n:].T.copy(),
-        tau=u_num.T.copy(),
+        **node_arrays(x_num, u_num, n),
         terminal_defect=defect,
         iterations=iterations,
         solve_time_s=elapsed,
