@@ -34,9 +34,10 @@ TARGET_S = 10.0
 
 
 def _numbers_differ(old: object, new: object, path: str = "") -> list[str]:
-    """Paths where a value of ``old`` differs in ``new`` (timings, run times and messages quoting them excepted)."""
+    """Paths where a value of ``old`` differs in ``new`` (timings, run times, messages quoting them and the
+    compiled engine's cache path excepted)."""
     key = path.rsplit("/", 1)[-1]
-    if key in ("timings", "run_time_s", "generator", "message") or key.endswith("_time_s"):
+    if key in ("timings", "run_time_s", "generator", "message", "engine_library") or key.endswith("_time_s"):
         return []
     if isinstance(old, dict):
         if not isinstance(new, dict):

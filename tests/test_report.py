@@ -158,12 +158,19 @@ def _without_timings(results: dict) -> dict:
 
 def test_worker_pool_gives_the_numbers_of_one_process(tmp_path: Path) -> None:
     ids = ["one_link_vertical_case1", "one_link_horizontal_sim1", "one_link_vertical_case2"]
-    one = build_report(tmp_path / "one", ids, fast=True, figures=False, workers=1)
-    two = build_report(tmp_path / "two", ids, fast=True, figures=False, workers=2)
+    # full mode: with two workers the mesh study's solves are tasks of their own (submitted when the
+    # case's task returns); in one process they run inside the case
+    one = build_report(tmp_path / "one", ids, fast=False, figures=False, workers=1)
+    two = build_report(tmp_path / "two", ids, fast=False, figures=False, workers=2)
     assert [c["id"] for c in two["cases"]] == ids  # case order, whatever order the tasks finished in
     assert two["timings"]["workers"] == 2 and one["timings"]["workers"] == 1
     assert _without_timings(one) == _without_timings(two)
-    for stage in ("znw", "emtc", "seeded", "pd"):
+    for c in two["cases"]:
+        mesh = c["emtc"]["mesh"]
+        assert list(mesh["direct_tf"]) == ["100", "200", "400"], c["id"]
+        # the direct t_f of a bang-bang optimum approaches the refined one from above as the mesh grows
+        assert all(g is not None and g > -5e-9 for g in mesh["rel_gap"].values()), (c["id"], mesh)
+    for stage in ("znw", "emtc", "seeded", "mesh", "pd"):
         assert two["timings"]["stage_sums"][stage]["wall_s"] > 0.0, stage
 
 

@@ -3,7 +3,9 @@
 :func:`build_report` studies every selected case (:func:`znw_app.report.study.study_case`) and draws
 its figures, one task per case over a process pool (``workers``, default one per CPU; the cases are
 independent, and the results are assembled in case order, so the report does not depend on the
-pool), then writes ``index.md`` (figures linked), ``index.html`` (figures embedded, or linked with
+pool). The mesh study's direct solves of a case are tasks of their own, submitted when the case's
+task returns its refined optimum: they fill the pool's tail (the longest, a 2R solve on N = 400, takes
+about 0.4 s), so the two workers finish together. It then writes ``index.md`` (figures linked), ``index.html`` (figures embedded, or linked with
 ``embed=False``) and ``results.json`` (every number, plus the wall time of every stage under
 ``timings``) into the output folder. With ``closed_loop`` (the default) it adds the closed-loop
 section (:mod:`znw_app.report.closed_loop`: the thesis scheme under model mismatch on 2R case 1 and
@@ -35,7 +37,7 @@ from ..exceptions import ReportError
 from .document import Block, Heading, Image, Paragraph, Table, to_html, to_markdown
 from .figures import plot_case, plot_pd, plot_summary, plot_switching
 from .closed_loop import ClosedLoopOptions, assemble_closed_loop, closed_loop_blocks, run_closed_loop_block
-from .study import EMTC_ABS_TOL_S, CaseStudy, StudyOptions, joint_values, study_case
+from .study import EMTC_ABS_TOL_S, CaseStudy, MeshJob, StudyOptions, joint_values, mesh_numbers, run_mesh_job, study_case
 from .timing import StageClock
 
 __all__ = ["build_report", "select_cases", "default_workers", "RESULTS_SCHEMA", "CaseOutput"]
@@ -60,6 +62,22 @@ class CaseOutput:
     numbers: dict[str, Any]
     figures: list[str] = field(default_factory=list)
     clock: StageClock = field(default_factory=StageClock)
+    #: Mesh-study solves left to the caller (``run_case(..., defer_mesh=True)``).
+    mesh_jobs: list[MeshJob] = field(default_factory=list)
+
+    @property
+    def wall_s(self) -> float:
+        """Wall time of the task, s."""
+        return sum(self.clock.wall.values())
+
+
+@dataclass
+class MeshOutput:
+    """What a mesh task returns: direct t_f per mesh [s] and the task's ``mesh`` stage time."""
+
+    case_id: str
+    direct_tf: dict[int, float]
+    clock: StageClock
 
     @property
     def wall_s(self) -> float:
@@ -78,14 +96,23 @@ def _case_figures(s: CaseStudy, out: Path) -> list[str]:
     return [str(p.relative_to(out)) for p in paths if p is not None]
 
 
-def run_case(case: ThesisCase, options: StudyOptions, out: Path, figures: bool) -> CaseOutput:
-    """One case task: study it and draw its figures into ``out/figures`` (runs in a worker process)."""
-    s = study_case(case, options)
+def run_case(case: ThesisCase, options: StudyOptions, out: Path, figures: bool, defer_mesh: bool = False) -> CaseOutput:
+    """One case task: study it and draw its figures into ``out/figures`` (runs in a worker process);
+    ``defer_mesh``: return the mesh study's solves as jobs (:func:`run_mesh`) instead of running them."""
+    s = study_case(case, options, defer_mesh=defer_mesh)
     clock = StageClock()
     figs = _case_figures(s, out) if figures else []
     clock.lap("figures")
     s.clock.merge(clock)
-    return CaseOutput(s.numbers, figs, s.clock)
+    return CaseOutput(s.numbers, figs, s.clock, s.mesh_jobs)
+
+
+def run_mesh(job: MeshJob) -> MeshOutput:
+    """One mesh task: the direct solves of ``job`` (runs in a worker process)."""
+    clock = StageClock()
+    direct = run_mesh_job(job)
+    clock.lap("mesh")
+    return MeshOutput(job.case.id, direct, clock)
 
 
 def _pool(workers: int) -> ProcessPoolExecutor:
@@ -401,15 +428,40 @@ def build_report(
         for name, fn, args in tasks:
             report_done(name, fn(*args))
     else:
-        say(f"{len(tasks)} tasks over {n_work} worker processes")
+        say(f"{len(tasks)} tasks over {n_work} worker processes (and the mesh study's solves as tasks of their own)"
+            if opt.mesh else f"{len(tasks)} tasks over {n_work} worker processes")
+        mesh_left: dict[str, int] = {}
+        mesh_tf: dict[str, dict[int, float]] = {}
+
+        def mesh_done(res: MeshOutput) -> None:
+            mesh_tf[res.case_id].update(res.direct_tf)
+            case_out = done[res.case_id]
+            case_out.clock.merge(res.clock)
+            mesh_left[res.case_id] -= 1
+            if mesh_left[res.case_id] == 0:
+                case_out.numbers["emtc"]["mesh"] = mesh_numbers(mesh_tf[res.case_id],
+                                                                case_out.numbers["emtc"]["best"]["tf"])
+                say(f"  {res.case_id}: mesh study N = {'/'.join(str(k) for k in sorted(mesh_tf[res.case_id]))} done "
+                    f"({time.perf_counter() - t_start:.1f} s elapsed)")
+
         with _pool(n_work) as pool:
-            futures: dict[Future[Any], int] = {pool.submit(fn, *args): k for k, (_, fn, args) in enumerate(tasks)}
+            futures: dict[Future[Any], int] = {
+                pool.submit(fn, *(args + (True,) if fn is run_case else args)): k for k, (_, fn, args) in enumerate(tasks)}
             pending = set(futures)
             try:
                 while pending:
                     finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                    for fut in sorted(finished, key=futures.__getitem__):
-                        report_done(tasks[futures[fut]][0], fut.result())
+                    for fut in sorted(finished, key=lambda f: futures.get(f, len(tasks))):
+                        res = fut.result()
+                        if isinstance(res, MeshOutput):
+                            mesh_done(res)
+                            continue
+                        report_done(tasks[futures[fut]][0], res)
+                        if isinstance(res, CaseOutput) and res.mesh_jobs:
+                            cid = res.numbers["id"]
+                            mesh_left[cid], mesh_tf[cid] = len(res.mesh_jobs), {}
+                            pending |= {pool.submit(run_mesh, job) for job in res.mesh_jobs}
+                            res.mesh_jobs = []
             except BrokenProcessPool as exc:
                 pool.shutdown(cancel_futures=True)
                 raise ReportError(f"--workers: a worker process of the report died ({exc}); rerun with --workers 1 "

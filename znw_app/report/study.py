@@ -29,7 +29,8 @@ from ocp.transcription import Guess, default_guess, mesh_study, solve_direct
 
 from .timing import StageClock
 
-__all__ = ["CaseStudy", "StudyOptions", "study_case", "explanations", "EMTC_ABS_TOL_S", "ERROR_PERCENT_ABS_TOL"]
+__all__ = ["CaseStudy", "StudyOptions", "study_case", "MeshJob", "mesh_jobs", "run_mesh_job", "mesh_numbers",
+           "explanations", "EMTC_ABS_TOL_S", "ERROR_PERCENT_ABS_TOL"]
 
 #: Tolerance on printed EMTC times, s: the thesis prints 4 decimals (half a unit is 5e-5 s) and its
 #: MUSN runs stop at a finite accuracy, so 1e-4 s.
@@ -79,6 +80,9 @@ class CaseStudy:
     arm: Any = field(default=None, repr=False)
     #: Wall and CPU time of each stage, s: ``znw``, ``emtc``, ``seeded``, ``mesh``, ``pd`` (not in ``numbers``).
     clock: StageClock = field(default_factory=StageClock)
+    #: The mesh study's solves, when :func:`study_case` was asked to leave them to the caller
+    #: (``numbers["emtc"]["mesh"]`` is then None until :func:`mesh_numbers` fills it).
+    mesh_jobs: list["MeshJob"] = field(default_factory=list)
 
 
 def _rel(ours: float, thesis: float) -> float | None:
@@ -130,8 +134,11 @@ def _pd_alternatives(pd: Any, q0: np.ndarray, qf: np.ndarray) -> list[dict[str, 
     return out
 
 
-def study_case(case: ThesisCase, options: StudyOptions | None = None) -> CaseStudy:
-    """Run ZNW, EMTC (multi-start best and thesis-seeded), PD (if printed) and the mesh study."""
+def study_case(case: ThesisCase, options: StudyOptions | None = None, *, defer_mesh: bool = False) -> CaseStudy:
+    """Run ZNW, EMTC (multi-start best and thesis-seeded), PD (if printed) and the mesh study.
+
+    ``defer_mesh``: leave the mesh study's solves to the caller (``CaseStudy.mesh_jobs``, run by
+    :func:`run_mesh_job`, e.g. in other worker processes; :func:`mesh_numbers` gives the entry)."""
     opt = options or StudyOptions()
     arm = load_arm(case.arm, gravity=case.gravity)
     names = list(arm.joint_names)
@@ -188,10 +195,12 @@ def study_case(case: ThesisCase, options: StudyOptions | None = None) -> CaseStu
                 rows.append(_row(f"switch time {k + 1} (thesis-seeded)", nm, float(p), float(ours), e_tol, "s",
                                  "EMTC"))
     mesh: dict[str, Any] | None = None
-    if opt.mesh:
-        direct = _mesh_study(arm, case, e, opt.mesh)
-        mesh = {"direct_tf": {str(k): json_float(v) for k, v in direct.items()}, "refined_tf": json_float(e.tf),
-                "rel_gap": {str(k): json_float(_rel(v, e.tf)) for k, v in direct.items()}}
+    jobs = mesh_jobs(case, e, opt.mesh) if opt.mesh else []
+    if jobs and not defer_mesh:
+        direct: dict[int, float] = {}
+        for job in jobs:
+            direct.update(run_mesh_job(job))
+        mesh = mesh_numbers(direct, e.tf)
 
     # --- error % and PD -------------------------------------------------------------------------
     err_ours = 100.0 * (z.tf / e.tf - 1.0) if (z.found and e.found) else math.nan
@@ -243,32 +252,69 @@ def study_case(case: ThesisCase, options: StudyOptions | None = None) -> CaseStu
     numbers["verification"] = _verification(numbers)
     numbers["explanations"] = explanations(numbers)
     clock.lap("pd")
-    return CaseStudy(case=case, numbers=numbers, znw=z, emtc=e, seeded=seeded, pd=pd, arm=arm, clock=clock)
+    return CaseStudy(case=case, numbers=numbers, znw=z, emtc=e, seeded=seeded, pd=pd, arm=arm, clock=clock,
+                     mesh_jobs=jobs if defer_mesh else [])
 
 
-def _mesh_study(arm: Any, case: ThesisCase, e: EmtcResult, meshes: tuple[int, ...]) -> dict[int, float]:
-    """Direct t_f [s] on each mesh, every mesh started from the refined optimum (the same extremal).
+@dataclass(frozen=True)
+class MeshJob:
+    """Direct solves of the mesh-independence study of one case (picklable: runs in any process).
+
+    Attributes:
+        case: The case (its arm is loaded where the job runs).
+        meshes: Mesh intervals ``N`` solved by this job.
+        guess: The refined optimum as a direct guess; None: :func:`ocp.transcription.mesh_study`
+            from the default guess (every mesh in one job, each started from the previous one).
+        warm: Start IPOPT with the warm-start options (every mesh but the coarsest).
+    """
+
+    case: ThesisCase
+    meshes: tuple[int, ...]
+    guess: Guess | None = None
+    warm: bool = False
+
+
+def mesh_jobs(case: ThesisCase, e: EmtcResult, meshes: tuple[int, ...]) -> list[MeshJob]:
+    """The mesh study of ``case`` as independent jobs: one per mesh, every mesh started from the refined optimum.
 
     The coarsest mesh is solved from the refined optimum as :func:`ocp.transcription.mesh_study`
-    solves its first mesh; each finer mesh is then warm-started (IPOPT warm-start options) from the
+    solves its first mesh; each finer mesh is warm-started (IPOPT warm-start options) from the
     refined optimum itself rather than from the previous mesh's solution, so the meshes are
-    independent solves of the same NLPs. Measured on the thesis cases: the same t_f to 1e-9 s on
-    every mesh, and 20-30 IPOPT iterations instead of up to 227 on 2R cases 1 and 2 (whose N = 200
-    and 400 solves, started from the coarser mesh's optimum, crawled along the bang-bang switches).
-    A failed warm solve is retried from the refined optimum without the warm-start options (as
-    ``mesh_study`` retries). Without a refined optimum: ``mesh_study`` from the default guess.
+    independent solves of the same NLPs (run in parallel by the report). Measured on the thesis
+    cases: the same t_f to 1e-9 s on every mesh, and 20-30 IPOPT iterations instead of up to 227 on
+    2R cases 1 and 2 (whose N = 200 and 400 solves, started from the coarser mesh's optimum,
+    crawled along the bang-bang switches). Without a refined optimum: one job,
+    :func:`~ocp.transcription.mesh_study` from the default guess.
     """
-    problem = build_problem(arm, case.q0, case.qf)
+    ns = tuple(sorted(int(m) for m in meshes))
     if e.refined is None:
-        return mesh_study(problem, meshes, guess=default_guess(problem, min(meshes)))
+        return [MeshJob(case, ns)]
     guess = _refined_guess(e.refined)
+    return [MeshJob(case, (n_nodes,), guess, warm=k > 0) for k, n_nodes in enumerate(ns)]
+
+
+def run_mesh_job(job: MeshJob) -> dict[int, float]:
+    """Direct t_f [s] on each mesh of ``job`` (NaN where the solve fails). A failed warm solve is
+    retried from the same guess without the warm-start options (as ``mesh_study`` retries)."""
+    arm = load_arm(job.case.arm, gravity=job.case.gravity)
+    problem = build_problem(arm, job.case.q0, job.case.qf)
+    if job.guess is None:
+        return dict(mesh_study(problem, job.meshes, guess=default_guess(problem, min(job.meshes))))
     out: dict[int, float] = {}
-    for k, n_nodes in enumerate(sorted(int(m) for m in meshes)):
-        sol = solve_direct(problem, n_nodes, guess, warm=k > 0)
-        if k > 0 and not sol.found:
-            sol = solve_direct(problem, n_nodes, guess)
+    for n_nodes in job.meshes:
+        sol = solve_direct(problem, n_nodes, job.guess, warm=job.warm)
+        if job.warm and not sol.found:
+            sol = solve_direct(problem, n_nodes, job.guess)
         out[n_nodes] = sol.tf if sol.found else float("nan")
     return out
+
+
+def mesh_numbers(direct: dict[int, float], refined_tf: float | None) -> dict[str, Any]:
+    """The ``emtc.mesh`` entry of a case: direct t_f per mesh (ascending), the refined t_f and their relative gaps."""
+    direct = dict(sorted(direct.items()))
+    refined_tf = float("nan") if refined_tf is None else float(refined_tf)
+    return {"direct_tf": {str(k): json_float(v) for k, v in direct.items()}, "refined_tf": json_float(refined_tf),
+            "rel_gap": {str(k): json_float(_rel(v, refined_tf)) for k, v in direct.items()}}
 
 
 def _refined_guess(ref: Any) -> Guess:
