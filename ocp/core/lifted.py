@@ -21,6 +21,13 @@ Every step's ``z`` is an affine function ``P w + b`` of the NLP variables ``w``,
 :func:`lifted_nlp` assembles IPOPT's constraint Jacobian as ``blockdiag(J_k) P`` and its
 Lagrangian Hessian as ``P^T blockdiag(H_k) P`` (custom ``jac_g`` / ``hess_lag`` of ``nlpsol``).
 
+The same machinery serves the *unlifted* multiple-shooting NLP of :func:`ocp.core.direct.solve_direct`
+(:func:`shooting_kernel`): there ``z = [x, u, h, x+]`` (5n + 1 entries) and ``G(z) = x+ - F(x, u, h)``
+(2n equations) with ``F`` the RK4 step of :func:`ocp.core.rk4.make_rk4_step`, so the NLP (variables,
+constraints, bounds, their order) is the VM one's and only its derivatives are evaluated in compiled
+code; it is built only where the step's Hessian is small (:data:`SHOOTING_MAX_INSTRUCTIONS`: the thesis
+arms), as the nested RK4 stages make it grow fast with the arm (UR5-6: 530 000 instructions).
+
 Units: as the problem (s, rad or m, rad/s or m/s, N*m or N).
 """
 
@@ -41,16 +48,20 @@ import scipy.sparse as sp
 
 from .problem import FloatArray, TimeOptimalProblem
 
-__all__ = ["register_compiler", "StepKernel", "StepMap", "step_kernel", "LiftedNlp", "lifted_nlp", "stage_guess", "kernel_stats",
-           "compiled_enabled"]
+__all__ = ["register_compiler", "StepKernel", "StepMap", "step_kernel", "shooting_kernel", "LiftedNlp", "lifted_nlp",
+           "stage_guess", "kernel_stats", "compiled_enabled", "SHOOTING_MAX_INSTRUCTIONS"]
 
 logger = logging.getLogger(__name__)
 
 #: Bump when the generated kernel changes (part of the cache key).
 KERNEL_VERSION = "ocp-step-1"
+#: Largest Hessian (SX instructions) of the unlifted RK4 step compiled by :func:`shooting_kernel`
+#: (measured: 2R 4 976, RP 1 572, UR5-3 90 585, UR5-6 529 680); above it the direct solve keeps
+#: CasADi's VM (a large step would cost minutes of gcc once per arm, and CI compiles from cold).
+SHOOTING_MAX_INSTRUCTIONS = 20_000
 
 _LOCK = threading.Lock()
-_MEMO: dict[Any, "StepKernel"] = {}
+_MEMO: dict[Any, "StepKernel | None"] = {}
 _STATS: dict[str, dict[str, Any]] = {}
 #: ``(cache_dir() -> Path, compile_library(funcs, lib) -> bool)``, registered by
 #: :mod:`ocp.compiled_nlp` (the core imports nothing above NumPy/SciPy/CasADi); None: SX VM only.
@@ -85,11 +96,11 @@ class StepKernel:
 
     Attributes:
         n: Number of coordinates.
-        nz: Entries of ``z`` (``10 n + 1``).
-        G, JG, HG: ``r = G(z)`` (6n), ``J = JG(z)`` (sparse 6n x nz), ``H = HG(z, mu)`` (sparse
-            symmetric nz x nz, the Hessian of ``mu^T G``).
+        nz: Entries of ``z`` (``10 n + 1``; shooting layout: ``5 n + 1``).
+        G, JG, HG: ``r = G(z)`` (6n; shooting: 2n), ``J = JG(z)`` (sparse rows x nz), ``H = HG(z, mu)``
+            (sparse symmetric nz x nz, the Hessian of ``mu^T G``).
         stages: ``A = stages(x, ua, ub, h)``: the RK4 stage accelerations (n x 4) from the explicit
-            dynamics (initial guesses).
+            dynamics (initial guesses; None in the shooting layout).
         backend: ``"c"`` or ``"vm"``.
         compile_time_s: Code generation + compilation time spent in this process (0 if cached), s.
         library: Path of the shared library (None for the VM).
@@ -106,6 +117,9 @@ class StepKernel:
     library: str | None = None
     key: str = ""
     residual: str = "rnea"
+    #: ``"lifted"`` (``z = [x, ua, ub, h, a_1..a_4, x+]``, the offsets below) or ``"shooting"``
+    #: (``z = [x, u, h, x+]``, :func:`shooting_kernel`).
+    layout: str = "lifted"
 
     # offsets in z
     @property
@@ -185,6 +199,25 @@ def _build(problem: TimeOptimalProblem) -> tuple[list[ca.Function], str]:
     return [G, JG, HG, stages], kind
 
 
+def _build_shooting(problem: TimeOptimalProblem) -> tuple[list[ca.Function], str] | None:
+    """``G(z) = x+ - F(x, u, h)`` of the unlifted RK4 step, its Jacobian and Hessian (SX); None when
+    the dynamics cannot be evaluated on SX symbols or the Hessian exceeds :data:`SHOOTING_MAX_INSTRUCTIONS`."""
+    from .rk4 import make_rk4_step
+
+    n = problem.n
+    z = ca.SX.sym("z", 5 * n + 1)
+    x, u, h, xn = z[: 2 * n], z[2 * n : 3 * n], z[3 * n], z[3 * n + 1 :]
+    try:
+        g = xn - make_rk4_step(problem)(x, u, u, h)
+    except Exception:  # noqa: BLE001 - an MX-only step: the VM NLP
+        return None
+    mu = ca.SX.sym("mu", 2 * n)
+    HG = ca.Function("ocp_shoot_HG", [z, mu], [ca.hessian(ca.dot(mu, g), z)[0]])
+    if HG.n_instructions() > SHOOTING_MAX_INSTRUCTIONS:
+        return None
+    return [ca.Function("ocp_shoot_G", [z], [g]), ca.Function("ocp_shoot_JG", [z], [ca.jacobian(g, z)]), HG], "shooting"
+
+
 def _jac_wrapper(JG: ca.Function, n: int) -> ca.Function:
     """``jac_G(z, r) = JG(z)`` in the signature CasADi expects of a custom Jacobian."""
     z = ca.MX.sym("z", 10 * n + 1)
@@ -202,26 +235,47 @@ def _key(problem: TimeOptimalProblem, kind: str) -> str:
 
 
 def step_kernel(problem: TimeOptimalProblem, compile: bool | None = None) -> StepKernel:
-    """The :class:`StepKernel` of ``problem``'s dynamics, compiled and cached (memoised per process).
+    """The lifted :class:`StepKernel` of ``problem``'s dynamics, compiled and cached (memoised per process).
 
     ``compile``: True/None: C when a compiler is found (None: unless ``ZNW_PIN_NO_COMPILE``);
     False: the SX VM.
     """
+    kernel = _kernel(problem, compile, "lifted")
+    assert kernel is not None
+    return kernel
+
+
+def shooting_kernel(problem: TimeOptimalProblem) -> StepKernel | None:
+    """The compiled kernel of the unlifted RK4 step (``layout == "shooting"``, see the module
+    docstring), cached on disk; None without a compiler (or with ``ZNW_PIN_NO_COMPILE``), or where
+    the step is too large (:data:`SHOOTING_MAX_INSTRUCTIONS`): the caller then keeps the VM NLP."""
+    if os.environ.get("ZNW_PIN_NO_COMPILE") or _COMPILER is None:
+        return None
+    kernel = _kernel(problem, True, "shooting")
+    return kernel if kernel is not None and kernel.backend == "c" else None
+
+
+def _kernel(problem: TimeOptimalProblem, compile: bool | None, layout: str) -> StepKernel | None:
     if compile is None and os.environ.get("ZNW_PIN_NO_COMPILE"):
         compile = False
-    memo_id = (id(problem.dynamics), id(problem.inverse_dynamics), compile)
-    hit = _MEMO.get(memo_id)
-    if hit is not None:
-        return hit
-    kind = "rnea" if problem.inverse_dynamics is not None else "aba"
+    memo_id = (id(problem.dynamics), id(problem.inverse_dynamics), compile, layout)
+    if memo_id in _MEMO:
+        return _MEMO[memo_id]
+    kind = ("rnea" if problem.inverse_dynamics is not None else "aba") if layout == "lifted" else "shooting"
     key = _key(problem, kind)
     with _LOCK:
         for k, v in _MEMO.items():
-            if v.key == key and k[2] == compile:
+            if v is not None and v.key == key and k[2:] == (compile, layout):
                 _MEMO[memo_id] = v
                 return v
         t0 = time.perf_counter()
-        funcs, kind = _build(problem)
+        built = _build(problem) if layout == "lifted" else _build_shooting(problem)
+        if built is None:
+            _MEMO[memo_id] = None
+            return None
+        funcs, kind = built
+        nz = (10 if layout == "lifted" else 5) * problem.n + 1
+        stages = funcs[3] if layout == "lifted" else None
         kernel: StepKernel | None = None
         compile_time = 0.0
         if compile is not False:
@@ -229,22 +283,22 @@ def step_kernel(problem: TimeOptimalProblem, compile: bool | None = None) -> Ste
                 compile = False
         if compile is not False and _COMPILER is not None:
             cache_dir, compile_library = _COMPILER
-            lib = Path(cache_dir()) / f"ocp_step_{key}.so"
+            prefix = "ocp_step" if layout == "lifted" else "ocp_shoot"
+            lib = Path(cache_dir()) / f"{prefix}_{key}.so"
             ok = lib.exists()
             if not ok:
                 tc = time.perf_counter()
                 ok = compile_library(funcs[1:3], lib)
                 compile_time = time.perf_counter() - tc
-                logger.info("compiled the step kernel (n=%d, %s) in %.1f s", problem.n, kind, compile_time)
+                logger.info("compiled the %s step kernel (n=%d, %s) in %.1f s", layout, problem.n, kind, compile_time)
             if ok:
                 JG = ca.external(funcs[1].name(), str(lib))
                 HG = ca.external(funcs[2].name(), str(lib))
                 G = funcs[0]  # the SX residual stays differentiable (CasADi's own nlp_grad); cheap in the VM
-                kernel = StepKernel(problem.n, 10 * problem.n + 1, G, JG, HG, funcs[3], "c", compile_time,
-                                    str(lib), key, kind)
+                kernel = StepKernel(problem.n, nz, G, JG, HG, stages, "c", compile_time, str(lib), key, kind, layout)
         if kernel is None:
-            kernel = StepKernel(problem.n, 10 * problem.n + 1, *funcs, "vm", 0.0, None, key, kind)
-        _STATS[key] = {"n": problem.n, "backend": kernel.backend, "residual": kind,
+            kernel = StepKernel(problem.n, nz, funcs[0], funcs[1], funcs[2], stages, "vm", 0.0, None, key, kind, layout)
+        _STATS[key] = {"n": problem.n, "backend": kernel.backend, "residual": kind, "layout": layout,
                        "compile_time_s": compile_time, "build_time_s": time.perf_counter() - t0 - compile_time,
                        "library": kernel.library}
         _MEMO[memo_id] = kernel
@@ -289,7 +343,7 @@ def lifted_nlp(kernel: StepKernel, P: sp.spmatrix, b: FloatArray, c: FloatArray,
     regularization, e.g. of the controls); constraints ``G(z_k) = 0`` for every step (rows
     ``6n k ..``), then ``A_lin w`` (bounds given by the caller).
     """
-    nz, n6 = kernel.nz, 6 * kernel.n
+    nz, n6 = kernel.nz, kernel.G.size1_out(0)  # residual rows per step (6n lifted, 2n shooting)
     P = sp.csr_matrix(P)
     nw = P.shape[1]
     K = P.shape[0] // nz
