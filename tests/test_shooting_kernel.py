@@ -1,0 +1,66 @@
+"""The compiled per-step kernel of the unlifted direct NLP (ocp.core.lifted.shooting_kernel) gives that NLP.
+
+Same variables, constraints and bounds as CasADi's VM NLP, with the Jacobian and Hessian from compiled
+C: the solve must take the same iterations to the same optimum, and the kernel's derivatives must be
+those of the RK4 step.
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import ocp.compiled_nlp  # noqa: F401 - registers the compiler
+from ocp.core import direct
+from ocp.core.lifted import SHOOTING_MAX_INSTRUCTIONS, shooting_kernel
+from ocp.core.rk4 import make_rk4_step
+from ocp.emtc import build_problem
+from znw_pin import load_arm
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return build_problem(load_arm("two_link_ibm7535"), [0.975, 0.0])
+
+
+needs_cc = pytest.mark.skipif(not any(shutil.which(c) for c in ("cc", "gcc", "clang")), reason="no C compiler")
+
+
+@needs_cc
+def test_kernel_derivatives_are_those_of_the_rk4_step(problem) -> None:
+    k = shooting_kernel(problem)
+    assert k is not None and k.backend == "c" and k.layout == "shooting" and k.nz == 5 * problem.n + 1
+    n = problem.n
+    rng = np.random.default_rng(3)
+    z = rng.uniform(-1, 1, k.nz)
+    z[3 * n] = 0.01  # h
+    mu = rng.uniform(-1, 1, 2 * n)
+    zs = ca.SX.sym("z", k.nz)
+    g = zs[3 * n + 1:] - make_rk4_step(problem)(zs[: 2 * n], zs[2 * n: 3 * n], zs[2 * n: 3 * n], zs[3 * n])
+    jac = ca.Function("j", [zs], [ca.jacobian(g, zs)])
+    mus = ca.SX.sym("mu", 2 * n)
+    hes = ca.Function("h", [zs, mus], [ca.hessian(ca.dot(mus, g), zs)[0]])
+    np.testing.assert_allclose(np.asarray(k.G(z)).ravel(), np.asarray(ca.Function("g", [zs], [g])(z)).ravel(), atol=1e-13)
+    np.testing.assert_allclose(np.asarray(ca.densify(k.JG(z))), np.asarray(ca.densify(jac(z))), atol=1e-12)
+    np.testing.assert_allclose(np.asarray(ca.densify(k.HG(z, mu))), np.asarray(ca.densify(hes(z, mu))), atol=1e-10)
+
+
+@needs_cc
+def test_compiled_and_vm_nlps_take_the_same_steps(problem, monkeypatch: pytest.MonkeyPatch) -> None:
+    fast = direct.solve_direct(problem, 60)
+    monkeypatch.setattr(direct, "_shooting_nlp", lambda *_a, **_k: None)  # CasADi's VM NLP
+    vm = direct.solve_direct(problem, 60)
+    assert fast.found and vm.found
+    assert fast.iterations == vm.iterations
+    assert fast.tf == pytest.approx(vm.tf, rel=1e-10)
+    np.testing.assert_allclose(fast.tau, vm.tau, atol=1e-6 * float(np.max(problem.u_max)))
+
+
+def test_large_steps_keep_the_vm() -> None:
+    arm = load_arm("ur5")
+    prob = build_problem(arm, np.full(arm.n, 0.1))
+    assert shooting_kernel(prob) is None  # UR5-6: about 530 000 instructions > SHOOTING_MAX_INSTRUCTIONS
+    assert SHOOTING_MAX_INSTRUCTIONS < 530_000
