@@ -57,7 +57,9 @@ logger = logging.getLogger(__name__)
 KERNEL_VERSION = "ocp-step-1"
 #: Largest Hessian (SX instructions) of the unlifted RK4 step compiled by :func:`shooting_kernel`
 #: (measured: 2R 4 976, RP 1 572, UR5-3 90 585, UR5-6 529 680); above it the direct solve keeps
-#: CasADi's VM (a large step would cost minutes of gcc once per arm, and CI compiles from cold).
+#: CasADi's VM. Measured on UR5-3 with the limit raised: a direct solve at N = 100 takes 0.39 s
+#: instead of 3.99 s (same 60 iterations, same t_f), but its one-time compile takes 51 s, and every
+#: other locked configuration or gravity is another kernel; the thesis arms compile in 0.2-0.6 s.
 SHOOTING_MAX_INSTRUCTIONS = 20_000
 
 _LOCK = threading.Lock()
