@@ -38,9 +38,28 @@ def emtc_torque_schedule(arm: Arm, result: EmtcResult) -> Callable[[float, float
     tf = float(result.tf)
     hold = holding_torque(arm.model, arm.new_data(), result.qf, np.zeros(arm.n), np.ones(arm.n, bool), np.zeros(arm.n))
 
+    bounds = np.concatenate([[0.0], np.cumsum(ref.phase_durations)])
+    durations = np.asarray(ref.phase_durations, dtype=float)
+    last = len(durations) - 1
+    phase_nodes = [[np.asarray(nodes, dtype=float).reshape(-1) for nodes in ctrl] for ctrl in ref._phase_controls]
+
+    def controls(ts: np.ndarray) -> np.ndarray:
+        """``ref.control(t)`` at every ``t`` of ``ts`` (the same arithmetic, vectorized), N·m or N."""
+        p = np.clip(np.searchsorted(bounds, ts, side="right") - 1, 0, last)
+        d = durations[p]
+        s = np.where(d > 0, np.clip((ts - bounds[p]) / np.where(d > 0, d, 1.0), 0.0, 1.0), 0.0)
+        out = np.empty((ts.size, arm.n))
+        for k in np.unique(p):
+            sel = p == k
+            for j, nodes in enumerate(phase_nodes[k]):
+                out[sel, j] = nodes[0] if nodes.size == 1 else np.interp(s[sel], np.linspace(0.0, 1.0, nodes.size), nodes)
+        return out
+
     def schedule(t0: float, t1: float) -> np.ndarray:
         ts = t0 + (np.arange(MEAN_POINTS) + 0.5) * (t1 - t0) / MEAN_POINTS
-        return np.mean([np.asarray(ref.control(t), float) if t < tf else hold for t in ts], axis=0)
+        tau = controls(ts)
+        tau[ts >= tf] = hold
+        return np.mean(tau, axis=0)
 
     return schedule
 

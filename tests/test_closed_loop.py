@@ -307,3 +307,22 @@ def test_replan_residual_vanishes_on_the_nominal_model(ur5_3):
     r = simulate_loop(nominal_plant(arm), c, np.asarray(UR5_Q0), np.zeros(3), st, np.random.default_rng(0))
     assert r.landing.landed and abs(r.landing.motion_time - plan.tf) < 0.01
     assert np.all(peak < 0.01 * arm.effort_limit)
+
+
+def test_emtc_schedule_is_the_sample_mean_of_the_refined_control() -> None:
+    """open-loop-emtc's ZOH torques: the mean of ``refined.control`` over MEAN_POINTS midpoints per
+    sample, then the holding torque (RP case 2 has a singular arc: interpolated controls)."""
+    from ocp.emtc import solve_emtc
+    from ocp.playback import MEAN_POINTS, emtc_torque_schedule
+    from znw_pin import holding_torque
+
+    arm = load_arm("rp_set1")
+    r = solve_emtc(arm, [0.2, 0.3], velocity_limits=False)
+    assert "s" in "".join(r.refined.phase_kinds) and r.found
+    sched = emtc_torque_schedule(arm, r)
+    hold = holding_torque(arm.model, arm.new_data(), r.qf, np.zeros(2), np.ones(2, bool), np.zeros(2))
+    dt = 1e-3
+    for k in range(0, int(r.tf / dt) + 5):
+        ts = (k + (np.arange(MEAN_POINTS) + 0.5) / MEAN_POINTS) * dt
+        want = np.mean([r.refined.control(t) if t < r.tf else hold for t in ts], axis=0)
+        np.testing.assert_allclose(sched(k * dt, (k + 1) * dt), want, rtol=0, atol=1e-12 * float(np.max(arm.effort_limit)))
