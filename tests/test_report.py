@@ -261,7 +261,7 @@ def test_closed_loop_section_every_controller(tmp_path: Path) -> None:
 def test_a_failing_case_task_stops_the_report(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import znw_app.report.build as build  # noqa: PLC0415
 
-    def broken(case, options):  # inherited by the forked workers
+    def broken(case, options, **_kw):  # inherited by the forked workers
         raise ValueError(f"broken study of {case.id}")
 
     monkeypatch.setattr(build, "study_case", broken)
