@@ -64,3 +64,23 @@ def test_large_steps_keep_the_vm() -> None:
     prob = build_problem(arm, np.full(arm.n, 0.1))
     assert shooting_kernel(prob) is None  # UR5-6: about 530 000 instructions > SHOOTING_MAX_INSTRUCTIONS
     assert SHOOTING_MAX_INSTRUCTIONS < 530_000
+
+
+@needs_cc
+@pytest.mark.parametrize("reuse_ids", [False, True])
+def test_kernels_follow_their_problem_when_problems_come_and_go(reuse_ids: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Problems built and dropped one after another (the report's mesh tasks): every kernel must be
+    that of its own dynamics, even when a dropped function's id is reused by a new one (forced with
+    ``reuse_ids``: every object gets the same id in the kernel memo)."""
+    import ocp.core.lifted as lifted
+    from ocp.core.lifted import _key
+
+    if reuse_ids:
+        monkeypatch.setattr(lifted, "id", lambda _obj: 7, raising=False)
+    specs = [("two_link_ibm7535", [0.5, 0.1]), ("rp_set1", [0.2, 0.3]), ("one_link_vertical", [1.0])]
+    for k in range(12):
+        name, q0 = specs[k % 3]
+        prob = build_problem(load_arm(name), q0)
+        kern = shooting_kernel(prob)
+        assert kern is not None and kern.key == _key(prob, "shooting"), (k, name)
+        del prob, kern

@@ -63,7 +63,9 @@ KERNEL_VERSION = "ocp-step-1"
 SHOOTING_MAX_INSTRUCTIONS = 20_000
 
 _LOCK = threading.Lock()
-_MEMO: dict[Any, "StepKernel | None"] = {}
+#: Per ``(id(dynamics), id(inverse dynamics), compile, layout)``: ``((dynamics, inverse dynamics), kernel)``;
+#: holding the functions keeps their ids from being reused by other problems' functions.
+_MEMO: dict[Any, tuple[Any, "StepKernel | None"]] = {}
 _STATS: dict[str, dict[str, Any]] = {}
 #: ``(cache_dir() -> Path, compile_library(funcs, lib) -> bool)``, registered by
 #: :mod:`ocp.compiled_nlp` (the core imports nothing above NumPy/SciPy/CasADi); None: SX VM only.
@@ -261,19 +263,21 @@ def _kernel(problem: TimeOptimalProblem, compile: bool | None, layout: str) -> S
     if compile is None and os.environ.get("ZNW_PIN_NO_COMPILE"):
         compile = False
     memo_id = (id(problem.dynamics), id(problem.inverse_dynamics), compile, layout)
-    if memo_id in _MEMO:
-        return _MEMO[memo_id]
+    owners = (problem.dynamics, problem.inverse_dynamics)
+    hit = _MEMO.get(memo_id)
+    if hit is not None and hit[0][0] is owners[0] and hit[0][1] is owners[1]:
+        return hit[1]
     kind = ("rnea" if problem.inverse_dynamics is not None else "aba") if layout == "lifted" else "shooting"
     key = _key(problem, kind)
     with _LOCK:
-        for k, v in _MEMO.items():
+        for k, (_owners, v) in list(_MEMO.items()):
             if v is not None and v.key == key and k[2:] == (compile, layout):
-                _MEMO[memo_id] = v
+                _MEMO[memo_id] = (owners, v)
                 return v
         t0 = time.perf_counter()
         built = _build(problem) if layout == "lifted" else _build_shooting(problem)
         if built is None:
-            _MEMO[memo_id] = None
+            _MEMO[memo_id] = (owners, None)
             return None
         funcs, kind = built
         nz = (10 if layout == "lifted" else 5) * problem.n + 1
@@ -303,7 +307,7 @@ def _kernel(problem: TimeOptimalProblem, compile: bool | None, layout: str) -> S
         _STATS[key] = {"n": problem.n, "backend": kernel.backend, "residual": kind, "layout": layout,
                        "compile_time_s": compile_time, "build_time_s": time.perf_counter() - t0 - compile_time,
                        "library": kernel.library}
-        _MEMO[memo_id] = kernel
+        _MEMO[memo_id] = (owners, kernel)  # the dynamics are kept alive: their ids stay unique
         return kernel
 
 
