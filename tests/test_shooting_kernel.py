@@ -84,3 +84,15 @@ def test_kernels_follow_their_problem_when_problems_come_and_go(reuse_ids: bool,
         kern = shooting_kernel(prob)
         assert kern is not None and kern.key == _key(prob, "shooting"), (k, name)
         del prob, kern
+
+
+@needs_cc
+def test_a_kernel_of_other_dynamics_is_refused(problem, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The solution of a compiled NLP is re-evaluated with the problem's own RK4 step: a kernel built
+    for other dynamics (here the RP arm's) gives found = False with the defect, never its t_f."""
+    import ocp.core.lifted as lifted
+
+    other = shooting_kernel(build_problem(load_arm("rp_set1"), [0.2, 0.3]))
+    monkeypatch.setattr(lifted, "shooting_kernel", lambda _p: other)
+    sol = direct.solve_direct(problem, 40)
+    assert sol.found is False and sol.status.startswith("refused: continuity defect")

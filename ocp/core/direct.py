@@ -153,6 +153,8 @@ def solve_direct(
             opts = solver_options(defaults, ipopt_options)
             opts.update(shoot.options)
             out = solve_nlp("znw_direct", shoot.nlp, opts, w0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
+            if out.found:
+                out = _check_shooting_defect(problem, nodes, out)
         else:
             nlp = _direct_nlp(problem, nodes, substeps)
             out = solve_nlp("znw_direct", nlp, solver_options(defaults, ipopt_options), w0,
@@ -257,6 +259,30 @@ def _shooting_nlp(problem: TimeOptimalProblem, nodes: int) -> Any | None:
     c = np.zeros(nw)
     c[0] = 1.0
     return lifted_nlp(kernel, sm.matrix(), sm.b, c)
+
+
+#: Largest continuity defect of a compiled-kernel direct solution re-evaluated with the problem's own
+#: RK4 step in CasADi's VM (IPOPT stops at 1e-9): above it the solution is refused.
+SHOOTING_DEFECT_TOL = 1e-6
+
+
+def _check_shooting_defect(problem: TimeOptimalProblem, nodes: int, out: Any) -> Any:
+    """Re-evaluate ``x_k+1 - F(x_k, u_k, h)`` of a compiled-kernel solution with the VM step built from
+    ``problem`` itself (about 1 ms): a kernel that is not this problem's is refused, not returned."""
+    n = problem.n
+    nx = 2 * n
+    w = out.x
+    X = w[1 : 1 + nx * (nodes + 1)].reshape((nx, nodes + 1), order="F")
+    U = w[1 + nx * (nodes + 1) : 1 + nx * (nodes + 1) + n * nodes].reshape((n, nodes), order="F")
+    step = make_rk4_step(problem).map(nodes)
+    h = np.full((1, nodes), float(w[0]) / nodes)
+    defect = float(np.max(np.abs(X[:, 1:] - np.asarray(step(X[:, :-1], U, U, h), dtype=float))))
+    if not defect <= SHOOTING_DEFECT_TOL:
+        logger.warning("solve_direct: compiled-kernel solution refused, continuity defect %.2e under the problem's "
+                       "own dynamics", defect)
+        out.found = False
+        out.status = f"refused: continuity defect {defect:.2e} > {SHOOTING_DEFECT_TOL:g} under the problem's own dynamics"
+    return out
 
 
 def _direct_nlp(problem: TimeOptimalProblem, nodes: int, substeps: int) -> dict[str, ca.MX]:
