@@ -263,3 +263,108 @@ def test_fast_evaluator_equals_the_reference_rollout() -> None:
         n0 = ev.n_rollouts
         ev.values(z.copy())
         assert ev.n_rollouts == n0  # cached by the bytes of z
+
+
+# -- coast arcs (locked below the velocity limit) -----------------------------------------------------
+
+def test_coast_events_phases_patterns_and_splits() -> None:
+    """A coast (``"l"``) locks the joint at whatever speed it has and flips the torque sign after it;
+    ``"m"`` keeps the sign; both are locked arcs without an entry equation; a coast whose speed cannot
+    be held is driven where it exceeds (split, entered later or left earlier)."""
+    u = np.array([2.0])
+    p = BangBangPlan(np.array([1.0]), [np.array([0.1, 0.9])], 1.0, events=["l"])
+    assert p.patterns() == ["+s-"] and p.has_cruise and p.cruise_arcs() == [] and p.locked_arcs() == [(0, 0.1, 0.9)]
+    _b, tau, w = p.phases_masked(u)
+    assert tau[:, 0].tolist() == [2, 2, -2] and w[:, 0].tolist() == [1, 0, 1]
+    cases = {  # (t_lo, t_hi, sign) -> (events, switches, torques, masks)
+        (0.0, 0.3, -1.0): ("sm", [0.1, 0.3, 0.9], [2, -2, -2, -2], [1, 1, 0, 1]),
+        (0.0, 0.3, 1.0): ("l", [0.3, 0.9], [2, 2, -2], [1, 0, 1]),
+        (0.7, 1.0, 1.0): ("ms", [0.1, 0.7, 0.9], [2, 2, 2, -2], [1, 0, 1, 1]),
+        (0.7, 1.0, -1.0): ("l", [0.1, 0.7], [2, 2, -2], [1, 0, 1]),
+        (0.4, 0.5, 1.0): ("ml", [0.1, 0.4, 0.5, 0.9], [2, 2, 2, 2, -2], [1, 0, 1, 0, 1]),
+        (0.4, 0.5, -1.0): ("lm", [0.1, 0.4, 0.5, 0.9], [2, 2, -2, -2, -2], [1, 0, 1, 0, 1]),
+    }
+    for (lo, hi, sg), (ev, sw, tq, wm) in cases.items():
+        s = p.with_coast_split(0, lo, hi, sg)
+        _b, tau, w = s.phases_masked(u)
+        assert (s.events[0], s.switches[0].tolist(), tau[:, 0].tolist(), w[:, 0].tolist()) == (ev, sw, tq, wm), (lo, hi, sg)
+        assert s.with_vector(s.to_vector()).events == s.events
+    assert BangBangPlan(np.array([1.0]), [np.array([0.3, 0.3])], 1.0, events=["l"]).cleaned(1e-6).events == ["s"]
+    assert BangBangPlan(np.array([1.0]), [np.array([0.3, 0.3])], 1.0, events=["m"]).cleaned(1e-6).events == [""]
+
+
+def test_locked_evaluator_equals_the_reference_rollout() -> None:
+    """The NLP's evaluation of plans with locked arcs (cruise, coast, hold: phases built from z, the
+    leading phases of a Jacobian's base point reused) returns bit for bit what the reference path
+    (plan -> phases -> Shooter.rollout -> terminal/path) gives, on random plans with unsorted and
+    out-of-range instants."""
+    from ocp.near_min_time.nlp import _Evaluator
+
+    arm = load_arm("two_link_ibm7535")
+    sh = Shooter.for_model(arm.model, 1.3 / 30)
+    prob = StructureProblem(sh, np.array([0.5, -0.9]), np.array([-1.8, -1.9]), np.asarray(arm.effort_limit, float),
+                            np.array([3.0, 4.0]), np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float),
+                            1.3, None)
+    rng = np.random.default_rng(3)
+    checked = 0
+    while checked < 60:
+        evs = ["".join(rng.choice(list("scklm")) for _ in range(rng.integers(0, 4))) + ("h" if rng.random() < 0.3 else "")
+               for _ in range(2)]
+        if not any(k in "".join(evs) for k in "cklmh"):
+            continue
+        sizes = [e.count("s") + e.count("h") + 2 * sum(e.count(k) for k in "cklm") for e in evs]
+        tf = float(rng.uniform(0.5, 2.0))
+        sw = [np.sort(rng.uniform(-0.1, 1.1 * tf, m)) for m in sizes]
+        plan = BangBangPlan(rng.choice([-1.0, 1.0], 2), sw, tf, events=evs)
+        z = np.concatenate([rng.permutation(s) for s in sw] + [[tf]])
+        pl = plan.with_vector(z)
+        r = prob.rollout(pl)
+        if not r.ok:
+            continue
+        ev = _Evaluator(prob, plan)
+        got, base = ev._locked_values(z, None)
+        assert np.array_equal(got[0], prob.terminal(r, pl)) and np.array_equal(got[1], prob.path(r, pl))
+        zp = z.copy()
+        zp[rng.integers(0, z.size)] += float(rng.choice([1e-7, -1e-7, 1e-2]))
+        pl2 = plan.with_vector(zp)
+        r2 = prob.rollout(pl2)
+        if r2.ok:
+            got2, _ = ev._locked_values(zp, base)
+            assert np.array_equal(got2[0], prob.terminal(r2, pl2)) and np.array_equal(got2[1], prob.path(r2, pl2))
+        checked += 1
+
+
+def test_coast_structure_answers_where_cruise_and_hold_cannot() -> None:
+    """2R with a 1 rad/s limit on the shoulder: its cruise at the limit needs more than its bound while
+    the elbow bangs, and every bang-bang/cruise/hold structure fails (``coast=False``: no plan). The
+    coast structure (the shoulder locked at its limit, the elbow locked below it, every joint braking
+    into t_f) gives a verified plan: at rest at the target, torques and velocities within the bounds,
+    within 0.1 % of EMTC (1.570665 s, direct_only) and below TOPP-RA on the straight path (1.5796 s)."""
+    arm = load_arm("two_link_ibm7535", velocity_limit=[1.0, 100.0])
+    q0 = [-1.3573919648994925, 1.8797016528645303]
+    qf = [0.06427434219151484, -1.5365375501169187]
+    r0 = solve_multi(arm, q0, qf, coast=False, pmp_check=False)
+    assert not r0.found
+    r = solve_multi(arm, q0, qf, pmp_check=False)
+    _assert_verified(r, arm)
+    assert r.peak_velocity_ratio <= 1.0 + 1e-6
+    assert any("s" in p for p in r.patterns) and r.patterns[0] == "+c-"
+    assert r.tf <= 1.001 * 1.570665 and r.tf < 1.5796
+    assert any("l" in e or "m" in e for e in r.events)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, q0, qf, emtc_tf, toppra_tf", [
+    ("ur5", [0.8, -0.6, 0.7, 0.5, 0.6, 0.9], [0.0] * 6, 0.323927, 0.354839),
+    ("panda", [0, 0, 0, -1.5, 0, 1.5, 0.5], [0.3, 0.2, -0.2, -1.2, 0.2, 1.8, 0.8], 0.146109, 0.163354),
+])
+def test_six_and_seven_joints_velocity_limited_get_verified_coast_plans(name, q0, qf, emtc_tf, toppra_tf) -> None:
+    """UR5-6 and Panda-7 with gravity and the URDF velocity limits (benchmarks/emtc_speed.py ur5_vel,
+    panda_vel): the wrists' cruise and hold arcs need 1.5-4x their bounds, so the bang-bang/cruise/hold
+    structures give no plan; the coast structure does, verified, within 3 % of EMTC's (direct_only)
+    t_f and below TOPP-RA on the straight path. Slow: the engines' C compile on a fresh machine."""
+    arm = load_arm(name)
+    r = solve_multi(arm, q0, qf)
+    _assert_verified(r, arm)
+    assert r.peak_velocity_ratio <= 1.0 + 1e-6
+    assert r.tf < toppra_tf and r.tf <= 1.03 * emtc_tf

@@ -7,12 +7,15 @@ them, velocity and position limits on the fixed-step grid (``v_max,i − max|v_i
 A cruise arc of joint ``i`` (:class:`~ocp.near_min_time.plan.BangBangPlan`) adds one equation, the
 entry where the velocity reaches its limit (``(v_i(t_entry) − σ v_max,i)·t_s/2 = 0``, σ the sign of
 the arc before), and one inequality, its torque within the bound on the step grid
-(``1 − max|τ_i|/τ_max,i ≥ 0``; the torque of the locked joint comes from the engine's RNEA).
+(``1 − max|τ_i|/τ_max,i ≥ 0``; the torque of the locked joint comes from the engine's RNEA). A
+coast or a hold adds the torque inequality only.
 
 Solver: SLSQP (SciPy) on forward-difference derivatives of the compiled rollout
 (:class:`ocp.near_min_time.shooting.Shooter`; on plans with plain switches the phases are built in
 C and a Jacobian's m shots go in one call, :meth:`~ocp.near_min_time.shooting.Shooter.plain_batch`;
-every evaluated point is cached per structure, :meth:`StructureProblem.values_cache`), then Gauss–Newton
+on plans with locked arcs the phases are built from ``z`` without plan objects and a Jacobian's shots
+restart from the base point's state at the first phase they change; every evaluated point is cached
+per structure, :meth:`StructureProblem.values_cache`), then Gauss–Newton
 polishing of the terminal equations (minimum-norm steps). A structure whose terminal equations
 cannot be met (SLSQP fails and the polish does not bring them below tolerance) is reported as
 infeasible, never clipped.
@@ -72,10 +75,10 @@ class StructureProblem:
         key = (plan.first_sign.tobytes(), tuple(plan.events))
         return self._values.setdefault(key, {})
 
-    def rollout(self, plan: BangBangPlan) -> PhaseRollout:
-        """Shoot ``plan`` from rest at q0."""
+    def rollout(self, plan: BangBangPlan, base: PhaseRollout | None = None) -> PhaseRollout:
+        """Shoot ``plan`` from rest at q0 (``base``: see :meth:`Shooter.rollout`)."""
         bounds, tau, w = plan.phases_masked(self.u_max)
-        return self.shooter.rollout(np.concatenate([self.q0, np.zeros(len(self.q0))]), bounds, tau, w)
+        return self.shooter.rollout(np.concatenate([self.q0, np.zeros(len(self.q0))]), bounds, tau, w, base)
 
     def terminal(self, r: PhaseRollout, plan: BangBangPlan | None = None) -> np.ndarray:
         """The 2n terminal equations (position rad or m, velocity scaled by t_s/2), then one per
@@ -183,9 +186,114 @@ class _Evaluator:
             self._sizes = np.asarray(plan.sizes, dtype=np.int32)
             self._su_arr = np.asarray(self._signed_u, float)
         self._batch = self._plain and prob.shooter.has_plain_batch
+        self._last: tuple[bytes, PhaseRollout] | None = None  # the last rollout shot (plans with locked arcs)
+        if not self._plain:
+            self._layout_locked(prob, plan)
 
-    def values(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(terminal equations, path margins)`` at ``z`` (failure values when the rollout fails)."""
+    def _layout_locked(self, prob: StructureProblem, plan: BangBangPlan) -> None:
+        """The index bookkeeping of a plan with locked arcs, from its structure alone (the arithmetic
+        of :meth:`BangBangPlan.phases_masked`, :meth:`~BangBangPlan.cruise_arcs` and
+        :meth:`~BangBangPlan.locked_arcs` on the instants, for :meth:`_locked_values`)."""
+        n = plan.n
+        offs = np.concatenate([[0], np.cumsum(plan.sizes)]).astype(int)
+        self._slices = [(int(offs[i]), int(offs[i + 1])) for i in range(n)]
+        self._x0 = np.ascontiguousarray(np.concatenate([prob.q0, np.zeros(n)]).astype(float))
+        self._su = [float(plan.first_sign[i] * prob.u_max[i]) for i in range(n)]
+        # per joint: None (plain switches) or (flip instants, locks): indices into its sorted instants,
+        # -1 standing for t_f (a hold's end; a hold's flip)
+        self._joint_layout: list[tuple[list[int], list[tuple[int, int]]] | None] = []
+        self._entries: list[tuple[int, int]] = []  # cruise arcs (c/k): (joint, index of the entry in its instants)
+        self._locks: list[tuple[int, int, int]] = []  # locked arcs: (joint, start index, end index or -1)
+        for i, ev in enumerate(plan.events):
+            if not any(k in ev for k in "cklmh"):
+                self._joint_layout.append(None)
+                continue
+            flips, locks, k = [], [], 0
+            for kind in ev:
+                if kind == "s":
+                    flips.append(k)
+                    k += 1
+                elif kind == "h":
+                    flips.append(-1)
+                    locks.append((k, -1))
+                    self._locks.append((i, k, -1))
+                    k += 1
+                else:
+                    if kind not in "km":
+                        flips.append(k + 1)
+                    locks.append((k, k + 1))
+                    self._locks.append((i, k, k + 1))
+                    if kind in "ck":
+                        self._entries.append((i, k))
+                    k += 2
+            self._joint_layout.append((flips, locks))
+
+    def _locked_values(self, z: np.ndarray, base: PhaseRollout | None) -> tuple[tuple[np.ndarray, np.ndarray] | None,
+                                                                              PhaseRollout | None]:
+        """``(values, rollout)`` at ``z`` of a plan with locked arcs, without building the plan object:
+        the same arithmetic as ``prob.rollout(plan.with_vector(z), base)`` followed by
+        :meth:`StructureProblem.terminal` and :meth:`StructureProblem.path` (same values to the bit;
+        values None when the rollout fails)."""
+        prob = self.prob
+        n = len(self._su)
+        segs = [np.sort(np.asarray(z[a:b], float)) for a, b in self._slices]
+        tf = float(z[-1])
+        bounds = np.unique(np.clip(np.concatenate(segs + [[0.0, tf]]), 0.0, tf))
+        mids = 0.5 * (bounds[:-1] + bounds[1:])
+        tau = np.empty((len(mids), n))
+        w = np.ones((len(mids), n))
+        for i, lay in enumerate(self._joint_layout):
+            sw = segs[i]
+            if lay is None:
+                cnt = np.searchsorted(sw, mids) if len(sw) else np.zeros(len(mids), int)
+                tau[:, i] = self._su[i] * (1.0 - 2.0 * (cnt % 2))
+                continue
+            flips, locks = lay
+            if flips:
+                fl = np.asarray([tf if j < 0 else float(sw[j]) for j in flips])
+                cnt = np.searchsorted(fl, mids)
+            else:
+                cnt = np.zeros(len(mids), int)
+            tau[:, i] = self._su[i] * (1.0 - 2.0 * (cnt % 2))
+            for ja, jb in locks:
+                a = float(sw[ja])
+                b = np.inf if jb < 0 else float(sw[jb])
+                w[(mids > a) & (mids < b), i] = 0.0
+        r = prob.shooter.rollout(self._x0, bounds, tau, w, base)
+        if not r.ok:
+            return None, r
+        x = r.end_state
+        out = [x[:n] - prob.qf, x[n:] * (0.5 * prob.t_scale)]
+        if self._entries:
+            vs = [(i, r.x[prob._step_at(r, float(segs[i][k])), n + i]) for i, k in self._entries]
+            out.append(np.array([(v - np.sign(v) * prob.v_max[i]) * (0.5 * prob.t_scale) for i, v in vs]))
+        g = np.concatenate(out)
+        parts = []
+        vm = np.isfinite(prob.v_max) if prob.v_active is None else prob.v_active
+        if vm.any():
+            parts.append((prob.v_max - np.max(np.abs(r.x[:, n:]), axis=0))[vm])
+        hi = np.isfinite(prob.q_upper)
+        if hi.any():
+            parts.append((prob.q_upper - np.max(r.x[:, :n], axis=0))[hi])
+        lo = np.isfinite(prob.q_lower)
+        if lo.any():
+            parts.append((np.min(r.x[:, :n], axis=0) - prob.q_lower)[lo])
+        if prob.locked_torque:
+            ct = []
+            for i, ja, jb in self._locks:
+                a = float(segs[i][ja])
+                b = tf if jb < 0 else float(segs[i][jb])
+                j0, j1 = int(np.argmin(np.abs(r.bounds - a))), int(np.argmin(np.abs(r.bounds - b)))
+                k0, k1 = int(r.first_step[j0]), int(r.first_step[j1])
+                seg = np.concatenate([r.tau_steps[k0:k1, i], r.tau_start[j0:j1, i], [0.0]])
+                ct.append(float(np.max(np.abs(seg))) / prob.u_max[i])
+            parts.append(1.0 - prob.torque_backoff - np.array(ct))
+        return (g, np.concatenate(parts) if parts else np.zeros(0)), r
+
+    def values(self, z: np.ndarray, base=None) -> tuple[np.ndarray, np.ndarray]:
+        """``(terminal equations, path margins)`` at ``z`` (failure values when the rollout fails);
+        ``base``: a rollout of the same structure whose unchanged leading phases are reused (plans
+        with locked arcs; :meth:`Shooter.rollout`, same values to the bit)."""
         key = z.tobytes()
         val = self._cache.get(key)
         if val is None:
@@ -193,15 +301,26 @@ class _Evaluator:
             if finite and self._plain:
                 self.n_rollouts += 1
                 val = self._plain_batch([z])[0] if self._batch else self._plain_values(z)
-            else:
-                pl = self.plan.with_vector(z) if finite else None
-                r = self.prob.rollout(pl) if finite else None
-                self.n_rollouts += int(finite)
-                val = None if r is None or not r.ok else (self.prob.terminal(r, pl), self.prob.path(r, pl))
+            elif finite:
+                self.n_rollouts += 1
+                val, r = self._locked_values(z, base)
+                if val is not None:
+                    self._last = (key, r)
             if val is None:
                 val = self._failure()
             self._cache[key] = val
         return val
+
+    def base_rollout(self, z: np.ndarray):
+        """The rollout at ``z`` of a plan with locked arcs, for :meth:`values`' ``base`` (None for plain plans)."""
+        if self._plain or not bool(np.all(np.isfinite(z))):
+            return None
+        key = z.tobytes()
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
+        r = self._locked_values(z, None)[1]
+        self._last = (key, r)
+        return r
 
     def _failure(self) -> tuple[np.ndarray, np.ndarray]:
         return (np.full(2 * len(self.prob.q0) + len(self.plan.cruise_arcs()), 1e3), np.full(self._path_size(), -1e3))
@@ -312,8 +431,9 @@ class _Evaluator:
                 steps.append(d)
                 points.append(zp)
             self.prefetch(points)  # the m shots in one batch
+            base = self.base_rollout(z)
             for j, (d, zp) in enumerate(zip(steps, points)):
-                g1, p1 = self.values(zp)
+                g1, p1 = self.values(zp, base)
                 Jg[:, j] = (g1 - g0) / d
                 Jp[:, j] = (p1 - p0) / d
             self.values(z)
@@ -322,15 +442,22 @@ class _Evaluator:
 
 
 def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 1e-9, max_iterations: int = 60,
-                    polish: int = 8, restore_first: float = 0.0) -> NlpOutcome:
+                    polish: int = 8, restore_first: float = 0.0, restore_at_tf: bool = False,
+                    rescue: bool = False, ftol: float = 1e-13) -> NlpOutcome:
     """Minimize t_f on the structure of ``plan``, starting from its instants (see module docstring);
     ``restore_first > 0``: when the seed misses the terminal equations by more, Levenberg–Marquardt on
-    them (t_f free) before SLSQP."""
+    them (t_f free, or at the seed's t_f with ``restore_at_tf``) before SLSQP. ``rescue``: when the
+    answer is infeasible, SLSQP's iterates nearest to feasible (by t_f, terminal residual below 1e-2,
+    path margins above −1e-3; two) are restored by Levenberg–Marquardt at their t_f (or 0.2 %
+    longer) and the first one that is feasible is the answer (SLSQP wanders on plans whose locked
+    torques jump when another joint's switch crosses a lock's end). ``ftol``: SLSQP's stopping
+    tolerance on t_f, s."""
     ev = _Evaluator(prob, plan)
     z0 = plan.to_vector()
     if restore_first and np.max(np.abs(ev.values(z0)[0])) > restore_first:
-        # far from the terminal conditions (a crude seed): first restore them, t_f free, then minimize
-        z0 = _feasibility(ev, z0, plan, tol, iterations=40, free_tf=True)
+        # far from the terminal conditions (a crude seed): first restore them, then minimize
+        z0 = _feasibility(ev, z0, plan, tol, iterations=40, free_tf=not restore_at_tf)
+    iterates: list[np.ndarray] = [z0.copy()]
     A = plan.order_constraints()
     cons = [
         {"type": "eq", "fun": lambda z: ev.values(z)[0], "jac": lambda z: ev.jac(z)[0]},
@@ -346,7 +473,8 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = minimize(lambda z: z[-1], z0, jac=lambda z: grad, method="SLSQP", constraints=cons, bounds=bounds,
-                       options={"maxiter": int(max_iterations), "ftol": 1e-13})
+                       options={"maxiter": int(max_iterations), "ftol": float(ftol)},
+                       callback=(lambda zk: iterates.append(np.array(zk, float))) if rescue else None)
     z = np.asarray(res.x, float)
     if not np.all(np.isfinite(z)):
         z = z0
@@ -384,7 +512,47 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
         resid = float(np.max(np.abs(g)))
     margin = float(np.min(p)) if p.size else float("inf")
     feasible = resid <= tol and margin >= -1e-9
-    return NlpOutcome(plan.with_vector(z), feasible, resid, margin, ev.n_rollouts, str(res.message))
+    message = str(res.message)
+    if rescue and not feasible:
+        zr = _rescue(ev, iterates + [z], plan, tol)
+        if zr is not None:
+            z = zr
+            g, p = ev.values(z)
+            resid = float(np.max(np.abs(g)))
+            margin = float(np.min(p)) if p.size else float("inf")
+            feasible = True
+            message += "; an iterate restored to feasibility"
+    return NlpOutcome(plan.with_vector(z), feasible, resid, margin, ev.n_rollouts, message)
+
+
+def _rescue(ev: _Evaluator, iterates: list[np.ndarray], plan: BangBangPlan, tol: float,
+            max_tries: int = 2) -> np.ndarray | None:
+    """The first of the iterates nearest to feasible (sorted by t_f) that Levenberg–Marquardt on the
+    terminal equations at its t_f, or 0.2 % longer, makes feasible (see
+    :func:`solve_structure`'s ``rescue``); None when none does."""
+    cands = []
+    for z in iterates:
+        if not np.all(np.isfinite(z)):
+            continue
+        g, p = ev.values(z)
+        if np.max(np.abs(g)) < 1e-2 and (not p.size or np.min(p) > -1e-3):
+            cands.append(z)
+    cands.sort(key=lambda z: float(z[-1]))
+    seen: list[float] = []
+    for z in cands:
+        if len(seen) >= max_tries:
+            break
+        if any(abs(z[-1] - t) <= 1e-9 * z[-1] for t in seen):
+            continue
+        seen.append(float(z[-1]))
+        for slack in (0.0, 2e-3):
+            zt = z.copy()
+            zt[-1] = z[-1] * (1.0 + slack)
+            zt = _feasibility(ev, _project(zt, plan), plan, tol, iterations=12)
+            g, p = ev.values(zt)
+            if np.max(np.abs(g)) <= tol and (not p.size or np.min(p) >= -1e-9):
+                return zt
+    return None
 
 
 def _feasibility(ev: _Evaluator, z: np.ndarray, plan: BangBangPlan, tol: float, iterations: int = 25,

@@ -16,7 +16,12 @@ t_f (the structure of the exact minimum-time motions of the thesis arms). An eve
   and rejoins the limit), or
 * a **hold** (``"h"``, last event only): one instant, the arrival, from which the joint is locked
   until t_f (at rest at its target, with the holding torque; the ZNW structure: switch once, arrive,
-  hold). Its rest is the terminal velocity equation itself (the velocity is constant while locked).
+  hold). Its rest is the terminal velocity equation itself (the velocity is constant while locked), or
+* a **coast** (``"l"``, sign flipped after it, or ``"m"``, sign kept): two instants between which
+  the joint is locked (``q̈_i = 0``, the torque from the dynamics, checked against the bound) at
+  whatever speed it has at the entry, below its limit: no entry equation, the speed is set by the
+  instants (accelerate, coast, brake; a coast at the limit is a cruise arc). Its arc letter in
+  :meth:`BangBangPlan.patterns` is ``s`` (an unsaturated arc, as in the EMTC patterns).
 
 ``switches[i]`` holds joint ``i``'s instants in time order (a cruise arc contributes two
 consecutive ones) and ``events[i]`` the kinds (``"scs"``: a switch, a cruise arc, a switch), so
@@ -43,8 +48,9 @@ class BangBangPlan:
         first_sign: σ_i = ±1 per joint, shape (n,).
         switches: Per joint, its instants in [0, t_f], s (sorted; a cruise arc gives two).
         tf: Final time, s.
-        events: Per joint, the kinds of its events in time order (``"s"`` switch, ``"c"`` cruise
-            arc); default all switches. ``len(switches[i]) == events[i].count("s") + 2*events[i].count("c")``.
+        events: Per joint, the kinds of its events in time order (``"s"`` switch, ``"c"``/``"k"`` cruise
+            arc, ``"l"``/``"m"`` coast, ``"h"`` hold); default all switches. One instant per switch or
+            hold, two per cruise arc or coast.
     """
 
     first_sign: np.ndarray
@@ -59,7 +65,7 @@ class BangBangPlan:
         if self.events is None:
             self.events = ["s" * len(s) for s in self.switches]
         for s, e in zip(self.switches, self.events):
-            if len(s) != e.count("s") + e.count("h") + 2 * (e.count("c") + e.count("k")) \
+            if len(s) != e.count("s") + e.count("h") + 2 * (e.count("c") + e.count("k") + e.count("l") + e.count("m")) \
                     or ("h" in e and e[-1:] != "h") \
                     or e.count("h") > 1:
                 raise ValueError(f"events {e!r} do not match {len(s)} instants")
@@ -76,8 +82,8 @@ class BangBangPlan:
 
     @property
     def has_cruise(self) -> bool:
-        """True when some joint has a cruise arc or a hold (a locked joint)."""
-        return any(("c" in e) or ("k" in e) or ("h" in e) for e in self.events)
+        """True when some joint has a cruise arc, a coast or a hold (a locked joint)."""
+        return any(any(k in e for k in "cklmh") for e in self.events)
 
     def copy(self) -> BangBangPlan:
         """A deep copy."""
@@ -143,17 +149,15 @@ class BangBangPlan:
             for kind, a, b in self.event_list(i):
                 if kind in "ck":
                     out.append((i, off + k, a, b, float(sign)))
-                    k += 2
-                else:
-                    k += 1
-                if kind != "k":
+                k += 2 if kind in "cklm" else 1
+                if kind not in "km":
                     sign = -sign
             off += self.sizes[i]
         return out
 
     def locked_arcs(self) -> list[tuple[int, float, float]]:
-        """All intervals in which a joint is locked (cruise arcs and holds) as ``(joint, start, end)``, s."""
-        return [(i, a, b) for i in range(self.n) for kind, a, b in self.event_list(i) if kind in "ckh"]
+        """All intervals in which a joint is locked (cruise arcs, coasts and holds) as ``(joint, start, end)``, s."""
+        return [(i, a, b) for i in range(self.n) for kind, a, b in self.event_list(i) if kind in "cklmh"]
 
     @staticmethod
     def _from_events(first_sign: float, evs: list[tuple[str, float, float]]) -> tuple[float, np.ndarray, str]:
@@ -161,7 +165,7 @@ class BangBangPlan:
         inst: list[float] = []
         kinds = ""
         for kind, a, b in evs:
-            inst += [a, b] if kind in "ck" else [a]
+            inst += [a, b] if kind in "cklm" else [a]
             kinds += kind
         return first_sign, np.array(inst, float), kinds
 
@@ -191,15 +195,15 @@ class BangBangPlan:
         w = np.ones((len(mids), self.n))
         for i in range(self.n):
             ev = self.events[i]
-            if "c" not in ev and "k" not in ev and "h" not in ev:  # plain switches
+            if not any(k in ev for k in "cklmh"):  # plain switches
                 cnt = np.searchsorted(self.switches[i], mids) if len(ev) else np.zeros(len(mids), int)
                 tau[:, i] = (self.first_sign[i] * u_max[i]) * (1.0 - 2.0 * (cnt % 2))
                 continue
             flips, locks = [], []
             for kind, a, b in self.event_list(i):
-                if kind != "k":
+                if kind not in "km":
                     flips.append(b)
-                if kind in "ckh":
+                if kind in "cklmh":
                     locks.append((a, b if kind != "h" else np.inf))
             cnt = np.searchsorted(np.asarray(flips), mids) if flips else np.zeros(len(mids), int)
             tau[:, i] = (self.first_sign[i] * u_max[i]) * (1.0 - 2.0 * (cnt % 2))
@@ -208,8 +212,8 @@ class BangBangPlan:
         return bounds, tau, w
 
     def patterns(self) -> list[str]:
-        """Per joint, its arcs in time order: torque signs ``+``/``-`` and ``c`` for a cruise arc
-        (arcs of zero length dropped)."""
+        """Per joint, its arcs in time order: torque signs ``+``/``-``, ``c`` for a cruise arc, ``s`` for
+        a coast, ``h`` for a hold (arcs of zero length dropped)."""
         out = []
         for i in range(self.n):
             sign = self.first_sign[i]
@@ -222,25 +226,26 @@ class BangBangPlan:
                     c = "+" if sign > 0 else "-"
                     if not pat or pat[-1] != c:
                         pat += c
-                if kind in "ckh" and b > a:
-                    pat += "c" if kind == "k" else kind
+                if kind in "cklmh" and b > a:
+                    pat += {"k": "c", "l": "s", "m": "s"}.get(kind, kind)
                 t0 = max(t0, b)
-                if kind != "k":
+                if kind not in "km":
                     sign = -sign
             out.append(pat)
         return out
 
     # -- structure edits ------------------------------------------------------------------------
     def cleaned(self, tol: float) -> BangBangPlan:
-        """Arcs shorter than ``tol`` (s) removed: a cruise arc becomes a switch at its middle; of two
+        """Arcs shorter than ``tol`` (s) removed: a cruise arc or coast that flips the sign becomes a
+        switch at its middle (one that keeps it goes); of two
         switches around a short bang arc both go, a short first arc flips σ_i, a short last arc drops
         its switch (bang arcs next to a cruise arc are kept)."""
         out = self.copy()
         for i in range(self.n):
             sig = float(self.first_sign[i])
             evs = [(k, min(max(a, 0.0), self.tf), min(max(b, 0.0), self.tf)) for k, a, b in self.event_list(i)]
-            evs = [("s", 0.5 * (a + b), 0.5 * (a + b)) if k == "c" and b - a <= tol else (k, a, b) for k, a, b in evs]
-            evs = [e for e in evs if not (e[0] == "h" and self.tf - e[1] <= tol) and not (e[0] == "k" and e[2] - e[1] <= tol)]
+            evs = [("s", 0.5 * (a + b), 0.5 * (a + b)) if k in "cl" and b - a <= tol else (k, a, b) for k, a, b in evs]
+            evs = [e for e in evs if not (e[0] == "h" and self.tf - e[1] <= tol) and not (e[0] in "km" and e[2] - e[1] <= tol)]
             changed = True
             while changed and evs:
                 changed = False
@@ -268,7 +273,7 @@ class BangBangPlan:
         b = float(np.clip(t + width / 2, 0.0, self.tf))
         evs = self.event_list(joint)
         sig = float(self.first_sign[joint])
-        if any(k in "ckh" and ea < b and eb > a for k, ea, eb in evs):
+        if any(k in "cklmh" and ea < b and eb > a for k, ea, eb in evs):
             return self.copy()  # never inside a cruise arc
         if a <= 0.0:  # at the start: flip the first sign, switch back at b
             return self._with_joint(joint, -sig, evs + [("s", b, b)])
@@ -304,6 +309,42 @@ class BangBangPlan:
                 first = ("k" if sign == before else "c", a, t_lo)
                 second = ("c" if after == -sign else "k", t_hi, b)
                 return self._with_joint(joint, float(self.first_sign[joint]), evs[:k] + [first, second] + evs[k + 1:])
-            if kind != "k":
+            if kind not in "km":
                 before = -before
+        return self.copy()
+
+    def with_coast_split(self, joint: int, t_lo: float, t_hi: float, sign: float) -> BangBangPlan:
+        """The plan with joint's coast (``"l"``/``"m"``) that overlaps ``[t_lo, t_hi]`` driven there
+        with torque sign ``sign`` instead (where holding the joint's speed needs more than its bound):
+        split into two coasts around it, or, when the interval reaches the coast's start (end), the
+        coast entered later (left earlier) with that sign before (after) it; the joint's torques
+        outside the coast are unchanged. Unchanged if no coast overlaps the interval or the coast
+        would vanish."""
+        evs = self.event_list(joint)
+        before = float(self.first_sign[joint])
+        fs = float(self.first_sign[joint])
+        for k, (kind, a, b) in enumerate(evs):
+            after = before if kind in "km" else -before
+            if kind in "lm" and t_lo < b and t_hi > a:
+                lo, hi = max(t_lo, a), min(t_hi, b)
+                if lo <= a and hi >= b:
+                    return self.copy()
+                new: list[tuple[str, float, float]] = []
+                if lo <= a:  # excess at the start: drive with `sign` from a to hi, then coast
+                    if sign != before:
+                        new.append(("s", a, a))
+                    new.append(("m" if after == sign else "l", hi, b))
+                elif hi >= b:  # excess at the end: coast until lo, drive with `sign` until b
+                    new.append(("m" if sign == before else "l", a, lo))
+                    if sign != after:
+                        new.append(("s", b, b))
+                else:
+                    new.append(("m" if sign == before else "l", a, lo))
+                    new.append(("m" if after == sign else "l", hi, b))
+                if sign != before and lo <= a and k == 0 and a <= 0.0:
+                    # a coast from t = 0: the first sign is `sign` itself (no switch at 0)
+                    new = new[1:]
+                    fs = sign
+                return self._with_joint(joint, fs, evs[:k] + new + evs[k + 1:])
+            before = after
         return self.copy()

@@ -36,6 +36,19 @@
    instant and the NLP re-solved; the new structure is kept when t_f decreases. Repeated until no
    joint violates the sign condition (or ``max_structure_updates``). Not applied while a velocity or
    position limit is active (the unconstrained minimum principle does not hold there).
+**Coast structure** (velocity limits binding; first on arms with more first-sign combinations than
+seeds, UR5-6 and Panda-7, where the stages above cost seconds and their cruise and hold arcs need
+1.5-4x a wrist's bound while a big joint bangs; the last resort on smaller arms): every joint
+accelerates, **coasts** (locked below its limit at the speed it reached, no entry equation) and brakes
+into t_f, nobody holds (:func:`coast_seed`; per joint the acceleration of its effective inertia with
+the joints that reach their coast speed sooner locked, :func:`_coast_accelerations`). Its terminal
+equations are restored at 1.15x (else 1.4x) the slowest joint's own time by Levenberg–Marquardt; a
+coast whose locked torque exceeds the bound is driven there with the sign of the excess (entered
+later, left earlier or split, :meth:`BangBangPlan.with_coast_split`) and restored again; SLSQP then
+minimizes t_f (iterates restored to feasibility when it ends off it), and once more with a short arc of
+the opposite sign at both ends of every joint's motion (:func:`coast_ends`). Coasts at the limit are
+reported as cruise arcs.
+
 4. **Verification** (never trusted from the planner's own integrator): the switching instants are
    re-simulated phase by phase with adaptive DOP853 (rtol 1e-11) on ``pinocchio.aba``
    (:func:`ocp.core.resimulation.integrate_phases`); the answer is ``solved`` only when it ends at
@@ -44,8 +57,8 @@
    locked dynamics from Pinocchio's CRBA and non-linear effects (:func:`locked_dynamics`), and the
    locked joint's torque is checked against its bound (``torque_limit_exceeded`` when above; never
    clipped). A plan whose re-simulation fails is re-solved on 4x finer steps, with the position
-   limits and locked torques it exceeded backed off, else the next-best structure that verifies
-   is returned.
+   limits, velocity limits and locked torques it exceeded backed off, else the next-best structure
+   that verifies is returned.
 
 Units: times s, positions rad or m, velocities rad/s or m/s, torques N·m or N.
 The module logs to ``logging.getLogger("ocp.near_min_time")`` (silent unless configured).
@@ -71,7 +84,7 @@ from ..verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_li
 from ..exceptions import OcpError
 from ..phase_simulation import aba_acceleration
 from ..pontryagin import PontryaginCheck, check_pontryagin
-from .nlp import NlpOutcome, StructureProblem, solve_structure
+from .nlp import NlpOutcome, StructureProblem, _Evaluator, _feasibility, solve_structure
 from .plan import BangBangPlan
 from .result import MultiResult, MultiStatus
 from .shooting import Shooter
@@ -182,6 +195,81 @@ def _cruise_joint_seed(sign_first: float, s: float, d: float, alpha: float, vmax
         return float(-s), _leg_events(0.0, x, alpha, vmax) + _leg_events(t1, d + x, alpha, vmax)
     t1 = _leg_time(d + x, alpha, vmax)  # forward past the target, then back
     return float(s), _leg_events(0.0, d + x, alpha, vmax) + _leg_events(t1, x, alpha, vmax)
+
+
+def _coast_accelerations(arm: Arm, q0: np.ndarray, qf: np.ndarray, tf: float | None = None,
+                         v_max: np.ndarray | None = None) -> np.ndarray:
+    """Per joint, its gravity-aware acceleration in the coast structure, rad/s² or m/s²: the smaller
+    of ``τ_max − s·g_i(q0)`` and ``τ_max + s·g_i(q_f)`` (``s`` the direction of motion; at least a
+    tenth of the bound) over its effective inertia at q0. Without ``tf``: every other joint driven too,
+    ``1/(M⁻¹)_ii``. With ``tf``: the joints that reach their coast speed sooner are locked by then,
+    ``1/((M_FF)⁻¹)_ii`` with F the joint and those that accelerate longer (two rounds from the first
+    estimate; a joint that must coast fast, e.g. the Panda's first joint beside its near-coaxial
+    third, drives the two as one body, and its braking takes correspondingly long)."""
+    s = np.sign(qf - q0)
+    data = arm.new_data()
+    M = pin.crba(arm.model, data, q0)
+    M = np.triu(M) + np.triu(M, 1).T
+    g0 = pin.computeGeneralizedGravity(arm.model, data, q0)
+    gf = pin.computeGeneralizedGravity(arm.model, data, qf)
+    u = np.asarray(arm.effort_limit, float)
+    push = np.maximum(np.minimum(u - s * g0, u + s * gf), 0.1 * u)
+    alpha = push * np.maximum(np.diag(np.linalg.inv(M)), 1e-12)
+    if tf is None:
+        return alpha
+    d = np.abs(qf - q0)
+    vm = np.full(arm.n, np.inf) if v_max is None else np.asarray(v_max, float)
+    for _ in range(2):
+        ta = np.array([_coast_speed(d[i], alpha[i], tf, vm[i]) / alpha[i] for i in range(arm.n)])
+        new = alpha.copy()
+        for i in range(arm.n):
+            F = np.flatnonzero(ta >= ta[i])
+            k = int(np.flatnonzero(F == i)[0])
+            new[i] = push[i] * max(float(np.linalg.inv(M[np.ix_(F, F)])[k, k]), 1e-12)
+        alpha = new
+    return alpha
+
+
+def _coast_speed(d: float, alpha: float, tf: float, vmax: float) -> float:
+    """The coast speed of a leg over ``d`` that takes ``tf`` with accelerations ``±alpha``:
+    ``(α t_f − √(α² t_f² − 4 α d))/2`` (α t_f/2 when no coast fits), at most ``vmax``."""
+    disc = max(alpha * alpha * tf * tf - 4.0 * alpha * d, 0.0)
+    return min(0.5 * (alpha * tf - math.sqrt(disc)), vmax)
+
+
+def coast_times(arm: Arm, q0: np.ndarray, qf: np.ndarray, v_max: np.ndarray) -> np.ndarray:
+    """Per joint, the rest-to-rest time of its velocity-limited double integrator with the
+    accelerations of :func:`_coast_accelerations`, s (0 for a joint that does not move)."""
+    alpha = _coast_accelerations(arm, q0, qf)
+    d = np.abs(qf - q0)
+    return np.array([_leg_time(d[i], alpha[i], v_max[i]) if d[i] > 0 else 0.0 for i in range(arm.n)])
+
+
+def coast_seed(arm: Arm, q0: np.ndarray, qf: np.ndarray, v_max: np.ndarray, tf: float) -> BangBangPlan:
+    """The coast structure: every moving joint makes one rest-to-rest leg that takes exactly ``tf``:
+    full torque toward its target, a **coast** (``"l"``: locked at whatever speed it has, below its
+    limit; the speed is set by the entry instant, not by an equation), full torque back to rest at
+    ``tf`` (accelerations of :func:`_coast_accelerations`, coast speed
+    ``v_c = (α t_f − √(α² t_f² − 4 α d))/2``, capped at v_max). Joints that do not move are locked
+    at rest for the whole motion. Every joint arrives at ``tf``, none holds: on the UR5-6 and Panda-7
+    a hold (or a cruise) of a wrist while a big joint brakes needs 1.5-4x the wrist's bound."""
+    n = arm.n
+    s = np.sign(qf - q0)
+    alpha = _coast_accelerations(arm, q0, qf, tf, v_max)
+    d = np.abs(qf - q0)
+    plan = BangBangPlan(np.where(s != 0, s, 1.0), [np.zeros(0)] * n, float(tf),
+                        [f"coast structure (accelerate, coast below the limit, brake; every joint arrives at t_f), "
+                         f"t_f {tf:.6g} s"])
+    for i in range(n):
+        if s[i] == 0:
+            plan = plan._with_joint(i, 1.0, [("l", 0.0, float(tf))])
+            continue
+        a = alpha[i]
+        vc = _coast_speed(d[i], a, tf, v_max[i])
+        ta = min(vc / a, 0.5 * tf)
+        tb = max(tf - vc / a, ta)
+        plan = plan._with_joint(i, float(s[i]), [("l", ta, tb)])
+    return plan
 
 
 def _joint_seed(sign_first: float, s: float, t_own: float, frac: float, tf: float) -> np.ndarray:
@@ -380,7 +468,7 @@ def _cruise_candidates(prob: StructureProblem, plan: BangBangPlan, over: bool = 
         v = np.abs(r.x[:, n + i])
         inside = np.zeros(len(r.t), bool)
         for kind, a, b in plan.event_list(i):
-            if kind in "ch":
+            if kind in "chlm":
                 inside |= (r.t >= a - 1e-12) & (r.t <= b + 1e-12)
         v = np.where(inside, 0.0, v)
         k = int(np.argmax(v))
@@ -388,6 +476,90 @@ def _cruise_candidates(prob: StructureProblem, plan: BangBangPlan, over: bool = 
         if (v[k] > lim * (1 + rel)) if over else (v[k] >= lim * (1 - rel)):
             out.append((int(i), float(r.t[k])))
     return out
+
+
+def coast_ends(plan: BangBangPlan, frac: float) -> BangBangPlan:
+    """``plan`` with, for every joint whose motion has a coast (``"l"``/``"m"``), an arc of the opposite
+    sign at the start (``frac`` of the time before its first coast) and at the end (``frac`` of the
+    time after its last): the freedom to shape the first and last arcs, where the joints' couplings
+    act."""
+    out = plan
+    for i in range(plan.n):
+        lk = [(a, b) for k, a, b in out.event_list(i) if k in "lm"]
+        if not lk:
+            continue
+        a, b = lk[0][0], lk[-1][1]
+        if a > 0.0:
+            out = out.with_arc(i, 0.5 * frac * a, frac * a)
+        if plan.tf - b > 0.0:
+            w = frac * (plan.tf - b)
+            out = out.with_arc(i, plan.tf - 0.5 * w, w)
+    out.notes = list(plan.notes)
+    return out
+
+
+def _cruise_labels(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-6) -> BangBangPlan:
+    """``plan`` with every coast (``"l"``/``"m"``) whose speed on the rollout is at the velocity limit
+    (within ``rel``) labelled a cruise arc (``"c"``/``"k"``: the same locked motion, at the limit)."""
+    if not any("l" in e or "m" in e for e in plan.events):
+        return plan
+    r = prob.rollout(plan)
+    if not r.ok:
+        return plan
+    out = plan
+    for i in range(plan.n):
+        evs = plan.event_list(i)
+        new = []
+        for kind, a, b in evs:
+            if kind in "lm" and np.isfinite(prob.v_max[i]) and b > a:
+                v = abs(float(r.x[prob._step_at(r, a), plan.n + i]))
+                if v >= prob.v_max[i] * (1.0 - rel):
+                    kind = "c" if kind == "l" else "k"
+            new.append((kind, a, b))
+        if new != evs:
+            out = out._with_joint(i, float(plan.first_sign[i]), new)
+    out.notes = list(plan.notes)
+    return out
+
+
+def _split_coasts(prob: StructureProblem, plan: BangBangPlan, over: float = 1.0) -> BangBangPlan | None:
+    """``plan`` with every coast (``"l"``/``"m"``) whose locked torque on the rollout exceeds ``over``
+    times the bound driven with the sign of the excess over the grid instants where it exceeds
+    (:meth:`BangBangPlan.with_coast_split`; the joint's speed cannot be held there, it leaves the
+    coast); None when no coast exceeds."""
+    r = prob.rollout(plan)
+    if not r.ok:
+        return None
+    out, changed = plan, False
+    for i in range(plan.n):
+        for kind, a, b in plan.event_list(i):
+            if kind not in "lm" or not b > a:
+                continue
+            j0, j1 = int(np.argmin(np.abs(r.bounds - a))), int(np.argmin(np.abs(r.bounds - b)))
+            k0, k1 = int(r.first_step[j0]), int(r.first_step[j1])
+            if k1 <= k0:
+                continue
+            tq = np.concatenate([r.tau_steps[k0:k1, i], r.tau_start[j0:j1, i]]) / prob.u_max[i]
+            ts = np.concatenate([r.t[k0 + 1:k1 + 1], r.bounds[j0:j1]])
+            order = np.argsort(ts, kind="stable")
+            tq, ts = tq[order], ts[order]
+            exc = np.abs(tq) > over
+            if not exc.any():
+                continue
+            sign = float(np.sign(tq[int(np.argmax(np.abs(tq)))]))
+            idx = np.flatnonzero(exc & (np.sign(tq) == sign))
+            h = float(np.median(np.diff(ts))) if len(ts) > 1 else (b - a) / 4
+            lo = float(ts[idx[0]]) - 0.5 * h
+            hi = float(ts[idx[-1]]) + 0.5 * h
+            # the torque at a phase start belongs to the phase after it: the excess reaches back to the
+            # previous grid instant at most
+            lo = a if lo <= a + 0.5 * h else lo
+            hi = b if hi >= b - 0.5 * h else hi
+            nxt = out.with_coast_split(i, lo, hi, sign)
+            if nxt.events[i] != out.events[i] or not np.array_equal(nxt.switches[i], out.switches[i]):
+                out, changed = nxt, True
+            break  # one coast per joint and round
+    return out if changed else None
 
 
 def _split_violations(prob: StructureProblem, plan: BangBangPlan) -> BangBangPlan | None:
@@ -401,6 +573,8 @@ def _split_violations(prob: StructureProblem, plan: BangBangPlan) -> BangBangPla
     for i, a, b in plan.locked_arcs():
         if b >= plan.tf - 1e-12 * plan.tf and any(k == "h" and ea == a for k, ea, _eb in plan.event_list(i)):
             continue  # a hold is not split
+        if any(k == "l" and ea == a for k, ea, _eb in plan.event_list(i)):
+            continue  # nor a coast (its speed is free: the NLP moves its ends)
         j0, j1 = int(np.argmin(np.abs(r.bounds - a))), int(np.argmin(np.abs(r.bounds - b)))
         k0, k1 = int(r.first_step[j0]), int(r.first_step[j1])
         if k1 <= k0:
@@ -493,7 +667,8 @@ def verify_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray, qf: np.ndarray, v_
 def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None, *, velocity_limits: bool = True,
                 steps: int = 30, max_structure_updates: int = 3, znw_seed: bool = True, pmp_check: bool = True,
                 max_iterations: int = 60, max_seeds: int = 8, screen_iterations: int = 8,
-                keep_seeds: int = 1, cruise: bool = True) -> MultiResult:
+                keep_seeds: int = 1, cruise: bool = True, coast: bool = True,
+                coast_iterations: int = 40) -> MultiResult:
     """Near-minimum-time bang-bang motion ``q0 -> qf`` of ``arm`` (see the module docstring).
 
     Args:
@@ -513,6 +688,12 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         cruise: Use cruise arcs (velocity-limit boundary arcs) where a velocity limit binds: in the
             seeds, where the NLP's motion touches the limit, and by continuation from the motion
             without velocity limits when no seed is feasible.
+        coast: Use the coast structure (:func:`coast_seed`: every joint accelerates, coasts locked below
+            its limit and brakes, arriving at t_f) where a velocity limit binds: first on arms with
+            more first-sign combinations than ``max_seeds`` (then the bang-bang stages run only when
+            it finds no plan), as the last resort on the others.
+        coast_iterations: SLSQP iterations of the coast answer's refinement with short arcs at both
+            ends of every joint's motion (:func:`coast_ends`).
 
     Returns:
         A :class:`MultiResult` (never raises for an unverified answer; bad input raises a
@@ -558,7 +739,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     near: list[NlpOutcome] = []  # screening outcomes at the target but outside a limit
 
     def run(plan: BangBangPlan, how: str, iterations: int | None = None) -> NlpOutcome:
-        nonlocal n_roll, best, best_bb
+        nonlocal n_roll
         # crude velocity-limited seeds (locked arcs from the decoupled model) first restore the terminal
         # conditions by Levenberg–Marquardt
         out = solve_structure(prob, plan, max_iterations=iterations or max_iterations,
@@ -571,6 +752,10 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             if out.residual < 1e-6 and out.plan.has_cruise:
                 near.append(out)  # at the target but off a limit: a start for the cruise rules
             return out  # a screening run: not recorded
+        return keep(out, how)
+
+    def keep(out: NlpOutcome, how: str) -> NlpOutcome:
+        nonlocal best, best_bb
         if out.feasible:
             out.plan = out.plan.cleaned(COLLAPSE_FRACTION * out.plan.tf)
         tried.append({"how": how, "patterns": out.plan.patterns(), "tf": out.plan.tf, "feasible": out.feasible,
@@ -580,6 +765,55 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         if out.feasible and not out.plan.has_cruise and (best_bb is None or out.plan.tf < best_bb.plan.tf - 1e-12):
             best_bb = out
         return out
+
+    def coast_stage() -> None:
+        # the coast structure (coast_seed) at 1.15x, else 1.4x, the slowest joint's own time: the terminal
+        # equations restored at that t_f (Levenberg–Marquardt), then t_f minimized; then once more with a
+        # short arc of the opposite sign at both ends of every joint's motion (coast_ends: the freedom to
+        # shape the starts and stops, where the joints' couplings act), from the answer
+        nonlocal n_roll
+        t_own = float(np.max(coast_times(arm, q0a, qfa, v_seed)))
+        found = None
+        for scale in (1.15, 1.4):
+            sd = coast_seed(arm, q0a, qfa, v_seed, scale * t_own)
+            for _round in range(4):
+                ev = _Evaluator(prob, sd)
+                z = _feasibility(ev, sd.to_vector(), sd, 1e-9, iterations=30)
+                n_roll += ev.n_rollouts
+                g, p = ev.values(z)
+                restored = bool(np.max(np.abs(g)) <= 1e-6)
+                sd = sd.with_vector(z)
+                logger.debug("multi: coast seed %s at %gx: restored to %.1e, path margin %.2e", sd.patterns(), scale,
+                             np.max(np.abs(g)), np.min(p) if p.size else np.inf)
+                if restored and (not p.size or np.min(p) >= 0.0):
+                    break
+                # a coast whose speed cannot be held (its locked torque above the bound): driven there
+                sp = _split_coasts(prob, sd)
+                if sp is None:
+                    break
+                sd = sp
+            if not restored and scale < 1.4:
+                continue
+            _t0 = time.perf_counter()
+            out = solve_structure(prob, sd, max_iterations=max_iterations, rescue=True)
+            n_roll += out.n_rollouts
+            logger.debug("multi: coast run %s: %.3f s, tf %.6f feasible %s res %.1e margin %.1e", sd.patterns(),
+                         time.perf_counter() - _t0, out.plan.tf, out.feasible, out.residual, out.path_margin)
+            keep(out, sd.notes[0])
+            if out.feasible:
+                found = out
+                break
+        if found is None:
+            return
+        _t0 = time.perf_counter()
+        pl = coast_ends(found.plan, 0.05)
+        out = solve_structure(prob, pl, max_iterations=coast_iterations, rescue=True, ftol=1e-9 * found.plan.tf)
+        n_roll += out.n_rollouts
+        logger.debug("multi: coast ends %s: %.3f s, tf %.6f feasible %s res %.1e margin %.1e", pl.patterns(),
+                     time.perf_counter() - _t0, out.plan.tf, out.feasible, out.residual, out.path_margin)
+        keep(out, "coast structure with short opposite arcs at both ends of every joint's motion, from "
+                  f"the coast answer ({found.plan.tf:.6f} s)")
+        best.plan = _cruise_labels(prob, best.plan)
 
     def multistart(plans: list[BangBangPlan]) -> None:
         # screening: a few SLSQP iterations per seed, then the most promising ones to convergence
@@ -600,7 +834,17 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             if not out.feasible or out.message.startswith("Iteration limit"):
                 run(out.plan, sd.notes[0])
 
-    multistart(seeds)
+    # the coast structure first where velocity limits bind on arms with more first-sign combinations than
+    # seeds (UR5-6, Panda-7: the bang-bang/cruise/hold multistart costs seconds there and its locked arcs
+    # need more than the wrists' bounds); on smaller arms it is the last resort
+    coast_first = bool(coast and cruise and v_active.any() and 2 ** n > max_seeds)
+    if coast_first:
+        coast_stage()
+        logger.info("multi: coast structure %s at %.3f s", "found no plan" if best is None else f"t_f {best.plan.tf:.9g}",
+                    time.perf_counter() - t_start)
+    coasted = coast_first and best is not None  # answered: the bang-bang stages are skipped
+    if not coasted:
+        multistart(seeds)
     if best is None:  # globalisation: a longer horizon is easier to meet
         multistart(seed_plans(arm, q0a, qfa, znw, tf_scale=1.3, max_seeds=max_seeds,
                               v_max=v_seed if cruise and v_active.any() else None))
@@ -621,9 +865,9 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             if best is not None:
                 break
     # infeasible plans with locked arcs that meet the terminal conditions faster than the best
-    better = [o for o in [t["_out"] for t in tried if t.get("_out") is not None] + near
-              if o.plan.has_cruise and not o.feasible and o.residual < 1e-6
-              and (best is None or o.plan.tf < best.plan.tf * (1 - 1e-3))]
+    better = [] if coasted else [o for o in [t["_out"] for t in tried if t.get("_out") is not None] + near
+                                 if o.plan.has_cruise and not o.feasible and o.residual < 1e-6
+                                 and (best is None or o.plan.tf < best.plan.tf * (1 - 1e-3))]
     if better and cruise and v_active.any():
         # ... where they exceed a velocity limit outside their cruise arcs: cruise arcs there
         for o in sorted(better, key=lambda o: o.plan.tf)[:2]:
@@ -669,7 +913,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             if best is not None and best.plan.tf < before_split:
                 break
     # cruise arcs where a velocity limit is active
-    for _ in range(int(max_structure_updates) if cruise else 0):
+    for _ in range(int(max_structure_updates) if cruise and not coasted else 0):
         if best is None:
             break
         cand = _cruise_candidates(prob, best.plan)
@@ -686,6 +930,8 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 run(base.with_cruise(i, t, 0.01 * base.tf), f"cruise arc on {arm.joint_names[i]}")
         if best.plan.tf >= before - 1e-12:
             break
+    if best is None and coast and cruise and v_active.any() and not coast_first:
+        coast_stage()  # the last resort of the smaller arms
     # structure rule: switching-function sign changes
     motion: PhaseMotion | None = None
     chk: PontryaginCheck | None = None
@@ -751,25 +997,30 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     motion, te, peak_v, excess, sw_pos, msg, cruise_ratio = check(plan, motion)
     if msg and te is not None:
         # the fixed-step rollouts were too coarse for this plan: re-solve its structure on 4x finer steps,
-        # with the position limits it left backed off by twice the excess
+        # with the position limits it left backed off by twice the excess (the velocity limits by twice
+        # the relative excess)
         back = 2.0 * excess if "position limit" in msg else 0.0
         tb = min(0.5, 1.0 - 1.0 / cruise_ratio) if msg.startswith(TORQUE_MESSAGE[:12]) else 0.0
-        for h, off, tback in ((shooter.h / 4.0, 0.0, 0.0), (shooter.h, back, tb), (shooter.h / 4.0, back, tb)):
-            if h == shooter.h and off == 0.0 and tback == 0.0:
+        vb = min(0.1, 2.0 * (peak_v - 1.0)) if "velocity limit" in msg and np.isfinite(peak_v) else 0.0
+        for h, off, tback, vback in ((shooter.h / 4.0, 0.0, 0.0, 0.0), (shooter.h, back, tb, vb),
+                                     (shooter.h / 4.0, back, tb, vb)):
+            if h == shooter.h and off == 0.0 and tback == 0.0 and vback == 0.0:
                 continue
-            fine = StructureProblem(Shooter(shooter.eng, h), q0a, qfa, prob.u_max, vmax, prob.q_lower + off,
-                                    prob.q_upper - off, prob.t_scale, v_active, torque_backoff=tback)
+            fine = StructureProblem(Shooter(shooter.eng, h), q0a, qfa, prob.u_max, vmax * (1.0 - vback),
+                                    prob.q_lower + off, prob.q_upper - off, prob.t_scale, v_active,
+                                    torque_backoff=tback)
             out = solve_structure(fine, plan, max_iterations=max_iterations)
             n_roll += out.n_rollouts
             record(out, f"re-solved on {shooter.h / h:g}x finer steps, position limits backed off by {off:.3g}, "
-                        f"locked torques by {tback:.3g}, after a failed re-simulation")
+                        f"locked torques by {tback:.3g}, velocity limits by {vback:.3g} (relative), after a "
+                        f"failed re-simulation")
             if out.feasible:
                 plan2 = out.plan.cleaned(COLLAPSE_FRACTION * out.plan.tf)
                 res2 = check(plan2)
                 if not res2[5]:
                     plan, (motion, te, peak_v, excess, sw_pos, msg, cruise_ratio), chk = plan2, res2, None
                     break
-            if back == 0.0 and tb == 0.0:
+            if back == 0.0 and tb == 0.0 and vb == 0.0:
                 break
     if msg:
         # the next-best structures that verify (at most three tried)

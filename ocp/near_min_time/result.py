@@ -23,8 +23,8 @@ class MultiStatus(StrEnum):
     * ``resimulation_failed``: the best plan, re-simulated independently, misses the target or
       leaves a limit.
     * ``torque_limit_exceeded``: the re-simulated motion is at rest at the target within the limits,
-      but a cruise arc needs more than the torque bound to hold its joint at ``v_max`` (reported,
-      never clipped; ``peak_torque_ratio`` > 1).
+      but a locked arc (cruise, coast or hold) needs more than the torque bound to hold its joint's
+      speed (reported, never clipped; ``peak_torque_ratio`` > 1).
     """
 
     SOLVED = "solved"
@@ -47,8 +47,9 @@ class MultiResult:
         tf: Motion time, s.
         switch_times: Per joint, its switching instants, s.
         switch_positions: Per joint, its positions at those instants, rad or m (re-simulated).
-        patterns: Per joint, its arcs: torque signs and ``c`` for a cruise arc at ±v_max (e.g.
-            ``"+-+"``, ``"+c-"``); a cruise arc's entry and exit are both in ``switch_times``.
+        patterns: Per joint, its arcs: torque signs, ``c`` for a cruise arc at ±v_max, ``s`` for a
+            coast (locked below the limit), ``h`` for a hold (e.g. ``"+-+"``, ``"+c-"``, ``"-+s-"``); a
+            cruise arc's or coast's entry and exit are both in ``switch_times``.
         terminal_error: The independent re-simulation's end-state error.
         peak_torque_ratio: max_i max_t |τ_i|/limit_i of the re-simulation (1 for a bang-bang motion;
             above 1 when a cruise arc needs more than the bound).
@@ -87,7 +88,8 @@ class MultiResult:
     pmp: dict[str, Any] | None = None
     method: str = "multi"
     #: Per joint, the first torque sign (±1) and the kinds of its events (``"s"`` switch, ``"c"``/``"k"``
-    #: cruise arc flipping/keeping the sign, ``"h"`` hold); see :class:`ocp.near_min_time.BangBangPlan`.
+    #: cruise arc flipping/keeping the sign, ``"l"``/``"m"`` coast flipping/keeping it, ``"h"`` hold);
+    #: see :class:`ocp.near_min_time.BangBangPlan`.
     first_sign: list[float] = field(default_factory=list)
     events: list[str] = field(default_factory=list)
     #: When the answer has locked arcs (cruise or hold): the best purely bang-bang plan the planner

@@ -397,9 +397,15 @@ class Shooter:
                       status.ctypes.data)
         return status, xend, vabs, qmax, qmin
 
-    def rollout(self, x0: np.ndarray, bounds: np.ndarray, tau: np.ndarray, w: np.ndarray | None = None) -> PhaseRollout:
+    def rollout(self, x0: np.ndarray, bounds: np.ndarray, tau: np.ndarray, w: np.ndarray | None = None,
+                base: PhaseRollout | None = None) -> PhaseRollout:
         """Integrate from ``x0`` through the phases ``[bounds[p], bounds[p+1]]`` with torques ``tau[p]``
-        (joints with ``w[p, i] = 0`` locked: q̈_i = 0)."""
+        (joints with ``w[p, i] = 0`` locked: q̈_i = 0).
+
+        ``base``: an earlier rollout from the same ``x0`` (e.g. the point of a finite-difference
+        Jacobian); its leading phases that are the same here (boundaries, torques and masks) are
+        not integrated again: the integration restarts from its state at the first boundary that
+        differs. The steps of those phases are the same, so the result is the same to the bit."""
         n = self.n
         bounds = np.asarray(bounds, float)
         dur = np.ascontiguousarray(np.maximum(np.diff(bounds), 0.0))
@@ -411,8 +417,36 @@ class Shooter:
         tau = np.ascontiguousarray(np.asarray(tau, float).reshape(len(dur), n))
         w = np.ones_like(tau) if w is None else np.ascontiguousarray(np.asarray(w, float).reshape(len(dur), n))
         K = int(nst.sum())
-        xs, taus, tstart, ok = self.shoot(np.ascontiguousarray(np.asarray(x0, float)), dur, tau, w, nst)
+        s = _common_phases(base, bounds, tau, w) if base is not None else 0
+        if s > 0:
+            # phases 0..s-1 as in base: restart from its state at boundary s
+            k0 = int(base.first_step[s])
+            xs1, taus1, tstart1, ok = self.shoot(np.ascontiguousarray(base.x[k0]), dur[s:], tau[s:], w[s:], nst[s:])
+            xs = np.concatenate([base.x[:k0], xs1])
+            taus = np.concatenate([base.tau_steps[:k0], taus1[:K - k0]])
+            tstart = np.concatenate([base.tau_start[:s], tstart1[:len(dur) - s]])
+        else:
+            xs, taus, tstart, ok = self.shoot(np.ascontiguousarray(np.asarray(x0, float)), dur, tau, w, nst)
         start = np.zeros(len(dur) + 1, int)
         np.cumsum(nst, out=start[1:])
         ok = ok and bool(np.isfinite(xs[-1]).all())
         return PhaseRollout(bounds, tau, None, xs, ok, w, taus[:K], start, tstart[:len(dur)])
+
+
+def _common_phases(base: PhaseRollout, bounds: np.ndarray, tau: np.ndarray, w: np.ndarray) -> int:
+    """The number of leading phases of ``(bounds, tau, w)`` that are those of the rollout ``base``
+    (same boundaries, torques and masks; 0 when base failed), at most all but the last."""
+    if not base.ok or base.w is None or base.first_step is None:
+        return 0
+    P = min(len(bounds), len(base.bounds)) - 1
+    if P <= 1:
+        return 0
+    eq = bounds[:P + 1] == base.bounds[:P + 1]
+    s = int(np.argmin(eq)) if not eq.all() else P + 1  # boundaries 0..s-1 equal
+    s = min(s - 1, P - 1)  # phases 0..s-1 have both ends equal
+    if s <= 0:
+        return 0
+    same = np.all(tau[:s] == base.tau[:s], axis=1) & np.all(w[:s] == base.w[:s], axis=1)
+    if not same.all():
+        s = int(np.argmin(same))
+    return max(s, 0)
