@@ -443,7 +443,8 @@ class _Evaluator:
 
 def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 1e-9, max_iterations: int = 60,
                     polish: int = 8, restore_first: float = 0.0, restore_at_tf: bool = False,
-                    rescue: bool = False, ftol: float = 1e-13) -> NlpOutcome:
+                    rescue: bool = False, ftol: float = 1e-13,
+                    give_up: tuple[int, float] | None = None) -> NlpOutcome:
     """Minimize t_f on the structure of ``plan``, starting from its instants (see module docstring);
     ``restore_first > 0``: when the seed misses the terminal equations by more, Levenberg–Marquardt on
     them (t_f free, or at the seed's t_f with ``restore_at_tf``) before SLSQP. ``rescue``: when the
@@ -451,7 +452,8 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
     path margins above −1e-3; two) are restored by Levenberg–Marquardt at their t_f (or 0.2 %
     longer) and the first one that is feasible is the answer (SLSQP wanders on plans whose locked
     torques jump when another joint's switch crosses a lock's end). ``ftol``: SLSQP's stopping
-    tolerance on t_f, s."""
+    tolerance on t_f, s. ``give_up = (k, r)``: SLSQP stops when its iterate ``k`` (or any later one)
+    misses the terminal equations by more than ``r`` (a refinement that is not getting anywhere)."""
     ev = _Evaluator(prob, plan)
     z0 = plan.to_vector()
     if restore_first and np.max(np.abs(ev.values(z0)[0])) > restore_first:
@@ -470,14 +472,28 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
     grad[-1] = 1.0
     # against collapsing iterates: t_f ≥ t_s/20 (t_s the plan's scale); no upper box (it changes SLSQP's path)
     bounds = [(0.0, None)] * (m - 1) + [(0.05 * prob.t_scale, None)]
+
+    gave_up = []
+
+    def callback(zk):
+        iterates.append(np.array(zk, float))
+        if give_up and len(iterates) > give_up[0] and np.max(np.abs(ev.values(iterates[-1])[0])) > give_up[1]:
+            gave_up.append(True)
+            raise StopIteration
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = minimize(lambda z: z[-1], z0, jac=lambda z: grad, method="SLSQP", constraints=cons, bounds=bounds,
                        options={"maxiter": int(max_iterations), "ftol": float(ftol)},
-                       callback=(lambda zk: iterates.append(np.array(zk, float))) if rescue else None)
+                       callback=callback if (rescue or give_up) else None)
     z = np.asarray(res.x, float)
     if not np.all(np.isfinite(z)):
         z = z0
+    if gave_up:
+        g, p = ev.values(z)
+        return NlpOutcome(plan.with_vector(z), False, float(np.max(np.abs(g))),
+                          float(np.min(p)) if p.size else float("inf"), ev.n_rollouts,
+                          f"given up at iteration {len(iterates) - 1} (terminal residual above {give_up[1]:g})")
     # Gauss–Newton polish of the terminal equations (minimum-norm steps, order kept by projection)
     for _ in range(int(polish)):
         g, _p = ev.values(z)

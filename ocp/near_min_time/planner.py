@@ -820,7 +820,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             return
         _t0 = time.perf_counter()
         pl = coast_ends(found.plan, 0.05)
-        out = solve_structure(prob, pl, max_iterations=coast_iterations, rescue=False, ftol=1e-9 * found.plan.tf)
+        out = solve_structure(prob, pl, max_iterations=coast_iterations, ftol=1e-9 * found.plan.tf, give_up=(12, 1.0))
         n_roll += out.n_rollouts
         logger.debug("multi: coast ends %s: %.3f s, tf %.6f feasible %s res %.1e margin %.1e", pl.patterns(),
                      time.perf_counter() - _t0, out.plan.tf, out.feasible, out.residual, out.path_margin)
