@@ -10,10 +10,12 @@ median time ratio multi/EMTC, failures) is printed and the distribution of
 ``t_f(multi)/t_f(EMTC) − 1`` is drawn as a histogram (``--out``/near_min_time_hist.png).
 
 Arms: ``2r`` (two_link_ibm7535), ``rp`` (rp_set1), ``ur5-3`` (UR5 pan/lift/elbow), ``ur5-6``,
-``panda``. Example::
+``panda``. ``--reference`` adds, as move ``-1``, the arm's velocity-limited reference move of
+``benchmarks/emtc_speed.py`` (``ur5_vel``, ``panda_vel``; UR5-6 and Panda only). Example::
 
     python benchmarks/near_min_time.py --arms 2r rp --n 20
     python benchmarks/near_min_time.py --arms ur5-3 --n 3 --emtc-starts 2
+    python benchmarks/near_min_time.py --arms ur5-6 panda --n 3 --emtc-starts 0 --reference
 
 Units: s, rad or m.
 """
@@ -34,6 +36,12 @@ ARMS = {
     "ur5-3": ("ur5", {"joints": ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"]}),
     "ur5-6": ("ur5", {}),
     "panda": ("panda", {}),
+}
+
+#: The velocity-limited reference moves of ``benchmarks/emtc_speed.py`` (``--reference``): (q0, qf).
+REFERENCE = {
+    "ur5-6": ([0.8, -0.6, 0.7, 0.5, 0.6, 0.9], [0.0] * 6),
+    "panda": ([0.0, 0.0, 0.0, -1.5, 0.0, 1.5, 0.5], [0.3, 0.2, -0.2, -1.2, 0.2, 1.8, 0.8]),
 }
 
 
@@ -173,6 +181,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rerun-emtc", action="store_true",
                     help="with --rerun-multi: re-solve EMTC too (both timed under the same load)")
     ap.add_argument("--no-emtc", action="store_true", help="ZNW, multi and TOPP-RA only (EMTC not run)")
+    ap.add_argument("--reference", action="store_true",
+                    help="also the arm's velocity-limited reference move of emtc_speed.py (move -1; ur5-6, panda)")
     ap.add_argument("--summary-only", action="store_true",
                     help="no solving: the table and histogram of the moves already in --out (any number per arm)")
     args = ap.parse_args(argv)
@@ -205,7 +215,10 @@ def main(argv: list[str] | None = None) -> int:
     for key in [] if args.summary_only else args.arms:
         name, kw = ARMS[key]
         arm = load_arm(name, **kw)
-        for k, (q0, qf) in enumerate(random_moves(arm, args.n, args.seed, args.span)):
+        moves = list(enumerate(random_moves(arm, args.n, args.seed, args.span)))
+        if args.reference and key in REFERENCE:
+            moves.insert(0, (-1, tuple(np.asarray(x, float) for x in REFERENCE[key])))
+        for k, (q0, qf) in moves:
             if (key, k) in done:
                 continue
             rec = run_move(arm, q0, qf, args.emtc_starts, emtc=not args.no_emtc)
