@@ -18,6 +18,16 @@ boundary arcs are *simple variable bounds*: on a boundary arc of joint ``i`` eve
 ``v_i = +-v_max,i`` (lower = upper bound, including the junction node where the arc is entered).
 Controls are scaled by ``u_max`` and stage accelerations by :func:`ocp.core.direct.acceleration_scale`.
 
+Short phases (guessed shorter than ``short_phase`` = 2 intervals of the direct mesh: events of
+different joints that the mesh does not order, or a spurious arc) may collapse to zero length in the
+optimum. A held velocity pinned at both ends of a collapsed phase makes its steps' velocity rows
+``v_{k+1} - v_k - h/6 (a1 + 2 a2 + 2 a3 + a4) = 0`` depend on the duration only (no constraint
+qualification; on the Panda-7 move IPOPT's Hessian perturbation reached 1e14-1e15, 1.0-1.7 s an
+iteration, and it ended in a failed restoration). In those phases the boundary joint is held in
+*acceleration form* instead: each step's ``a1 + 2 a2 + 2 a3 + a4 = 0`` (a linear row in the stage
+accelerations, regular at ``h = 0``), the velocity after the step implied (not bounded). For a phase
+of positive length the two forms are the same constraint.
+
 Accuracy: on bang arcs the integration is the only approximation (RK4, ``(d_p/K_p)^4``); on ``'s'``
 and boundary arcs the torque is piecewise linear per step, so within a step a boundary joint's
 velocity can leave its limit by ~``h^3`` (reported by the independent re-simulation as
@@ -36,6 +46,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
 from .core.direct import DirectSolution, acceleration_scale
 from .core.ipopt import WARM_START_OPTIONS, solve_nlp, solver_options
@@ -43,7 +54,7 @@ from .compiled_nlp import StepMap, lifted_nlp, stage_guess, step_kernel  # regis
 from .core.problem import FloatArray, TimeOptimalProblem
 from .core.refine import RefinedSolution
 from .core.structure import (Arc, arc_sign, bang_labels, label_runs, merge_equal_runs, pattern, place_smeared_switch,
-                             runs_as_arcs, structure_events)
+                             runs_as_arcs, shortest_mergeable_run, structure_events)
 
 __all__ = ["BOUNDARY_KINDS", "boundary_torque_ratio", "detect_boundary_structure", "locked_acceleration", "refine_boundary",
            "simulate_boundary"]
@@ -65,17 +76,7 @@ def _runs_to_arcs(labels: np.ndarray, r: np.ndarray, t: np.ndarray, min_nodes: i
     for _ in range(10 * len(runs) + 10):
         if len(runs) <= 1:
             break
-        best: int | None = None
-        for i, run in enumerate(runs):
-            length = run[2] - run[1]
-            if length > min_nodes:
-                continue
-            left = runs[i - 1][0] if i > 0 else None
-            right = runs[i + 1][0] if i < len(runs) - 1 else None
-            if run[0] in "+-" and not (left in ("s", None) and right in ("s", None)):
-                continue  # a short bang next to a bang or a boundary arc may be genuine
-            if best is None or length < runs[best][2] - runs[best][1]:
-                best = i
+        best = shortest_mergeable_run(runs, min_nodes)  # a short bang next to a bang or a boundary arc is kept
         if best is None:
             break
         i = best
@@ -105,13 +106,22 @@ def _runs_to_arcs(labels: np.ndarray, r: np.ndarray, t: np.ndarray, min_nodes: i
 
 
 def detect_boundary_structure(sol: DirectSolution, problem: TimeOptimalProblem, tol: float = 1e-3,
-                              v_tol: float = 1e-4, min_nodes: int = 2) -> list[list[Arc]]:
+                              v_tol: float = 1e-3, min_nodes: int = 2) -> list[list[Arc]]:
     """Per joint, the arcs of a direct solution with boundary arcs (see the module docstring).
 
     An interval is ``'c'``/``'k'`` when ``v_i >= (1 - v_tol) v_max,i`` (resp. ``<= -``) at both its
     nodes; otherwise ``'+'``/``'-'`` when ``|tau_i| >= (1 - tol) u_max,i``, else ``'s'``. Runs of at
     most ``min_nodes`` intervals are merged as in :func:`ocp.core.structure.detect_structure`
     (a short boundary run is a touch of the limit: unsaturated).
+
+    ``v_tol``: the interior-point direct solutions of :mod:`ocp.velocity_emtc` ride a velocity limit
+    at a nearly constant relative gap of 1e-4 to 4e-4 (UR5-3 reference move: elbow 4e-4 where it enters
+    its arc, Panda-7 move: base 2.5e-4), so with 1e-4 those arcs were read as ``'s'``; the refinement of
+    such an ``'s'`` arc (the UR5-3 elbow's ``sk+`` instead of ``+csk+``) took 99 IPOPT iterations and
+    its answer failed the re-simulation (3.8e-5 off the target, peak velocity 1.022 of the limit
+    between nodes), that of ``+csk+`` takes 19 and is verified (2e-8). A run read as a boundary arc
+    that is not one (a wrist within 1e-3 of its limit) collapses in the refinement (reported in
+    ``spurious_arcs``).
     """
     tau = np.asarray(sol.tau, float)
     v = np.asarray(sol.v, float)
@@ -184,13 +194,31 @@ class _Layout:
     def phase_of_step(self) -> np.ndarray:
         return np.repeat(np.arange(self.P), self.K)
 
+    def step_controls(self, w: np.ndarray, u_max: FloatArray) -> tuple[np.ndarray, np.ndarray]:
+        """``(UA, UB)``, each ``(n, M)``: every step's torques at its start and end (N·m or N) from the
+        NLP variables ``w`` (bang arcs ``+-u_max``; free arcs their node values, boundary arcs one per step)."""
+        UA = np.empty((self.n, self.M))
+        UB = np.empty((self.n, self.M))
+        for g, p in enumerate(self.phase_of_step()):
+            for j in range(self.n):
+                kind = self.kinds[p][j]
+                if kind in "+-":
+                    UA[j, g] = UB[j, g] = arc_sign(kind) * u_max[j]
+                else:
+                    off, i0 = self.ctrl[(j, self.arc_idx[p, j])]
+                    nxt = 0 if kind in BOUNDARY_KINDS else 1
+                    UA[j, g] = w[off + g - i0] * u_max[j]
+                    UB[j, g] = w[off + g + nxt - i0] * u_max[j]
+        return UA, UB
+
     def phases_of(self, j: int, a: int) -> list[int]:
         return [p for p in range(self.P) if self.arc_idx[p, j] == a]
 
 
 def refine_boundary(problem: TimeOptimalProblem, structure: Sequence[Sequence[Arc]], direct: DirectSolution, *,
                     steps_total: int = 160, min_steps: int = 3, collapse_tol: float = 1e-6,
-                    ipopt_options: dict[str, Any] | None = None, warm: bool = True) -> RefinedSolution:
+                    ipopt_options: dict[str, Any] | None = None, warm: bool = True, cold_fallback: bool = True,
+                    short_phase: float = 2.0) -> RefinedSolution:
     """Refine a structure with boundary arcs (see the module docstring); never raises on non-convergence.
 
     Args:
@@ -204,6 +232,11 @@ def refine_boundary(problem: TimeOptimalProblem, structure: Sequence[Sequence[Ar
         ipopt_options: Extra IPOPT options.
         warm: First try IPOPT's warm start (:data:`ocp.core.ipopt.WARM_START_OPTIONS`), then the cold one;
             False: cold only.
+        cold_fallback: With ``warm``, retry with IPOPT's cold start when the warm one fails (False: the warm
+            start only; the cold start pushes every phase duration at least 1e-2 s off its bound, several
+            percent of a t_f of 0.15-0.35 s, and its barrier 0.1 outweighs such an objective).
+        short_phase: A phase whose guessed duration is below this many intervals of ``direct`` has its
+            boundary joints held in acceleration form (see the module docstring), so that it may collapse.
 
     Returns:
         A :class:`ocp.core.refine.RefinedSolution` whose ``phase_kinds`` may contain ``'c'``/``'k'``.
@@ -245,7 +278,21 @@ def refine_boundary(problem: TimeOptimalProblem, structure: Sequence[Sequence[Ar
                 sm.var(kernel.iub + j, np.array([g]), np.array([[off + g + nxt - i0]]), problem.u_max[j])
     c = np.zeros(L.nw)
     c[:P] = 1.0
-    nl = lifted_nlp(kernel, sm.matrix(), sm.b, c)
+    # boundary joints in short phases (acceleration form): per step (a1 + 2 a2 + 2 a3 + a4) / 6 = 0, a
+    # linear row in the step's scaled stage accelerations (stage s of joint j at L.oa + 4 n g + n s + j)
+    short = L.d0 < float(short_phase) * tf_d / max(len(direct.t) - 1, 1)
+    acc_cols: list[np.ndarray] = []
+    for (j, a), (off, i0) in L.ctrl.items():
+        if structure[j][a].kind in BOUNDARY_KINDS:
+            for g in range(i0, int(L.start[L.phases_of(j, a)[-1] + 1])):
+                if short[ph_of[g]]:
+                    acc_cols.append(L.oa + 4 * n * g + n * np.arange(4) + j)
+    A_lin = None
+    if acc_cols:
+        m = len(acc_cols)
+        A_lin = sp.csr_matrix((np.tile([1.0 / 6, 2.0 / 6, 2.0 / 6, 1.0 / 6], m),
+                               (np.repeat(np.arange(m), 4), np.concatenate(acc_cols))), shape=(m, L.nw))
+    nl = lifted_nlp(kernel, sm.matrix(), sm.b, c, A_lin=A_lin)
 
     # bounds
     lo, hi = problem.q_bounds
@@ -255,6 +302,7 @@ def refine_boundary(problem: TimeOptimalProblem, structure: Sequence[Sequence[Ar
     ubx = np.full(L.nw, np.inf)
     lbx[:P] = 0.0
     ubx[:P] = problem.tf_bounds[1]
+    held: list[tuple[int, int, int, float]] = []  # boundary arcs: (joint, first node, last node, velocity)
     X_lo = np.tile(box_lo, (M + 1, 1))
     X_hi = np.tile(box_hi, (M + 1, 1))
     X_lo[0] = X_hi[0] = problem.x0
@@ -270,6 +318,11 @@ def refine_boundary(problem: TimeOptimalProblem, structure: Sequence[Sequence[Ar
             vv = vb[j] if kind == "c" else -vb[j]
             X_lo[i0:i1 + 1, n + j] = vv
             X_hi[i0:i1 + 1, n + j] = vv
+            # after a step of a short phase the velocity is implied by that step's acceleration row
+            free = i0 + 1 + np.flatnonzero(short[ph_of[i0:i1]])
+            X_lo[free, n + j] = -np.inf
+            X_hi[free, n + j] = np.inf
+            held.append((j, i0, i1, vv))
     lbx[L.ox:L.ox + nx * (M + 1)] = X_lo.ravel()
     ubx[L.ox:L.ox + nx * (M + 1)] = X_hi.ravel()
 
@@ -278,6 +331,8 @@ def refine_boundary(problem: TimeOptimalProblem, structure: Sequence[Sequence[Ar
     xd = np.hstack([direct.q, direct.v])
     X0 = np.column_stack([np.interp(t_nodes, direct.t, xd[:, r]) for r in range(nx)])
     X0 = np.clip(X0, X_lo, X_hi)
+    for j, i0, i1, vv in held:
+        X0[i0:i1 + 1, n + j] = vv
     w0 = np.zeros(L.nw)
     w0[:P] = L.d0
     w0[L.ox:L.ox + nx * (M + 1)] = X0.ravel()
@@ -296,26 +351,16 @@ def refine_boundary(problem: TimeOptimalProblem, structure: Sequence[Sequence[Ar
             tt = 0.5 * (tt[:-1] + tt[1:])
         u_nodes = np.clip(np.interp(tt, src_t, src_u), -problem.u_max[j], problem.u_max[j])
         w0[off:off + tt.size] = u_nodes / problem.u_max[j]
-    UA = np.empty((n, M))
-    UB = np.empty((n, M))
-    for g in range(M):
-        p = ph_of[g]
-        for j in range(n):
-            kind = L.kinds[p][j]
-            if kind in "+-":
-                UA[j, g] = UB[j, g] = arc_sign(kind) * problem.u_max[j]
-            else:
-                off, i0 = L.ctrl[(j, L.arc_idx[p, j])]
-                nxt = 0 if kind in BOUNDARY_KINDS else 1
-                UA[j, g] = w0[off + g - i0] * problem.u_max[j]
-                UB[j, g] = w0[off + g + nxt - i0] * problem.u_max[j]
+    UA, UB = L.step_controls(w0, problem.u_max)
     H0 = L.d0[ph_of] / np.asarray(L.K, float)[ph_of]
     A0 = stage_guess(kernel, X0[:-1].T, UA, UB, H0)
     A0 = np.where(np.isfinite(A0), A0, 0.0) / np.tile(a_scale, 4)[:, None]
     w0[L.oa:] = A0.ravel(order="F")
 
     out = None
-    attempts = (("warm", WARM_START_OPTIONS), ("cold", {})) if warm else (("cold", {}),)
+    attempts: tuple[tuple[str, dict[str, Any]], ...] = (("cold", {}),)
+    if warm:
+        attempts = (("warm", WARM_START_OPTIONS),) + (attempts if cold_fallback else ())
     for label, extra in attempts:
         opts = solver_options({**_REFINE_IPOPT, **extra}, ipopt_options)
         opts.update(nl.options)
@@ -354,16 +399,7 @@ def refine_boundary(problem: TimeOptimalProblem, structure: Sequence[Sequence[Ar
             out_kinds.append("".join(L.kinds[p]))
     bounds_t = np.concatenate([[0.0], np.cumsum(d)])
     t_fine = np.concatenate([bounds_t[p] + d[p] * np.arange(L.K[p]) / L.K[p] for p in range(P)] + [[tf]])
-    tau = np.empty((M, n))
-    for g in range(M):
-        p = ph_of[g]
-        for j in range(n):
-            kind = L.kinds[p][j]
-            if kind in "+-":
-                tau[g, j] = arc_sign(kind) * problem.u_max[j]
-            else:
-                off, i0 = L.ctrl[(j, L.arc_idx[p, j])]
-                tau[g, j] = w[off + g - i0] * problem.u_max[j]
+    tau = L.step_controls(w, problem.u_max)[0].T
     with np.errstate(invalid="ignore"):
         excess = np.maximum(X - box_hi[None, :], box_lo[None, :] - X)
     path_violation = float(max(0.0, np.nanmax(excess)))

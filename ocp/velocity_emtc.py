@@ -15,13 +15,60 @@ unlifted direct solve of the multi-start without finishing):
    the node states; variables scaled), ``coarse`` intervals from the seed, then ``fine`` intervals
    warm-started from it (within ``fine_max_iter`` iterations; past them the coarse solution is used).
 3. **Boundary-arc refinement** (:func:`ocp.boundary_refine.refine_boundary`) of the structure read
-   off the fine solution (arcs ``+ - s`` and boundary arcs ``c``/``k``), IPOPT bounded by
-   ``refine_max_iter`` iterations (on the UR5-6 and Panda-7 moves it does not converge within them,
-   and the answer is ``direct_only``; on the 2R test case it converges in 0.2 s). Accepted when it
-   converges to ``t_f <=`` the fine direct ``t_f`` (1e-6 relative).
+   off the fine solution (arcs ``+ - s`` and boundary arcs ``c``/``k``), from IPOPT's warm start
+   (the fine solution is near-optimal; the cold start pushed every phase duration at least 1e-2 s off
+   zero: on the Panda-7 move t_f went from 0.1461 to 0.2797 s in 25 iterations), bounded by
+   ``refine_max_iter`` iterations. Accepted when it converges to ``t_f <=`` the fine direct ``t_f``
+   (1e-6 relative). Converges on the 2R test case (4 iterations) and on the UR5-3 reference move
+   (0.332917644 s, ``-k+/-+c-/+csk+``, 19 iterations, 0.6 s; direct 0.332954244 s); not on the UR5-6
+   and Panda-7 moves of the benchmark, nor on random UR5-3 moves (below).
 
 The caller (:func:`ocp.emtc.solve_emtc`) re-simulates whatever comes out independently and reports
 ``solved`` only for a refined, verified extremal; a verified direct value alone is ``direct_only``.
+
+**Why the refinement does not converge on UR5-6, Panda-7 and random UR5-3 moves** (measured; the
+answer there stays ``direct_only``, re-simulated):
+
+* *Slack joints.* A joint with time to spare (the UR5 wrists, whose moves take 0.16-0.28 s of a
+  0.324 s t_f at their limits; the Panda's joints 1, 2, 4; on random UR5-3 moves the pan or the lift
+  while the elbow cruises at its limit) moves on long ``'s'`` arcs whose controls change t_f only
+  through the dynamic coupling. The refinement NLP is flat and non-convex there: at a stalled UR5-6
+  iterate (97 RK4 steps) the reduced Hessian has 212 dimensions, 187 eigenvalues below 1e-8 in
+  magnitude, 13 negative down to -1.7e-6 (the largest 7e-5), the negative directions made of the
+  wrists' and the elbow's stage accelerations, velocities and ``'s'`` controls. IPOPT becomes
+  feasible within 5-10 iterations (UR5-6: t_f 0.323869 s vs direct 0.323927 s) and then needs an
+  inertia correction at every iteration (Hessian perturbation 1e-4 to 1e-1); the dual infeasibility
+  stalls at 2e-6 (tolerance 1e-10) and t_f creeps (a UR5-3 move with the elbow at -v_max throughout
+  and pan/lift slack: 0.3715878, 0.3715390, 0.3715381 s after 5, 150, 300 iterations). Of 8 random
+  UR5-3 moves (each with a slack joint) none converges in 150 iterations. On UR5-4 (the UR5-3 plus
+  wrist 1) it fails, on the UR5-3 reference move (all three joints time-critical) it converges.
+* *The slack joints' arcs move past the other joints' events.* The refinement keeps the order of all
+  events; a slack joint's switch times want to cross other joints' events, so phases collapse to zero
+  while others grow (UR5-4 with affine ``'s'`` controls: four phases collapse, three grow 5.7-9.9
+  times beyond their guessed duration with their guessed number of RK4 steps; the re-simulation of
+  that iterate ends 5e-4 rad off the target).
+* *Fast joints exploit the discretization.* Joints that reach their velocity limit from rest within
+  a few refinement steps (UR5 wrist 3: 1.9 ms; Panda joints 0, 2, 6: 0.9-1.4 ms; steps of 1.0 and
+  0.46 ms) exceed the limit between nodes, where it is not imposed, and the optimizer uses it: their
+  ``'s'`` controls oscillate from step to step (UR5 wrist 3 between -0.84 and +0.39 of its bound); at
+  97 steps the re-simulated peak is 1.69 times the limit, at 320 steps on the Panda 1.007 (above the
+  1e-3 the verification accepts, so even a converged Panda answer would be refused).
+* *Coincident events.* Events of different joints at one mesh node (UR5-6: three pairs at one node;
+  Panda-7: four pairs within one interval) become phases guessed at 0.2 % of t_f whose order is
+  arbitrary; when the optimum reverses the order the phase collapses. With the held velocity pinned
+  at both ends the collapsed phase has no constraint qualification (Panda-7: Hessian perturbation up
+  to 1e14-1e15, 1.0-1.7 s an iteration, failed restoration); short phases are therefore held in
+  acceleration form (:mod:`ocp.boundary_refine`), which removes that (25 iterations: 10.7 s instead of
+  27.4 s) but not the slow crawl of the slack joints.
+
+Tried without convergence within 100-150 iterations on these moves: detection thresholds (velocity
+1e-3, torque 1e-2), warm and cold starts, IPOPT's adaptive barrier, a limited-memory Hessian, no NLP
+scaling, other Hessian-perturbation settings, a diagonal control regularization 1e-6 to 1e-3 on the
+``'s'`` controls, coarser ``'s'`` controls (a node every 4 to 400 steps), 640 steps, a slack wrist as
+one ``'s'`` arc over the whole motion. Loosening the tolerance or the verification was not tried: it
+would report a non-stationary point as an extremal. A refined answer on such moves needs the slack
+joints resolved differently (no switching structure read off the 80-interval mesh, nor a free ``'s'``
+arc, gave a stationary point) and the velocity limit imposed between RK4 nodes; both are open.
 
 Units: s, rad or m, rad/s or m/s, N·m or N.
 """
@@ -100,7 +147,9 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
         fine_max_iter: IPOPT iterations of the fine solve; past them the coarse solution is used
             (iteration budgets, not wall time, so that the answer does not depend on the machine's load).
         refine_steps: RK4 steps of the refinement.
-        refine_max_iter: IPOPT iterations of the refinement (the 2R test case converges in 5-10).
+        refine_max_iter: IPOPT iterations of the refinement (the 2R test case converges in 4, the UR5-3
+            reference move in 19; where slack joints make it crawl, more do not help: see the module
+            docstring).
     """
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -126,7 +175,7 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
     pats = ["".join(a.kind for a in arcs) for arcs in structure]
     t3 = time.perf_counter()
     try:
-        ref = refine_boundary(problem, structure, sol_f, steps_total=refine_steps, warm=False,
+        ref = refine_boundary(problem, structure, sol_f, steps_total=refine_steps, warm=True, cold_fallback=False,
                               ipopt_options={"max_iter": int(refine_max_iter)})
     except Exception as exc:  # noqa: BLE001 - reported, the direct value remains
         timings["refine"] = time.perf_counter() - t3

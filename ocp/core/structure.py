@@ -19,7 +19,7 @@ from .direct import DirectSolution
 from .problem import FloatArray, as_vector
 
 __all__ = ["Arc", "ArcKind", "StructureError", "arc_sign", "bang_labels", "detect_structure", "label_runs", "merge_equal_runs",
-           "pattern", "place_smeared_switch", "runs_as_arcs", "structure_events"]
+           "pattern", "place_smeared_switch", "runs_as_arcs", "shortest_mergeable_run", "structure_events"]
 
 ArcKind = Literal["+", "-", "s"]
 
@@ -106,21 +106,30 @@ def runs_as_arcs(runs: list[list[Any]]) -> list[Arc]:
     return [Arc(kind=run[0], t_start=float(run[3]), t_end=float(run[4])) for run in runs]
 
 
+def shortest_mergeable_run(runs: Sequence[Sequence[Any]], min_nodes: int) -> int | None:
+    """Index of the shortest run of at most ``min_nodes`` intervals that the run merging may absorb
+    (first of equal length), None when there is none. A short bang (``'+'``/``'-'``) qualifies only
+    between unsaturated runs (``'s'``) or the ends: next to another bang (or a boundary arc of
+    :mod:`ocp.boundary_refine`) it may be genuine and is kept."""
+    best: int | None = None
+    for i, run in enumerate(runs):
+        length = run[2] - run[1]
+        if length > min_nodes:
+            continue
+        left = runs[i - 1][0] if i > 0 else None
+        right = runs[i + 1][0] if i < len(runs) - 1 else None
+        if run[0] in "+-" and not (left in ("s", None) and right in ("s", None)):
+            continue
+        if best is None or length < runs[best][2] - runs[best][1]:
+            best = i
+    return best
+
+
 def _joint_arcs(r: FloatArray, t: FloatArray, tol: float, min_nodes: int) -> list[Arc]:
     """Arcs of one joint from its normalized controls ``r = tau / u_max`` (per interval)."""
     runs = label_runs(bang_labels(r, tol), t)
     while len(runs) > 1:
-        best: int | None = None
-        for i, run in enumerate(runs):
-            length = run[2] - run[1]
-            if length > min_nodes:
-                continue
-            left = runs[i - 1][0] if i > 0 else None
-            right = runs[i + 1][0] if i < len(runs) - 1 else None
-            if run[0] != "s" and not ((left in ("s", None)) and (right in ("s", None))):
-                continue  # a short bang between bangs may be genuine: keep it
-            if best is None or length < runs[best][2] - runs[best][1]:
-                best = i
+        best = shortest_mergeable_run(runs, min_nodes)
         if best is None:
             break
         i = best

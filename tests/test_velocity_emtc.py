@@ -1,0 +1,105 @@
+"""The velocity-limited EMTC path (ocp.velocity_emtc, ocp.boundary_refine) on the UR5-3 reference move
+and on the thesis 2R arm at 4 rad/s.
+
+UR5-3 (pan, lift, elbow; URDF velocity limits) q0 = (0.8, -0.6, 0.7) -> 0: the 80-interval direct value
+is 0.332954244 s. Its elbow rides the limit at a relative gap of 1e-4 to 4e-4 (interior point), read
+as ``'s'`` with the old detection threshold 1e-4 (``sk+``): that refinement did not converge within
+the path's 25 IPOPT iterations (``direct_only``; 99 iterations without a budget, and its answer failed
+the re-simulation). Read at 1e-3 the elbow is ``+csk+`` and the refinement converges in ~19
+iterations. Reference t_f: the same structure refined with 1280 RK4 steps, 0.3329176382 s (160 steps:
+0.3329176510, 320: 0.3329176441, 640: 0.3329176382).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from znw_pin import load_arm
+from znw_pin.casadi_dynamics import inverse_dynamics
+
+from ocp.boundary_refine import detect_boundary_structure, refine_boundary
+from ocp.core.structure import Arc
+from ocp.emtc import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, build_problem, solve_emtc
+from ocp.toppra_bound import straight_path_motion, toppra_available
+from ocp.velocity_emtc import solve_velocity_limited
+
+UR5_JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"]
+UR5_Q0 = [0.8, -0.6, 0.7]
+UR5_DIRECT_TF = 0.332954244  # s, 80 intervals
+UR5_REF_TF = 0.3329176382  # s, 1280 RK4 steps (see the module docstring)
+TWO_LINK_REF_TF = 1.0845694534  # s, tests/test_ocp_boundary.py (independent pipeline)
+
+
+def _problem(arm, q0):
+    return dataclasses.replace(build_problem(arm, q0), inverse_dynamics=inverse_dynamics(arm.model))
+
+
+def _plan(arm, problem):
+    traj = straight_path_motion(arm.model, problem.q0, problem.qf, problem.u_max, problem.v_max) \
+        if toppra_available() else None
+    return solve_velocity_limited(problem, traj)
+
+
+@pytest.fixture(scope="module")
+def ur5_3():
+    return load_arm("ur5", joints=UR5_JOINTS)
+
+
+def test_ur5_3_reference_move_is_refined_and_verified(ur5_3):
+    r = solve_emtc(ur5_3, UR5_Q0)
+    assert r.status == "solved" and r.found, r.message
+    assert r.message.startswith("velocity-limited path")
+    assert r.patterns == ["-k+", "-+c-", "+csk+"]
+    assert r.tf < UR5_DIRECT_TF  # the mesh bias removed
+    assert abs(r.tf - UR5_REF_TF) <= 3e-8 * UR5_REF_TF
+    te = r.terminal_error
+    assert te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL
+    assert r.peak_velocity_ratio <= 1.0 + 1e-4 and r.peak_torque_ratio <= 1.0 + 1e-9
+    assert r.pmp_ok is None and "not verified on boundary arcs" in r.pmp.message
+    assert all(c.passed is not False for c in r.invariants)
+
+
+def test_boundary_arcs_are_read_at_the_direct_solutions_gap(ur5_3):
+    problem = _problem(ur5_3, UR5_Q0)
+    plan = _plan(ur5_3, problem)
+    assert plan.refined is not None, plan.reason
+    direct = plan.direct
+    gap = 1.0 - np.abs(direct.v[:, 2]) / problem.v_bound[2]
+    assert np.any((gap > 1e-4) & (gap < 1e-3))  # the elbow rides its limit above 1e-4 off it
+    assert plan.structure_patterns[2] == "+csk+"
+    old = ["".join(a.kind for a in arcs) for arcs in detect_boundary_structure(direct, problem, v_tol=1e-4)]
+    assert old[2] == "sk+"
+
+
+def test_a_collapsing_short_phase_keeps_the_refinement_regular():
+    """The 2R elbow cruises at +4 rad/s; a spurious 5 ms '+' inserted into the shoulder's '-' arc while the
+    elbow is on its boundary arc must collapse. With the elbow's velocity pinned at both ends of that
+    phase (``short_phase=0``) the collapsed phase has no constraint qualification: 85 IPOPT iterations,
+    88 s (inertia corrections); in acceleration form 29 iterations, 0.2 s."""
+    arm = load_arm("two_link_ibm7535", velocity_limit=4.0)
+    problem = _problem(arm, [0.975, 0.0])
+    plan = _plan(arm, problem)
+    st = detect_boundary_structure(plan.direct, problem)
+    assert [("".join(a.kind for a in arcs)) for arcs in st] == ["-+", "+c-+"]
+    shoulder = [Arc("-", 0.0, 0.12), Arc("+", 0.12, 0.125), Arc("-", 0.125, st[0][0].t_end), st[0][1]]
+    r = refine_boundary(problem, [shoulder, st[1]], plan.direct, steps_total=320, cold_fallback=False,
+                        ipopt_options={"max_iter": 40})
+    assert r.found, r.status
+    assert r.spurious_arcs == [(0, 1)] and r.patterns == ["-+", "+c-+"]
+    # the same extremal as without the spurious arc, to the accuracy of the step allocation
+    assert abs(r.tf - TWO_LINK_REF_TF) <= 3e-6 * TWO_LINK_REF_TF
+
+
+@pytest.mark.slow
+def test_pinned_short_phase_is_degenerate():
+    arm = load_arm("two_link_ibm7535", velocity_limit=4.0)
+    problem = _problem(arm, [0.975, 0.0])
+    plan = _plan(arm, problem)
+    st = detect_boundary_structure(plan.direct, problem)
+    shoulder = [Arc("-", 0.0, 0.12), Arc("+", 0.12, 0.125), Arc("-", 0.125, st[0][0].t_end), st[0][1]]
+    r = refine_boundary(problem, [shoulder, st[1]], plan.direct, steps_total=320, cold_fallback=False,
+                        short_phase=0.0, ipopt_options={"max_iter": 40})
+    assert not r.found
