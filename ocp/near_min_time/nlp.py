@@ -530,22 +530,24 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
     feasible = resid <= tol and margin >= -1e-9
     message = str(res.message)
     if rescue and not feasible:
-        zr = _rescue(ev, iterates + [z], plan, tol)
-        if zr is not None:
-            z = zr
+        zr, near = _rescue(ev, iterates + [z], plan, tol)
+        if zr is not None or (near is not None and not resid <= tol):
+            z = zr if zr is not None else near
             g, p = ev.values(z)
             resid = float(np.max(np.abs(g)))
             margin = float(np.min(p)) if p.size else float("inf")
-            feasible = True
-            message += "; an iterate restored to feasibility"
+            feasible = zr is not None
+            message += ("; an iterate restored to feasibility" if feasible else
+                        "; an iterate restored to the terminal equations, just outside a limit")
     return NlpOutcome(plan.with_vector(z), feasible, resid, margin, ev.n_rollouts, message)
 
 
 def _rescue(ev: _Evaluator, iterates: list[np.ndarray], plan: BangBangPlan, tol: float,
-            max_tries: int = 2) -> np.ndarray | None:
+            max_tries: int = 2) -> tuple[np.ndarray | None, np.ndarray | None]:
     """The first of the iterates nearest to feasible (sorted by t_f) that Levenberg–Marquardt on the
-    terminal equations at its t_f, or 0.2 % longer, makes feasible (see
-    :func:`solve_structure`'s ``rescue``); None when none does."""
+    terminal equations at its t_f, or 0.2 % longer, makes feasible (see :func:`solve_structure`'s
+    ``rescue``; None when none does), and the first restored one that stays just outside a path
+    limit (margin above −1e-3; None when none)."""
     cands = []
     for z in iterates:
         if not np.all(np.isfinite(z)):
@@ -555,6 +557,7 @@ def _rescue(ev: _Evaluator, iterates: list[np.ndarray], plan: BangBangPlan, tol:
             cands.append(z)
     cands.sort(key=lambda z: float(z[-1]))
     seen: list[float] = []
+    near = None
     for z in cands:
         if len(seen) >= max_tries:
             break
@@ -567,8 +570,10 @@ def _rescue(ev: _Evaluator, iterates: list[np.ndarray], plan: BangBangPlan, tol:
             zt = _feasibility(ev, _project(zt, plan), plan, tol, iterations=12)
             g, p = ev.values(zt)
             if np.max(np.abs(g)) <= tol and (not p.size or np.min(p) >= -1e-9):
-                return zt
-    return None
+                return zt, None
+            if near is None and np.max(np.abs(g)) <= tol and (not p.size or np.min(p) > -1e-3):
+                near = zt
+    return None, near
 
 
 def _feasibility(ev: _Evaluator, z: np.ndarray, plan: BangBangPlan, tol: float, iterations: int = 25,

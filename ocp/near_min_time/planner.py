@@ -766,6 +766,26 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             best_bb = out
         return out
 
+    def settle(out: NlpOutcome) -> NlpOutcome:
+        # a coast answer near the target (terminal residual below 1e-3) that misses a limit by less than
+        # 1e-2 (or none): once more with every limit tightened by twice the miss (at least 1e-6), from there
+        nonlocal n_roll
+        n_roll += out.n_rollouts
+        if out.feasible or not (out.residual < 1e-3 and -1e-2 < out.path_margin):
+            return out
+        dm = max(2.0 * -out.path_margin, 1e-6)
+        tight = StructureProblem(shooter, q0a, qfa, prob.u_max, vmax - dm, prob.q_lower + dm, prob.q_upper - dm,
+                                 prob.t_scale, v_active, torque_backoff=dm)
+        o2 = solve_structure(tight, out.plan, max_iterations=max_iterations)
+        n_roll += o2.n_rollouts
+        if o2.feasible:
+            o3 = solve_structure(prob, o2.plan, max_iterations=0, polish=0)  # its values on the real limits
+            n_roll += o3.n_rollouts
+            if o3.feasible:
+                o3.message = f"{out.message}; feasible after a solve with the limits tightened by {dm:.2g}"
+                return o3
+        return out
+
     def coast_stage() -> None:
         # the coast structure (coast_seed) at 1.15x, else 1.4x, the slowest joint's own time: the terminal
         # equations restored at that t_f (Levenberg–Marquardt; coasts whose torque exceeds the bound split),
@@ -795,21 +815,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                     break
                 sd = sp
             _t0 = time.perf_counter()
-            out = solve_structure(prob, sd, max_iterations=max_iterations, rescue=True)
-            n_roll += out.n_rollouts
-            if not out.feasible and out.residual < 1e-6 and -1e-2 < out.path_margin < 0.0:
-                # at the target, a limit just missed: once more with every limit tightened by twice the miss
-                dm = 2.0 * -out.path_margin
-                tight = StructureProblem(shooter, q0a, qfa, prob.u_max, vmax - dm, prob.q_lower + dm,
-                                         prob.q_upper - dm, prob.t_scale, v_active, torque_backoff=dm)
-                o2 = solve_structure(tight, out.plan, max_iterations=max_iterations)
-                n_roll += o2.n_rollouts
-                if o2.feasible:
-                    o3 = solve_structure(prob, o2.plan, max_iterations=0, polish=0)  # its values on the limits
-                    n_roll += o3.n_rollouts
-                    if o3.feasible:
-                        o3.message = f"{out.message}; feasible after a solve with the limits tightened by {dm:.2g}"
-                        out = o3
+            out = settle(solve_structure(prob, sd, max_iterations=max_iterations, rescue=True))
             logger.debug("multi: coast run %s: %.3f s, tf %.6f feasible %s res %.1e margin %.1e", sd.patterns(),
                          time.perf_counter() - _t0, out.plan.tf, out.feasible, out.residual, out.path_margin)
             keep(out, sd.notes[0])
@@ -820,8 +826,8 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             return
         _t0 = time.perf_counter()
         pl = coast_ends(found.plan, 0.05)
-        out = solve_structure(prob, pl, max_iterations=coast_iterations, ftol=1e-9 * found.plan.tf, give_up=(12, 1.0))
-        n_roll += out.n_rollouts
+        out = settle(solve_structure(prob, pl, max_iterations=coast_iterations, ftol=1e-9 * found.plan.tf,
+                                     give_up=(12, 1.0)))
         logger.debug("multi: coast ends %s: %.3f s, tf %.6f feasible %s res %.1e margin %.1e", pl.patterns(),
                      time.perf_counter() - _t0, out.plan.tf, out.feasible, out.residual, out.path_margin)
         keep(out, "coast structure with short opposite arcs at both ends of every joint's motion, from "
