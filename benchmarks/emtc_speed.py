@@ -14,7 +14,10 @@ velocity-limited path of ``ocp.velocity_emtc``; ``multi-start``), and the indepe
 * ``panda_vel``: Panda-7 with the URDF velocity limits, q0=[0,0,0,-1.5,0,1.5,0.5] ->
   [0.3,0.2,-0.2,-1.2,0.2,1.8,0.8] (target 20 s)
 * ``2r``: two_link_ibm7535 q0 = [0.975, 0] (thesis 2R case 1, target 1 s)
-* ``report``: ``znw report`` in full mode, in a temporary directory (target 10 s)
+* ``report``: ``znw report --no-closed-loop`` in full mode (the twelve thesis cases, which the
+  target was set on), in a temporary directory (target 10 s)
+* ``report_cl``: the default ``znw report``, with the closed-loop section that came later (issue 11:
+  4 Monte Carlo runs of 5 controllers on a ±20 % plant), for information (no target)
 
 One-time costs (code generation and compilation of the cached kernels, per arm) are measured
 before the timed runs and reported separately (``one_time`` in the JSON); so is the per-process
@@ -40,7 +43,8 @@ import time
 #: Also time a second solve in the same process (``--warm``).
 WARM = bool(os.environ.get("EMTC_SPEED_WARM"))
 
-TARGETS = {"ur5": 10.0, "ur5_vel": 20.0, "panda_vel": 20.0, "2r": 1.0, "report": 10.0}
+TARGETS: dict[str, float | None] = {"ur5": 10.0, "ur5_vel": 20.0, "panda_vel": 20.0, "2r": 1.0, "report": 10.0,
+                                    "report_cl": None}
 
 PROBLEMS = {
     "ur5": ("ur5", [0.8, -0.6, 0.7, 0.5, 0.6, 0.9], None, False),
@@ -119,11 +123,12 @@ def _in_process(target, name: str, timeout: float) -> dict:
         return {"wall_s": time.perf_counter() - t0, "status": f"crashed (exit {p.exitcode})"}
 
 
-def _run_report(timeout: float) -> dict:
+def _run_report(timeout: float, closed_loop: bool) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         try:
-            proc = subprocess.run([sys.executable, "-m", "znw_app.cli", "report", "--out", tmp],
+            proc = subprocess.run([sys.executable, "-m", "znw_app.cli", "report", "--out", tmp]
+                                  + ([] if closed_loop else ["--no-closed-loop"]),
                                   capture_output=True, text=True, timeout=timeout)
         except subprocess.TimeoutExpired:
             return {"wall_s": time.perf_counter() - t0, "status": "timeout"}
@@ -146,7 +151,8 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.only:
         if name in PROBLEMS:
             one_time[name] = _in_process(_one_time, name, args.timeout)
-        runs = [(_run_report(args.timeout) if name == "report" else _in_process(_run_emtc, name, args.timeout))
+        runs = [(_run_report(args.timeout, name == "report_cl") if name.startswith("report")
+                 else _in_process(_run_emtc, name, args.timeout))
                 for _ in range(max(1, args.repeats))]
         walls = [r["wall_s"] for r in runs]
         rows.append({"problem": name, "target_s": TARGETS[name], "median_s": statistics.median(walls),
@@ -161,8 +167,10 @@ def main(argv: list[str] | None = None) -> int:
                 extra = (f"   resim {te.get('position', float('nan')):.1e}/{te.get('velocity', float('nan')):.1e}"
                          f"   peak tau {last.get('peak_torque_ratio', float('nan')):.4f}"
                          f" v {last.get('peak_velocity_ratio', float('nan')):.4f}")
-            print(f"{name:10s} target {TARGETS[name]:6.1f} s   median {med:8.2f} s "
-                  f"{'(met)' if med <= TARGETS[name] else '(MISSED)':8s}  status {last.get('status')}   "
+            target = TARGETS[name]
+            verdict = "" if target is None else "(met)" if med <= target else "(MISSED)"
+            print(f"{name:10s} target {'—' if target is None else f'{target:.1f}':>6} s   median {med:8.2f} s "
+                  f"{verdict:8s}  status {last.get('status')}   "
                   f"tf {tf if tf is None or not math.isfinite(tf) else round(tf, 6)}   pmp {last.get('pmp_ok')}   "
                   f"path {last.get('path')}{extra}", flush=True)
     if args.json:

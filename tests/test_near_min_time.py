@@ -351,6 +351,9 @@ def test_coast_structure_answers_where_cruise_and_hold_cannot() -> None:
     assert any("s" in p for p in r.patterns) and r.patterns[0] == "+c-"
     assert r.tf <= 1.001 * 1.570665 and r.tf < 1.5796
     assert any("l" in e or "m" in e for e in r.events)
+    from znw_app.formatting import format_multi  # noqa: PLC0415 - the CLI's text names the coast arc
+
+    assert "s coast (locked at the speed it has reached, below the limit)" in format_multi(r)
 
 
 @pytest.mark.slow

@@ -81,9 +81,10 @@ def format_multi(r: MultiResult) -> str:
     if te is not None:
         lines.append(f"  re-simulation ({te.integrator}): |q - qf| = {te.position:.2e}, |qdot| = {te.velocity:.2e} "
                      f"at t_f = {te.tf:.6f} s")
-    if any(set(p) & set("ch") for p in r.patterns):
-        lines.append(f"  arcs: + / - torque at its bound, c cruise at the velocity limit, h hold at the target "
-                     f"(locked joints: torque from the dynamics, peak |q̇|/limit = {r.peak_velocity_ratio:.6f})")
+    if any(set(p) & set("chs") for p in r.patterns):
+        lines.append(f"  arcs: + / - torque at its bound, c cruise at the velocity limit, s coast (locked at the "
+                     f"speed it has reached, below the limit), h hold at the target (locked joints: torque from the "
+                     f"dynamics, checked against the bound; peak |q̇|/limit = {r.peak_velocity_ratio:.6f})")
     if r.pmp is not None:
         lines.append(f"  Pontryagin check: {r.pmp.get('message')}")
     return "\n".join(lines)
