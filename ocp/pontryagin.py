@@ -134,6 +134,7 @@ def check_pontryagin(
     motion: PhaseMotion | None = None,
     samples_per_phase: int = 40,
     tolerances: dict[str, float] | None = None,
+    costate_rtol: float = 1e-10,
 ) -> PontryaginCheck:
     """Check the minimum principle on a refined solution (see the module docstring).
 
@@ -149,6 +150,8 @@ def check_pontryagin(
             not applicable.
         samples_per_phase: Sample instants per phase for the H and S conditions.
         tolerances: Overrides of :data:`DEFAULT_TOLERANCES`.
+        costate_rtol: Relative tolerance of the backward DOP853 integration of the costates (the
+            absolute one is 1e-2 of it); the default 1e-10 for every returned optimum.
 
     Returns:
         A :class:`PontryaginCheck`.
@@ -221,8 +224,8 @@ def check_pontryagin(
             a_mat[n:, :n] = dq
             a_mat[n:, n:] = dv
             return (-a_mat.T @ y.reshape(2 * n, 2 * n)).reshape(-1)
-        sol = solve_ivp(adj, (bounds[p + 1], bounds[p]), phi_end.reshape(-1), method="DOP853", rtol=1e-10,
-                        atol=1e-12, dense_output=True)
+        sol = solve_ivp(adj, (bounds[p + 1], bounds[p]), phi_end.reshape(-1), method="DOP853", rtol=costate_rtol,
+                        atol=1e-2 * costate_rtol, dense_output=True)
         if not sol.success:
             return _not_applicable(f"costate integration failed in phase {p}: {sol.message}", n)
         bwd[p] = sol.sol

@@ -446,12 +446,21 @@ def cruise_torque_ratio(arm: Arm, plan: BangBangPlan, motion: PhaseMotion, sampl
     return peak
 
 
+#: Relative tolerance of the costate integration of the planner's switching functions (measured on
+#: the 40 random 2R and RP moves of benchmarks/near_min_time.py: the same t_f to the bit as at 1e-10, the
+#: planner 19 % faster; the check's pass thresholds are 1e-3).
+SWITCHING_COSTATE_RTOL = 1e-6
+
+
 def switching_functions(arm: Arm, plan: BangBangPlan, prob: StructureProblem, motion: PhaseMotion,
                         v_max: np.ndarray | None) -> PontryaginCheck:
-    """The Pontryagin check of ``plan`` (costates, switching functions; :func:`ocp.pontryagin.check_pontryagin`)."""
+    """The Pontryagin check of ``plan`` (costates, switching functions; :func:`ocp.pontryagin.check_pontryagin`),
+    its costates integrated to :data:`SWITCHING_COSTATE_RTOL`: they place inserted switches (a sign
+    test at 2 % of each switching function's peak) and give the plan's reported check, whose
+    residuals are then good to about that accuracy (EMTC's check of its optima keeps 1e-10)."""
     ref = _refined_view(plan, prob)
     return check_pontryagin(arm.model, ref, prob.q0, arm.effort_limit, q_lower=arm.q_lower, q_upper=arm.q_upper,
-                            v_max=v_max, motion=motion, samples_per_phase=12)
+                            v_max=v_max, motion=motion, samples_per_phase=12, costate_rtol=SWITCHING_COSTATE_RTOL)
 
 
 def _cruise_candidates(prob: StructureProblem, plan: BangBangPlan, over: bool = False,
