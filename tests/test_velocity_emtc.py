@@ -74,6 +74,8 @@ def test_boundary_arcs_are_read_at_the_direct_solutions_gap(ur5_3):
     assert old[2] == "sk+"
 
 
+@pytest.mark.skipif(not toppra_available(), reason="the structure read off the direct solution follows its TOPP-RA "
+                                                   "seed (without toppra the elbow reads -+c-): install .[peers]")
 def test_a_collapsing_short_phase_keeps_the_refinement_regular():
     """The 2R elbow cruises at +4 rad/s; a spurious 5 ms '+' inserted into the shoulder's '-' arc while the
     elbow is on its boundary arc must collapse. With the elbow's velocity pinned at both ends of that
@@ -94,6 +96,7 @@ def test_a_collapsing_short_phase_keeps_the_refinement_regular():
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(not toppra_available(), reason="the structure read off the direct solution follows its TOPP-RA seed")
 def test_pinned_short_phase_is_degenerate():
     arm = load_arm("two_link_ibm7535", velocity_limit=4.0)
     problem = _problem(arm, [0.975, 0.0])
