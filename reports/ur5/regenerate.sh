@@ -12,7 +12,7 @@ UR5_3=(--joints shoulder_pan_joint shoulder_lift_joint elbow_joint)
 # with the URDF velocity limits EMTC takes solve_emtc's default path (--emtc-fast: the velocity-limited path,
 # TOPP-RA seed + direct 40 -> 80 intervals + boundary-arc refinement); the 4-start multi-start has no boundary
 # arcs and took > 28 min a move here
-VEL_METHODS=znw,toppra,emtc
+VEL_METHODS=znw,toppra,emtc,multi
 VEL_FLAGS=(--emtc-fast)
 if [[ "${1:-}" == "--restart-velocity" ]]; then
   VEL_FLAGS+=(--restart)
