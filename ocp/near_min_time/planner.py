@@ -544,14 +544,10 @@ def _split_coasts(prob: StructureProblem, plan: BangBangPlan, over: float = 1.0)
         for kind, a, b in plan.event_list(i):
             if kind not in "lm" or not b > a:
                 continue
-            j0, j1 = int(np.argmin(np.abs(r.bounds - a))), int(np.argmin(np.abs(r.bounds - b)))
-            k0, k1 = int(r.first_step[j0]), int(r.first_step[j1])
-            if k1 <= k0:
+            arc = _arc_torques(r, prob, i, a, b)
+            if arc is None:
                 continue
-            tq = np.concatenate([r.tau_steps[k0:k1, i], r.tau_start[j0:j1, i]]) / prob.u_max[i]
-            ts = np.concatenate([r.t[k0 + 1:k1 + 1], r.bounds[j0:j1]])
-            order = np.argsort(ts, kind="stable")
-            tq, ts = tq[order], ts[order]
+            tq, ts = arc
             exc = np.abs(tq) > over
             if not exc.any():
                 continue
@@ -571,6 +567,20 @@ def _split_coasts(prob: StructureProblem, plan: BangBangPlan, over: float = 1.0)
     return out if changed else None
 
 
+def _arc_torques(r: Any, prob: StructureProblem, i: int, a: float, b: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """Joint ``i``'s torques / its bound over ``[a, b]`` on the rollout ``r`` and their instants, in time
+    order: the grid torques and those at every phase start (where another joint switches); None when
+    the arc spans no step."""
+    j0, j1 = int(np.argmin(np.abs(r.bounds - a))), int(np.argmin(np.abs(r.bounds - b)))
+    k0, k1 = int(r.first_step[j0]), int(r.first_step[j1])
+    if k1 <= k0:
+        return None
+    tq = np.concatenate([r.tau_steps[k0:k1, i], r.tau_start[j0:j1, i]]) / prob.u_max[i]
+    ts = np.concatenate([r.t[k0 + 1:k1 + 1], r.bounds[j0:j1]])
+    order = np.argsort(ts, kind="stable")
+    return tq[order], ts[order]
+
+
 def _split_violations(prob: StructureProblem, plan: BangBangPlan) -> BangBangPlan | None:
     """``plan`` with every cruise arc whose locked torque exceeds the bound on the rollout split
     around the excess (:meth:`BangBangPlan.with_split`: a bang arc with the sign of the excess
@@ -584,15 +594,10 @@ def _split_violations(prob: StructureProblem, plan: BangBangPlan) -> BangBangPla
             continue  # a hold is not split
         if any(k == "l" and ea == a for k, ea, _eb in plan.event_list(i)):
             continue  # nor a coast (its speed is free: the NLP moves its ends)
-        j0, j1 = int(np.argmin(np.abs(r.bounds - a))), int(np.argmin(np.abs(r.bounds - b)))
-        k0, k1 = int(r.first_step[j0]), int(r.first_step[j1])
-        if k1 <= k0:
+        arc = _arc_torques(r, prob, i, a, b)
+        if arc is None:
             continue
-        # the grid torques and those at every phase start (where another joint switches)
-        tq = np.concatenate([r.tau_steps[k0:k1, i], r.tau_start[j0:j1, i]]) / prob.u_max[i]
-        ts = np.concatenate([r.t[k0 + 1:k1 + 1], r.bounds[j0:j1]])
-        order = np.argsort(ts, kind="stable")
-        tq, ts = tq[order], ts[order]
+        tq, ts = arc
         over = np.abs(tq) > 1.0
         if not over.any():
             continue
