@@ -35,7 +35,7 @@ from scipy.optimize import minimize
 from .plan import BangBangPlan
 from .shooting import PhaseRollout, Shooter
 
-__all__ = ["StructureProblem", "NlpOutcome", "solve_structure"]
+__all__ = ["StructureProblem", "NlpOutcome", "solve_structure", "restore_terminal"]
 
 logger = logging.getLogger(__name__)
 
@@ -87,22 +87,15 @@ class StructureProblem:
         x = r.end_state
         out = [x[:n] - self.qf, x[n:] * (0.5 * self.t_scale)]
         if plan is not None and plan.has_cruise:
-            vs = [(i, r.x[self._step_at(r, a), n + i]) for i, _k, a, _b, _sg in plan.cruise_arcs()]
+            vs = [(i, r.x[r.step_at(a), n + i]) for i, _k, a, _b, _sg in plan.cruise_arcs()]
             out.append(np.array([(v - np.sign(v) * self.v_max[i]) * (0.5 * self.t_scale) for i, v in vs]))
         return np.concatenate(out)
-
-    @staticmethod
-    def _step_at(r: PhaseRollout, t: float) -> int:
-        """Index into r.x of the phase boundary nearest to ``t``."""
-        j = int(np.argmin(np.abs(r.bounds - t)))
-        return int(r.first_step[j])
 
     def cruise_torque(self, r: PhaseRollout, plan: BangBangPlan) -> np.ndarray:
         """Per cruise arc or hold, max |τ_i|/τ_max,i of the locked joint on the step grid (0 if empty)."""
         out = []
         for i, a, b in plan.locked_arcs():
-            j0, j1 = int(np.argmin(np.abs(r.bounds - a))), int(np.argmin(np.abs(r.bounds - b)))
-            k0, k1 = int(r.first_step[j0]), int(r.first_step[j1])
+            j0, j1, k0, k1 = r.arc_steps(a, b)
             seg = np.concatenate([r.tau_steps[k0:k1, i], r.tau_start[j0:j1, i], [0.0]])
             out.append(float(np.max(np.abs(seg))) / self.u_max[i])
         return np.array(out)
@@ -265,7 +258,7 @@ class _Evaluator:
         x = r.end_state
         out = [x[:n] - prob.qf, x[n:] * (0.5 * prob.t_scale)]
         if self._entries:
-            vs = [(i, r.x[prob._step_at(r, float(segs[i][k])), n + i]) for i, k in self._entries]
+            vs = [(i, r.x[r.step_at(float(segs[i][k])), n + i]) for i, k in self._entries]
             out.append(np.array([(v - np.sign(v) * prob.v_max[i]) * (0.5 * prob.t_scale) for i, v in vs]))
         g = np.concatenate(out)
         parts = []
@@ -283,8 +276,7 @@ class _Evaluator:
             for i, ja, jb in self._locks:
                 a = float(segs[i][ja])
                 b = tf if jb < 0 else float(segs[i][jb])
-                j0, j1 = int(np.argmin(np.abs(r.bounds - a))), int(np.argmin(np.abs(r.bounds - b)))
-                k0, k1 = int(r.first_step[j0]), int(r.first_step[j1])
+                j0, j1, k0, k1 = r.arc_steps(a, b)
                 seg = np.concatenate([r.tau_steps[k0:k1, i], r.tau_start[j0:j1, i], [0.0]])
                 ct.append(float(np.max(np.abs(seg))) / prob.u_max[i])
             parts.append(1.0 - prob.torque_backoff - np.array(ct))
@@ -540,6 +532,19 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
             message += ("; an iterate restored to feasibility" if feasible else
                         "; an iterate restored to the terminal equations, just outside a limit")
     return NlpOutcome(plan.with_vector(z), feasible, resid, margin, ev.n_rollouts, message)
+
+
+def restore_terminal(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 1e-9,
+                     iterations: int = 30) -> NlpOutcome:
+    """``plan`` with its instants moved by Levenberg–Marquardt toward the terminal equations, t_f
+    kept (no minimization): a seed restored before :func:`solve_structure`. ``feasible`` as there."""
+    ev = _Evaluator(prob, plan)
+    z = _feasibility(ev, plan.to_vector(), plan, tol, iterations=iterations)
+    g, p = ev.values(z)
+    resid = float(np.max(np.abs(g)))
+    margin = float(np.min(p)) if p.size else float("inf")
+    return NlpOutcome(plan.with_vector(z), resid <= tol and margin >= -1e-9, resid, margin, ev.n_rollouts,
+                      "terminal equations restored" if resid <= tol else "terminal equations not restored")
 
 
 def _rescue(ev: _Evaluator, iterates: list[np.ndarray], plan: BangBangPlan, tol: float,

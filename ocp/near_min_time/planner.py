@@ -84,7 +84,7 @@ from ..verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_li
 from ..exceptions import OcpError
 from ..phase_simulation import aba_acceleration
 from ..pontryagin import PontryaginCheck, check_pontryagin
-from .nlp import NlpOutcome, StructureProblem, _Evaluator, _feasibility, solve_structure
+from .nlp import NlpOutcome, StructureProblem, restore_terminal, solve_structure
 from .plan import BangBangPlan
 from .result import MultiResult, MultiStatus
 from .shooting import Shooter
@@ -521,7 +521,7 @@ def _cruise_labels(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-6
         new = []
         for kind, a, b in evs:
             if kind in "lm" and np.isfinite(prob.v_max[i]) and b > a:
-                v = abs(float(r.x[prob._step_at(r, a), plan.n + i]))
+                v = abs(float(r.x[r.step_at(a), plan.n + i]))
                 if v >= prob.v_max[i] * (1.0 - rel):
                     kind = "c" if kind == "l" else "k"
             new.append((kind, a, b))
@@ -571,8 +571,7 @@ def _arc_torques(r: Any, prob: StructureProblem, i: int, a: float, b: float) -> 
     """Joint ``i``'s torques / its bound over ``[a, b]`` on the rollout ``r`` and their instants, in time
     order: the grid torques and those at every phase start (where another joint switches); None when
     the arc spans no step."""
-    j0, j1 = int(np.argmin(np.abs(r.bounds - a))), int(np.argmin(np.abs(r.bounds - b)))
-    k0, k1 = int(r.first_step[j0]), int(r.first_step[j1])
+    j0, j1, k0, k1 = r.arc_steps(a, b)
     if k1 <= k0:
         return None
     tq = np.concatenate([r.tau_steps[k0:k1, i], r.tau_start[j0:j1, i]]) / prob.u_max[i]
@@ -813,15 +812,12 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         for scale in (1.15, 1.4):
             sd = coast_seed(arm, q0a, qfa, v_seed, scale * t_own)
             for _round in range(4):
-                ev = _Evaluator(prob, sd)
-                z = _feasibility(ev, sd.to_vector(), sd, 1e-9, iterations=30)
-                n_roll += ev.n_rollouts
-                g, p = ev.values(z)
-                restored = bool(np.max(np.abs(g)) <= 1e-6)
-                sd = sd.with_vector(z)
+                rs = restore_terminal(prob, sd, tol=1e-9, iterations=30)
+                n_roll += rs.n_rollouts
+                sd = rs.plan
                 logger.debug("multi: coast seed %s at %gx: restored to %.1e, path margin %.2e", sd.patterns(), scale,
-                             np.max(np.abs(g)), np.min(p) if p.size else np.inf)
-                if restored and (not p.size or np.min(p) >= 0.0):
+                             rs.residual, rs.path_margin)
+                if rs.residual <= 1e-6 and rs.path_margin >= 0.0:
                     break
                 # a coast whose speed cannot be held (its locked torque above the bound): driven there
                 sp = _split_coasts(prob, sd)

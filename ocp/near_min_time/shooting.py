@@ -275,6 +275,17 @@ class PhaseRollout:
         hstep = np.where(nst > 0, dur / np.maximum(nst, 1), 0.0)
         return np.concatenate([[self.bounds[0]], self.bounds[pidx] + local * hstep[pidx]])
 
+    def step_at(self, t: float) -> int:
+        """Index into ``t``/``x`` of the phase boundary nearest to ``t`` (s)."""
+        return int(self.first_step[int(np.argmin(np.abs(self.bounds - t)))])
+
+    def arc_steps(self, a: float, b: float) -> tuple[int, int, int, int]:
+        """``(j0, j1, k0, k1)`` of the interval ``[a, b]`` (s): the phase boundaries nearest to its ends
+        and their indices into ``t``/``x``, so that ``tau_steps[k0:k1]`` and ``tau_start[j0:j1]`` are the
+        torques applied over it (a locked arc's: :meth:`StructureProblem.cruise_torque`)."""
+        j0, j1 = int(np.argmin(np.abs(self.bounds - a))), int(np.argmin(np.abs(self.bounds - b)))
+        return j0, j1, int(self.first_step[j0]), int(self.first_step[j1])
+
     @property
     def end_state(self) -> np.ndarray:
         """(q, v) at t_f."""
