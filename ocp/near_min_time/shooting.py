@@ -44,17 +44,29 @@ DRIVER_SOURCE = r"""/* near-minimum-time planner: fixed-step rollout of constant
 typedef long long int casadi_int;
 typedef int (*step_fn)(const double**, double**, casadi_int*, double*, int);
 typedef int (*work_fn)(casadi_int*, casadi_int*, casadi_int*, casadi_int*);
+/* CasADi's work vectors of the step function, sized by its work function. */
+typedef struct { const double** arg; double** res; casadi_int* iw; double* w; } step_work;
+static step_work work_new(void* workv) {
+  work_fn work = (work_fn)workv;
+  casadi_int sz_arg, sz_res, sz_iw, sz_w;
+  work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  step_work ws;
+  ws.arg = (const double**)calloc(sz_arg > 3 ? sz_arg : 3, sizeof(double*));
+  ws.res = (double**)calloc(sz_res > 3 ? sz_res : 3, sizeof(double*));
+  ws.iw = (casadi_int*)calloc(sz_iw > 1 ? sz_iw : 1, sizeof(casadi_int));
+  ws.w = (double*)calloc(sz_w > 1 ? sz_w : 1, sizeof(double));
+  return ws;
+}
+static void work_free(step_work* ws) { free((void*)ws->arg); free(ws->res); free(ws->iw); free(ws->w); }
 int nmt_rollout(void* stepv, void* workv, int n, int P, const double* dur, const double* tau,
                 const double* wmask, const int* nst, const double* x0, double* xs, double* taus,
                 double* tstart) {
   step_fn step = (step_fn)stepv;
-  work_fn work = (work_fn)workv;
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
-  work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  const double** arg = (const double**)calloc(sz_arg > 3 ? sz_arg : 3, sizeof(double*));
-  double** res = (double**)calloc(sz_res > 3 ? sz_res : 3, sizeof(double*));
-  casadi_int* iw = (casadi_int*)calloc(sz_iw > 1 ? sz_iw : 1, sizeof(casadi_int));
-  double* w = (double*)calloc(sz_w > 1 ? sz_w : 1, sizeof(double));
+  step_work ws = work_new(workv);
+  const double** arg = ws.arg;
+  double** res = ws.res;
+  casadi_int* iw = ws.iw;
+  double* w = ws.w;
   int nx = 2 * n, p, k, i, rc = 0;
   double* p_buf = (double*)calloc(nx, sizeof(double));
   double* dx = (double*)calloc(nx, sizeof(double));
@@ -78,7 +90,7 @@ int nmt_rollout(void* stepv, void* workv, int n, int P, const double* dur, const
       x += nx; tn += n;
     }
   }
-  free(arg); free(res); free(iw); free(w); free(p_buf); free(dx); free(xtmp);
+  work_free(&ws); free(p_buf); free(dx); free(xtmp);
   return rc;
 }
 
@@ -98,13 +110,11 @@ int nmt_plain_batch(void* stepv, void* workv, int n, int m, int nb, const double
                     const double* su, double hnom, const double* x0, double* xend, double* vabs,
                     double* qmax, double* qmin, int* status) {
   step_fn step = (step_fn)stepv;
-  work_fn work = (work_fn)workv;
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
-  work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  const double** arg = (const double**)calloc(sz_arg > 3 ? sz_arg : 3, sizeof(double*));
-  double** res = (double**)calloc(sz_res > 3 ? sz_res : 3, sizeof(double*));
-  casadi_int* iw = (casadi_int*)calloc(sz_iw > 1 ? sz_iw : 1, sizeof(casadi_int));
-  double* w = (double*)calloc(sz_w > 1 ? sz_w : 1, sizeof(double));
+  step_work ws = work_new(workv);
+  const double** arg = ws.arg;
+  double** res = ws.res;
+  casadi_int* iw = ws.iw;
+  double* w = ws.w;
   int nx = 2 * n, b, i, j, p, k;
   double* seg = (double*)calloc(m + 2, sizeof(double));
   double* allt = (double*)calloc(m + 2, sizeof(double));
@@ -183,7 +193,7 @@ int nmt_plain_batch(void* stepv, void* workv, int n, int m, int nb, const double
     memcpy(xend + (size_t)b * nx, xa, nx * sizeof(double));
     status[b] = rc;
   }
-  free(arg); free(res); free(iw); free(w); free(seg); free(allt); free(p_buf); free(dx); free(tq);
+  work_free(&ws); free(seg); free(allt); free(p_buf); free(dx); free(tq);
   free(xa); free(xb); free(off);
   return 0;
 }
