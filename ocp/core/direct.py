@@ -252,10 +252,10 @@ def _shooting_nlp(problem: TimeOptimalProblem, nodes: int) -> Any | None:
     nw = ou + n * N
     k = np.arange(N)
     sm = StepMap(kernel, N, nw)
-    sm.var(0, k, ox + nx * k[:, None] + np.arange(nx)[None, :])
-    sm.var(nx, k, ou + n * k[:, None] + np.arange(n)[None, :])
-    sm.var(3 * n, k, np.zeros((N, 1), dtype=np.int64), 1.0 / N)
-    sm.var(3 * n + 1, k, ox + nx * (k[:, None] + 1) + np.arange(nx)[None, :])
+    sm.var(kernel.ix, k, ox + nx * k[:, None] + np.arange(nx)[None, :])
+    sm.var(kernel.iua, k, ou + n * k[:, None] + np.arange(n)[None, :])
+    sm.var(kernel.ih, k, np.zeros((N, 1), dtype=np.int64), 1.0 / N)
+    sm.var(kernel.ixn, k, ox + nx * (k[:, None] + 1) + np.arange(nx)[None, :])
     c = np.zeros(nw)
     c[0] = 1.0
     return lifted_nlp(kernel, sm.matrix(), sm.b, c)
@@ -269,13 +269,9 @@ SHOOTING_DEFECT_TOL = 1e-6
 def _check_shooting_defect(problem: TimeOptimalProblem, nodes: int, out: Any) -> Any:
     """Re-evaluate ``x_k+1 - F(x_k, u_k, h)`` of a compiled-kernel solution with the VM step built from
     ``problem`` itself (about 1 ms): a kernel that is not this problem's is refused, not returned."""
-    n = problem.n
-    nx = 2 * n
-    w = out.x
-    X = w[1 : 1 + nx * (nodes + 1)].reshape((nx, nodes + 1), order="F")
-    U = w[1 + nx * (nodes + 1) : 1 + nx * (nodes + 1) + n * nodes].reshape((n, nodes), order="F")
+    tf, X, U = _split_w(out.x, problem.n, nodes)
     step = make_rk4_step(problem).map(nodes)
-    h = np.full((1, nodes), float(w[0]) / nodes)
+    h = np.full((1, nodes), tf / nodes)
     defect = float(np.max(np.abs(X[:, 1:] - np.asarray(step(X[:, :-1], U, U, h), dtype=float))))
     if not defect <= SHOOTING_DEFECT_TOL:
         logger.warning("solve_direct: compiled-kernel solution refused, continuity defect %.2e under the problem's "
@@ -314,6 +310,14 @@ def _direct_bounds(problem: TimeOptimalProblem, nodes: int) -> tuple[FloatArray,
     return lbx, ubx
 
 
+def _split_w(w: FloatArray, n: int, nodes: int) -> tuple[float, FloatArray, FloatArray]:
+    """``(t_f, X, U)`` of the direct NLP's ``w = [t_f, vec(X), vec(U)]`` (``X``: 2n x (nodes + 1), ``U``: n x nodes)."""
+    nx = 2 * n
+    X = w[1 : 1 + nx * (nodes + 1)].reshape((nx, nodes + 1), order="F")
+    U = w[1 + nx * (nodes + 1) : 1 + nx * (nodes + 1) + n * nodes].reshape((n, nodes), order="F")
+    return float(w[0]), X, U
+
+
 def node_arrays(x: FloatArray, u: FloatArray, n: int) -> dict[str, FloatArray]:
     """``{"q", "v", "tau"}``: one row a node (a control interval for ``tau``) of the state columns
     ``x`` (2n, nodes + 1) and the control columns ``u`` (n, nodes)."""
@@ -324,10 +328,7 @@ def _unpack(wopt: FloatArray, lam: FloatArray, n: int, nodes: int, found: bool, 
             elapsed: float, substeps: int) -> DirectSolution:
     """The :class:`DirectSolution` of the decision vector ``wopt`` and multipliers ``lam``."""
     nx = 2 * n
-
-    tf_opt = float(wopt[0])
-    xs = wopt[1 : 1 + nx * (nodes + 1)].reshape((nx, nodes + 1), order="F")
-    us = wopt[1 + nx * (nodes + 1) :].reshape((n, nodes), order="F")
+    tf_opt, xs, us = _split_w(wopt, n, nodes)
     t_grid = np.linspace(0.0, tf_opt, nodes + 1) if math.isfinite(tf_opt) else np.full(nodes + 1, np.nan)
     return DirectSolution(
         found=found,

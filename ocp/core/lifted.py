@@ -121,8 +121,8 @@ class StepKernel:
     library: str | None = None
     key: str = ""
     residual: str = "rnea"
-    #: ``"lifted"`` (``z = [x, ua, ub, h, a_1..a_4, x+]``, the offsets below) or ``"shooting"``
-    #: (``z = [x, u, h, x+]``, :func:`shooting_kernel`).
+    #: ``"lifted"`` (``z = [x, ua, ub, h, a_1..a_4, x+]``) or ``"shooting"`` (``z = [x, u, h, x+]``,
+    #: :func:`shooting_kernel`; ``iua == iub`` is its one control); the offsets below follow it.
     layout: str = "lifted"
 
     # offsets in z
@@ -136,19 +136,21 @@ class StepKernel:
 
     @property
     def iub(self) -> int:
-        return 3 * self.n
+        return 3 * self.n if self.layout == "lifted" else 2 * self.n
 
     @property
     def ih(self) -> int:
-        return 4 * self.n
+        return 4 * self.n if self.layout == "lifted" else 3 * self.n
 
     @property
     def ia(self) -> int:
+        if self.layout != "lifted":
+            raise AttributeError("the shooting layout has no stage accelerations")
         return 4 * self.n + 1
 
     @property
     def ixn(self) -> int:
-        return 8 * self.n + 1
+        return 8 * self.n + 1 if self.layout == "lifted" else 3 * self.n + 1
 
 
 def _stage_points(n: int, x: Any, h: Any, A: Any) -> tuple[list[Any], list[Any]]:
