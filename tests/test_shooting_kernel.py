@@ -84,6 +84,12 @@ def test_kernels_follow_their_problem_when_problems_come_and_go(reuse_ids: bool,
         kern = shooting_kernel(prob)
         assert kern is not None and kern.key == _key(prob, "shooting"), (k, name)
         del prob, kern
+    import gc  # noqa: PLC0415
+
+    gc.collect()
+    # the memo holds its functions weakly: the dropped problems' entries are gone
+    assert not any(v[1] is not None and v[1].layout == "shooting" and v[0][0]() is None for v in lifted._MEMO.values())
+    assert sum(1 for v in lifted._MEMO.values() if v[1] is not None and v[1].layout == "shooting") <= 3
 
 
 @needs_cc

@@ -38,6 +38,7 @@ import logging
 import os
 import threading
 import time
+import weakref
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -63,8 +64,9 @@ KERNEL_VERSION = "ocp-step-1"
 SHOOTING_MAX_INSTRUCTIONS = 20_000
 
 _LOCK = threading.Lock()
-#: Per ``(id(dynamics), id(inverse dynamics), compile, layout)``: ``((dynamics, inverse dynamics), kernel)``;
-#: holding the functions keeps their ids from being reused by other problems' functions.
+#: Per ``(id(dynamics), id(inverse dynamics), compile, layout)``: ``(weak references to the dynamics
+#: and inverse dynamics, kernel)``; an entry is dropped when its functions are collected (before a
+#: later function can take their ids), and a hit is checked for identity.
 _MEMO: dict[Any, tuple[Any, "StepKernel | None"]] = {}
 _STATS: dict[str, dict[str, Any]] = {}
 #: ``(cache_dir() -> Path, compile_library(funcs, lib) -> bool)``, registered by
@@ -265,21 +267,21 @@ def _kernel(problem: TimeOptimalProblem, compile: bool | None, layout: str) -> S
     if compile is None and os.environ.get("ZNW_PIN_NO_COMPILE"):
         compile = False
     memo_id = (id(problem.dynamics), id(problem.inverse_dynamics), compile, layout)
-    owners = (problem.dynamics, problem.inverse_dynamics)
     hit = _MEMO.get(memo_id)
-    if hit is not None and hit[0][0] is owners[0] and hit[0][1] is owners[1]:
+    if hit is not None and all((ref() if ref is not None else None) is f
+                               for ref, f in zip(hit[0], (problem.dynamics, problem.inverse_dynamics))):
         return hit[1]
     kind = ("rnea" if problem.inverse_dynamics is not None else "aba") if layout == "lifted" else "shooting"
     key = _key(problem, kind)
     with _LOCK:
-        for k, (_owners, v) in list(_MEMO.items()):
+        for k, (_refs, v) in list(_MEMO.items()):
             if v is not None and v.key == key and k[2:] == (compile, layout):
-                _MEMO[memo_id] = (owners, v)
+                _remember(memo_id, problem, v)
                 return v
         t0 = time.perf_counter()
         built = _build(problem) if layout == "lifted" else _build_shooting(problem)
         if built is None:
-            _MEMO[memo_id] = (owners, None)
+            _remember(memo_id, problem, None)
             return None
         funcs, kind = built
         nz = (10 if layout == "lifted" else 5) * problem.n + 1
@@ -309,8 +311,17 @@ def _kernel(problem: TimeOptimalProblem, compile: bool | None, layout: str) -> S
         _STATS[key] = {"n": problem.n, "backend": kernel.backend, "residual": kind, "layout": layout,
                        "compile_time_s": compile_time, "build_time_s": time.perf_counter() - t0 - compile_time,
                        "library": kernel.library}
-        _MEMO[memo_id] = (owners, kernel)  # the dynamics are kept alive: their ids stay unique
+        _remember(memo_id, problem, kernel)
         return kernel
+
+
+def _remember(memo_id: Any, problem: TimeOptimalProblem, kernel: StepKernel | None) -> None:
+    """Memoise ``kernel`` for ``problem``'s functions, the entry dropped when one of them is collected."""
+    funcs = (problem.dynamics, problem.inverse_dynamics)
+    _MEMO[memo_id] = (tuple(weakref.ref(f) if f is not None else None for f in funcs), kernel)
+    for f in funcs:
+        if f is not None:
+            weakref.finalize(f, _MEMO.pop, memo_id, None)
 
 
 def kernel_stats() -> dict[str, dict[str, Any]]:

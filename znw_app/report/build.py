@@ -445,8 +445,10 @@ def build_report(
                     f"({time.perf_counter() - t_start:.1f} s elapsed)")
 
         with _pool(n_work) as pool:
+            # case tasks in the pool defer their mesh study (run_case's defer_mesh): its solves come back as jobs
             futures: dict[Future[Any], int] = {
-                pool.submit(fn, *(args + (True,) if fn is run_case else args)): k for k, (_, fn, args) in enumerate(tasks)}
+                pool.submit(fn, *args, **({"defer_mesh": True} if fn is run_case else {})): k
+                for k, (_, fn, args) in enumerate(tasks)}
             pending = set(futures)
             try:
                 while pending:
