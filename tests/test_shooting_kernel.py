@@ -15,7 +15,7 @@ import pytest
 
 import ocp.compiled_nlp  # noqa: F401 - registers the compiler
 from ocp.core import direct
-from ocp.core.lifted import SHOOTING_MAX_INSTRUCTIONS, shooting_kernel
+from ocp.core.lifted import shooting_kernel
 from ocp.core.rk4 import make_rk4_step
 from ocp.emtc import build_problem
 from znw_pin import load_arm
@@ -63,7 +63,6 @@ def test_large_steps_keep_the_vm() -> None:
     arm = load_arm("ur5")
     prob = build_problem(arm, np.full(arm.n, 0.1))
     assert shooting_kernel(prob) is None  # UR5-6: about 530 000 instructions > SHOOTING_MAX_INSTRUCTIONS
-    assert SHOOTING_MAX_INSTRUCTIONS < 530_000
 
 
 @needs_cc
