@@ -57,6 +57,8 @@ POLISH_ITERS = 4
 #: another tolerance: other steps, other event locations; it must agree to the 1e-8 acceptance).
 POLISH_RTOL = 1e-12
 CHECK_RTOL = 1e-13
+#: Acceptance of the independent check: its rest positions within this of the target (rad or m).
+ARRIVAL_TOL = 1e-8
 
 
 def _velocity_limits(arm: Arm, velocity_limits) -> np.ndarray:
@@ -252,7 +254,7 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
                 f"{resim_err.position:.2e} from the target (an ill-conditioned root; the polish on it reached "
                 f"{min(pol['residual_history']):.2e})")
         if status == "solved" and resimulate:
-            ok_arrive = final.status == "arrived" and resim_err.position <= 1e-8 and resim_err.velocity <= 1e-6
+            ok_arrive = final.status == "arrived" and resim_err.position <= ARRIVAL_TOL and resim_err.velocity <= 1e-6
             if not ok_arrive:
                 status, message = "resimulation_failed", (
                     f"independent re-simulation ends {resim_err.position:.2e} from the target at "
