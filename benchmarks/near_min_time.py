@@ -8,6 +8,11 @@ planner (:func:`ocp.solve_multi`), with gravity and the URDF limits. One JSON li
 already there); at the end a table per arm (moves, share of multi within 1 % of the EMTC t_f,
 median time ratio multi/EMTC, failures) is printed and the distribution of
 ``t_f(multi)/t_f(EMTC) − 1`` is drawn as a histogram (``--out``/near_min_time_hist.png).
+With velocity limits every move also gets the bound ``max_i |Δq_i|/v_max,i`` (no motion within the
+limits is faster), and the planner's and EMTC's t_f are printed over it; an EMTC reference whose own
+re-simulated motion is not at rest at the target or leaves the velocity limit (a ``direct_only``
+mesh value: its piecewise-constant torques bulge past the limit between nodes) is listed, since its
+t_f is then no feasible time and the 1 % comparison against it is indicative only.
 
 Arms: ``2r`` (two_link_ibm7535), ``rp`` (rp_set1), ``ur5-3`` (UR5 pan/lift/elbow), ``ur5-6``,
 ``panda``. ``--reference`` adds, as move ``-1``, the arm's velocity-limited reference move of
@@ -83,15 +88,48 @@ def solve_multi_timed(arm, q0, qf) -> dict:
     return multi_record(m, time.perf_counter() - t, time.process_time() - c)
 
 
+def _finite(x) -> float | None:
+    return float(x) if x is not None and math.isfinite(float(x)) else None
+
+
+def velocity_bound(arm, q0, qf) -> float | None:
+    """``max_i |qf_i − q0_i| / v_max,i``, s: no motion within the velocity limits is faster (a rigorous
+    lower bound on every t_f here, EMTC's included; None without velocity limits)."""
+    from ocp.emtc import velocity_limit
+
+    vm = velocity_limit(arm)
+    b = np.abs(np.asarray(qf, float) - np.asarray(q0, float)) / vm
+    return float(np.max(b[np.isfinite(vm)])) if np.isfinite(vm).any() else None
+
+
+def emtc_within_limits(e: dict) -> bool | None:
+    """Whether EMTC's re-simulated motion ends at rest at the target and stays within the velocity
+    limit, by the planner's acceptance (:data:`ocp.verification.VERIFY_POSITION_TOL` and
+    ``VERIFY_VELOCITY_TOL``, velocity ratio 1 + 1e-3); None when not recorded."""
+    from ocp.verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL
+
+    if e.get("terminal_position") is None:
+        return None
+    pv = e.get("peak_velocity_ratio")
+    return bool(e["terminal_position"] <= VERIFY_POSITION_TOL and e["terminal_velocity"] <= VERIFY_VELOCITY_TOL
+                and (pv is None or pv <= 1.0 + 1e-3))
+
+
 def solve_emtc_timed(arm, q0, qf, emtc_starts: int) -> dict:
     from ocp.emtc import solve_emtc
 
     t, c = time.perf_counter(), time.process_time()
     try:
         e = solve_emtc(arm, q0, qf, starts=emtc_starts or None)
+        te = e.terminal_error
         return {"status": str(e.status), "found": e.found, "tf": e.tf if math.isfinite(e.tf) else None,
                 "time_s": time.perf_counter() - t, "cpu_s": time.process_time() - c, "patterns": e.patterns,
-                "message": getattr(e, "message", "")}
+                "message": getattr(e, "message", ""),
+                # the independent re-simulation of the returned control (on direct_only: of the mesh's
+                # piecewise-constant torques), so that a reference outside the limits is seen as such
+                "terminal_position": te.position if te else None, "terminal_velocity": te.velocity if te else None,
+                "peak_velocity_ratio": _finite(getattr(e, "peak_velocity_ratio", None)),
+                "peak_torque_ratio": _finite(e.peak_torque_ratio)}
     except Exception as exc:  # noqa: BLE001 - a benchmark records failures
         return {"status": f"error: {exc}", "found": False, "tf": None, "time_s": time.perf_counter() - t,
                 "cpu_s": time.process_time() - c}
@@ -112,7 +150,7 @@ def toppra_timed(arm, q0, qf) -> dict:
 def run_move(arm, q0, qf, emtc_starts: int, emtc: bool = True) -> dict:
     from znw_pin import solve_znw
 
-    rec: dict = {"q0": q0.tolist(), "qf": qf.tolist()}
+    rec: dict = {"q0": q0.tolist(), "qf": qf.tolist(), "velocity_bound": velocity_bound(arm, q0, qf)}
     t = time.perf_counter()
     z = solve_znw(arm, q0, qf, trajectory=False)
     rec["znw"] = {"status": str(z.status), "found": z.found, "tf": z.tf if math.isfinite(z.tf) else None,
@@ -138,6 +176,10 @@ def summarize(rows: list[dict]) -> dict:
     missed = [r for r in verified_emtc if not r["multi"]["found"]]
     topp = [r for r in rows if (r.get("toppra") or {}).get("tf") and r["multi"]["found"]]
     topp_le = [r for r in topp if r["multi"]["tf"] <= r["toppra"]["tf"] * (1 + 1e-9)]
+    outside = [r for r in with_emtc if not r["emtc"]["found"] and emtc_within_limits(r["emtc"]) is False]
+    over_vb = [r["multi"]["tf"] / r["velocity_bound"] - 1.0 for r in rows
+               if r["multi"]["found"] and r.get("velocity_bound")]
+    emtc_vb = [r["emtc"]["tf"] / r["velocity_bound"] - 1.0 for r in with_emtc if r.get("velocity_bound")]
     znw_bad = [r for r in rows if not r["znw"]["found"]]
     znw_bad_served = [r for r in znw_bad if r["multi"]["found"]]
     return {
@@ -163,6 +205,12 @@ def summarize(rows: list[dict]) -> dict:
         if topp else float("nan"),
         "multi_over_znw": [r["multi"]["tf"] / r["znw"]["tf"] for r in rows if r["multi"]["found"] and r["znw"]["tf"]],
         "ratios": ratios,
+        "emtc_outside_limits": [f"#{r.get('index')}: {r['emtc']['status']} re-simulated "
+                                f"{r['emtc']['terminal_position']:.1e} / {r['emtc']['terminal_velocity']:.1e} "
+                                f"from rest at the target, peak |v|/limit {r['emtc']['peak_velocity_ratio'] or float('nan'):.4f}"
+                                for r in outside],
+        "multi_over_velocity_bound_pct": [100 * x for x in over_vb],
+        "emtc_over_velocity_bound_pct": [100 * x for x in emtc_vb],
     }
 
 
@@ -248,6 +296,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{key}: within 1 % of a verified EMTC t_f: {st['within_1pct_of_verified']}")
         print(f"{key}: multi <= TOPP-RA straight path on {st['multi_le_toppra']} (median multi/TOPP-RA "
               f"{st['median_multi_over_toppra']:.3f}); median multi/ZNW t_f {np.median(oz) if oz else float('nan'):.3f}")
+        if st["multi_over_velocity_bound_pct"]:
+            mv, ev = st["multi_over_velocity_bound_pct"], st["emtc_over_velocity_bound_pct"]
+            print(f"{key}: over the velocity bound max|dq_i|/v_max,i (no motion is faster): multi median "
+                  f"{np.median(mv):.2f} % (max {np.max(mv):.2f} %), EMTC median "
+                  f"{np.median(ev) if ev else float('nan'):.2f} %")
+        if st["emtc_outside_limits"]:
+            print(f"{key}: EMTC references whose own motion is not within the limits (their t_f is no "
+                  f"feasible time; the 1 % comparison against them is indicative only): {st['emtc_outside_limits']}")
         if st["multi_failures"] or st["emtc_failures"]:
             print(f"{key}: multi not verified {st['multi_failures']}; EMTC not verified {st['emtc_failures']}")
     (out / "summary.json").write_text(json.dumps({k: {kk: vv for kk, vv in v.items()} for k, v in stats.items()}, indent=1))
