@@ -26,6 +26,26 @@ unlifted direct solve of the multi-start without finishing):
 The caller (:func:`ocp.emtc.solve_emtc`) re-simulates whatever comes out independently and reports
 ``solved`` only for a refined, verified extremal; a verified direct value alone is ``direct_only``.
 
+**How far a ``direct_only`` value is from the minimum** (measured on the first random UR5-6 move of
+``benchmarks/near_min_time.py --arms ur5-6 --n 3``, a 1.16 s move on which wrists 1 and 3 cruise at
+their 3.15 rad/s for most of the motion; the velocity bound ``max |Δq_i|/v_max,i`` is 1.148182 s;
+the same direct NLP warm-started on finer meshes):
+
+=========  ===========  ==================================================  =====================
+intervals  t_f, s       its torques re-simulated: end error (rad, rad/s)    peak ``|v|``/limit
+=========  ===========  ==================================================  =====================
+80         1.161886     1.2e-4 / 5.8e-4                                     1.0286
+160        1.155291     1.3e-5 / 7.3e-5                                     1.0010
+320        1.153985     7.2e-7 / 6.1e-6                                     1.0003
+=========  ===========  ==================================================  =====================
+
+So the 80-interval value that this path reports is 0.7 % *above* the finer-mesh value (the
+piecewise-constant torques cost more time than the velocity bulge between nodes gains), and its
+motion is no feasible motion either: the stiff wrists (wrist 3: 1634 rad/s² from rest at its
+bound, at its limit within 2 ms) change speed within one 14.5 ms interval, beyond what one RK4 step
+resolves, and pass the limit between the nodes where it is imposed. The 160- and 320-interval
+solves took 12 and 28 s (71 and 73 IPOPT iterations), beyond this path's time budget.
+
 **Why the refinement does not converge on UR5-6, Panda-7 and random UR5-3 moves** (measured; the
 answer there stays ``direct_only``, re-simulated):
 
