@@ -9,7 +9,9 @@ already there); at the end a table per arm (moves, share of multi within 1 % of 
 median time ratio multi/EMTC, failures) is printed and the distribution of
 ``t_f(multi)/t_f(EMTC) − 1`` is drawn as a histogram (``--out``/near_min_time_hist.png).
 With velocity limits every move also gets the bound ``max_i |Δq_i|/v_max,i`` (no motion within the
-limits is faster), and the planner's and EMTC's t_f are printed over it; an EMTC reference whose own
+limits is faster), and the planner's and EMTC's t_f are printed over it; EMTC values reported as
+``resimulation_failed`` (their mesh does not resolve the arm's dynamics) are no reference; an EMTC
+reference whose own
 re-simulated motion is not at rest at the target or leaves the velocity limit (a ``direct_only``
 mesh value: its piecewise-constant torques bulge past the limit between nodes) is listed, since its
 t_f is then no feasible time and the 1 % comparison against it is indicative only.
@@ -165,7 +167,9 @@ def run_move(arm, q0, qf, emtc_starts: int, emtc: bool = True) -> dict:
 def summarize(rows: list[dict]) -> dict:
     """Per-arm statistics (see module docstring)."""
     n = len(rows)
-    with_emtc = [r for r in rows if r["emtc"]["tf"] is not None]
+    # an EMTC value whose own motion misses the target by more than a mesh error (resimulation_failed:
+    # the discretized model's optimum, not a time of the arm) is no reference
+    with_emtc = [r for r in rows if r["emtc"]["tf"] is not None and r["emtc"]["status"] != "resimulation_failed"]
     verified_emtc = [r for r in rows if r["emtc"]["found"]]
     ratios = [r["multi"]["tf"] / r["emtc"]["tf"] - 1.0 for r in with_emtc if r["multi"]["found"] and r["emtc"]["tf"]]
     within = [r for r in with_emtc if r["multi"]["found"] and r["multi"]["tf"] <= 1.01 * r["emtc"]["tf"]]

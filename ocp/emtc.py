@@ -37,14 +37,14 @@ from .exceptions import OcpError
 from . import compiled_nlp as _compiled_nlp  # noqa: F401 - registers the kernel compiler
 from .global_audit import AUDIT_MAX_JOINTS, AUDIT_NODES, AUDIT_STARTS, AuditResult, audit_extremal
 from .invariants import InvariantCheck, check_toppra, check_znw
-from .phase_simulation import INTEGRATOR, PhaseMotion, simulate_phases
+from .phase_simulation import INTEGRATOR, PhaseMotion, interval_defects, simulate_phases
 from .verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
 from .pontryagin import PontryaginCheck, check_pontryagin
 from .velocity_emtc import VelocityPlan, direct_as_refined, solve_velocity_limited, velocity_binds
 from .transcription import Guess, RefinedSolution, TimeOptimalProblem, default_guess, solve
 
 __all__ = ["EmtcResult", "EmtcStatus", "LocalOptimum", "build_problem", "solve_emtc", "resimulate", "velocity_limit",
-           "VERIFY_POSITION_TOL", "VERIFY_VELOCITY_TOL"]
+           "VERIFY_POSITION_TOL", "VERIFY_VELOCITY_TOL", "DIRECT_REPLAY_POSITION_TOL", "DIRECT_REPLAY_VELOCITY_EXCESS"]
 
 logger = logging.getLogger(__name__)
 
@@ -64,7 +64,11 @@ class EmtcStatus(StrEnum):
       ``terminal_error``, ``peak_torque_ratio`` and ``peak_velocity_ratio`` are those of that motion
       and the message says why the refinement was not accepted.
     * ``not_converged``: no direct solve converged.
-    * ``resimulation_failed``: the refined control, re-simulated independently, misses the target.
+    * ``resimulation_failed``: the refined control, re-simulated independently, misses the target; or,
+      on the velocity-limited path, the direct value's torques replayed open loop leave the target or
+      the velocity limits by more than :data:`DIRECT_REPLAY_POSITION_TOL` /
+      :data:`DIRECT_REPLAY_VELOCITY_EXCESS` (the mesh does not resolve the arm's dynamics: ``tf`` is the
+      discretized model's optimum, not a time of the arm; ``found`` is False).
     * ``local_optimum``: a verified extremal (``found`` is True: refined and re-simulated), but an
       invariant of :mod:`ocp.invariants` failed even after extra starts -- a feasible motion of the
       same problem (ZNW or the TOPP-RA straight path) is faster, so this is *not* the minimum;
@@ -482,6 +486,15 @@ def _fast_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any], q0
 #: limit it is accepted (and reported as ``peak_velocity_ratio``), beyond it the answer is not verified.
 VELOCITY_EXCESS_TOL = 1e-3
 
+#: A velocity-limited ``direct_only`` value stands as a mesh-limited approximation of the minimum only
+#: while its piecewise-constant torques, replayed open loop on ``pinocchio.aba``, end within this
+#: distance of the target (rad or m; 1000x :data:`ocp.verification.VERIFY_POSITION_TOL`) ...
+DIRECT_REPLAY_POSITION_TOL = 1e-3
+#: ... and within this relative excess of the velocity limits; past either, the mesh does not resolve
+#: the arm's dynamics (measured on random Panda-7 moves: local RK4 defects up to 2e-2 of a velocity
+#: limit per interval, the replay ending 0.3-33 rad off the target): ``resimulation_failed``.
+DIRECT_REPLAY_VELOCITY_EXCESS = 5e-2
+
 
 def _motion_peaks(arm: Arm, ref: RefinedSolution, motion: PhaseMotion, samples: int = 12) -> tuple[float, float]:
     """``(peak |tau|/effort_limit, peak |v|/velocity limit)`` of a re-simulated motion (dense samples)."""
@@ -501,7 +514,8 @@ def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any]
                    znw_result: Any, znw_warm_start: bool, t_start: float,
                    check_invariants: bool) -> "EmtcResult | str":
     """The velocity-limited path of :mod:`ocp.velocity_emtc` with its verification: a ``solved`` result
-    (refined boundary-arc extremal, verified), a ``direct_only`` one (verified direct value), a
+    (refined boundary-arc extremal, verified), a ``direct_only`` one (the direct value, re-simulated), a
+    ``resimulation_failed`` one (the direct value's mesh does not resolve the dynamics), a
     ``local_optimum`` (an invariant fails after the extra start), or a note on why the fast path and the
     multi-start run instead."""
     import dataclasses
@@ -553,7 +567,9 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
     """The :class:`EmtcResult` of a velocity plan, re-simulated independently (open loop, DOP853 on
     ``pinocchio.aba``): ``solved`` for a refined extremal that ends at rest at the target within the
     limits (velocity up to :data:`VELOCITY_EXCESS_TOL`), else ``direct_only`` with the direct value's
-    own re-simulation."""
+    own re-simulation and local defects (:func:`ocp.phase_simulation.interval_defects`), or
+    ``resimulation_failed`` when that re-simulation shows the mesh does not resolve the arm's dynamics
+    (:data:`DIRECT_REPLAY_POSITION_TOL`, :data:`DIRECT_REPLAY_VELOCITY_EXCESS`)."""
     timing = ", ".join(f"{k} {v:.2f} s" for k, v in plan.timings.items())
     head = (f"velocity-limited path ({plan.seed} seed, lifted direct 40 -> {plan.direct.nodes if plan.direct else '?'} "
             f"intervals, boundary-arc refinement; {timing})")
@@ -602,11 +618,31 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
                  f"{peak_t:.6f}")
     except OcpError as exc:
         resim = f"its independent re-simulation failed: {exc}"
+    defect = ""
+    try:
+        dq, dv = interval_defects(arm.model, dref)
+        rel = dv / np.where(np.isfinite(velocity_limit(arm)), velocity_limit(arm), 1.0)
+        k, j = np.unravel_index(int(np.argmax(rel)), rel.shape)
+        defect = (f"; its largest local defect (one interval re-simulated from the solution's own state) "
+                  f"{dv[k, j]:.1e} rad/s ({rel[k, j]:.1e} of the limit) on {arm.joint_names[j]} at "
+                  f"t = {direct.t[k]:.4f} s, {float(np.max(dq)):.1e} in position")
+    except OcpError as exc:
+        defect = f"; its local defects could not be computed: {exc}"
     structure = _boundary_structure(direct, problem)
-    msg = (f"mesh-limited direct value only ({direct.nodes} intervals), not an exact extremal: {why}; {resim}; "
-           f"{head}")
+    resolved = (te_d is not None and te_d.position <= DIRECT_REPLAY_POSITION_TOL
+                and peak_v <= 1.0 + DIRECT_REPLAY_VELOCITY_EXCESS)
+    if resolved:
+        status = EmtcStatus.DIRECT_ONLY
+        msg = (f"mesh-limited direct value only ({direct.nodes} intervals), not an exact extremal: {why}; {resim}"
+               f"{defect}; {head}")
+    else:
+        status = EmtcStatus.RESIMULATION_FAILED
+        msg = (f"the direct solution ({direct.nodes} intervals) does not resolve the arm's dynamics, so its t_f "
+               f"{direct.tf:.9g} s is the optimum of the discretized model, not a time of the arm: {resim} "
+               f"(a mesh-limited value needs at most {DIRECT_REPLAY_POSITION_TOL:g} from the target and "
+               f"{1.0 + DIRECT_REPLAY_VELOCITY_EXCESS:g} x the velocity limits){defect}; {why}; {head}")
     return EmtcResult(
-        status=EmtcStatus.DIRECT_ONLY, found=False, message=msg, tf=float(direct.tf),
+        status=status, found=False, message=msg, tf=float(direct.tf),
         switch_times=[[float(a.t_end) for a in arcs[:-1]] for arcs in structure],
         patterns=list(plan.structure_patterns),
         local_optima=[LocalOptimum(float(direct.tf), tuple(plan.structure_patterns))],

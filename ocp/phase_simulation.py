@@ -19,7 +19,7 @@ import pinocchio as pin
 from .core.refine import RefinedSolution
 from .core.resimulation import PhaseMotion, dop853_flow, integrate_phases, phase_law
 
-__all__ = ["PhaseMotion", "simulate_phases", "INTEGRATOR", "aba_acceleration"]
+__all__ = ["PhaseMotion", "simulate_phases", "INTEGRATOR", "aba_acceleration", "interval_defects"]
 
 #: Description of the integrator, as reported with terminal errors.
 INTEGRATOR = "scipy DOP853 rtol=1e-11 on pinocchio.aba"
@@ -42,3 +42,25 @@ def simulate_phases(model: pin.Model, ref: RefinedSolution, q0: np.ndarray) -> P
     x0 = np.concatenate([np.asarray(q0, float), np.zeros(model.nv)])
     flow = dop853_flow(aba_acceleration(model), phase_law(ref, bounds))
     return integrate_phases(flow, x0, bounds)
+
+
+def interval_defects(model: pin.Model, ref: RefinedSolution) -> tuple[np.ndarray, np.ndarray]:
+    """Local defects of a solution's own trajectory: every phase re-simulated independently from the
+    solution's state at its start (``ref.q``, ``ref.v`` at the phase boundaries), its end compared with
+    the solution's state there. Returns ``(dq, dv)``, shape ``(P, n)``: ``|q_sim - q|`` (rad or m) and
+    ``|v_sim - v|`` (rad/s or m/s) at each phase's end. Small defects say the transcription's
+    integrator resolves the arm's dynamics on its mesh, phase by phase (whatever the open-loop replay
+    of the whole motion does: it adds up and amplifies them)."""
+    durations = np.asarray(ref.phase_durations, dtype=float)
+    bounds = np.concatenate([[0.0], np.cumsum(durations)])
+    q, v = np.asarray(ref.q, float), np.asarray(ref.v, float)
+    flow = dop853_flow(aba_acceleration(model), phase_law(ref, bounds))
+    n = model.nv
+    P = len(durations)
+    dq, dv = np.zeros((P, n)), np.zeros((P, n))
+    for p in range(P):
+        if not durations[p] > 0.0:
+            continue
+        x, _dense = flow(p, float(bounds[p]), float(bounds[p + 1]), np.concatenate([q[p], v[p]]))
+        dq[p], dv[p] = np.abs(x[:n] - q[p + 1]), np.abs(x[n:] - v[p + 1])
+    return dq, dv

@@ -106,3 +106,50 @@ def test_pinned_short_phase_is_degenerate():
     r = refine_boundary(problem, [shoulder, st[1]], plan.direct, steps_total=320, cold_fallback=False,
                         short_phase=0.0, ipopt_options={"max_iter": 40})
     assert not r.found
+
+
+def _common(arm, q0, qf):
+    return dict(joint_names=tuple(arm.joint_names), arm=arm.name, q0=q0, qf=qf,
+                effort_limit=np.asarray(arm.effort_limit, float).copy(), units=tuple(arm.units()))
+
+
+def test_interval_defects_measure_the_mismatch_with_the_arms_dynamics(ur5_3):
+    """The direct solution's own RK4 trajectory agrees with the arm's dynamics interval by interval (the
+    UR5-3 mesh resolves it); an offset put on one node state shows up as that interval's defect."""
+    from ocp.phase_simulation import interval_defects
+    from ocp.velocity_emtc import direct_as_refined
+
+    plan = _plan(ur5_3, _problem(ur5_3, UR5_Q0))
+    ref = direct_as_refined(plan.direct)
+    dq, dv = interval_defects(ur5_3.model, ref)
+    assert dq.shape == dv.shape == (plan.direct.nodes, 3)
+    assert float(np.max(dv)) < 1e-4 and float(np.max(dq)) < 1e-5
+    k, eps = 37, 1e-3
+    v = ref.v.copy()
+    v[k + 1, 1] += eps
+    dq2, dv2 = interval_defects(ur5_3.model, dataclasses.replace(ref, v=v))
+    assert abs(dv2[k, 1] - eps) <= dv[k, 1] + 1e-12
+    assert dq2[k + 1, 1] > 1e-2 * eps * ref.phase_durations[k + 1]  # the next interval starts off it
+    assert np.array_equal(dq2[:k + 1], dq[:k + 1])
+
+
+def test_a_direct_value_whose_replay_misses_is_not_reported_as_mesh_limited(ur5_3):
+    """A velocity-path direct value whose torques, replayed open loop, end far from the target is
+    ``resimulation_failed`` (its t_f is no time of the arm), never ``direct_only``; the same value
+    with its own torques is ``direct_only`` (re-simulated, within the replay tolerances)."""
+    from ocp.emtc import DIRECT_REPLAY_POSITION_TOL, EmtcStatus, _velocity_result
+
+    problem = build_problem(ur5_3, UR5_Q0)
+    plan = dataclasses.replace(_plan(ur5_3, _problem(ur5_3, UR5_Q0)), refined=None, reason="test: not refined")
+    q0, qf = np.asarray(UR5_Q0, float), np.zeros(3)
+    good = _velocity_result(ur5_3, problem, plan, _common(ur5_3, q0, qf), q0, qf, float("nan"), 0.0)
+    assert good.status == EmtcStatus.DIRECT_ONLY and not good.found, good.message
+    assert good.terminal_error.position <= DIRECT_REPLAY_POSITION_TOL
+    assert "largest local defect" in good.message
+    tau = plan.direct.tau.copy()
+    tau[:10, 0] *= -1.0  # the pan's first eighth reversed
+    bad_plan = dataclasses.replace(plan, direct=dataclasses.replace(plan.direct, tau=tau))
+    bad = _velocity_result(ur5_3, problem, bad_plan, _common(ur5_3, q0, qf), q0, qf, float("nan"), 0.0)
+    assert bad.status == EmtcStatus.RESIMULATION_FAILED and not bad.found
+    assert bad.terminal_error.position > DIRECT_REPLAY_POSITION_TOL
+    assert "does not resolve the arm's dynamics" in bad.message and bad.tf == plan.direct.tf
