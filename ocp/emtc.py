@@ -152,6 +152,9 @@ class EmtcResult:
     invariants: list[InvariantCheck] = field(default_factory=list)
     #: The fast path's global audit (:mod:`ocp.global_audit`), None when it did not run.
     audit: AuditResult | None = field(default=None, repr=False)
+    #: The velocity path's direct solves, coarse to fine, as ``{"intervals", "tf", "status"}`` (empty
+    #: elsewhere): for a ``direct_only`` value their spread is of the order of its mesh error.
+    direct_mesh: list[dict[str, Any]] = field(default_factory=list)
 
     def switch_positions(self) -> list[list[float]] | None:
         """Per joint, its positions at its switching instants, rad or m (None when not refined)."""
@@ -189,6 +192,7 @@ class EmtcResult:
                 "znw_tf": self.znw_tf,
                 "invariants": [c.to_dict() for c in self.invariants],
                 "audit": self.audit.to_dict() if self.audit is not None else None,
+                "direct_mesh": list(self.direct_mesh),
             }},
         )
 
@@ -575,6 +579,7 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
             f"intervals, boundary-arc refinement; {timing})")
     why = plan.reason
     ref = plan.refined
+    mesh = [{"intervals": int(k), "tf": float(tf), "status": st} for k, tf, st in plan.mesh]
     if ref is not None:
         try:
             motion = simulate_phases(arm.model, ref, q0a)
@@ -598,7 +603,7 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
                         patterns=list(ref.patterns), local_optima=[LocalOptimum(float(ref.tf), tuple(ref.patterns))],
                         terminal_error=te, peak_torque_ratio=peak_t, peak_velocity_ratio=peak_v,
                         pmp_ok=pmp.passed, solve_time_s=time.perf_counter() - t_start, znw_tf=znw_tf, refined=ref,
-                        pmp=pmp, **common)
+                        pmp=pmp, direct_mesh=mesh, **common)
                 why = f"the refined extremal {'/'.join(ref.patterns)} fails the Pontryagin check: {pmp.message}"
             else:
                 why = (f"the refined extremal {'/'.join(ref.patterns)} is not verified: re-simulation ends "
@@ -628,13 +633,18 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
                   f"t = {direct.t[k]:.4f} s, {float(np.max(dq)):.1e} in position")
     except OcpError as exc:
         defect = f"; its local defects could not be computed: {exc}"
+    spread = ""
+    if len(mesh) >= 2 and all(math.isfinite(m["tf"]) for m in mesh[-2:]):
+        a, b = mesh[-2], mesh[-1]
+        spread = (f"; the {a['intervals']}-interval value is {a['tf']:.9g} s ({100 * (a['tf'] / b['tf'] - 1):+.2f} %"
+                  f" of the {b['intervals']}-interval one: the mesh error is of that order)")
     structure = _boundary_structure(direct, problem)
     resolved = (te_d is not None and te_d.position <= DIRECT_REPLAY_POSITION_TOL
                 and peak_v <= 1.0 + DIRECT_REPLAY_VELOCITY_EXCESS)
     if resolved:
         status = EmtcStatus.DIRECT_ONLY
         msg = (f"mesh-limited direct value only ({direct.nodes} intervals), not an exact extremal: {why}; {resim}"
-               f"{defect}; {head}")
+               f"{defect}{spread}; {head}")
     else:
         status = EmtcStatus.RESIMULATION_FAILED
         msg = (f"the direct solution ({direct.nodes} intervals) does not resolve the arm's dynamics, so its t_f "
@@ -647,7 +657,7 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
         patterns=list(plan.structure_patterns),
         local_optima=[LocalOptimum(float(direct.tf), tuple(plan.structure_patterns))],
         terminal_error=te_d, peak_torque_ratio=peak_t, peak_velocity_ratio=peak_v, pmp_ok=None,
-        solve_time_s=time.perf_counter() - t_start, znw_tf=znw_tf, **common)
+        solve_time_s=time.perf_counter() - t_start, znw_tf=znw_tf, direct_mesh=mesh, **common)
 
 
 def _boundary_structure(direct: Any, problem: TimeOptimalProblem) -> list[list[Any]]:

@@ -139,6 +139,8 @@ class VelocityPlan:
         reason: What happened, one sentence.
         timings: Wall time of each stage, s (``seed``, ``coarse``, ``fine``, ``refine``).
         seed: ``"toppra"`` or ``"straight line"``.
+        mesh: The direct solves, coarse to fine: ``(intervals, t_f, IPOPT status)`` each (their spread
+            is of the order of the mesh error of the direct value).
     """
 
     direct: DirectSolution | None
@@ -147,6 +149,7 @@ class VelocityPlan:
     reason: str
     timings: dict[str, float] = field(default_factory=dict)
     seed: str = ""
+    mesh: list[tuple[int, float, str]] = field(default_factory=list)
 
 
 def _toppra_guess(traj: Any, nodes: int) -> Guess:
@@ -179,13 +182,15 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
     t1 = time.perf_counter()
     sol_c = solve_direct(problem, coarse, guess, dict(_DIRECT_OPTIONS))
     timings["coarse"] = time.perf_counter() - t1
+    mesh = [(int(coarse), float(sol_c.tf), str(sol_c.status))]
     if not sol_c.found:
         return VelocityPlan(None, None, [], f"the coarse direct solve ({coarse} intervals, {seed} seed) did not "
-                            f"converge ({sol_c.status})", timings, seed)
+                            f"converge ({sol_c.status})", timings, seed, mesh)
     t2 = time.perf_counter()
     sol_f = solve_direct(problem, fine, sol_c.as_guess(), {**_DIRECT_OPTIONS, "max_iter": int(fine_max_iter)},
                          warm=True)
     timings["fine"] = time.perf_counter() - t2
+    mesh.append((int(fine), float(sol_f.tf), str(sol_f.status)))
     note = ""
     if not sol_f.found:
         note = (f"the fine direct solve ({fine} intervals) did not converge ({sol_f.status}), the coarse one "
@@ -200,21 +205,21 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
     except Exception as exc:  # noqa: BLE001 - reported, the direct value remains
         timings["refine"] = time.perf_counter() - t3
         return VelocityPlan(sol_f, None, pats, note + f"boundary-arc refinement of {'/'.join(pats)} failed: {exc}",
-                            timings, seed)
+                            timings, seed, mesh)
     timings["refine"] = time.perf_counter() - t3
     if not ref.found:
         return VelocityPlan(sol_f, None, pats, note + f"boundary-arc refinement of {'/'.join(pats)} did not converge "
-                            f"({ref.status}, {timings['refine']:.1f} s)", timings, seed)
+                            f"({ref.status}, {timings['refine']:.1f} s)", timings, seed, mesh)
     if not ref.tf <= sol_f.tf * (1.0 + 1e-6):
         return VelocityPlan(sol_f, None, pats, note + f"boundary-arc refinement of {'/'.join(pats)} ended above the direct "
                             f"t_f ({ref.tf:.9g} vs {sol_f.tf:.9g} s): the structure read off the mesh is wrong",
-                            timings, seed)
+                            timings, seed, mesh)
     if ref.path_violation > 1e-6:
         return VelocityPlan(sol_f, None, pats, f"boundary-arc refinement violates the state bounds by "
-                            f"{ref.path_violation:.2g}", timings, seed)
+                            f"{ref.path_violation:.2g}", timings, seed, mesh)
     logger.info("velocity path: direct %d/%d tf=%.9g, refined %s tf=%.12g (%s)", coarse, fine, sol_f.tf,
                 "/".join(ref.patterns), ref.tf, ", ".join(f"{k} {v:.2f}s" for k, v in timings.items()))
-    return VelocityPlan(sol_f, ref, pats, note + "ok", timings, seed)
+    return VelocityPlan(sol_f, ref, pats, note + "ok", timings, seed, mesh)
 
 
 def direct_as_refined(sol: DirectSolution) -> RefinedSolution:

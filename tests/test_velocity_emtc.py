@@ -146,6 +146,10 @@ def test_a_direct_value_whose_replay_misses_is_not_reported_as_mesh_limited(ur5_
     assert good.status == EmtcStatus.DIRECT_ONLY and not good.found, good.message
     assert good.terminal_error.position <= DIRECT_REPLAY_POSITION_TOL
     assert "largest local defect" in good.message
+    mesh = good.to_dict()["emtc"]["direct_mesh"]
+    assert [m["intervals"] for m in mesh] == [40, 80] and mesh[-1]["tf"] == plan.direct.tf
+    assert mesh[0]["tf"] > mesh[1]["tf"]  # the finer mesh is faster (its bang-bang switches fall nearer)
+    assert f"{mesh[0]['tf']:.9g} s (+" in good.message  # the spread, as the mesh error's order
     tau = plan.direct.tau.copy()
     tau[:10, 0] *= -1.0  # the pan's first eighth reversed
     bad_plan = dataclasses.replace(plan, direct=dataclasses.replace(plan.direct, tau=tau))
