@@ -371,3 +371,32 @@ def test_six_and_seven_joints_velocity_limited_get_verified_coast_plans(name, q0
     _assert_verified(r, arm)
     assert r.peak_velocity_ratio <= 1.0 + 1e-6
     assert r.tf < toppra_tf and r.tf <= 1.03 * emtc_tf
+
+
+def test_tf_descent_reaches_the_closed_form_from_a_slack_coast_plan() -> None:
+    """One horizontal link, velocity limit v: the coast plan ``+ coast -`` over a t_f 30 % too long has
+    every limit inactive; the descent by restoration (``descend_tf``) lowers t_f through feasible plans
+    only, to the closed-form minimum d/v + v/a of the structure (the coast at the limit) within its
+    step resolution, and the answer re-simulated independently is at rest at the target."""
+    from ocp.near_min_time.nlp import descend_tf, restore_terminal
+    from ocp.near_min_time.planner import coast_seed, verify_plan
+
+    v = 0.5
+    arm = load_arm("one_link_horizontal", velocity_limit=[v])
+    inertia = pin.crba(arm.model, arm.new_data(), np.array([1.0]))[0, 0]
+    a = arm.effort_limit[0] / inertia
+    d = 1.0
+    t_star = d / v + v / a
+    q0, qf, vm = np.array([1.0]), np.array([0.0]), np.array([v])
+    sh = Shooter.for_model(arm.model, 1.3 * t_star / 30)
+    prob = StructureProblem(sh, q0, qf, np.asarray(arm.effort_limit, float), vm, np.asarray(arm.q_lower, float),
+                            np.asarray(arm.q_upper, float), 1.3 * t_star, np.array([True]))
+    start = restore_terminal(prob, coast_seed(arm, q0, qf, vm, 1.3 * t_star))
+    assert start.feasible and start.path_margin > 1e-2  # a slack plan
+    out = descend_tf(prob, start.plan)
+    assert out.feasible and out.residual <= 1e-9 and out.path_margin >= -1e-9
+    assert t_star * (1 - 1e-9) <= out.plan.tf <= t_star * (1 + 5e-4)
+    te, peak_v, _excess, _pos, msg = verify_plan(arm, out.plan, q0, qf, vm)
+    assert msg == "" and te.position < 1e-8 and te.velocity < 1e-8 and peak_v <= 1.0 + 1e-6
+    not_feasible = descend_tf(prob, out.plan.with_vector(out.plan.to_vector() * 0.9))
+    assert not not_feasible.feasible and not_feasible.plan.tf == pytest.approx(0.9 * out.plan.tf)

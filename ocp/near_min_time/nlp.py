@@ -35,7 +35,7 @@ from scipy.optimize import minimize
 from .plan import BangBangPlan
 from .shooting import PhaseRollout, Shooter
 
-__all__ = ["StructureProblem", "NlpOutcome", "solve_structure", "restore_terminal"]
+__all__ = ["StructureProblem", "NlpOutcome", "solve_structure", "restore_terminal", "descend_tf"]
 
 logger = logging.getLogger(__name__)
 
@@ -545,6 +545,41 @@ def restore_terminal(prob: StructureProblem, plan: BangBangPlan, *, tol: float =
     margin = float(np.min(p)) if p.size else float("inf")
     return NlpOutcome(plan.with_vector(z), resid <= tol and margin >= -1e-9, resid, margin, ev.n_rollouts,
                       "terminal equations restored" if resid <= tol else "terminal equations not restored")
+
+
+def descend_tf(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 1e-9, first_step: float = 1e-2,
+               min_step: float = 2e-4, max_restores: int = 40, iterations: int = 15) -> NlpOutcome:
+    """t_f lowered by continuation from a feasible ``plan``: its instants scaled by ``(t_f − δ)/t_f``,
+    the terminal equations restored at the new t_f by Levenberg–Marquardt (as :func:`restore_terminal`),
+    the step kept when the restored plan is feasible (terminal residual ``≤ tol``, every path margin
+    ``≥ −tol``, as :func:`solve_structure`'s; δ then grows 1.5x) and halved when not, from ``δ = first_step·t_f`` until
+    ``δ < min_step·t_f`` or ``max_restores`` restorations. For the structures on which SLSQP stalls
+    (coasts whose locked torques jump when another joint's switch crosses a coast's end: it stops at the
+    iteration limit, at a plan whose path constraints are all inactive): every iterate is feasible, so
+    the answer is never worse than ``plan``. ``feasible`` is True (the last feasible plan) unless
+    ``plan`` itself is not."""
+    ev = _Evaluator(prob, plan)
+    z = plan.to_vector()
+    g, p = ev.values(z)
+    resid = float(np.max(np.abs(g)))
+    margin = float(np.min(p)) if p.size else float("inf")
+    if not (resid <= tol and margin >= -tol):
+        return NlpOutcome(plan, False, resid, margin, ev.n_rollouts, "t_f descent: the start is not feasible")
+    step, kept = first_step * z[-1], 0
+    for _ in range(int(max_restores)):
+        if step < min_step * z[-1]:
+            break
+        zt = _feasibility(ev, z * ((z[-1] - step) / z[-1]), plan, tol, iterations=iterations)
+        gt, pt = ev.values(zt)
+        rt = float(np.max(np.abs(gt)))
+        mt = float(np.min(pt)) if pt.size else float("inf")
+        if rt <= tol and mt >= -tol and zt[-1] < z[-1]:
+            z, resid, margin, kept = zt, rt, mt, kept + 1
+            step *= 1.5
+        else:
+            step *= 0.5
+    return NlpOutcome(plan.with_vector(z), True, resid, margin, ev.n_rollouts,
+                      f"t_f descent by restoration: {kept} steps kept, t_f {plan.tf:.9g} -> {z[-1]:.9g} s")
 
 
 def _rescue(ev: _Evaluator, iterates: list[np.ndarray], plan: BangBangPlan, tol: float,

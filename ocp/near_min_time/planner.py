@@ -45,9 +45,11 @@ the joints that reach their coast speed sooner locked, :func:`_coast_acceleratio
 equations are restored at 1.15x (else 1.4x) the slowest joint's own time by Levenberg–Marquardt; a
 coast whose locked torque exceeds the bound is driven there with the sign of the excess (entered
 later, left earlier or split, :meth:`BangBangPlan.with_coast_split`) and restored again; SLSQP then
-minimizes t_f (iterates restored to feasibility when it ends off it), and once more with a short arc of
-the opposite sign at both ends of every joint's motion (:func:`coast_ends`). Coasts at the limit are
-reported as cruise arcs.
+minimizes t_f (iterates restored to feasibility when it ends off it); where it stops with no limit
+active, t_f is lowered further by restoration at shorter t_f (:func:`~ocp.near_min_time.nlp.descend_tf`;
+the second random Panda move of ``benchmarks/near_min_time.py``: 1.575390 -> 1.461434 s); then once
+more with a short arc of the opposite sign at both ends of every joint's motion (:func:`coast_ends`).
+Coasts at the limit are reported as cruise arcs.
 
 4. **Verification** (never trusted from the planner's own integrator): the switching instants are
    re-simulated phase by phase with adaptive DOP853 (rtol 1e-11) on ``pinocchio.aba``
@@ -84,7 +86,7 @@ from ..verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_li
 from ..exceptions import OcpError
 from ..phase_simulation import aba_acceleration
 from ..pontryagin import PontryaginCheck, check_pontryagin
-from .nlp import NlpOutcome, StructureProblem, restore_terminal, solve_structure
+from .nlp import NlpOutcome, StructureProblem, descend_tf, restore_terminal, solve_structure
 from .plan import BangBangPlan
 from .result import MultiResult, MultiStatus
 from .shooting import Shooter
@@ -102,6 +104,10 @@ TORQUE_MESSAGE = "a locked joint (cruise arc or hold) needs {:.6f} x its torque 
 
 #: Arcs shorter than this fraction of t_f are removed.
 COLLAPSE_FRACTION = 1e-7
+
+#: A coast answer whose every path margin exceeds this (no limit active) is descended
+#: (:func:`~ocp.near_min_time.nlp.descend_tf`).
+DESCENT_MARGIN = 1e-3
 
 
 def _accelerations(arm: Arm, q0: np.ndarray) -> np.ndarray:
@@ -681,7 +687,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 steps: int = 30, max_structure_updates: int = 3, znw_seed: bool = True, pmp_check: bool = True,
                 max_iterations: int = 60, max_seeds: int = 8, screen_iterations: int = 8,
                 keep_seeds: int = 1, cruise: bool = True, coast: bool = True,
-                coast_iterations: int = 40) -> MultiResult:
+                coast_iterations: int = 40, descend: bool = True) -> MultiResult:
     """Near-minimum-time bang-bang motion ``q0 -> qf`` of ``arm`` (see the module docstring).
 
     Args:
@@ -707,6 +713,9 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             it finds no plan), as the last resort on the others.
         coast_iterations: SLSQP iterations of the coast answer's refinement with short arcs at both
             ends of every joint's motion (:func:`coast_ends`).
+        descend: Lower the coast answer's t_f by restoration at shorter t_f
+            (:func:`~ocp.near_min_time.nlp.descend_tf`) before that refinement, when none of its limits
+            is active (every path margin above :data:`DESCENT_MARGIN`: SLSQP stopped short).
 
     Returns:
         A :class:`MultiResult` (never raises for an unverified answer; bad input raises a
@@ -834,6 +843,16 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 break
         if found is None:
             return
+        if descend and found.path_margin > DESCENT_MARGIN:
+            # SLSQP can stop at the iteration limit on a coast plan with every path constraint inactive
+            # (an optimum has one active, or t_f could still drop): t_f lowered from there by restoration
+            # at shorter t_f (every iterate feasible)
+            _t0 = time.perf_counter()
+            d = descend_tf(prob, found.plan)
+            n_roll += d.n_rollouts
+            logger.debug("multi: coast descent: %.3f s, %s", time.perf_counter() - _t0, d.message)
+            if d.feasible and d.plan.tf < found.plan.tf:
+                found = keep(d, f"coast structure, t_f lowered by restoration from {found.plan.tf:.6f} s")
         _t0 = time.perf_counter()
         pl = coast_ends(found.plan, 0.05)
         out = settle(solve_structure(prob, pl, max_iterations=coast_iterations, ftol=1e-9 * found.plan.tf,
