@@ -36,7 +36,7 @@ from znw_pin.casadi_dynamics import forward_dynamics
 from .exceptions import OcpError
 from . import compiled_nlp as _compiled_nlp  # noqa: F401 - registers the kernel compiler
 from .global_audit import AUDIT_MAX_JOINTS, AUDIT_NODES, AUDIT_STARTS, AuditResult, audit_extremal
-from .invariants import InvariantCheck, check_toppra, check_znw
+from .invariants import InvariantCheck, check_toppra, check_velocity_bound, check_znw
 from .phase_simulation import INTEGRATOR, PhaseMotion, interval_defects, simulate_phases
 from .verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
 from .pontryagin import PontryaginCheck, check_pontryagin
@@ -427,6 +427,7 @@ def solve_emtc(
             result.message = ("local optimum, not the minimum: " + "; ".join(c.message for c in failed)
                               + (f" ({result.message})" if result.message else ""))
     result.invariants = invs
+    _apply_velocity_bound(result, problem)
     if fast_note and fast_note not in result.message:
         result.message = (result.message + "; " if result.message else "") + fast_note
     result.solve_time_s = time.perf_counter() - t_start
@@ -465,6 +466,7 @@ def _fast_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any], q0
             return ("multi-start run because the fast path's extremal fails an invariant: "
                     + "; ".join(c.message for c in failed)), cruise
         result.invariants = invs
+        _apply_velocity_bound(result, problem)
     audit_note = ""
     if audit:
         if arm.n <= AUDIT_MAX_JOINTS:
@@ -562,6 +564,7 @@ def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any]
                 result.message = ("local optimum, not the minimum: " + "; ".join(c.message for c in failed)
                                   + f" ({result.message})")
         result.invariants = invs
+        _apply_velocity_bound(result, problem)
     result.solve_time_s = time.perf_counter() - t_start
     return result
 
@@ -700,6 +703,23 @@ def _invariants(arm: Arm, problem: TimeOptimalProblem, result: EmtcResult, znw: 
         checks.append(check_toppra(result.tf, arm.model, q0, qf, problem.u_max, problem.v_max,
                                    bound=float(traj_duration(toppra_traj))))
     return checks
+
+
+def _apply_velocity_bound(result: EmtcResult, problem: TimeOptimalProblem) -> None:
+    """Append the lower-bound invariant (:func:`ocp.invariants.check_velocity_bound`) to ``result``'s
+    invariants where the velocity limits are imposed; when it fails, the answer is no motion within
+    the limits: ``resimulation_failed``, ``found`` false, the message says so."""
+    if problem.v_max is None or not math.isfinite(result.tf):
+        return
+    chk = check_velocity_bound(result.tf, problem.q0, problem.qf, problem.v_max)
+    result.invariants = [c for c in result.invariants if c.name != chk.name] + [chk]
+    if chk.passed is False and result.status in (EmtcStatus.SOLVED, EmtcStatus.LOCAL_OPTIMUM,
+                                                  EmtcStatus.DIRECT_ONLY):
+        result.status = EmtcStatus.RESIMULATION_FAILED
+        result.found = False
+        result.message = f"{chk.message} ({result.message})" if result.message else chk.message
+    elif chk.passed is False and chk.message not in result.message:
+        result.message = f"{chk.message}; {result.message}" if result.message else chk.message
 
 
 def traj_duration(traj: Any) -> float:

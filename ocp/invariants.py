@@ -14,6 +14,15 @@ A failed invariant means the EMTC answer is not the minimum; :func:`ocp.emtc.sol
 adds starts (seeded with the faster motion) and, if the failure remains, returns the status
 ``local_optimum``.
 
+One more, a *lower* bound, catches an answer that is no motion of the arm at all:
+
+* ``velocity_bound``: ``t_f(EMTC) >= max_i |qf_i − q0_i| / v_max,i`` when the velocity limits are
+  imposed (no motion within them is faster), to ``VELOCITY_BOUND_RTOL`` (the verification lets a
+  motion exceed a limit by that much). Measured: on two of three random Panda-7 moves of
+  ``benchmarks/near_min_time.py`` the 80-interval direct value lies below it (1.577646 s against
+  1.644302 s; 1.459288 against 1.459788 s): the mesh does not resolve the arm's dynamics there and
+  the optimizer exploits it. A failure makes the answer ``resimulation_failed`` (``found`` false).
+
 Units: s.
 """
 
@@ -25,12 +34,16 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["InvariantCheck", "ZNW_RTOL", "TOPPRA_RTOL", "check_znw", "check_toppra"]
+__all__ = ["InvariantCheck", "ZNW_RTOL", "TOPPRA_RTOL", "VELOCITY_BOUND_RTOL", "check_znw", "check_toppra",
+           "velocity_bound", "check_velocity_bound"]
 
 #: Relative slack of the ZNW comparison (both are verified to 1e-6 rad at rest; 1e-7 relative).
 ZNW_RTOL = 1e-7
 #: Relative slack of the TOPP-RA comparison (its grid discretization).
 TOPPRA_RTOL = 5e-3
+#: Relative slack of the velocity bound (:data:`ocp.emtc.VELOCITY_EXCESS_TOL`: a verified motion may
+#: exceed a velocity limit by this much).
+VELOCITY_BOUND_RTOL = 1e-3
 
 
 @dataclass
@@ -94,3 +107,29 @@ def check_toppra(tf: float, model: Any, q0: np.ndarray, qf: np.ndarray, u_max: n
     if bound is None or not math.isfinite(bound):
         return InvariantCheck("toppra", None, tf, nan, rtol, "TOPP-RA found no straight-path motion")
     return _compare("toppra", tf, float(bound), rtol, "the TOPP-RA straight-path time")
+
+
+def velocity_bound(q0: np.ndarray, qf: np.ndarray, v_max: np.ndarray | None) -> float:
+    """``max_i |qf_i − q0_i| / v_max,i`` over the finite limits, s (nan without any): no motion from
+    ``q0`` to ``qf`` within the velocity limits takes less."""
+    if v_max is None:
+        return float("nan")
+    vm = np.asarray(v_max, float)
+    fin = np.isfinite(vm) & (vm > 0)
+    if not fin.any():
+        return float("nan")
+    d = np.abs(np.asarray(qf, float) - np.asarray(q0, float))
+    return float(np.max(d[fin] / vm[fin]))
+
+
+def check_velocity_bound(tf: float, q0: np.ndarray, qf: np.ndarray, v_max: np.ndarray | None,
+                         rtol: float = VELOCITY_BOUND_RTOL) -> InvariantCheck:
+    """EMTC ``tf`` vs the velocity bound (:func:`velocity_bound`): passed when ``tf >= bound (1 − rtol)``."""
+    b = velocity_bound(q0, qf, v_max)
+    if not math.isfinite(b):
+        return InvariantCheck("velocity_bound", None, tf, b, rtol, "no velocity limit imposed")
+    ok = tf >= b * (1.0 - rtol)
+    msg = (f"t_f = {tf:.9g} s >= the velocity bound max_i |dq_i|/v_max,i {b:.9g} s" if ok else
+           f"t_f = {tf:.9g} s is below the velocity bound max_i |dq_i|/v_max,i {b:.9g} s: no motion within the "
+           f"velocity limits is that fast")
+    return InvariantCheck("velocity_bound", ok, tf, b, rtol, msg)

@@ -1,5 +1,6 @@
 """Invariants that catch a wrong EMTC optimum (ocp.invariants): EMTC t_f <= verified ZNW t_f and
-<= the TOPP-RA straight-path time, and the local_optimum status when an invariant fails."""
+<= the TOPP-RA straight-path time, >= the velocity bound max_i |dq_i|/v_max,i, and the local_optimum
+status when an upper-bound invariant fails."""
 
 from __future__ import annotations
 
@@ -21,9 +22,11 @@ needs_toppra = pytest.mark.skipif(not toppra_available(), reason="toppra not ins
 def _assert_invariants(r, require_toppra: bool) -> None:
     assert r.status == EmtcStatus.SOLVED, (r.status, r.message)
     by_name = {c.name: c for c in r.invariants}
-    assert set(by_name) == {"znw", "toppra"}
+    assert set(by_name) == {"znw", "toppra", "velocity_bound"}
     for c in r.invariants:
         assert c.passed is not False, c.message
+    vb = by_name["velocity_bound"]  # the lower bound max_i |dq_i|/v_max,i: no motion within the limits beats it
+    assert vb.passed is True and r.tf >= vb.bound_tf > 0.0
     if require_toppra:
         assert by_name["toppra"].passed is True, by_name["toppra"].message
         assert r.tf <= by_name["toppra"].bound_tf * (1 + by_name["toppra"].rtol)
@@ -90,7 +93,7 @@ def test_failed_invariant_adds_starts_then_reports_local_optimum(monkeypatch) ->
     assert "not the minimum" in r.message
     d = r.to_dict()
     assert d["status"] == "local_optimum"
-    assert [c["passed"] for c in d["emtc"]["invariants"]] == [False, None]
+    assert [c["passed"] for c in d["emtc"]["invariants"]] == [False, None, True]  # + the velocity bound
 
 
 @needs_toppra

@@ -60,6 +60,10 @@ def test_ur5_3_reference_move_is_refined_and_verified(ur5_3):
     assert r.peak_velocity_ratio <= 1.0 + 1e-4 and r.peak_torque_ratio <= 1.0 + 1e-9
     assert r.pmp_ok is None and "not verified on boundary arcs" in r.pmp.message
     assert all(c.passed is not False for c in r.invariants)
+    vb = [c for c in r.invariants if c.name == "velocity_bound"]
+    bound = float(np.max(np.abs(np.asarray(UR5_Q0)) / ur5_3.velocity_limit))
+    assert vb and vb[0].passed is True and vb[0].bound_tf == pytest.approx(bound, rel=1e-12)
+    assert bound < r.tf
 
 
 def test_boundary_arcs_are_read_at_the_direct_solutions_gap(ur5_3):
@@ -157,3 +161,28 @@ def test_a_direct_value_whose_replay_misses_is_not_reported_as_mesh_limited(ur5_
     assert bad.status == EmtcStatus.RESIMULATION_FAILED and not bad.found
     assert bad.terminal_error.position > DIRECT_REPLAY_POSITION_TOL
     assert "does not resolve the arm's dynamics" in bad.message and bad.tf == plan.direct.tf
+
+
+def test_an_answer_below_the_velocity_bound_is_no_motion_of_the_arm(ur5_3):
+    """``t_f >= max_i |dq_i|/v_max,i`` for every motion within the velocity limits: a result below it
+    (as the 80-interval direct values of two random Panda-7 moves were) becomes ``resimulation_failed``,
+    ``found`` false, whatever its status; one above it keeps its status, the check recorded."""
+    from ocp.emtc import EmtcStatus, _apply_velocity_bound, _velocity_result
+    from ocp.invariants import check_velocity_bound, velocity_bound
+
+    problem = build_problem(ur5_3, UR5_Q0)
+    bound = velocity_bound(problem.q0, problem.qf, problem.v_max)
+    assert bound == pytest.approx(0.8 / ur5_3.velocity_limit[0], rel=1e-12)  # the pan: 0.8 rad at its limit
+    assert check_velocity_bound(bound * (1 - 2e-3), problem.q0, problem.qf, problem.v_max).passed is False
+    assert check_velocity_bound(bound * (1 - 5e-4), problem.q0, problem.qf, problem.v_max).passed is True
+    assert check_velocity_bound(1.0, problem.q0, problem.qf, None).passed is None
+    plan = dataclasses.replace(_plan(ur5_3, _problem(ur5_3, UR5_Q0)), refined=None, reason="test: not refined")
+    q0, qf = np.asarray(UR5_Q0, float), np.zeros(3)
+    r = _velocity_result(ur5_3, problem, plan, _common(ur5_3, q0, qf), q0, qf, float("nan"), 0.0)
+    _apply_velocity_bound(r, problem)
+    assert r.status == EmtcStatus.DIRECT_ONLY and [c.passed for c in r.invariants] == [True]
+    r.tf = 0.9 * bound
+    _apply_velocity_bound(r, problem)
+    assert r.status == EmtcStatus.RESIMULATION_FAILED and not r.found
+    assert r.message.startswith(f"t_f = {r.tf:.9g} s is below the velocity bound")
+    assert [c.name for c in r.invariants] == ["velocity_bound"]
