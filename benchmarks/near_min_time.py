@@ -9,7 +9,8 @@ already there); at the end a table per arm (moves, share of multi within 1 % of 
 median time ratio multi/EMTC, failures) is printed and the distribution of
 ``t_f(multi)/t_f(EMTC) − 1`` is drawn as a histogram (``--out``/near_min_time_hist.png).
 With velocity limits every move also gets the bound ``max_i |Δq_i|/v_max,i`` (no motion within the
-limits is faster), and the planner's and EMTC's t_f are printed over it; EMTC values reported as
+limits is faster), and the planner's and EMTC's t_f are printed over it (on the moves where it is at
+least half the planner's t_f, i.e. where the limits shape the motion); EMTC values reported as
 ``resimulation_failed`` (their mesh does not resolve the arm's dynamics) are no reference; an EMTC
 reference whose own
 re-simulated motion is not at rest at the target or leaves the velocity limit (a ``direct_only``
@@ -181,9 +182,12 @@ def summarize(rows: list[dict]) -> dict:
     topp = [r for r in rows if (r.get("toppra") or {}).get("tf") and r["multi"]["found"]]
     topp_le = [r for r in topp if r["multi"]["tf"] <= r["toppra"]["tf"] * (1 + 1e-9)]
     outside = [r for r in with_emtc if not r["emtc"]["found"] and emtc_within_limits(r["emtc"]) is False]
-    over_vb = [r["multi"]["tf"] / r["velocity_bound"] - 1.0 for r in rows
-               if r["multi"]["found"] and r.get("velocity_bound")]
-    emtc_vb = [r["emtc"]["tf"] / r["velocity_bound"] - 1.0 for r in with_emtc if r.get("velocity_bound")]
+    # the velocity bound is informative where the limits shape the motion: moves whose bound is at least
+    # half the planner's t_f
+    vb_rows = [r for r in rows if r["multi"]["found"] and r.get("velocity_bound")
+               and r["velocity_bound"] >= 0.5 * r["multi"]["tf"]]
+    over_vb = [r["multi"]["tf"] / r["velocity_bound"] - 1.0 for r in vb_rows]
+    emtc_vb = [r["emtc"]["tf"] / r["velocity_bound"] - 1.0 for r in vb_rows if r in with_emtc]
     znw_bad = [r for r in rows if not r["znw"]["found"]]
     znw_bad_served = [r for r in znw_bad if r["multi"]["found"]]
     return {
@@ -302,9 +306,10 @@ def main(argv: list[str] | None = None) -> int:
               f"{st['median_multi_over_toppra']:.3f}); median multi/ZNW t_f {np.median(oz) if oz else float('nan'):.3f}")
         if st["multi_over_velocity_bound_pct"]:
             mv, ev = st["multi_over_velocity_bound_pct"], st["emtc_over_velocity_bound_pct"]
-            print(f"{key}: over the velocity bound max|dq_i|/v_max,i (no motion is faster): multi median "
-                  f"{np.median(mv):.2f} % (max {np.max(mv):.2f} %), EMTC median "
-                  f"{np.median(ev) if ev else float('nan'):.2f} %")
+            print(f"{key}: over the velocity bound max|dq_i|/v_max,i (no motion is faster; the {len(mv)} moves "
+                  f"where it is at least half the planner's t_f): multi median {np.median(mv):.2f} % (max "
+                  f"{np.max(mv):.2f} %), EMTC median {np.median(ev) if ev else float('nan'):.2f} % "
+                  f"({len(ev)} references)")
         if st["emtc_outside_limits"]:
             print(f"{key}: EMTC references whose own motion is not within the limits (their t_f is no "
                   f"feasible time; the 1 % comparison against them is indicative only): {st['emtc_outside_limits']}")
