@@ -21,7 +21,9 @@ unlifted direct solve of the multi-start without finishing):
    ``refine_max_iter`` iterations. Accepted when it converges to ``t_f <=`` the fine direct ``t_f``
    (1e-6 relative). Converges on the 2R test case (4 iterations) and on the UR5-3 reference move
    (0.332917644 s, ``-k+/-+c-/+csk+``, 19 iterations, 0.6 s; direct 0.332954244 s); not on the UR5-6
-   and Panda-7 moves of the benchmark, nor on random UR5-3 moves (below).
+   and Panda-7 moves of the benchmark, nor on random UR5-3 moves (below). Not run where some joint's
+   interior arcs cover at least :data:`SLACK_SKIP` of the direct t_f (a slack joint, below): it has
+   converged on no such move, and its 25 iterations took 2-9 s there.
 
 The caller (:func:`ocp.emtc.solve_emtc`) re-simulates whatever comes out independently and reports
 ``solved`` only for a refined, verified extremal; a verified direct value alone is ``direct_only``.
@@ -109,9 +111,16 @@ from .core.guess import Guess, default_guess
 from .core.problem import TimeOptimalProblem
 from .core.refine import RefinedSolution
 
-__all__ = ["VelocityPlan", "velocity_binds", "solve_velocity_limited", "direct_as_refined"]
+__all__ = ["VelocityPlan", "velocity_binds", "solve_velocity_limited", "direct_as_refined", "SLACK_SKIP"]
 
 logger = logging.getLogger(__name__)
+
+#: The boundary-arc refinement is not run when some joint's interior (``'s'``) arcs cover at least this
+#: fraction of the direct t_f (a slack joint). Measured on the direct solutions: the moves it converged
+#: on have at most 0.04 (the 2R arm at 4 rad/s 0.00, the UR5-3 reference move 0.04); those it did not
+#: converge on 0.60-1.00 (three random UR5-3 moves 0.60-0.85, UR5-6 1.00 on its reference move and a
+#: random one, Panda-7 0.89-1.00), where its 25 iterations cost 2-9 s for nothing.
+SLACK_SKIP = 0.5
 
 #: IPOPT options of the direct solves of this path (the refinement makes ``t_f`` exact).
 _DIRECT_OPTIONS: dict[str, Any] = {"lifted": True, "tol": 1e-7, "acceptable_tol": 1e-5, "max_iter": 400}
@@ -159,7 +168,7 @@ def _toppra_guess(traj: Any, nodes: int) -> Guess:
 
 def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None, *, coarse: int = 40,
                            fine: int = 80, refine_steps: int = 320, fine_max_iter: int = 250,
-                           refine_max_iter: int = 25) -> VelocityPlan:
+                           refine_max_iter: int = 25, slack_skip: float | None = SLACK_SKIP) -> VelocityPlan:
     """Direct transcription (coarse to fine) and boundary-arc refinement (see the module docstring).
 
     Args:
@@ -173,6 +182,8 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
         refine_max_iter: IPOPT iterations of the refinement (the 2R test case converges in 4, the UR5-3
             reference move in 19; where slack joints make it crawl, more do not help: see the module
             docstring).
+        slack_skip: The refinement is not run when some joint's interior (``'s'``) arcs cover at least
+            this fraction of the fine direct solution's t_f (None: always run).
     """
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -198,6 +209,13 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
         sol_f = sol_c
     structure = detect_boundary_structure(sol_f, problem)
     pats = ["".join(a.kind for a in arcs) for arcs in structure]
+    cover = [sum(a.duration for a in arcs if a.kind == "s") / float(sol_f.tf) for arcs in structure]
+    j_slack = int(np.argmax(cover)) if cover else -1
+    if slack_skip is not None and cover and cover[j_slack] >= slack_skip:
+        return VelocityPlan(sol_f, None, pats, note + f"boundary-arc refinement of {'/'.join(pats)} not run: joint "
+                            f"{j_slack} is on interior ('s') arcs for {100 * cover[j_slack]:.0f} % of the motion, a "
+                            f"joint with time to spare, on which the refinement NLP is flat (it converged on no such "
+                            f"move; ocp.velocity_emtc)", timings, seed, mesh)
     t3 = time.perf_counter()
     try:
         ref = refine_boundary(problem, structure, sol_f, steps_total=refine_steps, warm=True, cold_fallback=False,

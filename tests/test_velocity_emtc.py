@@ -186,3 +186,19 @@ def test_an_answer_below_the_velocity_bound_is_no_motion_of_the_arm(ur5_3):
     assert r.status == EmtcStatus.RESIMULATION_FAILED and not r.found
     assert r.message.startswith(f"t_f = {r.tf:.9g} s is below the velocity bound")
     assert [c.name for c in r.invariants] == ["velocity_bound"]
+
+
+def test_the_refinement_is_not_run_on_a_slack_joint(ur5_3):
+    """UR5-3 move (0.2, -0.1, 0.15) -> 0: the elbow cruises, the lift has time to spare (interior arcs
+    over most of the motion): the boundary-arc refinement, flat there, is not run and the reason names
+    the joint and its cover; the reference move (all joints time-critical, cover 0.04) is refined."""
+    from ocp.velocity_emtc import SLACK_SKIP
+
+    q0 = [0.2, -0.1, 0.15]
+    plan = _plan(ur5_3, _problem(ur5_3, q0))
+    assert plan.refined is None and "not run: joint 1 is on interior ('s') arcs" in plan.reason, plan.reason
+    st = detect_boundary_structure(plan.direct, _problem(ur5_3, q0))
+    cover = sum(a.duration for a in st[1] if a.kind == "s") / plan.direct.tf
+    assert cover >= SLACK_SKIP and f"{100 * cover:.0f} %" in plan.reason
+    r = solve_emtc(ur5_3, q0)
+    assert r.status == "direct_only" and not r.found and "not run" in r.message
