@@ -152,7 +152,7 @@ class EmtcResult:
     invariants: list[InvariantCheck] = field(default_factory=list)
     #: The fast path's global audit (:mod:`ocp.global_audit`), None when it did not run.
     audit: AuditResult | None = field(default=None, repr=False)
-    #: The velocity path's direct solves, coarse to fine, as ``{"intervals", "tf", "status"}`` (empty
+    #: The velocity path's direct solves, coarse to fine, as ``{"intervals", "tf", "status", "converged"}`` (empty
     #: elsewhere): for a ``direct_only`` value their spread is of the order of its mesh error.
     direct_mesh: list[dict[str, Any]] = field(default_factory=list)
 
@@ -582,7 +582,7 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
             f"intervals, boundary-arc refinement; {timing})")
     why = plan.reason
     ref = plan.refined
-    mesh = [{"intervals": int(k), "tf": float(tf), "status": st} for k, tf, st in plan.mesh]
+    mesh = [{"intervals": int(k), "tf": float(tf), "status": st, "converged": ok} for k, tf, st, ok in plan.mesh]
     if ref is not None:
         try:
             motion = simulate_phases(arm.model, ref, q0a)
@@ -637,10 +637,11 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
     except OcpError as exc:
         defect = f"; its local defects could not be computed: {exc}"
     spread = ""
-    if len(mesh) >= 2 and all(math.isfinite(m["tf"]) for m in mesh[-2:]):
-        a, b = mesh[-2], mesh[-1]
-        spread = (f"; the {a['intervals']}-interval value is {a['tf']:.9g} s ({100 * (a['tf'] / b['tf'] - 1):+.2f} %"
-                  f" of the {b['intervals']}-interval one: the mesh error is of that order)")
+    others = [m for m in mesh if m["converged"] and m["intervals"] != direct.nodes and math.isfinite(m["tf"])]
+    if others:
+        a = others[-1]
+        spread = (f"; the {a['intervals']}-interval value is {a['tf']:.9g} s ({100 * (a['tf'] / direct.tf - 1):+.2f} %"
+                  f" of the {direct.nodes}-interval one: the mesh error is of that order)")
     structure = _boundary_structure(direct, problem)
     resolved = (te_d is not None and te_d.position <= DIRECT_REPLAY_POSITION_TOL
                 and peak_v <= 1.0 + DIRECT_REPLAY_VELOCITY_EXCESS)

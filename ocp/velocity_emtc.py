@@ -148,8 +148,8 @@ class VelocityPlan:
         reason: What happened, one sentence.
         timings: Wall time of each stage, s (``seed``, ``coarse``, ``fine``, ``refine``).
         seed: ``"toppra"`` or ``"straight line"``.
-        mesh: The direct solves, coarse to fine: ``(intervals, t_f, IPOPT status)`` each (their spread
-            is of the order of the mesh error of the direct value).
+        mesh: The direct solves, coarse to fine: ``(intervals, t_f, IPOPT status, converged)`` each
+            (their spread is of the order of the mesh error of the direct value).
     """
 
     direct: DirectSolution | None
@@ -158,7 +158,7 @@ class VelocityPlan:
     reason: str
     timings: dict[str, float] = field(default_factory=dict)
     seed: str = ""
-    mesh: list[tuple[int, float, str]] = field(default_factory=list)
+    mesh: list[tuple[int, float, str, bool]] = field(default_factory=list)
 
 
 def _toppra_guess(traj: Any, nodes: int) -> Guess:
@@ -193,7 +193,7 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
     t1 = time.perf_counter()
     sol_c = solve_direct(problem, coarse, guess, dict(_DIRECT_OPTIONS))
     timings["coarse"] = time.perf_counter() - t1
-    mesh = [(int(coarse), float(sol_c.tf), str(sol_c.status))]
+    mesh = [(int(coarse), float(sol_c.tf), str(sol_c.status), bool(sol_c.found))]
     if not sol_c.found:
         return VelocityPlan(None, None, [], f"the coarse direct solve ({coarse} intervals, {seed} seed) did not "
                             f"converge ({sol_c.status})", timings, seed, mesh)
@@ -201,7 +201,7 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
     sol_f = solve_direct(problem, fine, sol_c.as_guess(), {**_DIRECT_OPTIONS, "max_iter": int(fine_max_iter)},
                          warm=True)
     timings["fine"] = time.perf_counter() - t2
-    mesh.append((int(fine), float(sol_f.tf), str(sol_f.status)))
+    mesh.append((int(fine), float(sol_f.tf), str(sol_f.status), bool(sol_f.found)))
     note = ""
     if not sol_f.found:
         note = (f"the fine direct solve ({fine} intervals) did not converge ({sol_f.status}), the coarse one "

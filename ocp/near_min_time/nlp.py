@@ -552,8 +552,8 @@ def descend_tf(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 1e-9,
     """t_f lowered by continuation from a feasible ``plan``: its instants scaled by ``(t_f − δ)/t_f``,
     the terminal equations restored at the new t_f by Levenberg–Marquardt (as :func:`restore_terminal`),
     the step kept when the restored plan is feasible (terminal residual ``≤ tol``, every path margin
-    ``≥ −tol``, as :func:`solve_structure`'s; δ then grows 1.5x) and halved when not, from ``δ = first_step·t_f`` until
-    ``δ < min_step·t_f`` or ``max_restores`` restorations. For the structures on which SLSQP stalls
+    ``≥ −tol``, as :func:`solve_structure`'s; δ then grows 1.5x) and halved when not, from
+    ``δ = first_step·t_f`` until ``δ < min_step·t_f`` or ``max_restores`` restorations. For the structures on which SLSQP stalls
     (coasts whose locked torques jump when another joint's switch crosses a coast's end: it stops at the
     iteration limit, at a plan whose path constraints are all inactive): every iterate is feasible, so
     the answer is never worse than ``plan``. ``feasible`` is True (the last feasible plan) unless
