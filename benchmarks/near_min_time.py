@@ -300,6 +300,13 @@ def main(argv: list[str] | None = None) -> int:
               f"{st['median_emtc_time_s']:.2f} | "
               f"{st['multi_missed_verified_emtc']} | {st['znw_not_found']} ({st['znw_not_found_multi_found']}) |")
     for key, st in stats.items():
+        # the three targets beside the measured figures
+        w, tr, miss = st["within_1pct"], st["median_time_ratio"], st["multi_missed_verified_emtc"]
+        verdict = (lambda ok: "met" if ok else "missed")
+        print(f"{key}: targets — within 1 % of EMTC on >= 90 % of moves: {100 * w:.0f} % of {st['emtc_tf']} with an "
+              f"EMTC reference ({verdict(w >= 0.9) if st['emtc_tf'] else 'no reference'}); time multi/EMTC <= 0.1: "
+              f"median {tr:.3f} ({verdict(tr <= 0.1)}); a verified plan wherever EMTC has one: {miss} missed of "
+              f"{st['emtc_verified']} ({verdict(miss == 0) if st['emtc_verified'] else 'no verified EMTC'})")
         oz = st["multi_over_znw"]
         print(f"{key}: within 1 % of a verified EMTC t_f: {st['within_1pct_of_verified']}")
         print(f"{key}: multi <= TOPP-RA straight path on {st['multi_le_toppra']} (median multi/TOPP-RA "
