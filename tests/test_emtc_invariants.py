@@ -112,3 +112,20 @@ def test_toppra_bound_is_feasible_two_link() -> None:
     assert np.allclose(q[-1], 0.0, atol=1e-9) and np.allclose(v[-1], 0.0, atol=1e-9)
     z = solve_znw(arm, [0.975, 0.0])
     assert z.found
+
+
+def test_text_output_says_whether_an_exceeded_velocity_limit_was_imposed() -> None:
+    """The CLI's EMTC summary: a re-simulated motion above a velocity limit is reported as such, and the
+    note says whether the limit was imposed (then the motion broke it) or not (--no-velocity-limits)."""
+    import dataclasses
+
+    from znw_app.formatting import format_emtc
+
+    r = solve_emtc(load_arm("one_link_horizontal"), [1.0], starts=1)
+    assert "peak |qdot|" not in format_emtc(r)  # within its limit
+    over = dataclasses.replace(r, peak_velocity_ratio=1.17)
+    note = "1.17x the velocity limit (imposed, but the independently re-simulated motion exceeds it)"
+    assert note in format_emtc(over)
+    free = dataclasses.replace(over, velocity_limits=False)
+    assert "1.17x the velocity limit (not imposed)" in format_emtc(free)
+    assert "ZNW warm start —" in format_emtc(dataclasses.replace(r, znw_tf=float("nan")))

@@ -48,12 +48,14 @@ def format_znw(r: ZnwResult, units: Sequence[str]) -> str:
 def format_emtc(r: EmtcResult) -> str:
     """Multi-line summary of an :class:`ocp.emtc.EmtcResult`."""
     lines = [f"EMTC on {r.arm}: {r.status}" + (f" — {r.message}" if r.message else "")]
-    lines.append(f"  t_f = {r.tf:.6f} s   (ZNW warm start {r.znw_tf:.6f} s)   peak |tau|/limit = {r.peak_torque_ratio:.4f}"
+    lines.append(f"  t_f = {_t(r.tf)} s   (ZNW warm start {_t(r.znw_tf)} s)   peak |tau|/limit = {r.peak_torque_ratio:.4f}"
                  f"   solve {r.solve_time_s:.2f} s")
     lines.append("  limits: torque bounds, " + ("velocity limits" if r.velocity_limits else "no velocity limits "
                  "(--no-velocity-limits)") + ", joint position limits")
     if r.peak_velocity_ratio > 1.0 + 1e-9:
-        lines.append(f"  note: peak |qdot| is {r.peak_velocity_ratio:.2f}x the velocity limit (not imposed)")
+        how = ("imposed, but the independently re-simulated motion exceeds it" if r.velocity_limits
+               else "not imposed")
+        lines.append(f"  note: peak |qdot| is {r.peak_velocity_ratio:.4g}x the velocity limit ({how})")
     for i, name in enumerate(r.joint_names):
         pat = r.patterns[i] if i < len(r.patterns) else "?"
         sw = ", ".join(f"{t:.6f}" for t in (r.switch_times[i] if i < len(r.switch_times) else []))
