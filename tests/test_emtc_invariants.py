@@ -129,3 +129,24 @@ def test_text_output_says_whether_an_exceeded_velocity_limit_was_imposed() -> No
     free = dataclasses.replace(over, velocity_limits=False)
     assert "1.17x the velocity limit (not imposed)" in format_emtc(free)
     assert "ZNW warm start —" in format_emtc(dataclasses.replace(r, znw_tf=float("nan")))
+    within = dataclasses.replace(r, peak_velocity_ratio=1.0008)
+    assert "less than the 0.001 the verification accepts" in format_emtc(within)
+
+
+def test_an_overconstrained_nlp_is_reported_not_run() -> None:
+    """ocp.core.ipopt.solve_nlp: more equality constraints than free variables (here 3 equations on 2
+    free variables, a third fixed by its bounds) is refused with that count, without IPOPT; one
+    equation fewer and it runs and converges."""
+    import casadi as ca
+
+    from ocp.core.ipopt import solve_nlp, solver_options
+
+    x = ca.MX.sym("x", 3)
+    g = ca.vertcat(x[0] + x[1] - 1.0, x[0] - x[1], x[0] - 0.5 + 0.0 * x[2])
+    nlp = {"x": x, "f": ca.sumsqr(x), "g": g}
+    opts = solver_options({}, None)
+    out = solve_nlp("t", nlp, opts, np.zeros(3), lbx=[-1.0, -1.0, 0.0], ubx=[1.0, 1.0, 0.0], lbg=0.0, ubg=0.0)
+    assert not out.found and out.status.startswith("overconstrained: 3 equality constraints, 2 free variables")
+    ok = solve_nlp("t", {"x": x, "f": ca.sumsqr(x), "g": g[:2]}, opts, np.zeros(3), lbx=[-1.0, -1.0, 0.0],
+                   ubx=[1.0, 1.0, 0.0], lbg=0.0, ubg=0.0)
+    assert ok.found and np.allclose(ok.x, [0.5, 0.5, 0.0], atol=1e-8)

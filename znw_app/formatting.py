@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ocp.emtc import EmtcResult
+from ocp.emtc import VELOCITY_EXCESS_TOL, EmtcResult
 from ocp.near_min_time import MultiResult
 from znw_pin import ZnwResult
 
@@ -53,8 +53,10 @@ def format_emtc(r: EmtcResult) -> str:
     lines.append("  limits: torque bounds, " + ("velocity limits" if r.velocity_limits else "no velocity limits "
                  "(--no-velocity-limits)") + ", joint position limits")
     if r.peak_velocity_ratio > 1.0 + 1e-9:
-        how = ("imposed, but the independently re-simulated motion exceeds it" if r.velocity_limits
-               else "not imposed")
+        how = ("not imposed" if not r.velocity_limits else
+               f"imposed; the independently re-simulated motion exceeds it by less than the {VELOCITY_EXCESS_TOL:g} "
+               "the verification accepts" if r.peak_velocity_ratio <= 1.0 + VELOCITY_EXCESS_TOL else
+               "imposed, but the independently re-simulated motion exceeds it")
         lines.append(f"  note: peak |qdot| is {r.peak_velocity_ratio:.4g}x the velocity limit ({how})")
     for i, name in enumerate(r.joint_names):
         pat = r.patterns[i] if i < len(r.patterns) else "?"

@@ -79,13 +79,38 @@ class NlpOutcome:
     solve_time_s: float = 0.0
 
 
+def _overdetermined(nlp: dict[str, Any], x0: FloatArray, bounds: dict[str, Any]) -> str:
+    """``"overconstrained: ..."`` when the NLP has more equality constraints (``lbg == ubg``) than
+    free variables (``lbx < ubx``), else ``""``."""
+    g = nlp.get("g")
+    ng = int(g.numel()) if g is not None else 0
+    nx = int(np.size(x0))
+    if ng == 0:
+        return ""
+    lbg = np.broadcast_to(np.asarray(bounds.get("lbg", -np.inf), float), (ng,))
+    ubg = np.broadcast_to(np.asarray(bounds.get("ubg", np.inf), float), (ng,))
+    lbx = np.broadcast_to(np.asarray(bounds.get("lbx", -np.inf), float), (nx,))
+    ubx = np.broadcast_to(np.asarray(bounds.get("ubx", np.inf), float), (nx,))
+    n_eq = int(np.sum(lbg == ubg))
+    n_free = int(np.sum(lbx < ubx))
+    if n_eq > n_free:
+        return f"overconstrained: {n_eq} equality constraints, {n_free} free variables (not solved)"
+    return ""
+
+
 def solve_nlp(name: str, nlp: dict[str, ca.MX], opts: dict[str, Any], x0: FloatArray,
               **bounds: Any) -> NlpOutcome:
     """Build and run an IPOPT solver on ``nlp`` from ``x0``; never raises.
 
-    ``bounds`` are the ``lbx``/``ubx``/``lbg``/``ubg`` arguments of the CasADi solver.
+    ``bounds`` are the ``lbx``/``ubx``/``lbg``/``ubg`` arguments of the CasADi solver. An NLP with
+    more equality constraints than free variables is not run (status ``"overconstrained: ..."``).
     """
     t_start = time.perf_counter()
+    over = _overdetermined(nlp, x0, bounds)
+    if over:
+        # more equations than free variables: no constraint qualification anywhere (IPOPT would crawl
+        # and CasADi warn on the console); reported, not run
+        return NlpOutcome(False, over, 0, np.array(x0, dtype=float), None, 0.0)
     try:
         solver = ca.nlpsol(name, "ipopt", nlp, opts)
         t_start = time.perf_counter()
