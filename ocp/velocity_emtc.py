@@ -33,7 +33,7 @@ The caller (:func:`ocp.emtc.solve_emtc`) re-simulates whatever comes out indepen
 
 **How far a ``direct_only`` value is from the minimum** (measured on the first random UR5-6 move of
 ``benchmarks/near_min_time.py --arms ur5-6 --n 3``, a 1.16 s move on which wrists 1 and 3 cruise at
-their 3.15 rad/s for most of the motion; the velocity bound ``max |Δq_i|/v_max,i`` is 1.148182 s;
+their 3.2 rad/s for most of the motion; the velocity bound ``max |Δq_i|/v_max,i`` is 1.148182 s;
 the same direct NLP warm-started on finer meshes):
 
 =========  ===========  ==================================================  =====================
@@ -121,8 +121,9 @@ logger = logging.getLogger(__name__)
 #: The boundary-arc refinement is not run when some joint's interior (``'s'``) arcs cover at least this
 #: fraction of the direct t_f (a slack joint). Measured on the direct solutions: the moves it converged
 #: on have at most 0.04 (the 2R arm at 4 rad/s 0.00, the UR5-3 reference move 0.04); those it did not
-#: converge on 0.60-1.00 (three random UR5-3 moves 0.60-0.85, UR5-6 1.00 on its reference move and a
-#: random one, Panda-7 0.89-1.00), where its 25 iterations cost 2-9 s for nothing.
+#: converge on 0.57-1.00 (the five random UR5-3 moves of ``reports/ur5`` with a slack joint 0.57-1.00,
+#: UR5-6 1.00 on its reference move and a random one, Panda-7 0.89-1.00), where its 25 iterations cost
+#: 1-9 s for nothing.
 SLACK_SKIP = 0.5
 
 #: IPOPT options of the direct solves of this path (the refinement makes ``t_f`` exact).
