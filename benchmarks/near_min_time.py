@@ -96,13 +96,14 @@ def _finite(x) -> float | None:
 
 
 def velocity_bound(arm, q0, qf) -> float | None:
-    """``max_i |qf_i − q0_i| / v_max,i``, s: no motion within the velocity limits is faster (a rigorous
-    lower bound on every t_f here, EMTC's included; None without velocity limits)."""
+    """``max_i |qf_i − q0_i| / v_max,i``, s (:func:`ocp.invariants.velocity_bound`): no motion within
+    the velocity limits is faster (a rigorous lower bound on every t_f here, EMTC's included; None
+    without velocity limits)."""
     from ocp.emtc import velocity_limit
+    from ocp.invariants import velocity_bound as bound
 
-    vm = velocity_limit(arm)
-    b = np.abs(np.asarray(qf, float) - np.asarray(q0, float)) / vm
-    return float(np.max(b[np.isfinite(vm)])) if np.isfinite(vm).any() else None
+    b = bound(q0, qf, velocity_limit(arm))
+    return b if math.isfinite(b) else None
 
 
 def emtc_within_limits(e: dict) -> bool | None:

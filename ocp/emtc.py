@@ -629,7 +629,8 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
     defect = ""
     try:
         dq, dv = interval_defects(arm.model, dref)
-        rel = dv / np.where(np.isfinite(velocity_limit(arm)), velocity_limit(arm), 1.0)
+        vl = velocity_limit(arm)
+        rel = dv / np.where(np.isfinite(vl), vl, 1.0)
         k, j = np.unravel_index(int(np.argmax(rel)), rel.shape)
         defect = (f"; its largest local defect (one interval re-simulated from the solution's own state) "
                   f"{dv[k, j]:.1e} rad/s ({rel[k, j]:.1e} of the limit) on {arm.joint_names[j]} at "
@@ -642,7 +643,7 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
         a = others[-1]
         spread = (f"; the {a['intervals']}-interval value is {a['tf']:.9g} s ({100 * (a['tf'] / direct.tf - 1):+.2f} %"
                   f" of the {direct.nodes}-interval one: the mesh error is of that order)")
-    structure = _boundary_structure(direct, problem)
+    structure = plan.structure
     resolved = (te_d is not None and te_d.position <= DIRECT_REPLAY_POSITION_TOL
                 and peak_v <= 1.0 + DIRECT_REPLAY_VELOCITY_EXCESS)
     if resolved:
@@ -662,13 +663,6 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
         local_optima=[LocalOptimum(float(direct.tf), tuple(plan.structure_patterns))],
         terminal_error=te_d, peak_torque_ratio=peak_t, peak_velocity_ratio=peak_v, pmp_ok=None,
         solve_time_s=time.perf_counter() - t_start, znw_tf=znw_tf, direct_mesh=mesh, **common)
-
-
-def _boundary_structure(direct: Any, problem: TimeOptimalProblem) -> list[list[Any]]:
-    """The boundary-arc structure of a direct solution (:func:`ocp.boundary_refine.detect_boundary_structure`)."""
-    from .boundary_refine import detect_boundary_structure
-
-    return detect_boundary_structure(direct, problem)
 
 
 def _toppra_motion(arm: Arm, problem: TimeOptimalProblem, q0: np.ndarray, qf: np.ndarray) -> Any:

@@ -20,7 +20,7 @@ One more, a *lower* bound, catches an answer that is no motion of the arm at all
   imposed (no motion within them is faster), to ``VELOCITY_BOUND_RTOL`` (the verification lets a
   motion exceed a limit by that much). Measured: on two of three random Panda-7 moves of
   ``benchmarks/near_min_time.py`` the 80-interval direct value lies below it (1.577646 s against
-  1.644302 s; 1.459288 against 1.459788 s): the mesh does not resolve the arm's dynamics there and
+  1.644320 s; 1.459288 against 1.459794 s): the mesh does not resolve the arm's dynamics there and
   the optimizer exploits it. A failure makes the answer ``resimulation_failed`` (``found`` false).
 
 Units: s.

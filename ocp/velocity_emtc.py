@@ -33,7 +33,7 @@ The caller (:func:`ocp.emtc.solve_emtc`) re-simulates whatever comes out indepen
 
 **How far a ``direct_only`` value is from the minimum** (measured on the first random UR5-6 move of
 ``benchmarks/near_min_time.py --arms ur5-6 --n 3``, a 1.16 s move on which wrists 1 and 3 cruise at
-their 3.2 rad/s for most of the motion; the velocity bound ``max |Δq_i|/v_max,i`` is 1.148182 s;
+their 3.2 rad/s for most of the motion; the velocity bound ``max |Δq_i|/v_max,i`` is 1.148181 s;
 the same direct NLP warm-started on finer meshes):
 
 =========  ===========  ==================================================  =====================
@@ -113,6 +113,7 @@ from .core.direct import DirectSolution, acceleration_scale, solve_direct
 from .core.guess import Guess, default_guess
 from .core.problem import TimeOptimalProblem
 from .core.refine import RefinedSolution
+from .core.structure import Arc
 
 __all__ = ["VelocityPlan", "velocity_binds", "solve_velocity_limited", "direct_as_refined", "SLACK_SKIP"]
 
@@ -148,7 +149,8 @@ class VelocityPlan:
     Attributes:
         direct: The fine direct solution (None when no direct solve converged).
         refined: The accepted boundary-arc refinement (None when not accepted; ``reason`` says why).
-        structure_patterns: Per joint, the pattern read off the direct solution.
+        structure: Per joint, the arcs read off the direct solution
+            (:func:`ocp.boundary_refine.detect_boundary_structure`; empty without one).
         reason: What happened, one sentence.
         timings: Wall time of each stage, s (``seed``, ``coarse``, ``fine``, ``refine``).
         seed: ``"toppra"`` or ``"straight line"``.
@@ -158,11 +160,16 @@ class VelocityPlan:
 
     direct: DirectSolution | None
     refined: RefinedSolution | None
-    structure_patterns: list[str]
+    structure: list[list[Arc]]
     reason: str
     timings: dict[str, float] = field(default_factory=dict)
     seed: str = ""
     mesh: list[tuple[int, float, str, bool]] = field(default_factory=list)
+
+    @property
+    def structure_patterns(self) -> list[str]:
+        """Per joint, the pattern of :attr:`structure` (e.g. ``"+c-"``)."""
+        return ["".join(a.kind for a in arcs) for arcs in self.structure]
 
 
 def _toppra_guess(traj: Any, nodes: int) -> Guess:
@@ -216,7 +223,7 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
     cover = [sum(a.duration for a in arcs if a.kind == "s") / float(sol_f.tf) for arcs in structure]
     j_slack = int(np.argmax(cover)) if cover else -1
     if slack_skip is not None and cover and cover[j_slack] >= slack_skip:
-        return VelocityPlan(sol_f, None, pats, note + f"boundary-arc refinement of {'/'.join(pats)} not run: joint "
+        return VelocityPlan(sol_f, None, structure, note + f"boundary-arc refinement of {'/'.join(pats)} not run: joint "
                             f"{j_slack} is on interior ('s') arcs for {100 * cover[j_slack]:.0f} % of the motion, a "
                             f"joint with time to spare, on which the refinement NLP is flat (it converged on no such "
                             f"move; ocp.velocity_emtc)", timings, seed, mesh)
@@ -226,22 +233,22 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
                               ipopt_options={"max_iter": int(refine_max_iter)})
     except Exception as exc:  # noqa: BLE001 - reported, the direct value remains
         timings["refine"] = time.perf_counter() - t3
-        return VelocityPlan(sol_f, None, pats, note + f"boundary-arc refinement of {'/'.join(pats)} failed: {exc}",
+        return VelocityPlan(sol_f, None, structure, note + f"boundary-arc refinement of {'/'.join(pats)} failed: {exc}",
                             timings, seed, mesh)
     timings["refine"] = time.perf_counter() - t3
     if not ref.found:
-        return VelocityPlan(sol_f, None, pats, note + f"boundary-arc refinement of {'/'.join(pats)} did not converge "
+        return VelocityPlan(sol_f, None, structure, note + f"boundary-arc refinement of {'/'.join(pats)} did not converge "
                             f"({ref.status}, {timings['refine']:.1f} s)", timings, seed, mesh)
     if not ref.tf <= sol_f.tf * (1.0 + 1e-6):
-        return VelocityPlan(sol_f, None, pats, note + f"boundary-arc refinement of {'/'.join(pats)} ended above the direct "
+        return VelocityPlan(sol_f, None, structure, note + f"boundary-arc refinement of {'/'.join(pats)} ended above the direct "
                             f"t_f ({ref.tf:.9g} vs {sol_f.tf:.9g} s): the structure read off the mesh is wrong",
                             timings, seed, mesh)
     if ref.path_violation > 1e-6:
-        return VelocityPlan(sol_f, None, pats, f"boundary-arc refinement violates the state bounds by "
+        return VelocityPlan(sol_f, None, structure, f"boundary-arc refinement violates the state bounds by "
                             f"{ref.path_violation:.2g}", timings, seed, mesh)
     logger.info("velocity path: direct %d/%d tf=%.9g, refined %s tf=%.12g (%s)", coarse, fine, sol_f.tf,
                 "/".join(ref.patterns), ref.tf, ", ".join(f"{k} {v:.2f}s" for k, v in timings.items()))
-    return VelocityPlan(sol_f, ref, pats, note + "ok", timings, seed, mesh)
+    return VelocityPlan(sol_f, ref, structure, note + "ok", timings, seed, mesh)
 
 
 def direct_as_refined(sol: DirectSolution) -> RefinedSolution:

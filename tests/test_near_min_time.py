@@ -230,17 +230,23 @@ def test_ur5_three_joints_urdf_limits_cruise_and_toppra_bound() -> None:
     assert r.tf < 0.5106 and r.tf < 0.4994
 
 
+def _two_link_structure_problem() -> StructureProblem:
+    """The 2R arm's move (0.5, -0.9) -> (-1.8, -1.9), velocity limits (3, 4) rad/s, t_s = 1.3 s, steps of
+    t_s/30: the problem of the evaluator-equivalence tests."""
+    arm = load_arm("two_link_ibm7535")
+    sh = Shooter.for_model(arm.model, 1.3 / 30)
+    return StructureProblem(sh, np.array([0.5, -0.9]), np.array([-1.8, -1.9]), np.asarray(arm.effort_limit, float),
+                            np.array([3.0, 4.0]), np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float),
+                            1.3, None)
+
+
 def test_fast_evaluator_equals_the_reference_rollout() -> None:
     """The NLP's cached, batched plain-switch evaluation (C phases) returns bit for bit what the
     reference path (plan -> phases -> Shooter.rollout -> terminal/path) gives, on random plans with
     unsorted, shared and out-of-range instants; a cached point costs no rollout."""
     from ocp.near_min_time.nlp import _Evaluator
 
-    arm = load_arm("two_link_ibm7535")
-    sh = Shooter.for_model(arm.model, 1.3 / 30)
-    prob = StructureProblem(sh, np.array([0.5, -0.9]), np.array([-1.8, -1.9]), np.asarray(arm.effort_limit, float),
-                            np.array([3.0, 4.0]), np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float),
-                            1.3, None)
+    prob = _two_link_structure_problem()
     rng = np.random.default_rng(1)
     for trial in range(60):
         sizes = [int(rng.integers(0, 5)), int(rng.integers(0, 5))]
@@ -256,7 +262,7 @@ def test_fast_evaluator_equals_the_reference_rollout() -> None:
         ref = (prob.terminal(r, pl), prob.path(r, pl))
         ev = _Evaluator(prob, plan)
         got = [ev._plain_values(z), ev.values(z)]
-        if sh.has_plain_batch:
+        if prob.shooter.has_plain_batch:
             got.append(ev._plain_batch([z])[0])
         for g, p in got:
             assert np.array_equal(g, ref[0]) and np.array_equal(p, ref[1])
@@ -300,11 +306,7 @@ def test_locked_evaluator_equals_the_reference_rollout() -> None:
     out-of-range instants."""
     from ocp.near_min_time.nlp import _Evaluator
 
-    arm = load_arm("two_link_ibm7535")
-    sh = Shooter.for_model(arm.model, 1.3 / 30)
-    prob = StructureProblem(sh, np.array([0.5, -0.9]), np.array([-1.8, -1.9]), np.asarray(arm.effort_limit, float),
-                            np.array([3.0, 4.0]), np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float),
-                            1.3, None)
+    prob = _two_link_structure_problem()
     rng = np.random.default_rng(3)
     checked = 0
     while checked < 60:

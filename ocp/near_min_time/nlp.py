@@ -93,27 +93,45 @@ class StructureProblem:
 
     def cruise_torque(self, r: PhaseRollout, plan: BangBangPlan) -> np.ndarray:
         """Per cruise arc or hold, max |τ_i|/τ_max,i of the locked joint on the step grid (0 if empty)."""
+        return self.locked_torque_ratios(r, plan.locked_arcs())
+
+    def locked_torque_ratios(self, r: PhaseRollout, arcs: list[tuple[int, float, float]]) -> np.ndarray:
+        """Per locked arc ``(joint, start, end)``, max |τ_i|/τ_max,i on the step grid and at the phase
+        starts within it (0 if empty)."""
         out = []
-        for i, a, b in plan.locked_arcs():
+        for i, a, b in arcs:
             j0, j1, k0, k1 = r.arc_steps(a, b)
             seg = np.concatenate([r.tau_steps[k0:k1, i], r.tau_start[j0:j1, i], [0.0]])
             out.append(float(np.max(np.abs(seg))) / self.u_max[i])
         return np.array(out)
 
-    def path(self, r: PhaseRollout, plan: BangBangPlan | None = None) -> np.ndarray:
-        """Path-limit margins (≥ 0 when feasible) on the step grid: velocity, upper, lower position,
-        then the cruise-torque margins of ``plan``."""
+    def state_margins(self, xs: np.ndarray) -> list[np.ndarray]:
+        """The state-limit margins (≥ 0 when feasible) of the states ``xs`` (K+1, 2n) on the step grid
+        (:meth:`extrema_margins` of their extrema)."""
         n = len(self.q0)
+        return self.extrema_margins(np.max(np.abs(xs[:, n:]), axis=0), np.max(xs[:, :n], axis=0),
+                                    np.min(xs[:, :n], axis=0))
+
+    def extrema_margins(self, vabs: np.ndarray, qmax: np.ndarray, qmin: np.ndarray) -> list[np.ndarray]:
+        """The state-limit margins of a motion with per-joint extrema ``max |v|``, ``max q``, ``min q``,
+        in this order: velocity (the active limits), upper position, lower position (each part left out
+        where no joint has that limit)."""
         out = []
         vm = np.isfinite(self.v_max) if self.v_active is None else self.v_active
         if vm.any():
-            out.append((self.v_max - np.max(np.abs(r.x[:, n:]), axis=0))[vm])
+            out.append((self.v_max - vabs)[vm])
         hi = np.isfinite(self.q_upper)
         if hi.any():
-            out.append((self.q_upper - np.max(r.x[:, :n], axis=0))[hi])
+            out.append((self.q_upper - qmax)[hi])
         lo = np.isfinite(self.q_lower)
         if lo.any():
-            out.append((np.min(r.x[:, :n], axis=0) - self.q_lower)[lo])
+            out.append((qmin - self.q_lower)[lo])
+        return out
+
+    def path(self, r: PhaseRollout, plan: BangBangPlan | None = None) -> np.ndarray:
+        """Path-limit margins (≥ 0 when feasible) on the step grid: :meth:`state_margins`, then the
+        cruise-torque margins of ``plan``."""
+        out = self.state_margins(r.x)
         if plan is not None and plan.has_cruise and self.locked_torque:
             out.append(1.0 - self.torque_backoff - self.cruise_torque(r, plan))
         return np.concatenate(out) if out else np.zeros(0)
@@ -165,19 +183,14 @@ class _Evaluator:
         self._jac: tuple[np.ndarray, np.ndarray] | None = None
         self.delta = 1e-7 * max(prob.t_scale, 1e-3)
         self._plain = not plan.has_cruise
+        # each joint's slice of z, and the start state (both layouts)
+        offs = np.concatenate([[0], np.cumsum(plan.sizes)]).astype(int)
+        self._slices = [(int(offs[i]), int(offs[i + 1])) for i in range(plan.n)]
+        self._x0 = np.ascontiguousarray(np.concatenate([prob.q0, np.zeros(len(prob.q0))]).astype(float))
+        self._su = [float(plan.first_sign[i] * prob.u_max[i]) for i in range(plan.n)]  # first-arc torques
         if self._plain:
-            n = len(prob.q0)
-            offs = np.concatenate([[0], np.cumsum(plan.sizes)]).astype(int)
-            self._slices = [(int(offs[i]), int(offs[i + 1])) for i in range(plan.n)]
-            self._signed_u = [float(plan.first_sign[i] * prob.u_max[i]) for i in range(plan.n)]
-            self._x0 = np.ascontiguousarray(np.concatenate([prob.q0, np.zeros(n)]).astype(float))
-            vm = np.isfinite(prob.v_max) if prob.v_active is None else prob.v_active
-            self._vm = vm if vm.any() else None
-            hi, lo = np.isfinite(prob.q_upper), np.isfinite(prob.q_lower)
-            self._hi = hi if hi.any() else None
-            self._lo = lo if lo.any() else None
             self._sizes = np.asarray(plan.sizes, dtype=np.int32)
-            self._su_arr = np.asarray(self._signed_u, float)
+            self._su_arr = np.asarray(self._su, float)
         self._batch = self._plain and prob.shooter.has_plain_batch
         self._last: tuple[bytes, PhaseRollout] | None = None  # the last rollout shot (plans with locked arcs)
         if not self._plain:
@@ -187,11 +200,6 @@ class _Evaluator:
         """The index bookkeeping of a plan with locked arcs, from its structure alone (the arithmetic
         of :meth:`BangBangPlan.phases_masked`, :meth:`~BangBangPlan.cruise_arcs` and
         :meth:`~BangBangPlan.locked_arcs` on the instants, for :meth:`_locked_values`)."""
-        n = plan.n
-        offs = np.concatenate([[0], np.cumsum(plan.sizes)]).astype(int)
-        self._slices = [(int(offs[i]), int(offs[i + 1])) for i in range(n)]
-        self._x0 = np.ascontiguousarray(np.concatenate([prob.q0, np.zeros(n)]).astype(float))
-        self._su = [float(plan.first_sign[i] * prob.u_max[i]) for i in range(n)]
         # per joint: None (plain switches) or (flip instants, locks): indices into its sorted instants,
         # -1 standing for t_f (a hold's end; a hold's flip)
         self._joint_layout: list[tuple[list[int], list[tuple[int, int]]] | None] = []
@@ -261,25 +269,10 @@ class _Evaluator:
             vs = [(i, r.x[r.step_at(float(segs[i][k])), n + i]) for i, k in self._entries]
             out.append(np.array([(v - np.sign(v) * prob.v_max[i]) * (0.5 * prob.t_scale) for i, v in vs]))
         g = np.concatenate(out)
-        parts = []
-        vm = np.isfinite(prob.v_max) if prob.v_active is None else prob.v_active
-        if vm.any():
-            parts.append((prob.v_max - np.max(np.abs(r.x[:, n:]), axis=0))[vm])
-        hi = np.isfinite(prob.q_upper)
-        if hi.any():
-            parts.append((prob.q_upper - np.max(r.x[:, :n], axis=0))[hi])
-        lo = np.isfinite(prob.q_lower)
-        if lo.any():
-            parts.append((np.min(r.x[:, :n], axis=0) - prob.q_lower)[lo])
+        parts = prob.state_margins(r.x)
         if prob.locked_torque:
-            ct = []
-            for i, ja, jb in self._locks:
-                a = float(segs[i][ja])
-                b = tf if jb < 0 else float(segs[i][jb])
-                j0, j1, k0, k1 = r.arc_steps(a, b)
-                seg = np.concatenate([r.tau_steps[k0:k1, i], r.tau_start[j0:j1, i], [0.0]])
-                ct.append(float(np.max(np.abs(seg))) / prob.u_max[i])
-            parts.append(1.0 - prob.torque_backoff - np.array(ct))
+            arcs = [(i, float(segs[i][ja]), tf if jb < 0 else float(segs[i][jb])) for i, ja, jb in self._locks]
+            parts.append(1.0 - prob.torque_backoff - prob.locked_torque_ratios(r, arcs))
         return (g, np.concatenate(parts) if parts else np.zeros(0)), r
 
     def values(self, z: np.ndarray, base=None) -> tuple[np.ndarray, np.ndarray]:
@@ -337,7 +330,7 @@ class _Evaluator:
     def _plain_batch(self, zs: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray] | None]:
         """:meth:`_plain_values` of several points in one call into C (:meth:`Shooter.plain_batch`)."""
         prob = self.prob
-        n = len(self._signed_u)
+        n = len(self._su)
         status, xend, vabs, qmax, qmin = prob.shooter.plain_batch(np.array(zs, float), self._sizes, self._su_arr,
                                                                   self._x0)
         out: list[tuple[np.ndarray, np.ndarray] | None] = []
@@ -350,20 +343,14 @@ class _Evaluator:
                 out.append(None)
                 continue
             g = np.concatenate([x[:n] - prob.qf, x[n:] * (0.5 * prob.t_scale)])
-            parts = []
-            if self._vm is not None:
-                parts.append((prob.v_max - vabs[b])[self._vm])
-            if self._hi is not None:
-                parts.append((prob.q_upper - qmax[b])[self._hi])
-            if self._lo is not None:
-                parts.append((qmin[b] - prob.q_lower)[self._lo])
+            parts = prob.extrema_margins(vabs[b], qmax[b], qmin[b])
             out.append((g, np.concatenate(parts) if parts else np.zeros(0)))
         return out
 
     def _plain_values(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """:meth:`values` of a plan with plain switches (None when the rollout fails)."""
         prob, sh = self.prob, self.prob.shooter
-        n = len(self._signed_u)
+        n = len(self._su)
         segs = [np.sort(np.asarray(z[a:b], float)) for a, b in self._slices]
         tf = float(z[-1])
         bounds = np.unique(np.clip(np.concatenate(segs + [[0.0, tf]]), 0.0, tf))
@@ -374,19 +361,13 @@ class _Evaluator:
         tau = np.empty((len(mids), n))
         for i, sw in enumerate(segs):
             cnt = np.searchsorted(sw, mids) if len(sw) else np.zeros(len(mids), int)
-            tau[:, i] = self._signed_u[i] * (1.0 - 2.0 * (cnt % 2))
+            tau[:, i] = self._su[i] * (1.0 - 2.0 * (cnt % 2))
         xs, _taus, _ts, ok = sh.shoot(self._x0, dur, tau, np.ones_like(tau), np.ascontiguousarray(sh.steps(dur)))
         x = xs[-1]
         if not (ok and bool(np.isfinite(x).all())):
             return None
         g = np.concatenate([x[:n] - prob.qf, x[n:] * (0.5 * prob.t_scale)])
-        out = []
-        if self._vm is not None:
-            out.append((prob.v_max - np.max(np.abs(xs[:, n:]), axis=0))[self._vm])
-        if self._hi is not None:
-            out.append((prob.q_upper - np.max(xs[:, :n], axis=0))[self._hi])
-        if self._lo is not None:
-            out.append((np.min(xs[:, :n], axis=0) - prob.q_lower)[self._lo])
+        out = prob.state_margins(xs)
         return g, (np.concatenate(out) if out else np.zeros(0))
 
     def _path_size(self) -> int:
@@ -482,9 +463,7 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
     if not np.all(np.isfinite(z)):
         z = z0
     if gave_up:
-        g, p = ev.values(z)
-        return NlpOutcome(plan.with_vector(z), False, float(np.max(np.abs(g))),
-                          float(np.min(p)) if p.size else float("inf"), ev.n_rollouts,
+        return NlpOutcome(plan.with_vector(z), False, *_measures(*ev.values(z)), ev.n_rollouts,
                           f"given up at iteration {len(iterates) - 1} (terminal residual above {give_up[1]:g})")
     # Gauss–Newton polish of the terminal equations (minimum-norm steps, order kept by projection)
     for _ in range(int(polish)):
@@ -516,18 +495,14 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
             if np.max(np.abs(gt)) <= tol and (not pt.size or np.min(pt) >= -1e-9):
                 z = zt
                 break
-        g, p = ev.values(z)
-        resid = float(np.max(np.abs(g)))
-    margin = float(np.min(p)) if p.size else float("inf")
+    resid, margin = _measures(*ev.values(z))
     feasible = resid <= tol and margin >= -1e-9
     message = str(res.message)
     if rescue and not feasible:
         zr, near = _rescue(ev, iterates + [z], plan, tol)
         if zr is not None or (near is not None and not resid <= tol):
             z = zr if zr is not None else near
-            g, p = ev.values(z)
-            resid = float(np.max(np.abs(g)))
-            margin = float(np.min(p)) if p.size else float("inf")
+            resid, margin = _measures(*ev.values(z))
             feasible = zr is not None
             message += ("; an iterate restored to feasibility" if feasible else
                         "; an iterate restored to the terminal equations, just outside a limit")
@@ -540,9 +515,7 @@ def restore_terminal(prob: StructureProblem, plan: BangBangPlan, *, tol: float =
     kept (no minimization): a seed restored before :func:`solve_structure`. ``feasible`` as there."""
     ev = _Evaluator(prob, plan)
     z = _feasibility(ev, plan.to_vector(), plan, tol, iterations=iterations)
-    g, p = ev.values(z)
-    resid = float(np.max(np.abs(g)))
-    margin = float(np.min(p)) if p.size else float("inf")
+    resid, margin = _measures(*ev.values(z))
     return NlpOutcome(plan.with_vector(z), resid <= tol and margin >= -1e-9, resid, margin, ev.n_rollouts,
                       "terminal equations restored" if resid <= tol else "terminal equations not restored")
 
@@ -553,16 +526,14 @@ def descend_tf(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 1e-9,
     the terminal equations restored at the new t_f by Levenberg–Marquardt (as :func:`restore_terminal`),
     the step kept when the restored plan is feasible (terminal residual ``≤ tol``, every path margin
     ``≥ −tol``, as :func:`solve_structure`'s; δ then grows 1.5x) and halved when not, from
-    ``δ = first_step·t_f`` until ``δ < min_step·t_f`` or ``max_restores`` restorations. For the structures on which SLSQP stalls
-    (coasts whose locked torques jump when another joint's switch crosses a coast's end: it stops at the
-    iteration limit, at a plan whose path constraints are all inactive): every iterate is feasible, so
-    the answer is never worse than ``plan``. ``feasible`` is True (the last feasible plan) unless
+    ``δ = first_step·t_f`` until ``δ < min_step·t_f`` or ``max_restores`` restorations. For the
+    structures on which SLSQP stalls (coasts whose locked torques jump when another joint's switch
+    crosses a coast's end: it stops at the iteration limit, at a plan whose path constraints are all
+    inactive): every iterate is feasible, so the answer is never worse than ``plan``. ``feasible`` is True (the last feasible plan) unless
     ``plan`` itself is not."""
     ev = _Evaluator(prob, plan)
     z = plan.to_vector()
-    g, p = ev.values(z)
-    resid = float(np.max(np.abs(g)))
-    margin = float(np.min(p)) if p.size else float("inf")
+    resid, margin = _measures(*ev.values(z))
     if not (resid <= tol and margin >= -tol):
         return NlpOutcome(plan, False, resid, margin, ev.n_rollouts, "t_f descent: the start is not feasible")
     step, kept = first_step * z[-1], 0
@@ -570,9 +541,7 @@ def descend_tf(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 1e-9,
         if step < min_step * z[-1]:
             break
         zt = _feasibility(ev, z * ((z[-1] - step) / z[-1]), plan, tol, iterations=iterations)
-        gt, pt = ev.values(zt)
-        rt = float(np.max(np.abs(gt)))
-        mt = float(np.min(pt)) if pt.size else float("inf")
+        rt, mt = _measures(*ev.values(zt))
         if rt <= tol and mt >= -tol and zt[-1] < z[-1]:
             z, resid, margin, kept = zt, rt, mt, kept + 1
             step *= 1.5
@@ -580,6 +549,11 @@ def descend_tf(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 1e-9,
             step *= 0.5
     return NlpOutcome(plan.with_vector(z), True, resid, margin, ev.n_rollouts,
                       f"t_f descent by restoration: {kept} steps kept, t_f {plan.tf:.9g} -> {z[-1]:.9g} s")
+
+
+def _measures(g: np.ndarray, p: np.ndarray) -> tuple[float, float]:
+    """``(max |terminal equation|, min path margin)`` of evaluated values (margin inf without limits)."""
+    return float(np.max(np.abs(g))), (float(np.min(p)) if p.size else float("inf"))
 
 
 def _rescue(ev: _Evaluator, iterates: list[np.ndarray], plan: BangBangPlan, tol: float,
