@@ -60,6 +60,14 @@ class StructureProblem:
     locked_torque: bool = True
     #: The evaluated points per structure (:meth:`values_cache`); not part of the problem's data.
     _values: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    #: The state-limit masks of :meth:`extrema_margins` (imposed velocity limits, finite upper and lower
+    #: position limits), each None where no joint has one; computed once (the evaluators' hot path).
+    _masks: tuple = field(default=(), init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        vm = np.isfinite(self.v_max) if self.v_active is None else np.asarray(self.v_active, bool)
+        hi, lo = np.isfinite(self.q_upper), np.isfinite(self.q_lower)
+        self._masks = tuple(m if m.any() else None for m in (vm, hi, lo))
 
     #: Points cached per problem before the cache is emptied (a bound on its memory).
     MAX_CACHED = 200_000
@@ -116,15 +124,13 @@ class StructureProblem:
         """The state-limit margins of a motion with per-joint extrema ``max |v|``, ``max q``, ``min q``,
         in this order: velocity (the active limits), upper position, lower position (each part left out
         where no joint has that limit)."""
+        vm, hi, lo = self._masks
         out = []
-        vm = np.isfinite(self.v_max) if self.v_active is None else self.v_active
-        if vm.any():
+        if vm is not None:
             out.append((self.v_max - vabs)[vm])
-        hi = np.isfinite(self.q_upper)
-        if hi.any():
+        if hi is not None:
             out.append((self.q_upper - qmax)[hi])
-        lo = np.isfinite(self.q_lower)
-        if lo.any():
+        if lo is not None:
             out.append((qmin - self.q_lower)[lo])
         return out
 
