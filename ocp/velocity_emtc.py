@@ -20,10 +20,11 @@ unlifted direct solve of the multi-start without finishing):
    zero: on the Panda-7 move t_f went from 0.1461 to 0.2797 s in 25 iterations), bounded by
    ``refine_max_iter`` iterations. Accepted when it converges to ``t_f <=`` the fine direct ``t_f``
    (1e-6 relative). Converges on the 2R test case (4 iterations) and on the UR5-3 reference move
-   (0.332917644 s, ``-k+/-+c-/+csk+``, 19 iterations, 0.6 s; direct 0.332954244 s); not on the UR5-6
-   and Panda-7 moves of the benchmark, nor on random UR5-3 moves (below). Not run where some joint's
-   interior arcs cover at least :data:`SLACK_SKIP` of the direct t_f (a slack joint, below): it has
-   converged on no such move, and its 25 iterations took 2-9 s there. A structure whose refinement NLP
+   (0.332917644 s, ``-k+/-+c-/+csk+``, 17 iterations with casadi 3.8.1, 27 with 3.8.2, 0.6-0.9 s;
+   direct 0.332954244 s); not on the UR5-6 and Panda-7 moves of the benchmark, nor on random UR5-3
+   moves (below). Not run where some joint's interior arcs cover at least :data:`SLACK_SKIP` of the
+   direct t_f (a slack joint, below): it has converged on no such move, and its 25 iterations took
+   2-9 s there. A structure whose refinement NLP
    has more equations than free variables (the random UR5-3 move "large" of ``reports/ur5``,
    ``+c-/+c-+/-k+``: one too many) is reported ``overconstrained`` and not run
    (:func:`ocp.core.ipopt.solve_nlp`).
@@ -179,7 +180,7 @@ def _toppra_guess(traj: Any, nodes: int) -> Guess:
 
 def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None, *, coarse: int = 40,
                            fine: int = 80, refine_steps: int = 320, fine_max_iter: int = 250,
-                           refine_max_iter: int = 25, slack_skip: float | None = SLACK_SKIP) -> VelocityPlan:
+                           refine_max_iter: int = 40, slack_skip: float | None = SLACK_SKIP) -> VelocityPlan:
     """Direct transcription (coarse to fine) and boundary-arc refinement (see the module docstring).
 
     Args:
@@ -190,8 +191,9 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
         fine_max_iter: IPOPT iterations of the fine solve; past them the coarse solution is used
             (iteration budgets, not wall time, so that the answer does not depend on the machine's load).
         refine_steps: RK4 steps of the refinement.
-        refine_max_iter: IPOPT iterations of the refinement (the 2R test case converges in 4, the UR5-3
-            reference move in 19; where slack joints make it crawl, more do not help: see the module
+        refine_max_iter: IPOPT iterations of the refinement (the 2R test case converges in 4; the UR5-3
+            reference move in 17 with casadi 3.8.1 and in 27 with 3.8.2, to the same t_f to 1e-15 -- the
+            budget was 25 until 3.8.2; where slack joints make it crawl, more do not help: see the module
             docstring).
         slack_skip: The refinement is not run when some joint's interior (``'s'``) arcs cover at least
             this fraction of the fine direct solution's t_f (None: always run).
