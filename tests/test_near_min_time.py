@@ -402,3 +402,43 @@ def test_tf_descent_reaches_the_closed_form_from_a_slack_coast_plan() -> None:
     assert msg == "" and te.position < 1e-8 and te.velocity < 1e-8 and peak_v <= 1.0 + 1e-6
     not_feasible = descend_tf(prob, out.plan.with_vector(out.plan.to_vector() * 0.9))
     assert not not_feasible.feasible and not_feasible.plan.tf == pytest.approx(0.9 * out.plan.tf)
+
+
+def test_restoration_meets_the_terminal_equations_with_secant_jacobians_and_stops_when_stalled() -> None:
+    """The Levenberg–Marquardt restoration (``restore_terminal``): from the 2R planner answer's
+    switches moved by up to 3 % of t_f (t_f kept; 5 switches for 4 terminal equations), with Broyden's
+    update between forward-difference Jacobians it meets the terminal equations to 1e-9 on every trial,
+    as the forward-difference iteration does (it needs more steps, up to 60 against 30, but fewer
+    shots: measured 359 against 520 over the five trials); the restored plan re-simulated
+    independently (at the shooter's coarse t_f/30 steps) is at rest at the target. A structure that cannot meet them (one switch
+    a joint at a t_f far too short) stops at a local minimum of the residual after LM_STALL
+    iterations instead of spending its 200 Jacobians."""
+    from ocp.near_min_time.nlp import LM_STALL, restore_terminal
+
+    arm = load_arm("two_link_ibm7535")
+    q0, qf = np.array([0.5, -0.9]), np.array([-1.8, -1.9])
+    plan = solve_multi(arm, q0, qf).plan()
+    tf, z = plan.tf, plan.to_vector()
+    m = z.size - 1
+    none = np.full(2, np.inf)
+
+    def problem():  # a fresh value cache each time, so that shots are counted afresh
+        return StructureProblem(Shooter.for_model(arm.model, tf / 30), q0, qf, np.asarray(arm.effort_limit, float),
+                                none, np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float), tf, None)
+
+    rng = np.random.default_rng(0)
+    shots = {True: 0, False: 0}
+    for _ in range(5):
+        zp = z.copy()
+        zp[:-1] += rng.uniform(-0.03, 0.03, m) * tf
+        for secant in (True, False):
+            out = restore_terminal(problem(), plan.with_vector(zp), iterations=60 if secant else 30, secant=secant)
+            assert out.feasible and out.residual <= 1e-9 and out.plan.tf == tf
+            shots[secant] += out.n_rollouts
+            x = simulate_plan(arm, out.plan, q0).end_state
+            assert np.max(np.abs(x[:2] - qf)) < 1e-5 and np.max(np.abs(x[2:])) < 1e-5  # the steps' RK4 error
+    assert shots[True] < 0.8 * shots[False]
+    bad = BangBangPlan(np.array([-1.0, 1.0]), [np.array([0.25]), np.array([0.25])], 0.5)
+    out = restore_terminal(problem(), bad, iterations=200)
+    assert not out.feasible and out.residual > 1e-2
+    assert out.n_rollouts <= (LM_STALL + 1) * (bad.to_vector().size + 1)

@@ -39,6 +39,11 @@ __all__ = ["StructureProblem", "NlpOutcome", "solve_structure", "restore_termina
 
 logger = logging.getLogger(__name__)
 
+#: The Levenberg–Marquardt restoration (:func:`_feasibility`) stops when its residual norm has not
+#: halved over this many steps. Measured with Broyden's update on the planner's random moves (seed 0:
+#: 10 UR5-6, 6 Panda-7): 20 keeps every plan, where 10 and 15 lose two of the six Panda moves.
+LM_STALL = 20
+
 
 @dataclass
 class StructureProblem:
@@ -516,11 +521,13 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
 
 
 def restore_terminal(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 1e-9,
-                     iterations: int = 30) -> NlpOutcome:
+                     iterations: int = 30, secant: bool = True) -> NlpOutcome:
     """``plan`` with its instants moved by Levenberg–Marquardt toward the terminal equations, t_f
-    kept (no minimization): a seed restored before :func:`solve_structure`. ``feasible`` as there."""
+    kept (no minimization): a seed restored before :func:`solve_structure`. ``feasible`` as there.
+    ``secant``: Broyden's update between forward-difference Jacobians (False: a forward-difference
+    Jacobian at every iterate; see :func:`_feasibility`)."""
     ev = _Evaluator(prob, plan)
-    z = _feasibility(ev, plan.to_vector(), plan, tol, iterations=iterations)
+    z = _feasibility(ev, plan.to_vector(), plan, tol, iterations=iterations, secant=secant)
     resid, margin = _measures(*ev.values(z))
     return NlpOutcome(plan.with_vector(z), resid <= tol and margin >= -1e-9, resid, margin, ev.n_rollouts,
                       "terminal equations restored" if resid <= tol else "terminal equations not restored")
@@ -597,15 +604,30 @@ def _rescue(ev: _Evaluator, iterates: list[np.ndarray], plan: BangBangPlan, tol:
 
 
 def _feasibility(ev: _Evaluator, z: np.ndarray, plan: BangBangPlan, tol: float, iterations: int = 25,
-                 free_tf: bool = False) -> np.ndarray:
+                 free_tf: bool = False, secant: bool = True) -> np.ndarray:
     """Levenberg–Marquardt on the terminal equations over the switches, t_f frozen unless ``free_tf``
-    (minimum-norm steps)."""
+    (minimum-norm steps), at most ``iterations`` steps.
+
+    The Jacobian is the forward-difference one of :meth:`_Evaluator.jac` (m + 1 shots) at the first
+    iterate and after a step that a secant Jacobian failed to make (``secant=False``: at every
+    iterate); after every other step it gets Broyden's rank-one update, for no shot beyond the step's
+    own. The iteration also stops when the residual norm has not halved over the last
+    :data:`LM_STALL` steps (a local minimum of the residual: the structure does not meet the terminal
+    equations from there)."""
     mu = 1e-6
     g, _ = ev.values(z)
-    for _ in range(iterations):
+    J: np.ndarray | None = None
+    fresh = False
+    cols = slice(None) if free_tf else slice(0, z.size - 1)
+    norms = [float(np.linalg.norm(g))]
+    for _ in range(int(iterations)):
         if np.max(np.abs(g)) <= 0.1 * tol:
             break
-        J = ev.jac(z)[0] if free_tf else ev.jac(z)[0][:, :-1]
+        if len(norms) > LM_STALL and norms[-1] > 0.5 * norms[-1 - LM_STALL]:
+            break
+        if J is None or not secant:
+            J = np.array(ev.jac(z)[0][:, cols], float)
+            fresh = True
         if not np.all(np.isfinite(J)):
             break
         try:
@@ -616,12 +638,20 @@ def _feasibility(ev: _Evaluator, z: np.ndarray, plan: BangBangPlan, tol: float, 
         step *= min(1.0, 0.25 * z[-1] / max(float(np.max(np.abs(step))), 1e-300))
         zn = _project(z + step, plan)
         gn, _ = ev.values(zn)
+        s = (zn - z)[cols]
+        ss = float(s @ s)
+        if ss > 0.0 and np.all(np.isfinite(gn)):
+            J += np.outer(gn - g - J @ s, s) / ss  # Broyden: the secant condition J s = gn - g
         if np.linalg.norm(gn) < np.linalg.norm(g):
             z, g, mu = zn, gn, max(mu / 10, 1e-12)
+        elif not fresh:
+            J = None  # a secant Jacobian's failed step: a fresh one, same damping
         else:
             mu *= 10
             if mu > 1e6:
                 break
+        fresh = False
+        norms.append(float(np.linalg.norm(g)))
     return z
 
 
