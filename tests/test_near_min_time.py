@@ -442,3 +442,19 @@ def test_restoration_meets_the_terminal_equations_with_secant_jacobians_and_stop
     out = restore_terminal(problem(), bad, iterations=200)
     assert not out.feasible and out.residual > 1e-2
     assert out.n_rollouts <= (LM_STALL + 1) * (bad.to_vector().size + 1)
+
+
+def test_structure_nlp_gives_up_when_its_iterates_stay_off_the_terminal_equations() -> None:
+    """``solve_structure(give_up=(k, r))`` stops SLSQP once iterate k misses the terminal equations by
+    more than r and reports that (not feasible, its residual the iterate's), on every SciPy the
+    project admits (the stop is our own exception: SLSQP before SciPy 1.16 does not catch
+    StopIteration from its callback); the same solve without it runs on."""
+    from ocp.near_min_time.nlp import solve_structure
+
+    prob = _two_link_structure_problem()
+    plan = BangBangPlan(np.array([-1.0, 1.0]), [np.array([0.3, 0.9]), np.array([0.5])], 1.3)
+    out = solve_structure(prob, plan, max_iterations=40, give_up=(1, 1e-12))
+    assert not out.feasible and out.message.startswith("given up at iteration")
+    assert out.residual > 1e-12
+    full = solve_structure(prob, plan, max_iterations=40)
+    assert not full.message.startswith("given up") and full.n_rollouts > out.n_rollouts

@@ -41,7 +41,7 @@ logger = logging.getLogger(__name__)
 
 #: The Levenberg–Marquardt restoration (:func:`_feasibility`) stops when its residual norm has not
 #: halved over this many steps. Measured with Broyden's update on the planner's random moves (seed 0:
-#: 10 UR5-6, 6 Panda-7): 20 keeps every plan, where 10 and 15 lose two of the six Panda moves.
+#: 10 UR5-6, 6 Panda-7): 20 keeps every plan; 10 loses two of the six Panda moves, 15 one of the first three.
 LM_STALL = 20
 
 
@@ -463,14 +463,17 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
         iterates.append(np.array(zk, float))
         if give_up and len(iterates) > give_up[0] and np.max(np.abs(ev.values(iterates[-1])[0])) > give_up[1]:
             gave_up.append(True)
-            raise StopIteration
+            raise _GiveUp  # not StopIteration: SciPy before 1.16 does not catch that in SLSQP's callback
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = minimize(lambda z: z[-1], z0, jac=lambda z: grad, method="SLSQP", constraints=cons, bounds=bounds,
-                       options={"maxiter": int(max_iterations), "ftol": float(ftol)},
-                       callback=callback if (rescue or give_up) else None)
-    z = np.asarray(res.x, float)
+        try:
+            res = minimize(lambda z: z[-1], z0, jac=lambda z: grad, method="SLSQP", constraints=cons, bounds=bounds,
+                           options={"maxiter": int(max_iterations), "ftol": float(ftol)},
+                           callback=callback if (rescue or give_up) else None)
+            z = np.asarray(res.x, float)
+        except _GiveUp:
+            res, z = None, iterates[-1].copy()
     if not np.all(np.isfinite(z)):
         z = z0
     if gave_up:
@@ -518,6 +521,10 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
             message += ("; an iterate restored to feasibility" if feasible else
                         "; an iterate restored to the terminal equations, just outside a limit")
     return NlpOutcome(plan.with_vector(z), feasible, resid, margin, ev.n_rollouts, message)
+
+
+class _GiveUp(Exception):
+    """Raised by :func:`solve_structure`'s SLSQP callback to stop a refinement that is not getting anywhere."""
 
 
 def restore_terminal(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 1e-9,
