@@ -471,7 +471,9 @@ def _fast_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any], q0
     if audit:
         if arm.n <= AUDIT_MAX_JOINTS:
             rng = np.random.default_rng(seed)
-            guesses = [_perturbed_guess(problem, AUDIT_NODES, rng) for _ in range(AUDIT_STARTS)]
+            # the multi-start's straight line, then its random starts (perturbed straight lines)
+            guesses = [default_guess(problem, AUDIT_NODES)] + [_perturbed_guess(problem, AUDIT_NODES, rng)
+                                                               for _ in range(AUDIT_STARTS)]
             au = audit_extremal(problem, float(result.tf), guesses)
             result.audit = au
             if au.passed is False:

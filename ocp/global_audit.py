@@ -8,7 +8,10 @@ the committed 2R grid (``reports/two_link``, torque bounds only): on two samples
 and 30) the fast path's t_f was 3-25 % above the 4-start direct multi-start's on 5 and 3 moves.
 
 The audit solves the direct transcription on a coarse mesh (:data:`AUDIT_NODES` intervals) from
-random starts (the multi-start's perturbed straight lines). A coarse t_f below the extremal's by
+the multi-start's straight line and from random starts (its perturbed straight lines). The straight
+line was added when the fast path, with SciPy 1.15.3's SLSQP, returned the local extremal 1.620396 s
+of the thesis 2R case 4 (the minimum is 1.600571 s): both random starts reached 1.622039 s there,
+the straight line 1.603583 s (SciPy 1.17's SLSQP leads the planner to the minimum directly). A coarse t_f below the extremal's by
 more than :data:`AUDIT_MARGIN` shows that the extremal is not the minimum. On 16 of those moves
 the coarse t_f lay 0.00-0.11 % *above* the fast path's on the 8 where that was the minimum (mesh
 error), and 2.8-20 % below it on the 8 where it was not; 2 starts took 0.1-0.3 s on the 2R arm.
@@ -34,7 +37,7 @@ __all__ = ["AUDIT_MARGIN", "AUDIT_NODES", "AUDIT_STARTS", "AUDIT_MAX_JOINTS", "A
 
 #: Mesh intervals of the audit's direct solves.
 AUDIT_NODES = 30
-#: Random starts of the audit.
+#: Random starts of the audit (after the straight line).
 AUDIT_STARTS = 2
 #: A coarse t_f below the extremal's by more than this fraction fails the audit (the coarse mesh's
 #: own error is upward, 0.00-0.11 % on the 2R grid).
@@ -109,9 +112,10 @@ def audit_extremal(problem: TimeOptimalProblem, tf: float, guesses: Sequence[Gue
                            "converged", None)
     if best_tf < float(tf) * (1.0 - margin):
         return AuditResult(False, float(tf), best_tf, tfs, int(nodes), float(margin), dt,
-                           f"global audit failed: a coarse direct solve ({nodes} intervals) from a random start reached "
+                           f"global audit failed: a coarse direct solve ({nodes} intervals) from start {tfs.index(best_tf) + 1} "
+                           f"of {len(tfs)} reached "
                            f"t_f = {best_tf:.6f} s, {100 * (1 - best_tf / tf):.2f} % below the extremal's {tf:.6f} s",
                            best)
     return AuditResult(True, float(tf), best_tf, tfs, int(nodes), float(margin), dt,
                        f"global audit passed: {sum(math.isfinite(x) for x in tfs)} coarse direct solves ({nodes} "
-                       f"intervals) from random starts reached no lower t_f (best {best_tf:.6f} s)", best)
+                       f"intervals) from the given starts reached no lower t_f (best {best_tf:.6f} s)", best)

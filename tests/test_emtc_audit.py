@@ -1,5 +1,6 @@
-"""The global audit of an EMTC extremal (ocp.global_audit): coarse direct solves from random starts
-catch a local extremal of the fast path, and pass the minimum (2R grid moves of reports/two_link)."""
+"""The global audit of an EMTC extremal (ocp.global_audit): coarse direct solves from the straight
+line and random starts catch a local extremal of the fast path, and pass the minimum (2R grid moves
+of reports/two_link, the thesis 2R case 4)."""
 
 import math
 
@@ -55,4 +56,20 @@ def test_solve_emtc_does_not_return_the_fast_paths_local_extremal():
     g = solve_emtc(arm, Q0_GOOD, None, velocity_limits=False)
     assert g.tf == pytest.approx(TF_GOOD, rel=1e-7)
     d = g.to_dict()["emtc"]["audit"]
-    assert d["passed"] is True and d["nodes"] == AUDIT_NODES and len(d["tfs"]) == AUDIT_STARTS
+    assert d["passed"] is True and d["nodes"] == AUDIT_NODES and len(d["tfs"]) == AUDIT_STARTS + 1  # + the straight line
+
+
+def test_the_straight_line_start_catches_the_thesis_2r_case4_local_extremal():
+    """Thesis 2R case 4: its local extremal 1.620396 s (the thesis' own value, which the fast path
+    returned with SciPy 1.15.3's SLSQP) is caught by the audit's first, deterministic start, the
+    multi-start's straight line: at 30 intervals it reaches 1.603583 s, 1.04 % below, in the basin of
+    the minimum 1.600571 s (where both random starts of the seed reached 1.622039 s)."""
+    from ocp.core.guess import default_guess
+    from znw_pin.cases import get_case
+
+    c = get_case("two_link_case4")
+    arm = load_arm(c.arm, gravity=c.gravity)
+    problem = build_problem(arm, c.q0, c.qf)
+    a = audit_extremal(problem, 1.6203958938653704, [default_guess(problem, AUDIT_NODES)])
+    assert a.passed is False, a.message
+    assert 1.600570786 <= a.best_tf <= 1.600570786 * 1.005 and "from start 1 of 1" in a.message
