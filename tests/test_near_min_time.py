@@ -458,29 +458,3 @@ def test_structure_nlp_gives_up_when_its_iterates_stay_off_the_terminal_equation
     assert out.residual > 1e-12
     full = solve_structure(prob, plan, max_iterations=40)
     assert not full.message.startswith("given up") and full.n_rollouts > out.n_rollouts
-
-
-def test_the_planner_runs_blas_on_one_thread(monkeypatch: pytest.MonkeyPatch) -> None:
-    """solve_multi runs NumPy's and SciPy's BLAS on one thread (its answers then do not depend on the
-    machine's cores: with two OpenBLAS threads a Panda-7 move's t_f came out 1.461164 s, with one
-    1.461504 s), and gives the caller's thread count back afterwards."""
-    from threadpoolctl import threadpool_info
-
-    from ocp.near_min_time import planner
-
-    def blas_threads() -> list[int]:
-        return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
-
-    before = blas_threads()
-    seen: list[list[int]] = []
-    original = planner.seed_plans
-
-    def spy(*args, **kwargs):
-        seen.append(blas_threads())
-        return original(*args, **kwargs)
-
-    monkeypatch.setattr(planner, "seed_plans", spy)
-    arm = load_arm("two_link_ibm7535")
-    r = solve_multi(arm, [0.975, 0.0])
-    assert r.found and seen and all(n == 1 for s in seen for n in s)
-    assert blas_threads() == before

@@ -68,11 +68,10 @@ The module logs to ``logging.getLogger("ocp.near_min_time")`` (silent unless con
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -684,34 +683,6 @@ def verify_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray, qf: np.ndarray, v_
     return te, peak_v, excess, sw_pos, msg
 
 
-_BLAS: Any = None  # the threadpoolctl controller of the loaded BLAS libraries (built on first use)
-
-
-def _one_blas_thread(fn: Callable[..., MultiResult]) -> Callable[..., MultiResult]:
-    """Run ``fn`` with the BLAS libraries (NumPy's and SciPy's OpenBLAS) on one thread.
-
-    SciPy's SLSQP and the planner's small least-squares steps call BLAS, which OpenBLAS splits over
-    the machine's cores from moderate sizes on, and a different thread count sums in a different
-    order: measured on this project's 2-core machine, a Panda-7 move's t_f was 1.461164 s with two
-    BLAS threads and 1.461504 s with one, and a UR5-3 move's 1.121201 against 1.121312 s (SLSQP's
-    iterates part after a rounding difference). With one thread the answer does not depend on the
-    machine's cores; the second thread saved 7 % of wall time on the Panda moves for 62 % more CPU,
-    and would compete with the report's worker processes."""
-
-    @functools.wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> MultiResult:
-        global _BLAS
-        if _BLAS is None:
-            from threadpoolctl import ThreadpoolController
-
-            _BLAS = ThreadpoolController()
-        with _BLAS.limit(limits=1, user_api="blas"):
-            return fn(*args, **kwargs)
-
-    return wrapper
-
-
-@_one_blas_thread
 def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None, *, velocity_limits: bool = True,
                 steps: int = 30, max_structure_updates: int = 3, znw_seed: bool = True, pmp_check: bool = True,
                 max_iterations: int = 60, max_seeds: int = 8, screen_iterations: int = 8,
