@@ -23,11 +23,10 @@ unlifted direct solve of the multi-start without finishing):
    (0.332917644 s, ``-k+/-+c-/+csk+``, 17 iterations with casadi 3.8.1, 27 with 3.8.2, 0.6-0.9 s;
    direct 0.332954244 s); not on the UR5-6 and Panda-7 moves of the benchmark, nor on random UR5-3
    moves (below). Not run where some joint's interior arcs cover at least :data:`SLACK_SKIP` of the
-   direct t_f (a slack joint, below): it has converged on no such move, and its 25 iterations took
-   2-9 s there. A structure whose refinement NLP
-   has more equations than free variables (the random UR5-3 move "large" of ``reports/ur5``,
-   ``+c-/+c-+/-k+``: one too many) is reported ``overconstrained`` and not run
-   (:func:`ocp.core.ipopt.solve_nlp`).
+   direct t_f (a slack joint, below): it has converged on no such move, and its 25 iterations (the
+   budget then) took 2-9 s there. A structure whose refinement NLP has more equations than free
+   variables (the random UR5-3 move "large" of ``reports/ur5``, ``+c-/+c-+/-k+``: one too many) is
+   reported ``overconstrained`` and not run (:func:`ocp.core.ipopt.solve_nlp`).
 
 The caller (:func:`ocp.emtc.solve_emtc`) re-simulates whatever comes out independently and reports
 ``solved`` only for a refined, verified extremal; a verified direct value alone is ``direct_only``.

@@ -56,7 +56,8 @@ def test_solve_emtc_does_not_return_the_fast_paths_local_extremal():
     g = solve_emtc(arm, Q0_GOOD, None, velocity_limits=False)
     assert g.tf == pytest.approx(TF_GOOD, rel=1e-7)
     d = g.to_dict()["emtc"]["audit"]
-    assert d["passed"] is True and d["nodes"] == AUDIT_NODES and len(d["tfs"]) == AUDIT_STARTS + 1  # + the straight line
+    # the straight line, then the random starts
+    assert d["passed"] is True and d["nodes"] == AUDIT_NODES and len(d["tfs"]) == AUDIT_STARTS + 1
 
 
 def test_the_straight_line_start_catches_the_thesis_2r_case4_local_extremal():

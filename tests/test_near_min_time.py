@@ -410,9 +410,9 @@ def test_restoration_meets_the_terminal_equations_with_secant_jacobians_and_stop
     update between forward-difference Jacobians it meets the terminal equations to 1e-9 on every trial,
     as the forward-difference iteration does (it needs more steps, up to 60 against 30, but fewer
     shots: measured 359 against 520 over the five trials); the restored plan re-simulated
-    independently (at the shooter's coarse t_f/30 steps) is at rest at the target. A structure that cannot meet them (one switch
-    a joint at a t_f far too short) stops at a local minimum of the residual after LM_STALL
-    iterations instead of spending its 200 Jacobians."""
+    independently (at the shooter's coarse t_f/30 steps) is at rest at the target. A structure that
+    cannot meet them (one switch a joint at a t_f far too short) stops at a local minimum of the
+    residual after LM_STALL iterations instead of spending its 200 Jacobians."""
     from ocp.near_min_time.nlp import LM_STALL, restore_terminal
 
     arm = load_arm("two_link_ibm7535")

@@ -457,14 +457,12 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
     # against collapsing iterates: t_f ≥ t_s/20 (t_s the plan's scale); no upper box (it changes SLSQP's path)
     bounds = [(0.0, None)] * (m - 1) + [(0.05 * prob.t_scale, None)]
 
-    gave_up = []
-
     def callback(zk):
         iterates.append(np.array(zk, float))
         if give_up and len(iterates) > give_up[0] and np.max(np.abs(ev.values(iterates[-1])[0])) > give_up[1]:
-            gave_up.append(True)
             raise _GiveUp  # not StopIteration: SciPy before 1.16 does not catch that in SLSQP's callback
 
+    gave_up = False
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
@@ -473,7 +471,7 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
                            callback=callback if (rescue or give_up) else None)
             z = np.asarray(res.x, float)
         except _GiveUp:
-            res, z = None, iterates[-1].copy()
+            gave_up, z = True, iterates[-1].copy()
     if not np.all(np.isfinite(z)):
         z = z0
     if gave_up:
@@ -647,7 +645,7 @@ def _feasibility(ev: _Evaluator, z: np.ndarray, plan: BangBangPlan, tol: float, 
         gn, _ = ev.values(zn)
         s = (zn - z)[cols]
         ss = float(s @ s)
-        if ss > 0.0 and np.all(np.isfinite(gn)):
+        if secant and ss > 0.0 and np.all(np.isfinite(gn)):
             J += np.outer(gn - g - J @ s, s) / ss  # Broyden: the secant condition J s = gn - g
         if np.linalg.norm(gn) < np.linalg.norm(g):
             z, g, mu = zn, gn, max(mu / 10, 1e-12)
