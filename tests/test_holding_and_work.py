@@ -41,6 +41,8 @@ def test_two_link_holding_eq_6_53_6_55():
     ("two_link_ibm7535", [0.76, 0.2618], [0.40, 0.05], None),   # not a ZNW solution: links end with KE
     ("rp_set1", [0.2, 0.3], [0.12, 0.15], None),
     ("one_link_vertical", [1.0], [0.85], 9.8),                    # gravity does work
+    # gravity on links whose frames turn: the world g rotated into each frame along the motion
+    ("ur5", [0.4, -1.2, 1.0, -0.8, 0.6, 0.3], [0.2, -1.1, 0.6, -0.5, 0.4, 0.2], 9.81),
 ])
 def test_net_work_equals_kinetic_energy_change(arm_name, q0, qsw, g):
     arm = load_arm(arm_name, gravity=g)

@@ -47,49 +47,56 @@ class LinkWork:
     kinetic_energy: np.ndarray
 
 
-def _children(model: pin.Model) -> list[list[int]]:
-    ch: list[list[int]] = [[] for _ in range(model.njoints)]
-    for j in range(1, model.njoints):
-        ch[model.parents[j]].append(j)
-    return ch
+def _batch_powers(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray,
+                  a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Powers (W) on each link at K samples, shape (K, n_links) each: (actuator, reaction, gravity,
+    kinetic energy in J). One ``pin.rnea`` per sample; the wrench and velocity algebra over all
+    samples at once (the same operations as one sample at a time, in the same order)."""
+    K = q.shape[0]
+    nb = model.njoints - 1
+    V = np.empty((K, nb, 6))  # spatial velocity of body i in frame i (linear, angular)
+    F = np.empty((K, nb, 6))  # spatial force of parent on body i through joint i, frame i
+    R = np.empty((K, nb, 3, 3))  # world rotation of frame i
+    S = [np.empty((K, 6, model.joints[i].nv)) for i in range(1, model.njoints)]  # motion subspaces
+    for k in range(K):
+        pin.rnea(model, data, q[k], v[k], a[k])
+        pin.forwardKinematics(model, data, q[k])  # data.oMi (rnea updates only the local placements)
+        for i in range(1, model.njoints):
+            V[k, i - 1] = data.v[i].vector
+            F[k, i - 1] = data.f[i].vector
+            R[k, i - 1] = data.oMi[i].rotation
+            S[i - 1][k] = np.asarray(data.joints[i].S).reshape(6, -1)
+    # actuator part of each joint wrench, S (Sᵀ f), and its reaction (constraint) remainder
+    F_act = np.stack([np.einsum("kan,kn->ka", S[b], np.einsum("kan,ka->kn", S[b], F[:, b])) for b in range(nb)], axis=1)
+    F_rea = F - F_act
+    p_act = np.einsum("kba,kba->kb", F_act, V)
+    p_rea = np.einsum("kba,kba->kb", F_rea, V)
+    for c_idx, parent in enumerate(model.parents[1:], start=1):
+        if parent == 0:
+            continue
+        jc = model.joints[c_idx]
+        b, p = c_idx - 1, parent - 1
+        # velocity of the parent link expressed in frame c: v_c − S_c q̇_c
+        vp_in_c = V[:, b] - np.einsum("kan,kn->ka", S[b], v[:, jc.idx_v:jc.idx_v + jc.nv])
+        p_act[:, p] -= np.einsum("ka,ka->k", F_act[:, b], vp_in_c)
+        p_rea[:, p] -= np.einsum("ka,ka->k", F_rea[:, b], vp_in_c)
+    # gravity power: m g · (velocity of the centre of mass), world g rotated into frame i
+    g_world = np.asarray(model.gravity.linear)
+    mass = np.array([model.inertias[i].mass for i in range(1, model.njoints)])
+    lever = np.array([model.inertias[i].lever for i in range(1, model.njoints)])
+    inertia = np.array([model.inertias[i].matrix() for i in range(1, model.njoints)])
+    g_local = np.einsum("kbji,j->kbi", R, g_world)
+    v_com = V[:, :, :3] + np.cross(V[:, :, 3:], lever[None])
+    p_grv = mass[None] * np.einsum("kbi,kbi->kb", g_local, v_com)
+    ke = 0.5 * np.einsum("kba,bac,kbc->kb", V, inertia, V)
+    return p_act, p_rea, p_grv, ke
 
 
 def link_powers(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Instantaneous powers (W) on each link: (actuator, reaction, gravity, kinetic energy in J)."""
-    pin.rnea(model, data, q, v, a)
-    nb = model.njoints - 1
-    children = _children(model)
-    p_act = np.zeros(nb)
-    p_rea = np.zeros(nb)
-    p_grv = np.zeros(nb)
-    ke = np.zeros(nb)
-    g_world = model.gravity.linear
-    for i in range(1, model.njoints):
-        vi = data.v[i].vector
-        S = np.asarray(data.joints[i].S).reshape(6, -1)
-        fi = data.f[i].vector
-        tau_i = S.T @ fi
-        f_act = (S @ tau_i).reshape(6)
-        p_act[i - 1] += f_act @ vi
-        p_rea[i - 1] += (fi - f_act) @ vi
-        for c in children[i]:
-            Sc = np.asarray(data.joints[c].S).reshape(6, -1)
-            fc = data.f[c].vector
-            vc = data.v[c].vector
-            # velocity of link i expressed in frame c = v_c - S_c qdot_c
-            vi_in_c = vc - (Sc @ v[model.joints[c].idx_v : model.joints[c].idx_v + model.joints[c].nv]).reshape(6)
-            tau_c = Sc.T @ fc
-            fc_act = (Sc @ tau_c).reshape(6)
-            p_act[i - 1] -= fc_act @ vi_in_c
-            p_rea[i - 1] -= (fc - fc_act) @ vi_in_c
-        inertia = model.inertias[i]
-        # gravity power: m g · (velocity of the centre of mass), world g rotated into frame i
-        R = data.oMi[i].rotation
-        g_local = R.T @ g_world
-        v_com = data.v[i].linear + np.cross(data.v[i].angular, inertia.lever)
-        p_grv[i - 1] = inertia.mass * g_local @ v_com
-        ke[i - 1] = 0.5 * vi @ (inertia.matrix() @ vi)
-    return p_act, p_rea, p_grv, ke
+    pa, pr, pg, ke = _batch_powers(model, data, np.asarray(q, float)[None], np.asarray(v, float)[None],
+                                   np.asarray(a, float)[None])
+    return pa[0], pr[0], pg[0], ke[0]
 
 
 def link_work(model: pin.Model, t: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> LinkWork:
@@ -101,14 +108,9 @@ def link_work(model: pin.Model, t: np.ndarray, q: np.ndarray, v: np.ndarray, a: 
         q, v, a: Positions, velocities, accelerations at the samples, shape (K, n).
     """
     data = model.createData()
-    K = t.size
-    nb = model.njoints - 1
-    P = np.zeros((3, K, nb))
-    KE = np.zeros((K, nb))
-    for k in range(K):
-        pin.forwardKinematics(model, data, q[k], v[k], a[k])
-        pa, pr, pg, ke = link_powers(model, data, q[k], v[k], a[k])
-        P[0, k], P[1, k], P[2, k], KE[k] = pa, pr, pg, ke
+    pa, pr, pg, KE = _batch_powers(model, data, np.asarray(q, float), np.asarray(v, float), np.asarray(a, float))
+    P = np.stack([pa, pr, pg])
+    K, nb = KE.shape
     dt = np.diff(t)[:, None]
     W = np.zeros((3, K, nb))
     for c in range(3):
