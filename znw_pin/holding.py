@@ -14,6 +14,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from .mass_matrix import mass_matrix
+
 __all__ = ["holding_torque"]
 
 
@@ -45,9 +47,9 @@ def holding_torque(
     if held.all():
         out[:] = h
         return out
-    M = pin.crba(model, data, q)
-    M = np.triu(M) + np.triu(M, 1).T
-    F = ~held
-    qdd_F = np.linalg.solve(M[np.ix_(F, F)], out[F] - h[F])
-    out[held] = M[np.ix_(held, F)] @ qdd_F + h[held]
+    M = mass_matrix(model, data, q)
+    F = np.flatnonzero(~held)
+    H = np.flatnonzero(held)
+    qdd_F = np.linalg.solve(M[F[:, None], F], out[F] - h[F])
+    out[H] = M[H[:, None], F] @ qdd_F + h[H]
     return out

@@ -33,6 +33,7 @@ import pinocchio as pin
 
 from . import solver as _solver
 from .arm import Arm
+from .mass_matrix import mass_matrix
 
 __all__ = ["ThesisLoopResult", "thesis_sampled_rollout", "thesis_sampled_search"]
 
@@ -113,8 +114,7 @@ def thesis_sampled_rollout(arm: Arm, q0, qf, qsw, *, t_step: float = 1e-3, x_err
             if nfinal.any():
                 H = nfinal
                 F = ~H
-                M = pin.crba(model, data, q)
-                M = np.triu(M) + np.triu(M, 1).T
+                M = mass_matrix(model, data, q)
                 b = pin.rnea(model, data, q, v, zero)
                 qddF = np.linalg.solve(M[np.ix_(F, F)], tau[F] - b[F])
                 tau[H] = M[np.ix_(H, F)] @ qddF + b[H]

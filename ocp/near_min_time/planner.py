@@ -78,6 +78,7 @@ import numpy as np
 import pinocchio as pin
 
 from znw_pin import Arm, solve_znw
+from znw_pin.mass_matrix import mass_matrix
 from znw_pin.result import TerminalError
 
 from ..core.refine import RefinedSolution
@@ -214,8 +215,7 @@ def _coast_accelerations(arm: Arm, q0: np.ndarray, qf: np.ndarray, tf: float | N
     third, drives the two as one body, and its braking takes correspondingly long)."""
     s = np.sign(qf - q0)
     data = arm.new_data()
-    M = pin.crba(arm.model, data, q0)
-    M = np.triu(M) + np.triu(M, 1).T
+    M = mass_matrix(arm.model, data, q0)
     g0 = pin.computeGeneralizedGravity(arm.model, data, q0)
     gf = pin.computeGeneralizedGravity(arm.model, data, qf)
     u = np.asarray(arm.effort_limit, float)
@@ -394,8 +394,7 @@ def locked_dynamics(model: pin.Model, driven: np.ndarray):
     L = np.flatnonzero(~np.asarray(driven, bool))
 
     def solve(q, v, tau):
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = mass_matrix(model, data, q)
         h = pin.nle(model, data, q, v)
         a = np.zeros(model.nv)
         if F.size:

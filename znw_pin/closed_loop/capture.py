@@ -21,6 +21,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ..mass_matrix import mass_matrix
+
 __all__ = ["held_inertia", "capture_acceleration", "CAPTURE_BANDWIDTH", "CAPTURE_AUTHORITY"]
 
 #: ω of the capture law, rad/s (critically damped: an error decays 50-fold in about 5.6/ω = 70 ms).
@@ -33,8 +35,7 @@ def held_inertia(model: pin.Model, data: pin.Data, q: np.ndarray, held: np.ndarr
     """S = M_HH − M_HF·M_FF⁻¹·M_FH at q (kg·m² or kg; shape (|H|, |H|)): the held joints' inertia while
     the free joints' torques are fixed."""
     held = np.asarray(held, dtype=bool)
-    M = np.array(pin.crba(model, data, q))
-    M = np.triu(M) + np.triu(M, 1).T
+    M = mass_matrix(model, data, q)
     H, F = held, ~held
     S = M[np.ix_(H, H)]
     if F.any():

@@ -37,6 +37,7 @@ import pinocchio as pin
 
 from ..arm import Arm
 from ..holding import holding_torque
+from ..mass_matrix import mass_matrix
 
 __all__ = ["LawMode", "SampledZnwLaw"]
 
@@ -157,8 +158,7 @@ class SampledZnwLaw:
             if a_req >= a_full:
                 continue
             if minv_diag is None:
-                M = np.array(pin.crba(self.arm.model, self.data, q))
-                M = np.triu(M) + np.triu(M, 1).T
+                M = mass_matrix(self.arm.model, self.data, q)
                 minv_diag = np.diag(np.linalg.inv(M))
             # q̈_i changes by (M⁻¹)_ii·ρ_i per unit of τ_i: bring the deceleration down to a_req
             dtau = s[i] * (a_full - a_req) / (minv_diag[i] * self.authority[i])

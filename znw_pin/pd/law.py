@@ -24,6 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..arm import Arm
+from ..mass_matrix import mass_matrix
 
 __all__ = ["SaturatedPd", "PatternDynamics", "SwitchEvent", "SwitchKey", "closed_loop_eigenvalues"]
 
@@ -150,8 +151,7 @@ def closed_loop_eigenvalues(arm: Arm, qf: np.ndarray, kp: np.ndarray, kd: np.nda
     M ë + Kd ė + (Kp + (1−c) ∂g/∂q) e = 0, c = 1 with gravity compensation."""
     n = arm.n
     data = arm.new_data()
-    M = np.array(pin.crba(arm.model, data, qf))
-    M = np.triu(M) + np.triu(M, 1).T
+    M = mass_matrix(arm.model, data, qf)
     dg = np.zeros((n, n))
     if not gcomp:
         h = 1e-6
