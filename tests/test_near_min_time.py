@@ -301,9 +301,9 @@ def test_coast_events_phases_patterns_and_splits() -> None:
 
 def test_locked_evaluator_equals_the_reference_rollout() -> None:
     """The NLP's evaluation of plans with locked arcs (cruise, coast, hold: phases built from z, the
-    leading phases of a Jacobian's base point reused) returns bit for bit what the reference path
-    (plan -> phases -> Shooter.rollout -> terminal/path) gives, on random plans with unsorted and
-    out-of-range instants."""
+    leading phases of a Jacobian's base point reused), in Python and in C, returns bit for bit what
+    the reference path (plan -> phases -> Shooter.rollout -> terminal/path) gives, on random plans
+    with unsorted and out-of-range instants."""
     from ocp.near_min_time.nlp import _Evaluator
 
     prob = _two_link_structure_problem()
@@ -325,14 +325,24 @@ def test_locked_evaluator_equals_the_reference_rollout() -> None:
             continue
         ev = _Evaluator(prob, plan)
         got, base = ev._locked_values(z, None)
-        assert np.array_equal(got[0], prob.terminal(r, pl)) and np.array_equal(got[1], prob.path(r, pl))
+        ref = (prob.terminal(r, pl), prob.path(r, pl))
+        assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
+        if prob.shooter.has_locked_batch:  # the same in C, alone and with its rollout kept for a base
+            (got_c,), kept = ev._locked_batch([z], None, keep=True)
+            assert np.array_equal(got_c[0], ref[0]) and np.array_equal(got_c[1], ref[1])
+            assert np.array_equal(kept.x, base.x) and np.array_equal(kept.tau_start, base.tau_start)
         zp = z.copy()
         zp[rng.integers(0, z.size)] += float(rng.choice([1e-7, -1e-7, 1e-2]))
         pl2 = plan.with_vector(zp)
         r2 = prob.rollout(pl2)
         if r2.ok:
+            ref2 = (prob.terminal(r2, pl2), prob.path(r2, pl2))
             got2, _ = ev._locked_values(zp, base)
-            assert np.array_equal(got2[0], prob.terminal(r2, pl2)) and np.array_equal(got2[1], prob.path(r2, pl2))
+            assert np.array_equal(got2[0], ref2[0]) and np.array_equal(got2[1], ref2[1])
+            if prob.shooter.has_locked_batch:  # a Jacobian's batch: the base point and a perturbed one from its rollout
+                (g0, g1), _ = ev._locked_batch([z, zp], kept)
+                assert np.array_equal(g0[0], ref[0]) and np.array_equal(g0[1], ref[1])
+                assert np.array_equal(g1[0], ref2[0]) and np.array_equal(g1[1], ref2[1])
         checked += 1
 
 

@@ -13,8 +13,9 @@ coast or a hold adds the torque inequality only.
 Solver: SLSQP (SciPy) on forward-difference derivatives of the compiled rollout
 (:class:`ocp.near_min_time.shooting.Shooter`; on plans with plain switches the phases are built in
 C and a Jacobian's m shots go in one call, :meth:`~ocp.near_min_time.shooting.Shooter.plain_batch`;
-on plans with locked arcs the phases are built from ``z`` without plan objects and a Jacobian's shots
-restart from the base point's state at the first phase they change; every evaluated point is cached
+on plans with locked arcs likewise, :meth:`~ocp.near_min_time.shooting.Shooter.locked_batch`, each of
+a Jacobian's shots restarting from the base point's state at the first phase it changes (without a C
+compiler: the same arithmetic in Python, without plan objects); every evaluated point is cached
 per structure, :meth:`StructureProblem.values_cache`), then Gauss–Newton
 polishing of the terminal equations (minimum-norm steps). A structure whose terminal equations
 cannot be met (SLSQP fails and the polish does not bring them below tolerance) is reported as
@@ -25,6 +26,7 @@ Units: times s, positions rad or m, velocities rad/s or m/s.
 
 from __future__ import annotations
 
+import functools
 import logging
 import warnings
 from dataclasses import dataclass, field
@@ -33,7 +35,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from .plan import BangBangPlan
-from .shooting import PhaseRollout, Shooter
+from .shooting import LockedLayout, PhaseRollout, Shooter
 
 __all__ = ["StructureProblem", "NlpOutcome", "solve_structure", "restore_terminal", "descend_tf"]
 
@@ -204,8 +206,12 @@ class _Evaluator:
             self._su_arr = np.asarray(self._su, float)
         self._batch = self._plain and prob.shooter.has_plain_batch
         self._last: tuple[bytes, PhaseRollout] | None = None  # the last rollout shot (plans with locked arcs)
+        self._lbatch = False
         if not self._plain:
             self._layout_locked(prob, plan)
+            self._lbatch = prob.shooter.has_locked_batch
+            if self._lbatch:
+                self._c_layout(prob, plan)
 
     def _layout_locked(self, prob: StructureProblem, plan: BangBangPlan) -> None:
         """The index bookkeeping of a plan with locked arcs, from its structure alone (the arithmetic
@@ -239,6 +245,55 @@ class _Evaluator:
                         self._entries.append((i, k))
                     k += 2
             self._joint_layout.append((flips, locks))
+
+    def _c_layout(self, prob: StructureProblem, plan: BangBangPlan) -> None:
+        """The layout of :meth:`_layout_locked` as the arrays of :meth:`Shooter.locked_batch`."""
+        i32 = functools.partial(np.asarray, dtype=np.int32)
+        flips, locks, fo, lo = [], [], [0], [0]
+        for lay in self._joint_layout:
+            if lay is not None:
+                flips += lay[0]
+                locks += [k for pair in lay[1] for k in pair]
+            fo.append(len(flips))
+            lo.append(len(locks) // 2)
+        self._clay = LockedLayout(i32([lay is None for lay in self._joint_layout]), i32(fo), i32(flips), i32(lo),
+                                  i32(locks), i32([k for e in self._entries for k in e]),
+                                  i32([k for t in self._locks for k in t]))
+        self._csizes = i32(plan.sizes)
+        self._csu = np.asarray(self._su, float)
+        self._entry_vmax = np.array([prob.v_max[i] for i, _k in self._entries], float)
+        self._lock_umax = np.array([prob.u_max[i] for i, _a, _b in self._locks], float)
+
+    def _locked_batch(self, zs: list[np.ndarray], base: PhaseRollout | None,
+                      keep: bool = False) -> tuple[list[tuple[np.ndarray, np.ndarray] | None], PhaseRollout | None]:
+        """:meth:`_locked_values` of several points in one call into C (:meth:`Shooter.locked_batch`;
+        the same values to the bit), and with ``keep`` the rollout of ``zs[0]``."""
+        prob = self.prob
+        n = len(self._su)
+        status, xend, vent, vabs, qmax, qmin, tmax, kept = prob.shooter.locked_batch(
+            np.array(zs, float), self._csizes, self._csu, self._clay, self._x0, base, keep)
+        half = 0.5 * prob.t_scale
+        out: list[tuple[np.ndarray, np.ndarray] | None] = []
+        for b, z in enumerate(zs):
+            if status[b] == 2:  # not decidable in C: the reference path
+                val, r = self._locked_values(z, base)
+                out.append(val)
+                if b == 0 and keep:
+                    kept = r if val is not None else None
+                continue
+            if status[b] != 0:
+                out.append(None)
+                continue
+            x = xend[b]
+            parts_g = [x[:n] - prob.qf, x[n:] * half]
+            if self._entries:
+                v = vent[b]
+                parts_g.append((v - np.sign(v) * self._entry_vmax) * half)
+            parts = prob.extrema_margins(vabs[b], qmax[b], qmin[b])
+            if prob.locked_torque:
+                parts.append(1.0 - prob.torque_backoff - tmax[b] / self._lock_umax)
+            out.append((np.concatenate(parts_g), np.concatenate(parts) if parts else np.zeros(0)))
+        return out, kept
 
     def _locked_values(self, z: np.ndarray, base: PhaseRollout | None) -> tuple[tuple[np.ndarray, np.ndarray] | None,
                                                                               PhaseRollout | None]:
@@ -299,8 +354,12 @@ class _Evaluator:
                 val = self._plain_batch([z])[0] if self._batch else self._plain_values(z)
             elif finite:
                 self.n_rollouts += 1
-                val, r = self._locked_values(z, base)
-                if val is not None:
+                if self._lbatch:
+                    vals, r = self._locked_batch([z], base, keep=True)
+                    val = vals[0]
+                else:
+                    val, r = self._locked_values(z, base)
+                if val is not None and r is not None:
                     self._last = (key, r)
             if val is None:
                 val = self._failure()
@@ -314,17 +373,17 @@ class _Evaluator:
         key = z.tobytes()
         if self._last is not None and self._last[0] == key:
             return self._last[1]
-        r = self._locked_values(z, None)[1]
+        r = self._locked_batch([z], None, keep=True)[1] if self._lbatch else self._locked_values(z, None)[1]
         self._last = (key, r)
         return r
 
     def _failure(self) -> tuple[np.ndarray, np.ndarray]:
         return (np.full(2 * len(self.prob.q0) + len(self.plan.cruise_arcs()), 1e3), np.full(self._path_size(), -1e3))
 
-    def prefetch(self, zs: list[np.ndarray]) -> None:
+    def prefetch(self, zs: list[np.ndarray], base_z: np.ndarray | None = None) -> None:
         """Shoot the points of ``zs`` not yet cached in one batch (plain plans with the compiled
         driver; otherwise nothing: :meth:`values` shoots them one by one)."""
-        if not (self._plain and self._batch):
+        if not ((self._plain and self._batch) or self._lbatch):
             return
         todo, seen = [], set()
         for z in zs:
@@ -335,7 +394,12 @@ class _Evaluator:
         if not todo:
             return
         self.n_rollouts += len(todo)
-        for z, val in zip(todo, self._plain_batch(todo)):
+        if self._lbatch:
+            base = self.base_rollout(base_z) if base_z is not None else None
+            vals = self._locked_batch(todo, base if base is not None and base.ok else None)[0]
+        else:
+            vals = self._plain_batch(todo)
+        for z, val in zip(todo, vals):
             self._cache[z.tobytes()] = val if val is not None else self._failure()
 
     def _plain_batch(self, zs: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray] | None]:
@@ -414,7 +478,7 @@ class _Evaluator:
                 zp[j] += d
                 steps.append(d)
                 points.append(zp)
-            self.prefetch(points)  # the m shots in one batch
+            self.prefetch(points, base_z=z)  # the m shots in one batch (from z's rollout with locked arcs)
             base = self.base_rollout(z)
             for j, (d, zp) in enumerate(zip(steps, points)):
                 g1, p1 = self.values(zp, base)

@@ -9,7 +9,9 @@ shared between models. Without a C compiler (or with the VM engine) the same loo
 on :attr:`znw_pin.compiled.CompiledDynamics.step`. The driver also shoots batches of plans with
 plain switches from their unknowns alone (:meth:`Shooter.plain_batch`: the phases built in C with
 the arithmetic of the Python path, so the results are the same to the bit; only the end state and
-the extrema the NLP needs are returned).
+the extrema the NLP needs are returned), and batches of plans with locked arcs (:meth:`Shooter.locked_batch`:
+cruise entries, extrema and the locked joints' largest torques as well; a batch restarts from a base
+rollout's state where its phases first differ).
 
 Units: times s, states ``x = (q, v)`` rad or m and rad/s or m/s, torques N·m or N.
 """
@@ -31,7 +33,7 @@ import numpy as np
 
 from znw_pin.compiled import CompiledDynamics, cache_dir, compiled_dynamics
 
-__all__ = ["PhaseRollout", "Shooter", "DRIVER_SOURCE"]
+__all__ = ["PhaseRollout", "Shooter", "LockedLayout", "DRIVER_SOURCE"]
 
 logger = logging.getLogger(__name__)
 
@@ -197,6 +199,237 @@ int nmt_plain_batch(void* stepv, void* workv, int n, int m, int nb, const double
   free(xa); free(xb); free(off);
   return 0;
 }
+
+/* A batch of plans with locked arcs (cruise, coast, hold), each given by its unknowns z as above,
+   with the arithmetic of the planner's locked evaluator (_Evaluator._locked_values) and
+   Shooter.rollout: per joint its sorted instants; the phase boundaries as for plain plans; per
+   phase middle, the torque sign of joint i from the count of its flip instants below it (plain
+   joints: all its instants; others: the instants at the indices jfl, -1 standing for t_f; that list
+   must be sorted, else status 2) and w = 0 where the middle lies strictly inside one of its locks
+   (ja, jb) (jb = -1: to infinity). A base rollout (pb >= 0: its boundaries, torques, masks, first
+   steps, states, step torques, phase-start torques) lends its leading phases that are the same
+   (Shooter.rollout's restart; same states to the bit). Outputs per plan: status (0 ok, 1 a step
+   failed, a runaway iterate or a non-finite end state, 2 not decidable here: use the reference
+   path), the end state, the velocity at the boundary nearest each cruise entry (ent: joint,
+   index), max |v|, max q, min q over the step states, and per lock (lk: joint, start index, end
+   index or -1 for t_f) max |tau| over its steps and phase starts (and 0). keep != 0: point 0's
+   phases, steps and states are also written out (pk = (P, K)), for use as a later base. */
+static int count_below(const double* arr, int len, double key) {
+  int c = 0, j;
+  for (j = 0; j < len; ++j) c += arr[j] < key;
+  return c;
+}
+static int nearest(const double* bnd, int nb, double t) {
+  int j, best = 0;
+  double d = fabs(bnd[0] - t);
+  for (j = 1; j < nb; ++j) {
+    double e = fabs(bnd[j] - t);
+    if (e < d) { d = e; best = j; }
+  }
+  return best;
+}
+int nmt_locked_batch(void* stepv, void* workv, int n, int m, int nbatch, const double* zs, const int* sizes,
+                     const double* su, const int* jplain, const int* jfl_off, const int* jfl, const int* jlk_off,
+                     const int* jlk, int ne, const int* ent, int nl, const int* lk, double hnom, const double* x0,
+                     int kmax, int pb, const double* bb, const double* taub, const double* wb, const int* fsb,
+                     const double* xsb, const double* tsb, const double* tstb, int* status, double* xend,
+                     double* vent, double* vabs, double* qmax, double* qmin, double* tmax, int keep, int* pk,
+                     double* bk, double* tauk, double* wk, int* fsk, double* xsk, double* tsk, double* tstk) {
+  step_fn step = (step_fn)stepv;
+  step_work ws = work_new(workv);
+  const double** arg = ws.arg;
+  double** res = ws.res;
+  casadi_int* iw = ws.iw;
+  double* w = ws.w;
+  int nx = 2 * n, b, i, j, p, k;
+  int pmax = m + 2;
+  double* seg = (double*)calloc(m + 2, sizeof(double));
+  double* bnd = (double*)calloc(m + 2, sizeof(double));
+  double* fl = (double*)calloc(m + 2, sizeof(double));
+  double* mids = (double*)calloc(pmax, sizeof(double));
+  double* dur = (double*)calloc(pmax, sizeof(double));
+  int* nst = (int*)calloc(pmax, sizeof(int));
+  int* fs = (int*)calloc(pmax + 1, sizeof(int));
+  double* tau = (double*)calloc((size_t)pmax * n, sizeof(double));
+  double* wm = (double*)calloc((size_t)pmax * n, sizeof(double));
+  size_t cap = 0;  /* rows of xs and ts, grown as the plans need */
+  double* xs = NULL;
+  double* ts = NULL;
+  double* tst = (double*)calloc((size_t)pmax * n, sizeof(double));
+  double* p_buf = (double*)calloc(nx, sizeof(double));
+  double* dx = (double*)calloc(nx, sizeof(double));
+  double* xtmp = (double*)calloc(nx, sizeof(double));
+  int* off = (int*)calloc(n + 1, sizeof(int));
+  double h0 = 0.0;
+  for (i = 0; i < n; ++i) off[i + 1] = off[i] + sizes[i];
+  for (b = 0; b < nbatch; ++b) {
+    const double* z = zs + (size_t)b * m;
+    double tf = z[m - 1];
+    int na = 0, nbd = 0, rc = 0, P, K, s0 = 0, bad = 0;
+    status[b] = 0;
+    memcpy(seg, z, (m - 1) * sizeof(double));
+    for (i = 0; i < n; ++i) qsort(seg + off[i], sizes[i], sizeof(double), cmp_dbl);
+    for (j = 0; j < m - 1; ++j) bnd[na++] = seg[j];
+    bnd[na++] = 0.0;
+    bnd[na++] = tf;
+    for (j = 0; j < na; ++j) {
+      double v = bnd[j];
+      v = v < 0.0 ? 0.0 : v;
+      v = v > tf ? tf : v;
+      bnd[j] = v;
+    }
+    qsort(bnd, na, sizeof(double), cmp_dbl);
+    for (j = 0; j < na; ++j)
+      if (nbd == 0 || bnd[j] != bnd[nbd - 1]) bnd[nbd++] = bnd[j];
+    P = nbd - 1;
+    for (p = 0; p < P; ++p) mids[p] = 0.5 * (bnd[p] + bnd[p + 1]);
+    for (i = 0; i < n && !bad; ++i) {
+      const double* arr = seg + off[i];
+      int len = sizes[i];
+      if (!jplain[i]) {
+        len = jfl_off[i + 1] - jfl_off[i];
+        for (j = 0; j < len; ++j) {
+          int idx = jfl[jfl_off[i] + j];
+          fl[j] = idx < 0 ? tf : seg[off[i] + idx];
+          if (j > 0 && fl[j] < fl[j - 1]) bad = 1;  /* searchsorted on an unsorted list: not here */
+        }
+        arr = fl;
+      }
+      for (p = 0; p < P; ++p) {
+        int c = count_below(arr, len, mids[p]);
+        tau[(size_t)p * n + i] = su[i] * (1.0 - 2.0 * (c % 2));
+        wm[(size_t)p * n + i] = 1.0;
+      }
+      if (!jplain[i]) {
+        for (j = jlk_off[i]; j < jlk_off[i + 1]; ++j) {
+          double a = seg[off[i] + jlk[2 * j]];
+          double e = jlk[2 * j + 1] < 0 ? INFINITY : seg[off[i] + jlk[2 * j + 1]];
+          for (p = 0; p < P; ++p)
+            if (mids[p] > a && mids[p] < e) wm[(size_t)p * n + i] = 0.0;
+        }
+      }
+    }
+    if (bad) { status[b] = 2; continue; }
+    /* the runaway test of Shooter.rollout (sum of the durations <= 1e4 h) */
+    double tot = 0.0, lim = 1e4 * hnom;
+    for (p = 0; p < P; ++p) {
+      double d = bnd[p + 1] - bnd[p];
+      dur[p] = d > 0.0 ? d : 0.0;
+      tot += dur[p];
+    }
+    if (!(tot <= lim)) { status[b] = 1; continue; }
+    if (tot > lim * (1.0 - 1e-9)) { status[b] = 2; continue; }
+    K = 0;
+    fs[0] = 0;
+    for (p = 0; p < P; ++p) {
+      double c = ceil(dur[p] / hnom - 1e-9);
+      nst[p] = dur[p] > 0.0 ? (int)(c > 1.0 ? c : 1.0) : 0;
+      K += nst[p];
+      fs[p + 1] = K;
+    }
+    if (keep && b == 0 && K + 1 > kmax) { status[b] = 2; continue; }  /* point 0 does not fit the caller's arrays */
+    if ((size_t)K + 1 > cap) {
+      double *nxs, *nts;
+      cap = (size_t)K + 65;
+      nxs = (double*)realloc(xs, cap * nx * sizeof(double));
+      nts = (double*)realloc(ts, cap * n * sizeof(double));
+      if (nxs) xs = nxs;
+      if (nts) ts = nts;
+      if (!nxs || !nts) { cap = 0; status[b] = 2; continue; }
+    }
+    /* leading phases shared with the base (as _common_phases) */
+    if (pb >= 0) {
+      int PP = (P < pb ? P : pb), sq;
+      if (PP > 1) {
+        sq = PP + 1;
+        for (j = 0; j <= PP; ++j) if (bnd[j] != bb[j]) { sq = j; break; }
+        sq = (sq - 1 < PP - 1) ? sq - 1 : PP - 1;
+        if (sq > 0) {
+          for (p = 0; p < sq; ++p) {
+            int same = 1;
+            for (i = 0; i < n; ++i)
+              if (tau[(size_t)p * n + i] != taub[(size_t)p * n + i] || wm[(size_t)p * n + i] != wb[(size_t)p * n + i]) same = 0;
+            if (!same) { sq = p; break; }
+          }
+          s0 = sq > 0 ? sq : 0;
+        }
+      }
+    }
+    if (s0 > 0) {
+      int k0 = fsb[s0];
+      memcpy(xs, xsb, (size_t)(k0 + 1) * nx * sizeof(double));
+      memcpy(ts, tsb, (size_t)k0 * n * sizeof(double));
+      memcpy(tst, tstb, (size_t)s0 * n * sizeof(double));
+    } else {
+      memcpy(xs, x0, nx * sizeof(double));
+    }
+    for (p = s0; p < P && !rc; ++p) {
+      double h = nst[p] > 0 ? dur[p] / nst[p] : 0.0;
+      double* x = xs + (size_t)fs[p] * nx;
+      for (i = 0; i < n; ++i) { p_buf[i] = tau[(size_t)p * n + i]; p_buf[n + i] = wm[(size_t)p * n + i]; }
+      arg[0] = x; arg[1] = &h0; arg[2] = p_buf;
+      res[0] = xtmp; res[1] = dx; res[2] = tst + (size_t)p * n;
+      if (step(arg, res, iw, w, 0)) { rc = 1; break; }
+      for (k = 0; k < nst[p]; ++k) {
+        arg[0] = x; arg[1] = &h; arg[2] = p_buf;
+        res[0] = x + nx; res[1] = dx; res[2] = ts + (size_t)(fs[p] + k) * n;
+        if (step(arg, res, iw, w, 0)) { rc = 1; break; }
+        x += nx;
+      }
+    }
+    if (!rc)
+      for (i = 0; i < nx; ++i) if (!isfinite(xs[(size_t)K * nx + i])) rc = 1;
+    if (rc) { status[b] = 1; continue; }
+    memcpy(xend + (size_t)b * nx, xs + (size_t)K * nx, nx * sizeof(double));
+    for (j = 0; j < ne; ++j) {
+      int ii = ent[2 * j];
+      double t = seg[off[ii] + ent[2 * j + 1]];
+      vent[(size_t)b * ne + j] = xs[(size_t)fs[nearest(bnd, nbd, t)] * nx + n + ii];
+    }
+    for (i = 0; i < n; ++i) {
+      double va = fabs(xs[n + i]), hi = xs[i], lo = xs[i];
+      for (k = 1; k <= K; ++k) {
+        double v = fabs(xs[(size_t)k * nx + n + i]), q = xs[(size_t)k * nx + i];
+        if (v > va || v != v) va = v;
+        if (q > hi || q != q) hi = q;
+        if (q < lo || q != q) lo = q;
+      }
+      vabs[(size_t)b * n + i] = va;
+      qmax[(size_t)b * n + i] = hi;
+      qmin[(size_t)b * n + i] = lo;
+    }
+    for (j = 0; j < nl; ++j) {
+      int ii = lk[3 * j];
+      double a = seg[off[ii] + lk[3 * j + 1]];
+      double e = lk[3 * j + 2] < 0 ? tf : seg[off[ii] + lk[3 * j + 2]];
+      int j0 = nearest(bnd, nbd, a), j1 = nearest(bnd, nbd, e);
+      double mx = 0.0;
+      int nan = 0;
+      for (k = fs[j0]; k < fs[j1]; ++k) {
+        double v = fabs(ts[(size_t)k * n + ii]);
+        if (v != v) nan = 1; else if (v > mx) mx = v;
+      }
+      for (p = j0; p < j1; ++p) {
+        double v = fabs(tst[(size_t)p * n + ii]);
+        if (v != v) nan = 1; else if (v > mx) mx = v;
+      }
+      tmax[(size_t)b * nl + j] = nan ? NAN : mx;
+    }
+    if (keep && b == 0) {
+      pk[0] = P; pk[1] = K;
+      memcpy(bk, bnd, (size_t)(P + 1) * sizeof(double));
+      memcpy(fsk, fs, (size_t)(P + 1) * sizeof(int));
+      memcpy(tauk, tau, (size_t)P * n * sizeof(double));
+      memcpy(wk, wm, (size_t)P * n * sizeof(double));
+      memcpy(xsk, xs, (size_t)(K + 1) * nx * sizeof(double));
+      memcpy(tsk, ts, (size_t)K * n * sizeof(double));
+      memcpy(tstk, tst, (size_t)P * n * sizeof(double));
+    }
+  }
+  work_free(&ws); free(seg); free(bnd); free(fl); free(mids); free(dur); free(nst); free(fs); free(tau);
+  free(wm); free(xs); free(ts); free(tst); free(p_buf); free(dx); free(xtmp); free(off);
+  return 0;
+}
 """
 
 _LOCK = threading.Lock()
@@ -241,6 +474,11 @@ def _driver() -> ctypes.CDLL | None:
         fb.argtypes = [vp, vp, ctypes.c_int, ctypes.c_int, ctypes.c_int, vp, vp, vp, ctypes.c_double, vp, vp, vp,
                        vp, vp, vp]
         fb.restype = ctypes.c_int
+        fl = cdll.nmt_locked_batch
+        ci, cd = ctypes.c_int, ctypes.c_double
+        fl.argtypes = [vp, vp, ci, ci, ci, vp, vp, vp, vp, vp, vp, vp, vp, ci, vp, ci, vp, cd, vp, ci, ci, vp, vp,
+                       vp, vp, vp, vp, vp, vp, vp, vp, vp, vp, vp, vp, ci, vp, vp, vp, vp, vp, vp, vp, vp]
+        fl.restype = ctypes.c_int
         _DRIVER = cdll
         return cdll
 
@@ -302,6 +540,30 @@ class PhaseRollout:
         return self.x[-1]
 
 
+@dataclass(frozen=True)
+class LockedLayout:
+    """The index bookkeeping of a structure with locked arcs, for :meth:`Shooter.locked_batch` (int32
+    arrays; instants indexed within each joint's sorted instants, -1 standing for t_f).
+
+    Attributes:
+        plain: Per joint 1 when it has plain switches only (its torque flips at every instant).
+        flip_offsets: Per joint the start of its flip indices in ``flips`` (n + 1).
+        flips: The instants where each joint's torque sign flips.
+        lock_offsets: Per joint the start of its locks in ``joint_locks`` (n + 1, in pairs).
+        joint_locks: ``(start, end)`` index pairs of each joint's locked arcs (end -1: to the end).
+        entries: ``(joint, index)`` pairs of the cruise entries (velocity equations).
+        locks: ``(joint, start, end)`` triples of the locked arcs whose torque is bounded.
+    """
+
+    plain: np.ndarray
+    flip_offsets: np.ndarray
+    flips: np.ndarray
+    lock_offsets: np.ndarray
+    joint_locks: np.ndarray
+    entries: np.ndarray
+    locks: np.ndarray
+
+
 class Shooter:
     """Rollouts of constant-torque phases on the compiled ZNW step (see module docstring).
 
@@ -316,6 +578,7 @@ class Shooter:
         self.h = float(step_size)
         self._c = None
         self._plain_c = None
+        self._locked_c = None
         if eng.backend == "c" and eng.library is not None:
             drv = _driver()
             if drv is not None:
@@ -325,6 +588,7 @@ class Shooter:
                 self._work_addr = ctypes.cast(lib.znw_step_work, ctypes.c_void_p).value
                 self._c = drv.nmt_rollout
                 self._plain_c = drv.nmt_plain_batch
+                self._locked_c = drv.nmt_locked_batch
         self.backend = "c" if self._c is not None else "python"
 
     @classmethod
@@ -417,6 +681,76 @@ class Shooter:
                       self.h, x0.ctypes.data, xend.ctypes.data, vabs.ctypes.data, qmax.ctypes.data, qmin.ctypes.data,
                       status.ctypes.data)
         return status, xend, vabs, qmax, qmin
+
+    @property
+    def has_locked_batch(self) -> bool:
+        """True when :meth:`locked_batch` is available (the compiled driver)."""
+        return self._locked_c is not None
+
+    def locked_batch(self, zs: np.ndarray, sizes: np.ndarray, signed_u: np.ndarray, layout: LockedLayout,
+                     x0: np.ndarray, base: PhaseRollout | None = None,
+                     keep: bool = False) -> tuple[np.ndarray, ...]:
+        """Shoot a batch of plans with locked arcs in one call into C (``nmt_locked_batch`` of
+        :data:`DRIVER_SOURCE`; only with :attr:`has_locked_batch`): the phases built from the unknowns
+        with the arithmetic of the planner's locked evaluator, integrated like :meth:`rollout` (the
+        leading phases of ``base`` that are the same reused), and only what the NLP needs returned.
+
+        Args:
+            zs: Unknowns of the plans, s, shape (B, m), finite.
+            sizes: Instants per joint, int, shape (n,).
+            signed_u: First sign times torque bound per joint, N·m or N, shape (n,).
+            layout: The structure's index bookkeeping (:class:`LockedLayout`).
+            x0: Start state (q, v), shape (2n,).
+            base: A successful rollout of the same structure from ``x0`` (None: none).
+            keep: Also return the whole rollout of ``zs[0]`` (a :class:`PhaseRollout`, for a later ``base``).
+
+        Returns:
+            ``(status, x_end, v_entry, max|v|, max q, min q, max|τ| per lock, kept)``: per plan 0 when
+            shot, 1 when a step failed, the iterate ran away or the end state is not finite, 2 when
+            the plan is not decidable in C (shoot it with :meth:`rollout`); the end state (B, 2n);
+            the velocity at each cruise entry (B, len(layout.entries)); the extrema over the step
+            states (B, n) each; per lock the largest |τ| of its joint over its steps and phase starts
+            (B, len(layout.locks)); the rollout of ``zs[0]`` when ``keep`` and it was shot, else None.
+        """
+        n = self.n
+        zs = np.ascontiguousarray(zs, dtype=float)
+        B, m = zs.shape
+        ne, nl = len(layout.entries) // 2, len(layout.locks) // 3
+        xend = np.empty((B, 2 * n))
+        vent, tmax = np.empty((B, ne)), np.empty((B, nl))
+        vabs, qmax, qmin = np.empty((B, n)), np.empty((B, n)), np.empty((B, n))
+        status = np.empty(B, dtype=np.int32)
+        kmax = 10_000 + m + 4  # the runaway test bounds the steps by 1e4 + the phases
+        if keep:
+            pk = np.zeros(2, dtype=np.int32)
+            kb, kf = np.empty(m + 2), np.empty(m + 2, dtype=np.int32)
+            ktau, kw, ktst = np.empty((m + 2, n)), np.empty((m + 2, n)), np.empty((m + 2, n))
+            kxs, kts = np.empty((kmax + 1, 2 * n)), np.empty((kmax + 1, n))
+        else:
+            pk = kb = kf = ktau = kw = ktst = kxs = kts = np.empty(1)
+        if base is not None:
+            pb = len(base.bounds) - 1
+            b_arrays = [np.ascontiguousarray(base.bounds, dtype=float), np.ascontiguousarray(base.tau, dtype=float),
+                        np.ascontiguousarray(base.w, dtype=float), np.ascontiguousarray(base.first_step, dtype=np.int32),
+                        np.ascontiguousarray(base.x, dtype=float), np.ascontiguousarray(base.tau_steps, dtype=float),
+                        np.ascontiguousarray(base.tau_start, dtype=float)]
+        else:
+            pb = -1
+            b_arrays = [np.empty(1)] * 7
+        ptr = [a.ctypes.data for a in (zs, sizes, signed_u, layout.plain, layout.flip_offsets, layout.flips,
+                                       layout.lock_offsets, layout.joint_locks, layout.entries, layout.locks, x0)]
+        self._locked_c(self._step_addr, self._work_addr, n, m, B, ptr[0], ptr[1], ptr[2], ptr[3], ptr[4], ptr[5],
+                       ptr[6], ptr[7], ne, ptr[8], nl, ptr[9], self.h, ptr[10], kmax, pb,
+                       *[a.ctypes.data for a in b_arrays], status.ctypes.data, xend.ctypes.data, vent.ctypes.data,
+                       vabs.ctypes.data, qmax.ctypes.data, qmin.ctypes.data, tmax.ctypes.data, int(keep),
+                       pk.ctypes.data, kb.ctypes.data, ktau.ctypes.data, kw.ctypes.data, kf.ctypes.data,
+                       kxs.ctypes.data, kts.ctypes.data, ktst.ctypes.data)
+        kept = None
+        if keep and status[0] == 0:
+            P, K = int(pk[0]), int(pk[1])
+            kept = PhaseRollout(kb[:P + 1].copy(), ktau[:P].copy(), None, kxs[:K + 1], True, kw[:P].copy(),
+                                kts[:K], kf[:P + 1].astype(int), ktst[:P].copy())
+        return status, xend, vent, vabs, qmax, qmin, tmax, kept
 
     def rollout(self, x0: np.ndarray, bounds: np.ndarray, tau: np.ndarray, w: np.ndarray | None = None,
                 base: PhaseRollout | None = None) -> PhaseRollout:
