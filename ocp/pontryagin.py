@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from scipy.integrate import solve_ivp
+from scipy.integrate import OdeSolution, solve_ivp
 
 from .core.refine import RefinedSolution
 from .exceptions import OcpError
@@ -235,23 +235,28 @@ def check_pontryagin(
     ts: list[float] = []
     ph: list[int] = []
     k = max(4, int(samples_per_phase))
+    f_list, sel_list, tau_list, phi_list = [], [], [], []
+    lower = np.tril_indices(n, -1)
     for p in phases:
-        for t in np.linspace(bounds[p], bounds[p + 1], k):
+        tp = np.linspace(bounds[p], bounds[p + 1], k)
+        # the dense outputs at all of the phase's samples in one call (the same values as one by one)
+        xs_p = fwd[p](tp) if isinstance(fwd[p], OdeSolution) else np.column_stack([fwd[p](t) for t in tp])
+        phi_p = bwd[p](tp)
+        for c, t in enumerate(tp):
             ts.append(float(t))
             ph.append(p)
-    f_list, sel_list, tau_list = [], [], []
-    for t, p in zip(ts, ph):
-        xs = fwd[p](t)
-        tau = tau_of(p, t)
-        a = pin.aba(model, data, xs[:n], xs[n:], tau)
-        minv = pin.computeMinverse(model, data, xs[:n])
-        minv = np.triu(minv) + np.triu(minv, 1).T
-        phi = bwd[p](t).reshape(2 * n, 2 * n)
-        f = np.concatenate([xs[n:], a])
-        sel = minv @ phi[n:, :]  # S(t) = sel @ λ(t_f)
-        f_list.append(f @ phi)
-        sel_list.append(sel)
-        tau_list.append(tau)
+            xs = xs_p[:, c]
+            tau = tau_of(p, float(t))
+            a = pin.aba(model, data, xs[:n], xs[n:], tau)
+            minv = np.array(pin.computeMinverse(model, data, xs[:n]))
+            minv[lower] = minv.T[lower]  # the upper triangle mirrored (CRBA-based: only it is computed)
+            phi = phi_p[:, c].reshape(2 * n, 2 * n)
+            f = np.concatenate([xs[n:], a])
+            sel = minv @ phi[n:, :]  # S(t) = sel @ λ(t_f)
+            f_list.append(f @ phi)
+            sel_list.append(sel)
+            tau_list.append(tau)
+            phi_list.append(phi)
     rows: list[np.ndarray] = []
     rhs_v: list[float] = []
     for r in f_list:
@@ -276,7 +281,7 @@ def check_pontryagin(
     a_ls = np.vstack(rows)
     b_ls = np.asarray(rhs_v)
     lam_f, *_ , rank, _sv = np.linalg.lstsq(a_ls, b_ls, rcond=1e-10)
-    lam = np.array([bwd[p](t).reshape(2 * n, 2 * n) @ lam_f for t, p in zip(ts, ph)])
+    lam = np.array([phi @ lam_f for phi in phi_list])
     s_fun = np.array([sel @ lam_f for sel in sel_list])
     ham = 1.0 + np.array([fr @ lam_f for fr in f_list])
     taus = np.array(tau_list)
