@@ -76,6 +76,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from scipy.integrate import OdeSolution
 
 from znw_pin import Arm, solve_znw
 from znw_pin.mass_matrix import mass_matrix
@@ -392,14 +393,15 @@ def locked_dynamics(model: pin.Model, driven: np.ndarray):
     data = model.createData()
     F = np.flatnonzero(driven)
     L = np.flatnonzero(~np.asarray(driven, bool))
+    ff, lf = np.ix_(F, F), np.ix_(L, F)  # the blocks' index grids, built once
 
     def solve(q, v, tau):
         M = mass_matrix(model, data, q)
         h = pin.nle(model, data, q, v)
         a = np.zeros(model.nv)
         if F.size:
-            a[F] = np.linalg.solve(M[np.ix_(F, F)], np.asarray(tau)[F] - h[F])
-        tl = M[np.ix_(L, F)] @ a[F] + h[L]
+            a[F] = np.linalg.solve(M[ff], np.asarray(tau)[F] - h[F])
+        tl = M[lf] @ a[F] + h[L]
         return a, tl
 
     def accel(q, v, tau):
@@ -444,8 +446,10 @@ def cruise_torque_ratio(arm: Arm, plan: BangBangPlan, motion: PhaseMotion, sampl
         if not locked.any():
             continue
         torque = locked_dynamics(arm.model, ~locked)[1]
-        for t in np.linspace(motion.bounds[p], motion.bounds[p + 1], samples):
-            x = sol(t)
+        tp = np.linspace(motion.bounds[p], motion.bounds[p + 1], samples)
+        xp = sol(tp) if isinstance(sol, OdeSolution) else np.column_stack([sol(t) for t in tp])  # one call: the same values
+        for c in range(tp.size):
+            x = xp[:, c]
             tq = torque(x[:n], x[n:], tau[p])
             peak = max(peak, float(np.max(np.abs(tq[locked]) / arm.effort_limit[locked])))
     return peak
