@@ -720,7 +720,8 @@ class Shooter:
         vent, tmax = np.empty((B, ne)), np.empty((B, nl))
         vabs, qmax, qmin = np.empty((B, n)), np.empty((B, n)), np.empty((B, n))
         status = np.empty(B, dtype=np.int32)
-        kmax = 10_000 + m + 4  # the runaway test bounds the steps by 1e4 + the phases
+        # steps of point 0 (the kept one): at most t_f/h + its phases (<= m + 1); the runaway test bounds t_f/h by 1e4
+        kmax = int(min(max(float(zs[0, -1]), 0.0) / self.h, 1e4)) + m + 4
         if keep:
             pk = np.zeros(2, dtype=np.int32)
             kb, kf = np.empty(m + 2), np.empty(m + 2, dtype=np.int32)
