@@ -108,6 +108,29 @@ static int cmp_dbl(const void* a, const void* b) {
   double x = *(const double*)a, y = *(const double*)b;
   return (x > y) - (x < y);
 }
+/* The phase boundaries of the unknowns z (m of them, t_f last): each joint's instants sorted into
+   seg (joint-major, off[i] the start of joint i's), then all of them with 0 and t_f, clipped to
+   [0, t_f], sorted and without repeats into bnd (room for m + 1). Returns their number. */
+static int phase_bounds(const double* z, int m, int n, const int* sizes, const int* off, double* seg,
+                        double* bnd) {
+  int i, j, na = 0, nbd = 0;
+  double tf = z[m - 1];
+  memcpy(seg, z, (m - 1) * sizeof(double));
+  for (i = 0; i < n; ++i) qsort(seg + off[i], sizes[i], sizeof(double), cmp_dbl);
+  for (j = 0; j < m - 1; ++j) bnd[na++] = seg[j];
+  bnd[na++] = 0.0;
+  bnd[na++] = tf;
+  for (j = 0; j < na; ++j) {
+    double v = bnd[j];
+    v = v < 0.0 ? 0.0 : v;
+    v = v > tf ? tf : v;
+    bnd[j] = v;
+  }
+  qsort(bnd, na, sizeof(double), cmp_dbl);
+  for (j = 0; j < na; ++j)
+    if (nbd == 0 || bnd[j] != bnd[nbd - 1]) bnd[nbd++] = bnd[j];
+  return nbd;
+}
 int nmt_plain_batch(void* stepv, void* workv, int n, int m, int nb, const double* zs, const int* sizes,
                     const double* su, double hnom, const double* x0, double* xend, double* vabs,
                     double* qmax, double* qmin, int* status) {
@@ -129,23 +152,8 @@ int nmt_plain_batch(void* stepv, void* workv, int n, int m, int nb, const double
   for (i = 0; i < n; ++i) off[i + 1] = off[i] + sizes[i];
   for (b = 0; b < nb; ++b) {
     const double* z = zs + (size_t)b * m;
-    double tf = z[m - 1];
-    int na = 0, nbd = 0, rc = 0;
-    /* per joint sorted instants (into seg, joint-major), then all of them with 0 and tf, clipped */
-    memcpy(seg, z, (m - 1) * sizeof(double));
-    for (i = 0; i < n; ++i) qsort(seg + off[i], sizes[i], sizeof(double), cmp_dbl);
-    for (j = 0; j < m - 1; ++j) allt[na++] = seg[j];
-    allt[na++] = 0.0;
-    allt[na++] = tf;
-    for (j = 0; j < na; ++j) {
-      double v = allt[j];
-      v = v < 0.0 ? 0.0 : v;
-      v = v > tf ? tf : v;
-      allt[j] = v;
-    }
-    qsort(allt, na, sizeof(double), cmp_dbl);
-    for (j = 0; j < na; ++j)
-      if (nbd == 0 || allt[j] != allt[nbd - 1]) allt[nbd++] = allt[j];
+    int rc = 0;
+    int nbd = phase_bounds(z, m, n, sizes, off, seg, allt);
     /* the runaway test of Shooter.rollout (sum of the durations <= 1e4 h) */
     double tot = 0.0, lim = 1e4 * hnom;
     for (p = 0; p + 1 < nbd; ++p) {
@@ -236,11 +244,7 @@ int nmt_locked_batch(void* stepv, void* workv, int n, int m, int nbatch, const d
                      double* vent, double* vabs, double* qmax, double* qmin, double* tmax, int keep, int* pk,
                      double* bk, double* tauk, double* wk, int* fsk, double* xsk, double* tsk, double* tstk) {
   step_fn step = (step_fn)stepv;
-  step_work ws = work_new(workv);
-  const double** arg = ws.arg;
-  double** res = ws.res;
-  casadi_int* iw = ws.iw;
-  double* w = ws.w;
+  step_work ws = work_new(workv);  /* the step's work vectors: ws.arg, ws.res, ws.iw, ws.w */
   int nx = 2 * n, b, i, j, p, k;
   int pmax = m + 2;
   double* seg = (double*)calloc(m + 2, sizeof(double));
@@ -265,22 +269,9 @@ int nmt_locked_batch(void* stepv, void* workv, int n, int m, int nbatch, const d
   for (b = 0; b < nbatch; ++b) {
     const double* z = zs + (size_t)b * m;
     double tf = z[m - 1];
-    int na = 0, nbd = 0, rc = 0, P, K, s0 = 0, bad = 0;
+    int rc = 0, P, K, s0 = 0, bad = 0;
+    int nbd = phase_bounds(z, m, n, sizes, off, seg, bnd);
     status[b] = 0;
-    memcpy(seg, z, (m - 1) * sizeof(double));
-    for (i = 0; i < n; ++i) qsort(seg + off[i], sizes[i], sizeof(double), cmp_dbl);
-    for (j = 0; j < m - 1; ++j) bnd[na++] = seg[j];
-    bnd[na++] = 0.0;
-    bnd[na++] = tf;
-    for (j = 0; j < na; ++j) {
-      double v = bnd[j];
-      v = v < 0.0 ? 0.0 : v;
-      v = v > tf ? tf : v;
-      bnd[j] = v;
-    }
-    qsort(bnd, na, sizeof(double), cmp_dbl);
-    for (j = 0; j < na; ++j)
-      if (nbd == 0 || bnd[j] != bnd[nbd - 1]) bnd[nbd++] = bnd[j];
     P = nbd - 1;
     for (p = 0; p < P; ++p) mids[p] = 0.5 * (bnd[p] + bnd[p + 1]);
     for (i = 0; i < n && !bad; ++i) {
@@ -367,13 +358,13 @@ int nmt_locked_batch(void* stepv, void* workv, int n, int m, int nbatch, const d
       double h = nst[p] > 0 ? dur[p] / nst[p] : 0.0;
       double* x = xs + (size_t)fs[p] * nx;
       for (i = 0; i < n; ++i) { p_buf[i] = tau[(size_t)p * n + i]; p_buf[n + i] = wm[(size_t)p * n + i]; }
-      arg[0] = x; arg[1] = &h0; arg[2] = p_buf;
-      res[0] = xtmp; res[1] = dx; res[2] = tst + (size_t)p * n;
-      if (step(arg, res, iw, w, 0)) { rc = 1; break; }
+      ws.arg[0] = x; ws.arg[1] = &h0; ws.arg[2] = p_buf;
+      ws.res[0] = xtmp; ws.res[1] = dx; ws.res[2] = tst + (size_t)p * n;
+      if (step(ws.arg, ws.res, ws.iw, ws.w, 0)) { rc = 1; break; }
       for (k = 0; k < nst[p]; ++k) {
-        arg[0] = x; arg[1] = &h; arg[2] = p_buf;
-        res[0] = x + nx; res[1] = dx; res[2] = ts + (size_t)(fs[p] + k) * n;
-        if (step(arg, res, iw, w, 0)) { rc = 1; break; }
+        ws.arg[0] = x; ws.arg[1] = &h; ws.arg[2] = p_buf;
+        ws.res[0] = x + nx; ws.res[1] = dx; ws.res[2] = ts + (size_t)(fs[p] + k) * n;
+        if (step(ws.arg, ws.res, ws.iw, ws.w, 0)) { rc = 1; break; }
         x += nx;
       }
     }
