@@ -381,8 +381,9 @@ class _Evaluator:
         return (np.full(2 * len(self.prob.q0) + len(self.plan.cruise_arcs()), 1e3), np.full(self._path_size(), -1e3))
 
     def prefetch(self, zs: list[np.ndarray], base_z: np.ndarray | None = None) -> None:
-        """Shoot the points of ``zs`` not yet cached in one batch (plain plans with the compiled
-        driver; otherwise nothing: :meth:`values` shoots them one by one)."""
+        """Shoot the points of ``zs`` not yet cached in one batch with the compiled driver (plans with
+        locked arcs: from the rollout at ``base_z``, a Jacobian's base point; without the driver
+        nothing: :meth:`values` shoots them one by one)."""
         if not ((self._plain and self._batch) or self._lbatch):
             return
         todo, seen = [], set()
