@@ -43,6 +43,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import OdeSolution, solve_ivp
 
+from znw_pin.mass_matrix import mirror_upper
+
 from .core.refine import RefinedSolution
 from .exceptions import OcpError
 from .phase_simulation import PhaseMotion, simulate_phases
@@ -236,7 +238,6 @@ def check_pontryagin(
     ph: list[int] = []
     k = max(4, int(samples_per_phase))
     f_list, sel_list, tau_list, phi_list = [], [], [], []
-    lower = np.tril_indices(n, -1)
     for p in phases:
         tp = np.linspace(bounds[p], bounds[p + 1], k)
         # the dense outputs at all of the phase's samples in one call (the same values as one by one)
@@ -248,8 +249,7 @@ def check_pontryagin(
             xs = xs_p[:, c]
             tau = tau_of(p, float(t))
             a = pin.aba(model, data, xs[:n], xs[n:], tau)
-            minv = np.array(pin.computeMinverse(model, data, xs[:n]))
-            minv[lower] = minv.T[lower]  # the upper triangle mirrored (CRBA-based: only it is computed)
+            minv = mirror_upper(np.array(pin.computeMinverse(model, data, xs[:n])))
             phi = phi_p[:, c].reshape(2 * n, 2 * n)
             f = np.concatenate([xs[n:], a])
             sel = minv @ phi[n:, :]  # S(t) = sel @ λ(t_f)

@@ -13,7 +13,7 @@ import functools
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["mass_matrix"]
+__all__ = ["mass_matrix", "mirror_upper"]
 
 
 def mass_matrix(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
@@ -22,7 +22,13 @@ def mass_matrix(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
     The lower triangle is copied from the upper one (the same values as ``triu(M) + triu(M, 1)ᵀ``, at
     a quarter of its cost on 2-7 joints).
     """
-    M = np.array(pin.crba(model, data, q))
+    return mirror_upper(np.array(pin.crba(model, data, q)))
+
+
+def mirror_upper(M: np.ndarray) -> np.ndarray:
+    """``M`` (square, modified in place and returned) with its strict lower triangle replaced by the
+    transpose of its upper one: the full matrix from Pinocchio routines that compute only the upper
+    triangle (``crba``, ``computeMinverse``)."""
     lower = _strictly_lower(M.shape[0])
     M[lower] = M.T[lower]
     return M

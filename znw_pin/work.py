@@ -50,8 +50,9 @@ class LinkWork:
 def _batch_powers(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray,
                   a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Powers (W) on each link at K samples, shape (K, n_links) each: (actuator, reaction, gravity,
-    kinetic energy in J). One ``pin.rnea`` per sample; the wrench and velocity algebra over all
-    samples at once (the same operations as one sample at a time, in the same order)."""
+    kinetic energy in J). One ``pin.rnea`` and one position-only ``pin.forwardKinematics`` per sample;
+    the wrench and velocity algebra over all samples at once (the per-sample products regrouped by
+    ``einsum``: the same values to rounding, 1e-15 relative on the arms measured)."""
     K = q.shape[0]
     nb = model.njoints - 1
     V = np.empty((K, nb, 6))  # spatial velocity of body i in frame i (linear, angular)

@@ -740,8 +740,8 @@ class Shooter:
         kept = None
         if keep and status[0] == 0:
             P, K = int(pk[0]), int(pk[1])
-            kept = PhaseRollout(kb[:P + 1].copy(), ktau[:P].copy(), None, kxs[:K + 1], True, kw[:P].copy(),
-                                kts[:K], kf[:P + 1].astype(int), ktst[:P].copy())
+            # views of this call's own buffers; first_step stays int32, as a later base passes it back
+            kept = PhaseRollout(kb[:P + 1], ktau[:P], None, kxs[:K + 1], True, kw[:P], kts[:K], kf[:P + 1], ktst[:P])
         return status, xend, vent, vabs, qmax, qmin, tmax, kept
 
     def rollout(self, x0: np.ndarray, bounds: np.ndarray, tau: np.ndarray, w: np.ndarray | None = None,
