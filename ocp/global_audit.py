@@ -12,9 +12,10 @@ the multi-start's straight line and from random starts (its perturbed straight l
 line was added when the fast path, with SciPy 1.15.3's SLSQP, returned the local extremal 1.620396 s
 of the thesis 2R case 4 (the minimum is 1.600571 s): both random starts reached 1.622039 s there,
 the straight line 1.603583 s (SciPy 1.17's SLSQP leads the planner to the minimum directly). A
-coarse t_f below the extremal's by more than :data:`AUDIT_MARGIN` shows that the extremal is not the minimum. On 16 of those moves
-the coarse t_f lay 0.00-0.11 % *above* the fast path's on the 8 where that was the minimum (mesh
-error), and 2.8-20 % below it on the 8 where it was not; 2 starts took 0.1-0.3 s on the 2R arm.
+coarse t_f below the extremal's by more than :data:`AUDIT_MARGIN` shows that the extremal is not
+the minimum. On 16 of those moves the coarse t_f lay 0.00-0.11 % *above* the fast path's on the 8
+where that was the minimum (mesh error), and 2.8-20 % below it on the 8 where it was not; 2 starts
+took 0.1-0.3 s on the 2R arm.
 With the audit, ``solve_emtc`` gave the multi-start's t_f on all 30 moves of the second sample.
 It is a check, not a proof: passing it means no start found a lower basin.
 
