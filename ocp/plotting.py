@@ -38,7 +38,8 @@ def draw_switching_functions(axes: Sequence[plt.Axes], chk: PontryaginCheck, arm
         a.set_ylabel(f"{arm.joint_names[i]} (normalized)", fontsize=11)
         a.grid(True, alpha=0.3)
         a.legend(fontsize=9, loc="best", framealpha=0.9)
-        a.set_title(f"{arm.joint_names[i]}: pattern {patterns[i] if i < len(patterns) else '?'}", fontsize=11)
+        a.set_title(f"{arm.joint_names[i]}: pattern {patterns[i] if i < len(patterns) else '?'}", fontsize=11,
+                    y=1.0)  # fixed: the automatic placement measures every tick label, and y spans only ±1.15
     axes[-1].set_xlabel("time [s]", fontsize=11)
 
 

@@ -31,6 +31,7 @@ from znw_pin.result import json_float
 from ocp.playback import emtc_playback_spec
 
 from ..exceptions import ReportError
+from ..png import write_png
 from .document import Block, Heading, Image, Paragraph, Table
 from .figures import DPI
 
@@ -173,7 +174,7 @@ def run_closed_loop_block(block: ClosedLoopBlock, out: Path | None) -> BlockOutp
                      fontsize=11)
         path = out / FIGURE
         path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=DPI)
+        write_png(fig, path, DPI)
         figure = FIGURE
     rows = {c.name: c.per_run for c in res.controllers}
     return BlockOutput(rows, res.settings, figure, time.perf_counter() - t0, time.process_time() - c0)

@@ -8,7 +8,10 @@ same axes, and the work done on each link under ZNW, as Figs. 5.9, 6.10-6.11) an
 
 Layout: fixed margins per figure (``subplots_adjust``) instead of matplotlib's constrained layout,
 which measured as about half of the drawing time of each figure (every tick label's extent is
-computed several times); the figure sizes and fonts are the same as before.
+computed several times); the figure sizes and fonts are the same as before. Axes titles sit at a fixed
+height (``y=1.0``, where matplotlib's automatic placement puts them unless a y-axis offset text is in the
+way, which none of these axes has): the automatic placement measures every y tick label of the axes
+before each draw, 6 % of the figures' CPU time. PNG files are written by :func:`znw_app.png.write_png`.
 """
 
 from __future__ import annotations
@@ -21,6 +24,8 @@ from matplotlib import rcParams
 from matplotlib.figure import Figure
 
 from ocp.plotting import draw_switching_functions
+
+from ..png import write_png
 
 __all__ = ["plot_case", "plot_switching", "plot_pd", "plot_summary", "DPI"]
 
@@ -35,7 +40,7 @@ def _colors() -> list[str]:
 
 def _save(fig: Figure, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
+    write_png(fig, path, DPI)
     return path
 
 
@@ -91,7 +96,7 @@ def plot_case(study: Any, path: Path) -> Path:
         (ax[1, 1], "ZNW: work done on each link", "work [J]"),
     ]
     for a, title, yl in spec:
-        a.set_title(title, fontsize=12)
+        a.set_title(title, fontsize=12, y=1.0)
         a.set_xlabel("time [s]", fontsize=11)
         a.set_ylabel(yl, fontsize=11)
         a.grid(True, alpha=0.3)
@@ -165,7 +170,7 @@ def plot_pd(study: Any, path: Path) -> Path | None:
             a.set_xlim(0, 1.25 * pd.tf)
     for a, title, yl in ((ax[0], "joint positions", "position [rad]"), (ax[1], "PD controls (dotted: bounds)",
                                                                          "torque [N·m]")):
-        a.set_title(title, fontsize=12)
+        a.set_title(title, fontsize=12, y=1.0)
         a.set_xlabel("time [s]", fontsize=11)
         a.set_ylabel(yl, fontsize=11)
         a.grid(True, alpha=0.3)
@@ -192,7 +197,7 @@ def plot_summary(numbers: list[dict[str, Any]], path: Path) -> Path:
             ax.annotate(f"{0.0 if abs(v) < 5e-3 else v:.2f}", (xi, max(v, 0.0)), ha="center", va="bottom", fontsize=8)
     ax.set_xticks(x, ids, rotation=30, ha="right", fontsize=10)
     ax.set_ylabel("error % = 100·(t_f ZNW / t_f EMTC − 1)", fontsize=11)
-    ax.set_title("How far ZNW is from the minimum time, per thesis case", fontsize=12)
+    ax.set_title("How far ZNW is from the minimum time, per thesis case", fontsize=12, y=1.0)
     ax.grid(True, axis="y", alpha=0.3)
     ax.legend(fontsize=10)
     return _save(fig, path)
