@@ -210,8 +210,7 @@ def check_pontryagin(
     fwd = motion.dense
     phases = sorted(fwd)  # the phases of positive duration
 
-    def tau_of(p: int, t: float) -> np.ndarray:
-        return motion.tau(refined, p, t)
+    tau_of = motion.law(refined)  # tau = tau_of(p, t)
 
     # backward: Φ̇ = −Aᵀ Φ, Φ(t_f) = I, per phase from the last one
     eye = np.eye(2 * n)

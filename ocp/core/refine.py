@@ -108,16 +108,19 @@ class RefinedSolution:
 
     def phase_control(self, p: int, s: float) -> FloatArray:
         """Control [N*m or N] of phase ``p`` at normalized phase time ``s`` in [0, 1]."""
-        const = self.__dict__.setdefault("_constant_phase", {})
-        if p not in const:  # a phase whose controls are all constant (bang arcs): cached
+        cache = self.__dict__.setdefault("_phase_tables", {})
+        if p not in cache:  # per phase: its constant controls (bang arcs), or each joint's nodes and grid
             rows = [np.asarray(nodes, dtype=float).reshape(-1) for nodes in self._phase_controls[p]]
-            const[p] = np.array([r[0] for r in rows]) if all(np.all(r == r[0]) for r in rows) else None
-        if const[p] is not None:
-            return const[p].copy()
-        out = np.empty(len(self._phase_controls[p]))
-        for j, nodes in enumerate(self._phase_controls[p]):
-            nodes = np.asarray(nodes, dtype=float).reshape(-1)
-            out[j] = nodes[0] if nodes.size == 1 else float(np.interp(s, np.linspace(0.0, 1.0, nodes.size), nodes))
+            if all(np.all(r == r[0]) for r in rows):
+                cache[p] = np.array([r[0] for r in rows])
+            else:
+                cache[p] = [(r, None if r.size == 1 else np.linspace(0.0, 1.0, r.size)) for r in rows]
+        table = cache[p]
+        if isinstance(table, np.ndarray):
+            return table.copy()
+        out = np.empty(len(table))
+        for j, (nodes, grid) in enumerate(table):
+            out[j] = nodes[0] if grid is None else float(np.interp(s, grid, nodes))
         return out
 
     def control(self, t: float) -> FloatArray:

@@ -48,16 +48,26 @@ class PhaseMotion:
     end_state: FloatArray
 
     def tau(self, ref: RefinedSolution, p: int, t: float) -> FloatArray:
-        """Control of ``ref`` in phase ``p`` at time ``t`` [s], N*m or N."""
+        """Control of ``ref`` in phase ``p`` at time ``t`` [s], N*m or N (one call; :meth:`law` for many)."""
         return phase_law(ref, self.bounds)(p, t)
+
+    def law(self, ref: RefinedSolution) -> Callable[[int, float], FloatArray]:
+        """``ref``'s control as ``tau = control(p, t)`` on these phase boundaries (:func:`phase_law`)."""
+        return phase_law(ref, self.bounds)
 
 
 def phase_law(ref: RefinedSolution, bounds: FloatArray) -> Callable[[int, float], FloatArray]:
     """``ref``'s control as ``tau = control(p, t)`` on the phase boundaries ``bounds`` [s], N*m or N."""
+    starts = [float(b) for b in bounds[:-1]]
+    lengths = [float(b) for b in np.diff(bounds)]
+    phase_control = ref.phase_control
 
     def control(p: int, t: float) -> FloatArray:
-        d = bounds[p + 1] - bounds[p]
-        return ref.phase_control(p, float(np.clip((t - bounds[p]) / d, 0.0, 1.0)))
+        # the normalized phase time clipped to [0, 1] (as np.clip: NaN stays NaN; a phase of zero
+        # length divides as NumPy does, to +-inf or NaN)
+        d = lengths[p]
+        s = (t - starts[p]) / d if d != 0.0 else float(np.divide(t - starts[p], d))
+        return phase_control(p, min(max(s, 0.0), 1.0))
 
     return control
 
