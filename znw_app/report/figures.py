@@ -12,10 +12,17 @@ computed several times); the figure sizes and fonts are the same as before. Axes
 height (``y=1.0``, where matplotlib's automatic placement puts them unless a y-axis offset text is in the
 way, which none of these axes has): the automatic placement measures every y tick label of the axes
 before each draw, 6 % of the figures' CPU time. PNG files are written by :func:`znw_app.png.write_png`.
+
+Kept layouts: the motion and switching figures of every case have the same few layouts, so each thread
+keeps one ``Figure`` per layout (:func:`_layout`) and clears it of the previous case's artists instead of
+building its axes and ticks again (measured on the 27 figures of the thesis report: 7.08 -> 5.77 s of
+CPU, every PNG the same pixels as from a new figure). :func:`release_figures` drops them; rcParams
+changed after a layout was first built do not reach it until then.
 """
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -27,11 +34,56 @@ from ocp.plotting import draw_switching_functions
 
 from ..png import write_png
 
-__all__ = ["plot_case", "plot_switching", "plot_pd", "plot_summary", "DPI"]
+__all__ = ["plot_case", "plot_switching", "plot_pd", "plot_summary", "release_figures", "DPI"]
 
 #: Resolution of every PNG, dots per inch (figures are 10-12 in wide: 1000-1200 px).
 DPI = 100
 _VERDICT = {True: "satisfied", False: "VIOLATED", None: "not applicable"}
+
+
+class _KeptLayouts(threading.local):
+    """Per thread: ``key -> (figure, 2-D array of its axes)``."""
+
+    def __init__(self) -> None:
+        self.figures: dict[tuple[Any, ...], tuple[Figure, np.ndarray]] = {}
+
+
+_KEPT = _KeptLayouts()
+
+
+def release_figures() -> None:
+    """Drop this thread's kept figures (see the module docstring)."""
+    _KEPT.figures.clear()
+
+
+def _clear(ax: Any) -> None:
+    """Remove every artist and the legend of ``ax``; its limits are a new axes' (data: none; view: the unit
+    square, autoscaled on the next data)."""
+    for art in [*ax.lines, *ax.patches, *ax.texts, *ax.collections, *ax.images]:
+        art.remove()
+    if ax.get_legend() is not None:
+        ax.get_legend().remove()
+    ax.set_prop_cycle(None)
+    ax.relim()
+    ax.set_xlim(0.0, 1.0)  # a new axes' view limits, kept by an axes that gets no data
+    ax.set_ylim(0.0, 1.0)
+    ax.set_autoscale_on(True)  # (without requesting a rescale now, which an empty axes would not get)
+
+
+def _layout(key: tuple[Any, ...], figsize: tuple[float, float], rows: int, cols: int,
+            **margins: float) -> tuple[Figure, np.ndarray]:
+    """The figure of layout ``key`` (``figsize`` in inches, ``rows`` x ``cols`` axes, ``subplots_adjust``
+    margins): built on first use in this thread, afterwards the kept one cleared (:func:`_clear`).
+    The caller sets every title, label and limit it needs on each use."""
+    kept = _KEPT.figures.get(key)
+    if kept is None:
+        fig = Figure(figsize=figsize)
+        fig.subplots_adjust(**margins)
+        kept = _KEPT.figures[key] = (fig, fig.subplots(rows, cols, squeeze=False))
+    else:
+        for ax in kept[1].flat:
+            _clear(ax)
+    return kept
 
 
 def _colors() -> list[str]:
@@ -61,9 +113,8 @@ def plot_case(study: Any, path: Path) -> Path:
     em = _emtc_arrays(study)
     units, eunits = arm.units(), arm.effort_units()
     c = _colors()
-    fig = Figure(figsize=(12, 8))
-    fig.subplots_adjust(left=0.065, right=0.985, bottom=0.065, top=0.875, wspace=0.2, hspace=0.3)
-    ax = fig.subplots(2, 2)
+    fig, ax = _layout(("motion",), (12, 8), 2, 2, left=0.065, right=0.985, bottom=0.065, top=0.875, wspace=0.2,
+                      hspace=0.3)
     for i, name in enumerate(arm.joint_names):
         col = c[i % len(c)]
         if tr is not None:
@@ -127,10 +178,10 @@ def plot_switching(study: Any, path: Path, which: str = "best") -> Path | None:
     arm = study.arm
     n = arm.n
     height = 3.2 * n + 0.8
-    fig = Figure(figsize=(10, height))
     # fixed margins in inches: 1.0 in for the two-line title, 0.55 in for the x label
-    fig.subplots_adjust(left=0.085, right=0.985, bottom=0.55 / height, top=1.0 - 1.0 / height, hspace=0.34)
-    axes = fig.subplots(n, 1, squeeze=False)[:, 0]
+    fig, grid = _layout(("switching", n), (10, height), n, 1, left=0.085, right=0.985, bottom=0.55 / height,
+                        top=1.0 - 1.0 / height, hspace=0.34)
+    axes = grid[:, 0]
     draw_switching_functions(list(axes), chk, arm, patterns, label)
     fig.suptitle(f"{study.case.id}: {label} controls and switching functions (τ = −τ_max·sign S on saturated arcs)\n"
                  f"minimum principle {_VERDICT[chk.passed]}: max|H| = {chk.max_abs_hamiltonian:.1e}, sign violation "
