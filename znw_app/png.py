@@ -31,5 +31,7 @@ def write_png(fig: Figure, target: Path | IO[bytes], dpi: float) -> None:
     canvas = FigureCanvasAgg(fig)
     canvas.draw()
     rgba = np.asarray(canvas.buffer_rgba())
-    pixels = rgba[..., :3] if bool(np.all(rgba[..., 3] == 255)) else rgba
-    Image.fromarray(np.ascontiguousarray(pixels)).save(target, format="png", compress_level=COMPRESS_LEVEL)
+    image = Image.frombuffer("RGBA", (rgba.shape[1], rgba.shape[0]), rgba, "raw", "RGBA", 0, 1)
+    if int(rgba[..., 3].min()) == 255:
+        image = image.convert("RGB")
+    image.save(target, format="png", compress_level=COMPRESS_LEVEL)
