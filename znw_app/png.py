@@ -11,20 +11,21 @@ level 6); the pixels are the same.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-__all__ = ["write_png", "COMPRESS_LEVEL"]
+__all__ = ["write_png", "figure_image", "COMPRESS_LEVEL"]
 
 #: zlib compression level of the PNG files (0-9).
 COMPRESS_LEVEL = 3
 
 
-def write_png(fig: Figure, target: Path | IO[bytes], dpi: float) -> None:
-    """Draw ``fig`` at ``dpi`` (dots per inch) and write it as a PNG to ``target`` (a path or a binary file)."""
+def figure_image(fig: Figure, dpi: float) -> Any:
+    """``fig`` drawn at ``dpi`` (dots per inch) on a new Agg canvas, as a Pillow image: RGB when every
+    pixel is opaque, else RGBA (Agg's buffer read in place, no copy through NumPy)."""
     from PIL import Image  # noqa: PLC0415 - matplotlib's own dependency, needed only here
 
     fig.set_dpi(dpi)
@@ -32,6 +33,9 @@ def write_png(fig: Figure, target: Path | IO[bytes], dpi: float) -> None:
     canvas.draw()
     rgba = np.asarray(canvas.buffer_rgba())
     image = Image.frombuffer("RGBA", (rgba.shape[1], rgba.shape[0]), rgba, "raw", "RGBA", 0, 1)
-    if int(rgba[..., 3].min()) == 255:
-        image = image.convert("RGB")
-    image.save(target, format="png", compress_level=COMPRESS_LEVEL)
+    return image.convert("RGB") if int(rgba[..., 3].min()) == 255 else image.copy()
+
+
+def write_png(fig: Figure, target: Path | IO[bytes], dpi: float) -> None:
+    """Draw ``fig`` at ``dpi`` (dots per inch) and write it as a PNG to ``target`` (a path or a binary file)."""
+    figure_image(fig, dpi).save(target, format="png", compress_level=COMPRESS_LEVEL)

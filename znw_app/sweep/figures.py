@@ -35,16 +35,14 @@ STATUS_COLOURS = {
 def save_png(fig: Any, path: Path, dpi: int = _DPI) -> Path:
     """Save ``fig`` to ``path`` as a 256-colour palette PNG (line plots and colour maps lose nothing visible;
     about 3x smaller than matplotlib's RGBA PNG), creating the folder; closes the figure."""
-    import io  # noqa: PLC0415
-
     from PIL import Image  # noqa: PLC0415 - matplotlib's own dependency
 
-    buf = io.BytesIO()
-    fig.savefig(buf, dpi=dpi, format="png")
-    plt.close(fig)
+    from ..png import figure_image  # noqa: PLC0415
+
+    plt.close(fig)  # out of pyplot's registry; still drawn below on its own canvas
     path.parent.mkdir(parents=True, exist_ok=True)
-    with Image.open(buf) as im:
-        im.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(path, format="PNG", optimize=True)
+    image = figure_image(fig, dpi).convert("RGB")
+    image.quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(path, format="PNG", optimize=True)
     return path
 
 
