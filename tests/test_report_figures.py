@@ -62,8 +62,10 @@ def test_a_cleared_axes_draws_as_a_new_one(draw: Callable) -> None:
     fresh.subplots_adjust(left=0.15, right=0.95, bottom=0.15, top=0.85)
     draw(fresh.subplots())
     assert np.array_equal(_pixels(fig), _pixels(fresh))
+    assert figures._layout(("test",), (3, 2.5), 1, 1, left=0.15, right=0.95, bottom=0.15, top=0.85)[0] is not fig
     figures.release_figures()
-    assert figures._layout(("test",), (3, 2), 1, 1)[0] is not fig
+    assert figures._layout(("test",), (3, 2), 1, 1, left=0.15, right=0.95, bottom=0.15, top=0.85)[0] is not fig
+    figures.release_figures()
 
 
 def test_thesis_figures_of_a_case_drawn_after_another_are_its_new_figures(tmp_path: Path) -> None:

@@ -42,7 +42,7 @@ _VERDICT = {True: "satisfied", False: "VIOLATED", None: "not applicable"}
 
 
 class _KeptLayouts(threading.local):
-    """Per thread: ``key -> (figure, 2-D array of its axes)``."""
+    """Per thread: layout key -> ``(figure, 2-D array of its axes)``."""
 
     def __init__(self) -> None:
         self.figures: dict[tuple[Any, ...], tuple[Figure, np.ndarray]] = {}
@@ -73,13 +73,15 @@ def _clear(ax: Any) -> None:
 def _layout(key: tuple[Any, ...], figsize: tuple[float, float], rows: int, cols: int,
             **margins: float) -> tuple[Figure, np.ndarray]:
     """The figure of layout ``key`` (``figsize`` in inches, ``rows`` x ``cols`` axes, ``subplots_adjust``
-    margins): built on first use in this thread, afterwards the kept one cleared (:func:`_clear`).
+    margins; all of them part of the key): built on first use in this thread, afterwards the kept one
+    cleared (:func:`_clear`).
     The caller sets every title, label and limit it needs on each use."""
-    kept = _KEPT.figures.get(key)
+    full_key = (key, tuple(figsize), rows, cols, tuple(sorted(margins.items())))
+    kept = _KEPT.figures.get(full_key)
     if kept is None:
         fig = Figure(figsize=figsize)
         fig.subplots_adjust(**margins)
-        kept = _KEPT.figures[key] = (fig, fig.subplots(rows, cols, squeeze=False))
+        kept = _KEPT.figures[full_key] = (fig, fig.subplots(rows, cols, squeeze=False))
     else:
         for ax in kept[1].flat:
             _clear(ax)
