@@ -91,3 +91,22 @@ def test_velocity_limit_options_reach_both_solvers(capsys: pytest.CaptureFixture
     assert main(["compare", *base, "--no-velocity-limits"]) == 0
     c = json.loads(capsys.readouterr().out)
     assert c["znw"]["tf"] == pytest.approx(2.0, abs=1e-8) and c["emtc"]["emtc"]["velocity_limits"] is False
+
+
+@pytest.mark.parametrize("argv", [
+    ["two_link_ibm7535", "--q0", "1", "1", "--effort", "1e-9"],  # t_f of 2e5 s: wider than its column
+    ["ur5", "--q0", "0.3", "0.3", "0.3", "0.3", "0.3", "0.3", "--no-velocity-limits"],  # labels over 22 characters
+])
+def test_solve_table_columns_read_back(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    """Every joint row of `znw solve`'s table splits into its label and the values of the JSON answer."""
+    assert main(["solve", *argv, "--json"]) == 0
+    joints = json.loads(capsys.readouterr().out)["joints"]
+    assert main(["solve", *argv]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    for j in joints:
+        row = next(ln for ln in lines if ln.strip().startswith(f"{j['name']} ["))
+        fields = row.split()
+        assert fields[:2] == [j["name"], f"[{j['unit']}]"]
+        values = [float(x) for x in fields[2:7]]
+        want = [j["q0"], j["qf"], j["switch_positions"][0], j["switch_times"][0], j["arrival_time"]]
+        assert values == pytest.approx(want, rel=1e-6, abs=1e-4)

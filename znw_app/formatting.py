@@ -32,12 +32,16 @@ def format_znw(r: ZnwResult, units: Sequence[str]) -> str:
                      + ("searched by a grid scan of the switch box" if how == "grid scan" else
                         "a sampled census (Halton multi-start)" if how == "sampled census" else
                         "not searched; --all-roots looks for them") + ")")
-    lines.append(f"  {'joint':<22}{'q0':>10}{'qf':>10}{'q_sw':>12}{'t_sw [s]':>11}{'t_arr [s]':>11}  arrival   cruise [s]")
-    for i, name in enumerate(r.joint_names):
+    # the joint column as wide as its longest label; every later column starts with a space, so a value
+    # wider than its column (a t_f of 1e5 s) still stands apart
+    labels = [f"{name} [{units[i]}]" for i, name in enumerate(r.joint_names)]
+    w = max([21, *map(len, labels)])
+    lines.append(f"  {'joint':<{w}} {'q0':>9} {'qf':>9} {'q_sw':>11} {'t_sw [s]':>10} {'t_arr [s]':>10}  arrival   cruise [s]")
+    for i, label in enumerate(labels):
         cr = r.cruise[i] if r.cruise and i < len(r.cruise) else None
         cruise = f"{cr[0]:.4f}-{cr[1]:.4f}" if cr else "-"
-        lines.append(f"  {name + ' [' + units[i] + ']':<22}{r.q0[i]:>10.4f}{r.qf[i]:>10.4f}{_t(r.switch_position[i]):>12}"
-                     f"{_t(r.switch_time[i]):>11}{_t(r.arrival_time[i]):>11}  {r.arrival_kind[i] or '-':<9} {cruise}")
+        lines.append(f"  {label:<{w}} {r.q0[i]:>9.4f} {r.qf[i]:>9.4f} {_t(r.switch_position[i]):>11}"
+                     f" {_t(r.switch_time[i]):>10} {_t(r.arrival_time[i]):>10}  {r.arrival_kind[i] or '-':<9} {cruise}")
     te = r.terminal_error
     if te is not None:
         lines.append(f"  re-simulation ({te.integrator}): |q - qf| = {te.position:.2e}, |qdot| = {te.velocity:.2e} "
