@@ -44,8 +44,9 @@ def format_znw(r: ZnwResult, units: Sequence[str]) -> str:
                      f" {_t(r.switch_time[i]):>10} {_t(r.arrival_time[i]):>10}  {r.arrival_kind[i] or '-':<9} {cruise}")
     te = r.terminal_error
     if te is not None:
-        lines.append(f"  re-simulation ({te.integrator}): |q - qf| = {te.position:.2e}, |qdot| = {te.velocity:.2e} "
-                     f"at t_f = {te.tf:.6f} s")
+        what = "re-simulation" if r.found else f"re-simulation of the returned switching positions ({r.status}: no solution)"
+        lines.append(f"  {what} ({te.integrator}): |q - qf| = {te.position:.2e}, |qdot| = {te.velocity:.2e} "
+                     f"at t_f = {_t(te.tf)} s")
     return "\n".join(lines)
 
 
