@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from PIL import Image
 
@@ -26,11 +27,11 @@ def _pixels(fig: Figure) -> np.ndarray:
         return np.asarray(im)
 
 
-def _nothing(ax) -> None:
+def _nothing(ax: Axes) -> None:
     ax.set_title("empty", y=1.0)
 
 
-def _lines(ax) -> None:
+def _lines(ax: Axes) -> None:
     ax.plot([0.1, 0.3], [2.0, -3.0], label="q")
     ax.step([0, 1, 2], [1, 2, 1], where="post", ls="--", label="tau")
     ax.axhline(-1.0, ls=":")
@@ -38,13 +39,13 @@ def _lines(ax) -> None:
     ax.legend(loc="best")
 
 
-def _bounds_only(ax) -> None:
+def _bounds_only(ax: Axes) -> None:
     ax.axhline(-1.0)
     ax.axhline(3.0)
 
 
 @pytest.mark.parametrize("draw", [_nothing, _lines, _bounds_only], ids=lambda f: f.__name__)
-def test_a_cleared_axes_draws_as_a_new_one(draw: Callable) -> None:
+def test_a_cleared_axes_draws_as_a_new_one(draw: Callable[[Axes], None]) -> None:
     figures.release_figures()
     fig, axes = figures._layout(("test",), (3, 2), 1, 1, left=0.15, right=0.95, bottom=0.15, top=0.85)
     ax = axes[0, 0]
