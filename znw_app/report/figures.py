@@ -74,8 +74,7 @@ def _layout(key: tuple[Any, ...], figsize: tuple[float, float], rows: int, cols:
             **margins: float) -> tuple[Figure, np.ndarray]:
     """The figure of layout ``key`` (``figsize`` in inches, ``rows`` x ``cols`` axes, ``subplots_adjust``
     margins; all of them part of the key): built on first use in this thread, afterwards the kept one
-    cleared (:func:`_clear`).
-    The caller sets every title, label and limit it needs on each use."""
+    cleared (:func:`_clear`). The caller sets every title, label and limit it needs on each use."""
     full_key = (key, tuple(figsize), rows, cols, tuple(sorted(margins.items())))
     kept = _KEPT.figures.get(full_key)
     if kept is None:
