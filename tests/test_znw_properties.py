@@ -180,14 +180,21 @@ def _one_link_gravity_reference(arm, q0, qf):
     if min(v2(q) for q in grid) <= 1e-9:
         return None
     # 1/|q̇| ~ 1/sqrt(distance u to the rest end): with u as variable and the algebraic weight u^(-1/2)
-    # the integrand sqrt(u/q̇²) is smooth
+    # the integrand sqrt(u/q̇²) is smooth. Within 1e-6 L of the rest end q̇² = O(u) is a difference of
+    # nearly equal energies, so u/q̇² (smooth, nonzero at u = 0) is extrapolated linearly from 1e-6 L and
+    # 2e-6 L there (error O(1e-12) relative) instead of evaluated in roundoff.
     def leg(rest, other):
         L = abs(other - rest)
         d = np.sign(other - rest)
+        delta = 1e-6 * L
+
+        def g(u):
+            return u / v2(rest + d * u)
+
+        g1, g2 = g(delta), g(2.0 * delta)
 
         def w(u):
-            u = max(u, 1e-12 * L)
-            return np.sqrt(u / v2(rest + d * u))
+            return np.sqrt(g(u) if u >= delta else g1 + (g2 - g1) * (u - delta) / delta)
         return quad(w, 0.0, L, weight="alg", wvar=(-0.5, 0.0), epsabs=1e-12, epsrel=1e-10, limit=200)[0]
 
     t1 = leg(q0, qsw)
