@@ -37,6 +37,7 @@ from .exceptions import OcpError
 from . import compiled_nlp as _compiled_nlp  # noqa: F401 - registers the kernel compiler
 from .global_audit import AUDIT_MAX_JOINTS, AUDIT_NODES, AUDIT_STARTS, AuditResult, audit_extremal
 from .invariants import InvariantCheck, check_toppra, check_velocity_bound, check_znw
+from .core.resimulation import sample_dense
 from .phase_simulation import INTEGRATOR, PhaseMotion, interval_defects, simulate_phases
 from .verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
 from .pontryagin import PontryaginCheck, check_pontryagin
@@ -510,11 +511,13 @@ def _motion_peaks(arm: Arm, ref: RefinedSolution, motion: PhaseMotion, samples: 
     vl = velocity_limit(arm)
     pt = float(np.max(np.abs(ref.tau) / arm.effort_limit)) if np.size(ref.tau) else 0.0
     pv = 0.0
+    law = motion.law(ref)
     for p, dense in motion.dense.items():
-        for t in np.linspace(motion.bounds[p], motion.bounds[p + 1], samples):
-            y = dense(t)
-            pv = max(pv, float(np.max(np.abs(y[n:]) / vl)))
-            pt = max(pt, float(np.max(np.abs(motion.tau(ref, p, t)) / arm.effort_limit)))
+        tp = np.linspace(motion.bounds[p], motion.bounds[p + 1], samples)
+        ys = sample_dense(dense, tp)
+        for c, t in enumerate(tp):
+            pv = max(pv, float(np.max(np.abs(ys[n:, c]) / vl)))
+            pt = max(pt, float(np.max(np.abs(law(p, t)) / arm.effort_limit)))
     return pt, pv
 
 

@@ -41,12 +41,13 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from scipy.integrate import OdeSolution, solve_ivp
+from scipy.integrate import solve_ivp
 
 from znw_pin.mass_matrix import mirror_upper
 
 from .core.refine import RefinedSolution
 from .exceptions import OcpError
+from .core.resimulation import sample_dense
 from .phase_simulation import PhaseMotion, simulate_phases
 
 #: Phase kinds of a boundary arc (as :data:`ocp.boundary_refine.BOUNDARY_KINDS`; not imported: that
@@ -240,7 +241,7 @@ def check_pontryagin(
     for p in phases:
         tp = np.linspace(bounds[p], bounds[p + 1], k)
         # the dense outputs at all of the phase's samples in one call (the same values as one by one)
-        xs_p = fwd[p](tp) if isinstance(fwd[p], OdeSolution) else np.column_stack([fwd[p](t) for t in tp])
+        xs_p = sample_dense(fwd[p], tp)
         phi_p = bwd[p](tp)
         for c, t in enumerate(tp):
             ts.append(float(t))

@@ -24,8 +24,9 @@ COMPRESS_LEVEL = 3
 
 
 def figure_image(fig: Figure, dpi: float) -> Any:
-    """``fig`` drawn at ``dpi`` (dots per inch) on a new Agg canvas, as a Pillow image: RGB when every
-    pixel is opaque, else RGBA (Agg's buffer read in place, no copy through NumPy)."""
+    """``fig`` drawn at ``dpi`` (dots per inch; the figure keeps that dpi and the new canvas) on a new Agg
+    canvas, as a Pillow image: RGB when every pixel is opaque, else RGBA (Agg's buffer read in place,
+    no copy through NumPy)."""
     from PIL import Image  # noqa: PLC0415 - matplotlib's own dependency, needed only here
 
     fig.set_dpi(dpi)

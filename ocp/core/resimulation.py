@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
+from scipy.integrate import OdeSolution, solve_ivp
 
 from ..exceptions import OcpError
 from .problem import FloatArray
@@ -25,7 +25,7 @@ from .problem import FloatArray
 if TYPE_CHECKING:
     from .refine import RefinedSolution
 
-__all__ = ["PhaseFlow", "PhaseMotion", "dop853_flow", "integrate_phases", "phase_law"]
+__all__ = ["PhaseFlow", "PhaseMotion", "dop853_flow", "integrate_phases", "phase_law", "sample_dense"]
 
 #: ``flow(p, t_start, t_end, x) -> (x(t_end), dense output on [t_start, t_end] or None)``: the
 #: motion during phase ``p`` from state ``x`` at ``t_start`` [s]; raises :class:`OcpError` on failure.
@@ -70,6 +70,16 @@ def phase_law(ref: RefinedSolution, bounds: FloatArray) -> Callable[[int, float]
         return phase_control(p, min(max(s, 0.0), 1.0))
 
     return control
+
+
+def sample_dense(dense: Any, t: FloatArray) -> FloatArray:
+    """A phase's dense output ``t -> (q, v)`` at the times ``t`` [s], shape ``(2n, len(t))``: one call
+    for SciPy's :class:`~scipy.integrate.OdeSolution` (the same values as one call per time), else one
+    call per time."""
+    t = np.asarray(t, dtype=float)
+    if isinstance(dense, OdeSolution):
+        return np.asarray(dense(t))
+    return np.column_stack([dense(x) for x in t])
 
 
 def integrate_phases(flow: PhaseFlow, x0: FloatArray, bounds: FloatArray) -> PhaseMotion:

@@ -76,14 +76,13 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from scipy.integrate import OdeSolution
 
 from znw_pin import Arm, solve_znw
 from znw_pin.mass_matrix import mass_matrix
 from znw_pin.result import TerminalError
 
 from ..core.refine import RefinedSolution
-from ..core.resimulation import PhaseMotion, dop853_flow, integrate_phases
+from ..core.resimulation import PhaseMotion, dop853_flow, integrate_phases, sample_dense
 from ..verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
 from ..exceptions import OcpError
 from ..phase_simulation import aba_acceleration
@@ -447,7 +446,7 @@ def cruise_torque_ratio(arm: Arm, plan: BangBangPlan, motion: PhaseMotion, sampl
             continue
         torque = locked_dynamics(arm.model, ~locked)[1]
         tp = np.linspace(motion.bounds[p], motion.bounds[p + 1], samples)
-        xp = sol(tp) if isinstance(sol, OdeSolution) else np.column_stack([sol(t) for t in tp])  # one call: the same values
+        xp = sample_dense(sol, tp)
         for c in range(tp.size):
             x = xp[:, c]
             tq = torque(x[:n], x[n:], tau[p])
