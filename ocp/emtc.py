@@ -293,7 +293,8 @@ def solve_emtc(
             (:mod:`ocp.velocity_emtc`: TOPP-RA seed, lifted direct 40 -> 80 intervals, boundary-arc
             refinement of :mod:`ocp.boundary_refine`), returned as ``solved`` (refined, re-simulated
             independently, boundary-arc torques interior, invariants) or ``direct_only`` (refinement
-            not accepted; the direct motion re-simulated) -- the multi-start, which has no boundary
+            not accepted; the direct value on a refined mesh while t_f still moves by more than 0.1 %,
+            its motion re-simulated) -- the multi-start, which has no boundary
             arcs, is not run then. Otherwise first the fast path
             (:mod:`ocp.fast_path`: a bang-bang plan of :func:`ocp.near_min_time.solve_multi` refined
             directly by :func:`ocp.bang_refine.refine_bang_bang`); it is returned -- without
@@ -583,8 +584,9 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
     ``resimulation_failed`` when that re-simulation shows the mesh does not resolve the arm's dynamics
     (:data:`DIRECT_REPLAY_POSITION_TOL`, :data:`DIRECT_REPLAY_VELOCITY_EXCESS`)."""
     timing = ", ".join(f"{k} {v:.2f} s" for k, v in plan.timings.items())
+    refined_mesh = plan.direct is not None and plan.direct.mesh is not None
     head = (f"velocity-limited path ({plan.seed} seed, lifted direct 40 -> {plan.direct.nodes if plan.direct else '?'} "
-            f"intervals, boundary-arc refinement; {timing})")
+            f"intervals{' (refined mesh)' if refined_mesh else ''}, boundary-arc refinement; {timing})")
     why = plan.reason
     ref = plan.refined
     mesh = [{"intervals": int(k), "tf": float(tf), "status": st, "converged": ok} for k, tf, st, ok in plan.mesh]

@@ -28,6 +28,15 @@ unlifted direct solve of the multi-start without finishing):
    variables (the random UR5-3 move "large" of ``reports/ur5``, ``+c-/+c-+/-k+``: one too many) is
    reported ``overconstrained`` and not run (:func:`ocp.core.ipopt.solve_nlp`).
 
+4. **Mesh refinement of the direct value**, where stage 3 gives no extremal
+   (:func:`_refined_direct`, :mod:`ocp.core.mesh_refinement`): every interval bisected and a node put
+   where a joint is estimated to reach or leave its velocity limit inside an interval, solved again
+   warm-started, while the last mesh step moved ``t_f`` by more than :data:`MESH_TOL` (0.1 %; the
+   first step is the coarse-to-fine one) or the motion passes a velocity limit between nodes by more
+   than :data:`MESH_EXCESS` (re-integrated with RK4 sub-steps), within ``mesh_rounds`` rounds and
+   :data:`MESH_MAX_SIZE` intervals times coordinates. The benchmark's UR5-6 and Panda-7 reference
+   moves need none (0.08 % and 0.05 % from 40 to 80 intervals, peaks 1.0003 and 1.0007 of the limit).
+
 The caller (:func:`ocp.emtc.solve_emtc`) re-simulates whatever comes out independently and reports
 ``solved`` only for a refined, verified extremal; a verified direct value alone is ``direct_only``.
 
@@ -111,11 +120,13 @@ import numpy as np
 from .boundary_refine import detect_boundary_structure, refine_boundary
 from .core.direct import DirectSolution, acceleration_scale, solve_direct
 from .core.guess import Guess, default_guess
+from .core.mesh_refinement import mesh_errors, refine_mesh
 from .core.problem import TimeOptimalProblem
 from .core.refine import RefinedSolution
 from .core.structure import Arc
 
-__all__ = ["VelocityPlan", "velocity_binds", "solve_velocity_limited", "direct_as_refined", "SLACK_SKIP"]
+__all__ = ["VelocityPlan", "velocity_binds", "solve_velocity_limited", "direct_as_refined", "SLACK_SKIP", "MESH_TOL",
+           "MESH_EXCESS", "MESH_MAX_SIZE"]
 
 logger = logging.getLogger(__name__)
 
@@ -126,6 +137,20 @@ logger = logging.getLogger(__name__)
 #: UR5-6 1.00 on its reference move and a random one, Panda-7 0.89-1.00), where its 25 iterations cost
 #: 1-9 s for nothing.
 SLACK_SKIP = 0.5
+
+#: The direct value's mesh is refined (:mod:`ocp.core.mesh_refinement`) while the last refinement moved
+#: ``t_f`` by more than this fraction, or some interval passes a velocity limit between its nodes by
+#: more than :data:`MESH_EXCESS` of it.
+MESH_TOL = 1e-3
+#: See :data:`MESH_TOL`.
+MESH_EXCESS = 1e-3
+#: The finest mesh of that refinement has at most this many intervals times coordinates (an NLP-size
+#: budget, not a time budget, so that the answer does not depend on the machine's load): 2R 500
+#: intervals, UR5-3 333, UR5-6 166, Panda-7 142. Measured on a random UR5-6 move (40/80/162/325
+#: intervals: 1.174367/1.161875/1.154184/1.153718 s, 2, 6, 6 and 50-62 s): the 325-interval solve
+#: crawls along the slack joints' flat valley for 171 IPOPT iterations at 0.3 s each (mostly MUMPS),
+#: for 0.04 % of t_f.
+MESH_MAX_SIZE = 1000
 
 #: IPOPT options of the direct solves of this path (the refinement makes ``t_f`` exact).
 _DIRECT_OPTIONS: dict[str, Any] = {"lifted": True, "tol": 1e-7, "acceptable_tol": 1e-5, "max_iter": 400}
@@ -179,8 +204,11 @@ def _toppra_guess(traj: Any, nodes: int) -> Guess:
 
 def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None, *, coarse: int = 40,
                            fine: int = 80, refine_steps: int = 320, fine_max_iter: int = 250,
-                           refine_max_iter: int = 40, slack_skip: float | None = SLACK_SKIP) -> VelocityPlan:
-    """Direct transcription (coarse to fine) and boundary-arc refinement (see the module docstring).
+                           refine_max_iter: int = 40, slack_skip: float | None = SLACK_SKIP,
+                           mesh_rounds: int = 3, mesh_tol: float = MESH_TOL,
+                           mesh_max_size: int = MESH_MAX_SIZE) -> VelocityPlan:
+    """Direct transcription (coarse to fine), boundary-arc refinement, and where that gives no extremal
+    the direct value on a refined mesh (see the module docstring).
 
     Args:
         problem: The problem (its ``inverse_dynamics`` is used by the kernels when set).
@@ -196,7 +224,70 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
             docstring).
         slack_skip: The refinement is not run when some joint's interior (``'s'``) arcs cover at least
             this fraction of the fine direct solution's t_f (None: always run).
+        mesh_rounds: Rounds of mesh refinement of the direct value when the boundary-arc refinement
+            gives no extremal (:func:`_refined_direct`; 0: none).
+        mesh_tol: A round follows while the last one moved t_f by more than this fraction (or the
+            motion passes a velocity limit between nodes by more than :data:`MESH_EXCESS`).
+        mesh_max_size: Intervals times coordinates of the finest mesh at most (:data:`MESH_MAX_SIZE`).
     """
+    plan = _direct_and_boundary(problem, toppra_traj, coarse=coarse, fine=fine, refine_steps=refine_steps,
+                                fine_max_iter=fine_max_iter, refine_max_iter=refine_max_iter, slack_skip=slack_skip)
+    if plan.refined is None and plan.direct is not None and int(mesh_rounds) > 0:
+        t0 = time.perf_counter()
+        plan.direct, note = _refined_direct(problem, plan.direct, plan.mesh, rounds=int(mesh_rounds), tol=float(mesh_tol),
+                                            max_intervals=int(mesh_max_size) // problem.n, max_iter=int(fine_max_iter))
+        plan.timings["mesh"] = time.perf_counter() - t0
+        if plan.direct.mesh is not None:  # the arcs as the finest mesh resolves them
+            plan.structure = detect_boundary_structure(plan.direct, problem)
+        plan.reason += f"; {note}"
+    return plan
+
+
+def _refined_direct(problem: TimeOptimalProblem, sol: DirectSolution, mesh: list[tuple[int, float, str, bool]], *,
+                    rounds: int, tol: float, max_intervals: int, max_iter: int) -> tuple[DirectSolution, str]:
+    """The direct solution ``sol`` solved again on refined meshes (:func:`ocp.core.mesh_refinement.refine_mesh`,
+    warm-started from the previous mesh) while the last refinement moved ``t_f`` by more than ``tol``
+    (the first by the change from the previous entry of ``mesh``) or some interval passes a velocity
+    limit between its nodes by more than :data:`MESH_EXCESS`; each solve is appended to ``mesh``.
+    Returns the finest converged solution and a note on the rounds."""
+    prev = next((tf for k, tf, _st, ok in reversed(mesh[:-1]) if ok and math.isfinite(tf)), math.nan)
+    done = 0
+    why = ""
+    for _ in range(rounds):
+        errs = mesh_errors(problem, sol)
+        change = abs(prev - sol.tf) / sol.tf if math.isfinite(prev) else math.inf
+        excess = float(np.max(errs.excess)) if errs.excess.size else -1.0
+        if change <= tol and excess <= MESH_EXCESS:
+            why = (f"t_f moved {100 * change:.3f} % in the last mesh step and no interval passes a velocity limit by "
+                   f"more than {MESH_EXCESS:g} between its nodes")
+            break
+        frac, junctions = refine_mesh(problem, sol)
+        if frac.size > max_intervals:
+            why = (f"t_f moved {100 * change:.3f} % in the last mesh step, but the next mesh ({frac.size} intervals) "
+                   f"exceeds the budget of {max_intervals} intervals for {problem.n} coordinate{'s' if problem.n != 1 else ''}")
+            break
+        new = solve_direct(problem, frac.size, sol.as_guess(), {**_DIRECT_OPTIONS, "max_iter": max_iter}, warm=True,
+                           mesh=frac)
+        if not new.found:  # the warm start's small barrier can fail to restore the new nodes: once cold
+            logger.info("velocity path: warm solve on %d intervals failed (%s), once more cold", frac.size, new.status)
+            new = solve_direct(problem, frac.size, sol.as_guess(), {**_DIRECT_OPTIONS, "max_iter": max_iter},
+                               mesh=frac)
+        mesh.append((int(frac.size), float(new.tf), str(new.status), bool(new.found)))
+        logger.info("velocity path: mesh refinement %d -> %d intervals (%d velocity-limit junctions): tf %.9g (%s)",
+                    sol.nodes, frac.size, junctions, new.tf, new.status)
+        if not new.found:
+            why = f"the solve on {frac.size} intervals did not converge ({new.status})"
+            break
+        prev, sol = sol.tf, new
+        done += 1
+    else:
+        why = f"{rounds} rounds, the budget"
+    return sol, f"mesh refinement of the direct value: {done} round{'s' if done != 1 else ''} ({why})"
+
+
+def _direct_and_boundary(problem: TimeOptimalProblem, toppra_traj: Any, *, coarse: int, fine: int, refine_steps: int,
+                         fine_max_iter: int, refine_max_iter: int, slack_skip: float | None) -> VelocityPlan:
+    """Stages 1-3 of the module docstring (see :func:`solve_velocity_limited`)."""
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     seed = "toppra" if toppra_traj is not None else "straight line"
@@ -260,7 +351,8 @@ def direct_as_refined(sol: DirectSolution) -> RefinedSolution:
     tf = float(sol.tf)
     return RefinedSolution(
         found=False, status="direct (mesh-limited)", tf=tf, switching_times=[[] for _ in range(n)],
-        patterns=["" for _ in range(n)], structure=[], input_patterns=[], phase_durations=np.full(N, tf / N),
+        patterns=["" for _ in range(n)], structure=[], input_patterns=[],
+        phase_durations=np.full(N, tf / N) if sol.mesh is None else np.diff(np.asarray(sol.t, float)),
         phase_kinds=["s" * n] * N, collapsed_phases=[], spurious_arcs=[], t=np.asarray(sol.t, float),
         q=np.asarray(sol.q, float), v=np.asarray(sol.v, float), tau=np.asarray(sol.tau, float),
         terminal_defect=math.nan, iterations=sol.iterations, solve_time_s=sol.solve_time_s,

@@ -1,7 +1,8 @@
 """Direct multiple shooting of the minimum-time problem (:func:`solve_direct`).
 
 Decision variables: ``t_f``, the states at the ``N + 1`` mesh nodes and one
-constant control per interval (``h = t_f / N``, RK4).  On bang-bang problems
+constant control per interval (``h = t_f / N``, RK4; or ``h_k = c_k t_f`` on a
+non-uniform mesh of interval fractions ``c_k``, :func:`ocp.core.mesh_refinement.refine_mesh`).  On bang-bang problems
 ``t_f`` converges only like ``O(h)``-``O(h^2)`` (erratically, depending on where
 the switches fall in the mesh) because the switching times are tied to the
 mesh; ``t_f`` is biased upwards.  :mod:`ocp.core.refine` removes that bias.
@@ -31,14 +32,14 @@ logger = logging.getLogger(__name__)
 
 @dataclass
 class DirectSolution:
-    """Result of :func:`solve_direct` on a uniform mesh of ``N`` intervals.
+    """Result of :func:`solve_direct` on a mesh of ``N`` intervals.
 
     Attributes:
         found: ``True`` if IPOPT converged (``Solve_Succeeded`` or
             ``Solved_To_Acceptable_Level``).
         status: IPOPT return status, or ``"exception: ..."`` if the solver raised.
         tf: Final time [s] (last iterate if not converged, NaN on exception).
-        t: Mesh times [s], shape ``(N+1,)``.
+        t: Mesh times [s], shape ``(N+1,)`` (uniform unless a ``mesh`` was given).
         q: Positions at the mesh nodes, shape ``(N+1, n)``.
         v: Velocities at the mesh nodes, shape ``(N+1, n)``.
         tau: Piecewise-constant controls, ``tau[k]`` acts on ``[t[k], t[k+1])``,
@@ -53,6 +54,7 @@ class DirectSolution:
         solve_time_s: Wall time of the NLP solve [s] (excluding construction).
         nodes: Number of mesh intervals ``N``.
         substeps: RK4 steps per interval.
+        mesh: The interval fractions of ``t_f`` (``N`` values summing to 1), None for the uniform mesh.
     """
 
     found: bool
@@ -67,6 +69,12 @@ class DirectSolution:
     solve_time_s: float
     nodes: int
     substeps: int = 1
+    mesh: FloatArray | None = None
+
+    @property
+    def fractions(self) -> FloatArray:
+        """The interval fractions of ``t_f`` (``N`` values summing to 1; uniform without a ``mesh``)."""
+        return np.full(self.nodes, 1.0 / self.nodes) if self.mesh is None else np.asarray(self.mesh, dtype=float)
 
     @property
     def costates(self) -> FloatArray:
@@ -85,6 +93,7 @@ def solve_direct(
     ipopt_options: dict[str, Any] | None = None,
     substeps: int = 1,
     warm: bool = False,
+    mesh: FloatArray | None = None,
 ) -> DirectSolution:
     """Direct multiple shooting for the minimum-time problem.
 
@@ -105,6 +114,9 @@ def solve_direct(
             (With IPOPT's default start, a near-optimal bang-bang guess is
             pushed into the interior of the torque box and may end in a
             different, worse local optimum.)
+        mesh: Interval fractions of ``t_f`` (``N`` positive values summing to 1, ``N == nodes``;
+            ``h_k = mesh_k t_f``), None for the uniform mesh (:func:`ocp.core.mesh_refinement.refine_mesh`
+            makes one).
 
     Returns:
         A :class:`DirectSolution`.  Never raises for a non-converged solve:
@@ -117,9 +129,11 @@ def solve_direct(
     if substeps < 1:
         raise ProblemDefinitionError(f"substeps: need >= 1, got {substeps}")
     n = problem.n
+    frac = None if mesh is None else _check_mesh(mesh, nodes)
+    grid = None if frac is None else _mesh_grid(frac)
     if guess is None:
         guess = default_guess(problem, nodes)
-    tf0, x0g, u0g = guess_on_mesh(problem, guess, nodes)
+    tf0, x0g, u0g = guess_on_mesh(problem, guess, nodes, grid)
     defaults: dict[str, Any] = {"ipopt.tol": 1e-9, "ipopt.max_iter": 3000}
     if warm:
         defaults.update(WARM_START_OPTIONS)
@@ -132,8 +146,8 @@ def solve_direct(
 
         kernel = step_kernel(problem)
         a_scale = acceleration_scale(problem)
-        nlp_l = _lifted_direct_nlp(problem, kernel, nodes, a_scale)
-        h0 = np.full(nodes, tf0 / nodes)
+        nlp_l = _lifted_direct_nlp(problem, kernel, nodes, a_scale, frac)
+        h0 = np.full(nodes, tf0 / nodes) if frac is None else tf0 * frac
         a0 = _stage_guess(kernel, x0g[:, :-1], u0g, u0g, h0)
         ou = 1 + 2 * n * (nodes + 1)
         u_tile = np.tile(problem.u_max, nodes)
@@ -148,15 +162,15 @@ def solve_direct(
         out = solve_nlp("znw_direct", nlp_l.nlp, opts, w0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
         out.x[ou:nw_base] *= u_tile
     else:
-        shoot = _shooting_nlp(problem, nodes) if substeps == 1 else None
+        shoot = _shooting_nlp(problem, nodes, frac) if substeps == 1 else None
         if shoot is not None:  # the same NLP, its derivatives from the compiled step kernel
             opts = solver_options(defaults, ipopt_options)
             opts.update(shoot.options)
             out = solve_nlp("znw_direct", shoot.nlp, opts, w0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
             if out.found:
-                out = _check_shooting_defect(problem, nodes, out)
+                out = _check_shooting_defect(problem, nodes, out, frac)
         else:
-            nlp = _direct_nlp(problem, nodes, substeps)
+            nlp = _direct_nlp(problem, nodes, substeps, frac)
             out = solve_nlp("znw_direct", nlp, solver_options(defaults, ipopt_options), w0,
                             lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
     elapsed = out.solve_time_s
@@ -171,7 +185,24 @@ def solve_direct(
         "solve_direct: N=%d status=%s tf=%.10g iter=%d time=%.3fs",
         nodes, out.status, wopt[0], out.iterations, elapsed,
     )
-    return _unpack(wopt, lam, n, nodes, out.found, out.status, out.iterations, elapsed, substeps)
+    return _unpack(wopt, lam, n, nodes, out.found, out.status, out.iterations, elapsed, substeps, frac)
+
+
+def _check_mesh(mesh: FloatArray, nodes: int) -> FloatArray:
+    """The validated interval fractions ``mesh`` (``nodes`` positive finite values, normalized to sum 1)."""
+    c = np.asarray(mesh, dtype=float).reshape(-1)
+    if c.size != nodes:
+        raise ProblemDefinitionError(f"mesh: expected {nodes} interval fractions (one per interval), got {c.size}")
+    if not np.all(np.isfinite(c)) or np.any(c <= 0.0):
+        raise ProblemDefinitionError("mesh: interval fractions must be finite and > 0")
+    return c / float(np.sum(c))
+
+
+def _mesh_grid(frac: FloatArray) -> FloatArray:
+    """The mesh nodes as fractions of ``t_f`` (``N + 1`` values, exactly 0 and 1 at the ends)."""
+    grid = np.concatenate([[0.0], np.cumsum(frac)])
+    grid[-1] = 1.0
+    return grid
 
 
 def _use_lifted(ipopt_options: dict[str, Any] | None) -> bool:
@@ -205,13 +236,15 @@ def acceleration_scale(problem: TimeOptimalProblem) -> FloatArray:
     return np.where(np.isfinite(out) & (out > 0), out, 1.0)
 
 
-def _lifted_direct_nlp(problem: TimeOptimalProblem, kernel: Any, nodes: int, a_scale: FloatArray) -> Any:
+def _lifted_direct_nlp(problem: TimeOptimalProblem, kernel: Any, nodes: int, a_scale: FloatArray,
+                       frac: FloatArray | None = None) -> Any:
     """The direct NLP with lifted RK4 steps: ``w = [t_f, vec(X), vec(U / u_max), vec(A / a_scale)]``.
 
     The controls are scaled by ``u_max`` and the stage accelerations by ``a_scale``
     (:func:`acceleration_scale`), so that every variable is of order one: unscaled, IPOPT's inertia
     correction (one ``delta I`` for all variables) crawled on the UR5-6 velocity-limited move (3000
-    iterations without convergence at N = 40; scaled: 254 iterations, 3.5 s).
+    iterations without convergence at N = 40; scaled: 254 iterations, 3.5 s). ``frac``: interval
+    fractions of ``t_f`` (None: ``1 / N`` each).
     """
     from .lifted import StepMap, lifted_nlp
 
@@ -225,7 +258,7 @@ def _lifted_direct_nlp(problem: TimeOptimalProblem, kernel: Any, nodes: int, a_s
     sm.var(kernel.ix, k, ox + nx * k[:, None] + np.arange(nx)[None, :])
     sm.var(kernel.iua, k, ou + n * k[:, None] + np.arange(n)[None, :], problem.u_max)
     sm.var(kernel.iub, k, ou + n * k[:, None] + np.arange(n)[None, :], problem.u_max)
-    sm.var(kernel.ih, k, np.zeros((N, 1), dtype=np.int64), 1.0 / N)
+    sm.var(kernel.ih, k, np.zeros((N, 1), dtype=np.int64), 1.0 / N if frac is None else frac[:, None])
     sm.var(kernel.ia, k, oa + 4 * n * k[:, None] + np.arange(4 * n)[None, :], np.tile(a_scale, 4))
     sm.var(kernel.ixn, k, ox + nx * (k[:, None] + 1) + np.arange(nx)[None, :])
     c = np.zeros(nw)
@@ -233,7 +266,7 @@ def _lifted_direct_nlp(problem: TimeOptimalProblem, kernel: Any, nodes: int, a_s
     return lifted_nlp(kernel, sm.matrix(), sm.b, c)
 
 
-def _shooting_nlp(problem: TimeOptimalProblem, nodes: int) -> Any | None:
+def _shooting_nlp(problem: TimeOptimalProblem, nodes: int, frac: FloatArray | None = None) -> Any | None:
     """:func:`_direct_nlp` (one RK4 step per interval) with its Jacobian and Hessian assembled from
     the compiled per-step kernel (:func:`ocp.core.lifted.shooting_kernel`: ``z_k = [x_k, u_k, t_f/N,
     x_k+1]``): the same variables, constraints (``x_k+1 - F(x_k, u_k, h)``, in the same order) and
@@ -254,7 +287,7 @@ def _shooting_nlp(problem: TimeOptimalProblem, nodes: int) -> Any | None:
     sm = StepMap(kernel, N, nw)
     sm.var(kernel.ix, k, ox + nx * k[:, None] + np.arange(nx)[None, :])
     sm.var(kernel.iua, k, ou + n * k[:, None] + np.arange(n)[None, :])
-    sm.var(kernel.ih, k, np.zeros((N, 1), dtype=np.int64), 1.0 / N)
+    sm.var(kernel.ih, k, np.zeros((N, 1), dtype=np.int64), 1.0 / N if frac is None else frac[:, None])
     sm.var(kernel.ixn, k, ox + nx * (k[:, None] + 1) + np.arange(nx)[None, :])
     c = np.zeros(nw)
     c[0] = 1.0
@@ -266,12 +299,12 @@ def _shooting_nlp(problem: TimeOptimalProblem, nodes: int) -> Any | None:
 SHOOTING_DEFECT_TOL = 1e-6
 
 
-def _check_shooting_defect(problem: TimeOptimalProblem, nodes: int, out: Any) -> Any:
+def _check_shooting_defect(problem: TimeOptimalProblem, nodes: int, out: Any, frac: FloatArray | None = None) -> Any:
     """Re-evaluate ``x_k+1 - F(x_k, u_k, h)`` of a compiled-kernel solution with the VM step built from
     ``problem`` itself (about 1 ms): a kernel that is not this problem's is refused, not returned."""
     tf, X, U = _split_w(out.x, problem.n, nodes)
     step = make_rk4_step(problem).map(nodes)
-    h = np.full((1, nodes), tf / nodes)
+    h = np.full((1, nodes), tf / nodes) if frac is None else (tf * frac).reshape(1, -1)
     defect = float(np.max(np.abs(X[:, 1:] - np.asarray(step(X[:, :-1], U, U, h), dtype=float))))
     if not defect <= SHOOTING_DEFECT_TOL:
         logger.warning("solve_direct: compiled-kernel solution refused, continuity defect %.2e under the problem's "
@@ -281,7 +314,8 @@ def _check_shooting_defect(problem: TimeOptimalProblem, nodes: int, out: Any) ->
     return out
 
 
-def _direct_nlp(problem: TimeOptimalProblem, nodes: int, substeps: int) -> dict[str, ca.MX]:
+def _direct_nlp(problem: TimeOptimalProblem, nodes: int, substeps: int,
+                frac: FloatArray | None = None) -> dict[str, ca.MX]:
     """The NLP ``min t_f`` over ``w = [t_f, vec(X), vec(U)]`` s.t. the continuity constraints ``g = 0``."""
     n = problem.n
     interval = make_interval(make_rk4_step(problem), n, substeps)
@@ -289,7 +323,8 @@ def _direct_nlp(problem: TimeOptimalProblem, nodes: int, substeps: int) -> dict[
     tf = ca.MX.sym("tf")
     X = ca.MX.sym("X", 2 * n, nodes + 1)
     U = ca.MX.sym("U", n, nodes)
-    x_next = fmap(X[:, :-1], U, ca.repmat(tf / nodes, 1, nodes))
+    h = ca.repmat(tf / nodes, 1, nodes) if frac is None else tf * ca.DM(frac.reshape(1, -1))
+    x_next = fmap(X[:, :-1], U, h)
     g = ca.vec(X[:, 1:] - x_next)
     w = ca.vertcat(tf, ca.vec(X), ca.vec(U))
     return {"x": w, "f": tf, "g": g}
@@ -325,11 +360,14 @@ def node_arrays(x: FloatArray, u: FloatArray, n: int) -> dict[str, FloatArray]:
 
 
 def _unpack(wopt: FloatArray, lam: FloatArray, n: int, nodes: int, found: bool, status: str, iterations: int,
-            elapsed: float, substeps: int) -> DirectSolution:
+            elapsed: float, substeps: int, frac: FloatArray | None = None) -> DirectSolution:
     """The :class:`DirectSolution` of the decision vector ``wopt`` and multipliers ``lam``."""
     nx = 2 * n
     tf_opt, xs, us = _split_w(wopt, n, nodes)
-    t_grid = np.linspace(0.0, tf_opt, nodes + 1) if math.isfinite(tf_opt) else np.full(nodes + 1, np.nan)
+    if not math.isfinite(tf_opt):
+        t_grid = np.full(nodes + 1, np.nan)
+    else:
+        t_grid = np.linspace(0.0, tf_opt, nodes + 1) if frac is None else tf_opt * _mesh_grid(frac)
     return DirectSolution(
         found=found,
         status=status,
@@ -341,4 +379,5 @@ def _unpack(wopt: FloatArray, lam: FloatArray, n: int, nodes: int, found: bool, 
         solve_time_s=elapsed,
         nodes=nodes,
         substeps=substeps,
+        mesh=None if frac is None else frac.copy(),
     )

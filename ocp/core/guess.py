@@ -117,8 +117,14 @@ def default_guess(problem: TimeOptimalProblem, nodes: int = 100, tf: float | Non
     return Guess(tf=tf, t=s * tf, q=q, v=v, tau=tau)
 
 
-def guess_on_mesh(problem: TimeOptimalProblem, guess: Guess, nodes: int) -> tuple[float, FloatArray, FloatArray]:
-    """Interpolate ``guess`` onto the uniform mesh: ``(tf, X (2n, N+1), U (n, N))``."""
+def guess_on_mesh(problem: TimeOptimalProblem, guess: Guess, nodes: int,
+                  grid: FloatArray | None = None) -> tuple[float, FloatArray, FloatArray]:
+    """Interpolate ``guess`` onto the mesh: ``(tf, X (2n, N+1), U (n, N))``.
+
+    ``grid``: the mesh nodes as fractions of ``t_f`` (``N + 1`` values from 0 to 1; None: uniform).
+    A piecewise-constant ``guess.tau`` gives each interval the value of the guess interval holding
+    its midpoint.
+    """
     n = problem.n
     tf = float(guess.tf)
     if not math.isfinite(tf) or tf <= 0:
@@ -132,7 +138,7 @@ def guess_on_mesh(problem: TimeOptimalProblem, guess: Guess, nodes: int) -> tupl
     q = np.asarray(guess.q, dtype=float).reshape(m, n)
     span = t[-1] - t[0]
     sg = (t - t[0]) / span
-    sm = np.linspace(0.0, 1.0, nodes + 1)
+    sm = np.linspace(0.0, 1.0, nodes + 1) if grid is None else np.asarray(grid, dtype=float)
     if guess.v is None:
         v = np.gradient(q, t, axis=0)
     else:
