@@ -28,8 +28,8 @@ unlifted direct solve of the multi-start without finishing):
    variables (the random UR5-3 move "large" of ``reports/ur5``, ``+c-/+c-+/-k+``: one too many) is
    reported ``overconstrained`` and not run (:func:`ocp.core.ipopt.solve_nlp`).
 
-4. **Mesh refinement of the direct value**, where stage 3 gives no extremal
-   (:func:`_refined_direct`, :mod:`ocp.core.mesh_refinement`): every interval bisected and a node put
+4. **Mesh refinement of the direct value**, where stage 3 gives no extremal and the fine solve
+   converged (:func:`_refined_direct`, :mod:`ocp.core.mesh_refinement`): every interval bisected and a node put
    where a joint is estimated to reach or leave its velocity limit inside an interval, solved again
    warm-started, while the last mesh step moved ``t_f`` by more than :data:`MESH_TOL` (0.1 %; the
    first step is the coarse-to-fine one) or the motion passes a velocity limit between nodes by more
@@ -41,24 +41,25 @@ The caller (:func:`ocp.emtc.solve_emtc`) re-simulates whatever comes out indepen
 ``solved`` only for a refined, verified extremal; a verified direct value alone is ``direct_only``.
 
 **How far a ``direct_only`` value is from the minimum** (measured on the first random UR5-6 move of
-``benchmarks/near_min_time.py --arms ur5-6 --n 3``, a 1.16 s move on which wrists 1 and 3 cruise at
+``benchmarks/near_min_time.py --arms ur5-6 --n 3``, a 1.15 s move on which wrists 1 and 3 cruise at
 their 3.2 rad/s for most of the motion; the velocity bound ``max |Δq_i|/v_max,i`` is 1.148181 s;
-the same direct NLP warm-started on finer meshes):
+the meshes of stage 4, each solve warm-started from the previous one):
 
 =========  ===========  ==================================================  =====================
 intervals  t_f, s       its torques re-simulated: end error (rad, rad/s)    peak ``|v|``/limit
 =========  ===========  ==================================================  =====================
-80         1.161886     1.2e-4 / 5.8e-4                                     1.0286
-160        1.155291     1.3e-5 / 7.3e-5                                     1.0010
-320        1.153985     7.2e-7 / 6.1e-6                                     1.0003
+80         1.161875     2.5e-4 / 2.7e-3                                     1.0277
+162        1.154184     1.1e-5 / 4.5e-5                                     1.0016
+325        1.153718     8.6e-7 / 2.0e-6                                     1.0003
 =========  ===========  ==================================================  =====================
 
-So the 80-interval value that this path reports is 0.7 % *above* the finer-mesh value (the
-piecewise-constant torques cost more time than the velocity bulge between nodes gains), and its
-motion is no feasible motion either: the stiff wrists (wrist 3: 1634 rad/s² from rest at its
-bound, at its limit within 2 ms) change speed within one 14.5 ms interval, beyond what one RK4 step
-resolves, and pass the limit between the nodes where it is imposed. The 160- and 320-interval
-solves took 12 and 28 s (71 and 73 IPOPT iterations), beyond this path's time budget.
+The 80-interval value is 0.7 % *above* the finer-mesh values (the piecewise-constant torques cost
+more time than the velocity bulge between nodes gains), and its motion is no feasible motion either:
+the stiff wrists (wrist 3: 1634 rad/s² from rest at its bound, at its limit within 2 ms) change
+speed within one 14.5 ms interval, beyond what one RK4 step resolves, and pass the limit between the
+nodes where it is imposed. This path returns the 162-interval value (21 s in all instead of 11 s):
+the 325-interval mesh is beyond :data:`MESH_MAX_SIZE` for 6 coordinates (its solve takes 171 IPOPT
+iterations, 50-62 s, crawling along the slack joints' flat valley, below).
 
 **Why the refinement does not converge on UR5-6, Panda-7 and random UR5-3 moves** (measured; the
 answer there stays ``direct_only``, re-simulated):
@@ -149,7 +150,9 @@ MESH_EXCESS = 1e-3
 #: intervals, UR5-3 333, UR5-6 166, Panda-7 142. Measured on a random UR5-6 move (40/80/162/325
 #: intervals: 1.174367/1.161875/1.154184/1.153718 s, 2, 6, 6 and 50-62 s): the 325-interval solve
 #: crawls along the slack joints' flat valley for 171 IPOPT iterations at 0.3 s each (mostly MUMPS),
-#: for 0.04 % of t_f.
+#: for 0.04 % of t_f. On a random Panda-7 move whose 80-interval replay ends 20 rad off (bang-bang
+#: chatter), a 183-interval mesh (budget 2400) reached IPOPT's 250 iterations warm and cold (141 s
+#: in all), and the answer stayed ``resimulation_failed``.
 MESH_MAX_SIZE = 1000
 
 #: IPOPT options of the direct solves of this path (the refinement makes ``t_f`` exact).
@@ -232,7 +235,12 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
     """
     plan = _direct_and_boundary(problem, toppra_traj, coarse=coarse, fine=fine, refine_steps=refine_steps,
                                 fine_max_iter=fine_max_iter, refine_max_iter=refine_max_iter, slack_skip=slack_skip)
-    if plan.refined is None and plan.direct is not None and int(mesh_rounds) > 0:
+    fine_ok = len(plan.mesh) > 1 and plan.mesh[-1][3]
+    if plan.refined is None and plan.direct is not None and int(mesh_rounds) > 0 and not fine_ok:
+        # (on a random Panda-7 move the 88-interval refinement of the coarse value reached IPOPT's
+        # iteration limit too, warm and then cold: 35 s for nothing)
+        plan.reason += "; no mesh refinement: the fine direct solve did not converge"
+    elif plan.refined is None and plan.direct is not None and int(mesh_rounds) > 0:
         t0 = time.perf_counter()
         plan.direct, note = _refined_direct(problem, plan.direct, plan.mesh, rounds=int(mesh_rounds), tol=float(mesh_tol),
                                             max_intervals=int(mesh_max_size) // problem.n, max_iter=int(fine_max_iter))
@@ -268,7 +276,8 @@ def _refined_direct(problem: TimeOptimalProblem, sol: DirectSolution, mesh: list
             break
         new = solve_direct(problem, frac.size, sol.as_guess(), {**_DIRECT_OPTIONS, "max_iter": max_iter}, warm=True,
                            mesh=frac)
-        if not new.found:  # the warm start's small barrier can fail to restore the new nodes: once cold
+        if not new.found and "Maximum_Iterations" not in new.status:
+            # the warm start's small barrier can fail to restore the new nodes: once cold
             logger.info("velocity path: warm solve on %d intervals failed (%s), once more cold", frac.size, new.status)
             new = solve_direct(problem, frac.size, sol.as_guess(), {**_DIRECT_OPTIONS, "max_iter": max_iter},
                                mesh=frac)

@@ -137,3 +137,10 @@ def test_the_mesh_budget_is_intervals_times_coordinates():
     plan = solve_velocity_limited(problem, slack_skip=0.0, mesh_max_size=200)
     assert [m[0] for m in plan.mesh] == [40, 80, 162] and plan.direct.nodes == 162
     assert "1 round " in plan.reason
+
+
+def test_no_refinement_from_a_fine_solve_that_did_not_converge():
+    """Where the fine solve stops at its iteration limit (the coarse value is used), no finer mesh is tried."""
+    plan = solve_velocity_limited(_cruise(), slack_skip=0.0, fine_max_iter=1)
+    assert [m[3] for m in plan.mesh] == [True, False] and plan.direct.nodes == 40 and plan.direct.mesh is None
+    assert plan.reason.endswith("no mesh refinement: the fine direct solve did not converge")
