@@ -155,8 +155,21 @@ MESH_EXCESS = 1e-3
 #: in all), and the answer stayed ``resimulation_failed``.
 MESH_MAX_SIZE = 1000
 
-#: IPOPT options of the direct solves of this path (the refinement makes ``t_f`` exact).
-_DIRECT_OPTIONS: dict[str, Any] = {"lifted": True, "tol": 1e-7, "acceptable_tol": 1e-5, "max_iter": 400}
+#: IPOPT options of the direct solves of this path (the refinement makes ``t_f`` exact). MUMPS's pivot
+#: tolerance is 1e-3 instead of IPOPT's 1e-6: the factorizations of these indefinite KKT systems are
+#: then accurate enough for IPOPT's inertia test, and the solves stop crawling. Measured (coarse 40 and
+#: fine 80 intervals, one process; 1e-6 -> 1e-3): Panda-7 reference move 16.8 -> 3.1 s, the fine solve
+#: 134 iterations ending at the acceptable level (t_f 0.146099477 s) -> converged in 20 (0.146092470 s,
+#: the same as SPRAL's); UR5-6 reference move 2.5 -> 1.1 s (0.323926918 -> 0.323926790 s); four random
+#: UR5-3 moves with their mesh refinement 3.1/3.5/4.9/6.8 -> 2.7/1.7/5.2/4.6 s, t_f within 6e-6
+#: relative, the last mesh converged where it stopped at the acceptable level; on a random UR5-6 move
+#: the 161-interval refinement converged (1.102080 s) where it stopped at the iteration limit (34 -> 25 s;
+#: on another 14 -> 23 s, that solve converged instead of acceptable, t_f 1.154184 -> 1.154099 s).
+#: 1e-4 was as fast on most of them and slower on two; 1e-8 took 34 s on the Panda move without
+#: converging. (IPOPT's SPRAL, also in the casadi wheel, gave the Panda move's t_f in 7.5 s but was
+#: 2-7x slower than MUMPS on the others.)
+_DIRECT_OPTIONS: dict[str, Any] = {"lifted": True, "tol": 1e-7, "acceptable_tol": 1e-5, "max_iter": 400,
+                                   "mumps_pivtol": 1e-3}
 
 
 def velocity_binds(problem: TimeOptimalProblem) -> bool:
