@@ -13,6 +13,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 import ocp.core.direct as direct
 from ocp.core.direct import solve_direct
@@ -35,7 +36,7 @@ def bang_bang() -> TimeOptimalProblem:
 
 
 def _cruise(D: float = 10.0, V: float = 1.0, a: float = 10.0) -> TimeOptimalProblem:
-    return TimeOptimalProblem(_double_integrator(), q0=[D], qf=[0.0], u_max=[a], v_max=[V], tf_bounds=(0.1, 100.0))
+    return TimeOptimalProblem(_double_integrator(), q0=[D], qf=[0.0], u_max=[a], v_max=[V], tf_bounds=(0.1, 1e4))
 
 
 @pytest.mark.parametrize("path", ["lifted", "shooting", "vm"])
@@ -144,3 +145,27 @@ def test_no_refinement_from_a_fine_solve_that_did_not_converge():
     plan = solve_velocity_limited(_cruise(), slack_skip=0.0, fine_max_iter=1)
     assert [m[3] for m in plan.mesh] == [True, False] and plan.direct.nodes == 40 and plan.direct.mesh is None
     assert plan.reason.endswith("no mesh refinement: the fine direct solve did not converge")
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(D=st.floats(0.5, 20.0), V=st.floats(0.05, 2.0), a=st.floats(1.0, 50.0))
+def test_refined_direct_values_approach_bang_cruise_bang(D, V, a):
+    """Random double-integrator moves that cruise (``D > V^2/a``): the direct value is at least the closed
+    form (up to the NLP's tolerance) and above it by at most twice what its last mesh step moved it (the
+    spread the result reports as the mesh error's order: the error of a sequence that halves it at every
+    step equals the last step); where the mesh was refined, within 1e-4 of it and
+    nearer than the 80-interval value; the motion within the velocity limit between nodes. (On 14 random
+    moves: at most 3.7e-5 with the junction nodes, up to 1.3e-3 and above 1e-4 on 10 of them with the
+    bisection alone.)"""
+    if D <= 1.5 * V * V / a:
+        return
+    exact = D / V + V / a
+    problem = _cruise(D, V, a)
+    plan = solve_velocity_limited(problem, slack_skip=0.0)
+    tf = plan.direct.tf
+    values = [m[1] for m in plan.mesh]
+    assert values[-1] == tf and exact * (1 - 1e-7) <= tf, plan.mesh
+    assert tf - exact <= 2.0 * abs(values[-2] - tf) + 1e-7 * exact, plan.mesh
+    if plan.direct.mesh is not None:
+        assert tf <= exact * (1 + 1e-4) and tf - exact < 0.5 * (values[1] - exact), plan.mesh
+    assert float(np.max(mesh_errors(problem, plan.direct).excess)) <= 1e-3
