@@ -165,8 +165,12 @@ MESH_MAX_SIZE = 1000
 #: relative, the last mesh converged where it stopped at the acceptable level; on a random UR5-6 move
 #: the 161-interval refinement converged (1.102080 s) where it stopped at the iteration limit (34 -> 25 s;
 #: on another 14 -> 23 s, that solve converged instead of acceptable, t_f 1.154184 -> 1.154099 s).
-#: 1e-4 was as fast on most of them and slower on two; 1e-8 took 34 s on the Panda move without
-#: converging. (IPOPT's SPRAL, also in the casadi wheel, gave the Panda move's t_f in 7.5 s but was
+#: On 10 random UR5-6 moves the mesh refinement's solves converge on some where they stopped at the
+#: iteration limit and the reverse on others (one: 0.898226 s at the acceptable level in 51
+#: iterations -> the 160-interval solve at 250 iterations, 0.902109 s from 80 intervals; once more
+#: with 1e-6 after such a failure gave 0.898662 s in 56 s instead of 12 s, not kept); EMTC's median
+#: there 25.0 -> 25.8 s. 1e-4 was as fast on most of them and slower on two; 1e-8 took 34 s on the
+#: Panda move without converging. (IPOPT's SPRAL, also in the casadi wheel, gave the Panda move's t_f in 7.5 s but was
 #: 2-7x slower than MUMPS on the others.)
 _DIRECT_OPTIONS: dict[str, Any] = {"lifted": True, "tol": 1e-7, "acceptable_tol": 1e-5, "max_iter": 400,
                                    "mumps_pivtol": 1e-3}
@@ -284,8 +288,10 @@ def _refined_direct(problem: TimeOptimalProblem, sol: DirectSolution, mesh: list
             break
         frac, junctions = refine_mesh(problem, sol)
         if frac.size > max_intervals:
-            why = (f"t_f moved {100 * change:.3f} % in the last mesh step, but the next mesh ({frac.size} intervals) "
-                   f"exceeds the budget of {max_intervals} intervals for {problem.n} coordinate{'s' if problem.n != 1 else ''}")
+            still = (f"t_f moved {100 * change:.3f} % in the last mesh step" if change > tol else
+                     f"the motion passes a velocity limit by {excess:.2g} of it between nodes")
+            why = (f"{still}, but the next mesh ({frac.size} intervals) exceeds the budget of {max_intervals} intervals "
+                   f"for {problem.n} coordinate{'s' if problem.n != 1 else ''}")
             break
         new = solve_direct(problem, frac.size, sol.as_guess(), {**_DIRECT_OPTIONS, "max_iter": max_iter}, warm=True,
                            mesh=frac)
@@ -294,6 +300,7 @@ def _refined_direct(problem: TimeOptimalProblem, sol: DirectSolution, mesh: list
             logger.info("velocity path: warm solve on %d intervals failed (%s), once more cold", frac.size, new.status)
             new = solve_direct(problem, frac.size, sol.as_guess(), {**_DIRECT_OPTIONS, "max_iter": max_iter},
                                mesh=frac)
+
         mesh.append((int(frac.size), float(new.tf), str(new.status), bool(new.found)))
         logger.info("velocity path: mesh refinement %d -> %d intervals (%d velocity-limit junctions): tf %.9g (%s)",
                     sol.nodes, frac.size, junctions, new.tf, new.status)
