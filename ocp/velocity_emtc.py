@@ -59,7 +59,10 @@ the stiff wrists (wrist 3: 1634 rad/s² from rest at its bound, at its limit wit
 speed within one 14.5 ms interval, beyond what one RK4 step resolves, and pass the limit between the
 nodes where it is imposed. This path returns the 162-interval value (21 s in all instead of 11 s):
 the 325-interval mesh is beyond :data:`MESH_MAX_SIZE` for 6 coordinates (its solve takes 171 IPOPT
-iterations, 50-62 s, crawling along the slack joints' flat valley, below).
+iterations, 50-62 s, crawling along the slack joints' flat valley, below). (The table is from
+IPOPT's default MUMPS pivot tolerance; with this path's, ``_DIRECT_OPTIONS``, the 80- and 161-interval
+values are 1.161886 and 1.154099 s, the latter's replay 3.2e-5 / 2.9e-4 from the target with a peak of
+1.0017, in 23-27 s.)
 
 **Why the refinement does not converge on UR5-6, Panda-7 and random UR5-3 moves** (measured; the
 answer there stays ``direct_only``, re-simulated):

@@ -6,7 +6,8 @@ Independent of robot arms (NumPy, SciPy and CasADi only).  One concept per modul
 * :mod:`~ocp.core.guess` -- :class:`Guess`, :func:`default_guess`, :func:`estimate_tf`;
 * :mod:`~ocp.core.rk4` -- the RK4 steps every NLP is built from;
 * :mod:`~ocp.core.ipopt` -- IPOPT options (one warm-start set) and a guarded NLP solve;
-* :mod:`~ocp.core.direct` -- direct multiple shooting, :func:`solve_direct`;
+* :mod:`~ocp.core.direct` -- direct multiple shooting, :func:`solve_direct` (uniform or given meshes);
+* :mod:`~ocp.core.mesh_refinement` -- a direct solution's mesh errors and a finer mesh for it;
 * :mod:`~ocp.core.structure` -- switching structures, :class:`Arc`, :func:`detect_structure`;
 * :mod:`~ocp.core.phases` -- the phases of a structure and their free controls;
 * :mod:`~ocp.core.phase_shooting` -- the switching-time NLP over those phases;
