@@ -83,8 +83,12 @@ def test_boundary_arcs_are_read_at_the_direct_solutions_gap(ur5_3):
 def test_a_collapsing_short_phase_keeps_the_refinement_regular():
     """The 2R elbow cruises at +4 rad/s; a spurious 5 ms '+' inserted into the shoulder's '-' arc while the
     elbow is on its boundary arc must collapse. With the elbow's velocity pinned at both ends of that
-    phase (``short_phase=0``) the collapsed phase has no constraint qualification: 85 IPOPT iterations,
-    88 s (inertia corrections); in acceleration form 29 iterations, 0.2 s."""
+    phase (``short_phase=0``) the collapsed phase has no constraint qualification, and how IPOPT fares
+    depends on the last bits of its warm start: 85 iterations and 88 s when first measured; no
+    convergence within 40 from the direct solution of IPOPT's default MUMPS pivot tolerance, and
+    convergence in 27 (0.3 s, t_f 1.5e-6 from the acceleration form's) from that of the velocity path's
+    1e-3, whose t_f differs in the last bit. (A slow test asserted the failure within 40; it asserted
+    that knife edge, not a property, and was removed.) In acceleration form 29-30 iterations, 0.2 s."""
     arm = load_arm("two_link_ibm7535", velocity_limit=4.0)
     problem = _problem(arm, [0.975, 0.0])
     plan = _plan(arm, problem)
@@ -97,19 +101,6 @@ def test_a_collapsing_short_phase_keeps_the_refinement_regular():
     assert r.spurious_arcs == [(0, 1)] and r.patterns == ["-+", "+c-+"]
     # the same extremal as without the spurious arc, to the accuracy of the step allocation
     assert abs(r.tf - TWO_LINK_REF_TF) <= 3e-6 * TWO_LINK_REF_TF
-
-
-@pytest.mark.slow
-@pytest.mark.skipif(not toppra_available(), reason="the structure read off the direct solution follows its TOPP-RA seed")
-def test_pinned_short_phase_is_degenerate():
-    arm = load_arm("two_link_ibm7535", velocity_limit=4.0)
-    problem = _problem(arm, [0.975, 0.0])
-    plan = _plan(arm, problem)
-    st = detect_boundary_structure(plan.direct, problem)
-    shoulder = [Arc("-", 0.0, 0.12), Arc("+", 0.12, 0.125), Arc("-", 0.125, st[0][0].t_end), st[0][1]]
-    r = refine_boundary(problem, [shoulder, st[1]], plan.direct, steps_total=320, cold_fallback=False,
-                        short_phase=0.0, ipopt_options={"max_iter": 40})
-    assert not r.found
 
 
 def _common(arm, q0, qf):
