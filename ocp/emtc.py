@@ -648,7 +648,7 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
     others = [m for m in mesh if m["converged"] and m["intervals"] != direct.nodes and math.isfinite(m["tf"])]
     if others:
         a = others[-1]
-        spread = (f"; the {a['intervals']}-interval value is {a['tf']:.9g} s ({100 * (a['tf'] / direct.tf - 1):+.2f} %"
+        spread = (f"; the {a['intervals']}-interval value is {a['tf']:.9g} s ({100 * (a['tf'] / direct.tf - 1):+.2g} %"
                   f" of the {direct.nodes}-interval one: the mesh error is of that order)")
     structure = plan.structure
     resolved = (te_d is not None and te_d.position <= DIRECT_REPLAY_POSITION_TOL
