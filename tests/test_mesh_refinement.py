@@ -10,6 +10,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -103,7 +105,7 @@ def test_mesh_errors_see_an_interval_the_rk4_step_does_not_resolve():
     assert float(np.max(errs.defect_v)) < 1e-9 and float(np.max(errs.excess)) < 1e-6
     v = sol.v.copy()
     v[8, 0] += 1e-3
-    errs2 = mesh_errors(problem, sol.__class__(**{**sol.__dict__, "v": v}))
+    errs2 = mesh_errors(problem, dataclasses.replace(sol, v=v))
     assert errs2.defect_v[7, 0] == pytest.approx(1e-3, rel=1e-6)
     assert errs2.relative_defect[7] == pytest.approx(1e-3, rel=1e-6)  # V = 1
 

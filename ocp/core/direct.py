@@ -77,6 +77,11 @@ class DirectSolution:
         return np.full(self.nodes, 1.0 / self.nodes) if self.mesh is None else np.asarray(self.mesh, dtype=float)
 
     @property
+    def grid(self) -> FloatArray:
+        """The mesh nodes as fractions of ``t_f`` (``N + 1`` values, the cumulative :attr:`fractions`)."""
+        return _mesh_grid(self.fractions)
+
+    @property
     def costates(self) -> FloatArray:
         """Costate estimates ``lambda(t[1:])``, shape ``(N, 2n)`` (``H = 1 + lambda^T f``)."""
         return -self.multipliers

@@ -149,9 +149,7 @@ def refine_mesh(problem: TimeOptimalProblem, sol: DirectSolution, *,
     want the resolution everywhere, and the mesh next to an inserted switch node grew more of them at
     every round.)
     """
-    frac = sol.fractions
-    grid = np.concatenate([[0.0], np.cumsum(frac)])
-    grid[-1] = 1.0
+    frac, grid = sol.fractions, sol.grid
     junctions = junction_nodes(sol, problem.v_bound, problem.u_max, min_gain)
     cuts: dict[int, list[float]] = {}
     for k, theta, _g in junctions:
