@@ -255,12 +255,13 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
     """
     plan = _direct_and_boundary(problem, toppra_traj, coarse=coarse, fine=fine, refine_steps=refine_steps,
                                 fine_max_iter=fine_max_iter, refine_max_iter=refine_max_iter, slack_skip=slack_skip)
-    fine_ok = len(plan.mesh) > 1 and plan.mesh[-1][3]
-    if plan.refined is None and plan.direct is not None and int(mesh_rounds) > 0 and not fine_ok:
+    if plan.refined is not None or plan.direct is None or int(mesh_rounds) <= 0:
+        return plan
+    if not (len(plan.mesh) > 1 and plan.mesh[-1][3]):
         # (on a random Panda-7 move the 88-interval refinement of the coarse value reached IPOPT's
         # iteration limit too, warm and then cold: 35 s for nothing)
         plan.reason += "; no mesh refinement: the fine direct solve did not converge"
-    elif plan.refined is None and plan.direct is not None and int(mesh_rounds) > 0:
+    else:
         t0 = time.perf_counter()
         plan.direct, note = _refined_direct(problem, plan.direct, plan.mesh, rounds=int(mesh_rounds), tol=float(mesh_tol),
                                             max_intervals=int(mesh_max_size) // problem.n, max_iter=int(fine_max_iter))
@@ -278,7 +279,7 @@ def _refined_direct(problem: TimeOptimalProblem, sol: DirectSolution, mesh: list
     (the first by the change from the previous entry of ``mesh``) or some interval passes a velocity
     limit between its nodes by more than :data:`MESH_EXCESS`; each solve is appended to ``mesh``.
     Returns the finest converged solution and a note on the rounds."""
-    prev = next((tf for k, tf, _st, ok in reversed(mesh[:-1]) if ok and math.isfinite(tf)), math.nan)
+    prev = next((tf for _k, tf, _st, ok in reversed(mesh[:-1]) if ok and math.isfinite(tf)), math.nan)
     done = 0
     why = ""
     for _ in range(rounds):
@@ -303,7 +304,6 @@ def _refined_direct(problem: TimeOptimalProblem, sol: DirectSolution, mesh: list
             logger.info("velocity path: warm solve on %d intervals failed (%s), once more cold", frac.size, new.status)
             new = solve_direct(problem, frac.size, sol.as_guess(), {**_DIRECT_OPTIONS, "max_iter": max_iter},
                                mesh=frac)
-
         mesh.append((int(frac.size), float(new.tf), str(new.status), bool(new.found)))
         logger.info("velocity path: mesh refinement %d -> %d intervals (%d velocity-limit junctions): tf %.9g (%s)",
                     sol.nodes, frac.size, junctions, new.tf, new.status)
