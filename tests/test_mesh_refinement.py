@@ -108,6 +108,14 @@ def test_mesh_errors_see_an_interval_the_rk4_step_does_not_resolve():
     errs2 = mesh_errors(problem, dataclasses.replace(sol, v=v))
     assert errs2.defect_v[7, 0] == pytest.approx(1e-3, rel=1e-6)
     assert errs2.relative_defect[7] == pytest.approx(1e-3, rel=1e-6)  # V = 1
+    k = 10  # a cruise interval (at -V) driven at full torque the same way: it leaves the limit by a h / V
+    assert abs(sol.v[k, 0] + 1.0) < 1e-6 and abs(sol.v[k + 1, 0] + 1.0) < 1e-6
+    tau = sol.tau.copy()
+    tau[k, 0] = -10.0
+    errs3 = mesh_errors(problem, dataclasses.replace(sol, tau=tau))
+    h = sol.t[k + 1] - sol.t[k]
+    assert errs3.excess[k] == pytest.approx(10.0 * h / 1.0, rel=1e-6)
+    assert float(np.max(np.delete(errs3.excess, k))) < 1e-6
 
 
 def test_the_refined_direct_value_reaches_the_closed_form():
