@@ -214,6 +214,60 @@ def test_znw_structure_seed_never_worse_than_znw() -> None:
     assert r.tf <= z.tf * (1 + 1e-7)
 
 
+def test_joint_at_rest_all_along_meets_the_closed_form_with_its_equations_dropped() -> None:
+    """A plan that holds the 2R elbow at rest from t = 0 (Δq_2 = 0, a hold as its only event) while the
+    shoulder bangs: the elbow is locked, so the shoulder is a double integrator with the inertia
+    M_11(q_2), and t_f = 2√(d M_11/τ_1) (the horizontal 2R has no gravity). The NLP pins the hold's
+    instant at 0 and drops the elbow's two terminal equations, which hold identically (else four
+    equations on three unknowns); the elbow's locked torque stays within its bound."""
+    from ocp.near_min_time.nlp import _Evaluator, solve_structure
+
+    arm = load_arm("two_link_ibm7535")
+    q2, d = 0.4, 0.3
+    q0, qf = np.array([d, q2]), np.array([0.0, q2])
+    inertia = pin.crba(arm.model, arm.new_data(), q0)[0, 0]
+    tf = 2.0 * math.sqrt(d * inertia / arm.effort_limit[0])
+    prob = StructureProblem(Shooter.for_model(arm.model, 1.2 * tf / 30), q0, qf, np.asarray(arm.effort_limit, float),
+                            np.full(2, np.inf), np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float),
+                            1.2 * tf, None)
+    seed = BangBangPlan(np.array([-1.0, 1.0]), [np.array([0.5 * tf]), np.array([0.0])], 1.2 * tf, events=["s", "h"])
+    assert seed.rest_joints(q0, qf) == [1]
+    assert seed.rest_joints(q0, qf + [0.0, 1e-3]) == []  # a joint that moves is never at rest
+    ev = _Evaluator(prob, seed)
+    g, p = ev.values(seed.to_vector())
+    assert g.size == 2  # the shoulder's two equations
+    assert p.size == 4 + 1  # the position limits' margins, the elbow's locked torque
+    Jg, _Jp = ev.jac(seed.to_vector())
+    assert np.all(Jg[:, ev.pinned] == 0.0) and np.all(Jg[:, [0, 2]] != 0.0)
+    out = solve_structure(prob, seed)
+    assert out.feasible, out.message
+    assert out.plan.switches[1][0] == 0.0  # pinned
+    assert out.plan.tf == pytest.approx(tf, rel=1e-9)
+    assert out.plan.switches[0][0] == pytest.approx(0.5 * tf, rel=1e-9)
+    assert out.plan.patterns() == ["-+", "h"]
+    # the independent re-simulation (locked dynamics from CRBA and the non-linear effects)
+    m = simulate_plan(arm, out.plan, q0)
+    assert np.max(np.abs(m.end_state - np.concatenate([qf, np.zeros(2)]))) < 1e-9
+    assert 0.0 < cruise_torque_ratio(arm, out.plan, m) <= 1.0
+
+
+def test_joints_that_do_not_move_are_held_as_znw_holds_them() -> None:
+    """UR5-3 (1.5, 0, 0) -> 0 with the URDF velocity limits (reports/ur5 ``pan_only``): every structure
+    that gives the still shoulder-lift and elbow bang-bang arcs fails, and the coast fallback took
+    0.646225 s against ZNW's verified 0.568099 s (pan: accelerate, cruise, brake; the others held).
+    The ZNW structures with those joints at rest all along are candidates too, so the answer is
+    never slower than that ZNW motion."""
+    arm = load_arm("ur5", joints=["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"])
+    q0, qf = [1.5, 0.0, 0.0], [0.0, 0.0, 0.0]
+    z = solve_znw(arm, q0, qf, trajectory=False)
+    assert z.status == "solved"
+    r = solve_multi(arm, q0, qf)
+    _assert_verified(r, arm)
+    assert r.tf <= z.tf * (1 + 1e-9)
+    assert r.patterns[1:] == ["h", "h"] and r.switch_times[1] == [0.0] == r.switch_times[2]
+    assert r.peak_velocity_ratio <= 1.0 + 1e-6
+
+
 @pytest.mark.slow
 def test_ur5_three_joints_urdf_limits_cruise_and_toppra_bound() -> None:
     """UR5 pan/lift/elbow with gravity and URDF limits (3.15 rad/s, 150 N·m): the move needs cruise

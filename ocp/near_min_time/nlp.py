@@ -8,7 +8,9 @@ A cruise arc of joint ``i`` (:class:`~ocp.near_min_time.plan.BangBangPlan`) adds
 entry where the velocity reaches its limit (``(v_i(t_entry) − σ v_max,i)·t_s/2 = 0``, σ the sign of
 the arc before), and one inequality, its torque within the bound on the step grid
 (``1 − max|τ_i|/τ_max,i ≥ 0``; the torque of the locked joint comes from the engine's RNEA). A
-coast or a hold adds the torque inequality only.
+coast or a hold adds the torque inequality only. A joint at rest all along
+(:meth:`~ocp.near_min_time.plan.BangBangPlan.rest_joints`) has its hold instant pinned at 0 and its
+two terminal equations, which hold identically, dropped.
 
 Solver: SLSQP (SciPy) on forward-difference derivatives of the compiled rollout
 (:class:`ocp.near_min_time.shooting.Shooter`; on plans with plain switches the phases are built in
@@ -200,6 +202,13 @@ class _Evaluator:
         offs = np.concatenate([[0], np.cumsum(plan.sizes)]).astype(int)
         self._slices = [(int(offs[i]), int(offs[i + 1])) for i in range(plan.n)]
         self._x0 = np.ascontiguousarray(np.concatenate([prob.q0, np.zeros(len(prob.q0))]).astype(float))
+        # joints at rest for the whole motion (BangBangPlan.rest_joints): their hold instant pinned at 0
+        # and their terminal equations (identically met) dropped; else the equations outnumber the unknowns
+        rest = plan.rest_joints(prob.q0, prob.qf)
+        self.pinned = np.array([self._slices[i][0] for i in rest], int)
+        n, ne = plan.n, len(plan.cruise_arcs())
+        self._rows = None if not rest else \
+            np.array([k for k in range(2 * n) if k % n not in rest] + list(range(2 * n, 2 * n + ne)), int)
         self._su = [float(plan.first_sign[i] * prob.u_max[i]) for i in range(plan.n)]  # first-arc torques
         if self._plain:
             self._sizes = np.asarray(plan.sizes, dtype=np.int32)
@@ -292,7 +301,8 @@ class _Evaluator:
             parts = prob.extrema_margins(vabs[b], qmax[b], qmin[b])
             if prob.locked_torque:
                 parts.append(1.0 - prob.torque_backoff - tmax[b] / self._lock_umax)
-            out.append((np.concatenate(parts_g), np.concatenate(parts) if parts else np.zeros(0)))
+            g = np.concatenate(parts_g)
+            out.append((g if self._rows is None else g[self._rows], np.concatenate(parts) if parts else np.zeros(0)))
         return out, kept
 
     def _locked_values(self, z: np.ndarray, base: PhaseRollout | None) -> tuple[tuple[np.ndarray, np.ndarray] | None,
@@ -335,6 +345,8 @@ class _Evaluator:
             vs = [(i, r.x[r.step_at(float(segs[i][k])), n + i]) for i, k in self._entries]
             out.append(np.array([(v - np.sign(v) * prob.v_max[i]) * (0.5 * prob.t_scale) for i, v in vs]))
         g = np.concatenate(out)
+        if self._rows is not None:
+            g = g[self._rows]
         parts = prob.state_margins(r.x)
         if prob.locked_torque:
             arcs = [(i, float(segs[i][ja]), tf if jb < 0 else float(segs[i][jb])) for i, ja, jb in self._locks]
@@ -378,7 +390,8 @@ class _Evaluator:
         return r
 
     def _failure(self) -> tuple[np.ndarray, np.ndarray]:
-        return (np.full(2 * len(self.prob.q0) + len(self.plan.cruise_arcs()), 1e3), np.full(self._path_size(), -1e3))
+        ng = 2 * len(self.prob.q0) + len(self.plan.cruise_arcs()) if self._rows is None else len(self._rows)
+        return (np.full(ng, 1e3), np.full(self._path_size(), -1e3))
 
     def prefetch(self, zs: list[np.ndarray], base_z: np.ndarray | None = None) -> None:
         """Shoot the points of ``zs`` not yet cached in one batch with the compiled driver (plans with
@@ -471,7 +484,8 @@ class _Evaluator:
                 k += size
             lo[-1] = max([z[k - 1] for k in np.cumsum(sizes) if k > 0] + [0.0])
             steps, points = [], []
-            for j in range(m):
+            free = np.setdiff1d(np.arange(m), self.pinned)  # a pinned instant's column stays 0
+            for j in free:
                 d = self.delta
                 if z[j] + d > hi[j] and z[j] - d >= lo[j]:
                     d = -d
@@ -481,7 +495,7 @@ class _Evaluator:
                 points.append(zp)
             self.prefetch(points, base_z=z)  # the m shots in one batch (from z's rollout with locked arcs)
             base = self.base_rollout(z)
-            for j, (d, zp) in enumerate(zip(steps, points)):
+            for j, d, zp in zip(free, steps, points):
                 g1, p1 = self.values(zp, base)
                 Jg[:, j] = (g1 - g0) / d
                 Jp[:, j] = (p1 - p0) / d
@@ -521,6 +535,8 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
     grad[-1] = 1.0
     # against collapsing iterates: t_f ≥ t_s/20 (t_s the plan's scale); no upper box (it changes SLSQP's path)
     bounds = [(0.0, None)] * (m - 1) + [(0.05 * prob.t_scale, None)]
+    for j in ev.pinned:
+        bounds[j] = (0.0, 0.0)
 
     def callback(zk):
         iterates.append(np.array(zk, float))

@@ -16,7 +16,11 @@ t_f (the structure of the exact minimum-time motions of the thesis arms). An eve
   and rejoins the limit), or
 * a **hold** (``"h"``, last event only): one instant, the arrival, from which the joint is locked
   until t_f (at rest at its target, with the holding torque; the ZNW structure: switch once, arrive,
-  hold). Its rest is the terminal velocity equation itself (the velocity is constant while locked), or
+  hold). Its rest is the terminal velocity equation itself (the velocity is constant while locked).
+  A hold that is a joint's only event, on a joint whose start is its target (Δq_i = 0), is the joint
+  **at rest** for the whole motion (:meth:`BangBangPlan.rest_joints`): its instant can only be 0 (a
+  torque arc before it would leave the joint locked at a non-zero speed), and its terminal
+  equations hold identically (the NLP pins the instant and drops them), or
 * a **coast** (``"l"``, sign flipped after it, or ``"m"``, sign kept): two instants between which
   the joint is locked (``q̈_i = 0``, the torque from the dynamics, checked against the bound) at
   whatever speed it has at the entry, below its limit: no entry equation, the speed is set by the
@@ -84,6 +88,11 @@ class BangBangPlan:
     def has_cruise(self) -> bool:
         """True when some joint has a cruise arc, a coast or a hold (a locked joint)."""
         return any(any(k in e for k in "cklmh") for e in self.events)
+
+    def rest_joints(self, q0: np.ndarray, qf: np.ndarray) -> list[int]:
+        """The joints at rest for the whole motion: a hold is their only event and their start
+        configuration ``q0[i]`` is their target ``qf[i]`` (rad or m); see the module docstring."""
+        return [i for i in range(self.n) if self.events[i] == "h" and float(q0[i]) == float(qf[i])]
 
     def copy(self) -> BangBangPlan:
         """A deep copy."""

@@ -10,7 +10,9 @@
    integrator that reaches its target exactly at t_f⁰ (``s`` the direction of motion): a first arc
    "away" of ``a = (t_f⁰² − t_i²)/(4 t_f⁰)`` (t_i: the joint's own ZNW arrival time; 0 for the slowest
    joint), then the ZNW switch fraction; or ``(s, −s, s)`` (overshoot and return). Joints that do
-   not move get switches at ``t_f⁰/4, 3t_f⁰/4``. Several first-sign combinations are solved
+   not move get switches at ``t_f⁰/4, 3t_f⁰/4``; after every other stage, the ZNW structures with
+   them **at rest** all along (held from t = 0, as ZNW holds them; ``seed_plans(at_rest=True)``)
+   are solved as further candidates. Several first-sign combinations are solved
    (:func:`seed_plans`); when none is feasible, again with a 1.3× longer horizon. Further seeds:
    the ZNW structure itself (one switch, arrive, **hold** at the target with the holding torque:
    the answer is never slower than a ZNW motion it can reproduce), and, where a velocity limit
@@ -294,12 +296,25 @@ def _joint_seed(sign_first: float, s: float, t_own: float, frac: float, tf: floa
     return np.array([a, min(a + 0.5 * tf, tf)])
 
 
+def _at_rest(plan: BangBangPlan, s: np.ndarray) -> BangBangPlan:
+    """``plan`` with every joint that does not move (``s_i = 0``) at rest for the whole motion (a
+    hold from t = 0, :meth:`BangBangPlan.rest_joints`), as ZNW holds it."""
+    out = plan.copy()
+    for i in np.flatnonzero(s == 0):
+        out = out._with_joint(int(i), 1.0, [("h", 0.0, float(plan.tf))])
+    out.notes = [out.notes[0] + ", joints that do not move at rest"] if out.notes else []
+    return out
+
+
 def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_scale: float = 1.0,
-               max_seeds: int = 8, v_max: np.ndarray | None = None) -> list[BangBangPlan]:
+               max_seeds: int = 8, v_max: np.ndarray | None = None, at_rest: bool = False) -> list[BangBangPlan]:
     """The seed plans of step 1 of the module docstring (ZNW-based, or decoupled without ZNW data).
 
     First signs: every combination when ``2**n <= max_seeds``; else all joints "away" (``−s``), all
-    "overshoot" (``+s``) and, from all-away, each joint flipped in turn.
+    "overshoot" (``+s``) and, from all-away, each joint flipped in turn. ``at_rest``: instead, the
+    ZNW structures (the ZNW solution's own, and the velocity-limited one with ``v_max``) with every
+    joint that does not move at rest for the whole motion, as ZNW holds it (:func:`_at_rest`; none
+    when every joint moves).
     """
     n = arm.n
     s = np.sign(qf - q0)
@@ -323,7 +338,8 @@ def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_
         combos = [np.array([away[i] * (1 - 2 * ((c >> i) & 1)) for i in range(n)]) for c in range(2 ** n)]
     else:
         combos = [away, -away] + [away * np.where(np.arange(n) == i, -1.0, 1.0) for i in range(n)]
-    plans = []
+    plans: list[BangBangPlan] = []
+    held: list[BangBangPlan] = []  # the ZNW structures (for at_rest)
     for sig in combos:
         sws = [_joint_seed(sig[i], s[i], t_own[i], frac[i], tf0) for i in range(n)]
         tag = "".join("a" if sig[i] == away[i] else "o" for i in range(n))
@@ -357,8 +373,12 @@ def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_
                     evs.append(("h", arr[i] * k, tz))
                 plan = plan._with_joint(i, float(s[i]), evs)
             plans.append(plan)
+            held.append(plan)
     if v_max is not None and np.isfinite(v_max).any():
         plans.append(_cruise_hold_seed(arm, q0, qf, v_max, tf_scale))
+        held.append(plans[-1])
+    if at_rest:
+        plans = [_at_rest(p, s) for p in held] if np.any(s == 0) else []
     # distinct seeds only
     out, seen = [], set()
     for p in plans:
@@ -1010,6 +1030,16 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         if best_bb.plan.tf >= before - 1e-12:
             break
         motion, chk = None, None
+    # joints that do not move: also the ZNW structures with them at rest all along, as ZNW holds them. The
+    # seeds give them bang-bang arcs, whose structures may all fail (UR5-3 (1.5, 0, 0) -> 0 with velocity
+    # limits, where the coast fallback gave 0.646 s and ZNW 0.568 s); their holding torque may exceed the
+    # bound instead (UR5-3 (0, 0, 2) -> 0, where the bang-bang arcs serve). Last, as one more candidate:
+    # the stages above run as without it
+    for sd in seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds, v_max=v_seed if cruise and v_active.any() else None,
+                         at_rest=True):
+        out = solve_structure(prob, sd, max_iterations=max_iterations, restore_first=0.1)
+        n_roll += out.n_rollouts
+        keep(out, sd.notes[0])
     if best is not None and best_bb is not None and best.plan is not best_bb.plan:
         motion, chk = None, None
     solve_time = time.perf_counter() - t_start
