@@ -268,6 +268,20 @@ def test_joints_that_do_not_move_are_held_as_znw_holds_them() -> None:
     assert r.peak_velocity_ratio <= 1.0 + 1e-6
 
 
+def test_seeds_again_at_the_answers_horizon_when_it_is_far_below_the_seeds() -> None:
+    """UR5-3 torque only, reports/ur5 ``large``: EMTC's optimum 0.2531 s (+-/-+-/+-+, verified) is 45 %
+    below ZNW's 0.458 s, the seeds' horizon. From there the first multi-start ends at a local extremal
+    (0.297340 s, +-/+-+/-+-, which passes the Pontryagin check too); the seeds solved again at that
+    answer's t_f reach the optimum."""
+    arm = load_arm("ur5", joints=["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"])
+    q0, qf = [-1.5, -1.0, 1.5], [0.5, 0.3, -0.5]
+    r = solve_multi(arm, q0, qf, velocity_limits=False)
+    _assert_verified(r, arm)
+    assert r.tf == pytest.approx(0.253141, abs=2e-6) and r.tf < 0.8 * r.znw_tf
+    assert r.patterns == ["+-", "-+-", "+-+"]
+    assert r.pmp is not None and r.pmp["passed"] is True
+
+
 @pytest.mark.slow
 def test_ur5_three_joints_urdf_limits_cruise_and_toppra_bound() -> None:
     """UR5 pan/lift/elbow with gravity and URDF limits (3.15 rad/s, 150 N·m): the move needs cruise

@@ -11,9 +11,11 @@
    "away" of ``a = (t_f⁰² − t_i²)/(4 t_f⁰)`` (t_i: the joint's own ZNW arrival time; 0 for the slowest
    joint), then the ZNW switch fraction; or ``(s, −s, s)`` (overshoot and return). Joints that do
    not move get switches at ``t_f⁰/4, 3t_f⁰/4``; after every other stage, the ZNW structures with
-   them **at rest** all along (held from t = 0, as ZNW holds them; ``seed_plans(at_rest=True)``)
+   them **at rest** all along (held from t = 0, as ZNW holds them; ``seed_plans(which="at_rest")``)
    are solved as further candidates. Several first-sign combinations are solved
-   (:func:`seed_plans`); when none is feasible, again with a 1.3× longer horizon. Further seeds:
+   (:func:`seed_plans`), then again at a shorter horizon, the answer's t_f or the decoupled
+   double-integrator time, when that is below :data:`RESEED_BELOW` t_f⁰; when none is feasible, again
+   with a 1.3× longer horizon. Further seeds:
    the ZNW structure itself (one switch, arrive, **hold** at the target with the holding torque:
    the answer is never slower than a ZNW motion it can reproduce), and, where a velocity limit
    binds, **cruise arcs** (the joint locked at ±v_max, its torque from the dynamics): joints
@@ -107,6 +109,10 @@ TORQUE_MESSAGE = "a locked joint (cruise arc or hold) needs {:.6f} x its torque 
 
 #: Arcs shorter than this fraction of t_f are removed.
 COLLAPSE_FRACTION = 1e-7
+
+#: When the first multi-start's answer is faster than this fraction of the seeds' horizon t_f⁰, the seeds
+#: are solved again with their horizon at the answer's t_f (see :func:`solve_multi`).
+RESEED_BELOW = 0.7
 
 #: A coast answer whose every path margin exceeds this (no limit active) is descended
 #: (:func:`~ocp.near_min_time.nlp.descend_tf`).
@@ -307,15 +313,17 @@ def _at_rest(plan: BangBangPlan, s: np.ndarray) -> BangBangPlan:
 
 
 def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_scale: float = 1.0,
-               max_seeds: int = 8, v_max: np.ndarray | None = None, at_rest: bool = False) -> list[BangBangPlan]:
+               max_seeds: int = 8, v_max: np.ndarray | None = None, which: str = "all") -> list[BangBangPlan]:
     """The seed plans of step 1 of the module docstring (ZNW-based, or decoupled without ZNW data).
 
     First signs: every combination when ``2**n <= max_seeds``; else all joints "away" (``−s``), all
-    "overshoot" (``+s``) and, from all-away, each joint flipped in turn. ``at_rest``: instead, the
-    ZNW structures (the ZNW solution's own, and the velocity-limited one with ``v_max``) with every
-    joint that does not move at rest for the whole motion, as ZNW holds it (:func:`_at_rest`; none
-    when every joint moves).
+    "overshoot" (``+s``) and, from all-away, each joint flipped in turn. ``which``: ``"all"``;
+    ``"signs"``, only those first-sign combinations; ``"at_rest"``, instead, the ZNW structures (the
+    ZNW solution's own, and the velocity-limited one with ``v_max``) with every joint that does not
+    move at rest for the whole motion, as ZNW holds it (:func:`_at_rest`; none when every joint moves).
     """
+    if which not in ("all", "signs", "at_rest"):
+        raise ValueError(f"which: 'all', 'signs' or 'at_rest', got {which!r}")
     n = arm.n
     s = np.sign(qf - q0)
     t_own = _decoupled_times(arm, q0, qf, v_max)
@@ -355,6 +363,8 @@ def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_
             if plan.has_cruise:
                 plan.notes = [plan.notes[0] + ", cruise arcs where the double integrator reaches v_max"]
         plans.append(plan)
+    if which == "signs":
+        return plans
     if znw is not None and np.isfinite(getattr(znw, "tf", np.nan)) and znw.tf > 0:
         # the ZNW structure itself: one switch toward the target, arrive, hold (the holding torque)
         arr = np.asarray(znw.arrival_time, float)
@@ -377,7 +387,7 @@ def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_
     if v_max is not None and np.isfinite(v_max).any():
         plans.append(_cruise_hold_seed(arm, q0, qf, v_max, tf_scale))
         held.append(plans[-1])
-    if at_rest:
+    if which == "at_rest":
         plans = [_at_rest(p, s) for p in held] if np.any(s == 0) else []
     # distinct seeds only
     out, seen = [], set()
@@ -915,6 +925,17 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     coasted = coast_first and best is not None  # answered: the bang-bang stages are skipped
     if not coasted:
         multistart(seeds)
+        # a shorter horizon: the first-sign seeds again at the answer's t_f or the decoupled double-integrator
+        # time, whichever is shorter, when that is well below t_f⁰ (the seeds' double integrators reach their
+        # targets at t_f⁰, so a horizon far above the optimum gives them long arcs away from the target that
+        # SLSQP does not untangle; UR5-3 torque only, (-1.5, -1, 1.5) -> (0.5, 0.3, -0.5): 0.297340 s, a
+        # local extremal, from ZNW's 0.458 s, 0.253141 s, EMTC's optimum, from the decoupled 0.344 s;
+        # (0.5, -1.5, -0.8) -> (-0.3, -0.5, 0.4): ZNW's 0.4988 s, then 0.3276 s from 0.308 s)
+        t_dec = float(np.max(_decoupled_times(arm, q0a, qfa, v_seed)))
+        t_short = min(t_dec, best.plan.tf) if best is not None else t_dec
+        if t_short < RESEED_BELOW * seeds[0].tf:
+            multistart(seed_plans(arm, q0a, qfa, znw, tf_scale=t_short / seeds[0].tf, max_seeds=max_seeds,
+                                  v_max=v_seed if cruise and v_active.any() else None, which="signs"))
     if best is None:  # globalisation: a longer horizon is easier to meet
         multistart(seed_plans(arm, q0a, qfa, znw, tf_scale=1.3, max_seeds=max_seeds,
                               v_max=v_seed if cruise and v_active.any() else None))
@@ -1036,7 +1057,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     # bound instead (UR5-3 (0, 0, 2) -> 0, where the bang-bang arcs serve). Last, as one more candidate:
     # the stages above run as without it
     for sd in seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds, v_max=v_seed if cruise and v_active.any() else None,
-                         at_rest=True):
+                         which="at_rest"):
         out = solve_structure(prob, sd, max_iterations=max_iterations, restore_first=0.1)
         n_roll += out.n_rollouts
         keep(out, sd.notes[0])
