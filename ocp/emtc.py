@@ -36,7 +36,7 @@ from znw_pin.casadi_dynamics import forward_dynamics
 from .exceptions import OcpError
 from . import compiled_nlp as _compiled_nlp  # noqa: F401 - registers the kernel compiler
 from .global_audit import AUDIT_MAX_JOINTS, AUDIT_NODES, AUDIT_STARTS, AuditResult, audit_extremal
-from .invariants import InvariantCheck, check_toppra, check_velocity_bound, check_znw
+from .invariants import InvariantCheck, check_planner, check_toppra, check_velocity_bound, check_znw
 from .core.resimulation import sample_dense
 from .phase_simulation import INTEGRATOR, PhaseMotion, interval_defects, simulate_phases
 from .verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
@@ -399,7 +399,20 @@ def solve_emtc(
     if not check_invariants or result.status != EmtcStatus.SOLVED:
         return result
     toppra_traj = _toppra_motion(arm, problem, q0a, qfa)
-    invs = _invariants(arm, problem, result, zr_used, q0a, qfa, toppra_traj)
+    planner = _planner_motion(arm, q0a, qfa, velocity_limits)
+    invs = _invariants(arm, problem, result, zr_used, q0a, qfa, toppra_traj, planner)
+    if refine and any(c.passed is False and c.name == "planner" for c in invs):
+        # the planner's verified motion is faster: its plans refined by sensitivities (the fast path; the
+        # multi-start above stands as its global audit)
+        fast = _fast_path(arm, problem, common, q0a, qfa, zr_used, znw_warm_start, velocity_limits, t_start,
+                          check_invariants, audit=False, seed=seed, skipped_note=False)
+        if isinstance(fast, EmtcResult) and fast.status == EmtcStatus.SOLVED and fast.tf < result.tf:
+            fast.local_optima = sorted({(o.tf, o.patterns): o for o in fast.local_optima + result.local_optima}
+                                       .values(), key=lambda o: o.tf)
+            fast.message = (f"the {int(starts)}-start direct multi-start's best extremal ({result.tf:.9g} s) is slower "
+                            f"than the planner's verified motion ({planner.tf:.9g} s): " + fast.message)
+            result = fast
+            invs = _invariants(arm, problem, result, zr_used, q0a, qfa, toppra_traj, planner)
     if any(c.passed is False for c in invs):
         logger.warning("emtc: invariant failed (%s); adding starts",
                        "; ".join(c.message for c in invs if c.passed is False))
@@ -409,6 +422,10 @@ def solve_emtc(
                 extra.append(_trajectory_guess(toppra_traj, int(nodes)))
             if c.passed is False and c.name == "znw" and getattr(zr_used, "trajectory", None) is not None:
                 g = _znw_guess(zr_used.trajectory, zr_used.tf)
+                if g is not None:
+                    extra.append(g)
+            if c.passed is False and c.name == "planner":
+                g = _planner_guess(arm, planner)
                 if g is not None:
                     extra.append(g)
         rng2 = np.random.default_rng(seed + 7919)
@@ -422,7 +439,7 @@ def solve_emtc(
         if r2.status == EmtcStatus.SOLVED and r2.tf < result.tf:
             result = r2
         result.local_optima = optima_all
-        invs = _invariants(arm, problem, result, zr_used, q0a, qfa, toppra_traj)
+        invs = _invariants(arm, problem, result, zr_used, q0a, qfa, toppra_traj, planner)
         failed = [c for c in invs if c.passed is False]
         if failed:
             result.status = EmtcStatus.LOCAL_OPTIMUM
@@ -438,9 +455,11 @@ def solve_emtc(
 
 def _fast_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any], q0a: np.ndarray, qfa: np.ndarray,
                znw_result: Any, znw_warm_start: bool, velocity_limits: bool, t_start: float,
-               check_invariants: bool, audit: bool = True, seed: int = 0) -> "EmtcResult | tuple[str, bool]":
+               check_invariants: bool, audit: bool = True, seed: int = 0,
+               skipped_note: bool = True) -> "EmtcResult | tuple[str, bool]":
     """The fast path of :mod:`ocp.fast_path`, verified like a multi-start answer: the result, or a note
-    on why the multi-start runs instead with whether a plan cruised at a velocity limit."""
+    on why the multi-start runs instead with whether a plan cruised at a velocity limit
+    (``skipped_note``: the result's message says that the direct multi-start was skipped)."""
     from .fast_path import fast_refined, plan_summary
 
     fp = fast_refined(arm, problem, velocity_limits=velocity_limits)
@@ -485,8 +504,10 @@ def _fast_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any], q0
             audit_note = (f"; no global audit on {arm.n} moving joints (a coarse direct solve costs several times the "
                           f"fast path there)")
     result.message = (f"fast path: {plan_summary(fp)}; verified (independent re-simulation, Pontryagin check"
-                      + (", invariants" if check_invariants else "") + ")" + audit_note + ", so the direct "
-                      "multi-start was skipped (local_optima lists only this extremal; starts=N forces the multi-start)")
+                      + (", invariants" if check_invariants else "") + ")" + audit_note)
+    if skipped_note:
+        result.message += (", so the direct multi-start was skipped (local_optima lists only this extremal; "
+                           "starts=N forces the multi-start)")
     result.solve_time_s = time.perf_counter() - t_start
     return result
 
@@ -690,9 +711,48 @@ def _trajectory_guess(traj: Any, nodes: int) -> Guess:
     return Guess(tf=float(traj.duration), t=t, q=np.asarray(traj(t)), v=np.asarray(traj(t, 1)))
 
 
+def _planner_motion(arm: Arm, q0: np.ndarray, qf: np.ndarray, velocity_limits: bool) -> Any:
+    """The planner's answer (:func:`ocp.near_min_time.solve_multi`, no Pontryagin check) for the
+    ``planner`` invariant, None when it raises."""
+    from .near_min_time import solve_multi  # noqa: PLC0415 - the planner imports this module's tolerances
+
+    try:
+        return solve_multi(arm, q0, qf, velocity_limits=velocity_limits, pmp_check=False)
+    except Exception as exc:  # noqa: BLE001 - the invariant is then not applicable
+        logger.info("emtc: planner (invariant) failed: %s", exc)
+        return None
+
+
+def _planner_guess(arm: Arm, planner: Any, samples: int = 201) -> Guess | None:
+    """The planner's verified motion, re-simulated (:func:`ocp.near_min_time.simulate_plan`) and
+    sampled at ``samples`` instants, as a :class:`Guess` (torques by inverse dynamics)."""
+    from .near_min_time.planner import simulate_plan  # noqa: PLC0415 - see _planner_motion
+
+    plan = planner.plan() if planner is not None else None
+    if plan is None or not plan.tf > 0:
+        return None
+    try:
+        motion = simulate_plan(arm, plan, np.asarray(planner.q0, float))
+    except OcpError as exc:
+        logger.info("emtc: planner motion not re-simulated: %s", exc)
+        return None
+    t = np.linspace(0.0, float(plan.tf), samples)
+    phases = sorted(motion.dense)
+    if not phases:
+        return None
+    x = np.empty((samples, 2 * arm.n))
+    for k, tk in enumerate(t):
+        p = min(phases, key=lambda j: 0.0 if motion.bounds[j] <= tk <= motion.bounds[j + 1]
+                else min(abs(tk - motion.bounds[j]), abs(tk - motion.bounds[j + 1])))
+        tc = min(max(tk, motion.bounds[p]), motion.bounds[p + 1])
+        x[k] = sample_dense(motion.dense[p], np.array([tc]))[:, 0]
+    return Guess(tf=float(plan.tf), t=t, q=x[:, :arm.n], v=x[:, arm.n:])
+
+
 def _invariants(arm: Arm, problem: TimeOptimalProblem, result: EmtcResult, znw: Any, q0: np.ndarray,
-                qf: np.ndarray, toppra_traj: Any) -> list[InvariantCheck]:
-    """Both invariants of :mod:`ocp.invariants` on a verified result."""
+                qf: np.ndarray, toppra_traj: Any, planner: Any = None) -> list[InvariantCheck]:
+    """The invariants of :mod:`ocp.invariants` on a verified result (``planner``: also the planner's,
+    where it was run)."""
     lo, hi = problem.q_bounds
     checks = [check_znw(result.tf, znw, problem.v_max, lo, hi)]
     if toppra_traj is None:
@@ -704,6 +764,8 @@ def _invariants(arm: Arm, problem: TimeOptimalProblem, result: EmtcResult, znw: 
     else:
         checks.append(check_toppra(result.tf, arm.model, q0, qf, problem.u_max, problem.v_max,
                                    bound=float(traj_duration(toppra_traj))))
+    if planner is not None:
+        checks.append(check_planner(result.tf, planner))
     return checks
 
 

@@ -9,6 +9,12 @@ problem* (same torque bounds; same velocity and position limits when the EMTC im
   (:mod:`ocp.toppra_bound`, optional ``toppra``): ``t_f(EMTC) <= T_straight``. TOPP-RA works on a
   grid (collocation, constant acceleration between nodes: torque peaks ~0.3 % over the bound on
   400 nodes), so the comparison allows ``TOPPRA_RTOL``.
+* ``planner``: the verified motion of the near-minimum-time planner
+  (:func:`ocp.near_min_time.solve_multi`, status ``solved``: re-simulated independently to rest at
+  the target within the limits): ``t_f(EMTC) <= t_f(planner)`` to ``PLANNER_RTOL``. Checked where
+  EMTC's direct multi-start gives the answer (its fast path refines the planner's own plans).
+  Measured: on a random 2R move of ``benchmarks/near_min_time.py`` the 4-start multi-start returned a
+  verified extremal at 1.383600 s, where the planner's verified plan takes 1.324868 s.
 
 A failed invariant means the EMTC answer is not the minimum; :func:`ocp.emtc.solve_emtc` then
 adds starts (seeded with the faster motion) and, if the failure remains, returns the status
@@ -34,13 +40,16 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["InvariantCheck", "ZNW_RTOL", "TOPPRA_RTOL", "VELOCITY_BOUND_RTOL", "check_znw", "check_toppra",
-           "velocity_bound", "check_velocity_bound"]
+__all__ = ["InvariantCheck", "ZNW_RTOL", "TOPPRA_RTOL", "PLANNER_RTOL", "VELOCITY_BOUND_RTOL", "check_znw",
+           "check_toppra", "check_planner", "velocity_bound", "check_velocity_bound"]
 
 #: Relative slack of the ZNW comparison (both are verified to 1e-6 rad at rest; 1e-7 relative).
 ZNW_RTOL = 1e-7
 #: Relative slack of the TOPP-RA comparison (its grid discretization).
 TOPPRA_RTOL = 5e-3
+#: Relative slack of the planner comparison: where both reach the same extremal, their t_f agree to
+#: about 3e-9 relative (the 40 random 2R/RP moves of ``benchmarks/near_min_time.py``).
+PLANNER_RTOL = 1e-6
 #: Relative slack of the velocity bound (:data:`ocp.emtc.VELOCITY_EXCESS_TOL`: a verified motion may
 #: exceed a velocity limit by this much).
 VELOCITY_BOUND_RTOL = 1e-3
@@ -107,6 +116,15 @@ def check_toppra(tf: float, model: Any, q0: np.ndarray, qf: np.ndarray, u_max: n
     if bound is None or not math.isfinite(bound):
         return InvariantCheck("toppra", None, tf, nan, rtol, "TOPP-RA found no straight-path motion")
     return _compare("toppra", tf, float(bound), rtol, "the TOPP-RA straight-path time")
+
+
+def check_planner(tf: float, planner: Any, rtol: float = PLANNER_RTOL) -> InvariantCheck:
+    """EMTC ``tf`` vs a planner result (:class:`ocp.near_min_time.MultiResult`; applies when ``solved``)."""
+    nan = float("nan")
+    if planner is None or not getattr(planner, "found", False) or not math.isfinite(getattr(planner, "tf", nan)):
+        why = "not run" if planner is None else f"status {getattr(planner, 'status', '?')}"
+        return InvariantCheck("planner", None, tf, nan, rtol, f"no verified planner motion ({why})")
+    return _compare("planner", tf, float(planner.tf), rtol, "the verified planner time")
 
 
 def velocity_bound(q0: np.ndarray, qf: np.ndarray, v_max: np.ndarray | None) -> float:

@@ -1,6 +1,6 @@
-"""Invariants that catch a wrong EMTC optimum (ocp.invariants): EMTC t_f <= verified ZNW t_f and
-<= the TOPP-RA straight-path time, >= the velocity bound max_i |dq_i|/v_max,i, and the local_optimum
-status when an upper-bound invariant fails."""
+"""Invariants that catch a wrong EMTC optimum (ocp.invariants): EMTC t_f <= verified ZNW t_f,
+<= the TOPP-RA straight-path time and <= the planner's verified t_f, >= the velocity bound
+max_i |dq_i|/v_max,i, and the local_optimum status when an upper-bound invariant fails."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from hypothesis import given, settings, strategies as st
 from znw_pin import load_arm, solve_znw
 from ocp import emtc as emtc_mod
 from ocp.emtc import EmtcStatus, solve_emtc
-from ocp.invariants import InvariantCheck, check_toppra, check_znw
+from ocp.invariants import InvariantCheck, check_planner, check_toppra, check_znw
 from ocp.toppra_bound import toppra_available
 
 needs_toppra = pytest.mark.skipif(not toppra_available(), reason="toppra not installed (extra 'peers')")
@@ -22,9 +22,10 @@ needs_toppra = pytest.mark.skipif(not toppra_available(), reason="toppra not ins
 def _assert_invariants(r, require_toppra: bool) -> None:
     assert r.status == EmtcStatus.SOLVED, (r.status, r.message)
     by_name = {c.name: c for c in r.invariants}
-    assert set(by_name) == {"znw", "toppra", "velocity_bound"}
+    assert set(by_name) == {"znw", "toppra", "planner", "velocity_bound"}  # the multi-start's answers
     for c in r.invariants:
         assert c.passed is not False, c.message
+    assert by_name["planner"].passed is True and r.tf <= by_name["planner"].bound_tf * (1 + by_name["planner"].rtol)
     vb = by_name["velocity_bound"]  # the lower bound max_i |dq_i|/v_max,i: no motion within the limits beats it
     assert vb.passed is True and r.tf >= vb.bound_tf > 0.0
     if require_toppra:
@@ -64,6 +65,51 @@ def test_check_znw_applicability() -> None:
     assert check_znw(0.9, types.SimpleNamespace(found=False, tf=1.0), None).passed is None
 
 
+def test_check_planner_applicability() -> None:
+    ok = types.SimpleNamespace(found=True, tf=1.0)
+    assert check_planner(1.0 + 1e-7, ok).passed is True  # within PLANNER_RTOL (same extremal)
+    c = check_planner(1.01, ok)
+    assert c.passed is False and "local optimum" in c.message
+    assert check_planner(1.01, types.SimpleNamespace(found=False, tf=0.9)).passed is None  # not verified
+    assert check_planner(1.01, None).passed is None
+
+
+def test_multi_start_local_optimum_caught_by_the_planner() -> None:
+    """A random 2R move of benchmarks/near_min_time.py (seed 0, #12): the 4-start direct multi-start's
+    best verified extremal is 1.383600 s (+-+/-+-), above the planner's verified 1.324868 s (-+-/+-+;
+    ZNW has no admissible motion, TOPP-RA's straight path takes 1.68 s, so neither invariant caught
+    it). The planner invariant fails, the planner's plans are refined, and the answer is that
+    extremal, verified; the multi-start's optimum is kept among the local optima."""
+    arm = load_arm("two_link_ibm7535")
+    q0 = [-1.6639386256704607, 1.3305765906135911]
+    qf = [1.1483932299547335, -1.0425222280281914]
+    r = solve_emtc(arm, q0, qf, starts=4)
+    assert r.status == EmtcStatus.SOLVED and r.found and r.pmp_ok is True, r.message
+    assert r.tf == pytest.approx(1.324868, abs=2e-6) and r.patterns == ["-+-", "+-+"]
+    assert "slower than the planner's verified motion" in r.message
+    assert any(abs(o.tf - 1.3836) < 1e-3 for o in r.local_optima)
+    by_name = {c.name: c for c in r.invariants}
+    assert by_name["planner"].passed is True and by_name["znw"].passed is None
+
+
+def test_planner_motion_as_a_direct_start() -> None:
+    """The extra start of a failed planner invariant: the planner's motion re-simulated and sampled
+    (rest at q0 and at qf, the planner's t_f); a direct solve from it reaches that extremal (the mesh
+    error of 60 intervals apart) where the multi-start's best was 4.4 % slower."""
+    from ocp.core.direct import solve_direct
+
+    arm = load_arm("two_link_ibm7535")
+    q0 = np.array([-1.6639386256704607, 1.3305765906135911])
+    qf = np.array([1.1483932299547335, -1.0425222280281914])
+    planner = emtc_mod._planner_motion(arm, q0, qf, True)
+    g = emtc_mod._planner_guess(arm, planner)
+    assert g is not None and g.tf == planner.tf
+    assert np.allclose(g.q[0], q0, atol=1e-12) and np.allclose(g.q[-1], qf, atol=1e-6)
+    assert np.allclose(g.v[[0, -1]], 0.0, atol=1e-6) and np.max(np.abs(g.v)) > 1.0
+    d = solve_direct(emtc_mod.build_problem(arm, q0, qf), 60, g)
+    assert d.found and abs(d.tf - planner.tf) < 1e-3 * planner.tf  # measured: 2.2e-4
+
+
 def test_check_toppra_given_bound() -> None:
     assert check_toppra(1.0, None, None, None, None, None, bound=1.002).passed is True
     c = check_toppra(1.1, None, None, None, None, None, bound=1.0)
@@ -79,7 +125,7 @@ def test_failed_invariant_adds_starts_then_reports_local_optimum(monkeypatch) ->
         calls["solve"] += 1
         return real_solve(*a, **k)
 
-    def failing(arm, problem, result, znw, q0, qf, traj):
+    def failing(arm, problem, result, znw, q0, qf, traj, planner=None):
         return [InvariantCheck("znw", False, result.tf, 0.5 * result.tf, 0.0,
                                f"t_f = {result.tf} s exceeds the verified ZNW time: not the minimum"),
                 InvariantCheck("toppra", None, result.tf, float("nan"), 0.0, "skipped")]
