@@ -110,8 +110,11 @@ TORQUE_MESSAGE = "a locked joint (cruise arc or hold) needs {:.6f} x its torque 
 #: Arcs shorter than this fraction of t_f are removed.
 COLLAPSE_FRACTION = 1e-7
 
-#: When the first multi-start's answer is faster than this fraction of the seeds' horizon t_f⁰, the seeds
-#: are solved again with their horizon at the answer's t_f (see :func:`solve_multi`).
+#: When the first multi-start's answer, or the decoupled double-integrator time, is below this fraction of
+#: the seeds' horizon t_f⁰, the first-sign seeds are solved again with their horizon at the shorter of the
+#: two (see :func:`solve_multi`). On the 40 random 2R/RP moves of ``benchmarks/near_min_time.py``, where
+#: the planner's answers lie at 0.72-1.00 of t_f⁰: at 0.8 it ran on several and changed t_f on two 2R
+#: moves, by at most 1.7e-4 of it; at 0.7 it runs on one RP move, and every t_f is the same as without it.
 RESEED_BELOW = 0.7
 
 #: A coast answer whose every path margin exceeds this (no limit active) is descended
