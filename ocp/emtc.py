@@ -344,6 +344,7 @@ def solve_emtc(
         return _at_rest(arm, q0a, common, time.perf_counter() - t_start)
     problem = build_problem(arm, q0a, qfa, velocity_limits=velocity_limits)
     fast_note = ""
+    planned: list[Any] | None = None  # the planner's verified answers, where the fast path ran it
     if starts is None and refine and velocity_binds(problem):
         vel = _velocity_path(arm, problem, common, q0a, qfa, znw_result, znw_warm_start, t_start, check_invariants)
         if isinstance(vel, EmtcResult):
@@ -354,7 +355,7 @@ def solve_emtc(
                           check_invariants, audit=audit, seed=seed)
         if isinstance(fast, EmtcResult):
             return fast
-        fast, cruise = fast
+        fast, cruise, planned = fast
         fast_note = (fast_note + "; " if fast_note else "") + fast
         if cruise and not velocity_binds(problem):
             # a verified plan cruised at a limit: the limits bind through the coupling (e.g. on a joint
@@ -399,7 +400,10 @@ def solve_emtc(
     if not check_invariants or result.status != EmtcStatus.SOLVED:
         return result
     toppra_traj = _toppra_motion(arm, problem, q0a, qfa)
-    planner = _planner_motion(arm, q0a, qfa, velocity_limits)
+    # the planner's motion: the fastest the fast path verified (it ran the planner from two seeds), else
+    # the planner's answer now
+    planner = min(planned, key=lambda p: p.tf, default=None) if planned is not None else \
+        _planner_motion(arm, q0a, qfa, velocity_limits)
     invs = _invariants(arm, problem, result, zr_used, q0a, qfa, toppra_traj, planner)
     if refine and any(c.passed is False and c.name == "planner" for c in invs):
         # the planner's verified motion is faster: its plans refined by sensitivities (the fast path; the
@@ -456,16 +460,17 @@ def solve_emtc(
 def _fast_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any], q0a: np.ndarray, qfa: np.ndarray,
                znw_result: Any, znw_warm_start: bool, velocity_limits: bool, t_start: float,
                check_invariants: bool, audit: bool = True, seed: int = 0,
-               skipped_note: bool = True) -> "EmtcResult | tuple[str, bool]":
+               skipped_note: bool = True) -> "EmtcResult | tuple[str, bool, list[Any]]":
     """The fast path of :mod:`ocp.fast_path`, verified like a multi-start answer: the result, or a note
-    on why the multi-start runs instead with whether a plan cruised at a velocity limit
-    (``skipped_note``: the result's message says that the direct multi-start was skipped)."""
+    on why the multi-start runs instead with whether a plan cruised at a velocity limit and the
+    planner's verified answers (``skipped_note``: the result's message says that the direct multi-start
+    was skipped)."""
     from .fast_path import fast_refined, plan_summary
 
     fp = fast_refined(arm, problem, velocity_limits=velocity_limits)
     cruise = fp.cruise
     if fp.result is None:
-        return f"multi-start run because the fast path did not apply: {fp.reason}", cruise
+        return f"multi-start run because the fast path did not apply: {fp.reason}", cruise, fp.plans
     zr: Any = znw_result
     znw_tf = float("nan")
     if znw_warm_start or znw_result is not None:
@@ -479,13 +484,13 @@ def _fast_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any], q0
     result = _finish(arm, problem, fp.result, [], 0, common, q0a, qfa, znw_tf, t_start)
     if result.status != EmtcStatus.SOLVED or result.pmp_ok is not True:
         why = result.message or f"status {result.status}, Pontryagin {result.pmp_ok}"
-        return f"multi-start run because the fast path's extremal was rejected: {why}", cruise
+        return f"multi-start run because the fast path's extremal was rejected: {why}", cruise, fp.plans
     if check_invariants:
         invs = _invariants(arm, problem, result, zr, q0a, qfa, _toppra_motion(arm, problem, q0a, qfa))
         failed = [c for c in invs if c.passed is False]
         if failed:
             return ("multi-start run because the fast path's extremal fails an invariant: "
-                    + "; ".join(c.message for c in failed)), cruise
+                    + "; ".join(c.message for c in failed)), cruise, fp.plans
         result.invariants = invs
         _apply_velocity_bound(result, problem)
     audit_note = ""
@@ -498,7 +503,7 @@ def _fast_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any], q0
             au = audit_extremal(problem, float(result.tf), guesses)
             result.audit = au
             if au.passed is False:
-                return f"multi-start run because the fast path's extremal is a local one: {au.message}", cruise
+                return f"multi-start run because the fast path's extremal is a local one: {au.message}", cruise, fp.plans
             audit_note = f"; {au.message}"
         else:
             audit_note = (f"; no global audit on {arm.n} moving joints (a coarse direct solve costs several times the "

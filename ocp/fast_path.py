@@ -20,7 +20,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from znw_pin import Arm
 
@@ -47,6 +47,9 @@ class FastPlan:
     refine_time_s: float
     #: Some verified plan cruised at a velocity limit (arcs ``'c'``/``'k'``): the limits bind.
     cruise: bool = False
+    #: The planner's verified answers (:class:`ocp.near_min_time.MultiResult`, ``found``), one per seed
+    #: that gave one (for the ``planner`` invariant of :mod:`ocp.invariants`).
+    plans: list = field(default_factory=list)
 
 
 def bang_bang_plan_structure(switch_times: Sequence[Sequence[float]], patterns: Sequence[str],
@@ -76,6 +79,7 @@ def fast_refined(arm: Arm, problem: TimeOptimalProblem, *, velocity_limits: bool
     plan_pats: list[str] = []
     plan_tf = nan
     cruise = False
+    verified: list = []
     for znw_seed in (True, False):
         t0 = time.perf_counter()
         try:
@@ -90,6 +94,7 @@ def fast_refined(arm: Arm, problem: TimeOptimalProblem, *, velocity_limits: bool
         if not plan.found:
             reasons.append(f"near-minimum-time plan not verified ({plan.status})")
             continue
+        verified.append(plan)
         if any(set(p) & set("ck") for p in pats):
             cruise = True
         if any(set(p) - set("+-") for p in pats):
@@ -111,7 +116,7 @@ def fast_refined(arm: Arm, problem: TimeOptimalProblem, *, velocity_limits: bool
             continue
         refined.append((ref, pats, float(plan.tf)))
     if not refined:
-        return FastPlan(None, "; ".join(reasons) or "no plan", plan_pats, plan_tf, t_plan, t_ref, cruise)
+        return FastPlan(None, "; ".join(reasons) or "no plan", plan_pats, plan_tf, t_plan, t_ref, cruise, verified)
     refined.sort(key=lambda e: e[0].tf)
     ref, plan_pats, plan_tf = refined[0]
     optima = sorted({(round(r.tf, 12), tuple(r.patterns)): LocalOptimum(float(r.tf), tuple(r.patterns))
@@ -120,7 +125,7 @@ def fast_refined(arm: Arm, problem: TimeOptimalProblem, *, velocity_limits: bool
                     [r for r, _, _ in refined], [], exact=True)
     logger.info("emtc fast path: plan %s tf=%.9g refined to tf=%.12g (plans %.2f s, refinements %.2f s)",
                 "/".join(plan_pats), plan_tf, ref.tf, t_plan, t_ref)
-    return FastPlan(res, "ok", plan_pats, plan_tf, t_plan, t_ref, cruise)
+    return FastPlan(res, "ok", plan_pats, plan_tf, t_plan, t_ref, cruise, verified)
 
 
 def plan_summary(fp: FastPlan) -> str:

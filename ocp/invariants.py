@@ -122,8 +122,8 @@ def check_planner(tf: float, planner: Any, rtol: float = PLANNER_RTOL) -> Invari
     """EMTC ``tf`` vs a planner result (:class:`ocp.near_min_time.MultiResult`; applies when ``solved``)."""
     nan = float("nan")
     if planner is None or not getattr(planner, "found", False) or not math.isfinite(getattr(planner, "tf", nan)):
-        why = "not run" if planner is None else f"status {getattr(planner, 'status', '?')}"
-        return InvariantCheck("planner", None, tf, nan, rtol, f"no verified planner motion ({why})")
+        why = "" if planner is None else f" (status {getattr(planner, 'status', '?')})"
+        return InvariantCheck("planner", None, tf, nan, rtol, f"no verified planner motion{why}")
     return _compare("planner", tf, float(planner.tf), rtol, "the verified planner time")
 
 
