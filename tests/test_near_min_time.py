@@ -268,16 +268,16 @@ def test_joints_that_do_not_move_are_held_as_znw_holds_them() -> None:
     assert r.peak_velocity_ratio <= 1.0 + 1e-6
 
 
-def test_seeds_again_at_the_answers_horizon_when_it_is_far_below_the_seeds() -> None:
+def test_seeds_at_a_shorter_horizon_reach_the_optimum_far_below_znw() -> None:
     """UR5-3 torque only, reports/ur5 ``large``: EMTC's optimum 0.2531 s (+-/-+-/+-+, verified) is 45 %
-    below ZNW's 0.458 s, the seeds' horizon. From there the first multi-start ends at a local extremal
-    (0.297340 s, +-/+-+/-+-, which passes the Pontryagin check too); the seeds solved again at that
-    answer's t_f reach the optimum."""
+    below ZNW's 0.458 s, the seeds' horizon t_f⁰. From there alone the multi-start ends at a local
+    extremal (0.297340 s, +-/+-+/-+-, which passes the Pontryagin check too); the first-sign seeds at
+    0.6 t_f⁰ (SEED_HORIZONS) reach the optimum."""
     arm = load_arm("ur5", joints=["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"])
     q0, qf = [-1.5, -1.0, 1.5], [0.5, 0.3, -0.5]
     r = solve_multi(arm, q0, qf, velocity_limits=False)
     _assert_verified(r, arm)
-    assert r.tf == pytest.approx(0.253141, abs=2e-6) and r.tf < 0.8 * r.znw_tf
+    assert r.tf == pytest.approx(0.253141, abs=2e-6) and r.tf < 0.6 * r.znw_tf
     assert r.patterns == ["+-", "-+-", "+-+"]
     assert r.pmp is not None and r.pmp["passed"] is True
 
@@ -482,20 +482,25 @@ def test_tf_descent_reaches_the_closed_form_from_a_slack_coast_plan() -> None:
     assert not not_feasible.feasible and not_feasible.plan.tf == pytest.approx(0.9 * out.plan.tf)
 
 
-def test_restoration_meets_the_terminal_equations_with_secant_jacobians_and_stops_when_stalled() -> None:
-    """The Levenberg–Marquardt restoration (``restore_terminal``): from the 2R planner answer's
-    switches moved by up to 3 % of t_f (t_f kept; 5 switches for 4 terminal equations), with Broyden's
+def test_restoration_meets_the_terminal_equations_with_secant_jacobians_and_stops_when_stalled(monkeypatch) -> None:
+    """The Levenberg–Marquardt restoration (``restore_terminal``): from the switches of a 2R plan (the
+    planner's answer from its seeds at t_f⁰ alone, -+-+/+-+ at 1.543832 s; with the shorter seed
+    horizons it answers 1.312782 s) moved by up to 3 % of t_f (t_f kept; 5 switches for 4 terminal
+    equations), with Broyden's
     update between forward-difference Jacobians it meets the terminal equations to 1e-9 on every trial,
     as the forward-difference iteration does (it needs more steps, up to 60 against 30, but fewer
     shots: measured 359 against 520 over the five trials); the restored plan re-simulated
     independently (at the shooter's coarse t_f/30 steps) is at rest at the target. A structure that
     cannot meet them (one switch a joint at a t_f far too short) stops at a local minimum of the
     residual after LM_STALL iterations instead of spending its 200 Jacobians."""
+    from ocp.near_min_time import planner as planner_mod
     from ocp.near_min_time.nlp import LM_STALL, restore_terminal
 
     arm = load_arm("two_link_ibm7535")
     q0, qf = np.array([0.5, -0.9]), np.array([-1.8, -1.9])
+    monkeypatch.setattr(planner_mod, "SEED_HORIZONS", ())
     plan = solve_multi(arm, q0, qf).plan()
+    assert plan.patterns() == ["-+-+", "+-+"] and plan.tf == pytest.approx(1.543832, abs=1e-6)
     tf, z = plan.tf, plan.to_vector()
     m = z.size - 1
     none = np.full(2, np.inf)

@@ -13,9 +13,8 @@
    not move get switches at ``t_f⁰/4, 3t_f⁰/4``; after every other stage, the ZNW structures with
    them **at rest** all along (held from t = 0, as ZNW holds them; ``seed_plans(which="at_rest")``)
    are solved as further candidates. Several first-sign combinations are solved
-   (:func:`seed_plans`), then again at a shorter horizon, the answer's t_f or the decoupled
-   double-integrator time, when that is below :data:`RESEED_BELOW` t_f⁰; when none is feasible, again
-   with a 1.3× longer horizon. Further seeds:
+   (:func:`seed_plans`), at t_f⁰ and at the shorter horizons :data:`SEED_HORIZONS` (above the
+   velocity bound); when none is feasible, again with a 1.3× longer horizon. Further seeds:
    the ZNW structure itself (one switch, arrive, **hold** at the target with the holding torque:
    the answer is never slower than a ZNW motion it can reproduce), and, where a velocity limit
    binds, **cruise arcs** (the joint locked at ±v_max, its torque from the dynamics): joints
@@ -87,6 +86,7 @@ from znw_pin.result import TerminalError
 
 from ..core.refine import RefinedSolution
 from ..core.resimulation import PhaseMotion, dop853_flow, integrate_phases, sample_dense
+from ..invariants import velocity_bound
 from ..verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
 from ..exceptions import OcpError
 from ..phase_simulation import aba_acceleration
@@ -110,12 +110,13 @@ TORQUE_MESSAGE = "a locked joint (cruise arc or hold) needs {:.6f} x its torque 
 #: Arcs shorter than this fraction of t_f are removed.
 COLLAPSE_FRACTION = 1e-7
 
-#: When the first multi-start's answer, or the decoupled double-integrator time, is below this fraction of
-#: the seeds' horizon t_f⁰, the first-sign seeds are solved again with their horizon at the shorter of the
-#: two (see :func:`solve_multi`). On the 40 random 2R/RP moves of ``benchmarks/near_min_time.py``, where
-#: the planner's answers lie at 0.72-1.00 of t_f⁰: at 0.8 it ran on several and changed t_f on two 2R
-#: moves, by at most 1.7e-4 of it; at 0.7 it runs on one RP move, and every t_f is the same as without it.
-RESEED_BELOW = 0.7
+#: Further horizons of the first-sign seeds, as fractions of t_f⁰ (ZNW's t_f), screened with the other
+#: seeds. Measured on every other verified move of the 2R grid of reports/two_link (106 moves, starts
+#: within ±π): within 1 % of EMTC on 83 with the seeds at t_f⁰ alone (and a reseed at the answer's t_f
+#: or the decoupled time when below 0.7 t_f⁰), 97 with (0.6,), 102 with (0.75, 0.5); median planner
+#: time 0.101, 0.113 and 0.135 s there, and on the 40 random 2R/RP moves of
+#: ``benchmarks/near_min_time.py`` (0.6,) costs 10-40 % more time than t_f⁰ alone.
+SEED_HORIZONS = (0.6,)
 
 #: A coast answer whose every path margin exceeds this (no limit active) is descended
 #: (:func:`~ocp.near_min_time.nlp.descend_tf`).
@@ -927,18 +928,17 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                     time.perf_counter() - t_start)
     coasted = coast_first and best is not None  # answered: the bang-bang stages are skipped
     if not coasted:
-        multistart(seeds)
-        # a shorter horizon: the first-sign seeds again at the answer's t_f or the decoupled double-integrator
-        # time, whichever is shorter, when that is well below t_f⁰ (the seeds' double integrators reach their
-        # targets at t_f⁰, so a horizon far above the optimum gives them long arcs away from the target that
-        # SLSQP does not untangle; UR5-3 torque only, (-1.5, -1, 1.5) -> (0.5, 0.3, -0.5): 0.297340 s, a
-        # local extremal, from ZNW's 0.458 s, 0.253141 s, EMTC's optimum, from the decoupled 0.344 s;
-        # (0.5, -1.5, -0.8) -> (-0.3, -0.5, 0.4): ZNW's 0.4988 s, then 0.3276 s from 0.308 s)
-        t_dec = float(np.max(_decoupled_times(arm, q0a, qfa, v_seed)))
-        t_short = min(t_dec, best.plan.tf) if best is not None else t_dec
-        if t_short < RESEED_BELOW * seeds[0].tf:
-            multistart(seed_plans(arm, q0a, qfa, znw, tf_scale=t_short / seeds[0].tf, max_seeds=max_seeds,
-                                  v_max=v_seed if cruise and v_active.any() else None, which="signs"))
+        # the first-sign seeds at shorter horizons too, screened with the others (a horizon far above the
+        # optimum gives the seeds' double integrators long arcs away from the target that SLSQP does not
+        # untangle: on the large moves of the 2R grid of reports/two_link EMTC takes 0.68-0.83 of ZNW's t_f;
+        # UR5-3 torque only, (-1.5, -1, 1.5) -> (0.5, 0.3, -0.5): from t_f⁰ = 0.458 s alone 0.297340 s, a
+        # local extremal, with 0.6 t_f⁰ 0.253141 s, EMTC's optimum); none below the velocity bound, which
+        # no motion beats
+        v_bound = velocity_bound(q0a, qfa, vmax if np.isfinite(vmax).any() else None)
+        shorter = [sd for h in SEED_HORIZONS if not h * seeds[0].tf < v_bound
+                   for sd in seed_plans(arm, q0a, qfa, znw, tf_scale=h, max_seeds=max_seeds,
+                                        v_max=v_seed if cruise and v_active.any() else None, which="signs")]
+        multistart(seeds + shorter)
     if best is None:  # globalisation: a longer horizon is easier to meet
         multistart(seed_plans(arm, q0a, qfa, znw, tf_scale=1.3, max_seeds=max_seeds,
                               v_max=v_seed if cruise and v_active.any() else None))
