@@ -43,11 +43,15 @@ def test_audit_passes_the_minimum():
     assert TF_GOOD * (1 - 1e-9) <= a.best_tf <= TF_GOOD * 1.005
 
 
-def test_solve_emtc_does_not_return_the_fast_paths_local_extremal():
+def test_solve_emtc_does_not_return_the_fast_paths_local_extremal(monkeypatch):
     """End to end: the fast path finds the 1.6317 s extremal, the audit rejects it, the multi-start
-    returns the minimum (and says why it ran)."""
+    returns the minimum (and says why it ran). The planner's seeds are those at t_f0 alone: with its
+    shorter seed horizon (SEED_HORIZONS) it plans near the minimum itself here (1.536843 s; its
+    refinement then fails the Pontryagin check and the multi-start runs for that reason)."""
     from ocp.emtc import solve_emtc
+    from ocp.near_min_time import planner as planner_mod
 
+    monkeypatch.setattr(planner_mod, "SEED_HORIZONS", ())
     arm = load_arm("two_link_ibm7535")
     r = solve_emtc(arm, Q0_LOCAL, None, velocity_limits=False)
     assert r.status == "solved" and r.found
