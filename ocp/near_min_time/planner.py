@@ -115,7 +115,7 @@ COLLAPSE_FRACTION = 1e-7
 #: within ±π): within 1 % of EMTC on 83 with the seeds at t_f⁰ alone (and a reseed at the answer's t_f
 #: or the decoupled time when below 0.7 t_f⁰), 97 with (0.6,), 102 with (0.75, 0.5); median planner
 #: time 0.101, 0.113 and 0.135 s there, and on the 40 random 2R/RP moves of
-#: ``benchmarks/near_min_time.py`` (0.6,) costs 10-40 % more time than t_f⁰ alone.
+#: ``benchmarks/near_min_time.py`` (0.6,) costs 20-40 % more planner time than t_f⁰ alone.
 SEED_HORIZONS = (0.6,)
 
 #: A coast answer whose every path margin exceeds this (no limit active) is descended
@@ -930,7 +930,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     if not coasted:
         # the first-sign seeds at shorter horizons too, screened with the others (a horizon far above the
         # optimum gives the seeds' double integrators long arcs away from the target that SLSQP does not
-        # untangle: on the large moves of the 2R grid of reports/two_link EMTC takes 0.68-0.83 of ZNW's t_f;
+        # untangle: on large moves of the 2R grid of reports/two_link EMTC takes as little as 0.68 of ZNW's t_f;
         # UR5-3 torque only, (-1.5, -1, 1.5) -> (0.5, 0.3, -0.5): from t_f⁰ = 0.458 s alone 0.297340 s, a
         # local extremal, with 0.6 t_f⁰ 0.253141 s, EMTC's optimum); none below the velocity bound, which
         # no motion beats
