@@ -742,15 +742,13 @@ def _planner_guess(arm: Arm, planner: Any, samples: int = 201) -> Guess | None:
         logger.info("emtc: planner motion not re-simulated: %s", exc)
         return None
     t = np.linspace(0.0, float(plan.tf), samples)
-    phases = sorted(motion.dense)
-    if not phases:
+    x = np.full((samples, 2 * arm.n), np.nan)
+    for p, dense in motion.dense.items():  # the phases of positive duration cover [0, t_f]
+        sel = (t >= motion.bounds[p]) & (t <= motion.bounds[p + 1])
+        if sel.any():
+            x[sel] = sample_dense(dense, t[sel]).T
+    if not np.all(np.isfinite(x)):
         return None
-    x = np.empty((samples, 2 * arm.n))
-    for k, tk in enumerate(t):
-        p = min(phases, key=lambda j: 0.0 if motion.bounds[j] <= tk <= motion.bounds[j + 1]
-                else min(abs(tk - motion.bounds[j]), abs(tk - motion.bounds[j + 1])))
-        tc = min(max(tk, motion.bounds[p]), motion.bounds[p + 1])
-        x[k] = sample_dense(motion.dense[p], np.array([tc]))[:, 0]
     return Guess(tf=float(plan.tf), t=t, q=x[:, :arm.n], v=x[:, arm.n:])
 
 

@@ -934,7 +934,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         # UR5-3 torque only, (-1.5, -1, 1.5) -> (0.5, 0.3, -0.5): from t_f⁰ = 0.458 s alone 0.297340 s, a
         # local extremal, with 0.6 t_f⁰ 0.253141 s, EMTC's optimum); none below the velocity bound, which
         # no motion beats
-        v_bound = velocity_bound(q0a, qfa, vmax if np.isfinite(vmax).any() else None)
+        v_bound = velocity_bound(q0a, qfa, vmax)  # nan without limits
         shorter = [sd for h in SEED_HORIZONS if not h * seeds[0].tf < v_bound
                    for sd in seed_plans(arm, q0a, qfa, znw, tf_scale=h, max_seeds=max_seeds,
                                         v_max=v_seed if cruise and v_active.any() else None, which="signs")]
