@@ -38,6 +38,7 @@ from . import compiled_nlp as _compiled_nlp  # noqa: F401 - registers the kernel
 from .global_audit import AUDIT_MAX_JOINTS, AUDIT_NODES, AUDIT_STARTS, AuditResult, audit_extremal
 from .invariants import InvariantCheck, check_planner, check_toppra, check_velocity_bound, check_znw
 from .core.resimulation import sample_dense
+from .direct_polish import polish_direct
 from .phase_simulation import INTEGRATOR, PhaseMotion, interval_defects, simulate_phases
 from .verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
 from .pontryagin import PontryaginCheck, check_pontryagin
@@ -64,13 +65,21 @@ class EmtcStatus(StrEnum):
       (:mod:`ocp.velocity_emtc`) its piecewise-constant torques are still re-simulated independently:
       ``terminal_error``, ``peak_torque_ratio`` and ``peak_velocity_ratio`` are those of that motion
       and the message says why the refinement was not accepted.
+    * ``direct_verified``: the velocity-limited path's direct value (mesh-limited, not an exact
+      extremal: no Pontryagin check), whose piecewise-constant torques -- as they are, or polished so
+      that the exact motion ends at rest at the target (:mod:`ocp.direct_polish`, on the torques off
+      their bounds) -- are re-simulated independently to rest at the target within the torque and
+      velocity limits (velocity up to :data:`VELOCITY_EXCESS_TOL`): a feasible motion, so ``tf`` is an
+      upper bound of the minimum, within the mesh error of it; ``found`` is True and ``refined`` holds
+      those torques.
     * ``not_converged``: no direct solve converged.
     * ``resimulation_failed``: the refined control, re-simulated independently, misses the target; or,
       on the velocity-limited path, the direct value's torques replayed open loop leave the target or
       the velocity limits by more than :data:`DIRECT_REPLAY_POSITION_TOL` /
       :data:`DIRECT_REPLAY_VELOCITY_EXCESS` (the mesh does not resolve the arm's dynamics: ``tf`` is the
       discretized model's optimum, not a time of the arm; ``found`` is False).
-    * ``local_optimum``: a verified extremal (``found`` is True: refined and re-simulated), but an
+    * ``local_optimum``: a verified extremal (``found`` is True: refined and re-simulated; on the
+      velocity-limited path also a ``direct_verified`` motion), but an
       invariant of :mod:`ocp.invariants` failed even after extra starts -- a feasible motion of the
       same problem (ZNW or the TOPP-RA straight path) is faster, so this is *not* the minimum;
       :attr:`EmtcResult.message` says which.
@@ -79,6 +88,7 @@ class EmtcStatus(StrEnum):
     SOLVED = "solved"
     LOCAL_OPTIMUM = "local_optimum"
     DIRECT_ONLY = "direct_only"
+    DIRECT_VERIFIED = "direct_verified"
     NOT_CONVERGED = "not_converged"
     RESIMULATION_FAILED = "resimulation_failed"
 
@@ -590,7 +600,7 @@ def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any]
                                               + r2.local_optima}.values(), key=lambda o: o.tf)
             invs = _invariants(arm, problem, result, zr, q0a, qfa, toppra_traj)
             failed = [c for c in invs if c.passed is False]
-            if failed and result.status == EmtcStatus.SOLVED:
+            if failed and result.status in (EmtcStatus.SOLVED, EmtcStatus.DIRECT_VERIFIED):
                 result.status = EmtcStatus.LOCAL_OPTIMUM
             if failed:
                 result.message = ("local optimum, not the minimum: " + "; ".join(c.message for c in failed)
@@ -599,6 +609,43 @@ def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any]
         _apply_velocity_bound(result, problem)
     result.solve_time_s = time.perf_counter() - t_start
     return result
+
+
+def _verified_direct(arm: Arm, direct: Any, dref: RefinedSolution, te: TerminalError, q0a: np.ndarray,
+                     qfa: np.ndarray) -> tuple[RefinedSolution, TerminalError, float, float, str] | str:
+    """The direct value's motion as a verified feasible motion, or why not (a string).
+
+    Its piecewise-constant torques, replayed open loop (``te``: that replay's terminal error), already
+    within the limits: when the replay ends within the verification tolerances they stand as they are;
+    else they are polished (:func:`ocp.direct_polish.polish_direct`) and re-simulated independently again.
+    Returns ``(solution, terminal error, peak |tau|/limit, peak |v|/limit, how)``."""
+    if te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL:
+        return dref, te, *_motion_peaks(arm, dref, simulate_phases(arm.model, dref, q0a)), \
+            "its torques replayed open loop as they are"
+    try:
+        pol = polish_direct(arm.model, np.asarray(direct.t, float), np.asarray(direct.tau, float), q0a, qfa,
+                            np.asarray(arm.effort_limit, float))
+    except OcpError as exc:
+        return f"the direct polish failed: {exc}"
+    if not pol.converged:
+        return f"the direct polish did not converge: {pol.message}"
+    import dataclasses
+
+    ref = direct_as_refined(dataclasses.replace(direct, tau=pol.tau, q=pol.q, v=pol.v))
+    ref.status = "direct (mesh-limited), torques polished"
+    try:
+        motion = simulate_phases(arm.model, ref, q0a)
+        te_p = resimulate(arm, ref, q0a, qfa, motion)
+        pt, pv = _motion_peaks(arm, ref, motion)
+    except OcpError as exc:
+        return f"the polished torques' independent re-simulation failed: {exc}"
+    if not (te_p.position <= VERIFY_POSITION_TOL and te_p.velocity <= VERIFY_VELOCITY_TOL):
+        return (f"the polished torques' independent re-simulation ends {te_p.position:.1e} / {te_p.velocity:.1e} "
+                "from rest at the target")
+    if not (pv <= 1.0 + VELOCITY_EXCESS_TOL and pt <= 1.0 + 1e-9):
+        return f"the polished torques leave the limits (peak |v|/limit {pv:.6f}, peak |tau|/limit {pt:.6f})"
+    return ref, te_p, pt, pv, (f"its torques polished so that the exact motion ends at rest at the target ({pol.message}, "
+                               f"{pol.time_s:.2f} s)")
 
 
 def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, common: dict[str, Any],
@@ -679,6 +726,23 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
     structure = plan.structure
     resolved = (te_d is not None and te_d.position <= DIRECT_REPLAY_POSITION_TOL
                 and peak_v <= 1.0 + DIRECT_REPLAY_VELOCITY_EXCESS)
+    common_out = dict(switch_times=[[float(a.t_end) for a in arcs[:-1]] for arcs in structure],
+                      patterns=list(plan.structure_patterns),
+                      local_optima=[LocalOptimum(float(direct.tf), tuple(plan.structure_patterns))])
+    if resolved and te_d is not None and peak_v <= 1.0 + VELOCITY_EXCESS_TOL and peak_t <= 1.0 + 1e-9:
+        ver = _verified_direct(arm, direct, dref, te_d, q0a, qfa)
+        if isinstance(ver, tuple):
+            ref_p, te_p, pt_p, pv_p, how = ver
+            msg = (f"feasible motion at the mesh value ({direct.nodes} intervals), verified: {how}; its independent "
+                   f"re-simulation ends {te_p.position:.1e} / {te_p.velocity:.1e} from rest at the target, peak "
+                   f"|v|/limit {pv_p:.6f}, peak |tau|/limit {pt_p:.6f}; not an exact extremal (no Pontryagin "
+                   f"check): {why}{defect}{spread}; {head}")
+            return EmtcResult(
+                status=EmtcStatus.DIRECT_VERIFIED, found=True, message=msg, tf=float(direct.tf),
+                terminal_error=te_p, peak_torque_ratio=pt_p, peak_velocity_ratio=pv_p, pmp_ok=None,
+                solve_time_s=time.perf_counter() - t_start, znw_tf=znw_tf, refined=ref_p, direct_mesh=mesh,
+                **common_out, **common)
+        why = f"{why}; {ver}"
     if resolved:
         status = EmtcStatus.DIRECT_ONLY
         msg = (f"mesh-limited direct value only ({direct.nodes} intervals), not an exact extremal: {why}; {resim}"
@@ -690,10 +754,7 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
                f"(a mesh-limited value needs at most {DIRECT_REPLAY_POSITION_TOL:g} from the target and "
                f"{1.0 + DIRECT_REPLAY_VELOCITY_EXCESS:g} x the velocity limits){defect}; {why}; {head}")
     return EmtcResult(
-        status=status, found=False, message=msg, tf=float(direct.tf),
-        switch_times=[[float(a.t_end) for a in arcs[:-1]] for arcs in structure],
-        patterns=list(plan.structure_patterns),
-        local_optima=[LocalOptimum(float(direct.tf), tuple(plan.structure_patterns))],
+        status=status, found=False, message=msg, tf=float(direct.tf), **common_out,
         terminal_error=te_d, peak_torque_ratio=peak_t, peak_velocity_ratio=peak_v, pmp_ok=None,
         solve_time_s=time.perf_counter() - t_start, znw_tf=znw_tf, direct_mesh=mesh, **common)
 
@@ -781,7 +842,7 @@ def _apply_velocity_bound(result: EmtcResult, problem: TimeOptimalProblem) -> No
     chk = check_velocity_bound(result.tf, problem.q0, problem.qf, problem.v_max)
     result.invariants = [c for c in result.invariants if c.name != chk.name] + [chk]
     if chk.passed is False and result.status in (EmtcStatus.SOLVED, EmtcStatus.LOCAL_OPTIMUM,
-                                                  EmtcStatus.DIRECT_ONLY):
+                                                  EmtcStatus.DIRECT_ONLY, EmtcStatus.DIRECT_VERIFIED):
         result.status = EmtcStatus.RESIMULATION_FAILED
         result.found = False
         result.message = f"{chk.message} ({result.message})" if result.message else chk.message

@@ -125,13 +125,15 @@ def test_independent_reference_and_solve_emtc(arm):
 def test_ur5_velocity_limited():
     ur5 = load_arm("ur5")
     r = solve_emtc(ur5, [0.8, -0.6, 0.7, 0.5, 0.6, 0.9])
-    assert r.status in ("solved", "direct_only"), r.message
+    assert r.status in ("solved", "direct_verified", "direct_only"), r.message
     assert r.terminal_error is not None and r.terminal_error.position < 1e-5
     assert r.peak_torque_ratio <= 1.0 + 1e-9 and r.peak_velocity_ratio <= 1.0 + 1e-3
     tp = [c for c in r.invariants if c.name == "toppra"]
     assert tp and tp[0].passed is not False
     if r.status == "direct_only":
         assert not r.found and "mesh-limited direct value only" in r.message
+    if r.status == "direct_verified":
+        assert r.found and r.terminal_error.position <= 1e-6 and r.terminal_error.velocity <= 1e-6
 
 
 def test_one_link_closed_form():

@@ -128,15 +128,30 @@ def test_interval_defects_measure_the_mismatch_with_the_arms_dynamics(ur5_3):
     assert np.array_equal(dq2[:k + 1], dq[:k + 1])
 
 
-def test_a_direct_value_whose_replay_misses_is_not_reported_as_mesh_limited(ur5_3):
+def test_a_direct_value_whose_replay_misses_is_not_reported_as_mesh_limited(ur5_3, monkeypatch):
     """A velocity-path direct value whose torques, replayed open loop, end far from the target is
     ``resimulation_failed`` (its t_f is no time of the arm), never ``direct_only``; the same value
-    with its own torques is ``direct_only`` (re-simulated, within the replay tolerances)."""
+    with its own torques is ``direct_verified``: its replay ends 6e-6 rad/s from rest, its torques
+    polished (ocp.direct_polish) end at rest at the target, re-simulated independently, within the
+    limits; with the velocity tolerance at 0 its peak (1.0002 x the limit) fails that and it stays
+    ``direct_only`` (re-simulated, within the replay tolerances)."""
+    import ocp.emtc as emtc
     from ocp.emtc import DIRECT_REPLAY_POSITION_TOL, EmtcStatus, _velocity_result
+    from ocp.phase_simulation import simulate_phases
 
     problem = build_problem(ur5_3, UR5_Q0)
     plan = dataclasses.replace(_plan(ur5_3, _problem(ur5_3, UR5_Q0)), refined=None, reason="test: not refined")
     q0, qf = np.asarray(UR5_Q0, float), np.zeros(3)
+    good = _velocity_result(ur5_3, problem, plan, _common(ur5_3, q0, qf), q0, qf, float("nan"), 0.0)
+    assert good.status == EmtcStatus.DIRECT_VERIFIED and good.found, good.message
+    assert good.tf == plan.direct.tf and "torques polished" in good.message
+    assert good.terminal_error.position <= 1e-6 and good.terminal_error.velocity <= 1e-6
+    assert good.peak_torque_ratio <= 1.0 + 1e-9 and 1.0 < good.peak_velocity_ratio <= 1.0 + emtc.VELOCITY_EXCESS_TOL
+    # its control is the returned one: replayed once more, it ends where the result says
+    end = simulate_phases(ur5_3.model, good.refined, q0).end_state
+    assert np.max(np.abs(end - np.concatenate([qf, qf]))) <= 1e-6
+    assert float(np.max(np.abs(good.refined.tau - plan.direct.tau) / ur5_3.effort_limit)) < 1e-5
+    monkeypatch.setattr(emtc, "VELOCITY_EXCESS_TOL", 0.0)
     good = _velocity_result(ur5_3, problem, plan, _common(ur5_3, q0, qf), q0, qf, float("nan"), 0.0)
     assert good.status == EmtcStatus.DIRECT_ONLY and not good.found, good.message
     assert good.terminal_error.position <= DIRECT_REPLAY_POSITION_TOL
@@ -171,7 +186,7 @@ def test_an_answer_below_the_velocity_bound_is_no_motion_of_the_arm(ur5_3):
     q0, qf = np.asarray(UR5_Q0, float), np.zeros(3)
     r = _velocity_result(ur5_3, problem, plan, _common(ur5_3, q0, qf), q0, qf, float("nan"), 0.0)
     _apply_velocity_bound(r, problem)
-    assert r.status == EmtcStatus.DIRECT_ONLY and [c.passed for c in r.invariants] == [True]
+    assert r.status == EmtcStatus.DIRECT_VERIFIED and [c.passed for c in r.invariants] == [True]
     r.tf = 0.9 * bound
     _apply_velocity_bound(r, problem)
     assert r.status == EmtcStatus.RESIMULATION_FAILED and not r.found
@@ -192,4 +207,6 @@ def test_the_refinement_is_not_run_on_a_slack_joint(ur5_3):
     cover = sum(a.duration for a in st[1] if a.kind == "s") / plan.direct.tf
     assert cover >= SLACK_SKIP and f"{100 * cover:.0f} %" in plan.reason
     r = solve_emtc(ur5_3, q0)
-    assert r.status == "direct_only" and not r.found and "not run" in r.message
+    # not an extremal, but its direct value's motion is verified (a feasible motion, no Pontryagin check)
+    assert r.status == "direct_verified" and r.found and "not run" in r.message and r.pmp is None
+    assert r.terminal_error.position <= 1e-6 and r.peak_velocity_ratio <= 1.0 + 1e-3

@@ -1,0 +1,80 @@
+"""The shooting polish of a direct solution (ocp.direct_polish): exact sensitivities, a closed-form
+rest-to-rest motion restored after a perturbation, torques at a bound kept, failures reported."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from znw_pin import load_arm
+
+from ocp.direct_polish import _Flow, polish_direct, terminal_sensitivities
+
+
+def test_sensitivities_match_finite_differences_on_the_2r_arm_with_gravity():
+    """∂x(t_f)/∂u_k from the state-transition matrices equals central differences of the exact motion."""
+    arm = load_arm("two_link_ibm7535")
+    rng = np.random.default_rng(3)
+    N = 7
+    t = np.linspace(0.0, 0.6, N + 1)
+    tau = rng.uniform(-0.8, 0.8, (N, arm.n)) * arm.effort_limit
+    flow = _Flow(arm.model, np.array([0.3, -0.4, 0.0, 0.0]))
+    xs, phis, zs = flow.run(t, tau)
+    J = terminal_sensitivities(phis, zs)
+    assert J.shape == (2 * arm.n, N * arm.n)
+    for k, i in [(0, 0), (2, 1), (6, 0), (6, 1)]:
+        h = 1e-4 * arm.effort_limit[i]
+        up, dn = tau.copy(), tau.copy()
+        up[k, i] += h
+        dn[k, i] -= h
+        fd = (flow.run(t, up)[0][-1] - flow.run(t, dn)[0][-1]) / (2 * h)
+        assert np.allclose(J[:, k * arm.n + i], fd, rtol=1e-6, atol=1e-9 * np.max(np.abs(fd)))
+
+
+def _one_link_bang_bang(N: int = 8, level: float = 0.9):
+    """One horizontal link (constant inertia I, no gravity): ±level·u_max, half the time each, from rest
+    at 0 ends at rest at level·u_max·T²/(4I) (closed form)."""
+    arm = load_arm("one_link_horizontal")
+    inertia = float(pin.crba(arm.model, arm.new_data(), np.zeros(1))[0, 0])
+    T = 0.5
+    u = level * float(arm.effort_limit[0])
+    t = np.linspace(0.0, T, N + 1)
+    tau = np.where(np.arange(N) < N // 2, u, -u)[:, None]
+    return arm, t, tau, np.zeros(1), np.array([u * T * T / (4 * inertia)])
+
+
+def test_the_closed_form_motion_is_restored_after_a_perturbation():
+    arm, t, tau, q0, qf = _one_link_bang_bang()
+    flow = _Flow(arm.model, np.concatenate([q0, [0.0]]))
+    assert np.max(np.abs(flow.run(t, tau)[0][-1] - np.concatenate([qf, [0.0]]))) < 1e-10  # the closed form
+    bad = tau.copy()
+    bad[1, 0] *= 1.0 - 1e-3
+    bad[6, 0] *= 1.0 + 2e-3
+    r = polish_direct(arm.model, t, bad, q0, qf, arm.effort_limit)
+    assert r.residual_before > 1e-5
+    assert r.converged and r.residual_after <= 1e-10, r.message
+    assert 1 <= r.iterations <= 3 and "Gauss-Newton" in r.message
+    end = flow.run(t, r.tau)[0][-1]
+    assert np.max(np.abs(end - np.concatenate([qf, [0.0]]))) <= 1e-10
+    assert np.all(np.abs(r.tau) <= arm.effort_limit)
+    # a minimum-norm correction: of the order of the perturbation, not a new motion
+    assert r.max_change < 5e-3 and r.max_change == pytest.approx(float(np.max(np.abs(r.tau - bad))) / arm.effort_limit[0])
+    assert r.q.shape == (t.size, 1) and r.q[0, 0] == 0.0 and abs(r.v[-1, 0]) <= 1e-10
+
+
+def test_torques_at_their_bound_stay_there():
+    arm, t, tau, q0, qf = _one_link_bang_bang()
+    tau = tau.copy()
+    tau[0, 0] = arm.effort_limit[0]  # the first interval saturated: the target moves, the others restore it
+    r = polish_direct(arm.model, t, tau, q0, qf, arm.effort_limit)
+    assert r.converged, r.message
+    assert r.tau[0, 0] == arm.effort_limit[0]
+    assert np.all(np.abs(r.tau) <= arm.effort_limit)
+
+
+def test_a_motion_with_every_torque_at_its_bound_is_reported_not_converged():
+    arm, t, tau, q0, qf = _one_link_bang_bang(level=1.0)
+    r = polish_direct(arm.model, t, tau, q0, 1.01 * qf, arm.effort_limit)
+    assert not r.converged and "every torque is at its bound" in r.message
+    assert np.array_equal(r.tau, tau) and r.residual_after == r.residual_before > 1e-4
