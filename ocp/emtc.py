@@ -38,7 +38,7 @@ from . import compiled_nlp as _compiled_nlp  # noqa: F401 - registers the kernel
 from .global_audit import AUDIT_MAX_JOINTS, AUDIT_NODES, AUDIT_STARTS, AuditResult, audit_extremal
 from .invariants import InvariantCheck, check_planner, check_toppra, check_velocity_bound, check_znw
 from .core.resimulation import sample_dense
-from .direct_polish import polish_direct
+from .direct_polish import polish_direct, time_scaled
 from .phase_simulation import INTEGRATOR, PhaseMotion, interval_defects, simulate_phases
 from .verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
 from .pontryagin import PontryaginCheck, check_pontryagin
@@ -540,6 +540,10 @@ DIRECT_REPLAY_POSITION_TOL = 1e-3
 #: the arm's dynamics (measured on random Panda-7 moves: local RK4 defects up to 2e-2 of a velocity
 #: limit per interval, the replay ending 0.3-33 rad off the target): ``resimulation_failed``.
 DIRECT_REPLAY_VELOCITY_EXCESS = 5e-2
+#: A direct value whose replay passes a velocity limit by the factor ``p`` (above
+#: :data:`VELOCITY_EXCESS_TOL`) is run ``p`` times each of these slower, in turn, before its polish with
+#: the limits (:func:`_verified_direct`); the first that verifies is returned.
+DIRECT_SCALES = (1.0 + 1e-4, 1.0 + 1e-3)
 
 
 def _motion_peaks(arm: Arm, ref: RefinedSolution, motion: PhaseMotion, samples: int = 12) -> tuple[float, float]:
@@ -611,41 +615,62 @@ def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any]
     return result
 
 
-def _verified_direct(arm: Arm, direct: Any, dref: RefinedSolution, te: TerminalError, q0a: np.ndarray,
-                     qfa: np.ndarray) -> tuple[RefinedSolution, TerminalError, float, float, str] | str:
+def _verified_direct(arm: Arm, direct: Any, dref: RefinedSolution, te: TerminalError, peak_v: float,
+                     q0a: np.ndarray, qfa: np.ndarray) -> tuple[RefinedSolution, TerminalError, float, float, str] | str:
     """The direct value's motion as a verified feasible motion, or why not (a string).
 
-    Its piecewise-constant torques, replayed open loop (``te``: that replay's terminal error), already
-    within the limits: when the replay ends within the verification tolerances they stand as they are;
-    else they are polished (:func:`ocp.direct_polish.polish_direct`) and re-simulated independently again.
-    Returns ``(solution, terminal error, peak |tau|/limit, peak |v|/limit, how)``."""
-    if te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL:
-        return dref, te, *_motion_peaks(arm, dref, simulate_phases(arm.model, dref, q0a)), \
-            "its torques replayed open loop as they are"
-    try:
-        pol = polish_direct(arm.model, np.asarray(direct.t, float), np.asarray(direct.tau, float), q0a, qfa,
-                            np.asarray(arm.effort_limit, float))
-    except OcpError as exc:
-        return f"the direct polish failed: {exc}"
-    if not pol.converged:
-        return f"the direct polish did not converge: {pol.message}"
+    ``te``, ``peak_v``: the terminal error and peak |v|/limit of its piecewise-constant torques replayed
+    open loop. Within the velocity tolerance (:data:`VELOCITY_EXCESS_TOL`): the torques as they are when
+    that replay ends within the verification tolerances, else polished on the terminal state
+    (:func:`ocp.direct_polish.polish_direct`). Above it (the replay passes a limit between the nodes):
+    the motion run :data:`DIRECT_SCALES` × ``peak_v`` slower (:func:`ocp.direct_polish.time_scaled`) and
+    polished with the velocity limits imposed on the nodes and inside every interval. Every candidate is
+    re-simulated independently again. Returns ``(solution, terminal error, peak |tau|/limit,
+    peak |v|/limit, how)``; the solution's t_f is the motion's (the mesh value times the scale)."""
     import dataclasses
 
-    ref = direct_as_refined(dataclasses.replace(direct, tau=pol.tau, q=pol.q, v=pol.v))
-    ref.status = "direct (mesh-limited), torques polished"
-    try:
-        motion = simulate_phases(arm.model, ref, q0a)
-        te_p = resimulate(arm, ref, q0a, qfa, motion)
-        pt, pv = _motion_peaks(arm, ref, motion)
-    except OcpError as exc:
-        return f"the polished torques' independent re-simulation failed: {exc}"
-    if not (te_p.position <= VERIFY_POSITION_TOL and te_p.velocity <= VERIFY_VELOCITY_TOL):
-        return (f"the polished torques' independent re-simulation ends {te_p.position:.1e} / {te_p.velocity:.1e} "
-                "from rest at the target")
-    if not (pv <= 1.0 + VELOCITY_EXCESS_TOL and pt <= 1.0 + 1e-9):
-        return f"the polished torques leave the limits (peak |v|/limit {pv:.6f}, peak |tau|/limit {pt:.6f})"
-    return ref, te_p, pt, pv, (f"its torques polished so that the exact motion ends at rest at the target ({pol.message}, "
-                               f"{pol.time_s:.2f} s)")
+    if peak_v <= 1.0 + VELOCITY_EXCESS_TOL and te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL:
+        return dref, te, *_motion_peaks(arm, dref, simulate_phases(arm.model, dref, q0a)), \
+            "its torques replayed open loop as they are"
+    t = np.asarray(direct.t, float)
+    tau = np.asarray(direct.tau, float)
+    lim = np.asarray(arm.effort_limit, float)
+    tries = [(1.0, None)] if peak_v <= 1.0 + VELOCITY_EXCESS_TOL else \
+        [(peak_v * f, velocity_limit(arm)) for f in DIRECT_SCALES]
+    why = ""
+    for scale, vmax in tries:
+        ts, taus = (t, tau) if scale == 1.0 else time_scaled(arm.model, t, tau, np.asarray(direct.q, float), scale, lim)
+        try:
+            pol = polish_direct(arm.model, ts, taus, q0a, qfa, lim, v_max=vmax)
+        except OcpError as exc:
+            why = f"the direct polish failed: {exc}"
+            continue
+        if not pol.converged:
+            why = f"the direct polish did not converge{f' at {scale:.6f} x its t_f' if scale != 1.0 else ''}: {pol.message}"
+            continue
+        ref = direct_as_refined(dataclasses.replace(direct, t=ts, tf=float(ts[-1]), tau=pol.tau, q=pol.q, v=pol.v))
+        ref.status = "direct (mesh-limited), torques polished" + (f", {scale:.6f} x slower" if scale != 1.0 else "")
+        try:
+            motion = simulate_phases(arm.model, ref, q0a)
+            te_p = resimulate(arm, ref, q0a, qfa, motion)
+            pt, pv = _motion_peaks(arm, ref, motion)
+        except OcpError as exc:
+            why = f"the polished torques' independent re-simulation failed: {exc}"
+            continue
+        if not (te_p.position <= VERIFY_POSITION_TOL and te_p.velocity <= VERIFY_VELOCITY_TOL):
+            why = (f"the polished torques' independent re-simulation ends {te_p.position:.1e} / {te_p.velocity:.1e} "
+                   "from rest at the target")
+            continue
+        if not (pv <= 1.0 + VELOCITY_EXCESS_TOL and pt <= 1.0 + 1e-9):
+            why = f"the polished torques leave the limits (peak |v|/limit {pv:.6f}, peak |tau|/limit {pt:.6f})"
+            continue
+        how = f"its torques polished so that the exact motion ends at rest at the target ({pol.message}, {pol.time_s:.2f} s)"
+        if scale != 1.0:
+            how = (f"its replay passes a velocity limit between the nodes ({peak_v:.6f} x), so the motion is run "
+                   f"{scale:.6f} x slower than the mesh value {float(direct.tf):.9g} s (gravity torque kept, the rest "
+                   f"scaled by 1/{scale:.6f}^2) and {how[4:]}, with the velocity limits imposed")
+        return ref, te_p, pt, pv, how
+    return why
 
 
 def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, common: dict[str, Any],
@@ -729,16 +754,16 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
     common_out = dict(switch_times=[[float(a.t_end) for a in arcs[:-1]] for arcs in structure],
                       patterns=list(plan.structure_patterns),
                       local_optima=[LocalOptimum(float(direct.tf), tuple(plan.structure_patterns))])
-    if resolved and te_d is not None and peak_v <= 1.0 + VELOCITY_EXCESS_TOL and peak_t <= 1.0 + 1e-9:
-        ver = _verified_direct(arm, direct, dref, te_d, q0a, qfa)
+    if resolved and te_d is not None and peak_t <= 1.0 + 1e-9:
+        ver = _verified_direct(arm, direct, dref, te_d, peak_v, q0a, qfa)
         if isinstance(ver, tuple):
             ref_p, te_p, pt_p, pv_p, how = ver
-            msg = (f"feasible motion at the mesh value ({direct.nodes} intervals), verified: {how}; its independent "
+            msg = (f"feasible motion from the mesh value ({direct.nodes} intervals), verified: {how}; its independent "
                    f"re-simulation ends {te_p.position:.1e} / {te_p.velocity:.1e} from rest at the target, peak "
                    f"|v|/limit {pv_p:.6f}, peak |tau|/limit {pt_p:.6f}; not an exact extremal (no Pontryagin "
                    f"check): {why}{defect}{spread}; {head}")
             return EmtcResult(
-                status=EmtcStatus.DIRECT_VERIFIED, found=True, message=msg, tf=float(direct.tf),
+                status=EmtcStatus.DIRECT_VERIFIED, found=True, message=msg, tf=float(ref_p.tf),
                 terminal_error=te_p, peak_torque_ratio=pt_p, peak_velocity_ratio=pv_p, pmp_ok=None,
                 solve_time_s=time.perf_counter() - t_start, znw_tf=znw_tf, refined=ref_p, direct_mesh=mesh,
                 **common_out, **common)

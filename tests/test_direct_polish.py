@@ -9,7 +9,7 @@ import pytest
 
 from znw_pin import load_arm
 
-from ocp.direct_polish import _Flow, polish_direct, terminal_sensitivities
+from ocp.direct_polish import _Flow, polish_direct, row_sensitivities, terminal_sensitivities, time_scaled
 
 
 def test_sensitivities_match_finite_differences_on_the_2r_arm_with_gravity():
@@ -20,7 +20,7 @@ def test_sensitivities_match_finite_differences_on_the_2r_arm_with_gravity():
     t = np.linspace(0.0, 0.6, N + 1)
     tau = rng.uniform(-0.8, 0.8, (N, arm.n)) * arm.effort_limit
     flow = _Flow(arm.model, np.array([0.3, -0.4, 0.0, 0.0]))
-    xs, phis, zs = flow.run(t, tau)
+    xs, phis, zs, dense = flow.run(t, tau, samples=3)
     J = terminal_sensitivities(phis, zs)
     assert J.shape == (2 * arm.n, N * arm.n)
     for k, i in [(0, 0), (2, 1), (6, 0), (6, 1)]:
@@ -30,6 +30,17 @@ def test_sensitivities_match_finite_differences_on_the_2r_arm_with_gravity():
         dn[k, i] -= h
         fd = (flow.run(t, up)[0][-1] - flow.run(t, dn)[0][-1]) / (2 * h)
         assert np.allclose(J[:, k * arm.n + i], fd, rtol=1e-6, atol=1e-9 * np.max(np.abs(fd)))
+    # a velocity inside interval 4 (its second sample, joint 1): its gradient, against central differences
+    rows = (np.array([4]), dense[4][1][1:2, 1], dense[4][2][1:2, 1])
+    G = row_sensitivities(phis, zs, *rows)
+    assert np.all(G[0, 5 * arm.n:] == 0.0)  # later torques do not act on it
+    for k, i in [(0, 1), (3, 0), (4, 1)]:
+        h = 1e-4 * arm.effort_limit[i]
+        up, dn = tau.copy(), tau.copy()
+        up[k, i] += h
+        dn[k, i] -= h
+        fd = (flow.run(t, up, samples=3)[3][4][0][1, 1] - flow.run(t, dn, samples=3)[3][4][0][1, 1]) / (2 * h)
+        assert G[0, k * arm.n + i] == pytest.approx(fd, rel=1e-6)
 
 
 def _one_link_bang_bang(N: int = 8, level: float = 0.9):
@@ -78,3 +89,35 @@ def test_a_motion_with_every_torque_at_its_bound_is_reported_not_converged():
     r = polish_direct(arm.model, t, tau, q0, 1.01 * qf, arm.effort_limit)
     assert not r.converged and "every torque is at its bound" in r.message
     assert np.array_equal(r.tau, tau) and r.residual_after == r.residual_before > 1e-4
+
+
+def test_time_scaling_divides_the_velocities_on_the_horizontal_link():
+    """Without gravity the slower motion's torques are τ/s² (exact): the same positions at s·t, the
+    velocities divided by s, and the rest-to-rest motion still ends at rest at its target."""
+    arm, t, tau, q0, qf = _one_link_bang_bang()
+    flow = _Flow(arm.model, np.concatenate([q0, [0.0]]))
+    xs = flow.run(t, tau)[0]
+    ts, taus = time_scaled(arm.model, t, tau, xs[:, :1], 1.25, arm.effort_limit)
+    assert np.allclose(ts, 1.25 * t) and np.allclose(taus, tau / 1.25 ** 2)
+    xs2 = _Flow(arm.model, np.concatenate([q0, [0.0]])).run(ts, taus)[0]
+    assert np.allclose(xs2[:, 0], xs[:, 0], atol=1e-12) and np.allclose(xs2[:, 1], xs[:, 1] / 1.25, atol=1e-12)
+
+
+def test_the_velocity_limit_is_kept_between_the_nodes():
+    """The horizontal link's minimum-time motion (full torque, one switch) peaks at mid-time; with a
+    limit 0.2 % below that peak no motion reaches the target in its t_f (every torque is at its bound:
+    the polish says so), and with the time scaled by 1.003 the polished motion ends at rest at the target
+    with every node and sample within the limit."""
+    arm, t, tau, q0, qf = _one_link_bang_bang(N=16, level=1.0)
+    flow = _Flow(arm.model, np.concatenate([q0, [0.0]]))
+    xs, _p, _z, dense = flow.run(t, tau, samples=6)
+    peak = max(float(np.max(np.abs(xs[:, 1]))), max(float(np.max(np.abs(d[0]))) for d in dense))
+    vmax = np.array([peak / 1.002])
+    stuck = polish_direct(arm.model, t, tau, q0, qf, arm.effort_limit, v_max=vmax)
+    assert not stuck.converged and stuck.peak_velocity_ratio > 1.0 and "every torque is at its bound" in stuck.message
+    ts, taus = time_scaled(arm.model, t, tau, xs[:, :1], 1.003, arm.effort_limit)
+    r = polish_direct(arm.model, ts, taus, q0, qf, arm.effort_limit, v_max=vmax)
+    assert r.converged and r.residual_after <= 1e-10 and r.peak_velocity_ratio <= 1.0, r.message
+    xs2, _p, _z, dense2 = _Flow(arm.model, np.concatenate([q0, [0.0]])).run(ts, r.tau, samples=20)
+    assert max(float(np.max(np.abs(d[0]))) for d in dense2) <= vmax[0] * (1 + 1e-6)
+    assert np.max(np.abs(xs2[-1] - np.concatenate([qf, [0.0]]))) <= 1e-10

@@ -133,8 +133,8 @@ def test_a_direct_value_whose_replay_misses_is_not_reported_as_mesh_limited(ur5_
     ``resimulation_failed`` (its t_f is no time of the arm), never ``direct_only``; the same value
     with its own torques is ``direct_verified``: its replay ends 6e-6 rad/s from rest, its torques
     polished (ocp.direct_polish) end at rest at the target, re-simulated independently, within the
-    limits; with the velocity tolerance at 0 its peak (1.0002 x the limit) fails that and it stays
-    ``direct_only`` (re-simulated, within the replay tolerances)."""
+    limits; when the polish does not converge it stays ``direct_only`` (re-simulated, within the
+    replay tolerances)."""
     import ocp.emtc as emtc
     from ocp.emtc import DIRECT_REPLAY_POSITION_TOL, EmtcStatus, _velocity_result
     from ocp.phase_simulation import simulate_phases
@@ -151,9 +151,25 @@ def test_a_direct_value_whose_replay_misses_is_not_reported_as_mesh_limited(ur5_
     end = simulate_phases(ur5_3.model, good.refined, q0).end_state
     assert np.max(np.abs(end - np.concatenate([qf, qf]))) <= 1e-6
     assert float(np.max(np.abs(good.refined.tau - plan.direct.tau) / ur5_3.effort_limit)) < 1e-5
-    monkeypatch.setattr(emtc, "VELOCITY_EXCESS_TOL", 0.0)
+    # with a tolerance below its replay's peak (1.00022 x the limit) the motion is run slower, by
+    # that peak x DIRECT_SCALES[0], and polished with the limits kept between the nodes
+    monkeypatch.setattr(emtc, "VELOCITY_EXCESS_TOL", 1e-4)
+    slow = _velocity_result(ur5_3, problem, plan, _common(ur5_3, q0, qf), q0, qf, float("nan"), 0.0)
+    assert slow.status == EmtcStatus.DIRECT_VERIFIED and slow.found, slow.message
+    scale = good.peak_velocity_ratio * emtc.DIRECT_SCALES[0]
+    assert slow.tf == pytest.approx(scale * plan.direct.tf, rel=1e-5) and "x slower than the mesh value" in slow.message
+    assert slow.peak_velocity_ratio <= 1.0 + 1e-4 and slow.terminal_error.velocity <= 1e-6
+    assert slow.refined.tf == slow.tf
+    # a polish that does not converge leaves the direct value as it was: direct_only, re-simulated
+    real = emtc.polish_direct
+
+    def stuck(*args, **kwargs):
+        return dataclasses.replace(real(*args, **{**kwargs, "max_iterations": 0}), converged=False)
+
+    monkeypatch.setattr(emtc, "polish_direct", stuck)
     good = _velocity_result(ur5_3, problem, plan, _common(ur5_3, q0, qf), q0, qf, float("nan"), 0.0)
     assert good.status == EmtcStatus.DIRECT_ONLY and not good.found, good.message
+    assert "the direct polish did not converge" in good.message
     assert good.terminal_error.position <= DIRECT_REPLAY_POSITION_TOL
     assert "largest local defect" in good.message
     mesh = good.to_dict()["emtc"]["direct_mesh"]
