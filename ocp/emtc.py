@@ -68,10 +68,12 @@ class EmtcStatus(StrEnum):
     * ``direct_verified``: the velocity-limited path's direct value (mesh-limited, not an exact
       extremal: no Pontryagin check), whose piecewise-constant torques -- as they are, or polished so
       that the exact motion ends at rest at the target (:mod:`ocp.direct_polish`, on the torques off
-      their bounds) -- are re-simulated independently to rest at the target within the torque and
-      velocity limits (velocity up to :data:`VELOCITY_EXCESS_TOL`): a feasible motion, so ``tf`` is an
-      upper bound of the minimum, within the mesh error of it; ``found`` is True and ``refined`` holds
-      those torques.
+      their bounds; where they pass a velocity limit between the nodes, the motion run that much
+      slower first, so ``tf`` is then above the mesh value) -- are re-simulated independently to rest
+      at the target within the torque and velocity limits (velocity up to
+      :data:`VELOCITY_EXCESS_TOL`): a feasible motion, so ``tf`` is an upper bound of the minimum, not
+      the minimum (other verified motions can be faster: the planner's on some random UR5-6 moves);
+      ``found`` is True and ``refined`` holds those torques.
     * ``not_converged``: no direct solve converged.
     * ``resimulation_failed``: the refined control, re-simulated independently, misses the target; or,
       on the velocity-limited path, the direct value's torques replayed open loop leave the target or
@@ -302,9 +304,10 @@ def solve_emtc(
             (:func:`ocp.velocity_emtc.velocity_binds`), first the velocity-limited path
             (:mod:`ocp.velocity_emtc`: TOPP-RA seed, lifted direct 40 -> 80 intervals, boundary-arc
             refinement of :mod:`ocp.boundary_refine`), returned as ``solved`` (refined, re-simulated
-            independently, boundary-arc torques interior, invariants) or ``direct_only`` (refinement
+            independently, boundary-arc torques interior, invariants), ``direct_verified`` (refinement
             not accepted; the direct value on a refined mesh while t_f still moves by more than 0.1 %,
-            its motion re-simulated) -- the multi-start, which has no boundary
+            its torques polished into a verified motion, :mod:`ocp.direct_polish`) or ``direct_only``
+            (the same, not verified; its motion re-simulated) -- the multi-start, which has no boundary
             arcs, is not run then. Otherwise first the fast path
             (:mod:`ocp.fast_path`: a bang-bang plan of :func:`ocp.near_min_time.solve_multi` refined
             directly by :func:`ocp.bang_refine.refine_bang_bang`); it is returned -- without
@@ -566,7 +569,8 @@ def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any]
                    znw_result: Any, znw_warm_start: bool, t_start: float,
                    check_invariants: bool) -> "EmtcResult | str":
     """The velocity-limited path of :mod:`ocp.velocity_emtc` with its verification: a ``solved`` result
-    (refined boundary-arc extremal, verified), a ``direct_only`` one (the direct value, re-simulated), a
+    (refined boundary-arc extremal, verified), a ``direct_verified`` one (the direct value's motion,
+    polished and verified), a ``direct_only`` one (the direct value, re-simulated), a
     ``resimulation_failed`` one (the direct value's mesh does not resolve the dynamics), a
     ``local_optimum`` (an invariant fails after the extra start), or a note on why the fast path and the
     multi-start run instead."""
@@ -677,7 +681,8 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
                      q0a: np.ndarray, qfa: np.ndarray, znw_tf: float, t_start: float) -> "EmtcResult":
     """The :class:`EmtcResult` of a velocity plan, re-simulated independently (open loop, DOP853 on
     ``pinocchio.aba``): ``solved`` for a refined extremal that ends at rest at the target within the
-    limits (velocity up to :data:`VELOCITY_EXCESS_TOL`), else ``direct_only`` with the direct value's
+    limits (velocity up to :data:`VELOCITY_EXCESS_TOL`), else ``direct_verified`` when the direct value's
+    torques give a verified motion (:func:`_verified_direct`), else ``direct_only`` with the direct value's
     own re-simulation and local defects (:func:`ocp.phase_simulation.interval_defects`), or
     ``resimulation_failed`` when that re-simulation shows the mesh does not resolve the arm's dynamics
     (:data:`DIRECT_REPLAY_POSITION_TOL`, :data:`DIRECT_REPLAY_VELOCITY_EXCESS`)."""

@@ -38,7 +38,9 @@ unlifted direct solve of the multi-start without finishing):
    moves need none (0.08 % and 0.05 % from 40 to 80 intervals, peaks 1.0003 and 1.0007 of the limit).
 
 The caller (:func:`ocp.emtc.solve_emtc`) re-simulates whatever comes out independently and reports
-``solved`` only for a refined, verified extremal; a verified direct value alone is ``direct_only``.
+``solved`` only for a refined, verified extremal; a direct value alone is ``direct_verified`` when its
+torques (polished, and run slower where they pass a velocity limit between the nodes:
+:mod:`ocp.direct_polish`) give a verified motion, else ``direct_only``.
 
 **How far a ``direct_only`` value is from the minimum** (measured on the first random UR5-6 move of
 ``benchmarks/near_min_time.py --arms ur5-6 --n 3``, a 1.15 s move on which wrists 1 and 3 cruise at
@@ -65,7 +67,7 @@ values are 1.161886 and 1.154099 s, the latter's replay 3.2e-5 / 2.9e-4 from the
 1.0017, in 23-27 s.)
 
 **Why the refinement does not converge on UR5-6, Panda-7 and random UR5-3 moves** (measured; the
-answer there stays ``direct_only``, re-simulated):
+answer there is the direct value, ``direct_verified`` or ``direct_only``, no extremal):
 
 * *Slack joints.* A joint with time to spare (the UR5 wrists, whose moves take 0.16-0.28 s of a
   0.324 s t_f at their limits; the Panda's joints 1, 2, 4; on random UR5-3 moves the pan or the lift
