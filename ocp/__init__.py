@@ -11,7 +11,8 @@
   guess, no transcription), :func:`solve_multi`.
 * :mod:`ocp.fast_path`, :mod:`ocp.bang_refine`, :mod:`ocp.global_audit`: the EMTC fast path, its
   switching-time refinement by exact sensitivities, and the coarse multi-start that audits it;
-  :mod:`ocp.velocity_emtc`, :mod:`ocp.boundary_refine`: the velocity-limited path (boundary arcs).
+  :mod:`ocp.velocity_emtc`, :mod:`ocp.boundary_refine`, :mod:`ocp.direct_polish`: the velocity-limited
+  path (boundary arcs; a direct value's torques polished into a verified motion).
 * :mod:`ocp.slew_emtc`: EMTC with slew-rate-limited actuators (τ a state, τ̇ the control),
   :func:`solve_slew_emtc`, and the ZNW/EMTC comparison :func:`slew_comparison`.
 

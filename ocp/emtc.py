@@ -36,13 +36,13 @@ from znw_pin.casadi_dynamics import forward_dynamics
 from .exceptions import OcpError
 from . import compiled_nlp as _compiled_nlp  # noqa: F401 - registers the kernel compiler
 from .global_audit import AUDIT_MAX_JOINTS, AUDIT_NODES, AUDIT_STARTS, AuditResult, audit_extremal
-from .invariants import InvariantCheck, check_planner, check_toppra, check_velocity_bound, check_znw
+from .invariants import PLANNER_RTOL, InvariantCheck, check_planner, check_toppra, check_velocity_bound, check_znw
 from .core.resimulation import sample_dense
 from .direct_polish import polish_direct, time_scaled
 from .phase_simulation import INTEGRATOR, PhaseMotion, interval_defects, simulate_phases
 from .verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
 from .pontryagin import PontryaginCheck, check_pontryagin
-from .velocity_emtc import VelocityPlan, direct_as_refined, solve_velocity_limited, velocity_binds
+from .velocity_emtc import MESH_TOL, VelocityPlan, direct_as_refined, solve_velocity_limited, velocity_binds
 from .transcription import Guess, RefinedSolution, TimeOptimalProblem, default_guess, solve
 
 __all__ = ["EmtcResult", "EmtcStatus", "LocalOptimum", "build_problem", "solve_emtc", "resimulate", "velocity_limit",
@@ -607,12 +607,41 @@ def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any]
                 result.local_optima = sorted({(o.tf, o.patterns): o for o in result.local_optima
                                               + r2.local_optima}.values(), key=lambda o: o.tf)
             invs = _invariants(arm, problem, result, zr, q0a, qfa, toppra_traj)
-            failed = [c for c in invs if c.passed is False]
-            if failed and result.status in (EmtcStatus.SOLVED, EmtcStatus.DIRECT_VERIFIED):
-                result.status = EmtcStatus.LOCAL_OPTIMUM
-            if failed:
-                result.message = ("local optimum, not the minimum: " + "; ".join(c.message for c in failed)
-                                  + f" ({result.message})")
+        # the planner's verified motion (velocity limits, cruise and coast arcs): where it is faster, the
+        # direct solve once more seeded from it (on random UR5-6 moves the direct value's verified motion
+        # was slower than the planner's on 3 of 10)
+        planner = _planner_motion(arm, q0a, qfa, True)
+        invs = [*invs, check_planner(_optimizer_tf(result), planner, _planner_rtol(result))]
+        if invs[-1].passed is False:
+            logger.warning("emtc: the planner's verified motion is faster (%s); seeding the direct solve from it",
+                           invs[-1].message)
+            g = _planner_guess(arm, planner)
+            plan3 = solve_velocity_limited(pr, None, guess=g, seed_name="planner") if g is not None else None
+            if plan3 is not None and plan3.direct is not None:
+                r3 = _velocity_result(arm, problem, plan3, common, q0a, qfa, znw_tf, t_start)
+                optima = sorted({(o.tf, o.patterns): o for o in result.local_optima + r3.local_optima}.values(),
+                                key=lambda o: o.tf)
+                if (r3.found, -r3.tf) > (result.found, -result.tf * (1.0 - 1e-9)):
+                    r3.message = (f"the direct solve seeded from the planner's verified motion ({planner.tf:.9g} s; the "
+                                  f"first one gave {result.tf:.9g} s): " + r3.message)
+                    result = r3
+                result.local_optima = optima
+            invs = _invariants(arm, problem, result, zr, q0a, qfa, toppra_traj, planner, _planner_rtol(result))
+        failed = [c for c in invs if c.passed is False]
+        if result.status == EmtcStatus.DIRECT_VERIFIED and result.tf > _optimizer_tf(result):
+            # a motion run slower than its mesh value (the velocity bulge's price) can be slower than the
+            # feasible references even where the mesh value passes every invariant: said, not hidden
+            faster = [f"{c.name} {c.bound_tf:.9g} s" for c in invs if c.name in ("znw", "toppra", "planner")
+                      and c.passed is not None and math.isfinite(c.bound_tf) and c.bound_tf < result.tf]
+            if faster:
+                result.message += (f"; this verified motion ({result.tf:.9g} s) is slower than the feasible motions of "
+                                   + ", ".join(faster) + f": they, and the mesh value {_optimizer_tf(result):.9g} s as "
+                                   "an estimate, are nearer the minimum")
+        if failed and result.status in (EmtcStatus.SOLVED, EmtcStatus.DIRECT_VERIFIED):
+            result.status = EmtcStatus.LOCAL_OPTIMUM
+        if failed:
+            result.message = ("local optimum, not the minimum: " + "; ".join(c.message for c in failed)
+                              + f" ({result.message})")
         result.invariants = invs
         _apply_velocity_bound(result, problem)
     result.solve_time_s = time.perf_counter() - t_start
@@ -843,24 +872,46 @@ def _planner_guess(arm: Arm, planner: Any, samples: int = 201) -> Guess | None:
     return Guess(tf=float(plan.tf), t=t, q=x[:, :arm.n], v=x[:, arm.n:])
 
 
+def _planner_rtol(result: EmtcResult) -> float:
+    """The planner invariant's relative tolerance on a velocity-path result: :data:`ocp.invariants.PLANNER_RTOL`
+    for a refined extremal; for a direct value (mesh-limited), the mesh refinement's own resolution of t_f,
+    :data:`ocp.velocity_emtc.MESH_TOL` (on the UR5-3 move (0.2, -0.1, 0.15) -> 0 the planner's exact
+    switches are 2.4e-5 faster than the 80-interval value's verified motion: the mesh, not a wrong optimum)."""
+    return PLANNER_RTOL if result.status == EmtcStatus.SOLVED else MESH_TOL
+
+
 def _invariants(arm: Arm, problem: TimeOptimalProblem, result: EmtcResult, znw: Any, q0: np.ndarray,
-                qf: np.ndarray, toppra_traj: Any, planner: Any = None) -> list[InvariantCheck]:
+                qf: np.ndarray, toppra_traj: Any, planner: Any = None,
+                planner_rtol: float | None = None) -> list[InvariantCheck]:
     """The invariants of :mod:`ocp.invariants` on a verified result (``planner``: also the planner's,
-    where it was run)."""
+    where it was run, within ``planner_rtol``, default :data:`ocp.invariants.PLANNER_RTOL`)."""
     lo, hi = problem.q_bounds
-    checks = [check_znw(result.tf, znw, problem.v_max, lo, hi)]
+    tf = _optimizer_tf(result)
+    checks = [check_znw(tf, znw, problem.v_max, lo, hi)]
     if toppra_traj is None:
         from .toppra_bound import toppra_available
 
         msg = "TOPP-RA found no straight-path motion" if toppra_available() else \
             "toppra is not installed (extra 'peers')"
-        checks.append(InvariantCheck("toppra", None, result.tf, float("nan"), 0.0, msg))
+        checks.append(InvariantCheck("toppra", None, tf, float("nan"), 0.0, msg))
     else:
-        checks.append(check_toppra(result.tf, arm.model, q0, qf, problem.u_max, problem.v_max,
+        checks.append(check_toppra(tf, arm.model, q0, qf, problem.u_max, problem.v_max,
                                    bound=float(traj_duration(toppra_traj))))
     if planner is not None:
-        checks.append(check_planner(result.tf, planner))
+        checks.append(check_planner(tf, planner, PLANNER_RTOL if planner_rtol is None else planner_rtol))
     return checks
+
+
+def _optimizer_tf(result: EmtcResult) -> float:
+    """The t_f the invariants test, s: the optimizer's answer. That is ``result.tf`` except for a
+    ``direct_verified`` motion run slower than its direct value (its replay passed a velocity limit
+    between the nodes; :func:`_verified_direct`), whose mesh value (the fastest of ``local_optima``) is
+    what the optimizer found: the invariants catch a wrong optimum, not the price of the bulge (on a
+    random UR5-6 move the planner-seeded direct value is 0.898630 s, below the planner's 0.899057 s, and
+    its verified motion 0.901082 s)."""
+    if result.status == EmtcStatus.DIRECT_VERIFIED and result.local_optima:
+        return min(float(result.tf), min(o.tf for o in result.local_optima))
+    return float(result.tf)
 
 
 def _apply_velocity_bound(result: EmtcResult, problem: TimeOptimalProblem) -> None:

@@ -12,9 +12,13 @@ problem* (same torque bounds; same velocity and position limits when the EMTC im
 * ``planner``: the verified motion of the near-minimum-time planner
   (:func:`ocp.near_min_time.solve_multi`, status ``solved``: re-simulated independently to rest at
   the target within the limits): ``t_f(EMTC) <= t_f(planner)`` to ``PLANNER_RTOL``. Checked where
-  EMTC's direct multi-start gives the answer (its fast path refines the planner's own plans).
+  EMTC's direct multi-start gives the answer (its fast path refines the planner's own plans), and on
+  the velocity-limited path (there, for a direct value, to the mesh refinement's resolution
+  :data:`ocp.velocity_emtc.MESH_TOL` instead: a mesh value is resolved to no better).
   Measured: on a random 2R move of ``benchmarks/near_min_time.py`` the 4-start multi-start returned a
-  verified extremal at 1.383600 s, where the planner's verified plan takes 1.324868 s.
+  verified extremal at 1.383600 s, where the planner's verified plan takes 1.324868 s; on 3 of 10
+  random UR5-6 moves with the velocity limits the direct value's verified motion was 0.27-1.13 %
+  slower than the planner's.
 
 A failed invariant means the EMTC answer is not the minimum; :func:`ocp.emtc.solve_emtc` then
 adds starts (seeded with the faster motion) and, if the failure remains, returns the status

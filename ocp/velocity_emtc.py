@@ -227,7 +227,8 @@ def _toppra_guess(traj: Any, nodes: int) -> Guess:
     return Guess(tf=float(traj.duration), t=t, q=np.asarray(traj(t)), v=np.asarray(traj(t, 1)))
 
 
-def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None, *, coarse: int = 40,
+def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None, *, guess: Guess | None = None,
+                           seed_name: str = "given", coarse: int = 40,
                            fine: int = 80, refine_steps: int = 320, fine_max_iter: int = 250,
                            refine_max_iter: int = 40, slack_skip: float | None = SLACK_SKIP,
                            mesh_rounds: int = 3, mesh_tol: float = MESH_TOL,
@@ -238,6 +239,7 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
     Args:
         problem: The problem (its ``inverse_dynamics`` is used by the kernels when set).
         toppra_traj: The TOPP-RA straight-path motion (seed), or None (straight-line guess).
+        guess: A seed motion instead (e.g. the planner's verified motion), named ``seed_name``.
         coarse, fine: Mesh intervals of the two direct solves (80: on the UR5-6 move 33 IPOPT iterations
             from the coarse solution vs 74 with 100; on Panda-7 156 vs 232).
         fine_max_iter: IPOPT iterations of the fine solve; past them the coarse solution is used
@@ -256,7 +258,8 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
         mesh_max_size: Intervals times coordinates of the finest mesh at most (:data:`MESH_MAX_SIZE`).
     """
     plan = _direct_and_boundary(problem, toppra_traj, coarse=coarse, fine=fine, refine_steps=refine_steps,
-                                fine_max_iter=fine_max_iter, refine_max_iter=refine_max_iter, slack_skip=slack_skip)
+                                fine_max_iter=fine_max_iter, refine_max_iter=refine_max_iter, slack_skip=slack_skip,
+                                seed_guess=guess, seed_name=seed_name)
     if plan.refined is not None or plan.direct is None or int(mesh_rounds) <= 0:
         return plan
     if not (len(plan.mesh) > 1 and plan.mesh[-1][3]):
@@ -320,12 +323,16 @@ def _refined_direct(problem: TimeOptimalProblem, sol: DirectSolution, mesh: list
 
 
 def _direct_and_boundary(problem: TimeOptimalProblem, toppra_traj: Any, *, coarse: int, fine: int, refine_steps: int,
-                         fine_max_iter: int, refine_max_iter: int, slack_skip: float | None) -> VelocityPlan:
+                         fine_max_iter: int, refine_max_iter: int, slack_skip: float | None,
+                         seed_guess: Guess | None = None, seed_name: str = "given") -> VelocityPlan:
     """Stages 1-3 of the module docstring (see :func:`solve_velocity_limited`)."""
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    seed = "toppra" if toppra_traj is not None else "straight line"
-    guess = _toppra_guess(toppra_traj, coarse) if toppra_traj is not None else default_guess(problem, coarse)
+    if seed_guess is not None:
+        seed, guess = seed_name, seed_guess
+    else:
+        seed = "toppra" if toppra_traj is not None else "straight line"
+        guess = _toppra_guess(toppra_traj, coarse) if toppra_traj is not None else default_guess(problem, coarse)
     timings["seed"] = time.perf_counter() - t0
     t1 = time.perf_counter()
     sol_c = solve_direct(problem, coarse, guess, dict(_DIRECT_OPTIONS))

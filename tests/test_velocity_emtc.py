@@ -210,6 +210,37 @@ def test_an_answer_below_the_velocity_bound_is_no_motion_of_the_arm(ur5_3):
     assert [c.name for c in r.invariants] == ["velocity_bound"]
 
 
+def test_a_faster_planner_motion_seeds_the_velocity_path_once_more(ur5_3, monkeypatch):
+    """The velocity path checks the planner invariant: on the UR5-3 move (0.2, -0.1, 0.15) -> 0 the
+    planner's verified motion (0.151970 s) and the direct value (0.151974 s, 80 intervals) agree within
+    the mesh's resolution (MESH_TOL), so it passes; a planner motion 1 % faster (faked) fails it: the
+    direct solve runs once more from the planner's motion and, still slower, the answer is a
+    ``local_optimum`` (found: a verified motion) that says why."""
+    import ocp.emtc as emtc
+    import ocp.velocity_emtc as vel
+
+    q0 = [0.2, -0.1, 0.15]
+    r = solve_emtc(ur5_3, q0)
+    chk = {c.name: c for c in r.invariants}["planner"]
+    assert r.status == "direct_verified" and chk.passed is True and chk.rtol == vel.MESH_TOL
+    assert chk.bound_tf < r.tf < chk.bound_tf * (1 + vel.MESH_TOL)  # the planner is faster, by the mesh error
+    real = emtc._planner_motion
+    monkeypatch.setattr(emtc, "_planner_motion", lambda *a: dataclasses.replace(real(*a), tf=0.99 * chk.bound_tf))
+    seeds = []
+    real_solve = emtc.solve_velocity_limited
+
+    def counted(problem, traj=None, **kw):
+        seeds.append(kw.get("seed_name", "toppra" if traj is not None else "straight line"))
+        return real_solve(problem, traj, **kw)
+
+    monkeypatch.setattr(emtc, "solve_velocity_limited", counted)
+    r2 = solve_emtc(ur5_3, q0)
+    assert seeds == ["toppra", "planner"]
+    assert r2.status == "local_optimum" and r2.found and r2.tf == pytest.approx(r.tf, rel=1e-6)
+    assert {c.name: c.passed for c in r2.invariants}["planner"] is False
+    assert r2.message.startswith("local optimum, not the minimum") and "verified planner time" in r2.message
+
+
 def test_the_refinement_is_not_run_on_a_slack_joint(ur5_3):
     """UR5-3 move (0.2, -0.1, 0.15) -> 0: the elbow cruises, the lift has time to spare (interior arcs
     over most of the motion): the boundary-arc refinement, flat there, is not run and the reason names
