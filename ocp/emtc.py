@@ -697,11 +697,11 @@ def _verified_direct(arm: Arm, direct: Any, dref: RefinedSolution, te: TerminalE
         if not (pv <= 1.0 + VELOCITY_EXCESS_TOL and pt <= 1.0 + 1e-9):
             why = f"the polished torques leave the limits (peak |v|/limit {pv:.6f}, peak |tau|/limit {pt:.6f})"
             continue
-        how = f"its torques polished so that the exact motion ends at rest at the target ({pol.message}, {pol.time_s:.2f} s)"
-        if scale != 1.0:
-            how = (f"its replay passes a velocity limit between the nodes ({peak_v:.6f} x), so the motion is run "
-                   f"{scale:.6f} x slower than the mesh value {float(direct.tf):.9g} s (gravity torque kept, the rest "
-                   f"scaled by 1/{scale:.6f}^2) and {how[4:]}, with the velocity limits imposed")
+        polished = f"torques polished so that the exact motion ends at rest at the target ({pol.message}, {pol.time_s:.2f} s)"
+        how = f"its {polished}" if scale == 1.0 else (
+            f"its replay passes a velocity limit between the nodes ({peak_v:.6f} x), so the motion is run "
+            f"{scale:.6f} x slower than the mesh value {float(direct.tf):.9g} s (gravity torque kept, the rest "
+            f"scaled by 1/{scale:.6f}^2) and its {polished}, with the velocity limits imposed")
         return ref, te_p, pt, pv, how
     return why
 
