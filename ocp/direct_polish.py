@@ -34,8 +34,8 @@ gravity part stays, the inertial and velocity parts scale with ``1/s²``): withi
 is scaled by a little more than ``p`` (with ``g`` at each interval's midpoint, held per interval) and
 then polished with the limits: on a random UR5-6 move of ``benchmarks/near_min_time.py`` (161
 intervals, replay peak 1.0017 × a wrist's limit, 2.9e-4 rad/s from rest) the motion at 1.0018 × the
-mesh value's t_f ends 1e-10 from rest with a peak of 0.99990 × the limit, the torques moved by 3e-7
-of a bound, in 1.7 s.
+mesh value's t_f ends within 1e-12 of rest with a peak of 0.99990 × the limit, the torques moved by
+3e-7 of a bound, in 1.5-1.8 s.
 
 Units: s, rad or m, rad/s or m/s, N·m or N.
 """
