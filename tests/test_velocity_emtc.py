@@ -235,7 +235,7 @@ def test_a_faster_planner_motion_seeds_the_velocity_path_once_more(ur5_3, monkey
 
     monkeypatch.setattr(emtc, "solve_velocity_limited", counted)
     r2 = solve_emtc(ur5_3, q0)
-    assert seeds == ["toppra", "planner"]
+    assert seeds == ["toppra" if toppra_available() else "straight line", "planner"]
     assert r2.status == "local_optimum" and r2.found and r2.tf == pytest.approx(r.tf, rel=1e-6)
     assert {c.name: c.passed for c in r2.invariants}["planner"] is False
     assert r2.message.startswith("local optimum, not the minimum") and "verified planner time" in r2.message
