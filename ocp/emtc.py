@@ -796,11 +796,13 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
                    f"re-simulation ends {te_p.position:.1e} / {te_p.velocity:.1e} from rest at the target, peak "
                    f"|v|/limit {pv_p:.6f}, peak |tau|/limit {pt_p:.6f}; not an exact extremal (no Pontryagin "
                    f"check): {why}{defect}{spread}; {head}")
+            scale = float(ref_p.tf) / float(direct.tf)  # 1 unless the motion runs slower than the mesh value
+            verified_out = {**common_out, "switch_times": [[scale * t for t in sw] for sw in common_out["switch_times"]]}
             return EmtcResult(
                 status=EmtcStatus.DIRECT_VERIFIED, found=True, message=msg, tf=float(ref_p.tf),
                 terminal_error=te_p, peak_torque_ratio=pt_p, peak_velocity_ratio=pv_p, pmp_ok=None,
                 solve_time_s=time.perf_counter() - t_start, znw_tf=znw_tf, refined=ref_p, direct_mesh=mesh,
-                **common_out, **common)
+                **verified_out, **common)
         why = f"{why}; {ver}"
     if resolved:
         status = EmtcStatus.DIRECT_ONLY

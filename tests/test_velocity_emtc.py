@@ -160,6 +160,9 @@ def test_a_direct_value_whose_replay_misses_is_not_reported_as_mesh_limited(ur5_
     assert slow.tf == pytest.approx(scale * plan.direct.tf, rel=1e-5) and "x slower than the mesh value" in slow.message
     assert slow.peak_velocity_ratio <= 1.0 + 1e-4 and slow.terminal_error.velocity <= 1e-6
     assert slow.refined.tf == slow.tf
+    # its switching instants are those of the slower motion (the structure's, scaled with it)
+    assert np.allclose(np.concatenate(slow.switch_times), np.concatenate(good.switch_times) * slow.tf / plan.direct.tf)
+    assert max(np.concatenate(slow.switch_times)) < slow.tf
     # a polish that does not converge leaves the direct value as it was: direct_only, re-simulated
     real = emtc.polish_direct
 
