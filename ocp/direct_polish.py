@@ -152,14 +152,9 @@ class _Flow:
 def terminal_sensitivities(phis: list[np.ndarray], zs: list[np.ndarray]) -> np.ndarray:
     """``∂x(t_f)/∂u``, shape ``(2n, N·n)`` (column ``k·n + i``: torque ``i`` of interval ``k``), from the
     intervals' state-transition matrices ``phis`` and control sensitivities ``zs``."""
-    m, n = zs[0].shape
-    N = len(zs)
-    J = np.empty((m, N * n))
-    back = np.eye(m)  # Φ(t_f, t_{k+1})
-    for k in range(N - 1, -1, -1):
-        J[:, k * n:(k + 1) * n] = back @ zs[k]
-        back = back @ phis[k]
-    return J
+    m = zs[0].shape[0]
+    # x(t_f) is the end of the last interval: its sensitivities to that interval's start and torque
+    return row_sensitivities(phis, zs, np.full(m, len(zs) - 1), phis[-1], zs[-1])
 
 
 def row_sensitivities(phis: list[np.ndarray], zs: list[np.ndarray], k: np.ndarray, c_x: np.ndarray,

@@ -424,8 +424,7 @@ def solve_emtc(
         fast = _fast_path(arm, problem, common, q0a, qfa, zr_used, znw_warm_start, velocity_limits, t_start,
                           check_invariants, audit=False, seed=seed, skipped_note=False)
         if isinstance(fast, EmtcResult) and fast.status == EmtcStatus.SOLVED and fast.tf < result.tf:
-            fast.local_optima = sorted({(o.tf, o.patterns): o for o in fast.local_optima + result.local_optima}
-                                       .values(), key=lambda o: o.tf)
+            fast.local_optima = _merged_optima(fast.local_optima, result.local_optima)
             fast.message = (f"the {int(starts)}-start direct multi-start's best extremal ({result.tf:.9g} s) is slower "
                             f"than the planner's verified motion ({planner.tf:.9g} s): " + fast.message)
             result = fast
@@ -451,8 +450,7 @@ def solve_emtc(
         res2 = solve(problem, int(nodes), extra, refine=refine, ipopt_options=ipopt_options,
                      refine_options=refine_options)
         r2 = _finish(arm, problem, res2, extra, int(nodes), common, q0a, qfa, znw_tf, t_start)
-        optima_all = sorted({(o.tf, o.patterns): o for o in result.local_optima + r2.local_optima}.values(),
-                            key=lambda o: o.tf)
+        optima_all = _merged_optima(result.local_optima, r2.local_optima)
         if r2.status == EmtcStatus.SOLVED and r2.tf < result.tf:
             result = r2
         result.local_optima = optima_all
@@ -604,8 +602,7 @@ def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any]
                 r2 = _velocity_result(arm, problem, plan2, common, q0a, qfa, znw_tf, t_start)
                 if (r2.found, -r2.tf) > (result.found, -result.tf):
                     result = r2
-                result.local_optima = sorted({(o.tf, o.patterns): o for o in result.local_optima
-                                              + r2.local_optima}.values(), key=lambda o: o.tf)
+                result.local_optima = _merged_optima(result.local_optima, r2.local_optima)
             invs = _invariants(arm, problem, result, zr, q0a, qfa, toppra_traj)
         # the planner's verified motion (velocity limits, cruise and coast arcs): where it is faster, the
         # direct solve once more seeded from it (on random UR5-6 moves the direct value's verified motion
@@ -619,8 +616,7 @@ def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any]
             plan3 = solve_velocity_limited(pr, None, guess=g, seed_name="planner") if g is not None else None
             if plan3 is not None and plan3.direct is not None:
                 r3 = _velocity_result(arm, problem, plan3, common, q0a, qfa, znw_tf, t_start)
-                optima = sorted({(o.tf, o.patterns): o for o in result.local_optima + r3.local_optima}.values(),
-                                key=lambda o: o.tf)
+                optima = _merged_optima(result.local_optima, r3.local_optima)
                 if (r3.found, -r3.tf) > (result.found, -result.tf * (1.0 - 1e-9)):
                     r3.message = (f"the direct solve seeded from the planner's verified motion ({planner.tf:.9g} s; the "
                                   f"first one gave {result.tf:.9g} s): " + r3.message)
@@ -648,12 +644,12 @@ def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any]
     return result
 
 
-def _verified_direct(arm: Arm, direct: Any, dref: RefinedSolution, te: TerminalError, peak_v: float,
+def _verified_direct(arm: Arm, direct: Any, dref: RefinedSolution, te: TerminalError, peak_t: float, peak_v: float,
                      q0a: np.ndarray, qfa: np.ndarray) -> tuple[RefinedSolution, TerminalError, float, float, str] | str:
     """The direct value's motion as a verified feasible motion, or why not (a string).
 
-    ``te``, ``peak_v``: the terminal error and peak |v|/limit of its piecewise-constant torques replayed
-    open loop. Within the velocity tolerance (:data:`VELOCITY_EXCESS_TOL`): the torques as they are when
+    ``te``, ``peak_t``, ``peak_v``: the terminal error, peak |tau|/limit and peak |v|/limit of its
+    piecewise-constant torques replayed open loop (``dref``'s independent re-simulation). Within the velocity tolerance (:data:`VELOCITY_EXCESS_TOL`): the torques as they are when
     that replay ends within the verification tolerances, else polished on the terminal state
     (:func:`ocp.direct_polish.polish_direct`). Above it (the replay passes a limit between the nodes):
     the motion run :data:`DIRECT_SCALES` × ``peak_v`` slower (:func:`ocp.direct_polish.time_scaled`) and
@@ -663,8 +659,7 @@ def _verified_direct(arm: Arm, direct: Any, dref: RefinedSolution, te: TerminalE
     import dataclasses
 
     if peak_v <= 1.0 + VELOCITY_EXCESS_TOL and te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL:
-        return dref, te, *_motion_peaks(arm, dref, simulate_phases(arm.model, dref, q0a)), \
-            "its torques replayed open loop as they are"
+        return dref, te, peak_t, peak_v, "its torques replayed open loop as they are"
     t = np.asarray(direct.t, float)
     tau = np.asarray(direct.tau, float)
     lim = np.asarray(arm.effort_limit, float)
@@ -789,7 +784,7 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
                       patterns=list(plan.structure_patterns),
                       local_optima=[LocalOptimum(float(direct.tf), tuple(plan.structure_patterns))])
     if resolved and te_d is not None and peak_t <= 1.0 + 1e-9:
-        ver = _verified_direct(arm, direct, dref, te_d, peak_v, q0a, qfa)
+        ver = _verified_direct(arm, direct, dref, te_d, peak_t, peak_v, q0a, qfa)
         if isinstance(ver, tuple):
             ref_p, te_p, pt_p, pv_p, how = ver
             msg = (f"feasible motion from the mesh value ({direct.nodes} intervals), verified: {how}; its independent "
@@ -872,6 +867,11 @@ def _planner_guess(arm: Arm, planner: Any, samples: int = 201) -> Guess | None:
     if not np.all(np.isfinite(x)):
         return None
     return Guess(tf=float(plan.tf), t=t, q=x[:, :arm.n], v=x[:, arm.n:])
+
+
+def _merged_optima(*lists: list[LocalOptimum]) -> list[LocalOptimum]:
+    """The distinct local optima of ``lists`` (by t_f and patterns), sorted by t_f."""
+    return sorted({(o.tf, o.patterns): o for lst in lists for o in lst}.values(), key=lambda o: o.tf)
 
 
 def _planner_rtol(result: EmtcResult) -> float:
