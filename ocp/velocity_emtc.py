@@ -14,6 +14,21 @@ unlifted direct solve of the multi-start without finishing):
    lifted RK4 kernels (exact Hessians, :mod:`ocp.core.lifted`; velocity limits are simple bounds of
    the node states; variables scaled), ``coarse`` intervals from the seed, then ``fine`` intervals
    warm-started from it (within ``fine_max_iter`` iterations; past them the coarse solution is used).
+   The fine solve and those of stage 4 also bound every interval's travel, ``|Δq_i| <= h v_max,i``
+   (``travel_limits``; linear rows). No motion within the limits breaks them, but the RK4 step moves
+   the position with the velocities of its stages, where the limits are not imposed, and without the
+   rows the optimizer used them: on a random Panda-7 move the 80-interval t_f was 1.5738 s, below the
+   velocity bound ``max_i |Δq_i|/v_max,i`` = 1.6443 s that no motion beats. The coarse cold start
+   has none: their barrier terms push t_f up in IPOPT's first iterations (to 10 s on the UR5-6
+   reference move; 36.8 s, and no convergence within 400 iterations, on the Panda-7 one). Measured on
+   the random moves of ``benchmarks/near_min_time.py`` (the verified ``direct_verified`` motions, before
+   -> with the rows): UR5-6, 10 moves, lower on 9 by 0.08-3.2 % (move 7: 1.133624 -> 1.097721 s, whose
+   80-interval replay had passed a limit by 3.1 % and was run that much slower), higher on 1 by 0.73 %
+   (move 0: its 162-interval solve with the rows stopped at the iteration limit, so the 80-interval
+   value, run 0.17 % slower, is the answer), median EMTC time 27.0 -> 12.8 s; UR5-3, 20 moves, within
+   -0.55 % (#15, no longer run slower) and +0.03 % (the mesh values without the rows were that much
+   too fast). The reference moves of ``benchmarks/emtc_speed.py``: UR5-6 0.323927 -> 0.323931 s (replay
+   peak 1.0003 -> 1.00005 of the limit), Panda-7 0.146092 -> 0.146096 s (1.0008 -> 1.00012).
 3. **Boundary-arc refinement** (:func:`ocp.boundary_refine.refine_boundary`) of the structure read
    off the fine solution (arcs ``+ - s`` and boundary arcs ``c``/``k``), from IPOPT's warm start
    (the fine solution is near-optimal; the cold start pushed every phase duration at least 1e-2 s off
@@ -232,7 +247,7 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
                            fine: int = 80, refine_steps: int = 320, fine_max_iter: int = 250,
                            refine_max_iter: int = 40, slack_skip: float | None = SLACK_SKIP,
                            mesh_rounds: int = 3, mesh_tol: float = MESH_TOL,
-                           mesh_max_size: int = MESH_MAX_SIZE) -> VelocityPlan:
+                           mesh_max_size: int = MESH_MAX_SIZE, travel_limits: bool = True) -> VelocityPlan:
     """Direct transcription (coarse to fine), boundary-arc refinement, and where that gives no extremal
     the direct value on a refined mesh (see the module docstring).
 
@@ -256,10 +271,13 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
         mesh_tol: A round follows while the last one moved t_f by more than this fraction (or the
             motion passes a velocity limit between nodes by more than :data:`MESH_EXCESS`).
         mesh_max_size: Intervals times coordinates of the finest mesh at most (:data:`MESH_MAX_SIZE`).
+        travel_limits: Bound each interval's travel by its duration times the velocity limit in the fine
+            and the mesh-refinement direct solves, which are warm-started (``travel_limits`` of
+            :func:`ocp.core.direct.solve_direct`; see the module docstring).
     """
     plan = _direct_and_boundary(problem, toppra_traj, coarse=coarse, fine=fine, refine_steps=refine_steps,
                                 fine_max_iter=fine_max_iter, refine_max_iter=refine_max_iter, slack_skip=slack_skip,
-                                seed_guess=guess, seed_name=seed_name)
+                                seed_guess=guess, seed_name=seed_name, travel_limits=travel_limits)
     if plan.refined is not None or plan.direct is None or int(mesh_rounds) <= 0:
         return plan
     if not (len(plan.mesh) > 1 and plan.mesh[-1][3]):
@@ -269,7 +287,8 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
     else:
         t0 = time.perf_counter()
         plan.direct, note = _refined_direct(problem, plan.direct, plan.mesh, rounds=int(mesh_rounds), tol=float(mesh_tol),
-                                            max_intervals=int(mesh_max_size) // problem.n, max_iter=int(fine_max_iter))
+                                            max_intervals=int(mesh_max_size) // problem.n, max_iter=int(fine_max_iter),
+                                            travel_limits=travel_limits)
         plan.timings["mesh"] = time.perf_counter() - t0
         if plan.direct.mesh is not None:  # the arcs as the finest mesh resolves them
             plan.structure = detect_boundary_structure(plan.direct, problem)
@@ -278,7 +297,8 @@ def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None,
 
 
 def _refined_direct(problem: TimeOptimalProblem, sol: DirectSolution, mesh: list[tuple[int, float, str, bool]], *,
-                    rounds: int, tol: float, max_intervals: int, max_iter: int) -> tuple[DirectSolution, str]:
+                    rounds: int, tol: float, max_intervals: int, max_iter: int,
+                    travel_limits: bool = True) -> tuple[DirectSolution, str]:
     """The direct solution ``sol`` solved again on refined meshes (:func:`ocp.core.mesh_refinement.refine_mesh`,
     warm-started from the previous mesh) while the last refinement moved ``t_f`` by more than ``tol``
     (the first by the change from the previous entry of ``mesh``) or some interval passes a velocity
@@ -303,12 +323,12 @@ def _refined_direct(problem: TimeOptimalProblem, sol: DirectSolution, mesh: list
                    f"for {problem.n} coordinate{'s' if problem.n != 1 else ''}")
             break
         new = solve_direct(problem, frac.size, sol.as_guess(), {**_DIRECT_OPTIONS, "max_iter": max_iter}, warm=True,
-                           mesh=frac)
+                           mesh=frac, travel_limits=travel_limits)
         if not new.found and "Maximum_Iterations" not in new.status:
             # the warm start's small barrier can fail to restore the new nodes: once cold
             logger.info("velocity path: warm solve on %d intervals failed (%s), once more cold", frac.size, new.status)
             new = solve_direct(problem, frac.size, sol.as_guess(), {**_DIRECT_OPTIONS, "max_iter": max_iter},
-                               mesh=frac)
+                               mesh=frac, travel_limits=travel_limits)
         mesh.append((int(frac.size), float(new.tf), str(new.status), bool(new.found)))
         logger.info("velocity path: mesh refinement %d -> %d intervals (%d velocity-limit junctions): tf %.9g (%s)",
                     sol.nodes, frac.size, junctions, new.tf, new.status)
@@ -324,7 +344,8 @@ def _refined_direct(problem: TimeOptimalProblem, sol: DirectSolution, mesh: list
 
 def _direct_and_boundary(problem: TimeOptimalProblem, toppra_traj: Any, *, coarse: int, fine: int, refine_steps: int,
                          fine_max_iter: int, refine_max_iter: int, slack_skip: float | None,
-                         seed_guess: Guess | None = None, seed_name: str = "given") -> VelocityPlan:
+                         seed_guess: Guess | None = None, seed_name: str = "given",
+                         travel_limits: bool = True) -> VelocityPlan:
     """Stages 1-3 of the module docstring (see :func:`solve_velocity_limited`)."""
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -335,6 +356,9 @@ def _direct_and_boundary(problem: TimeOptimalProblem, toppra_traj: Any, *, coars
         guess = _toppra_guess(toppra_traj, coarse) if toppra_traj is not None else default_guess(problem, coarse)
     timings["seed"] = time.perf_counter() - t0
     t1 = time.perf_counter()
+    # (no travel rows in this cold start: IPOPT's first barrier terms of 2nN rows, each looser with a
+    # longer t_f, push t_f up: 10.0 s on the UR5-6 reference move, 36.8 s and 400 iterations, 93 s,
+    # without convergence on the Panda-7 one)
     sol_c = solve_direct(problem, coarse, guess, dict(_DIRECT_OPTIONS))
     timings["coarse"] = time.perf_counter() - t1
     mesh = [(int(coarse), float(sol_c.tf), str(sol_c.status), bool(sol_c.found))]
@@ -343,7 +367,7 @@ def _direct_and_boundary(problem: TimeOptimalProblem, toppra_traj: Any, *, coars
                             f"converge ({sol_c.status})", timings, seed, mesh)
     t2 = time.perf_counter()
     sol_f = solve_direct(problem, fine, sol_c.as_guess(), {**_DIRECT_OPTIONS, "max_iter": int(fine_max_iter)},
-                         warm=True)
+                         warm=True, travel_limits=travel_limits)
     timings["fine"] = time.perf_counter() - t2
     mesh.append((int(fine), float(sol_f.tf), str(sol_f.status), bool(sol_f.found)))
     note = ""

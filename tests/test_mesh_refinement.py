@@ -163,10 +163,14 @@ def test_refined_direct_values_approach_bang_cruise_bang(D, V, a):
     """Random double-integrator moves that cruise (``D > V^2/a``): the direct value is at least the closed
     form (up to the NLP's tolerance) and above it by at most twice what its last mesh step moved it (the
     spread the result reports as the mesh error's order: the error of a sequence that halves it at every
-    step equals the last step); where the mesh was refined, within 1e-4 of it and
-    nearer than the 80-interval value; the motion within the velocity limit between nodes. (On 14 random
-    moves: at most 3.7e-5 with the junction nodes, up to 1.3e-3 and above 1e-4 on 10 of them with the
-    bisection alone.)"""
+    step equals the last step) or 1e-5 of it; where the mesh was refined, within 1e-4 of it and nearer
+    than the 80-interval value (or within 1e-5 of it); the motion within the velocity limit between nodes.
+    (On 14 random moves: at most 3.7e-5 with the junction nodes, up to 1.3e-3 and above 1e-4 on 10 of
+    them with the bisection alone.) The 1e-5 floor: the junction nodes, placed where the previous mesh's
+    solution reaches the limit, resolve t_f to a few 1e-6 and no better (D = 1, V = 1, a = 29: 5.8e-6 then
+    5.0e-6 after 160 and 320 intervals; a = 15: 6.9e-7 on 80 intervals, 1.4e-6 on 160; with or without
+    the velocity path's travel rows, which are redundant for a double integrator and move IPOPT's answers
+    by 1e-7 to 1e-6 of t_f)."""
     if D <= 1.5 * V * V / a:
         return
     exact = D / V + V / a
@@ -175,7 +179,8 @@ def test_refined_direct_values_approach_bang_cruise_bang(D, V, a):
     tf = plan.direct.tf
     values = [m[1] for m in plan.mesh]
     assert values[-1] == tf and exact * (1 - 1e-7) <= tf, plan.mesh
-    assert tf - exact <= 2.0 * abs(values[-2] - tf) + 1e-7 * exact, plan.mesh
+    assert tf - exact <= 2.0 * abs(values[-2] - tf) + 1e-5 * exact, plan.mesh
     if plan.direct.mesh is not None:
-        assert tf <= exact * (1 + 1e-4) and tf - exact < 0.5 * (values[1] - exact), plan.mesh
+        assert tf <= exact * (1 + 1e-4), plan.mesh
+        assert tf - exact < 0.5 * (values[1] - exact) or tf - exact <= 1e-5 * exact, plan.mesh
     assert float(np.max(mesh_errors(problem, plan.direct).excess)) <= 1e-3

@@ -2,7 +2,8 @@
 and on the thesis 2R arm at 4 rad/s.
 
 UR5-3 (pan, lift, elbow; URDF velocity limits) q0 = (0.8, -0.6, 0.7) -> 0: the 80-interval direct value
-is 0.332954244 s. Its elbow rides the limit at a relative gap of 1e-4 to 4e-4 (interior point), read
+is 0.332956722 s (0.332954244 s before the direct solves bounded each interval's travel by its duration
+times the velocity limit: ``travel_limits`` of ocp.core.direct.solve_direct). Its elbow rides the limit at a relative gap of 1e-4 to 4e-4 (interior point), read
 as ``'s'`` with the old detection threshold 1e-4 (``sk+``): that refinement did not converge within
 the path's 25 IPOPT iterations (``direct_only``; 99 iterations without a budget, and its answer failed
 the re-simulation). Read at 1e-3 the elbow is ``+csk+`` and the refinement converges in ~19
@@ -28,7 +29,7 @@ from ocp.velocity_emtc import solve_velocity_limited
 
 UR5_JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"]
 UR5_Q0 = [0.8, -0.6, 0.7]
-UR5_DIRECT_TF = 0.332954244  # s, 80 intervals
+UR5_DIRECT_TF = 0.332956722  # s, 80 intervals
 UR5_REF_TF = 0.3329176382  # s, 1280 RK4 steps (see the module docstring)
 TWO_LINK_REF_TF = 1.0845694534  # s, tests/test_ocp_boundary.py (independent pipeline)
 
@@ -75,11 +76,9 @@ def test_boundary_arcs_are_read_at_the_direct_solutions_gap(ur5_3):
     assert np.any((gap > 1e-4) & (gap < 1e-3))  # the elbow rides its limit above 1e-4 off it
     assert plan.structure_patterns[2] == "+csk+"
     old = ["".join(a.kind for a in arcs) for arcs in detect_boundary_structure(direct, problem, v_tol=1e-4)]
-    assert old[2] == "sk+"
+    assert "c" not in old[2]  # at 1e-4 the elbow's cruise is not seen (it read sk+ before the travel rows)
 
 
-@pytest.mark.skipif(not toppra_available(), reason="the structure read off the direct solution follows its TOPP-RA "
-                                                   "seed (without toppra the elbow reads -+c-): install .[peers]")
 def test_a_collapsing_short_phase_keeps_the_refinement_regular():
     """The 2R elbow cruises at +4 rad/s; a spurious 5 ms '+' inserted into the shoulder's '-' arc while the
     elbow is on its boundary arc must collapse. With the elbow's velocity pinned at both ends of that
@@ -93,12 +92,14 @@ def test_a_collapsing_short_phase_keeps_the_refinement_regular():
     problem = _problem(arm, [0.975, 0.0])
     plan = _plan(arm, problem)
     st = detect_boundary_structure(plan.direct, problem)
-    assert [("".join(a.kind for a in arcs)) for arcs in st] == ["-+", "+c-+"]
+    read = ["".join(a.kind for a in arcs) for arcs in st]
+    # the elbow is slack: its arcs follow the seed and the NLP (both refine to the same t_f to 1e-11)
+    assert read[0] == "-+" and read[1] in ("+c-+", "-+c-"), read
     shoulder = [Arc("-", 0.0, 0.12), Arc("+", 0.12, 0.125), Arc("-", 0.125, st[0][0].t_end), st[0][1]]
     r = refine_boundary(problem, [shoulder, st[1]], plan.direct, steps_total=320, cold_fallback=False,
                         ipopt_options={"max_iter": 40})
     assert r.found, r.status
-    assert r.spurious_arcs == [(0, 1)] and r.patterns == ["-+", "+c-+"]
+    assert r.spurious_arcs == [(0, 1)] and r.patterns == read
     # the same extremal as without the spurious arc, to the accuracy of the step allocation
     assert abs(r.tf - TWO_LINK_REF_TF) <= 3e-6 * TWO_LINK_REF_TF
 
@@ -151,14 +152,16 @@ def test_a_direct_value_whose_replay_misses_is_not_reported_as_mesh_limited(ur5_
     end = simulate_phases(ur5_3.model, good.refined, q0).end_state
     assert np.max(np.abs(end - np.concatenate([qf, qf]))) <= 1e-6
     assert float(np.max(np.abs(good.refined.tau - plan.direct.tau) / ur5_3.effort_limit)) < 1e-5
-    # with a tolerance below its replay's peak (1.00022 x the limit) the motion is run slower, by
-    # that peak x DIRECT_SCALES[0], and polished with the limits kept between the nodes
-    monkeypatch.setattr(emtc, "VELOCITY_EXCESS_TOL", 1e-4)
+    # with a tolerance below its replay's peak (1.00022 x the limit before the travel rows, 1.000036 with
+    # them) the motion is run slower, by that peak x DIRECT_SCALES[0], and polished with the limits kept
+    # between the nodes
+    excess = good.peak_velocity_ratio - 1.0
+    monkeypatch.setattr(emtc, "VELOCITY_EXCESS_TOL", 0.5 * excess)
     slow = _velocity_result(ur5_3, problem, plan, _common(ur5_3, q0, qf), q0, qf, float("nan"), 0.0)
     assert slow.status == EmtcStatus.DIRECT_VERIFIED and slow.found, slow.message
     scale = good.peak_velocity_ratio * emtc.DIRECT_SCALES[0]
     assert slow.tf == pytest.approx(scale * plan.direct.tf, rel=1e-5) and "x slower than the mesh value" in slow.message
-    assert slow.peak_velocity_ratio <= 1.0 + 1e-4 and slow.terminal_error.velocity <= 1e-6
+    assert slow.peak_velocity_ratio <= 1.0 + 0.5 * excess and slow.terminal_error.velocity <= 1e-6
     assert slow.refined.tf == slow.tf
     # its switching instants are those of the slower motion (the structure's, scaled with it)
     assert np.allclose(np.concatenate(slow.switch_times), np.concatenate(good.switch_times) * slow.tf / plan.direct.tf)

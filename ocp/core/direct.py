@@ -19,6 +19,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+import scipy.sparse as sp
 
 from .guess import Guess, default_guess, guess_on_mesh
 from .ipopt import WARM_START_OPTIONS, solve_nlp, solver_options
@@ -99,6 +100,7 @@ def solve_direct(
     substeps: int = 1,
     warm: bool = False,
     mesh: FloatArray | None = None,
+    travel_limits: bool = False,
 ) -> DirectSolution:
     """Direct multiple shooting for the minimum-time problem.
 
@@ -122,6 +124,12 @@ def solve_direct(
         mesh: Interval fractions of ``t_f`` (``N`` positive values summing to 1, ``N == nodes``;
             ``h_k = mesh_k t_f``), None for the uniform mesh (:func:`ocp.core.mesh_refinement.refine_mesh`
             makes one).
+        travel_limits: Also bound every interval's travel, ``|q_{k+1,i} - q_{k,i}| <= h_k v_max,i`` for
+            each coordinate with a finite velocity limit (linear rows; lifted NLP only). No motion within
+            the limits breaks them, but without them the optimizer can use the RK4 stages between the
+            nodes, where the limits are not imposed: on a random Panda-7 move of
+            ``benchmarks/near_min_time.py`` the 80-interval t_f was 1.5738 s, below the velocity bound
+            ``max_i |Δq_i|/v_max,i`` = 1.6443 s that no motion beats (with them 1.6642 s).
 
     Returns:
         A :class:`DirectSolution`.  Never raises for a non-converged solve:
@@ -151,7 +159,7 @@ def solve_direct(
 
         kernel = step_kernel(problem)
         a_scale = acceleration_scale(problem)
-        nlp_l = _lifted_direct_nlp(problem, kernel, nodes, a_scale, frac)
+        nlp_l = _lifted_direct_nlp(problem, kernel, nodes, a_scale, frac, travel_limits)
         h0 = np.full(nodes, tf0 / nodes) if frac is None else tf0 * frac
         a0 = _stage_guess(kernel, x0g[:, :-1], u0g, u0g, h0)
         ou = 1 + 2 * n * (nodes + 1)
@@ -164,20 +172,25 @@ def solve_direct(
         ubx = np.concatenate([ubx, np.full(a0.size, np.inf)])
         opts = solver_options(defaults, ipopt_options)
         opts.update(nlp_l.options)
-        out = solve_nlp("znw_direct", nlp_l.nlp, opts, w0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
+        out = solve_nlp("znw_direct", nlp_l.nlp, opts, w0, lbx=lbx, ubx=ubx, **_row_bounds(nlp_l.nlp, nlp_l.n_dyn))
         out.x[ou:nw_base] *= u_tile
+        if out.lam_g is not None:
+            out.lam_g = out.lam_g[: nlp_l.n_dyn]
     else:
-        shoot = _shooting_nlp(problem, nodes, frac) if substeps == 1 else None
+        shoot = _shooting_nlp(problem, nodes, frac, travel_limits) if substeps == 1 else None
+        n_dyn = 2 * n * nodes
         if shoot is not None:  # the same NLP, its derivatives from the compiled step kernel
             opts = solver_options(defaults, ipopt_options)
             opts.update(shoot.options)
-            out = solve_nlp("znw_direct", shoot.nlp, opts, w0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
+            out = solve_nlp("znw_direct", shoot.nlp, opts, w0, lbx=lbx, ubx=ubx, **_row_bounds(shoot.nlp, n_dyn))
             if out.found:
                 out = _check_shooting_defect(problem, nodes, out, frac)
         else:
-            nlp = _direct_nlp(problem, nodes, substeps, frac)
+            nlp = _direct_nlp(problem, nodes, substeps, frac, travel_limits)
             out = solve_nlp("znw_direct", nlp, solver_options(defaults, ipopt_options), w0,
-                            lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
+                            lbx=lbx, ubx=ubx, **_row_bounds(nlp, n_dyn))
+        if out.lam_g is not None:
+            out.lam_g = out.lam_g[:n_dyn]
     elapsed = out.solve_time_s
     wopt = out.x[:nw_base]
     if out.lam_g is None:  # the solver raised: no solution
@@ -242,7 +255,7 @@ def acceleration_scale(problem: TimeOptimalProblem) -> FloatArray:
 
 
 def _lifted_direct_nlp(problem: TimeOptimalProblem, kernel: Any, nodes: int, a_scale: FloatArray,
-                       frac: FloatArray | None = None) -> Any:
+                       frac: FloatArray | None = None, travel_limits: bool = False) -> Any:
     """The direct NLP with lifted RK4 steps: ``w = [t_f, vec(X), vec(U / u_max), vec(A / a_scale)]``.
 
     The controls are scaled by ``u_max`` and the stage accelerations by ``a_scale``
@@ -268,10 +281,40 @@ def _lifted_direct_nlp(problem: TimeOptimalProblem, kernel: Any, nodes: int, a_s
     sm.var(kernel.ixn, k, ox + nx * (k[:, None] + 1) + np.arange(nx)[None, :])
     c = np.zeros(nw)
     c[0] = 1.0
-    return lifted_nlp(kernel, sm.matrix(), sm.b, c)
+    return lifted_nlp(kernel, sm.matrix(), sm.b, c, A_lin=_travel_rows(problem, N, nw, frac) if travel_limits else None)
 
 
-def _shooting_nlp(problem: TimeOptimalProblem, nodes: int, frac: FloatArray | None = None) -> Any | None:
+def _row_bounds(nlp: dict[str, Any], n_dyn: int) -> dict[str, Any]:
+    """``lbg``/``ubg`` of a direct NLP: its first ``n_dyn`` rows (the steps) equal 0, the rest (travel rows) ``<= 0``."""
+    n_lin = int(nlp["g"].shape[0]) - n_dyn
+    if n_lin == 0:
+        return {"lbg": 0.0, "ubg": 0.0}
+    return {"lbg": np.concatenate([np.zeros(n_dyn), np.full(n_lin, -np.inf)]), "ubg": 0.0}
+
+
+def _travel_rows(problem: TimeOptimalProblem, nodes: int, nw: int, frac: FloatArray | None) -> sp.csr_matrix:
+    """Rows ``±(q_{k+1,i} - q_{k,i}) - c_k v_max,i t_f <= 0`` of ``w = [t_f, vec(X), ...]`` for every interval
+    ``k`` and every coordinate ``i`` with a finite velocity limit (``c_k = 1/N`` or the mesh fraction): no
+    motion within the limits travels farther in an interval, whatever happens between the nodes."""
+    n, N = problem.n, nodes
+    nx = 2 * n
+    vb = problem.v_bound
+    idx = np.flatnonzero(np.isfinite(vb))
+    ck = np.full(N, 1.0 / N) if frac is None else np.asarray(frac, float)
+    rows, cols, vals = [], [], []
+    r = 0
+    for k in range(N):
+        for i in idx:
+            for sgn in (1.0, -1.0):
+                rows += [r, r, r]
+                cols += [1 + nx * (k + 1) + i, 1 + nx * k + i, 0]
+                vals += [sgn, -sgn, -ck[k] * vb[i]]
+                r += 1
+    return sp.csr_matrix((vals, (rows, cols)), shape=(r, nw))
+
+
+def _shooting_nlp(problem: TimeOptimalProblem, nodes: int, frac: FloatArray | None = None,
+                  travel_limits: bool = False) -> Any | None:
     """:func:`_direct_nlp` (one RK4 step per interval) with its Jacobian and Hessian assembled from
     the compiled per-step kernel (:func:`ocp.core.lifted.shooting_kernel`: ``z_k = [x_k, u_k, t_f/N,
     x_k+1]``): the same variables, constraints (``x_k+1 - F(x_k, u_k, h)``, in the same order) and
@@ -296,7 +339,7 @@ def _shooting_nlp(problem: TimeOptimalProblem, nodes: int, frac: FloatArray | No
     sm.var(kernel.ixn, k, ox + nx * (k[:, None] + 1) + np.arange(nx)[None, :])
     c = np.zeros(nw)
     c[0] = 1.0
-    return lifted_nlp(kernel, sm.matrix(), sm.b, c)
+    return lifted_nlp(kernel, sm.matrix(), sm.b, c, A_lin=_travel_rows(problem, N, nw, frac) if travel_limits else None)
 
 
 #: Largest continuity defect of a compiled-kernel direct solution re-evaluated with the problem's own
@@ -320,8 +363,9 @@ def _check_shooting_defect(problem: TimeOptimalProblem, nodes: int, out: Any, fr
 
 
 def _direct_nlp(problem: TimeOptimalProblem, nodes: int, substeps: int,
-                frac: FloatArray | None = None) -> dict[str, ca.MX]:
-    """The NLP ``min t_f`` over ``w = [t_f, vec(X), vec(U)]`` s.t. the continuity constraints ``g = 0``."""
+                frac: FloatArray | None = None, travel_limits: bool = False) -> dict[str, ca.MX]:
+    """The NLP ``min t_f`` over ``w = [t_f, vec(X), vec(U)]`` s.t. the continuity constraints ``g = 0``
+    (then the travel rows ``<= 0``, :func:`_travel_rows`, with ``travel_limits``)."""
     n = problem.n
     interval = make_interval(make_rk4_step(problem), n, substeps)
     fmap = interval.map(nodes)
@@ -332,6 +376,10 @@ def _direct_nlp(problem: TimeOptimalProblem, nodes: int, substeps: int,
     x_next = fmap(X[:, :-1], U, h)
     g = ca.vec(X[:, 1:] - x_next)
     w = ca.vertcat(tf, ca.vec(X), ca.vec(U))
+    if travel_limits:
+        rows = _travel_rows(problem, nodes, int(w.numel()), frac)
+        if rows.shape[0]:
+            g = ca.vertcat(g, ca.mtimes(ca.sparsify(ca.DM(rows.toarray())), w))
     return {"x": w, "f": tf, "g": g}
 
 
