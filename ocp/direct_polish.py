@@ -53,7 +53,8 @@ from scipy.integrate import solve_ivp
 
 from .exceptions import OcpError
 
-__all__ = ["PolishResult", "polish_direct", "terminal_sensitivities", "row_sensitivities", "time_scaled"]
+__all__ = ["PolishResult", "polish_direct", "terminal_sensitivities", "row_sensitivities", "time_scaled",
+           "open_loop_gain"]
 
 logger = logging.getLogger(__name__)
 
@@ -177,6 +178,24 @@ def row_sensitivities(phis: list[np.ndarray], zs: list[np.ndarray], k: np.ndarra
             back[new] = c_x[new]
             live |= new
     return J
+
+
+def open_loop_gain(model: pin.Model, t: np.ndarray, tau: np.ndarray, q: np.ndarray, v: np.ndarray) -> float:
+    """How much the open-loop motion of the piecewise-constant torques ``tau`` (N, n) on the mesh ``t``
+    (N + 1, s) amplifies a state error from start to end: the largest singular value of
+    ``Φ_{N−1} ⋯ Φ_0``, each ``Φ_k`` the state-transition matrix of interval ``k`` integrated from the
+    solution's own node state ``(q_k, v_k)`` (so it is defined even where the replay of the whole motion
+    diverges). An error of the re-simulation's own tolerance grows to about this times it. Raises
+    :class:`~ocp.exceptions.OcpError` when an interval fails."""
+    n = model.nv
+    t, tau, q, v = (np.asarray(a, float) for a in (t, tau, q, v))
+    P = np.eye(2 * n)
+    for k in range(tau.shape[0]):
+        if not t[k + 1] > t[k]:
+            continue
+        _xs, phis, _zs, _d = _Flow(model, np.concatenate([q[k], v[k]])).run(t[k:k + 2], tau[k:k + 1])
+        P = phis[0] @ P
+    return float(np.linalg.norm(P, 2))
 
 
 def time_scaled(model: pin.Model, t: np.ndarray, tau: np.ndarray, q: np.ndarray, scale: float,

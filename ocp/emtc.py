@@ -808,11 +808,30 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
         msg = (f"the direct solution ({direct.nodes} intervals) does not resolve the arm's dynamics, so its t_f "
                f"{direct.tf:.9g} s is the optimum of the discretized model, not a time of the arm: {resim} "
                f"(a mesh-limited value needs at most {DIRECT_REPLAY_POSITION_TOL:g} from the target and "
-               f"{1.0 + DIRECT_REPLAY_VELOCITY_EXCESS:g} x the velocity limits){defect}; {why}; {head}")
+               f"{1.0 + DIRECT_REPLAY_VELOCITY_EXCESS:g} x the velocity limits){defect}{_gain_note(arm, dref)}; "
+               f"{why}; {head}")
     return EmtcResult(
         status=status, found=False, message=msg, tf=float(direct.tf), **common_out,
         terminal_error=te_d, peak_torque_ratio=peak_t, peak_velocity_ratio=peak_v, pmp_ok=None,
         solve_time_s=time.perf_counter() - t_start, znw_tf=znw_tf, direct_mesh=mesh, **common)
+
+
+def _gain_note(arm: Arm, ref: Any) -> str:
+    """How much the motion's open loop amplifies state errors (:func:`ocp.direct_polish.open_loop_gain`), and
+    what that means for an open-loop check, as a message fragment ("" when it cannot be computed)."""
+    from .direct_polish import RTOL, open_loop_gain
+
+    try:
+        gain = open_loop_gain(arm.model, ref.t, ref.tau, ref.q, ref.v)
+    except OcpError as exc:
+        return f"; its open-loop gain could not be computed: {exc}"
+    note = (f"; its open loop through the nodes amplifies a state error by up to {gain:.1e} (largest singular "
+            f"value of the state-transition matrix from start to end)")
+    if gain * RTOL > VERIFY_POSITION_TOL:
+        note += (f": errors of the re-simulation's own tolerance ({RTOL:g}) can grow to {gain * RTOL:.0e}, above "
+                 f"the {VERIFY_POSITION_TOL:g} an open-loop replay must meet: no replay of this motion can be relied "
+                 f"on to verify it (it needs feedback)")
+    return note
 
 
 def _toppra_motion(arm: Arm, problem: TimeOptimalProblem, q0: np.ndarray, qf: np.ndarray) -> Any:

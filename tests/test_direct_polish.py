@@ -9,7 +9,8 @@ import pytest
 
 from znw_pin import load_arm
 
-from ocp.direct_polish import _Flow, polish_direct, row_sensitivities, terminal_sensitivities, time_scaled
+from ocp.direct_polish import (_Flow, open_loop_gain, polish_direct, row_sensitivities, terminal_sensitivities,
+                               time_scaled)
 
 
 def test_sensitivities_match_finite_differences_on_the_2r_arm_with_gravity():
@@ -121,3 +122,25 @@ def test_the_velocity_limit_is_kept_between_the_nodes():
     xs2, _p, _z, dense2 = _Flow(arm.model, np.concatenate([q0, [0.0]])).run(ts, r.tau, samples=20)
     assert max(float(np.max(np.abs(d[0]))) for d in dense2) <= vmax[0] * (1 + 1e-6)
     assert np.max(np.abs(xs2[-1] - np.concatenate([qf, [0.0]]))) <= 1e-10
+
+
+def test_open_loop_gain_of_a_free_link_is_that_of_a_double_integrator():
+    """A horizontal link has q'' = τ/I: Φ(T, 0) = [[1, T], [0, 1]] whatever the torques and node states,
+    whose largest singular value is (T + sqrt(T² + 4))/2; on the 2R arm with gravity the product through
+    the nodes is that of the replayed motion's own state-transition matrix when the nodes are on it."""
+    arm, t, tau, q0, _qf = _one_link_bang_bang()
+    T = float(t[-1])
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-1, 1, (t.size, 1))  # node states off any motion: Φ does not depend on them here
+    v = rng.uniform(-1, 1, (t.size, 1))
+    assert open_loop_gain(arm.model, t, tau, q, v) == pytest.approx((T + np.sqrt(T * T + 4)) / 2, rel=1e-9)
+    two = load_arm("two_link_ibm7535")
+    N = 6
+    t2 = np.linspace(0.0, 0.5, N + 1)
+    tau2 = rng.uniform(-0.8, 0.8, (N, two.n)) * two.effort_limit
+    xs, phis, _zs, _d = _Flow(two.model, np.array([0.3, -0.4, 0.0, 0.0])).run(t2, tau2)
+    whole = np.eye(4)
+    for p in phis:
+        whole = p @ whole
+    gain = open_loop_gain(two.model, t2, tau2, xs[:, :2], xs[:, 2:])
+    assert gain == pytest.approx(float(np.linalg.norm(whole, 2)), rel=1e-7) and gain > 1.0

@@ -189,6 +189,13 @@ def test_a_direct_value_whose_replay_misses_is_not_reported_as_mesh_limited(ur5_
     assert bad.status == EmtcStatus.RESIMULATION_FAILED and not bad.found
     assert bad.terminal_error.position > DIRECT_REPLAY_POSITION_TOL
     assert "does not resolve the arm's dynamics" in bad.message and bad.tf == plan.direct.tf
+    # how much its open loop amplifies errors: on this 0.33 s move too little to defeat the replay (on a
+    # random 1.66 s Panda-7 move 1.6e8: errors of the re-simulation's 1e-11 grow to 2e-3)
+    gain = float(bad.message.split("amplifies a state error by up to ")[1].split(" ")[0])
+    assert 1.0 < gain < emtc.VERIFY_POSITION_TOL / 1e-11 and "it needs feedback" not in bad.message
+    monkeypatch.setattr(emtc, "VERIFY_POSITION_TOL", 0.5 * gain * 1e-11)
+    strict = _velocity_result(ur5_3, problem, bad_plan, _common(ur5_3, q0, qf), q0, qf, float("nan"), 0.0)
+    assert "no replay of this motion can be relied on to verify it (it needs feedback)" in strict.message
 
 
 def test_an_answer_below_the_velocity_bound_is_no_motion_of_the_arm(ur5_3):
