@@ -607,8 +607,16 @@ def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any]
         # the planner's verified motion (velocity limits, cruise and coast arcs): where it is faster, the
         # direct solve once more seeded from it (on random UR5-6 moves the direct value's verified motion
         # was slower than the planner's on 3 of 10)
-        planner = _planner_motion(arm, q0a, qfa, True)
-        invs = [*invs, check_planner(_optimizer_tf(result), planner, _planner_rtol(result))]
+        # (not where the direct value's re-simulation failed: its t_f is no time of a motion, so the check
+        # compares nothing, and on random Panda-7 moves the planner takes 2-20 s)
+        if result.status == EmtcStatus.RESIMULATION_FAILED:
+            planner = None
+            invs = [*invs, InvariantCheck("planner", None, result.tf, float("nan"), _planner_rtol(result),
+                                          "not checked: the direct value's re-simulation failed (its t_f is no "
+                                          "time of a motion)")]
+        else:
+            planner = _planner_motion(arm, q0a, qfa, True)
+            invs = [*invs, check_planner(_optimizer_tf(result), planner, _planner_rtol(result))]
         if invs[-1].passed is False:
             logger.warning("emtc: the planner's verified motion is faster (%s); seeding the direct solve from it",
                            invs[-1].message)

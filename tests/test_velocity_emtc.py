@@ -254,6 +254,30 @@ def test_a_faster_planner_motion_seeds_the_velocity_path_once_more(ur5_3, monkey
     assert r2.message.startswith("local optimum, not the minimum") and "verified planner time" in r2.message
 
 
+def test_no_planner_run_for_a_direct_value_whose_replay_fails(ur5_3, monkeypatch):
+    """A ``resimulation_failed`` direct value is no motion: the velocity path records its planner invariant
+    as not applicable instead of running the planner (2-20 s on random Panda-7 moves) to compare with it."""
+    import ocp.emtc as emtc
+    from ocp.emtc import EmtcStatus
+
+    real = emtc._velocity_result
+
+    def failed(*a, **k):
+        r = real(*a, **k)
+        r.status, r.found = EmtcStatus.RESIMULATION_FAILED, False
+        return r
+
+    def no_planner(*_a, **_k):
+        raise AssertionError("the planner ran")
+
+    monkeypatch.setattr(emtc, "_velocity_result", failed)
+    monkeypatch.setattr(emtc, "_planner_motion", no_planner)
+    r = solve_emtc(ur5_3, [0.2, -0.1, 0.15])
+    assert r.status == EmtcStatus.RESIMULATION_FAILED and not r.found
+    chk = {c.name: c for c in r.invariants}["planner"]
+    assert chk.passed is None and chk.message.startswith("not checked: the direct value's re-simulation failed")
+
+
 def test_the_refinement_is_not_run_on_a_slack_joint(ur5_3):
     """UR5-3 move (0.2, -0.1, 0.15) -> 0: the elbow cruises, the lift has time to spare (interior arcs
     over most of the motion): the boundary-arc refinement, flat there, is not run and the reason names
