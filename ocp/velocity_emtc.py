@@ -22,13 +22,14 @@ unlifted direct solve of the multi-start without finishing):
    has none: their barrier terms push t_f up in IPOPT's first iterations (to 10 s on the UR5-6
    reference move; 36.8 s, and no convergence within 400 iterations, on the Panda-7 one). Measured on
    the random moves of ``benchmarks/near_min_time.py`` (the verified ``direct_verified`` motions, before
-   -> with the rows): UR5-6, 10 moves, lower on 9 by 0.08-3.2 % (move 7: 1.133624 -> 1.097721 s, whose
-   80-interval replay had passed a limit by 3.1 % and was run that much slower), higher on 1 by 0.73 %
-   (move 0: its 162-interval solve with the rows stopped at the iteration limit, so the 80-interval
-   value, run 0.17 % slower, is the answer), median EMTC time 27.0 -> 12.8 s; UR5-3, 20 moves, within
-   -0.55 % (#15, no longer run slower) and +0.03 % (the mesh values without the rows were that much
-   too fast). The reference moves of ``benchmarks/emtc_speed.py``: UR5-6 0.323927 -> 0.323931 s (replay
-   peak 1.0003 -> 1.00005 of the limit), Panda-7 0.146092 -> 0.146096 s (1.0008 -> 1.00012).
+   -> with the rows): UR5-6, 10 moves, lower on all 10 by 0.01-3.2 % (move 7: 1.133624 -> 1.097722 s,
+   whose 80-interval replay had passed a limit by 3.1 % and was run that much slower), median EMTC
+   time 27.0 -> 15.5 s; UR5-3, 20 moves, within -0.59 % (#15, no longer run slower) and +0.03 % (the
+   mesh values without the rows were that much too fast). The rows' relative margin
+   (:data:`ocp.core.direct.TRAVEL_MARGIN`, 1e-6) keeps them apart from the node bounds of a cruising
+   interval: without it the 162-interval solve of UR5-6 move 0 stopped at the iteration limit. The
+   reference moves of ``benchmarks/emtc_speed.py``: UR5-6 0.323927 -> 0.323931 s (replay peak 1.0003 ->
+   1.00005 of the limit), Panda-7 0.146092 -> 0.146096 s (1.0008 -> 1.00012).
 3. **Boundary-arc refinement** (:func:`ocp.boundary_refine.refine_boundary`) of the structure read
    off the fine solution (arcs ``+ - s`` and boundary arcs ``c``/``k``), from IPOPT's warm start
    (the fine solution is near-optimal; the cold start pushed every phase duration at least 1e-2 s off

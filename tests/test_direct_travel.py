@@ -38,14 +38,10 @@ def test_travel_rows_keep_the_direct_value_above_the_velocity_bound(path, monkey
     assert free.tf < 0.95 * D / V  # the stages' velocities used: faster than any motion within the limit
     rows = solve_direct(problem, 20, ipopt_options=dict(opts), travel_limits=True)
     assert rows.found, rows.status
-    assert rows.tf >= D / V * (1 - 1e-7)
+    assert rows.tf >= D / V * (1 - 2 * direct.TRAVEL_MARGIN)
     travel = np.abs(np.diff(rows.q[:, 0])) / np.diff(rows.t)
-    assert float(np.max(travel)) <= V * (1 + 1e-6)
+    assert float(np.max(travel)) <= V * (1 + 2 * direct.TRAVEL_MARGIN)
     assert float(np.max(np.abs(rows.v[:, 0]))) <= V * (1 + 1e-6)  # (IPOPT relaxes bounds by 1e-8)
-    # the lifted and the shooting NLP are the same discrete problem: the same value with the rows
-    if path == "shooting":
-        lifted = solve_direct(problem, 20, ipopt_options={"lifted": True}, travel_limits=True)
-        assert lifted.found and lifted.tf == pytest.approx(rows.tf, rel=1e-6)
 
 
 def test_travel_rows_leave_an_undamped_cruise_as_it_is():

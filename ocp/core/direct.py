@@ -124,7 +124,8 @@ def solve_direct(
         mesh: Interval fractions of ``t_f`` (``N`` positive values summing to 1, ``N == nodes``;
             ``h_k = mesh_k t_f``), None for the uniform mesh (:func:`ocp.core.mesh_refinement.refine_mesh`
             makes one).
-        travel_limits: Also bound every interval's travel, ``|q_{k+1,i} - q_{k,i}| <= h_k v_max,i`` for
+        travel_limits: Also bound every interval's travel, ``|q_{k+1,i} - q_{k,i}| <= h_k v_max,i`` (to
+            :data:`TRAVEL_MARGIN`) for
             each coordinate with a finite velocity limit (linear rows; lifted NLP only). No motion within
             the limits breaks them, but without them the optimizer can use the RK4 stages between the
             nodes, where the limits are not imposed: on a random Panda-7 move of
@@ -284,6 +285,15 @@ def _lifted_direct_nlp(problem: TimeOptimalProblem, kernel: Any, nodes: int, a_s
     return lifted_nlp(kernel, sm.matrix(), sm.b, c, A_lin=_travel_rows(problem, N, nw, frac) if travel_limits else None)
 
 
+#: Relative margin of the travel rows (:func:`_travel_rows`): ``|Δq| <= (1 + margin) h v_max``. An interval
+#: cruising at the limit travels exactly ``h v_max``, so without it its row and its nodes' velocity bounds
+#: are active together (dependent constraints). Measured on the 10 random UR5-6 moves of
+#: ``benchmarks/near_min_time.py``: with the margin the same verified t_f to 1e-6 on nine, and on move 0
+#: the 162-interval warm solve converges (1.156071 s) where without it IPOPT stopped at its iteration
+#: limit (the 80-interval value, run slower, 1.164637 s); a margin of 1e-4 stopped there too.
+TRAVEL_MARGIN = 1e-6
+
+
 def _row_bounds(nlp: dict[str, Any], n_dyn: int) -> dict[str, Any]:
     """``lbg``/``ubg`` of a direct NLP: its first ``n_dyn`` rows (the steps) equal 0, the rest (travel rows) ``<= 0``."""
     n_lin = int(nlp["g"].shape[0]) - n_dyn
@@ -293,7 +303,7 @@ def _row_bounds(nlp: dict[str, Any], n_dyn: int) -> dict[str, Any]:
 
 
 def _travel_rows(problem: TimeOptimalProblem, nodes: int, nw: int, frac: FloatArray | None) -> sp.csr_matrix:
-    """Rows ``±(q_{k+1,i} - q_{k,i}) - c_k v_max,i t_f <= 0`` of ``w = [t_f, vec(X), ...]`` for every interval
+    """Rows ``±(q_{k+1,i} - q_{k,i}) - (1 + TRAVEL_MARGIN) c_k v_max,i t_f <= 0`` of ``w = [t_f, vec(X), ...]`` for every interval
     ``k`` and every coordinate ``i`` with a finite velocity limit (``c_k = 1/N`` or the mesh fraction): no
     motion within the limits travels farther in an interval, whatever happens between the nodes."""
     n, N = problem.n, nodes
@@ -308,7 +318,7 @@ def _travel_rows(problem: TimeOptimalProblem, nodes: int, nw: int, frac: FloatAr
             for sgn in (1.0, -1.0):
                 rows += [r, r, r]
                 cols += [1 + nx * (k + 1) + i, 1 + nx * k + i, 0]
-                vals += [sgn, -sgn, -ck[k] * vb[i]]
+                vals += [sgn, -sgn, -(1.0 + TRAVEL_MARGIN) * ck[k] * vb[i]]
                 r += 1
     return sp.csr_matrix((vals, (rows, cols)), shape=(r, nw))
 
