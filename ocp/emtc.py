@@ -826,7 +826,7 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
 
 def _gain_note(arm: Arm, ref: Any) -> str:
     """How much the motion's open loop amplifies state errors (:func:`ocp.direct_polish.open_loop_gain`), and
-    what that means for an open-loop check, as a message fragment ("" when it cannot be computed)."""
+    what that means for an open-loop check, as a message fragment (or why it could not be computed)."""
     from .direct_polish import RTOL, open_loop_gain
 
     try:

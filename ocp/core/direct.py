@@ -124,11 +124,11 @@ def solve_direct(
         mesh: Interval fractions of ``t_f`` (``N`` positive values summing to 1, ``N == nodes``;
             ``h_k = mesh_k t_f``), None for the uniform mesh (:func:`ocp.core.mesh_refinement.refine_mesh`
             makes one).
-        travel_limits: Also bound every interval's travel, ``|q_{k+1,i} - q_{k,i}| <= h_k v_max,i`` (to
-            :data:`TRAVEL_MARGIN`) for
-            each coordinate with a finite velocity limit (linear rows; lifted NLP only). No motion within
-            the limits breaks them, but without them the optimizer can use the RK4 stages between the
-            nodes, where the limits are not imposed: on a random Panda-7 move of
+        travel_limits: Also bound every interval's travel, ``|q_{k+1,i} - q_{k,i}| <= h_k v_max,i`` (up to
+            :data:`TRAVEL_MARGIN`), for each coordinate with a finite velocity limit (linear rows, in the
+            lifted, the compiled-shooting and the VM NLP alike). No motion within the limits breaks them,
+            but without them the optimizer can use the RK4 stages between the nodes, where the limits are
+            not imposed: on a random Panda-7 move of
             ``benchmarks/near_min_time.py`` the 80-interval t_f was 1.5738 s, below the velocity bound
             ``max_i |Δq_i|/v_max,i`` = 1.6443 s that no motion beats (with them 1.6642 s).
 
@@ -303,9 +303,10 @@ def _row_bounds(nlp: dict[str, Any], n_dyn: int) -> dict[str, Any]:
 
 
 def _travel_rows(problem: TimeOptimalProblem, nodes: int, nw: int, frac: FloatArray | None) -> sp.csr_matrix:
-    """Rows ``±(q_{k+1,i} - q_{k,i}) - (1 + TRAVEL_MARGIN) c_k v_max,i t_f <= 0`` of ``w = [t_f, vec(X), ...]`` for every interval
-    ``k`` and every coordinate ``i`` with a finite velocity limit (``c_k = 1/N`` or the mesh fraction): no
-    motion within the limits travels farther in an interval, whatever happens between the nodes."""
+    """Rows ``±(q_{k+1,i} - q_{k,i}) - (1 + TRAVEL_MARGIN) c_k v_max,i t_f <= 0`` of ``w = [t_f, vec(X), ...]``
+    for every interval ``k`` and every coordinate ``i`` with a finite velocity limit (``c_k = 1/N`` or the
+    mesh fraction): no motion within the limits travels farther in an interval, whatever happens between
+    the nodes."""
     n, N = problem.n, nodes
     nx = 2 * n
     vb = problem.v_bound
@@ -387,9 +388,10 @@ def _direct_nlp(problem: TimeOptimalProblem, nodes: int, substeps: int,
     g = ca.vec(X[:, 1:] - x_next)
     w = ca.vertcat(tf, ca.vec(X), ca.vec(U))
     if travel_limits:
-        rows = _travel_rows(problem, nodes, int(w.numel()), frac)
+        rows = _travel_rows(problem, nodes, int(w.numel()), frac).tocoo()
         if rows.shape[0]:
-            g = ca.vertcat(g, ca.mtimes(ca.sparsify(ca.DM(rows.toarray())), w))
+            A = ca.DM.triplet(rows.row.tolist(), rows.col.tolist(), ca.DM(rows.data), rows.shape[0], rows.shape[1])
+            g = ca.vertcat(g, ca.mtimes(A, w))
     return {"x": w, "f": tf, "g": g}
 
 
