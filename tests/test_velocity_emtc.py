@@ -190,7 +190,7 @@ def test_a_direct_value_whose_replay_misses_is_not_reported_as_mesh_limited(ur5_
     assert bad.terminal_error.position > DIRECT_REPLAY_POSITION_TOL
     assert "does not resolve the arm's dynamics" in bad.message and bad.tf == plan.direct.tf
     # how much its open loop amplifies errors: on this 0.33 s move too little to defeat the replay (on a
-    # random 1.66 s Panda-7 move 1.6e8: errors of the re-simulation's 1e-11 grow to 2e-3)
+    # random 1.66 s Panda-7 move 1.3e8: errors of the re-simulation's 1e-11 grow to 1e-3)
     gain = float(bad.message.split("amplifies a state error by up to ")[1].split(" ")[0])
     assert 1.0 < gain < emtc.VERIFY_POSITION_TOL / 1e-11 and "it needs feedback" not in bad.message
     monkeypatch.setattr(emtc, "VERIFY_POSITION_TOL", 0.5 * gain * 1e-11)
