@@ -167,14 +167,19 @@ MESH_TOL = 1e-3
 #: See :data:`MESH_TOL`.
 MESH_EXCESS = 1e-3
 #: The finest mesh of that refinement has at most this many intervals times coordinates (an NLP-size
-#: budget, not a time budget, so that the answer does not depend on the machine's load): 2R 500
-#: intervals, UR5-3 333, UR5-6 166, Panda-7 142. Measured on a random UR5-6 move (40/80/162/325
+#: budget, not a time budget, so that the answer does not depend on the machine's load): 2R 600
+#: intervals, UR5-3 400, UR5-6 200, Panda-7 171 (1000 until 2026-12-24, when the travel rows made the
+#: Panda-7 meshes worth refining: with 1200 the third random Panda-7 move of ``benchmarks/near_min_time.py``,
+#: ``resimulation_failed`` on 80 intervals, is ``direct_verified`` on 162, 0.693371 s, in 16 s instead of
+#: 8 s; the first two stay ``resimulation_failed``, in 22 and 51 s instead of 11 and 13 s, their open
+#: loops amplifying errors by 1.3e8 and 5.3e9; the other arms' mesh sequences, 80 -> ~162 -> ~325, keep
+#: the same rounds). Measured on a random UR5-6 move (40/80/162/325
 #: intervals: 1.174367/1.161875/1.154184/1.153718 s, 2, 6, 6 and 50-62 s): the 325-interval solve
 #: crawls along the slack joints' flat valley for 171 IPOPT iterations at 0.3 s each (mostly MUMPS),
 #: for 0.04 % of t_f. On a random Panda-7 move whose 80-interval replay ends 20 rad off (bang-bang
 #: chatter), a 183-interval mesh (budget 2400) reached IPOPT's 250 iterations warm and cold (141 s
 #: in all), and the answer stayed ``resimulation_failed``.
-MESH_MAX_SIZE = 1000
+MESH_MAX_SIZE = 1200
 
 #: IPOPT options of the direct solves of this path (the refinement makes ``t_f`` exact). MUMPS's pivot
 #: tolerance is 1e-3 instead of IPOPT's 1e-6: the factorizations of these indefinite KKT systems are
