@@ -189,11 +189,13 @@ def open_loop_gain(model: pin.Model, t: np.ndarray, tau: np.ndarray, q: np.ndarr
     :class:`~ocp.exceptions.OcpError` when an interval fails."""
     n = model.nv
     t, tau, q, v = (np.asarray(a, float) for a in (t, tau, q, v))
+    flow = _Flow(model, np.zeros(2 * n))
     P = np.eye(2 * n)
     for k in range(tau.shape[0]):
         if not t[k + 1] > t[k]:
             continue
-        _xs, phis, _zs, _d = _Flow(model, np.concatenate([q[k], v[k]])).run(t[k:k + 2], tau[k:k + 1])
+        flow.x0 = np.concatenate([q[k], v[k]])
+        _xs, phis, _zs, _d = flow.run(t[k:k + 2], tau[k:k + 1])
         P = phis[0] @ P
     return float(np.linalg.norm(P, 2))
 

@@ -38,7 +38,7 @@ from . import compiled_nlp as _compiled_nlp  # noqa: F401 - registers the kernel
 from .global_audit import AUDIT_MAX_JOINTS, AUDIT_NODES, AUDIT_STARTS, AuditResult, audit_extremal
 from .invariants import PLANNER_RTOL, InvariantCheck, check_planner, check_toppra, check_velocity_bound, check_znw
 from .core.resimulation import sample_dense
-from .direct_polish import polish_direct, time_scaled
+from .direct_polish import RTOL as RESIM_RTOL, open_loop_gain, polish_direct, time_scaled
 from .phase_simulation import INTEGRATOR, PhaseMotion, interval_defects, simulate_phases
 from .verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
 from .pontryagin import PontryaginCheck, check_pontryagin
@@ -657,8 +657,9 @@ def _verified_direct(arm: Arm, direct: Any, dref: RefinedSolution, te: TerminalE
     """The direct value's motion as a verified feasible motion, or why not (a string).
 
     ``te``, ``peak_t``, ``peak_v``: the terminal error, peak |tau|/limit and peak |v|/limit of its
-    piecewise-constant torques replayed open loop (``dref``'s independent re-simulation). Within the velocity tolerance (:data:`VELOCITY_EXCESS_TOL`): the torques as they are when
-    that replay ends within the verification tolerances, else polished on the terminal state
+    piecewise-constant torques replayed open loop (``dref``'s independent re-simulation). Within the
+    velocity tolerance (:data:`VELOCITY_EXCESS_TOL`): the torques as they are when that replay ends
+    within the verification tolerances, else polished on the terminal state
     (:func:`ocp.direct_polish.polish_direct`). Above it (the replay passes a limit between the nodes):
     the motion run :data:`DIRECT_SCALES` × ``peak_v`` slower (:func:`ocp.direct_polish.time_scaled`) and
     polished with the velocity limits imposed on the nodes and inside every interval. Every candidate is
@@ -827,18 +828,16 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
 def _gain_note(arm: Arm, ref: Any) -> str:
     """How much the motion's open loop amplifies state errors (:func:`ocp.direct_polish.open_loop_gain`), and
     what that means for an open-loop check, as a message fragment (or why it could not be computed)."""
-    from .direct_polish import RTOL, open_loop_gain
-
     try:
         gain = open_loop_gain(arm.model, ref.t, ref.tau, ref.q, ref.v)
     except OcpError as exc:
         return f"; its open-loop gain could not be computed: {exc}"
     note = (f"; its open loop through the nodes amplifies a state error by up to {gain:.1e} (largest singular "
             f"value of the state-transition matrix from start to end)")
-    if gain * RTOL > VERIFY_POSITION_TOL:
-        note += (f": errors of the re-simulation's own tolerance ({RTOL:g}) can grow to {gain * RTOL:.0e}, above "
-                 f"the {VERIFY_POSITION_TOL:g} an open-loop replay must meet: no replay of this motion can be relied "
-                 f"on to verify it (it needs feedback)")
+    if gain * RESIM_RTOL > VERIFY_POSITION_TOL:
+        note += (f": errors of the re-simulation's own tolerance ({RESIM_RTOL:g}) can grow to "
+                 f"{gain * RESIM_RTOL:.0e}, above the {VERIFY_POSITION_TOL:g} an open-loop replay must meet: no "
+                 f"replay of this motion can be relied on to verify it (it needs feedback)")
     return note
 
 

@@ -173,10 +173,9 @@ def solve_direct(
         ubx = np.concatenate([ubx, np.full(a0.size, np.inf)])
         opts = solver_options(defaults, ipopt_options)
         opts.update(nlp_l.options)
-        out = solve_nlp("znw_direct", nlp_l.nlp, opts, w0, lbx=lbx, ubx=ubx, **_row_bounds(nlp_l.nlp, nlp_l.n_dyn))
+        n_dyn = nlp_l.n_dyn
+        out = solve_nlp("znw_direct", nlp_l.nlp, opts, w0, lbx=lbx, ubx=ubx, **_row_bounds(nlp_l.nlp, n_dyn))
         out.x[ou:nw_base] *= u_tile
-        if out.lam_g is not None:
-            out.lam_g = out.lam_g[: nlp_l.n_dyn]
     else:
         shoot = _shooting_nlp(problem, nodes, frac, travel_limits) if substeps == 1 else None
         n_dyn = 2 * n * nodes
@@ -190,8 +189,8 @@ def solve_direct(
             nlp = _direct_nlp(problem, nodes, substeps, frac, travel_limits)
             out = solve_nlp("znw_direct", nlp, solver_options(defaults, ipopt_options), w0,
                             lbx=lbx, ubx=ubx, **_row_bounds(nlp, n_dyn))
-        if out.lam_g is not None:
-            out.lam_g = out.lam_g[:n_dyn]
+    if out.lam_g is not None:
+        out.lam_g = out.lam_g[:n_dyn]  # the steps' multipliers (the travel rows' dropped)
     elapsed = out.solve_time_s
     wopt = out.x[:nw_base]
     if out.lam_g is None:  # the solver raised: no solution
@@ -295,7 +294,8 @@ TRAVEL_MARGIN = 1e-6
 
 
 def _row_bounds(nlp: dict[str, Any], n_dyn: int) -> dict[str, Any]:
-    """``lbg``/``ubg`` of a direct NLP: its first ``n_dyn`` rows (the steps) equal 0, the rest (travel rows) ``<= 0``."""
+    """``lbg``/``ubg`` of a direct NLP: its first ``n_dyn`` rows (the steps) equal 0, the rest (the travel
+    rows) ``<= 0``."""
     n_lin = int(nlp["g"].shape[0]) - n_dyn
     if n_lin == 0:
         return {"lbg": 0.0, "ubg": 0.0}
@@ -312,16 +312,12 @@ def _travel_rows(problem: TimeOptimalProblem, nodes: int, nw: int, frac: FloatAr
     vb = problem.v_bound
     idx = np.flatnonzero(np.isfinite(vb))
     ck = np.full(N, 1.0 / N) if frac is None else np.asarray(frac, float)
-    rows, cols, vals = [], [], []
-    r = 0
-    for k in range(N):
-        for i in idx:
-            for sgn in (1.0, -1.0):
-                rows += [r, r, r]
-                cols += [1 + nx * (k + 1) + i, 1 + nx * k + i, 0]
-                vals += [sgn, -sgn, -(1.0 + TRAVEL_MARGIN) * ck[k] * vb[i]]
-                r += 1
-    return sp.csr_matrix((vals, (rows, cols)), shape=(r, nw))
+    k, i, sgn = (a.ravel() for a in np.meshgrid(np.arange(N), idx, [1.0, -1.0], indexing="ij"))
+    r = np.arange(k.size)
+    rows = np.repeat(r, 3)
+    cols = np.stack([1 + nx * (k + 1) + i, 1 + nx * k + i, np.zeros_like(k)], axis=1).ravel()
+    vals = np.stack([sgn, -sgn, -(1.0 + TRAVEL_MARGIN) * ck[k] * vb[i]], axis=1).ravel()
+    return sp.csr_matrix((vals, (rows, cols)), shape=(k.size, nw))
 
 
 def _shooting_nlp(problem: TimeOptimalProblem, nodes: int, frac: FloatArray | None = None,
