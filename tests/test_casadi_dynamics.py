@@ -299,3 +299,22 @@ def test_masked_aba_locks_joints_like_the_holding_torque(ur5: pin.Model) -> None
         tau_h = holding_torque(ur5, data, q, v, locked, np.where(locked, 0.0, tau))
         _assert_close(a, np.where(locked, 0.0, pin.aba(ur5, data, q, v, tau_h)), "masked aba")
         _assert_close(pin.rnea(ur5, data, q, v, a), tau_h, "rnea(masked aba)")
+
+
+def test_functions_are_memoised_on_the_model_content(ur5: pin.Model) -> None:
+    """Equal models share one function; a model changed in place (inertia, gravity) gets a new one
+    that follows the change (never a stale graph)."""
+    model = pin.Model(ur5)
+    f1 = forward_dynamics(model, backend="native")
+    assert forward_dynamics(pin.Model(ur5), backend="native") is f1
+    assert inverse_dynamics(model, backend="native") is inverse_dynamics(pin.Model(ur5), backend="native")
+    q, v, tau = next(_random_states(model, seed=6, n=1))
+    a1 = np.asarray(f1(q, v, tau)).ravel()
+    model.inertias[2].mass *= 1.5
+    model.gravity = pin.Motion(np.array([0.0, 0.0, -3.0]), np.zeros(3))
+    f2 = forward_dynamics(model, backend="native")
+    assert f2 is not f1
+    a2 = np.asarray(f2(q, v, tau)).ravel()
+    data = model.createData()
+    np.testing.assert_allclose(a2, pin.aba(model, data, q, v, tau), rtol=RTOL, atol=ATOL)
+    assert np.linalg.norm(a2 - a1) > 1e-3

@@ -338,3 +338,29 @@ def test_integrate_phases_double_integrator() -> None:
     assert sorted(motion.dense) == [0, 2]  # the empty phase is skipped
     assert motion.end_state == pytest.approx([0.25, 0.0], abs=1e-12)
     assert motion.dense[0](0.5) == pytest.approx([0.125, 0.5], abs=1e-12)
+
+
+def test_rk4_step_and_affine_split_are_shared_per_dynamics() -> None:
+    """Problems of one arm share their RK4 step (ocp.core.dynamics_memo); the default guess's torques
+    equal the per-sample inverse dynamics they replace (tau = (df/dtau)^-1 (a - f(q, v, 0)))."""
+    import casadi as ca
+
+    from ocp.core.guess import default_guess
+    from ocp.core.rk4 import make_rk4_step
+    from ocp.emtc import build_problem
+    from znw_pin import load_arm
+
+    arm = load_arm("two_link_ibm7535")
+    p1, p2 = build_problem(arm, [0.5, 0.2]), build_problem(load_arm("two_link_ibm7535"), [-0.3, 0.1])
+    assert p1.dynamics is p2.dynamics
+    assert make_rk4_step(p1) is make_rk4_step(p2)
+    g = default_guess(p1, 20)
+    s = np.linspace(0.0, 1.0, 21)
+    acc = np.outer(6 - 12 * s, p1.qf - p1.q0) / g.tf**2
+    qs, vs, ts = (ca.MX.sym(k, 2) for k in "qvt")
+    a = p1.dynamics(qs, vs, ts)
+    fun = ca.Function("f", [qs, vs, ts], [a, ca.jacobian(a, ts)])
+    for k in range(21):
+        a0, jac = fun(g.q[k], g.v[k], np.zeros(2))
+        tau = np.linalg.solve(np.asarray(jac, float), acc[k] - np.asarray(a0).ravel())
+        np.testing.assert_array_equal(g.tau[k], np.clip(tau, -p1.u_max, p1.u_max))

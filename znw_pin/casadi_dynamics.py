@@ -26,11 +26,20 @@ lengths in m, inertias in kg*m^2, gravity in m/s^2.
 
 The functions are built once as ``SX`` graphs and returned as
 :class:`casadi.Function` objects, which can be called on ``MX`` (and
-``Function.expand``-ed or ``map``-ped) inside large NLPs.
+``Function.expand``-ed or ``map``-ped) inside large NLPs. They are memoised per
+process on the model's content (:meth:`pinocchio.Model.saveToString`, 0.5 ms on
+the UR5 against 9 ms for an ABA graph of a thesis arm): a model changed in place
+gets a new function, and equal models share one (the same object, so the
+compiled kernels memoised on it are shared too). Measured on the thesis report
+in one process: 59 ABA graphs built for 12 cases, 0.57 s of CPU.
 """
 
 from __future__ import annotations
 
+import hashlib
+import threading
+from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -52,6 +61,27 @@ __all__ = [
 ]
 
 Backend = Literal["auto", "native", "pinocchio"]
+
+#: Functions memoised per process (:func:`_memoised`), least recently used dropped beyond this many.
+MEMO_SIZE = 32
+_MEMO: OrderedDict[tuple[str, str], ca.Function] = OrderedDict()
+_MEMO_LOCK = threading.Lock()
+
+
+def _memoised(model: pin.Model, kind: str, build: Callable[[pin.Model], ca.Function]) -> ca.Function:
+    """``build(model)``, memoised on ``kind`` and the model's serialized content."""
+    key = (kind, hashlib.sha256(model.saveToString().encode()).hexdigest())
+    with _MEMO_LOCK:
+        hit = _MEMO.get(key)
+        if hit is not None:
+            _MEMO.move_to_end(key)
+            return hit
+    fun = build(model)
+    with _MEMO_LOCK:
+        _MEMO[key] = fun
+        while len(_MEMO) > MEMO_SIZE:
+            _MEMO.popitem(last=False)
+    return fun
 
 _AXES: dict[str, int] = {"X": 0, "Y": 1, "Z": 2}
 
@@ -459,8 +489,8 @@ def forward_dynamics(model: pin.Model, *, backend: Backend = "auto") -> ca.Funct
         ValueError: unknown ``backend``.
     """
     if _use_pinocchio(backend):
-        return _cpin_function(model, "aba")
-    return _native_aba(model)
+        return _memoised(model, "cpin_aba", lambda m: _cpin_function(m, "aba"))
+    return _memoised(model, "aba", _native_aba)
 
 
 def inverse_dynamics(model: pin.Model, *, backend: Backend = "auto") -> ca.Function:
@@ -482,5 +512,5 @@ def inverse_dynamics(model: pin.Model, *, backend: Backend = "auto") -> ca.Funct
         ValueError: unknown ``backend``.
     """
     if _use_pinocchio(backend):
-        return _cpin_function(model, "rnea")
-    return _native_rnea(model)
+        return _memoised(model, "cpin_rnea", lambda m: _cpin_function(m, "rnea"))
+    return _memoised(model, "rnea", _native_rnea)

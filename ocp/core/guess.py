@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .dynamics_memo import derived
 from .problem import FloatArray, ProblemDefinitionError, TimeOptimalProblem
 from .rk4 import call_dynamics
 
@@ -84,18 +85,24 @@ def _inverse_dynamics(problem: TimeOptimalProblem, q: FloatArray, v: FloatArray,
     ``tau`` (rigid-body forward dynamics).
     """
     n = problem.n
-    qs, vs, ts = ca.MX.sym("q", n), ca.MX.sym("v", n), ca.MX.sym("tau", n)
-    acc = call_dynamics(problem.dynamics, qs, vs, ts)
-    fun = ca.Function("affine", [qs, vs, ts], [acc, ca.jacobian(acc, ts)])
+    fun = derived(problem.dynamics, "affine", lambda: _affine(problem.dynamics, n))
     tau = np.zeros_like(a)
-    z = np.zeros(n)
-    for k in range(a.shape[0]):
-        a0, jac = fun(q[k], v[k], z)
+    K = a.shape[0]
+    a0s, jacs = fun.map(K)(np.asarray(q, float).T, np.asarray(v, float).T, np.zeros((n, K)))
+    a0s, jacs = np.asarray(a0s, dtype=float), np.asarray(jacs, dtype=float)
+    for k in range(K):
         try:
-            tau[k] = np.linalg.solve(np.asarray(jac, dtype=float), a[k] - np.asarray(a0).reshape(-1))
+            tau[k] = np.linalg.solve(jacs[:, k * n:(k + 1) * n], a[k] - a0s[:, k])
         except np.linalg.LinAlgError:
             tau[k] = 0.0
     return np.clip(tau, -problem.u_max, problem.u_max)
+
+
+def _affine(dyn: ca.Function, n: int) -> ca.Function:
+    """``(q, v, tau) -> (f(q, v, tau), df/dtau)`` of the forward dynamics ``dyn``."""
+    qs, vs, ts = ca.MX.sym("q", n), ca.MX.sym("v", n), ca.MX.sym("tau", n)
+    acc = call_dynamics(dyn, qs, vs, ts)
+    return ca.Function("affine", [qs, vs, ts], [acc, ca.jacobian(acc, ts)])
 
 
 def default_guess(problem: TimeOptimalProblem, nodes: int = 100, tf: float | None = None) -> Guess:

@@ -1,5 +1,7 @@
 """RK4 integration steps of the dynamics as CasADi functions (the discretization of every NLP).
 
+:func:`make_rk4_step` is memoised per dynamics function (:mod:`ocp.core.dynamics_memo`).
+
 Units: ``h`` in seconds; states ``x = [q, v]`` in the units of the problem.
 """
 
@@ -10,6 +12,7 @@ from typing import Any
 import casadi as ca
 
 from ..exceptions import OcpError
+from .dynamics_memo import derived
 from .problem import TimeOptimalProblem
 
 __all__ = ["call_dynamics", "make_interval", "make_rk4_step"]
@@ -25,8 +28,12 @@ def make_rk4_step(problem: TimeOptimalProblem) -> ca.Function:
 
     With ``ua == ub`` this is the classical RK4 step for a constant control.
     SX symbols are used when the dynamics can be evaluated on them (faster),
-    otherwise MX.
+    otherwise MX. The same function for every problem with the same dynamics function.
     """
+    return derived(problem.dynamics, "rk4_step", lambda: _build_rk4_step(problem))
+
+
+def _build_rk4_step(problem: TimeOptimalProblem) -> ca.Function:
     n = problem.n
     dyn = problem.dynamics
     last_exc: Exception | None = None
