@@ -18,7 +18,10 @@ mesh value: its piecewise-constant torques bulge past the limit between nodes) i
 t_f is then no feasible time and the 1 % comparison against it is indicative only.
 
 Arms: ``2r`` (two_link_ibm7535), ``rp`` (rp_set1), ``ur5-3`` (UR5 pan/lift/elbow), ``ur5-6``,
-``panda``. ``--reference`` adds, as move ``-1``, the arm's velocity-limited reference move of
+``panda`` (the issue's arms), and the other example-robot-data arms of 5-7 joints by their names
+(:data:`ZOO`: ``ur3``, ``ur10``, ``kinova``, ``z1``, ``xarm7``, ``so100``, ``so101``, ``talos_left_arm``;
+not among the issue's targets: a survey of arms users load, e.g. ``--arms z1 xarm7 --n 2
+--emtc-starts 0``). ``--reference`` adds, as move ``-1``, the arm's velocity-limited reference move of
 ``benchmarks/emtc_speed.py`` (``ur5_vel``, ``panda_vel``; UR5-6 and Panda only). Example::
 
     python benchmarks/near_min_time.py --arms 2r rp --n 20
@@ -45,6 +48,9 @@ ARMS = {
     "ur5-6": ("ur5", {}),
     "panda": ("panda", {}),
 }
+#: Further example-robot-data arms (the URDFs' own limits), loaded by name.
+ZOO = ("ur3", "ur10", "kinova", "z1", "xarm7", "so100", "so101", "talos_left_arm")
+ARMS.update({name: (name, {}) for name in ZOO})
 
 #: The velocity-limited reference moves of ``benchmarks/emtc_speed.py`` (``--reference``): (q0, qf).
 REFERENCE = {
