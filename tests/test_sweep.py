@@ -227,3 +227,35 @@ def test_merged_table_is_one_row_group_not_one_per_part(tmp_path: Path) -> None:
     f = pq.ParquetFile(out / "results.parquet")
     assert f.metadata.num_rows == 4 and f.metadata.num_row_groups == 1
     assert [r["move_id"] for r in _table(out)] == [0, 1, 2, 3]
+
+
+def test_emtc_starts_auto_takes_the_velocity_path_where_the_limits_bind(tmp_path: Path,
+                                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """The default ``emtc_starts="auto"``: solve_emtc's velocity-limited path on a move whose velocity
+    limits bind (the multi-start has no boundary arcs there), the 4-start multi-start elsewhere; an
+    explicit number or --emtc-fast is kept; bad values are refused before any output."""
+    from znw_app.sweep.methods import AUTO_STARTS, emtc_starts_for
+    from znw_pin import load_arm
+
+    slow, thesis = load_arm(ARM, velocity_limit=1.5), load_arm(ARM)
+    auto = MethodOptions()
+    assert auto.emtc_starts == "auto"
+    assert emtc_starts_for(slow, [1.5, 0.5], [0.0, 0.0], auto) is None  # binds: sqrt(alpha |dq|) > 1.5 rad/s
+    assert emtc_starts_for(thesis, [1.5, 0.5], [0.0, 0.0], auto) == AUTO_STARTS == 4  # 100 rad/s: never reached
+    assert emtc_starts_for(slow, [1.5, 0.5], [0.0, 0.0], MethodOptions(velocity_limits=False)) == 4
+    assert emtc_starts_for(slow, [1.5, 0.5], [0.0, 0.0], MethodOptions(emtc_starts=2)) == 2
+    assert emtc_starts_for(slow, [1.5, 0.5], [0.0, 0.0], MethodOptions(emtc_starts=None)) is None
+    for bad in (0, "x", True, 1.5):
+        with pytest.raises(ArgumentError, match="emtc_starts"):
+            MethodOptions(emtc_starts=bad)
+    assert main(["sweep", ARM, "--grid", "1.5", "0.5", "--methods", "emtc", "--emtc-starts", "0",
+                 "--out", str(tmp_path / "bad")]) == 2
+    assert "--emtc-starts: need at least 1 start, got 0" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
+    out = tmp_path / "sw"
+    assert main(["sweep", ARM, "--grid", "1.5", "0.5", "--velocity-limit", "1.5", "--methods", "emtc",
+                 "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    assert json.loads((out / "sweep.json").read_text())["options"]["emtc_starts"] == "auto"
+    (row,) = _table(out)
+    assert row["status"] in ("solved", "direct_verified"), row["message"]
+    assert "velocity-limited path (" in row["message"] and row["regime"] == "velocity"

@@ -62,8 +62,10 @@ def add_sweep_command(sub: Any) -> None:
                         "own end state (~5 ms)")
     p.add_argument("--emtc-nodes", type=int, default=100, dest="emtc_nodes", metavar="N", help="EMTC mesh intervals")
     em = p.add_mutually_exclusive_group()
-    em.add_argument("--emtc-starts", type=int, default=4, dest="emtc_starts", metavar="K",
-                    help="EMTC direct multi-start guesses (default 4)")
+    em.add_argument("--emtc-starts", type=_starts, default="auto", dest="emtc_starts", metavar="K",
+                    help="EMTC direct multi-start guesses, or auto (default: 4, and solve_emtc's velocity-limited "
+                         "path on the moves whose velocity limits bind, where the multi-start has no boundary arcs "
+                         "and takes minutes a move)")
     em.add_argument("--emtc-fast", action="store_const", const=None, dest="emtc_starts",
                     help="EMTC: the fast path first, as `znw ocp` (the planner's bang-bang plan refined; the "
                          "multi-start only if it fails); faster where it applies, but it may return a higher local "
@@ -101,10 +103,22 @@ def moves_from_args(args: argparse.Namespace, n_joints: int, lower: Any, upper: 
     return file_moves(args.moves, qf), src, total
 
 
+def _starts(text: str) -> int | str:
+    """``--emtc-starts``: ``auto`` or a whole number."""
+    if text == "auto":
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of starts or auto") from None
+
+
 def _run_sweep(args: argparse.Namespace) -> int:
     methods = check_methods([m.strip() for m in args.methods.split(",") if m.strip()])
     if args.chunk_size is not None and args.chunk_size < 1:
         raise ArgumentError(f"--chunk-size: need at least 1, got {args.chunk_size}")
+    if isinstance(args.emtc_starts, int) and args.emtc_starts < 1:
+        raise ArgumentError(f"--emtc-starts: need at least 1 start, got {args.emtc_starts} (or --emtc-fast)")
     spec = ArmSpec.from_args(args)
     arm = spec.load()
     for note in arm.notes:

@@ -19,7 +19,7 @@ from znw_pin import Arm
 
 from ..exceptions import ArgumentError
 
-__all__ = ["MethodOptions", "SolveFn", "register_method", "method_names", "get_method", "check_methods"]
+__all__ = ["MethodOptions", "AUTO_STARTS", "emtc_starts_for", "SolveFn", "register_method", "method_names", "get_method", "check_methods"]
 
 
 @dataclass(frozen=True)
@@ -31,19 +31,48 @@ class MethodOptions:
         verify: ZNW verification: ``"independent"`` (re-simulated by the scipy DOP853 rollout, ~50 ms a
             move on the 2R arm) or ``"engine"`` (the compiled engine's own end state; ~10x faster).
         emtc_nodes: Mesh intervals of the EMTC direct solves.
-        emtc_starts: EMTC direct multi-start guesses (default 4). None: the fast path first, as ``znw ocp``
-            does (:func:`ocp.emtc.solve_emtc`: a verified, Pontryagin-checked bang-bang plan of the planner,
-            refined directly; the multi-start only when it fails). The fast path is not the default here:
-            on the 2R IBM arm's grid of starts it returned verified but higher t_f than the 4-start
-            multi-start on 5 of 23 moves (up to +25 %), never lower, and was not faster under load.
+        emtc_starts: EMTC direct multi-start guesses, an integer (the multi-start with that many), None
+            (the fast path first, as ``znw ocp`` does: :func:`ocp.emtc.solve_emtc`'s default, a verified,
+            Pontryagin-checked bang-bang plan of the planner refined directly, the multi-start only when
+            it fails; where the velocity limits bind, its velocity-limited path first), or ``"auto"``
+            (default): None on a move whose velocity limits bind
+            (:func:`ocp.velocity_emtc.velocity_binds`), else :data:`AUTO_STARTS`. The multi-start has no
+            boundary arcs at the velocity limits and takes minutes a move on 6-7 joints there (the UR5-3
+            sweeps of ``reports/ur5``: more than 28 min a move; the UR5-6 reference move of
+            ``benchmarks/emtc_speed.py``: no answer within 15 min on 2026-12-24, against 2.8 s by the velocity-limited
+            path). The fast path is not the default elsewhere: on the 2R IBM arm's grid of starts it
+            returned verified but higher t_f than the 4-start multi-start on 5 of 23 moves (up to
+            +25 %), never lower, and was not faster under load.
         seed: Seed of the EMTC random guesses.
     """
 
     velocity_limits: bool = True
     verify: str = "independent"
     emtc_nodes: int = 100
-    emtc_starts: int | None = 4
+    emtc_starts: int | str | None = "auto"
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        s = self.emtc_starts
+        if not (s is None or s == "auto" or (isinstance(s, int) and not isinstance(s, bool) and s >= 1)):
+            raise ArgumentError(f"emtc_starts: {s!r} is not a number of starts >= 1, None (the fast path) or 'auto'")
+
+
+#: Multi-start guesses of ``emtc_starts="auto"`` where the velocity limits do not bind.
+AUTO_STARTS = 4
+
+
+def emtc_starts_for(arm: Arm, q0: Sequence[float], qf: Sequence[float], opt: MethodOptions) -> int | None:
+    """The ``starts`` of :func:`ocp.emtc.solve_emtc` for this move under ``opt`` (``"auto"`` resolved:
+    None where the velocity limits bind, else :data:`AUTO_STARTS`)."""
+    if opt.emtc_starts != "auto":
+        return opt.emtc_starts  # type: ignore[return-value]
+    if not opt.velocity_limits:
+        return AUTO_STARTS
+    from ocp.emtc import build_problem  # noqa: PLC0415 - CasADi/IPOPT only when asked
+    from ocp.velocity_emtc import velocity_binds  # noqa: PLC0415
+
+    return None if velocity_binds(build_problem(arm, q0, qf, velocity_limits=True)) else AUTO_STARTS
 
 
 SolveFn = Callable[[Arm, Sequence[float], Sequence[float], MethodOptions], dict[str, Any]]
@@ -58,7 +87,7 @@ def _znw(arm: Arm, q0: Sequence[float], qf: Sequence[float], opt: MethodOptions)
 def _emtc(arm: Arm, q0: Sequence[float], qf: Sequence[float], opt: MethodOptions) -> dict[str, Any]:
     from ocp.emtc import solve_emtc  # noqa: PLC0415 - CasADi/IPOPT only when asked
 
-    return solve_emtc(arm, q0, qf, nodes=opt.emtc_nodes, starts=opt.emtc_starts, seed=opt.seed,
+    return solve_emtc(arm, q0, qf, nodes=opt.emtc_nodes, starts=emtc_starts_for(arm, q0, qf, opt), seed=opt.seed,
                       velocity_limits=opt.velocity_limits).to_dict()
 
 
