@@ -88,8 +88,12 @@ class SweepStore:
             keys = ("version", "arm", "methods", "options", "source", "chunk_size")
             diff = [k for k in keys if old.get(k) != manifest.get(k)]
             if diff:
-                raise ArgumentError(f"--out: {self.root} holds a different sweep (differs in {', '.join(diff)}); "
-                                    "choose another --out, or --restart to discard it")
+                o_old, o_new = old.get("options") or {}, manifest.get("options") or {}
+                opts = [f"{k} {o_old.get(k)!r} there, {o_new.get(k)!r} now" for k in sorted(set(o_old) | set(o_new))
+                        if o_old.get(k) != o_new.get(k)] if "options" in diff else []
+                what = ", ".join(diff) + (f": {'; '.join(opts)}" if opts else "")
+                raise ArgumentError(f"--out: {self.root} holds a different sweep (differs in {what}); give the same "
+                                    "options to resume it, choose another --out, or --restart to discard it")
             for tmp in self.parts.glob(".*.tmp-*"):
                 tmp.unlink(missing_ok=True)
             return old
