@@ -116,7 +116,8 @@ def test_different_sweep_in_the_same_folder_is_refused(tmp_path: Path) -> None:
         with pytest.raises(ArgumentError, match="different sweep"):
             run_sweep(tmp_path, spec, ["znw"], random_moves(5, 0, [-1, -1], [1, 1], ["rad"] * 2), executor=ex,
                       source={"n": 5}, options=FAST, total=5, chunk_size=2, progress=False)
-        with pytest.raises(ArgumentError, match=r"differs in options: emtc_starts 'auto' there, 4 now\); give the same options"):
+        refusal = r"differs in options: emtc_starts 'auto' there, 4 now\); give the same options"
+        with pytest.raises(ArgumentError, match=refusal):
             run_sweep(tmp_path, spec, ["znw"], random_moves(4, 0, [-1, -1], [1, 1], ["rad"] * 2), executor=ex,
                       source={"n": 4}, options=MethodOptions(verify="engine", emtc_starts=4), total=4, chunk_size=2,
                       progress=False)

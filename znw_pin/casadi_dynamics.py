@@ -83,6 +83,7 @@ def _memoised(model: pin.Model, kind: str, build: Callable[[pin.Model], ca.Funct
             _MEMO.popitem(last=False)
     return fun
 
+
 _AXES: dict[str, int] = {"X": 0, "Y": 1, "Z": 2}
 
 

@@ -3,8 +3,7 @@
 :func:`derived` builds a function of a problem's dynamics (an RK4 step, the affine split of the
 forward dynamics) once per dynamics function object; :func:`znw_pin.casadi_dynamics.forward_dynamics`
 returns the same object for equal models, so every problem of one arm shares them. Measured on the
-thesis report in one process (12 cases): 124 RK4 steps and 60 affine splits were built, 0.19 s and
-0.24 s of CPU.
+thesis report in one process (12 cases): 124 RK4 steps were built, 0.19 s of CPU.
 """
 
 from __future__ import annotations

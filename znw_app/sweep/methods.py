@@ -19,7 +19,8 @@ from znw_pin import Arm
 
 from ..exceptions import ArgumentError
 
-__all__ = ["MethodOptions", "AUTO_STARTS", "emtc_starts_for", "SolveFn", "register_method", "method_names", "get_method", "check_methods"]
+__all__ = ["MethodOptions", "AUTO_STARTS", "emtc_starts_for", "SolveFn", "register_method", "method_names",
+           "get_method", "check_methods"]
 
 
 @dataclass(frozen=True)
@@ -39,10 +40,10 @@ class MethodOptions:
             (:func:`ocp.velocity_emtc.velocity_binds`), else :data:`AUTO_STARTS`. The multi-start has no
             boundary arcs at the velocity limits and takes minutes a move on 6-7 joints there (the UR5-3
             sweeps of ``reports/ur5``: more than 28 min a move; the UR5-6 reference move of
-            ``benchmarks/emtc_speed.py``: no answer within 15 min on 2026-12-24, against 2.8 s by the velocity-limited
-            path). The fast path is not the default elsewhere: on the 2R IBM arm's grid of starts it
-            returned verified but higher t_f than the 4-start multi-start on 5 of 23 moves (up to
-            +25 %), never lower, and was not faster under load.
+            ``benchmarks/emtc_speed.py``: no answer within 15 min on 2026-12-24, against 2.8 s by the
+            velocity-limited path). The fast path is not the default elsewhere: on the 2R IBM arm's grid
+            of starts it returned verified but higher t_f than the 4-start multi-start on 5 of 23 moves
+            (up to +25 %), never lower, and was not faster under load.
         seed: Seed of the EMTC random guesses.
     """
 
