@@ -74,6 +74,10 @@ def test_kernels_follow_their_problem_when_problems_come_and_go(reuse_ids: bool,
     import ocp.core.lifted as lifted
     from ocp.core.lifted import _key
 
+    def shooting_entries() -> set:
+        return {k for k, v in lifted._MEMO.items() if v[1] is not None and v[1].layout == "shooting"}
+
+    before = shooting_entries()
     if reuse_ids:
         monkeypatch.setattr(lifted, "id", lambda _obj: 7, raising=False)
     specs = [("two_link_ibm7535", [0.5, 0.1]), ("rp_set1", [0.2, 0.3]), ("one_link_vertical", [1.0])]
@@ -86,9 +90,11 @@ def test_kernels_follow_their_problem_when_problems_come_and_go(reuse_ids: bool,
     import gc  # noqa: PLC0415
 
     gc.collect()
-    # the memo holds its functions weakly: the dropped problems' entries are gone
+    # the memo holds its functions weakly: no entry outlives its dynamics function; the problems of one arm
+    # share that function (znw_pin.casadi_dynamics memoises it on the model), so the 12 problems of the 3
+    # arms add at most 3 entries
     assert not any(v[1] is not None and v[1].layout == "shooting" and v[0][0]() is None for v in lifted._MEMO.values())
-    assert sum(1 for v in lifted._MEMO.values() if v[1] is not None and v[1].layout == "shooting") <= 3
+    assert len(shooting_entries() - before) <= 3
 
 
 @needs_cc
