@@ -172,6 +172,21 @@ def test_ur5_has_six_revolute_joints():
     np.testing.assert_allclose(ur5.q_upper, [2 * np.pi, 2 * np.pi, np.pi, 2 * np.pi, 2 * np.pi, 2 * np.pi])
 
 
+def test_ur3_urdf_with_the_ur10_limits_is_noted_until_they_are_overridden():
+    """example-robot-data's ur3 URDF carries the UR10's effort and velocity limits with the UR3's links:
+    a note says so while those values are used (also for a subset of the joints), none once both are
+    overridden, and the UR10 itself gets none."""
+    ur3 = load_arm("ur3")
+    np.testing.assert_allclose(ur3.effort_limit, [330, 330, 150, 54, 54, 54])
+    (note,) = ur3.notes
+    assert note.startswith("ur3: the example-robot-data URDF gives the UR10's limits") and "--effort" in note
+    assert len(load_arm("ur3", joints=["shoulder_pan_joint", "elbow_joint"]).notes) == 1
+    assert len(load_arm("ur3", effort=[56, 56, 28, 12, 12, 12]).notes) == 1  # the velocity limits are still the UR10's
+    real = load_arm("ur3", effort=[56, 56, 28, 12, 12, 12], velocity_limit=[3.14, 3.14, 3.14, 6.28, 6.28, 6.28])
+    assert real.notes == () and real.effort_limit[5] == 12.0
+    assert load_arm("ur10").notes == ()
+
+
 # --- continuous joints ---------------------------------------------------------------------------
 
 

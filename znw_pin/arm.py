@@ -52,7 +52,7 @@ from .exceptions import (
     UnsupportedJointError,
 )
 from .joint_types import SUPPORTED_JOINT_TYPES
-from .resources import ERD_ROBOTS, erd_robots_dir, erd_urdf_path, urdf_dir
+from .resources import ERD_LIMIT_QUIRKS, ERD_ROBOTS, erd_robots_dir, erd_urdf_path, urdf_dir
 
 __all__ = [
     "Arm",
@@ -610,6 +610,11 @@ def load_arm(
                 f"give velocity_limit={{'{jname}': value}} (CLI: --velocity-limit), or leave it out for the URDF value"
             )
 
+    quirk = ERD_LIMIT_QUIRKS.get(name)
+    if quirk is not None and erd_urdf_path(name) == path \
+            and all(quirk[0].get(j) == (float(default_effort[i]), float(default_vel[i])) for i, j in enumerate(names)) \
+            and not (np.all(effort_given) and np.all(vel_given)):
+        notes.append(f"{name}: {quirk[1]}")
     g = _gravity_vector(gravity, np.array(model.gravity.linear))
     model.gravity = pin.Motion(g, np.zeros(3))
     model.effortLimit = effort_arr.copy()

@@ -9,7 +9,7 @@ import sysconfig
 from functools import lru_cache
 from pathlib import Path
 
-__all__ = ["urdf_dir", "cases_file", "erd_robots_dir", "ERD_ROBOTS", "erd_urdf_path"]
+__all__ = ["urdf_dir", "cases_file", "erd_robots_dir", "ERD_ROBOTS", "ERD_LIMIT_QUIRKS", "erd_urdf_path"]
 
 
 @lru_cache(maxsize=1)
@@ -83,6 +83,21 @@ ERD_ROBOTS: dict[str, str] = {
     "asr_twodof": "asr_twodof_description/urdf/TwoDofs.urdf",
     "finger_edu": "finger_edu_description/robots/finger_edu.urdf",
     "talos_left_arm": "talos_data/robots/talos_left_arm.urdf",
+}
+
+
+#: example-robot-data URDFs whose limits are another robot's: short name -> ({joint: (the URDF's effort
+#: limit, N·m or N, and velocity limit, rad/s or m/s)}, what the loader notes while they are used). The
+#: note is made only while the URDF gives exactly these values to the moving joints.
+_UR10_LIMITS = {"shoulder_pan_joint": (330.0, 2.16), "shoulder_lift_joint": (330.0, 2.16),
+                "elbow_joint": (150.0, 3.15), "wrist_1_joint": (54.0, 3.2), "wrist_2_joint": (54.0, 3.2),
+                "wrist_3_joint": (54.0, 3.2)}
+ERD_LIMIT_QUIRKS: dict[str, tuple[dict[str, tuple[float, float]], str]] = {
+    "ur3": (_UR10_LIMITS,
+            "the example-robot-data URDF gives the UR10's limits (effort 330/330/150/54/54/54 N·m, velocity "
+            "2.16/2.16/3.15/3.2/3.2/3.2 rad/s) with the UR3's links; Universal Robots gives the UR3 about "
+            "56/56/28/12/12/12 N·m and 3.14 rad/s (6.28 on the wrists): pass effort= and velocity_limit= "
+            "(CLI: --effort, --velocity-limit) to study that arm"),
 }
 
 
