@@ -70,6 +70,25 @@ def test_report_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     assert "--sweep" in capsys.readouterr().err
     assert main(["report", "--arm", ARM, "--out", str(tmp_path / "o")]) == 2
     assert "--moves" in capsys.readouterr().err
+    moves = tmp_path / "m.csv"
+    moves.write_text("q0,qf\n0.5 0.1,0 0\n")
+    assert main(["report", "--arm", ARM, "--moves", str(moves), "--methods", "znw", "--emtc-starts", "0",
+                 "--out", str(tmp_path / "z")]) == 2
+    assert "--emtc-starts: need at least 1 start, got 0" in capsys.readouterr().err
+    assert not (tmp_path / "z").exists()
+
+
+def test_arm_report_takes_the_sweeps_emtc_start_options(report: Path, tmp_path: Path) -> None:
+    """`znw report --arm --moves` runs its sweep with --emtc-starts/--emtc-fast as `znw sweep` does
+    (default auto), recorded in the sweep's manifest."""
+    assert json.loads((report / "sweep" / "sweep.json").read_text())["options"]["emtc_starts"] == "auto"
+    moves = tmp_path / "m.csv"
+    moves.write_text("q0,qf\n0.5 0.1,0 0\n")
+    for flags, want in ((["--emtc-starts", "3"], 3), (["--emtc-fast"], None)):
+        out = tmp_path / str(want)
+        assert main(["report", "--arm", ARM, "--moves", str(moves), "--methods", "znw", *flags, "--out", str(out),
+                     "--no-embed", "--quiet", "--workers", "1"]) == 0
+        assert json.loads((out / "sweep" / "sweep.json").read_text())["options"]["emtc_starts"] == want
 
 
 def test_to_html_embed_switch(tmp_path: Path) -> None:

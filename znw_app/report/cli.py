@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ..exceptions import ArgumentError
+from ..sweep.cli import add_emtc_start_arguments
 from .build import build_report
 from .closed_loop import ClosedLoopOptions
 
@@ -57,6 +58,7 @@ def add_report_command(sub: Any) -> None:
     g.add_argument("--no-velocity-limits", action="store_false", dest="velocity_limits",
                    help="torque bounds only (default: also the velocity limits)")
     g.add_argument("--qf", nargs="+", metavar="Q", help="target of the moves that give none (default zeros)")
+    add_emtc_start_arguments(g)
     p.set_defaults(handler=_run_report)
 
 
@@ -80,11 +82,12 @@ def _run_arm_report(args: argparse.Namespace) -> int:
         from ..arguments import parse_numbers  # noqa: PLC0415
         from ..sweep.arm_spec import ArmSpec  # noqa: PLC0415
         from ..sweep.executor import make_executor  # noqa: PLC0415
-        from ..sweep.methods import MethodOptions, check_methods  # noqa: PLC0415
+        from ..sweep.methods import MethodOptions, check_emtc_starts, check_methods  # noqa: PLC0415
         from ..sweep.moves import file_moves  # noqa: PLC0415
         from ..sweep.runner import run_sweep  # noqa: PLC0415
 
         methods = check_methods([m.strip() for m in args.methods.split(",") if m.strip()])
+        check_emtc_starts(args.emtc_starts)
         spec = ArmSpec.from_args(argparse.Namespace(arm=args.arm, joints=args.joints, lock=args.lock, effort=args.effort,
                                                     velocity_limit=args.velocity_limit, gravity=args.gravity))
         arm = spec.load()
@@ -95,7 +98,8 @@ def _run_arm_report(args: argparse.Namespace) -> int:
         with make_executor(args.workers) as ex:
             run_sweep(sweep_dir, spec, methods, file_moves(args.moves, qf), executor=ex,
                       source={"kind": "file", "path": Path(args.moves).name, "qf": qf},
-                      options=MethodOptions(velocity_limits=args.velocity_limits), total=total,
+                      options=MethodOptions(velocity_limits=args.velocity_limits, emtc_starts=args.emtc_starts),
+                      total=total,
                       chunk_size=1, progress=not args.quiet, say=_say(args))
     elif args.arm:
         raise ArgumentError("--arm: give the moves with --moves FILE (or report on a finished sweep with --sweep DIR)")

@@ -19,7 +19,7 @@ from typing import Any
 from ..arguments import add_arm_arguments, parse_numbers
 from ..exceptions import ArgumentError
 from .arm_spec import ArmSpec
-from .methods import MethodOptions, check_methods, method_names
+from .methods import MethodOptions, check_emtc_starts, check_methods, method_names, parse_emtc_starts
 from .moves import file_moves, grid_moves, grid_size, random_moves
 
 __all__ = ["add_sweep_command", "DEFAULT_OUT", "moves_from_args"]
@@ -61,15 +61,7 @@ def add_sweep_command(sub: Any) -> None:
                    help="ZNW check: independent re-simulation (default, ~50 ms a 2R move) or the compiled engine's "
                         "own end state (~5 ms)")
     p.add_argument("--emtc-nodes", type=int, default=100, dest="emtc_nodes", metavar="N", help="EMTC mesh intervals")
-    em = p.add_mutually_exclusive_group()
-    em.add_argument("--emtc-starts", type=_starts, default="auto", dest="emtc_starts", metavar="K",
-                    help="EMTC direct multi-start guesses, or auto (default: 4, and solve_emtc's velocity-limited "
-                         "path on the moves whose velocity limits bind, where the multi-start has no boundary arcs "
-                         "and takes minutes a move)")
-    em.add_argument("--emtc-fast", action="store_const", const=None, dest="emtc_starts",
-                    help="EMTC: the fast path first, as `znw ocp` (the planner's bang-bang plan refined; the "
-                         "multi-start only if it fails); faster where it applies, but it may return a higher local "
-                         "minimum")
+    add_emtc_start_arguments(p)
     p.add_argument("--restart", action="store_true", help="discard a previous sweep in DIR instead of resuming it")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(handler=_run_sweep)
@@ -103,22 +95,25 @@ def moves_from_args(args: argparse.Namespace, n_joints: int, lower: Any, upper: 
     return file_moves(args.moves, qf), src, total
 
 
-def _starts(text: str) -> int | str:
-    """``--emtc-starts``: ``auto`` or a whole number."""
-    if text == "auto":
-        return text
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of starts or auto") from None
+def add_emtc_start_arguments(p: Any) -> None:
+    """``--emtc-starts K|auto`` and ``--emtc-fast`` (mutually exclusive; ``dest="emtc_starts"``) on ``p``
+    (a parser or an argument group): the EMTC start options of ``znw sweep`` and ``znw report --arm``."""
+    em = p.add_mutually_exclusive_group()
+    em.add_argument("--emtc-starts", type=parse_emtc_starts, default="auto", dest="emtc_starts", metavar="K",
+                    help="EMTC direct multi-start guesses, or auto (default: 4, and solve_emtc's velocity-limited "
+                         "path on the moves whose velocity limits bind, where the multi-start has no boundary arcs "
+                         "and takes minutes a move)")
+    em.add_argument("--emtc-fast", action="store_const", const=None, dest="emtc_starts",
+                    help="EMTC: the fast path first, as `znw ocp` (the planner's bang-bang plan refined; the "
+                         "multi-start only if it fails); faster where it applies, but it may return a higher local "
+                         "minimum")
 
 
 def _run_sweep(args: argparse.Namespace) -> int:
     methods = check_methods([m.strip() for m in args.methods.split(",") if m.strip()])
     if args.chunk_size is not None and args.chunk_size < 1:
         raise ArgumentError(f"--chunk-size: need at least 1, got {args.chunk_size}")
-    if isinstance(args.emtc_starts, int) and args.emtc_starts < 1:
-        raise ArgumentError(f"--emtc-starts: need at least 1 start, got {args.emtc_starts} (or --emtc-fast)")
+    check_emtc_starts(args.emtc_starts)
     spec = ArmSpec.from_args(args)
     arm = spec.load()
     for note in arm.notes:
