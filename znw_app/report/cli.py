@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ..exceptions import ArgumentError
-from ..sweep.cli import add_emtc_start_arguments
+from ..sweep.cli import add_emtc_start_arguments, check_emtc_starts
 from .build import build_report
 from .closed_loop import ClosedLoopOptions
 
@@ -82,7 +82,7 @@ def _run_arm_report(args: argparse.Namespace) -> int:
         from ..arguments import parse_numbers  # noqa: PLC0415
         from ..sweep.arm_spec import ArmSpec  # noqa: PLC0415
         from ..sweep.executor import make_executor  # noqa: PLC0415
-        from ..sweep.methods import MethodOptions, check_emtc_starts, check_methods  # noqa: PLC0415
+        from ..sweep.methods import MethodOptions, check_methods  # noqa: PLC0415
         from ..sweep.moves import file_moves  # noqa: PLC0415
         from ..sweep.runner import run_sweep  # noqa: PLC0415
 

@@ -19,8 +19,8 @@ from znw_pin import Arm
 
 from ..exceptions import ArgumentError
 
-__all__ = ["MethodOptions", "AUTO_STARTS", "emtc_starts_for", "parse_emtc_starts", "check_emtc_starts", "SolveFn",
-           "register_method", "method_names", "get_method", "check_methods"]
+__all__ = ["MethodOptions", "AUTO_STARTS", "emtc_starts_for", "SolveFn", "register_method", "method_names",
+           "get_method", "check_methods"]
 
 
 @dataclass(frozen=True)
@@ -74,24 +74,6 @@ def emtc_starts_for(arm: Arm, q0: Sequence[float], qf: Sequence[float], opt: Met
     from ocp.velocity_emtc import velocity_binds  # noqa: PLC0415
 
     return None if velocity_binds(build_problem(arm, q0, qf, velocity_limits=True)) else AUTO_STARTS
-
-
-def parse_emtc_starts(text: str) -> int | str:
-    """The value of a ``--emtc-starts`` flag: ``auto`` or a whole number (checked by :func:`check_emtc_starts`)."""
-    if text == "auto":
-        return text
-    try:
-        return int(text)
-    except ValueError:
-        import argparse  # noqa: PLC0415 - the CLI's type error
-
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of starts or auto") from None
-
-
-def check_emtc_starts(value: int | str | None) -> None:
-    """Refuse a ``--emtc-starts`` below 1 (:class:`ArgumentError` naming the flag)."""
-    if isinstance(value, int) and value < 1:
-        raise ArgumentError(f"--emtc-starts: need at least 1 start, got {value} (or --emtc-fast)")
 
 
 SolveFn = Callable[[Arm, Sequence[float], Sequence[float], MethodOptions], dict[str, Any]]
