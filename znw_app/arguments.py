@@ -12,13 +12,14 @@ import math
 import operator
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 from znw_pin import Arm, load_arm
 
 from .exceptions import ArgumentError
 
 __all__ = ["parse_number", "parse_numbers", "parse_locks", "add_arm_arguments", "arm_from_args", "add_rate_limit_argument",
-           "rate_limits_from_args"]
+           "rate_limits_from_args", "add_emtc_start_arguments", "check_emtc_starts"]
 
 
 _BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
@@ -130,3 +131,33 @@ def rate_limits_from_args(args: argparse.Namespace, arm: Arm) -> list[float] | N
         raise ArgumentError(f"--rate-limit: expected 1 or {arm.n} slew-rate bounds > 0 (N·m/s or N/s), got "
                             f"{' '.join(args.rate_limit)}")
     return rates * arm.n if len(rates) == 1 else rates
+
+
+def _parse_emtc_starts(text: str) -> int | str:
+    """The value of ``--emtc-starts``: ``auto`` or a whole number (checked by :func:`check_emtc_starts`)."""
+    if text == "auto":
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of starts or auto") from None
+
+
+def check_emtc_starts(value: int | str | None) -> None:
+    """Refuse a ``--emtc-starts`` below 1 (:class:`ArgumentError` naming the flag)."""
+    if isinstance(value, int) and value < 1:
+        raise ArgumentError(f"--emtc-starts: need at least 1 start, got {value} (or --emtc-fast)")
+
+
+def add_emtc_start_arguments(p: Any) -> None:
+    """``--emtc-starts K|auto`` and ``--emtc-fast`` (mutually exclusive; ``dest="emtc_starts"``) on ``p``
+    (a parser or an argument group): the EMTC start options of ``znw sweep`` and ``znw report --arm``."""
+    em = p.add_mutually_exclusive_group()
+    em.add_argument("--emtc-starts", type=_parse_emtc_starts, default="auto", dest="emtc_starts", metavar="K",
+                    help="EMTC direct multi-start guesses, or auto (default: 4, and solve_emtc's velocity-limited "
+                         "path on the moves whose velocity limits bind, where the multi-start has no boundary arcs "
+                         "and takes minutes a move)")
+    em.add_argument("--emtc-fast", action="store_const", const=None, dest="emtc_starts",
+                    help="EMTC: the fast path first, as `znw ocp` (the planner's bang-bang plan refined; the "
+                         "multi-start only if it fails); faster where it applies, but it may return a higher local "
+                         "minimum")

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ..exceptions import ArgumentError
-from ..sweep.cli import add_emtc_start_arguments, check_emtc_starts
+from ..arguments import add_emtc_start_arguments, check_emtc_starts, parse_numbers
 from .build import build_report
 from .closed_loop import ClosedLoopOptions
 
@@ -79,7 +79,6 @@ def _run_arm_report(args: argparse.Namespace) -> int:
     if args.moves:
         if not args.arm:
             raise ArgumentError("--moves: give the arm too, e.g. --arm ur5 --moves moves.csv")
-        from ..arguments import parse_numbers  # noqa: PLC0415
         from ..sweep.arm_spec import ArmSpec  # noqa: PLC0415
         from ..sweep.executor import make_executor  # noqa: PLC0415
         from ..sweep.methods import MethodOptions, check_methods  # noqa: PLC0415

@@ -16,13 +16,13 @@ import argparse
 import sys
 from typing import Any
 
-from ..arguments import add_arm_arguments, parse_numbers
+from ..arguments import add_arm_arguments, add_emtc_start_arguments, check_emtc_starts, parse_numbers
 from ..exceptions import ArgumentError
 from .arm_spec import ArmSpec
 from .methods import MethodOptions, check_methods, method_names
 from .moves import file_moves, grid_moves, grid_size, random_moves
 
-__all__ = ["add_sweep_command", "DEFAULT_OUT", "moves_from_args", "add_emtc_start_arguments", "check_emtc_starts"]
+__all__ = ["add_sweep_command", "DEFAULT_OUT", "moves_from_args"]
 
 #: Default output folder, relative to the current directory.
 DEFAULT_OUT = "znw-sweep"
@@ -93,36 +93,6 @@ def moves_from_args(args: argparse.Namespace, n_joints: int, lower: Any, upper: 
     total = sum(1 for _ in file_moves(args.moves, qf))
     src = {"kind": "file", "path": str(args.moves), "qf": qf}
     return file_moves(args.moves, qf), src, total
-
-
-def _parse_emtc_starts(text: str) -> int | str:
-    """The value of ``--emtc-starts``: ``auto`` or a whole number (checked by :func:`check_emtc_starts`)."""
-    if text == "auto":
-        return text
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of starts or auto") from None
-
-
-def check_emtc_starts(value: int | str | None) -> None:
-    """Refuse a ``--emtc-starts`` below 1 (:class:`ArgumentError` naming the flag)."""
-    if isinstance(value, int) and value < 1:
-        raise ArgumentError(f"--emtc-starts: need at least 1 start, got {value} (or --emtc-fast)")
-
-
-def add_emtc_start_arguments(p: Any) -> None:
-    """``--emtc-starts K|auto`` and ``--emtc-fast`` (mutually exclusive; ``dest="emtc_starts"``) on ``p``
-    (a parser or an argument group): the EMTC start options of ``znw sweep`` and ``znw report --arm``."""
-    em = p.add_mutually_exclusive_group()
-    em.add_argument("--emtc-starts", type=_parse_emtc_starts, default="auto", dest="emtc_starts", metavar="K",
-                    help="EMTC direct multi-start guesses, or auto (default: 4, and solve_emtc's velocity-limited "
-                         "path on the moves whose velocity limits bind, where the multi-start has no boundary arcs "
-                         "and takes minutes a move)")
-    em.add_argument("--emtc-fast", action="store_const", const=None, dest="emtc_starts",
-                    help="EMTC: the fast path first, as `znw ocp` (the planner's bang-bang plan refined; the "
-                         "multi-start only if it fails); faster where it applies, but it may return a higher local "
-                         "minimum")
 
 
 def _run_sweep(args: argparse.Namespace) -> int:
