@@ -25,6 +25,25 @@ def arm():
     return load_arm("two_link_ibm7535")
 
 
+def test_compiled_slew_step_equals_the_vm_step_to_the_bit(arm):
+    """Compiled: an MX graph calling the masked ABA and one hold function per joint (its mask entry a
+    constant 0, folded as in the VM's SX); the VM: everything inlined in SX. The same bits."""
+    eng = slew._engine(arm.model)
+    if eng.backend != "c":
+        pytest.skip("no C compiler")
+    vm_step, vm_hold = slew._SlewEngine._functions(arm.model)
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        y = rng.normal(size=3 * arm.n)
+        p = np.concatenate([(rng.random(arm.n) > 0.4).astype(float), rng.choice([-1.0, 0.0, 1.0], arm.n),
+                            100.0 * rng.random(arm.n)])
+        h = 1e-2 * rng.random()
+        yn, hn = eng.step(y, h, p)
+        want_y, want_h = (np.array(r).ravel() for r in vm_step(y, h, p))
+        assert np.array_equal(yn, want_y) and np.array_equal(hn, want_h)
+        assert np.array_equal(eng.hold(y, p), np.array(vm_hold(y, p)).ravel())
+
+
 def test_bad_rate_is_a_clear_error(arm):
     with pytest.raises(ZnwError, match="rate"):
         solve_slew_znw(arm, Q0, QF, [0.0, 1.0])

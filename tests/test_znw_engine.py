@@ -5,7 +5,7 @@ import pinocchio as pin
 import pytest
 
 from znw_pin import holding_torque, load_arm, solve_znw
-from znw_pin.compiled import masked_aba
+from znw_pin.compiled import compiled_dynamics, masked_aba
 from znw_pin.replan import replan
 
 
@@ -22,6 +22,25 @@ def test_masked_aba_matches_pinocchio_holding(spec):
         full = holding_torque(arm.model, arm.new_data(), q, v, held, tau)
         ref = pin.aba(arm.model, arm.new_data(), q, v, full)
         assert np.allclose(a, np.where(held, 0.0, ref), atol=1e-10)
+
+
+@pytest.mark.parametrize("spec", ["two_link_ibm7535", "rp_set1"])
+def test_compiled_step_equals_the_vm_step_to_the_bit(spec):
+    """The compiled engine calls the masked ABA and RNEA from an MX graph (one copy of each in the C);
+    the VM inlines them in SX: the same operations in the same order, so the same bits."""
+    arm = load_arm(spec)
+    c = compiled_dynamics(arm.model)
+    if c.backend != "c":
+        pytest.skip("no C compiler")
+    vm = compiled_dynamics(arm.model, compile=False)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        x = rng.normal(size=2 * arm.n)
+        p = np.concatenate([5.0 * rng.normal(size=arm.n), (rng.random(arm.n) > 0.4).astype(float)])
+        h = 1e-2 * rng.random()
+        for got, want in zip(c.step(x, h, p), vm.step(x, h, p)):
+            assert np.array_equal(got, want)
+        assert np.array_equal(c.dyn(x, p)[0], vm.dyn(x, p)[0])
 
 
 def test_one_link_closed_form():

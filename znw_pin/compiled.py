@@ -58,7 +58,7 @@ logger = logging.getLogger(__name__)
 #: Steps per fold call.
 FOLD_STEPS = 16
 #: Bump when the generated functions change (part of the cache key).
-ENGINE_VERSION = "znw-engine-3"
+ENGINE_VERSION = "znw-engine-4"
 
 _LOCK = threading.Lock()
 _MEMO: dict[str, CompiledDynamics] = {}
@@ -80,7 +80,7 @@ def masked_aba(model: pin.Model) -> ca.Function:
     return masked_forward_dynamics(model)
 
 
-def dop853_fixed_step(f: Callable[[ca.SX], ca.SX], x: ca.SX, h: ca.SX, fx: ca.SX | None = None) -> ca.SX:
+def dop853_fixed_step(f: Callable[[Any], Any], x: Any, h: Any, fx: Any | None = None) -> Any:
     """One fixed step ``x + h Σ b_s k_s`` of ``ẋ = f(x)`` with the 12 stages of DOP853 (scipy's 8th-order
     tableau, no error estimate); ``fx``: ``f(x)`` when the caller has it already."""
     A, B = _dop.A, _dop.B
@@ -98,13 +98,20 @@ def dop853_fixed_step(f: Callable[[ca.SX], ca.SX], x: ca.SX, h: ca.SX, fx: ca.SX
     return xn
 
 
-def _build_functions(model: pin.Model, fold_steps: int) -> list[ca.Function]:
+def _build_functions(model: pin.Model, fold_steps: int, *, calls: bool = False) -> list[ca.Function]:
+    """``[znw_f, znw_step, znw_fold]`` of ``model``. ``calls=False``: SX expressions, the masked ABA and
+    RNEA inlined at every stage (the VM's fastest form). ``calls=True`` (what is compiled): an MX graph
+    that *calls* the SX functions ``aba_w`` and ``rnea`` (13 ABA and one RNEA per step), so the generated
+    C holds each of them once instead of 13 inlined copies. Same operations in the same order: the
+    outputs are the same to the bit (tested). Measured (``cc -O2``, this 2-core machine): UR5 0.52 MB of C
+    compiled in 8.8 s -> 0.08 MB in 1.0 s; Panda 1.12 MB in 37.3 s -> 0.14 MB in 1.3 s."""
     n = model.nv
     aba = masked_aba(model)
     rnea = inverse_dynamics(model, backend="native")
-    x = ca.SX.sym("x", 2 * n)
-    p = ca.SX.sym("p", 2 * n)
-    h = ca.SX.sym("h")
+    sym = ca.MX.sym if calls else ca.SX.sym
+    x = sym("x", 2 * n)
+    p = sym("p", 2 * n)
+    h = sym("h")
     tau, w = p[:n], p[n:]
 
     def f(xx):
@@ -257,7 +264,7 @@ def _compiled_dynamics(model: pin.Model, compile: bool | None, fold_steps: int) 
             names = ["znw_f", "znw_step"]
             compile_time = 0.0
             if not lib.exists():
-                funcs = _build_functions(model, fold_steps)[:2]  # the C driver needs no fold
+                funcs = _build_functions(model, fold_steps, calls=True)[:2]  # the C driver needs no fold
                 tc = time.perf_counter()
                 try:
                     _compile(funcs, lib, cc)

@@ -213,7 +213,7 @@ def simulate_slew_policy(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarr
 # Compiled slew engine: one fixed step (DOP853 stages) of (q, q̇, τ) and the holding targets, as C
 # --------------------------------------------------------------------------- #
 #: Bump when the generated slew functions change (part of the cache key).
-SLEW_ENGINE_VERSION = "slew-engine-2"
+SLEW_ENGINE_VERSION = "slew-engine-3"
 _ENGINES: dict[int, tuple[pin.Model, "_SlewEngine"]] = {}
 
 
@@ -233,7 +233,8 @@ class _SlewEngine:
         key = hashlib.sha256(f"{_model_key(model, 1)}|{SLEW_ENGINE_VERSION}|{ca.__version__}".encode()).hexdigest()[:24]
         lib = cache_dir() / f"slew_{key}.so"
         cdll = None
-        if os.environ.get("ZNW_PIN_NO_COMPILE") is None and (lib.exists() or compile_library(funcs, lib, opt="-O2")):
+        if os.environ.get("ZNW_PIN_NO_COMPILE") is None and (
+                lib.exists() or compile_library(self._functions(model, calls=True), lib, opt="-O2")):
             try:
                 cdll = ctypes.CDLL(str(lib))
             except OSError:
@@ -243,34 +244,47 @@ class _SlewEngine:
         self._hold = RawFunction(funcs[1], cdll)
 
     @staticmethod
-    def _functions(model: pin.Model) -> list[ca.Function]:
+    def _functions(model: pin.Model, calls: bool = False) -> list[ca.Function]:
+        """``[slew_step, slew_hold]``: SX with the ABA and RNEA inlined (the VM's form), or, ``calls=True``
+        (what is compiled), an MX graph calling them, whose C holds each once (the outputs are the same
+        to the bit; see :func:`znw_pin.compiled._build_functions`). Measured (``cc -O2``): the first
+        slew engine of the Panda took 51 s to build, of the UR5 13 s."""
         from .casadi_dynamics import inverse_dynamics, masked_forward_dynamics  # noqa: PLC0415
         from .compiled import dop853_fixed_step  # noqa: PLC0415
 
         n = model.nv
         aba = masked_forward_dynamics(model)
         rnea = inverse_dynamics(model, backend="native")
-        y = ca.SX.sym("y", 3 * n)
-        p = ca.SX.sym("p", 3 * n)
-        h = ca.SX.sym("h")
+        sym = ca.MX.sym if calls else ca.SX.sym
+        y = sym("y", 3 * n)
+        p = sym("p", 3 * n)
+        h = sym("h")
         w, d, rate = p[:n], p[n:2 * n], p[2 * n:]
 
         def f(yy):
             return ca.vertcat(yy[n:2 * n], aba(yy[:n], yy[n:2 * n], yy[2 * n:], w), rate * d)
 
-        def hold(yy):
-            out = []
-            for i in range(n):
-                wi = ca.vertcat(*[0 if k == i else w[k] for k in range(n)])
-                a = aba(yy[:n], yy[n:2 * n], yy[2 * n:], wi)
-                out.append(rnea(yy[:n], yy[n:2 * n], a)[i])
-            return ca.vertcat(*out)
+        def hold_sx(yy, ww, i):
+            # joint i held too: its mask entry a constant 0, which the SX graph folds
+            wi = ca.vertcat(*[0 if k == i else ww[k] for k in range(n)])
+            a = aba(yy[:n], yy[n:2 * n], yy[2 * n:], wi)
+            return rnea(yy[:n], yy[n:2 * n], a)[i]
+
+        if calls:
+            ys, ws = ca.SX.sym("y", 3 * n), ca.SX.sym("w", n)
+            holds = [ca.Function(f"slew_hold_{i}", [ys, ws], [hold_sx(ys, ws, i)]) for i in range(n)]
+
+            def hold(yy):
+                return ca.vertcat(*[hf(yy, w) for hf in holds])
+        else:
+            def hold(yy):
+                return ca.vertcat(*[hold_sx(yy, w, i) for i in range(n)])
 
         # the 12-stage, 8th-order stage set of DOP853 at a fixed step (as the step-switch engine): RK4's
         # h⁴ error reaches 1e-2 rad on 2R with two moving joints at 60 steps per t_f
         yn = dop853_fixed_step(f, y, h)
         step = ca.Function("slew_step", [y, h, p], [yn, hold(yn)])
-        yh = ca.SX.sym("y", 3 * n)
+        yh = sym("y", 3 * n)
         holdf = ca.Function("slew_hold", [yh, p], [hold(yh)])
         return [step, holdf]
 
