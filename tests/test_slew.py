@@ -25,9 +25,14 @@ def arm():
     return load_arm("two_link_ibm7535")
 
 
-def test_compiled_slew_step_equals_the_vm_step_to_the_bit(arm):
-    """Compiled: an MX graph calling the masked ABA and one hold function per joint (its mask entry a
-    constant 0, folded as in the VM's SX); the VM: everything inlined in SX. The same bits."""
+@pytest.mark.parametrize("calls", [False, True])
+def test_compiled_slew_step_equals_the_vm_step_to_the_bit(arm, calls):
+    """Compiled for a larger arm (UR5-3): an MX graph calling the masked ABA and one hold function per
+    joint (its mask entry a constant 0, folded as in the VM's SX); for a thesis arm, inlined; the VM:
+    everything inlined in SX. The same bits."""
+    if calls:
+        arm = load_arm("ur5", joints=["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"])
+    assert slew._calls(arm.model) == calls
     eng = slew._engine(arm.model)
     if eng.backend != "c":
         pytest.skip("no C compiler")

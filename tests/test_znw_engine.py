@@ -5,8 +5,10 @@ import pinocchio as pin
 import pytest
 
 from znw_pin import holding_torque, load_arm, solve_znw
-from znw_pin.compiled import compiled_dynamics, masked_aba
+from znw_pin.compiled import INLINE_MAX_INSTRUCTIONS, compiled_dynamics, masked_aba
 from znw_pin.replan import replan
+
+UR5_3 = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"]
 
 
 @pytest.mark.parametrize("spec", ["two_link_ibm7535", "ur5"])
@@ -24,11 +26,13 @@ def test_masked_aba_matches_pinocchio_holding(spec):
         assert np.allclose(a, np.where(held, 0.0, ref), atol=1e-10)
 
 
-@pytest.mark.parametrize("spec", ["two_link_ibm7535", "rp_set1"])
-def test_compiled_step_equals_the_vm_step_to_the_bit(spec):
-    """The compiled engine calls the masked ABA and RNEA from an MX graph (one copy of each in the C);
-    the VM inlines them in SX: the same operations in the same order, so the same bits."""
-    arm = load_arm(spec)
+@pytest.mark.parametrize("spec,calls", [("two_link_ibm7535", False), ("ur5-3", True)])
+def test_compiled_step_equals_the_vm_step_to_the_bit(spec, calls):
+    """The compiled engine of a larger arm calls the masked ABA and RNEA from an MX graph (one copy of
+    each in the C), a thesis arm's inlines them; the VM inlines them in SX: the same operations in the
+    same order, so the same bits."""
+    arm = load_arm("ur5", joints=UR5_3) if spec == "ur5-3" else load_arm(spec)
+    assert (masked_aba(arm.model).n_instructions() > INLINE_MAX_INSTRUCTIONS) == calls
     c = compiled_dynamics(arm.model)
     if c.backend != "c":
         pytest.skip("no C compiler")

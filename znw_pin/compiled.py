@@ -57,8 +57,14 @@ logger = logging.getLogger(__name__)
 
 #: Steps per fold call.
 FOLD_STEPS = 16
+#: Largest masked ABA (CasADi instructions) that the compiled step inlines; larger ones are called
+#: (:func:`_build_functions`). Measured (``znw_speed.py``, 3 runs of 9 alternating with the inlined
+#: engine): the calls cost 2R (84 instructions) 11 % of its cold solve (4.1 against 3.7 ms) and gain
+#: Panda-7 (3874) 12 % (66.6 against 75.3 ms), UR5-6 (1715) within the noise. Inlined, the thesis arms
+#: (at most 84) compile in 0.2-0.5 s; UR5-3 (753) in 2.2 s inlined, 0.6 s with the calls.
+INLINE_MAX_INSTRUCTIONS = 500
 #: Bump when the generated functions change (part of the cache key).
-ENGINE_VERSION = "znw-engine-4"
+ENGINE_VERSION = "znw-engine-5"
 
 _LOCK = threading.Lock()
 _MEMO: dict[str, CompiledDynamics] = {}
@@ -100,11 +106,12 @@ def dop853_fixed_step(f: Callable[[Any], Any], x: Any, h: Any, fx: Any | None = 
 
 def _build_functions(model: pin.Model, fold_steps: int, *, calls: bool = False) -> list[ca.Function]:
     """``[znw_f, znw_step, znw_fold]`` of ``model``. ``calls=False``: SX expressions, the masked ABA and
-    RNEA inlined at every stage (the VM's fastest form). ``calls=True`` (what is compiled): an MX graph
+    RNEA inlined at every stage (the VM's form). ``calls=True`` (compiled for the larger arms): an MX graph
     that *calls* the SX functions ``aba_w`` and ``rnea`` (13 ABA and one RNEA per step), so the generated
-    C holds each of them once instead of 13 inlined copies. Same operations in the same order: the
-    outputs are the same to the bit (tested). Measured (``cc -O2``, this 2-core machine): UR5 0.52 MB of C
-    compiled in 8.8 s -> 0.08 MB in 1.0 s; Panda 1.12 MB in 37.3 s -> 0.14 MB in 1.3 s."""
+    C holds each of them once instead of 13 inlined copies, for arms whose ABA exceeds
+    :data:`INLINE_MAX_INSTRUCTIONS`. Same operations in the same order: the outputs are the same to the bit
+    (tested). Measured (``cc -O2``, this 2-core machine): UR5 0.52 MB of C compiled in 8.8 s -> 0.08 MB in
+    1.0 s; Panda 1.12 MB in 37.3 s -> 0.14 MB in 1.3 s."""
     n = model.nv
     aba = masked_aba(model)
     rnea = inverse_dynamics(model, backend="native")
@@ -264,7 +271,8 @@ def _compiled_dynamics(model: pin.Model, compile: bool | None, fold_steps: int) 
             names = ["znw_f", "znw_step"]
             compile_time = 0.0
             if not lib.exists():
-                funcs = _build_functions(model, fold_steps, calls=True)[:2]  # the C driver needs no fold
+                calls = masked_aba(model).n_instructions() > INLINE_MAX_INSTRUCTIONS
+                funcs = _build_functions(model, fold_steps, calls=calls)[:2]  # the C driver needs no fold
                 tc = time.perf_counter()
                 try:
                     _compile(funcs, lib, cc)

@@ -213,8 +213,16 @@ def simulate_slew_policy(arm: Arm, q0: np.ndarray, qf: np.ndarray, qsw: np.ndarr
 # Compiled slew engine: one fixed step (DOP853 stages) of (q, q̇, τ) and the holding targets, as C
 # --------------------------------------------------------------------------- #
 #: Bump when the generated slew functions change (part of the cache key).
-SLEW_ENGINE_VERSION = "slew-engine-3"
+SLEW_ENGINE_VERSION = "slew-engine-4"
 _ENGINES: dict[int, tuple[pin.Model, "_SlewEngine"]] = {}
+
+
+def _calls(model: pin.Model) -> bool:
+    """Whether the compiled slew engine calls the ABA and hold functions (as
+    :func:`znw_pin.compiled._build_functions`, by the same :data:`~znw_pin.compiled.INLINE_MAX_INSTRUCTIONS`)."""
+    from .compiled import INLINE_MAX_INSTRUCTIONS, masked_aba  # noqa: PLC0415
+
+    return masked_aba(model).n_instructions() > INLINE_MAX_INSTRUCTIONS
 
 
 class _SlewEngine:
@@ -234,7 +242,7 @@ class _SlewEngine:
         lib = cache_dir() / f"slew_{key}.so"
         cdll = None
         if os.environ.get("ZNW_PIN_NO_COMPILE") is None and (
-                lib.exists() or compile_library(self._functions(model, calls=True), lib, opt="-O2")):
+                lib.exists() or compile_library(self._functions(model, calls=_calls(model)), lib, opt="-O2")):
             try:
                 cdll = ctypes.CDLL(str(lib))
             except OSError:
@@ -246,9 +254,10 @@ class _SlewEngine:
     @staticmethod
     def _functions(model: pin.Model, calls: bool = False) -> list[ca.Function]:
         """``[slew_step, slew_hold]``: SX with the ABA and RNEA inlined (the VM's form), or, ``calls=True``
-        (what is compiled), an MX graph calling them, whose C holds each once (the outputs are the same
-        to the bit; see :func:`znw_pin.compiled._build_functions`). Measured (``cc -O2``): the first
-        slew engine of the Panda took 51 s to build, of the UR5 13 s."""
+        (compiled for the larger arms, :func:`_calls`), an MX graph calling the masked ABA and one hold
+        function per joint, whose C holds each once: the outputs are the same to the bit (tested; see
+        :func:`znw_pin.compiled._build_functions`). Measured (``cc -O2``): the Panda's C 2.19 -> 0.78 MB,
+        compiled in 56 -> 10 s; the UR5's 0.89 -> 0.31 MB, 17 -> 3.8 s."""
         from .casadi_dynamics import inverse_dynamics, masked_forward_dynamics  # noqa: PLC0415
         from .compiled import dop853_fixed_step  # noqa: PLC0415
 
