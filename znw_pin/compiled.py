@@ -36,6 +36,7 @@ import subprocess
 import tempfile
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -318,26 +319,43 @@ def _c_rollout_batch(cdll: ctypes.CDLL):
 
 def _build(funcs: list[ca.Function], lib: Path, cc: str, *, name: str, opt: str, timeout: float,
            extra: dict[str, str] | None = None) -> None:
-    """Generate ``funcs`` as ``name`` (one translation unit), compile it with the ``extra`` C sources
-    into a temporary directory next to ``lib`` and replace ``lib`` atomically (concurrent processes
-    see a whole library or none). Raises on failure."""
+    """Generate each of ``funcs`` as its own translation unit (``name`` with the function's index),
+    compile them and the ``extra`` C sources to objects side by side (one compiler process per CPU,
+    largest function first), link them into a temporary directory next to ``lib`` and replace ``lib``
+    atomically (concurrent processes see a whole library or none). Raises on failure.
+
+    A function's generated C is the same alone as beside the others (SX functions have no shared
+    dependencies), so the library computes the same bits; on 2 CPUs the UR5's lifted step kernel
+    (Jacobian 7.7 s, Hessian 11.4 s at ``-O1`` one after the other) then takes about the Hessian's time."""
     lib.parent.mkdir(parents=True, exist_ok=True)
+    stem = Path(name).stem
     with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
-        cg = ca.CodeGenerator(name, {"with_header": False})
-        for fn in funcs:
-            cg.add(fn)
+        sources: list[tuple[int, Path]] = []  # (size in bytes, path)
         cwd = os.getcwd()
         try:
             os.chdir(tmp)
-            cg.generate()
+            for k, fn in enumerate(funcs):
+                cg = ca.CodeGenerator(f"{stem}_{k}.c", {"with_header": False})
+                cg.add(fn)
+                cg.generate()
+                sources.append((0, Path(tmp) / f"{stem}_{k}.c"))
         finally:
             os.chdir(cwd)
-        sources = [Path(tmp) / name]
         for fname, text in (extra or {}).items():
             (Path(tmp) / fname).write_text(text)
-            sources.append(Path(tmp) / fname)
+            sources.append((0, Path(tmp) / fname))
+        sources = sorted(((src.stat().st_size, src) for _zero, src in sources), key=lambda e: -e[0])  # largest first
+        objects = [src.with_suffix(".o") for _size, src in sources]
+
+        def cc_object(job: tuple[Path, Path]) -> None:
+            subprocess.run([cc, opt, "-fPIC", "-c", str(job[0]), "-o", str(job[1])], check=True, capture_output=True,
+                           timeout=timeout)
+
+        workers = max(1, min(len(sources), os.cpu_count() or 1))
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            list(pool.map(cc_object, [(src, obj) for (_size, src), obj in zip(sources, objects)]))
         so_tmp = Path(tmp) / "out.so"
-        subprocess.run([cc, opt, "-fPIC", "-shared", *map(str, sources), "-o", str(so_tmp), "-lm"], check=True,
+        subprocess.run([cc, "-shared", *map(str, objects), "-o", str(so_tmp), "-lm"], check=True,
                        capture_output=True, timeout=timeout)
         os.replace(so_tmp, lib)
 
@@ -347,7 +365,7 @@ def _compile(funcs: list[ca.Function], lib: Path, cc: str) -> None:
 
 
 def compile_library(funcs: list[ca.Function], lib: Path, *, opt: str = "-O1", timeout: float = 1800.0) -> bool:
-    """Generate C for ``funcs`` (one translation unit) and compile it to the shared library ``lib``.
+    """Generate C for ``funcs`` (one translation unit each, compiled side by side) and link the shared library ``lib``.
 
     A public helper for other compiled-function caches (e.g. :mod:`ocp.compiled_nlp`): same
     compiler search (``$CC``, ``cc``, ``gcc``, ``clang``), temporary directory next to ``lib`` and
