@@ -36,10 +36,11 @@ import subprocess
 import tempfile
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import ctypes
 
@@ -330,7 +331,7 @@ def _build(funcs: list[ca.Function], lib: Path, cc: str, *, name: str, opt: str,
     lib.parent.mkdir(parents=True, exist_ok=True)
     stem = Path(name).stem
     with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
-        sources: list[tuple[int, Path]] = []  # (size in bytes, path)
+        sources: list[Path] = []
         cwd = os.getcwd()
         try:
             os.chdir(tmp)
@@ -338,22 +339,22 @@ def _build(funcs: list[ca.Function], lib: Path, cc: str, *, name: str, opt: str,
                 cg = ca.CodeGenerator(f"{stem}_{k}.c", {"with_header": False})
                 cg.add(fn)
                 cg.generate()
-                sources.append((0, Path(tmp) / f"{stem}_{k}.c"))
+                sources.append(Path(tmp) / f"{stem}_{k}.c")
         finally:
             os.chdir(cwd)
         for fname, text in (extra or {}).items():
             (Path(tmp) / fname).write_text(text)
-            sources.append((0, Path(tmp) / fname))
-        sources = sorted(((src.stat().st_size, src) for _zero, src in sources), key=lambda e: -e[0])  # largest first
-        objects = [src.with_suffix(".o") for _size, src in sources]
+            sources.append(Path(tmp) / fname)
+        sources.sort(key=lambda src: -src.stat().st_size)  # the largest first
 
-        def cc_object(job: tuple[Path, Path]) -> None:
-            subprocess.run([cc, opt, "-fPIC", "-c", str(job[0]), "-o", str(job[1])], check=True, capture_output=True,
+        def cc_object(src: Path) -> Path:
+            obj = src.with_suffix(".o")
+            subprocess.run([cc, opt, "-fPIC", "-c", str(src), "-o", str(obj)], check=True, capture_output=True,
                            timeout=timeout)
+            return obj
 
-        workers = max(1, min(len(sources), os.cpu_count() or 1))
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            list(pool.map(cc_object, [(src, obj) for (_size, src), obj in zip(sources, objects)]))
+        with ThreadPoolExecutor(max_workers=max(1, min(len(sources), os.cpu_count() or 1))) as pool:
+            objects = list(pool.map(cc_object, sources))
         so_tmp = Path(tmp) / "out.so"
         subprocess.run([cc, "-shared", *map(str, objects), "-o", str(so_tmp), "-lm"], check=True,
                        capture_output=True, timeout=timeout)
