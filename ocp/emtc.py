@@ -33,6 +33,7 @@ from znw_pin.exceptions import ConfigurationError
 from znw_pin.result import StrEnum, TerminalError, joint_record, result_envelope
 
 from znw_pin.casadi_dynamics import forward_dynamics
+from znw_pin.compiled import reporting_compile_time
 from .exceptions import OcpError
 from . import compiled_nlp as _compiled_nlp  # noqa: F401 - registers the kernel compiler
 from .global_audit import AUDIT_MAX_JOINTS, AUDIT_NODES, AUDIT_STARTS, AuditResult, audit_extremal
@@ -134,6 +135,9 @@ class EmtcResult:
             joint limit active).
         pmp: The Pontryagin check with costates and switching functions (None if not refined).
         solve_time_s: Wall time of the whole solve (including the ZNW warm start), s.
+        compile_time_s: The part of ``solve_time_s`` spent generating and compiling this arm's C
+            kernels, a one-time cost (cached on disk; 0 when they were), s
+            (:func:`znw_pin.compiled.compile_seconds`).
         znw_tf: ZNW t_f of the warm start, s (nan if ZNW found no solution).
         units: Position unit per joint ("rad" or "m").
         refined: The refined solution (not serialized).
@@ -168,6 +172,7 @@ class EmtcResult:
     #: The velocity path's direct solves, coarse to fine, as ``{"intervals", "tf", "status", "converged"}`` (empty
     #: elsewhere): for a ``direct_only`` value their spread is of the order of its mesh error.
     direct_mesh: list[dict[str, Any]] = field(default_factory=list)
+    compile_time_s: float = 0.0
 
     def switch_positions(self) -> list[list[float]] | None:
         """Per joint, its positions at its switching instants, rad or m (None when not refined)."""
@@ -206,6 +211,7 @@ class EmtcResult:
                 "invariants": [c.to_dict() for c in self.invariants],
                 "audit": self.audit.to_dict() if self.audit is not None else None,
                 "direct_mesh": list(self.direct_mesh),
+                "compile_time_s": self.compile_time_s,
             }},
         )
 
@@ -275,6 +281,7 @@ def build_problem(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = No
     )
 
 
+@reporting_compile_time
 def solve_emtc(
     arm: Arm,
     q0: Sequence[float],

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -109,3 +110,26 @@ def test_terminal_error_is_one_type() -> None:
     assert isinstance(e.terminal_error, TerminalError)
     assert e.terminal_error.per_joint_position.shape == (1,)
     assert np.isclose(e.terminal_error.position, e.terminal_error.per_joint_position.max())
+
+
+def test_one_time_compile_is_reported_once(tmp_path, monkeypatch):
+    """A solve that has to compile its arm's kernels says how long that took (a part of its solve time);
+    the next solve of the same arm finds them compiled and says 0."""
+    from ocp.near_min_time import solve_multi
+    from znw_pin.compiled import _find_compiler, compile_seconds
+
+    if _find_compiler() is None or os.environ.get("ZNW_PIN_NO_COMPILE"):
+        pytest.skip("no C compiler: nothing is compiled")
+    monkeypatch.setenv("ZNW_PIN_CACHE", str(tmp_path))  # nothing cached on disk
+    arm = load_arm("one_link_vertical")
+    arm.model.inertias[1].mass *= 1.0 + 1e-3  # a model (its gravity torque) no other test compiled
+    c0 = compile_seconds()
+    m1 = solve_multi(arm, [1.0])
+    assert m1.found and 0.0 < m1.compile_time_s <= m1.solve_time_s + m1.verify_time_s
+    assert m1.to_dict()["multi"]["compile_time_s"] == m1.compile_time_s
+    e1 = solve_emtc(arm, [1.0])
+    assert e1.found and 0.0 < e1.compile_time_s <= e1.solve_time_s  # its shooting kernel
+    assert e1.to_dict()["emtc"]["compile_time_s"] == e1.compile_time_s
+    assert compile_seconds() - c0 == pytest.approx(m1.compile_time_s + e1.compile_time_s)
+    assert solve_multi(arm, [1.0]).compile_time_s == 0.0
+    assert solve_emtc(arm, [1.0]).compile_time_s == 0.0

@@ -17,11 +17,18 @@ def _t(x: float, digits: int = 6) -> str:
     return "—" if not np.isfinite(x) else f"{x:.{digits}f}"
 
 
+def _compiled_note(seconds: float) -> str:
+    """`` (x s of it compiling ...)`` when a solve paid a one-time compile (s), else ''."""
+    if not seconds > 0.0:
+        return ""
+    return f" ({seconds:.2f} s of it compiling this arm's kernels, once: cached on disk)"
+
+
 def format_znw(r: ZnwResult, units: Sequence[str]) -> str:
     """Multi-line summary of a :class:`znw_pin.ZnwResult` (times s, positions rad or m)."""
     lines = [f"ZNW ({r.method}) on {r.arm}: {r.status}" + (f" — {r.message}" if r.message else "")]
     lines.append(f"  t_f = {r.tf:.6f} s   peak |tau|/limit = {r.peak_torque_ratio:.4f}   solve {r.solve_time_s:.3f} s "
-                 f"({r.n_rollouts} rollouts)")
+                 f"({r.n_rollouts} rollouts)" + _compiled_note(float((r.details or {}).get("compile_time_s") or 0.0)))
     vlim = [v for v in (r.velocity_limit or []) if v is not None]
     lines.append("  limits: torque bounds, " + ("velocity limits (" + ", ".join(f"{v:g}" for v in vlim) + ")"
                  if vlim else "no velocity limits") + ", position limits")
@@ -54,7 +61,7 @@ def format_emtc(r: EmtcResult) -> str:
     """Multi-line summary of an :class:`ocp.emtc.EmtcResult`."""
     lines = [f"EMTC on {r.arm}: {r.status}" + (f" — {r.message}" if r.message else "")]
     lines.append(f"  t_f = {_t(r.tf)} s   (ZNW warm start {_t(r.znw_tf)} s)   peak |tau|/limit = {r.peak_torque_ratio:.4f}"
-                 f"   solve {r.solve_time_s:.2f} s")
+                 f"   solve {r.solve_time_s:.2f} s" + _compiled_note(r.compile_time_s))
     lines.append("  limits: torque bounds, " + ("velocity limits" if r.velocity_limits else "no velocity limits "
                  "(--no-velocity-limits)") + ", joint position limits")
     if r.peak_velocity_ratio > 1.0 + 1e-9:
@@ -80,7 +87,8 @@ def format_multi(r: MultiResult) -> str:
     """Multi-line summary of an :class:`ocp.near_min_time.MultiResult` (times s, positions rad or m)."""
     lines = [f"near-minimum-time (multi) on {r.arm}: {r.status}" + (f" — {r.message}" if r.message else "")]
     lines.append(f"  t_f = {_t(r.tf)} s   (ZNW seed {r.znw_status}, t_f {_t(r.znw_tf)} s)   peak |tau|/limit = "
-                 f"{r.peak_torque_ratio:.4f}   solve {r.solve_time_s:.3f} s ({r.n_rollouts} rollouts)")
+                 f"{r.peak_torque_ratio:.4f}   solve {r.solve_time_s:.3f} s ({r.n_rollouts} rollouts)"
+                 + _compiled_note(r.compile_time_s))
     for i, name in enumerate(r.joint_names):
         sw = ", ".join(f"{t:.6f}" for t in r.switch_times[i])
         pos = ", ".join(_t(x, 4) for x in r.switch_positions[i])

@@ -28,6 +28,7 @@ machine (slower, same numbers).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import logging
 import os
@@ -53,7 +54,8 @@ from .casadi_dynamics import _parse, inverse_dynamics, masked_forward_dynamics
 
 from .rollout_c import SOURCE as DRIVER_SOURCE
 
-__all__ = ["CompiledDynamics", "compiled_dynamics", "cache_dir", "FOLD_STEPS"]
+__all__ = ["CompiledDynamics", "compiled_dynamics", "cache_dir", "compile_seconds", "reporting_compile_time",
+           "FOLD_STEPS"]
 
 logger = logging.getLogger(__name__)
 
@@ -70,6 +72,31 @@ ENGINE_VERSION = "znw-engine-5"
 
 _LOCK = threading.Lock()
 _MEMO: dict[str, CompiledDynamics] = {}
+_COMPILE_LOCK = threading.Lock()
+_COMPILE_S = [0.0]  # seconds spent in _build by this process (every thread)
+
+
+def compile_seconds() -> float:
+    """Seconds this process has spent generating and compiling C libraries so far (every thread: the
+    engines, the slew engine and every :func:`compile_library` caller, such as the ``ocp`` kernels).
+    A solver reports the one-time cost it paid as the difference across its solve (0 when every
+    library it needs was cached on disk)."""
+    with _COMPILE_LOCK:
+        return _COMPILE_S[0]
+
+
+def reporting_compile_time(solver: Callable[..., Any]) -> Callable[..., Any]:
+    """``solver`` (a function returning a result with a ``compile_time_s`` attribute) that sets that
+    attribute to the compile time it spent, s (:func:`compile_seconds` across the call)."""
+
+    @functools.wraps(solver)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        c0 = compile_seconds()
+        result = solver(*args, **kwargs)
+        result.compile_time_s = compile_seconds() - c0
+        return result
+
+    return wrapper
 
 
 def cache_dir() -> Path:
@@ -328,6 +355,16 @@ def _build(funcs: list[ca.Function], lib: Path, cc: str, *, name: str, opt: str,
     A function's generated C is the same alone as beside the others (SX functions have no shared
     dependencies), so the library computes the same bits; on 2 CPUs the UR5's lifted step kernel
     (Jacobian 7.7 s, Hessian 11.4 s at ``-O1`` one after the other) then takes about the Hessian's time."""
+    t0 = time.perf_counter()
+    try:
+        _build_in(funcs, lib, cc, name=name, opt=opt, timeout=timeout, extra=extra)
+    finally:
+        with _COMPILE_LOCK:
+            _COMPILE_S[0] += time.perf_counter() - t0
+
+
+def _build_in(funcs: list[ca.Function], lib: Path, cc: str, *, name: str, opt: str, timeout: float,
+              extra: dict[str, str] | None) -> None:
     lib.parent.mkdir(parents=True, exist_ok=True)
     stem = Path(name).stem
     with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:

@@ -81,6 +81,7 @@ import numpy as np
 import pinocchio as pin
 
 from znw_pin import Arm, solve_znw
+from znw_pin.compiled import reporting_compile_time
 from znw_pin.mass_matrix import mass_matrix
 from znw_pin.result import TerminalError
 
@@ -719,6 +720,7 @@ def verify_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray, qf: np.ndarray, v_
     return te, peak_v, excess, sw_pos, msg
 
 
+@reporting_compile_time
 def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None, *, velocity_limits: bool = True,
                 steps: int = 30, max_structure_updates: int = 3, znw_seed: bool = True, pmp_check: bool = True,
                 max_iterations: int = 60, max_seeds: int = 8, screen_iterations: int = 8,

@@ -56,6 +56,8 @@ class MultiResult:
         peak_velocity_ratio: max_i max_t |q̇_i|/v_max,i of the re-simulation (0 without limits).
         solve_time_s: Wall time of the plan (seeds, NLPs, structure updates), s.
         verify_time_s: Wall time of the independent re-simulation, s.
+        compile_time_s: The part of the solve spent generating and compiling this arm's C engine, a
+            one-time cost (cached on disk; 0 when it was), s (:func:`znw_pin.compiled.compile_seconds`).
         znw_status, znw_tf: The ZNW seed's status and t_f (s; nan when ZNW gave no t_f).
         n_rollouts: Compiled rollouts spent.
         structures: Per structure tried: patterns, tf, feasible, how it was made.
@@ -96,6 +98,7 @@ class MultiResult:
     #: met (``tf``, ``patterns``, ``switch_times``, ``first_sign``; its own rollouts only, not re-simulated),
     #: e.g. for a switching-time refinement that handles bang arcs only; else None.
     bang_bang: dict[str, Any] | None = None
+    compile_time_s: float = 0.0
 
     def plan(self):
         """The answer as a :class:`ocp.near_min_time.BangBangPlan` (None without one)."""
@@ -130,5 +133,6 @@ class MultiResult:
                 "first_sign": list(self.first_sign),
                 "events": list(self.events),
                 "bang_bang": self.bang_bang,
+                "compile_time_s": self.compile_time_s,
             }},
         )
