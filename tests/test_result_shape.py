@@ -133,3 +133,31 @@ def test_one_time_compile_is_reported_once(tmp_path, monkeypatch):
     assert compile_seconds() - c0 == pytest.approx(m1.compile_time_s + e1.compile_time_s)
     assert solve_multi(arm, [1.0]).compile_time_s == 0.0
     assert solve_emtc(arm, [1.0]).compile_time_s == 0.0
+
+
+def test_compile_seconds_count_the_calling_thread_only(tmp_path):
+    """A library compiled in another thread (another solve of a threaded sweep) is not this thread's cost."""
+    import threading
+
+    import casadi as ca
+
+    from znw_pin.compiled import _find_compiler, compile_library, compile_seconds
+
+    if _find_compiler() is None:
+        pytest.skip("no C compiler")
+    x = ca.SX.sym("x")
+    c0 = compile_seconds()
+    seen: list[float] = []
+
+    def other() -> None:
+        t0 = compile_seconds()
+        assert compile_library([ca.Function("f_other", [x], [ca.sin(x)])], tmp_path / "other.so")
+        seen.append(compile_seconds() - t0)
+
+    th = threading.Thread(target=other)
+    th.start()
+    th.join()
+    assert seen and seen[0] > 0.0
+    assert compile_seconds() == c0
+    assert compile_library([ca.Function("f_mine", [x], [ca.cos(x)])], tmp_path / "mine.so")
+    assert compile_seconds() > c0

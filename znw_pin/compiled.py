@@ -72,17 +72,15 @@ ENGINE_VERSION = "znw-engine-5"
 
 _LOCK = threading.Lock()
 _MEMO: dict[str, CompiledDynamics] = {}
-_COMPILE_LOCK = threading.Lock()
-_COMPILE_S = [0.0]  # seconds spent in _build by this process (every thread)
+_COMPILE_S = threading.local()  # .seconds: spent in _build by this thread
 
 
 def compile_seconds() -> float:
-    """Seconds this process has spent generating and compiling C libraries so far (every thread: the
-    engines, the slew engine and every :func:`compile_library` caller, such as the ``ocp`` kernels).
-    A solver reports the one-time cost it paid as the difference across its solve (0 when every
-    library it needs was cached on disk)."""
-    with _COMPILE_LOCK:
-        return _COMPILE_S[0]
+    """Seconds the calling thread has spent generating and compiling C libraries so far (the engines,
+    the slew engine and every :func:`compile_library` caller, such as the ``ocp`` kernels; the compiler
+    processes it waits for included, other threads' solves not). A solver reports the one-time cost it
+    paid as the difference across its solve (0 when every library it needs was cached on disk)."""
+    return getattr(_COMPILE_S, "seconds", 0.0)
 
 
 def reporting_compile_time(solver: Callable[..., Any]) -> Callable[..., Any]:
@@ -359,8 +357,7 @@ def _build(funcs: list[ca.Function], lib: Path, cc: str, *, name: str, opt: str,
     try:
         _build_in(funcs, lib, cc, name=name, opt=opt, timeout=timeout, extra=extra)
     finally:
-        with _COMPILE_LOCK:
-            _COMPILE_S[0] += time.perf_counter() - t0
+        _COMPILE_S.seconds = compile_seconds() + (time.perf_counter() - t0)
 
 
 def _build_in(funcs: list[ca.Function], lib: Path, cc: str, *, name: str, opt: str, timeout: float,
