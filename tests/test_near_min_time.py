@@ -541,3 +541,95 @@ def test_structure_nlp_gives_up_when_its_iterates_stay_off_the_terminal_equation
     assert out.residual > 1e-12
     full = solve_structure(prob, plan, max_iterations=40)
     assert not full.message.startswith("given up") and full.n_rollouts > out.n_rollouts
+
+
+# -- coupling arcs (the other joints helping the bottleneck accelerate and brake) ---------------------
+
+#: Move 10 of ``benchmarks/near_min_time.py --arms ur5-3 --n 20`` (seed 0): the elbow's 2.325 rad at its
+#: 3.15 rad/s limit is the bottleneck (velocity bound 0.738085 s); EMTC's verified direct motion 0.745040 s
+#: (``-s/-s/+c-``: pan and lift push *away* from their targets while the elbow accelerates).
+UR53_MOVE10 = ([-0.3817926407138872, -1.2059478219629787, -1.6369878175235124],
+               [0.32132954394740265, -0.8052154687243096, 0.6879795118254375])
+UR53_MOVE10_EMTC_TF = 0.7450396
+
+
+def _ur5_three() -> object:
+    return load_arm("ur5", joints=["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"])
+
+
+def test_coupling_arcs_take_the_signs_that_speed_the_bottleneck_up() -> None:
+    """On a coast plan of UR5-3 move 10, every joint but the elbow gets the first (last) torque sign
+    ``σ·sign((M⁻¹)_ib)`` (``−σ·…``) at q0 (qf), σ the elbow's direction; with them the elbow's
+    acceleration from rest, ``(M⁻¹(τ − g))_b`` by Pinocchio's CRBA and gravity, is larger than with
+    the plan's own signs, and its coast entry (exit) moves by the ratio of the two; t_f and every
+    joint's event order are kept."""
+    from ocp.near_min_time.planner import _last_sign, coast_seed, coupling_arcs
+    from ocp.verification import velocity_limit
+
+    arm = _ur5_three()
+    q0, qf = (np.asarray(x, float) for x in UR53_MOVE10)
+    vm = velocity_limit(arm)
+    plan = coast_seed(arm, q0, qf, vm, 0.76)
+    out = coupling_arcs(arm, plan, q0, qf, vm)
+    assert out is not None and out.tf == plan.tf
+    b, sb = 2, 1.0  # the elbow, moving up
+    assert int(np.argmax(np.abs(qf - q0) / vm)) == b
+    d = arm.new_data()
+    u = np.asarray(arm.effort_limit, float)
+
+    def minv_g(q):
+        m = pin.crba(arm.model, d, q)
+        m = np.triu(m) + np.triu(m, 1).T
+        return np.linalg.inv(m), pin.computeGeneralizedGravity(arm.model, d, q).copy()
+
+    (m0, g0), (m1, g1) = minv_g(q0), minv_g(qf)
+    for i in (0, 1):
+        assert out.first_sign[i] == sb * np.sign(m0[b, i])
+        assert _last_sign(out, i) == -sb * np.sign(m1[b, i])
+    assert out.first_sign[b] == plan.first_sign[b] and _last_sign(out, b) == _last_sign(plan, b)
+    old0 = abs((m0 @ (plan.first_sign * u - g0))[b])
+    new0 = abs((m0 @ (out.first_sign * u - g0))[b])
+    assert new0 > 2.0 * old0  # pan and lift pushing away triple the elbow's start (117 -> 354 rad/s²)
+    (_k, ta, _e), (_k2, ta2, _e2) = plan.event_list(b)[0], out.event_list(b)[0]
+    assert ta2 == pytest.approx(ta * old0 / new0, rel=1e-12)
+    old1 = abs((m1 @ (np.array([_last_sign(plan, i) for i in range(3)]) * u - g1))[b])
+    new1 = abs((m1 @ (np.array([_last_sign(out, i) for i in range(3)]) * u - g1))[b])
+    tb, tb2 = plan.event_list(b)[-1][2], out.event_list(b)[-1][2]
+    assert plan.tf - tb2 == pytest.approx((plan.tf - tb) * min(1.0, old1 / new1), rel=1e-12)
+    for i in range(3):
+        sw = out.switches[i]
+        assert np.all(np.diff(sw) >= 0.0) and sw[0] >= 0.0 and sw[-1] <= out.tf
+    # the helping arcs span the elbow's helped acceleration and braking
+    assert out.switches[0][0] == pytest.approx(ta2) and out.switches[0][-1] == pytest.approx(tb2)
+
+
+def test_coupling_arcs_bring_a_velocity_limited_move_to_emtc() -> None:
+    """UR5-3 move 10: the bang-bang/cruise structures end 1.91 % above EMTC's verified motion, the
+    coast structure 1.37 % (the pan and lift push toward their targets while the elbow accelerates,
+    which cuts its acceleration to a third). With the coupling arcs the answer, verified, is within
+    0.01 % of EMTC and within 1 % of the velocity bound, so the coast answer stands alone."""
+    arm = _ur5_three()
+    r = solve_multi(arm, *UR53_MOVE10)
+    _assert_verified(r, arm)
+    assert r.peak_velocity_ratio <= 1.0 + 1e-6
+    assert r.tf <= UR53_MOVE10_EMTC_TF * (1 + 1e-3)
+    assert r.patterns[2] == "+c-" and r.patterns[0].startswith("-+") and r.patterns[1].startswith("-+")
+    best = min((s for s in r.structures if s["feasible"]), key=lambda s: s["tf"])
+    assert best["how"].startswith("coupling arcs")
+    assert all(s["how"].startswith(("coast structure", "coupling arcs")) for s in r.structures)  # stands alone
+
+
+def test_coast_answer_far_above_the_velocity_bound_runs_the_bang_bang_stages_too() -> None:
+    """UR5-3 move 2 (the lift's 3.318 rad at its limit; bound 1.053 s): the coast answer is 6 % above
+    the bound, so the bang-bang stages run as without it (the ZNW seeds) and the better answer is kept:
+    their cruise plan, 1.113661 s, against the coast answers' 1.120409 and 1.116096 s (EMTC's verified direct
+    motion 1.075612 s: the pan runs the wrong way at its limit first, on singular arcs)."""
+    arm = _ur5_three()
+    q0 = [1.4296171063502774, -1.8656576987781426, 0.9186217857197763]
+    qf = [-1.297377517589764, 1.4527156893995463, 0.16584488099636685]
+    r = solve_multi(arm, q0, qf)
+    _assert_verified(r, arm)
+    coast = [s["tf"] for s in r.structures if s["how"].startswith("coast structure") and s["feasible"]]
+    bang = [s for s in r.structures if s["how"].startswith("ZNW seed")]
+    assert coast and bang
+    assert r.tf < min(coast) and r.tf > 1.02 * 1.053452

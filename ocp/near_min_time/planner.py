@@ -39,9 +39,11 @@
    instant and the NLP re-solved; the new structure is kept when t_f decreases. Repeated until no
    joint violates the sign condition (or ``max_structure_updates``). Not applied while a velocity or
    position limit is active (the unconstrained minimum principle does not hold there).
-**Coast structure** (velocity limits binding; first on arms with more first-sign combinations than
-seeds, UR5-6 and Panda-7, where the stages above cost seconds and their cruise and hold arcs need
-1.5-4x a wrist's bound while a big joint bangs; the last resort on smaller arms): every joint
+**Coast structure** (velocity limits binding; tried first. On arms with more first-sign combinations
+than seeds, UR5-6 and Panda-7, where the stages above cost seconds and their cruise and hold arcs need
+1.5-4x a wrist's bound while a big joint bangs, its answer stands alone; on smaller arms only when it
+is within :data:`COAST_ALONE` of the velocity bound, else stages 1-3 run as without it and the
+better answer is kept): every joint
 accelerates, **coasts** (locked below its limit at the speed it reached, no entry equation) and brakes
 into t_f, nobody holds (:func:`coast_seed`; per joint the acceleration of its effective inertia with
 the joints that reach their coast speed sooner locked, :func:`_coast_accelerations`). Its terminal
@@ -51,7 +53,12 @@ later, left earlier or split, :meth:`BangBangPlan.with_coast_split`) and restore
 minimizes t_f (iterates restored to feasibility when it ends off it); where it stops with no limit
 active, t_f is lowered further by restoration at shorter t_f (:func:`~ocp.near_min_time.nlp.descend_tf`;
 the second random Panda move of ``benchmarks/near_min_time.py``: 1.575390 -> 1.461434 s); then once
-more with a short arc of the opposite sign at both ends of every joint's motion (:func:`coast_ends`).
+more with a short arc of the opposite sign at both ends of every joint's motion (:func:`coast_ends`),
+and once more with **coupling arcs** (:func:`coupling_arcs`): while the bottleneck joint ``b``
+accelerates to its coast and brakes from it, every other joint takes the torque sign that speeds it up
+through the inertial coupling, ``σ·sign((M⁻¹)_ib)`` (the minimum principle's sign with the costate of
+b's velocity alone; on a UR5-3 move the elbow's acceleration from rest triples), its own motion moved
+into the rest of the time; terminal equations restored, then SLSQP.
 Coasts at the limit are reported as cruise arcs.
 
 4. **Verification** (never trusted from the planner's own integrator): the switching instants are
@@ -118,6 +125,18 @@ COLLAPSE_FRACTION = 1e-7
 #: time 0.101, 0.113 and 0.135 s there, and on the 40 random 2R/RP moves of
 #: ``benchmarks/near_min_time.py`` (0.6,) costs 20-40 % more planner time than t_f⁰ alone.
 SEED_HORIZONS = (0.6,)
+
+#: Coupling arcs (:func:`coupling_arcs`) are minimized from their restored seed only when it misses no
+#: path limit by more than this (a locked joint beyond 10x its torque bound is no start for SLSQP).
+COUPLING_MARGIN = 1e-2
+
+#: On arms where the coast structure is not first (``2**n <= max_seeds``), it is tried first all the same,
+#: and its answer stands alone when its t_f is within this fraction of the velocity bound
+#: ``max_i |Δq_i|/v_max,i`` (the bang-bang stages are skipped); otherwise they run too, and the better
+#: answer is kept. Measured on the 20 random UR5-3 moves of ``benchmarks/near_min_time.py``: the coast
+#: answers of 12 are within 0.8-1.2 % of the bound and within 0.40 % of EMTC (median 0.00 %); those of
+#: the others are 5.9-35 % above it (or none), and there the bang-bang stages did better on 7 of 8.
+COAST_ALONE = 0.02
 
 #: A coast answer whose every path margin exceeds this (no limit active) is descended
 #: (:func:`~ocp.near_min_time.nlp.descend_tf`).
@@ -550,6 +569,98 @@ def coast_ends(plan: BangBangPlan, frac: float) -> BangBangPlan:
     return out
 
 
+def _last_sign(plan: BangBangPlan, joint: int) -> float:
+    """The torque sign of ``joint``'s last arc in ``plan``."""
+    sig = float(plan.first_sign[joint])
+    for kind, _a, _b in plan.event_list(joint):
+        if kind not in "km":
+            sig = -sig
+    return sig
+
+
+def coupling_arcs(arm: Arm, plan: BangBangPlan, q0: np.ndarray, qf: np.ndarray,
+                  v_max: np.ndarray) -> BangBangPlan | None:
+    """``plan`` (a coast answer) with the other joints **helping the bottleneck** ``b`` (the joint
+    whose own velocity-limited time ``|Δq_b|/v_max,b`` is the largest) while it accelerates to its
+    coast and brakes from it; None when no joint's arc changes.
+
+    The rule is the minimum principle's sign condition with the costate of the bottleneck's velocity
+    alone: before ``b`` reaches its velocity limit (and after it leaves it) the switching functions
+    are ``S_i ≈ c·(M⁻¹)_ib``, so joint ``i`` takes ``τ_i = σ·sign((M⁻¹)_ib)·τ_max,i`` at the start
+    (``σ`` the sign of b's motion) and ``−σ·sign((M⁻¹)_ib)·τ_max,i`` at the end, ``M`` at ``q0`` and
+    ``qf``. On the UR5-3 the elbow's own reaction on a pan or lift pushing toward its target can
+    cut its acceleration to a third (a random move: 117 against 354 rad/s²). A joint whose first
+    (last) arc has the other sign gets an arc of the helping sign over b's acceleration (braking),
+    its own events moved linearly into the rest of the motion; b's acceleration and braking are
+    shortened by the ratio of its accelerations with and without the help (its coast entry and exit
+    moved accordingly). Holding joints are left as they are. The caller restores the terminal
+    equations and minimizes t_f from there."""
+    dq = qf - q0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        own = np.where(np.isfinite(v_max) & (v_max > 0), np.abs(dq) / v_max, 0.0)
+    b = int(np.argmax(own))
+    locks = [e for e in plan.event_list(b) if e[0] in "lmck"]
+    tf = float(plan.tf)
+    if not locks or dq[b] == 0.0:
+        return None
+    ta, tb = locks[0][1], locks[-1][2]
+    if not 0.0 < ta <= tb < tf:
+        return None
+    data = arm.new_data()
+    u = np.asarray(arm.effort_limit, float)
+    sb = float(np.sign(dq[b]))
+
+    def accel(q: np.ndarray, signs: np.ndarray) -> tuple[float, np.ndarray]:
+        minv = np.linalg.inv(mass_matrix(arm.model, data, q))
+        g = pin.computeGeneralizedGravity(arm.model, data, q)
+        return float(abs((minv @ (signs * u - g))[b])), minv[b]
+
+    first = np.asarray(plan.first_sign, float)
+    last = np.array([_last_sign(plan, i) for i in range(plan.n)])
+    a0_own, row0 = accel(q0, first)
+    a1_own, row1 = accel(qf, last)
+    help0 = np.where(row0 != 0.0, sb * np.sign(row0), first)
+    help1 = np.where(row1 != 0.0, -sb * np.sign(row1), last)
+    help0[b], help1[b] = first[b], last[b]
+    a0, _ = accel(q0, help0)
+    a1, _ = accel(qf, help1)
+    if not (a0 > 0.0 and a1 > 0.0):
+        return None
+    ta2 = ta * min(1.0, a0_own / a0)
+    tb2 = tf - (tf - tb) * min(1.0, a1_own / a1)
+    out = plan
+    changed = False
+    for i in range(plan.n):
+        evs = out.event_list(i)
+        if i == b or dq[i] == 0.0 or any(k == "h" for k, _a, _b in evs):
+            continue
+        lo = ta2 if help0[i] != first[i] else 0.0
+        hi = tb2 if help1[i] != last[i] else tf
+        if lo == 0.0 and hi == tf:
+            continue
+        new = [(k, lo + a * (hi - lo) / tf, lo + e * (hi - lo) / tf) for k, a, e in evs]
+        if lo > 0.0:
+            new.append(("s", lo, lo))
+        if hi < tf:
+            new.append(("s", hi, hi))
+        out = out._with_joint(i, -first[i] if lo > 0.0 else first[i], new)
+        changed = True
+    if not changed:
+        return None
+
+    def moved(t: float) -> float:  # b's events: [0, ta] -> [0, ta2], [ta, tb] -> [ta2, tb2], [tb, tf] -> [tb2, tf]
+        if t <= ta:
+            return t * ta2 / ta
+        if t >= tb:
+            return tb2 + (t - tb) * (tf - tb2) / (tf - tb)
+        return ta2 + (t - ta) * (tb2 - ta2) / max(tb - ta, 1e-300)
+
+    out = out._with_joint(b, first[b], [(k, moved(a), moved(e)) for k, a, e in out.event_list(b)])
+    out.notes = [f"coupling arcs: the other joints helping {arm.joint_names[b]} accelerate and brake "
+                 f"(from the coast answer, {tf:.6f} s)"]
+    return out
+
+
 def _cruise_labels(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-6) -> BangBangPlan:
     """``plan`` with every coast (``"l"``/``"m"``) whose speed on the rollout is at the velocity limit
     (within ``rel``) labelled a cruise arc (``"c"``/``"k"``: the same locked motion, at the limit)."""
@@ -746,9 +857,10 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             seeds, where the NLP's motion touches the limit, and by continuation from the motion
             without velocity limits when no seed is feasible.
         coast: Use the coast structure (:func:`coast_seed`: every joint accelerates, coasts locked below
-            its limit and brakes, arriving at t_f) where a velocity limit binds: first on arms with
-            more first-sign combinations than ``max_seeds`` (then the bang-bang stages run only when
-            it finds no plan), as the last resort on the others.
+            its limit and brakes, arriving at t_f; with coupling arcs) where a velocity limit binds,
+            first: on arms with more first-sign combinations than ``max_seeds`` the bang-bang stages
+            then run only when it finds no plan, on the others also when its t_f is more than
+            :data:`COAST_ALONE` above the velocity bound (the better answer is kept).
         coast_iterations: SLSQP iterations of the coast answer's refinement with short arcs at both
             ends of every joint's motion (:func:`coast_ends`).
         descend: Lower the coast answer's t_f by restoration at shorter t_f
@@ -899,6 +1011,18 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                      time.perf_counter() - _t0, out.plan.tf, out.feasible, out.residual, out.path_margin)
         keep(out, "coast structure with short opposite arcs at both ends of every joint's motion, from "
                   f"the coast answer ({found.plan.tf:.6f} s)")
+        cp = coupling_arcs(arm, found.plan, q0a, qfa, v_seed)
+        if cp is not None:
+            _t0 = time.perf_counter()
+            rs = restore_terminal(prob, cp, tol=1e-9, iterations=30)
+            n_roll += rs.n_rollouts
+            out = None
+            if rs.residual <= 1e-6 and rs.path_margin > -COUPLING_MARGIN:
+                out = settle(solve_structure(prob, rs.plan, max_iterations=max_iterations, ftol=1e-9 * found.plan.tf))
+                keep(out, cp.notes[0])
+            logger.debug("multi: coupling arcs %s: restored to %.1e, path margin %.2e; %.3f s%s", cp.patterns(),
+                         rs.residual, rs.path_margin, time.perf_counter() - _t0,
+                         "" if out is None else f", tf {out.plan.tf:.6f} feasible {out.feasible}")
         best.plan = _cruise_labels(prob, best.plan)
 
     def multistart(plans: list[BangBangPlan]) -> None:
@@ -922,13 +1046,23 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
 
     # the coast structure first where velocity limits bind on arms with more first-sign combinations than
     # seeds (UR5-6, Panda-7: the bang-bang/cruise/hold multistart costs seconds there and its locked arcs
-    # need more than the wrists' bounds); on smaller arms it is the last resort
+    # need more than the wrists' bounds): its answer stands alone
     coast_first = bool(coast and cruise and v_active.any() and 2 ** n > max_seeds)
-    if coast_first:
+    # on the smaller arms the coast structure comes first too, and its answer stands alone when it is within
+    # COAST_ALONE of the velocity bound (a motion the limits shape, where its coupling arcs serve); otherwise
+    # the bang-bang stages run as without it, and the better answer is kept
+    coast_early = bool(coast and cruise and v_active.any() and not coast_first)
+    coast_answer: NlpOutcome | None = None
+    coast_tried: list[dict[str, Any]] = []
+    if coast_first or coast_early:
         coast_stage()
         logger.info("multi: coast structure %s at %.3f s", "found no plan" if best is None else f"t_f {best.plan.tf:.9g}",
                     time.perf_counter() - t_start)
-    coasted = coast_first and best is not None  # answered: the bang-bang stages are skipped
+    coasted = (coast_first or coast_early) and best is not None  # answered: the bang-bang stages are skipped
+    if coast_early and not coasted or (coast_early and best is not None
+                                       and not best.plan.tf <= (1.0 + COAST_ALONE) * velocity_bound(q0a, qfa, vmax)):
+        coasted, coast_answer, best = False, best, None
+        coast_tried, tried[:] = list(tried), []  # the bang-bang stages run as without the coast stage
     if not coasted:
         # the first-sign seeds at shorter horizons too, screened with the others (a horizon far above the
         # optimum gives the seeds' double integrators long arcs away from the target that SLSQP does not
@@ -1026,8 +1160,10 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 run(base.with_cruise(i, t, 0.01 * base.tf), f"cruise arc on {arm.joint_names[i]}")
         if best.plan.tf >= before - 1e-12:
             break
-    if best is None and coast and cruise and v_active.any() and not coast_first:
-        coast_stage()  # the last resort of the smaller arms
+    if coast_answer is not None:
+        tried[:0] = coast_tried
+        if best is None or coast_answer.plan.tf < best.plan.tf - 1e-12:
+            best = coast_answer
     # structure rule: switching-function sign changes
     motion: PhaseMotion | None = None
     chk: PontryaginCheck | None = None
