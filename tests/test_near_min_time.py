@@ -619,17 +619,32 @@ def test_coupling_arcs_bring_a_velocity_limited_move_to_emtc() -> None:
     assert all(s["how"].startswith(("coast structure", "coupling arcs")) for s in r.structures)  # stands alone
 
 
-def test_coast_answer_far_above_the_velocity_bound_runs_the_bang_bang_stages_too() -> None:
-    """UR5-3 move 2 (the lift's 3.318 rad at its limit; bound 1.053 s): the coast answer is 6 % above
-    the bound, so the bang-bang stages run as without it (the ZNW seeds) and the better answer is kept:
-    their cruise plan, 1.113661 s, against the coast answers' 1.120409 and 1.116096 s (EMTC's verified direct
+def test_coast_answer_above_the_velocity_bound_runs_the_bang_bang_stages_too(monkeypatch) -> None:
+    """UR5-3 move 10 with ``COAST_ALONE`` at 1e-3 (its coast answer is 0.93 % above the velocity bound):
+    the bang-bang stages run as without the coast stage (ZNW seeds; their best is 1.91 % above EMTC),
+    and the better answer, the coast structure's with its coupling arcs, is kept."""
+    import ocp.near_min_time.planner as planner
+
+    monkeypatch.setattr(planner, "COAST_ALONE", 1e-3)
+    arm = _ur5_three()
+    r = solve_multi(arm, *UR53_MOVE10)
+    _assert_verified(r, arm)
+    coast = [s for s in r.structures if s["how"].startswith(("coast structure", "coupling arcs"))]
+    bang = [s for s in r.structures if s["feasible"] and s["how"].startswith("ZNW seed")]
+    assert coast and bang and min(s["tf"] for s in bang) > 1.01 * UR53_MOVE10_EMTC_TF
+    assert r.tf <= UR53_MOVE10_EMTC_TF * (1 + 1e-3)
+
+
+def test_torque_shaped_move_keeps_the_bang_bang_stages_first() -> None:
+    """UR5-3 move 2: ZNW's t_f is 6.2 % above the velocity bound (1.053452 s: the lift's 3.318 rad at
+    its limit), beyond ``COAST_EARLY``, so the coast structure is not tried (a feasible bang-bang plan
+    exists); the answer is the cruise plan of the bang-bang stages, 1.113661 s (EMTC's verified direct
     motion 1.075612 s: the pan runs the wrong way at its limit first, on singular arcs)."""
     arm = _ur5_three()
     q0 = [1.4296171063502774, -1.8656576987781426, 0.9186217857197763]
     qf = [-1.297377517589764, 1.4527156893995463, 0.16584488099636685]
     r = solve_multi(arm, q0, qf)
     _assert_verified(r, arm)
-    coast = [s["tf"] for s in r.structures if s["how"].startswith("coast structure") and s["feasible"]]
-    bang = [s for s in r.structures if s["how"].startswith("ZNW seed")]
-    assert coast and bang
-    assert r.tf < min(coast) and r.tf > 1.02 * 1.053452
+    assert r.znw_tf > 1.04 * 1.053452
+    assert not any(s["how"].startswith(("coast structure", "coupling arcs")) for s in r.structures)
+    assert r.tf == pytest.approx(1.113661, abs=2e-6)

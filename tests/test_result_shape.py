@@ -114,7 +114,8 @@ def test_terminal_error_is_one_type() -> None:
 
 def test_one_time_compile_is_reported_once(tmp_path, monkeypatch):
     """A solve that has to compile its arm's kernels says how long that took (a part of its solve time);
-    the next solve of the same arm finds them compiled and says 0."""
+    the next solve of the same arm finds them compiled and says 0 (ZNW: ``details.compile_time_s``; its
+    engine's own one-time cost stays in ``details.engine_compile_time_s``)."""
     from ocp.near_min_time import solve_multi
     from znw_pin.compiled import _find_compiler, compile_seconds
 
@@ -123,14 +124,21 @@ def test_one_time_compile_is_reported_once(tmp_path, monkeypatch):
     monkeypatch.setenv("ZNW_PIN_CACHE", str(tmp_path))  # nothing cached on disk
     arm = load_arm("one_link_vertical")
     arm.model.inertias[1].mass *= 1.0 + 1e-3  # a model (its gravity torque) no other test compiled
+    arm_z = load_arm("one_link_vertical")
+    arm_z.model.inertias[1].mass *= 1.0 + 2e-3  # another such model, for ZNW alone
     c0 = compile_seconds()
+    z1 = solve_znw(arm_z, [1.0], trajectory=False)  # its ZNW engine
+    assert z1.found and 0.0 < z1.details["compile_time_s"] <= z1.solve_time_s
+    z2 = solve_znw(arm_z, [1.0], trajectory=False)
+    assert z2.details["compile_time_s"] == 0.0  # paid once, not repeated by the next solve
+    assert z2.details["engine_compile_time_s"] == z1.details["engine_compile_time_s"] > 0.0  # the engine's own
     m1 = solve_multi(arm, [1.0])
     assert m1.found and 0.0 < m1.compile_time_s <= m1.solve_time_s + m1.verify_time_s
     assert m1.to_dict()["multi"]["compile_time_s"] == m1.compile_time_s
     e1 = solve_emtc(arm, [1.0])
     assert e1.found and 0.0 < e1.compile_time_s <= e1.solve_time_s  # its shooting kernel
     assert e1.to_dict()["emtc"]["compile_time_s"] == e1.compile_time_s
-    assert compile_seconds() - c0 == pytest.approx(m1.compile_time_s + e1.compile_time_s)
+    assert compile_seconds() - c0 == pytest.approx(z1.details["compile_time_s"] + m1.compile_time_s + e1.compile_time_s)
     assert solve_multi(arm, [1.0]).compile_time_s == 0.0
     assert solve_emtc(arm, [1.0]).compile_time_s == 0.0
 

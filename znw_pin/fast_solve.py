@@ -31,7 +31,7 @@ import numpy as np
 import pinocchio as pin
 
 from .arm import Arm
-from .compiled import compiled_dynamics
+from .compiled import compile_seconds, compiled_dynamics
 from .exceptions import ConfigurationError
 from .fast_rollout import FastMode
 from .result import TerminalError, ZnwResult
@@ -92,9 +92,12 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
         if q0a.size != n or v0a.size != n:
             raise ConfigurationError(f"q0, v0: give {n} values each")
     vmax = _velocity_limits(arm, velocity_limits)
+    c0 = compile_seconds()
     eng = compiled_dynamics(arm.model)
-    details: dict = {"engine": eng.backend, "compile_time_s": eng.compile_time_s, "engine_build_time_s": eng.build_time_s,
-                     "engine_library": eng.library}
+    # compile_time_s: what this solve paid (0 when the engine was built earlier in this process or is
+    # cached on disk); engine_compile_time_s: the engine's own one-time cost in this process
+    details: dict = {"engine": eng.backend, "compile_time_s": 0.0, "engine_compile_time_s": eng.compile_time_s,
+                     "engine_build_time_s": eng.build_time_s, "engine_library": eng.library}
     qf_req = qfa
     if v0 is None:
         # a joint closer to its target than the arrival margin cannot come to rest `margin` short of
@@ -287,6 +290,7 @@ def solve_fast(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None, *, mar
     warm_state = {"alpha_full": alpha_full, "jacobian_qsw": jq, "free": free.copy()}
     logger.info("znw fast on %s: %s tf=%.6g s in %.4f s (%d rollouts), verify %.4f s", arm.name, status, r.tf, elapsed,
                 sr.n_rollouts, verify_time)
+    details["compile_time_s"] = compile_seconds() - c0
     return ZnwResult(
         status=status, found=status == "solved", message=message, method="root", arm=arm.name,
         joint_names=arm.joint_names, q0=q0a, qf=qf_req, effort_limit=arm.effort_limit.copy(),

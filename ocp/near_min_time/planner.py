@@ -41,9 +41,10 @@
    position limit is active (the unconstrained minimum principle does not hold there).
 **Coast structure** (velocity limits binding; tried first. On arms with more first-sign combinations
 than seeds, UR5-6 and Panda-7, where the stages above cost seconds and their cruise and hold arcs need
-1.5-4x a wrist's bound while a big joint bangs, its answer stands alone; on smaller arms only when it
-is within :data:`COAST_ALONE` of the velocity bound, else stages 1-3 run as without it and the
-better answer is kept): every joint
+1.5-4x a wrist's bound while a big joint bangs, its answer stands alone; on smaller arms first on
+moves the limits shape, ZNW's t_f within :data:`COAST_EARLY` of the velocity bound, alone only when
+its answer is within :data:`COAST_ALONE` of it, else stages 1-3 run as without it and the better
+answer is kept; on the other moves of smaller arms it is the last resort): every joint
 accelerates, **coasts** (locked below its limit at the speed it reached, no entry equation) and brakes
 into t_f, nobody holds (:func:`coast_seed`; per joint the acceleration of its effective inertia with
 the joints that reach their coast speed sooner locked, :func:`_coast_accelerations`). Its terminal
@@ -130,12 +131,18 @@ SEED_HORIZONS = (0.6,)
 #: path limit by more than this (a locked joint beyond 10x its torque bound is no start for SLSQP).
 COUPLING_MARGIN = 1e-2
 
-#: On arms where the coast structure is not first (``2**n <= max_seeds``), it is tried first all the same,
-#: and its answer stands alone when its t_f is within this fraction of the velocity bound
-#: ``max_i |Δq_i|/v_max,i`` (the bang-bang stages are skipped); otherwise they run too, and the better
-#: answer is kept. Measured on the 20 random UR5-3 moves of ``benchmarks/near_min_time.py``: the coast
-#: answers of 12 are within 0.8-1.2 % of the bound and within 0.40 % of EMTC (median 0.00 %); those of
-#: the others are 5.9-35 % above it (or none), and there the bang-bang stages did better on 7 of 8.
+#: On arms where the coast structure is not first (``2**n <= max_seeds``) it is tried first all the same
+#: on moves the velocity limits shape: ZNW's t_f (the seeds' horizon t_f⁰) within this fraction of the
+#: velocity bound ``max_i |Δq_i|/v_max,i``; elsewhere it stays the last resort. Measured on the 20 random
+#: UR5-3 moves of ``benchmarks/near_min_time.py`` with the coast structure first on all of them: t_f⁰ is
+#: 1.2-3.1 % above the bound on the 13 where the coast answer was the planner's best or tied with it (or
+#: none was found), and 5.6-32 % above it on the 7 where the bang-bang stages did better.
+COAST_EARLY = 0.04
+
+#: ... and the coast answer stands alone (the bang-bang stages are skipped) when its t_f is within this
+#: fraction of the velocity bound; otherwise they run as without it and the better answer is kept. On
+#: those 20 moves the coast answers of 12 are within 0.8-1.2 % of the bound and within 0.40 % of EMTC
+#: (median 0.00 %); the others are 5.9-35 % above it (or none).
 COAST_ALONE = 0.02
 
 #: A coast answer whose every path margin exceeds this (no limit active) is descended
@@ -858,9 +865,11 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             without velocity limits when no seed is feasible.
         coast: Use the coast structure (:func:`coast_seed`: every joint accelerates, coasts locked below
             its limit and brakes, arriving at t_f; with coupling arcs) where a velocity limit binds,
-            first: on arms with more first-sign combinations than ``max_seeds`` the bang-bang stages
-            then run only when it finds no plan, on the others also when its t_f is more than
-            :data:`COAST_ALONE` above the velocity bound (the better answer is kept).
+            first on arms with more first-sign combinations than ``max_seeds`` (the bang-bang stages
+            then run only when it finds no plan); on the others first where ZNW's t_f is within
+            :data:`COAST_EARLY` of the velocity bound (the bang-bang stages then run too when its t_f
+            is more than :data:`COAST_ALONE` above it, and the better answer is kept), elsewhere as
+            the last resort.
         coast_iterations: SLSQP iterations of the coast answer's refinement with short arcs at both
             ends of every joint's motion (:func:`coast_ends`).
         descend: Lower the coast answer's t_f by restoration at shorter t_f
@@ -958,13 +967,15 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 return o3
         return out
 
-    def coast_stage() -> None:
+    def coast_stage(restored_only: bool = False) -> None:
         # the coast structure (coast_seed) at 1.15x, else 1.4x, the slowest joint's own time: the terminal
         # equations restored at that t_f (Levenberg–Marquardt; coasts whose torque exceeds the bound split),
         # then t_f minimized (from there even when they are not restored: SLSQP may still get there,
-        # e.g. on the third Panda move of the benchmark); then once more with a
-        # short arc of the opposite sign at both ends of every joint's motion (coast_ends: the freedom to
-        # shape the starts and stops, where the joints' couplings act), from the answer
+        # e.g. on the third Panda move of the benchmark; with restored_only, where the bang-bang stages
+        # follow, not: on a UR5-3 move that SLSQP took 0.6 s and found nothing); then once more with
+        # coupling arcs (coupling_arcs) and, where they do not lower t_f, with a short arc of the
+        # opposite sign at both ends of every joint's motion (coast_ends: the freedom to shape the starts
+        # and stops, where the joints' couplings act), from the answer
         nonlocal n_roll
         t_own = float(np.max(coast_times(arm, q0a, qfa, v_seed)))
         found = None
@@ -983,6 +994,8 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 if sp is None:
                     break
                 sd = sp
+            if restored_only and not rs.residual <= 1e-6:
+                continue  # (the bang-bang stages follow)
             _t0 = time.perf_counter()
             out = settle(solve_structure(prob, sd, max_iterations=max_iterations, rescue=True))
             logger.debug("multi: coast run %s: %.3f s, tf %.6f feasible %s res %.1e margin %.1e", sd.patterns(),
@@ -1003,14 +1016,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             logger.debug("multi: coast descent: %.3f s, %s", time.perf_counter() - _t0, d.message)
             if d.feasible and d.plan.tf < found.plan.tf:
                 found = keep(d, f"coast structure, t_f lowered by restoration from {found.plan.tf:.6f} s")
-        _t0 = time.perf_counter()
-        pl = coast_ends(found.plan, 0.05)
-        out = settle(solve_structure(prob, pl, max_iterations=coast_iterations, ftol=1e-9 * found.plan.tf,
-                                     give_up=(12, 1.0)))
-        logger.debug("multi: coast ends %s: %.3f s, tf %.6f feasible %s res %.1e margin %.1e", pl.patterns(),
-                     time.perf_counter() - _t0, out.plan.tf, out.feasible, out.residual, out.path_margin)
-        keep(out, "coast structure with short opposite arcs at both ends of every joint's motion, from "
-                  f"the coast answer ({found.plan.tf:.6f} s)")
+        coupled = False
         cp = coupling_arcs(arm, found.plan, q0a, qfa, v_seed)
         if cp is not None:
             _t0 = time.perf_counter()
@@ -1020,9 +1026,20 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             if rs.residual <= 1e-6 and rs.path_margin > -COUPLING_MARGIN:
                 out = settle(solve_structure(prob, rs.plan, max_iterations=max_iterations, ftol=1e-9 * found.plan.tf))
                 keep(out, cp.notes[0])
+                coupled = out.feasible and out.plan.tf < found.plan.tf
             logger.debug("multi: coupling arcs %s: restored to %.1e, path margin %.2e; %.3f s%s", cp.patterns(),
                          rs.residual, rs.path_margin, time.perf_counter() - _t0,
                          "" if out is None else f", tf {out.plan.tf:.6f} feasible {out.feasible}")
+        if coupled:  # the coupling arcs shaped the starts and stops
+            return
+        _t0 = time.perf_counter()
+        pl = coast_ends(found.plan, 0.05)
+        out = settle(solve_structure(prob, pl, max_iterations=coast_iterations, ftol=1e-9 * found.plan.tf,
+                                     give_up=(12, 1.0)))
+        logger.debug("multi: coast ends %s: %.3f s, tf %.6f feasible %s res %.1e margin %.1e", pl.patterns(),
+                     time.perf_counter() - _t0, out.plan.tf, out.feasible, out.residual, out.path_margin)
+        keep(out, "coast structure with short opposite arcs at both ends of every joint's motion, from "
+                  f"the coast answer ({found.plan.tf:.6f} s)")
         best.plan = _cruise_labels(prob, best.plan)
 
     def multistart(plans: list[BangBangPlan]) -> None:
@@ -1048,19 +1065,21 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     # seeds (UR5-6, Panda-7: the bang-bang/cruise/hold multistart costs seconds there and its locked arcs
     # need more than the wrists' bounds): its answer stands alone
     coast_first = bool(coast and cruise and v_active.any() and 2 ** n > max_seeds)
-    # on the smaller arms the coast structure comes first too, and its answer stands alone when it is within
-    # COAST_ALONE of the velocity bound (a motion the limits shape, where its coupling arcs serve); otherwise
-    # the bang-bang stages run as without it, and the better answer is kept
-    coast_early = bool(coast and cruise and v_active.any() and not coast_first)
+    # on the smaller arms the coast structure comes first too on moves the velocity limits shape (COAST_EARLY),
+    # and its answer stands alone when it is within COAST_ALONE of the velocity bound (there its coupling arcs
+    # serve); otherwise the bang-bang stages run as without it, and the better answer is kept
+    v_bound = velocity_bound(q0a, qfa, vmax)  # nan without limits
+    coast_early = bool(coast and cruise and v_active.any() and not coast_first
+                       and seeds[0].tf <= (1.0 + COAST_EARLY) * v_bound)
     coast_answer: NlpOutcome | None = None
     coast_tried: list[dict[str, Any]] = []
     if coast_first or coast_early:
-        coast_stage()
+        coast_stage(restored_only=coast_early)
         logger.info("multi: coast structure %s at %.3f s", "found no plan" if best is None else f"t_f {best.plan.tf:.9g}",
                     time.perf_counter() - t_start)
     coasted = (coast_first or coast_early) and best is not None  # answered: the bang-bang stages are skipped
     if coast_early and not coasted or (coast_early and best is not None
-                                       and not best.plan.tf <= (1.0 + COAST_ALONE) * velocity_bound(q0a, qfa, vmax)):
+                                       and not best.plan.tf <= (1.0 + COAST_ALONE) * v_bound):
         coasted, coast_answer, best = False, best, None
         coast_tried, tried[:] = list(tried), []  # the bang-bang stages run as without the coast stage
     if not coasted:
@@ -1070,7 +1089,6 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         # UR5-3 torque only, (-1.5, -1, 1.5) -> (0.5, 0.3, -0.5): from t_f⁰ = 0.458 s alone 0.297340 s, a
         # local extremal, with 0.6 t_f⁰ 0.253141 s, EMTC's optimum); none below the velocity bound, which
         # no motion beats
-        v_bound = velocity_bound(q0a, qfa, vmax)  # nan without limits
         shorter = [sd for h in SEED_HORIZONS if not h * seeds[0].tf < v_bound
                    for sd in seed_plans(arm, q0a, qfa, znw, tf_scale=h, max_seeds=max_seeds,
                                         v_max=v_seed if cruise and v_active.any() else None, which="signs")]
@@ -1160,8 +1178,11 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 run(base.with_cruise(i, t, 0.01 * base.tf), f"cruise arc on {arm.joint_names[i]}")
         if best.plan.tf >= before - 1e-12:
             break
-    if coast_answer is not None:
+    if best is None and coast and cruise and v_active.any() and not coast_first and not coast_early:
+        coast_stage()  # the last resort of the smaller arms
+    if coast_answer is not None or coast_tried:
         tried[:0] = coast_tried
+    if coast_answer is not None:
         if best is None or coast_answer.plan.tf < best.plan.tf - 1e-12:
             best = coast_answer
     # structure rule: switching-function sign changes
