@@ -1030,16 +1030,15 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             logger.debug("multi: coupling arcs %s: restored to %.1e, path margin %.2e; %.3f s%s", cp.patterns(),
                          rs.residual, rs.path_margin, time.perf_counter() - _t0,
                          "" if out is None else f", tf {out.plan.tf:.6f} feasible {out.feasible}")
-        if coupled:  # the coupling arcs shaped the starts and stops
-            return
-        _t0 = time.perf_counter()
-        pl = coast_ends(found.plan, 0.05)
-        out = settle(solve_structure(prob, pl, max_iterations=coast_iterations, ftol=1e-9 * found.plan.tf,
-                                     give_up=(12, 1.0)))
-        logger.debug("multi: coast ends %s: %.3f s, tf %.6f feasible %s res %.1e margin %.1e", pl.patterns(),
-                     time.perf_counter() - _t0, out.plan.tf, out.feasible, out.residual, out.path_margin)
-        keep(out, "coast structure with short opposite arcs at both ends of every joint's motion, from "
-                  f"the coast answer ({found.plan.tf:.6f} s)")
+        if not coupled:  # (where the coupling arcs lowered t_f they shaped the starts and stops)
+            _t0 = time.perf_counter()
+            pl = coast_ends(found.plan, 0.05)
+            out = settle(solve_structure(prob, pl, max_iterations=coast_iterations, ftol=1e-9 * found.plan.tf,
+                                         give_up=(12, 1.0)))
+            logger.debug("multi: coast ends %s: %.3f s, tf %.6f feasible %s res %.1e margin %.1e", pl.patterns(),
+                         time.perf_counter() - _t0, out.plan.tf, out.feasible, out.residual, out.path_margin)
+            keep(out, "coast structure with short opposite arcs at both ends of every joint's motion, from "
+                      f"the coast answer ({found.plan.tf:.6f} s)")
         best.plan = _cruise_labels(prob, best.plan)
 
     def multistart(plans: list[BangBangPlan]) -> None:
