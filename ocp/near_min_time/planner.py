@@ -128,7 +128,10 @@ COLLAPSE_FRACTION = 1e-7
 SEED_HORIZONS = (0.6,)
 
 #: Coupling arcs (:func:`coupling_arcs`) are minimized from their restored seed only when it misses no
-#: path limit by more than this (a locked joint beyond 10x its torque bound is no start for SLSQP).
+#: path limit (the NLP's path margins) by more than this. On 9 of the 10 random UR5-6 moves of
+#: ``benchmarks/near_min_time.py`` the restored seed missed by 0.6-31 (SLSQP from such seeds ended
+#: infeasible after up to 0.5 s); on the UR5-3 moves where the arcs lowered t_f the restored seeds
+#: were within every limit.
 COUPLING_MARGIN = 1e-2
 
 #: On arms where the coast structure is not first (``2**n <= max_seeds``) it is tried first all the same
