@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from ocp import solve_multi
 from ocp.near_min_time import BangBangPlan, MultiStatus
@@ -15,6 +16,7 @@ from ocp.near_min_time.nlp import StructureProblem
 from ocp.near_min_time.planner import cruise_torque_ratio, locked_dynamics, simulate_plan
 from ocp.near_min_time.shooting import Shooter
 from znw_pin import load_arm, solve_znw
+from znw_pin.mass_matrix import mass_matrix
 from znw_pin.cases import get_case
 from znw_app.cli import main
 
@@ -648,3 +650,40 @@ def test_torque_shaped_move_keeps_the_bang_bang_stages_first() -> None:
     assert r.znw_tf > 1.04 * 1.053452
     assert not any(s["how"].startswith(("coast structure", "coupling arcs")) for s in r.structures)
     assert r.tf == pytest.approx(1.113661, abs=2e-6)
+
+
+@settings(max_examples=25, deadline=None)
+@given(q0=st.lists(st.floats(-2.0, 2.0), min_size=3, max_size=3), qf=st.lists(st.floats(-2.0, 2.0), min_size=3, max_size=3),
+       scale=st.floats(1.05, 1.6))
+def test_coupling_arcs_keep_a_plan_on_random_coast_seeds(q0, qf, scale) -> None:
+    """For any UR5-3 move and coast seed: ``coupling_arcs`` gives None or a plan with the same t_f, every
+    joint's instants ordered within [0, t_f], the bottleneck's events unchanged in kind and its coast
+    entered no later (left no earlier) than before, and every other joint's first and last torque
+    signs those that speed the bottleneck up (or its own, where it already does, or it holds)."""
+    from ocp.near_min_time.planner import _last_sign, coast_seed, coast_times, coupling_arcs
+    from ocp.verification import velocity_limit
+
+    arm = _ur5_three()
+    q0a, qfa = np.asarray(q0), np.asarray(qf)
+    vm = velocity_limit(arm)
+    plan = coast_seed(arm, q0a, qfa, vm, scale * float(np.max(coast_times(arm, q0a, qfa, vm))) + 1e-3)
+    out = coupling_arcs(arm, plan, q0a, qfa, vm)
+    if out is None:
+        return
+    assert out.tf == plan.tf
+    for i in range(3):
+        sw = np.asarray(out.switches[i])
+        assert np.all(np.diff(sw) >= -1e-15) and (sw.size == 0 or (sw[0] >= 0.0 and sw[-1] <= out.tf))
+    b = int(np.argmax(np.abs(qfa - q0a) / vm))
+    assert out.events[b] == plan.events[b]
+    lb, lo = plan.event_list(b), out.event_list(b)
+    assert lo[0][1] <= lb[0][1] + 1e-15 and lo[-1][2] >= lb[-1][2] - 1e-15
+    d = arm.new_data()
+    m0 = np.linalg.inv(mass_matrix(arm.model, d, q0a))
+    m1 = np.linalg.inv(mass_matrix(arm.model, d, qfa))
+    sb = np.sign(qfa[b] - q0a[b])
+    for i in range(3):
+        if i == b or qfa[i] == q0a[i] or "h" in plan.events[i]:
+            continue
+        assert out.first_sign[i] == (sb * np.sign(m0[b, i]) if m0[b, i] != 0 else plan.first_sign[i])
+        assert _last_sign(out, i) == (-sb * np.sign(m1[b, i]) if m1[b, i] != 0 else _last_sign(plan, i))

@@ -648,11 +648,10 @@ def coupling_arcs(arm: Arm, plan: BangBangPlan, q0: np.ndarray, qf: np.ndarray,
         hi = tb2 if help1[i] != last[i] else tf
         if lo == 0.0 and hi == tf:
             continue
-        new = [(k, lo + a * (hi - lo) / tf, lo + e * (hi - lo) / tf) for k, a, e in evs]
-        if lo > 0.0:
-            new.append(("s", lo, lo))
-        if hi < tf:
-            new.append(("s", hi, hi))
+        # (the helping switches first and last in the list: the plan sorts events by their start, stably,
+        # and a joint's own first event may start at lo itself)
+        new = ([("s", lo, lo)] if lo > 0.0 else []) + [(k, lo + a * (hi - lo) / tf, lo + e * (hi - lo) / tf)
+                                                      for k, a, e in evs] + ([("s", hi, hi)] if hi < tf else [])
         out = out._with_joint(i, -first[i] if lo > 0.0 else first[i], new)
         changed = True
     if not changed:
