@@ -85,7 +85,8 @@ class EmtcStatus(StrEnum):
       velocity-limited path also a ``direct_verified`` motion), but an
       invariant of :mod:`ocp.invariants` failed even after extra starts -- a feasible motion of the
       same problem (ZNW or the TOPP-RA straight path) is faster, so this is *not* the minimum;
-      :attr:`EmtcResult.message` says which.
+      :attr:`EmtcResult.message` says which. Also the multi-start's refined motion that fails the
+      Pontryagin check (``pmp_ok`` False: verified, but not an extremal, so not the minimum either).
     """
 
     SOLVED = "solved"
@@ -418,7 +419,7 @@ def solve_emtc(
     if fast_note:
         result.message = (result.message + "; " if result.message else "") + fast_note
     if not check_invariants or result.status != EmtcStatus.SOLVED:
-        return result
+        return _not_extremal(result)
     toppra_traj = _toppra_motion(arm, problem, q0a, qfa)
     # the planner's motion: the fastest the fast path verified (it ran the planner from two seeds), else
     # the planner's answer now
@@ -472,6 +473,18 @@ def solve_emtc(
     if fast_note and fast_note not in result.message:
         result.message = (result.message + "; " if result.message else "") + fast_note
     result.solve_time_s = time.perf_counter() - t_start
+    return _not_extremal(result)
+
+
+def _not_extremal(result: EmtcResult) -> EmtcResult:
+    """A multi-start answer whose refined motion fails the Pontryagin check is no extremal, so it is not
+    reported ``solved``: ``local_optimum`` (verified, ``found``; not certified as the minimum), the check
+    first in its message. (The fast path returns only extremals that pass it.)"""
+    if result.status == EmtcStatus.SOLVED and result.pmp_ok is False:
+        result.status = EmtcStatus.LOCAL_OPTIMUM
+        result.found = True
+        result.message = ("not an extremal, not certified as the minimum (a verified motion: t_f is an upper "
+                          "bound of the minimum): " + result.message)
     return result
 
 

@@ -142,6 +142,30 @@ def test_failed_invariant_adds_starts_then_reports_local_optimum(monkeypatch) ->
     assert [c["passed"] for c in d["emtc"]["invariants"]] == [False, None, True]  # + the velocity bound
 
 
+@pytest.mark.parametrize("check_invariants", [True, False])
+def test_multi_start_answer_failing_the_pontryagin_check_is_not_solved(monkeypatch, check_invariants) -> None:
+    """A multi-start answer whose refined motion fails the minimum principle (here the real check of the
+    one-link optimum, its verdict turned to failed) is verified but no extremal: ``local_optimum``,
+    ``found``, ``pmp_ok`` False, the reason first in the message; never ``solved``. (Measured: UR5-6 torque
+    only, reports/ur5 random_3, whose 4-start multi-start's best fails it with a sign violation of 0.011.)"""
+    import dataclasses
+
+    real = emtc_mod.check_pontryagin
+
+    def failing(*a, **k):
+        chk = real(*a, **k)
+        return dataclasses.replace(chk, passed=False, message="minimum principle violated: sign_violation = 0.5 > 0.001")
+
+    monkeypatch.setattr(emtc_mod, "check_pontryagin", failing)
+    arm = load_arm("one_link_horizontal")
+    r = solve_emtc(arm, [1.0], starts=1, check_invariants=check_invariants)
+    assert r.status == EmtcStatus.LOCAL_OPTIMUM and r.found and r.pmp_ok is False
+    assert r.message.startswith("not an extremal") and "sign_violation = 0.5" in r.message
+    assert r.terminal_error.position <= 1e-8  # still the verified motion
+    monkeypatch.setattr(emtc_mod, "check_pontryagin", real)
+    assert solve_emtc(arm, [1.0], starts=1, check_invariants=check_invariants).status == EmtcStatus.SOLVED
+
+
 @needs_toppra
 def test_toppra_bound_is_feasible_two_link() -> None:
     import pinocchio as pin

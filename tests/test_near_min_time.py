@@ -687,3 +687,18 @@ def test_coupling_arcs_keep_a_plan_on_random_coast_seeds(q0, qf, scale) -> None:
             continue
         assert out.first_sign[i] == (sb * np.sign(m0[b, i]) if m0[b, i] != 0 else plan.first_sign[i])
         assert _last_sign(out, i) == (-sb * np.sign(m1[b, i]) if m1[b, i] != 0 else _last_sign(plan, i))
+
+
+def test_torque_only_move_without_a_bang_bang_plan_gets_the_coast_structure() -> None:
+    """UR5-6 torque bounds only, ``reports/ur5`` move random_3: none of the bang-bang seeds (8 of the 64
+    first-sign combinations) meets the terminal conditions; the coast structure, the last resort there
+    too, gives a verified plan (0.283438 s; EMTC's multi-start 0.239523 s after 337 s)."""
+    arm = load_arm("ur5")
+    q0 = [-1.046, 1.048, 0.358, 0.892, -0.221, -0.673]
+    qf = [0.703, 0.388, 0.669, -0.717, -0.878, 0.633]
+    r0 = solve_multi(arm, q0, qf, velocity_limits=False, coast=False, pmp_check=False)
+    assert not r0.found and r0.status == MultiStatus.INFEASIBLE
+    r = solve_multi(arm, q0, qf, velocity_limits=False, pmp_check=False)
+    _assert_verified(r, arm)
+    assert all("s" in p for p in r.patterns)  # every joint coasts
+    assert 0.239523 < r.tf < 0.29

@@ -44,7 +44,8 @@ than seeds, UR5-6 and Panda-7, where the stages above cost seconds and their cru
 1.5-4x a wrist's bound while a big joint bangs, its answer stands alone; on smaller arms first on
 moves the limits shape, ZNW's t_f within :data:`COAST_EARLY` of the velocity bound, alone only when
 its answer is within :data:`COAST_ALONE` of it, else stages 1-3 run as without it and the better
-answer is kept; on the other moves of smaller arms it is the last resort): every joint
+answer is kept; on the other moves of smaller arms it is the last resort, and so it is, with coasts
+at any speed, where no velocity limit is active and no bang-bang structure is feasible): every joint
 accelerates, **coasts** (locked below its limit at the speed it reached, no entry equation) and brakes
 into t_f, nobody holds (:func:`coast_seed`; per joint the acceleration of its effective inertia with
 the joints that reach their coast speed sooner locked, :func:`_coast_accelerations`). Its terminal
@@ -871,7 +872,8 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             then run only when it finds no plan); on the others first where ZNW's t_f is within
             :data:`COAST_EARLY` of the velocity bound (the bang-bang stages then run too when its t_f
             is more than :data:`COAST_ALONE` above it, and the better answer is kept), elsewhere as
-            the last resort.
+            the last resort; without an active velocity limit, the last resort when no bang-bang
+            structure is feasible.
         coast_iterations: SLSQP iterations of the coast answer's refinement with short arcs at both
             ends of every joint's motion (:func:`coast_ends`).
         descend: Lower the coast answer's t_f by restoration at shorter t_f
@@ -1181,6 +1183,11 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             break
     if best is None and coast and cruise and v_active.any() and not coast_first and not coast_early:
         coast_stage()  # the last resort of the smaller arms
+    if best is None and coast and not v_active.any():
+        # torque bounds only: when no bang-bang structure meets the terminal conditions, the coast structure
+        # (coasts at any speed) as the last resort (UR5-6, reports/ur5 random_3 torque only: no plan among
+        # the 8 first-sign seeds; with it 0.283438 s, verified, against EMTC's 0.239523 s)
+        coast_stage()
     if coast_answer is not None or coast_tried:
         tried[:0] = coast_tried
     if coast_answer is not None:
