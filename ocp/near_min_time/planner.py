@@ -593,7 +593,7 @@ def coupling_arcs(arm: Arm, plan: BangBangPlan, q0: np.ndarray, qf: np.ndarray,
                   v_max: np.ndarray) -> BangBangPlan | None:
     """``plan`` (a coast answer) with the other joints **helping the bottleneck** ``b`` (the joint
     whose own velocity-limited time ``|Δq_b|/v_max,b`` is the largest) while it accelerates to its
-    coast and brakes from it; None when no joint's arc changes.
+    coast and brakes from it; None when no joint's arc changes or no joint has a velocity limit.
 
     The rule is the minimum principle's sign condition with the costate of the bottleneck's velocity
     alone: before ``b`` reaches its velocity limit (and after it leaves it) the switching functions
@@ -612,7 +612,7 @@ def coupling_arcs(arm: Arm, plan: BangBangPlan, q0: np.ndarray, qf: np.ndarray,
     b = int(np.argmax(own))
     locks = [e for e in plan.event_list(b) if e[0] in "lmck"]
     tf = float(plan.tf)
-    if not locks or dq[b] == 0.0:
+    if not locks or not own[b] > 0.0:  # no bottleneck at a velocity limit
         return None
     ta, tb = locks[0][1], locks[-1][2]
     if not 0.0 < ta <= tb < tf:
