@@ -56,11 +56,12 @@ minimizes t_f (iterates restored to feasibility when it ends off it); where it s
 active, t_f is lowered further by restoration at shorter t_f (:func:`~ocp.near_min_time.nlp.descend_tf`;
 the second random Panda move of ``benchmarks/near_min_time.py``: 1.575390 -> 1.461434 s); then once
 more with a short arc of the opposite sign at both ends of every joint's motion (:func:`coast_ends`),
-and once more with **coupling arcs** (:func:`coupling_arcs`): while the bottleneck joint ``b``
+and, on the smaller arms, first with **coupling arcs** (:func:`coupling_arcs`): while the bottleneck joint ``b``
 accelerates to its coast and brakes from it, every other joint takes the torque sign that speeds it up
 through the inertial coupling, ``σ·sign((M⁻¹)_ib)`` (the minimum principle's sign with the costate of
 b's velocity alone; on a UR5-3 move the elbow's acceleration from rest triples), its own motion moved
-into the rest of the time; terminal equations restored, then SLSQP.
+into the rest of the time; terminal equations restored, then SLSQP (the opposite end arcs then only
+where they do not lower t_f).
 Coasts at the limit are reported as cruise arcs.
 
 4. **Verification** (never trusted from the planner's own integrator): the switching instants are
@@ -971,15 +972,18 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 return o3
         return out
 
-    def coast_stage(restored_only: bool = False) -> None:
+    def coast_stage(restored_only: bool = False, coupling: bool = False) -> None:
         # the coast structure (coast_seed) at 1.15x, else 1.4x, the slowest joint's own time: the terminal
         # equations restored at that t_f (Levenberg–Marquardt; coasts whose torque exceeds the bound split),
         # then t_f minimized (from there even when they are not restored: SLSQP may still get there,
         # e.g. on the third Panda move of the benchmark; with restored_only, where the bang-bang stages
         # follow, not: on a UR5-3 move that SLSQP took 0.6 s and found nothing); then once more with
-        # coupling arcs (coupling_arcs) and, where they do not lower t_f, with a short arc of the
-        # opposite sign at both ends of every joint's motion (coast_ends: the freedom to shape the starts
-        # and stops, where the joints' couplings act), from the answer
+        # coupling arcs (coupling_arcs; with coupling: on the smaller arms, where the coast stage is early.
+        # On the coast-first arms they lowered no t_f by more than 1e-6 on 31 moves, UR5-6, Panda-7 and 8
+        # other arms, and their SLSQP took up to 0.8 s, on the UR5-6 reference move, ending infeasible)
+        # and, where they do not lower t_f, with a short arc of the opposite sign at both ends of every
+        # joint's motion (coast_ends: the freedom to shape the starts and stops, where the joints'
+        # couplings act), from the answer
         nonlocal n_roll
         t_own = float(np.max(coast_times(arm, q0a, qfa, v_seed)))
         found = None
@@ -1021,7 +1025,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             if d.feasible and d.plan.tf < found.plan.tf:
                 found = keep(d, f"coast structure, t_f lowered by restoration from {found.plan.tf:.6f} s")
         coupled = False
-        cp = coupling_arcs(arm, found.plan, q0a, qfa, v_seed)
+        cp = coupling_arcs(arm, found.plan, q0a, qfa, v_seed) if coupling else None
         if cp is not None:
             _t0 = time.perf_counter()
             rs = restore_terminal(prob, cp, tol=1e-9, iterations=30)
@@ -1077,7 +1081,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     coast_answer: NlpOutcome | None = None
     coast_tried: list[dict[str, Any]] = []
     if coast_first or coast_early:
-        coast_stage(restored_only=coast_early)
+        coast_stage(restored_only=coast_early, coupling=coast_early)
         logger.info("multi: coast structure %s at %.3f s", "found no plan" if best is None else f"t_f {best.plan.tf:.9g}",
                     time.perf_counter() - t_start)
     coasted = (coast_first or coast_early) and best is not None  # answered: the bang-bang stages are skipped
