@@ -1085,8 +1085,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         logger.info("multi: coast structure %s at %.3f s", "found no plan" if best is None else f"t_f {best.plan.tf:.9g}",
                     time.perf_counter() - t_start)
     coasted = (coast_first or coast_early) and best is not None  # answered: the bang-bang stages are skipped
-    if coast_early and not coasted or (coast_early and best is not None
-                                       and not best.plan.tf <= (1.0 + COAST_ALONE) * v_bound):
+    if coast_early and not (coasted and best.plan.tf <= (1.0 + COAST_ALONE) * v_bound):
         coasted, coast_answer, best = False, best, None
         coast_tried, tried[:] = list(tried), []  # the bang-bang stages run as without the coast stage
     if not coasted:
@@ -1185,15 +1184,12 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 run(base.with_cruise(i, t, 0.01 * base.tf), f"cruise arc on {arm.joint_names[i]}")
         if best.plan.tf >= before - 1e-12:
             break
-    if best is None and coast and cruise and v_active.any() and not coast_first and not coast_early:
-        coast_stage()  # the last resort of the smaller arms
-    if best is None and coast and not v_active.any():
-        # torque bounds only: when no bang-bang structure meets the terminal conditions, the coast structure
-        # (coasts at any speed) as the last resort (UR5-6, reports/ur5 random_3 torque only: no plan among
-        # the 8 first-sign seeds; with it 0.283438 s, verified, against EMTC's 0.239523 s)
+    if best is None and coast and not (coast_first or coast_early) and (cruise or not v_active.any()):
+        # the last resort of the smaller arms; and with torque bounds only (no velocity limit active), the coast
+        # structure with coasts at any speed (UR5-6, reports/ur5 random_3 torque only: no plan among the 8
+        # first-sign seeds; with it 0.283438 s, verified, against EMTC's 0.239523 s)
         coast_stage()
-    if coast_answer is not None or coast_tried:
-        tried[:0] = coast_tried
+    tried[:0] = coast_tried
     if coast_answer is not None:
         if best is None or coast_answer.plan.tf < best.plan.tf - 1e-12:
             best = coast_answer
