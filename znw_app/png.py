@@ -15,23 +15,31 @@ import zlib
 from pathlib import Path
 from typing import IO, Any
 
+import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-__all__ = ["write_png", "figure_image", "figure_pixels", "encode_png", "COMPRESS_LEVEL"]
+__all__ = ["write_png", "figure_image", "figure_pixels", "encode_png", "COMPRESS_LEVEL", "TEXT_HINTING"]
 
 #: zlib compression level of the PNG files (0-9).
 COMPRESS_LEVEL = 3
 
+#: matplotlib's ``text.hinting`` while a figure is drawn (set for the draw only; the caller's rcParams are
+#: left as they are). matplotlib 3.11 renders every glyph through FreeType's hinter by default ("default"),
+#: which costs more than the rendering itself; unhinted glyphs are smoother and slightly softer at small
+#: sizes. Measured on the figures of four thesis cases: 1.83 s of CPU against 2.17 s.
+TEXT_HINTING = "no_hinting"
+
 
 def figure_pixels(fig: Figure, dpi: float) -> np.ndarray:
     """``fig`` drawn at ``dpi`` (dots per inch; the figure keeps that dpi and the new canvas) on a new Agg
-    canvas: its pixels, uint8, shape (height, width, 3) when every pixel is opaque, else (height, width, 4)
+    canvas, its text unhinted (:data:`TEXT_HINTING`): its pixels, uint8, shape (height, width, 3) when every pixel is opaque, else (height, width, 4)
     (RGBA). Agg's buffer itself, not a copy, in the RGBA case."""
     fig.set_dpi(dpi)
     canvas = FigureCanvasAgg(fig)
-    canvas.draw()
+    with matplotlib.rc_context({"text.hinting": TEXT_HINTING}):
+        canvas.draw()
     rgba = np.asarray(canvas.buffer_rgba())
     return rgba[..., :3] if int(rgba[..., 3].min()) == 255 else rgba
 
