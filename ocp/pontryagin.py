@@ -47,7 +47,7 @@ from znw_pin.mass_matrix import mirror_upper
 
 from .core.refine import RefinedSolution
 from .exceptions import OcpError
-from .core.resimulation import sample_dense
+from .core.resimulation import point_dense, sample_dense
 from .phase_simulation import PhaseMotion, simulate_phases
 
 #: Phase kinds of a boundary arc (as :data:`ocp.boundary_refine.BOUNDARY_KINDS`; not imported: that
@@ -220,8 +220,10 @@ def check_pontryagin(
     a_mat = np.zeros((2 * n, 2 * n))  # A = [[0, I], [∂q̈/∂q, ∂q̈/∂q̇]]; the lower rows refilled per call
     a_mat[:n, n:] = np.eye(n)
     for p in reversed(phases):
-        def adj(t: float, y: np.ndarray, p: int = p) -> np.ndarray:
-            xs = fwd[p](t)
+        at = point_dense(fwd[p])
+
+        def adj(t: float, y: np.ndarray, p: int = p, at: Any = at) -> np.ndarray:
+            xs = at(t)
             dq, dv, _ = pin.computeABADerivatives(model, data, xs[:n], xs[n:], tau_of(p, t))
             a_mat[n:, :n] = dq
             a_mat[n:, n:] = dv

@@ -339,6 +339,70 @@ def test_fast_evaluator_equals_the_reference_rollout() -> None:
         n0 = ev.n_rollouts
         ev.values(z.copy())
         assert ev.n_rollouts == n0  # cached by the bytes of z
+        if prob.shooter.has_plain_batch:  # in a batch (one C call), beside points that fail: each as alone
+            far = z.copy()
+            far[-1] = 1e9  # a runaway iterate: no rollout
+            batch = ev._plain_batch([far, z, z + 1e-3])
+            assert batch[0] is None
+            for (g, p), zz in zip(batch[1:], (z, z + 1e-3)):
+                one = ev._plain_values(zz)
+                assert np.array_equal(g, one[0]) and np.array_equal(p, one[1])
+                assert not g.flags.writeable  # (rows shared by the cached values)
+
+
+def test_jacobian_is_the_one_sided_difference_that_keeps_each_joints_order() -> None:
+    """The NLP's finite-difference Jacobian, column by column: the value at ``z + d e_j`` minus the
+    value at ``z``, over ``d``, with ``d = -δ`` where ``+δ`` would pass the instant's upper neighbour
+    in its joint's sequence (t_f for the last; for t_f, the latest last instant) and ``-δ`` would not
+    pass the lower one (0 for the first); a pinned instant's column (a joint at rest) stays 0."""
+    from ocp.near_min_time.nlp import _Evaluator
+
+    prob = _two_link_structure_problem()
+    rng = np.random.default_rng(7)
+    for trial in range(40):
+        sizes = [int(rng.integers(0, 4)), int(rng.integers(1, 4))]
+        tf = float(rng.uniform(0.8, 1.6))
+        sw = [np.sort(rng.uniform(0.0, tf, s)) for s in sizes]
+        if trial % 4 == 0 and sizes[0] >= 2:
+            sw[0][1] = sw[0][0] + 1e-8  # neighbours closer than δ: a backward step
+        if trial % 5 == 0:
+            sw[1][-1] = tf - 1e-8  # a last instant just before t_f
+        plan = BangBangPlan(rng.choice([-1.0, 1.0], 2), sw, tf)
+        ev = _Evaluator(prob, plan)
+        z = plan.to_vector()
+        Jg, Jp = ev.jac(z)
+        g0, p0 = ev.values(z)
+        bounds = np.concatenate([[0], np.cumsum(sizes)])
+        lasts = [z[b - 1] for b in bounds[1:] if b > 0]
+        for j in range(z.size):
+            if j in ev.pinned:
+                assert not Jg[:, j].any() and not Jp[:, j].any()
+                continue
+            if j == z.size - 1:
+                lo, hi = max(lasts + [0.0]), math.inf
+            else:
+                i = int(np.searchsorted(bounds, j, side="right")) - 1
+                k = j - bounds[i]
+                lo = z[j - 1] if k > 0 else 0.0
+                hi = z[j + 1] if k < sizes[i] - 1 else z[-1]
+            d = ev.delta
+            if z[j] + d > hi and z[j] - d >= lo:
+                d = -d
+            zp = z.copy()
+            zp[j] += d
+            g1, p1 = ev.values(zp)
+            assert np.array_equal(Jg[:, j], (g1 - g0) / d) and np.array_equal(Jp[:, j], (p1 - p0) / d)
+
+
+def test_shooter_addresses_are_the_arrays_own() -> None:
+    """The C driver gets each array's own address, read-only and empty arrays included."""
+    from ocp.near_min_time.shooting import _addr
+
+    a = np.arange(12.0).reshape(3, 4)
+    ro = np.arange(3.0)
+    ro.flags.writeable = False
+    for arr in (a, a[1], np.zeros(3, dtype=np.int32), ro, np.empty(0)):
+        assert _addr(arr) == arr.ctypes.data
 
 
 # -- coast arcs (locked below the velocity limit) -----------------------------------------------------

@@ -14,6 +14,25 @@ from znw_pin import load_arm
 from znw_pin.cases import get_case
 
 
+def test_point_dense_output_is_scipys_to_the_bit() -> None:
+    """The costates' one-time reader of a DOP853 dense output gives SciPy's values to the bit, inside
+    the segments, at their ends and just outside the motion; other dense outputs are used as they are."""
+    from scipy.integrate import solve_ivp
+
+    from ocp.core.resimulation import point_dense
+
+    def f(_t, y):
+        return np.array([y[1], -np.sin(y[0]) - 0.3 * y[1] + 0.5])
+
+    sol = solve_ivp(f, (0.2, 3.0), [1.0, 0.0], method="DOP853", rtol=1e-9, dense_output=True).sol
+    at = point_dense(sol)
+    ts = np.concatenate([sol.ts, np.linspace(0.2 - 1e-3, 3.0 + 1e-3, 301)])
+    for t in ts:
+        assert at(float(t)).tobytes() == sol(float(t)).tobytes()
+    other = solve_ivp(f, (0.0, 1.0), [1.0, 0.0], method="RK45", dense_output=True).sol
+    assert point_dense(other) is other
+
+
 def test_double_integrator_costates_are_analytic() -> None:
     # J = 10 kg m^2, u = 10 N m, 1 -> 0 rad: tau = -u on [0, 1), +u on [1, 2] s.
     # H = 1 + lq v + lv tau / J = 0 and S = lv / J = 0 at t_sw = 1 give lv(0) = J/u = 1, lq = 1.

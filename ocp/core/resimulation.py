@@ -16,8 +16,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+import bisect
+
 import numpy as np
 from scipy.integrate import OdeSolution, solve_ivp
+from scipy.integrate._ivp.rk import Dop853DenseOutput
 
 from ..exceptions import OcpError
 from .problem import FloatArray
@@ -25,7 +28,7 @@ from .problem import FloatArray
 if TYPE_CHECKING:
     from .refine import RefinedSolution
 
-__all__ = ["PhaseFlow", "PhaseMotion", "dop853_flow", "integrate_phases", "phase_law", "sample_dense"]
+__all__ = ["PhaseFlow", "PhaseMotion", "dop853_flow", "integrate_phases", "phase_law", "sample_dense", "point_dense"]
 
 #: ``flow(p, t_start, t_end, x) -> (x(t_end), dense output on [t_start, t_end] or None)``: the
 #: motion during phase ``p`` from state ``x`` at ``t_start`` [s]; raises :class:`OcpError` on failure.
@@ -80,6 +83,39 @@ def sample_dense(dense: Any, t: FloatArray) -> FloatArray:
     if isinstance(dense, OdeSolution):
         return np.asarray(dense(t))
     return np.column_stack([dense(x) for x in t])
+
+
+def point_dense(dense: Any) -> Callable[[float], FloatArray]:
+    """``dense`` (a phase's dense output) as ``t -> (q, v)`` for one time ``t`` [s] at a time, for
+    right-hand sides that read it at every stage (the costates of :mod:`ocp.pontryagin`).
+
+    For SciPy's :class:`~scipy.integrate.OdeSolution` of DOP853 the segment search and the
+    interpolant are evaluated here, with SciPy's arithmetic in SciPy's order (the same values to the
+    bit; about a third of the time of ``dense(t)``, whose array checks cost more than the
+    polynomial for a few joints); other dense outputs are called as they are."""
+    if not (isinstance(dense, OdeSolution) and dense.interpolants
+            and all(type(f) is Dop853DenseOutput for f in dense.interpolants)):
+        return dense
+    ts = [float(x) for x in dense.ts_sorted]
+    find = bisect.bisect_left if dense.side == "left" else bisect.bisect_right
+    last = dense.n_segments - 1
+    ascending = dense.ascending
+    # per segment: t_old, h, the rows of F in SciPy's evaluation order (reversed), y_old
+    segs = [(float(f.t_old), float(f.h), [np.array(r) for r in f.F[::-1]], f.y_old) for f in dense.interpolants]
+
+    def at(t: float) -> FloatArray:
+        k = min(max(find(ts, t) - 1, 0), last)
+        t_old, h, rows, y_old = segs[k if ascending else last - k]
+        x = (t - t_old) / h
+        y = rows[0] + 0.0  # (SciPy: zeros, then += the first row; -0.0 becomes +0.0 either way)
+        y *= x
+        for i in range(1, len(rows)):
+            y += rows[i]
+            y *= x if i % 2 == 0 else 1.0 - x
+        y += y_old
+        return y
+
+    return at
 
 
 def integrate_phases(flow: PhaseFlow, x0: FloatArray, bounds: FloatArray) -> PhaseMotion:

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import functools
 import logging
+import math
 import warnings
 from dataclasses import dataclass, field
 
@@ -76,7 +77,8 @@ class StructureProblem:
     def __post_init__(self) -> None:
         vm = np.isfinite(self.v_max) if self.v_active is None else np.asarray(self.v_active, bool)
         hi, lo = np.isfinite(self.q_upper), np.isfinite(self.q_lower)
-        self._masks = tuple(m if m.any() else None for m in (vm, hi, lo))
+        # (a mask that selects every joint as a full slice: the same values without a boolean index's copy)
+        self._masks = tuple(None if not m.any() else (slice(None) if m.all() else m) for m in (vm, hi, lo))
 
     #: Points cached per problem before the cache is emptied (a bound on its memory).
     MAX_CACHED = 200_000
@@ -136,11 +138,11 @@ class StructureProblem:
         vm, hi, lo = self._masks
         out = []
         if vm is not None:
-            out.append((self.v_max - vabs)[vm])
+            out.append((self.v_max - vabs)[..., vm])
         if hi is not None:
-            out.append((self.q_upper - qmax)[hi])
+            out.append((self.q_upper - qmax)[..., hi])
         if lo is not None:
-            out.append((qmin - self.q_lower)[lo])
+            out.append((qmin - self.q_lower)[..., lo])
         return out
 
     def path(self, r: PhaseRollout, plan: BangBangPlan | None = None) -> np.ndarray:
@@ -195,6 +197,7 @@ class _Evaluator:
         self.n_rollouts = 0
         self._cache = prob.values_cache(plan)
         self._jkey: bytes | None = None
+        self._fd: tuple | None = None  # the finite-difference layout (_fd_layout)
         self._jac: tuple[np.ndarray, np.ndarray] | None = None
         self.delta = 1e-7 * max(prob.t_scale, 1e-3)
         self._plain = not plan.has_cruise
@@ -393,16 +396,21 @@ class _Evaluator:
         ng = 2 * len(self.prob.q0) + len(self.plan.cruise_arcs()) if self._rows is None else len(self._rows)
         return (np.full(ng, 1e3), np.full(self._path_size(), -1e3))
 
-    def prefetch(self, zs: list[np.ndarray], base_z: np.ndarray | None = None) -> None:
+    def prefetch(self, zs: list[np.ndarray] | np.ndarray, base_z: np.ndarray | None = None,
+                 keys: list[bytes] | None = None) -> None:
         """Shoot the points of ``zs`` not yet cached in one batch with the compiled driver (plans with
         locked arcs: from the rollout at ``base_z``, a Jacobian's base point; without the driver
-        nothing: :meth:`values` shoots them one by one)."""
+        nothing: :meth:`values` shoots them one by one). ``keys``: the points' ``tobytes()``, if known."""
         if not ((self._plain and self._batch) or self._lbatch):
             return
         todo, seen = [], set()
-        for z in zs:
-            key = z.tobytes()
-            if key not in self._cache and key not in seen and bool(np.all(np.isfinite(z))):
+        keys = keys if keys is not None else [z.tobytes() for z in zs]
+        if isinstance(zs, np.ndarray) and math.isfinite(float(zs.sum())):
+            finite = [True] * len(keys)  # (a finite sum: every entry finite)
+        else:
+            finite = [bool(np.isfinite(z).all()) for z in zs]
+        for z, key, fin in zip(zs, keys, finite):
+            if fin and key not in self._cache and key not in seen:
                 seen.add(key)
                 todo.append(z)
         if not todo:
@@ -420,21 +428,21 @@ class _Evaluator:
         """:meth:`_plain_values` of several points in one call into C (:meth:`Shooter.plain_batch`)."""
         prob = self.prob
         n = len(self._su)
-        status, xend, vabs, qmax, qmin = prob.shooter.plain_batch(np.array(zs, float), self._sizes, self._su_arr,
+        status, xend, vabs, qmax, qmin = prob.shooter.plain_batch(np.asarray(zs, float), self._sizes, self._su_arr,
                                                                   self._x0)
-        out: list[tuple[np.ndarray, np.ndarray] | None] = []
-        for b, z in enumerate(zs):
-            if status[b] == 2:  # the runaway test too close to call in C: the reference path
-                out.append(self._plain_values(z))
-                continue
-            x = xend[b]
-            if status[b] != 0 or not bool(np.isfinite(x).all()):
-                out.append(None)
-                continue
-            g = np.concatenate([x[:n] - prob.qf, x[n:] * (0.5 * prob.t_scale)])
-            parts = prob.extrema_margins(vabs[b], qmax[b], qmin[b])
-            out.append((g, np.concatenate(parts) if parts else np.zeros(0)))
-        return out
+        # every point's values at once (element by element the arithmetic of one point), rows kept
+        g_all = np.empty((len(status), 2 * n))
+        np.subtract(xend[:, :n], prob.qf, out=g_all[:, :n])
+        np.multiply(xend[:, n:], 0.5 * prob.t_scale, out=g_all[:, n:])
+        parts = prob.extrema_margins(vabs, qmax, qmin)
+        p_all = (parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)) if parts else np.zeros((len(status), 0))
+        g_all.flags.writeable = False  # (the cached values share these rows)
+        p_all.flags.writeable = False
+        if not status.any() and math.isfinite(float(xend.sum())):  # (a finite sum: every end state finite)
+            return list(zip(g_all, p_all))
+        ok = (status == 0) & np.isfinite(xend).all(axis=1)
+        return [(g_all[b], p_all[b]) if ok[b] else (self._plain_values(zs[b]) if status[b] == 2 else None)
+                for b in range(len(status))]
 
     def _plain_values(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """:meth:`values` of a plan with plain switches (None when the rollout fails)."""
@@ -465,6 +473,29 @@ class _Evaluator:
         return int(np.sum(vm) + np.isfinite(pr.q_upper).sum() + np.isfinite(pr.q_lower).sum()
                    + (len(self.plan.locked_arcs()) if pr.locked_torque else 0))
 
+    def _fd_layout(self, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """For :meth:`jac` on ``m`` unknowns: the free columns (pinned instants excepted), their row
+        numbers (``arange``), per unknown
+        the index in ``append(z, 0)`` of its lower and upper neighbour (``m``: the 0 before a joint's
+        first instant; ``m - 1``: t_f after its last), and the indices of every joint's last instant."""
+        lay = self._fd
+        if lay is None or lay[0] != m:
+            sizes = [int(s) for s in self.plan.sizes]
+            lo_i, hi_i, last = np.full(m, m), np.full(m, m - 1), []
+            k = 0
+            for size in sizes:
+                for j in range(size):
+                    if j > 0:
+                        lo_i[k + j] = k + j - 1
+                    if j < size - 1:
+                        hi_i[k + j] = k + j + 1
+                k += size
+                if size:
+                    last.append(k - 1)
+            free = np.setdiff1d(np.arange(m), self.pinned)
+            lay = self._fd = (m, free, np.arange(free.size), lo_i, hi_i, np.array(last, int))
+        return lay[1:]
+
     def jac(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         key = z.tobytes()
         if key != self._jkey:
@@ -472,33 +503,28 @@ class _Evaluator:
             m = z.size
             Jg = np.zeros((g0.size, m))
             Jp = np.zeros((p0.size, m))
-            sizes = self.plan.sizes
-            # the neighbours of each switch in its joint's sequence, for a one-sided step that keeps the order
-            lo = np.zeros(m)
-            hi = np.full(m, np.inf)
-            k = 0
-            for size in sizes:
-                for j in range(size):
-                    lo[k + j] = z[k + j - 1] if j > 0 else 0.0
-                    hi[k + j] = z[k + j + 1] if j < size - 1 else z[-1]
-                k += size
-            lo[-1] = max([z[k - 1] for k in np.cumsum(sizes) if k > 0] + [0.0])
-            steps, points = [], []
-            free = np.setdiff1d(np.arange(m), self.pinned)  # a pinned instant's column stays 0
-            for j in free:
-                d = self.delta
-                if z[j] + d > hi[j] and z[j] - d >= lo[j]:
-                    d = -d
-                zp = z.copy()
-                zp[j] += d
-                steps.append(d)
-                points.append(zp)
-            self.prefetch(points, base_z=z)  # the m shots in one batch (from z's rollout with locked arcs)
+            free, rows, lo_i, hi_i, last = self._fd_layout(m)
+            # the neighbours of each instant in its joint's sequence (0 before the first, t_f after the last;
+            # t_f's: the latest last instant, or 0), for a one-sided step that keeps the order
+            zz = np.empty(m + 1)
+            zz[:m] = z
+            zz[m] = 0.0
+            lo, hi = zz[lo_i], zz[hi_i]
+            lo[-1] = max(z[last].tolist() + [0.0])
+            hi[-1] = np.inf
+            zf = z[free]
+            d = np.where((zf + self.delta > hi[free]) & (zf - self.delta >= lo[free]), -self.delta, self.delta)
+            points = np.empty((free.size, m))
+            points[:] = z
+            points[rows, free] = zf + d
+            keys = [zp.tobytes() for zp in points]
+            self.prefetch(points, base_z=z, keys=keys)  # the m shots in one batch (from z's rollout with locked arcs)
             base = self.base_rollout(z)
-            for j, d, zp in zip(free, steps, points):
-                g1, p1 = self.values(zp, base)
-                Jg[:, j] = (g1 - g0) / d
-                Jp[:, j] = (p1 - p0) / d
+            if free.size:
+                cache = self._cache
+                vals = [cache.get(k) or self.values(zp, base) for k, zp in zip(keys, points)]
+                Jg[:, free] = (np.array([v[0] for v in vals]) - g0).T / d
+                Jp[:, free] = (np.array([v[1] for v in vals]) - p0).T / d
             self.values(z)
             self._jkey, self._jac = key, (Jg, Jp)
         return self._jac

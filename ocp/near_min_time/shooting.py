@@ -423,6 +423,20 @@ int nmt_locked_batch(void* stepv, void* workv, int n, int m, int nbatch, const d
 }
 """
 
+_CHAR = ctypes.c_char
+
+
+def _addr(a: np.ndarray) -> int:
+    """The address of ``a``'s first element, for the C driver (``a`` contiguous). By a ctypes view
+    of its buffer: 0.6 µs against 1.9 µs for ``a.ctypes.data``, which builds an object each time
+    (the plain batch passes 9 addresses per call, the locked batch 36); ``a.ctypes.data`` where
+    the buffer is read-only or empty."""
+    try:
+        return ctypes.addressof(_CHAR.from_buffer(a))
+    except (TypeError, ValueError):
+        return a.ctypes.data
+
+
 _LOCK = threading.Lock()
 _DRIVER: ctypes.CDLL | None = None
 _DRIVER_TRIED = False
@@ -614,9 +628,9 @@ class Shooter:
         taus = np.zeros((max(K, 1), n))
         tstart = np.zeros((max(len(dur), 1), n))
         if self._c is not None:
-            rc = self._c(self._step_addr, self._work_addr, n, len(dur), dur.ctypes.data, tau.ctypes.data,
-                         w.ctypes.data, nst.ctypes.data, x0.ctypes.data, xs.ctypes.data, taus.ctypes.data,
-                         tstart.ctypes.data)
+            rc = self._c(self._step_addr, self._work_addr, n, len(dur), _addr(dur), _addr(tau),
+                         _addr(w), _addr(nst), _addr(x0), _addr(xs), _addr(taus),
+                         _addr(tstart))
             return xs, taus, tstart, rc == 0
         xs[0] = x0
         k = 0
@@ -668,9 +682,9 @@ class Shooter:
         xend = np.empty((B, 2 * n))
         vabs, qmax, qmin = np.empty((B, n)), np.empty((B, n)), np.empty((B, n))
         status = np.empty(B, dtype=np.int32)
-        self._plain_c(self._step_addr, self._work_addr, n, m, B, zs.ctypes.data, sizes.ctypes.data, su.ctypes.data,
-                      self.h, x0.ctypes.data, xend.ctypes.data, vabs.ctypes.data, qmax.ctypes.data, qmin.ctypes.data,
-                      status.ctypes.data)
+        self._plain_c(self._step_addr, self._work_addr, n, m, B, _addr(zs), _addr(sizes), _addr(su),
+                      self.h, _addr(x0), _addr(xend), _addr(vabs), _addr(qmax), _addr(qmin),
+                      _addr(status))
         return status, xend, vabs, qmax, qmin
 
     @property
@@ -729,14 +743,14 @@ class Shooter:
         else:
             pb = -1
             b_arrays = [np.empty(1)] * 7
-        ptr = [a.ctypes.data for a in (zs, sizes, signed_u, layout.plain, layout.flip_offsets, layout.flips,
+        ptr = [_addr(a) for a in (zs, sizes, signed_u, layout.plain, layout.flip_offsets, layout.flips,
                                        layout.lock_offsets, layout.joint_locks, layout.entries, layout.locks, x0)]
         self._locked_c(self._step_addr, self._work_addr, n, m, B, ptr[0], ptr[1], ptr[2], ptr[3], ptr[4], ptr[5],
                        ptr[6], ptr[7], ne, ptr[8], nl, ptr[9], self.h, ptr[10], kmax, pb,
-                       *[a.ctypes.data for a in b_arrays], status.ctypes.data, xend.ctypes.data, vent.ctypes.data,
-                       vabs.ctypes.data, qmax.ctypes.data, qmin.ctypes.data, tmax.ctypes.data, int(keep),
-                       pk.ctypes.data, kb.ctypes.data, ktau.ctypes.data, kw.ctypes.data, kf.ctypes.data,
-                       kxs.ctypes.data, kts.ctypes.data, ktst.ctypes.data)
+                       *[_addr(a) for a in b_arrays], _addr(status), _addr(xend), _addr(vent),
+                       _addr(vabs), _addr(qmax), _addr(qmin), _addr(tmax), int(keep),
+                       _addr(pk), _addr(kb), _addr(ktau), _addr(kw), _addr(kf),
+                       _addr(kxs), _addr(kts), _addr(ktst))
         kept = None
         if keep and status[0] == 0:
             P, K = int(pk[0]), int(pk[1])
