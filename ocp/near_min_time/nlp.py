@@ -285,6 +285,23 @@ class _Evaluator:
         status, xend, vent, vabs, qmax, qmin, tmax, kept = prob.shooter.locked_batch(
             np.array(zs, float), self._csizes, self._csu, self._clay, self._x0, base, keep)
         half = 0.5 * prob.t_scale
+        # every point's values at once (element by element the arithmetic of one point), rows kept
+        B, ne = len(status), len(self._entries)
+        g_all = np.empty((B, 2 * n + ne))
+        np.subtract(xend[:, :n], prob.qf, out=g_all[:, :n])
+        np.multiply(xend[:, n:], half, out=g_all[:, n:2 * n])
+        if ne:
+            g_all[:, 2 * n:] = (vent - np.sign(vent) * self._entry_vmax) * half
+        if self._rows is not None:
+            g_all = g_all[:, self._rows]
+        parts = prob.extrema_margins(vabs, qmax, qmin)
+        if prob.locked_torque:
+            parts.append(1.0 - prob.torque_backoff - tmax / self._lock_umax)
+        p_all = (parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)) if parts else np.zeros((B, 0))
+        g_all.flags.writeable = False  # (the cached values share these rows)
+        p_all.flags.writeable = False
+        if not status.any():
+            return list(zip(g_all, p_all)), kept
         out: list[tuple[np.ndarray, np.ndarray] | None] = []
         for b, z in enumerate(zs):
             if status[b] == 2:  # not decidable in C: the reference path
@@ -293,19 +310,7 @@ class _Evaluator:
                 if b == 0 and keep:
                     kept = r if val is not None else None
                 continue
-            if status[b] != 0:
-                out.append(None)
-                continue
-            x = xend[b]
-            parts_g = [x[:n] - prob.qf, x[n:] * half]
-            if self._entries:
-                v = vent[b]
-                parts_g.append((v - np.sign(v) * self._entry_vmax) * half)
-            parts = prob.extrema_margins(vabs[b], qmax[b], qmin[b])
-            if prob.locked_torque:
-                parts.append(1.0 - prob.torque_backoff - tmax[b] / self._lock_umax)
-            g = np.concatenate(parts_g)
-            out.append((g if self._rows is None else g[self._rows], np.concatenate(parts) if parts else np.zeros(0)))
+            out.append((g_all[b], p_all[b]) if status[b] == 0 else None)
         return out, kept
 
     def _locked_values(self, z: np.ndarray, base: PhaseRollout | None) -> tuple[tuple[np.ndarray, np.ndarray] | None,
