@@ -221,10 +221,11 @@ def check_pontryagin(
     a_mat[:n, n:] = np.eye(n)
     for p in reversed(phases):
         at = point_dense(fwd[p])
+        const = refined.phase_constant(p) if refined._phase_controls else None  # (bang arcs: tau_of's value)
 
-        def adj(t: float, y: np.ndarray, p: int = p, at: Any = at) -> np.ndarray:
+        def adj(t: float, y: np.ndarray, p: int = p, at: Any = at, const: Any = const) -> np.ndarray:
             xs = at(t)
-            dq, dv, _ = pin.computeABADerivatives(model, data, xs[:n], xs[n:], tau_of(p, t))
+            dq, dv, _ = pin.computeABADerivatives(model, data, xs[:n], xs[n:], tau_of(p, t) if const is None else const)
             a_mat[n:, :n] = dq
             a_mat[n:, n:] = dv
             return (-a_mat.T @ y.reshape(2 * n, 2 * n)).reshape(-1)

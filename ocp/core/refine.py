@@ -106,8 +106,7 @@ class RefinedSolution:
     path_violation: float = 0.0
     _phase_controls: list[list[FloatArray]] = field(default_factory=list, repr=False)
 
-    def phase_control(self, p: int, s: float) -> FloatArray:
-        """Control [N*m or N] of phase ``p`` at normalized phase time ``s`` in [0, 1]."""
+    def _phase_table(self, p: int) -> Any:
         cache = self.__dict__.setdefault("_phase_tables", {})
         if p not in cache:  # per phase: its constant controls (bang arcs), or each joint's nodes and grid
             rows = [np.asarray(nodes, dtype=float).reshape(-1) for nodes in self._phase_controls[p]]
@@ -115,7 +114,17 @@ class RefinedSolution:
                 cache[p] = np.array([r[0] for r in rows])
             else:
                 cache[p] = [(r, None if r.size == 1 else np.linspace(0.0, 1.0, r.size)) for r in rows]
-        table = cache[p]
+        return cache[p]
+
+    def phase_constant(self, p: int) -> FloatArray | None:
+        """The control [N*m or N] of phase ``p`` when it is constant over the phase (every joint on one
+        value: bang arcs), else None (:meth:`phase_control` gives the same values)."""
+        table = self._phase_table(p)
+        return table.copy() if isinstance(table, np.ndarray) else None
+
+    def phase_control(self, p: int, s: float) -> FloatArray:
+        """Control [N*m or N] of phase ``p`` at normalized phase time ``s`` in [0, 1]."""
+        table = self._phase_table(p)
         if isinstance(table, np.ndarray):
             return table.copy()
         out = np.empty(len(table))
