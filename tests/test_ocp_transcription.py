@@ -313,7 +313,7 @@ def test_core_imports_no_arm_level_module() -> None:
 
     import ocp.core
 
-    allowed = {"__future__", "collections", "dataclasses", "logging", "math", "time", "typing",
+    allowed = {"__future__", "bisect", "collections", "dataclasses", "logging", "math", "time", "typing",
                "casadi", "numpy", "scipy", "hashlib", "os", "pathlib", "threading", "weakref"}  # stdlib of core.lifted
     for path in Path(ocp.core.__file__).parent.glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
