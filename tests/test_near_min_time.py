@@ -200,6 +200,10 @@ def test_plan_events_round_trip() -> None:
     assert k.events == ["kc"] and k.patterns() == ["-c-c+"]
     _b, tau, w = k.phases_masked(np.array([2.0]))
     assert tau[:, 0].tolist() == [-2, -2, -2, -2, 2] and w[:, 0].tolist() == [1, 0, 1, 0, 1]
+    # the last arc's sign, as the phases give it ("k" keeps the sign, "c" flips it)
+    assert k.last_sign(0) == np.sign(tau[-1, 0]) == 1.0
+    _b, tau_c, _w = c.phases_masked(np.array([1.0, 1.0]))
+    assert [c.last_sign(i) for i in range(2)] == np.sign(tau_c[-1]).tolist() == [1.0, -1.0]
     h = BangBangPlan(np.array([1.0]), [np.array([0.4, 0.8])], 1.0, events=["sh"])
     assert h.patterns() == ["+-h"] and h.locked_arcs() == [(0, 0.8, 1.0)]
 
@@ -629,7 +633,7 @@ def test_coupling_arcs_take_the_signs_that_speed_the_bottleneck_up() -> None:
     acceleration from rest, ``(M⁻¹(τ − g))_b`` by Pinocchio's CRBA and gravity, is larger than with
     the plan's own signs, and its coast entry (exit) moves by the ratio of the two; t_f and every
     joint's event order are kept."""
-    from ocp.near_min_time.planner import _last_sign, coast_seed, coupling_arcs
+    from ocp.near_min_time.planner import coast_seed, coupling_arcs
     from ocp.verification import velocity_limit
 
     arm = _ur5_three()
@@ -651,15 +655,15 @@ def test_coupling_arcs_take_the_signs_that_speed_the_bottleneck_up() -> None:
     (m0, g0), (m1, g1) = minv_g(q0), minv_g(qf)
     for i in (0, 1):
         assert out.first_sign[i] == sb * np.sign(m0[b, i])
-        assert _last_sign(out, i) == -sb * np.sign(m1[b, i])
-    assert out.first_sign[b] == plan.first_sign[b] and _last_sign(out, b) == _last_sign(plan, b)
+        assert out.last_sign(i) == -sb * np.sign(m1[b, i])
+    assert out.first_sign[b] == plan.first_sign[b] and out.last_sign(b) == plan.last_sign(b)
     old0 = abs((m0 @ (plan.first_sign * u - g0))[b])
     new0 = abs((m0 @ (out.first_sign * u - g0))[b])
     assert new0 > 2.0 * old0  # pan and lift pushing away triple the elbow's start (117 -> 354 rad/s²)
     (_k, ta, _e), (_k2, ta2, _e2) = plan.event_list(b)[0], out.event_list(b)[0]
     assert ta2 == pytest.approx(ta * old0 / new0, rel=1e-12)
-    old1 = abs((m1 @ (np.array([_last_sign(plan, i) for i in range(3)]) * u - g1))[b])
-    new1 = abs((m1 @ (np.array([_last_sign(out, i) for i in range(3)]) * u - g1))[b])
+    old1 = abs((m1 @ (np.array([plan.last_sign(i) for i in range(3)]) * u - g1))[b])
+    new1 = abs((m1 @ (np.array([out.last_sign(i) for i in range(3)]) * u - g1))[b])
     tb, tb2 = plan.event_list(b)[-1][2], out.event_list(b)[-1][2]
     assert plan.tf - tb2 == pytest.approx((plan.tf - tb) * min(1.0, old1 / new1), rel=1e-12)
     for i in range(3):
@@ -724,7 +728,7 @@ def test_coupling_arcs_keep_a_plan_on_random_coast_seeds(q0, qf, scale) -> None:
     joint's instants ordered within [0, t_f], the bottleneck's events unchanged in kind and its coast
     entered no later (left no earlier) than before, and every other joint's first and last torque
     signs those that speed the bottleneck up (or its own, where it already does, or it holds)."""
-    from ocp.near_min_time.planner import _last_sign, coast_seed, coast_times, coupling_arcs
+    from ocp.near_min_time.planner import coast_seed, coast_times, coupling_arcs
     from ocp.verification import velocity_limit
 
     arm = _ur5_three()
@@ -750,7 +754,7 @@ def test_coupling_arcs_keep_a_plan_on_random_coast_seeds(q0, qf, scale) -> None:
         if i == b or qfa[i] == q0a[i] or "h" in plan.events[i]:
             continue
         assert out.first_sign[i] == (sb * np.sign(m0[b, i]) if m0[b, i] != 0 else plan.first_sign[i])
-        assert _last_sign(out, i) == (-sb * np.sign(m1[b, i]) if m1[b, i] != 0 else _last_sign(plan, i))
+        assert out.last_sign(i) == (-sb * np.sign(m1[b, i]) if m1[b, i] != 0 else plan.last_sign(i))
 
 
 def test_torque_only_move_without_a_bang_bang_plan_gets_the_coast_structure() -> None:

@@ -148,6 +148,15 @@ class BangBangPlan:
                 k += 2
         return out
 
+    def last_sign(self, joint: int) -> float:
+        """The torque sign (±1) of ``joint``'s last arc: its first sign, flipped by every event but a
+        sign-keeping cruise arc or coast (``"k"``, ``"m"``)."""
+        sign = float(self.first_sign[joint])
+        for kind in self.events[joint]:
+            if kind not in "km":
+                sign = -sign
+        return sign
+
     def cruise_arcs(self) -> list[tuple[int, int, float, float, float]]:
         """All cruise arcs as ``(joint, index of the entry instant in z, entry, exit, sign)``;
         ``sign`` = ±1 is the sign of the torque before the entry (the direction of the cruise)."""

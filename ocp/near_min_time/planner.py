@@ -581,15 +581,6 @@ def coast_ends(plan: BangBangPlan, frac: float) -> BangBangPlan:
     return out
 
 
-def _last_sign(plan: BangBangPlan, joint: int) -> float:
-    """The torque sign of ``joint``'s last arc in ``plan``."""
-    sig = float(plan.first_sign[joint])
-    for kind, _a, _b in plan.event_list(joint):
-        if kind not in "km":
-            sig = -sig
-    return sig
-
-
 def coupling_arcs(arm: Arm, plan: BangBangPlan, q0: np.ndarray, qf: np.ndarray,
                   v_max: np.ndarray) -> BangBangPlan | None:
     """``plan`` (a coast answer) with the other joints **helping the bottleneck** ``b`` (the joint
@@ -628,7 +619,7 @@ def coupling_arcs(arm: Arm, plan: BangBangPlan, q0: np.ndarray, qf: np.ndarray,
         return float(abs((minv @ (signs * u - g))[b])), minv[b]
 
     first = np.asarray(plan.first_sign, float)
-    last = np.array([_last_sign(plan, i) for i in range(plan.n)])
+    last = np.array([plan.last_sign(i) for i in range(plan.n)])
     a0_own, row0 = accel(q0, first)
     a1_own, row1 = accel(qf, last)
     help0 = np.where(row0 != 0.0, sb * np.sign(row0), first)
