@@ -770,3 +770,66 @@ def test_torque_only_move_without_a_bang_bang_plan_gets_the_coast_structure() ->
     _assert_verified(r, arm)
     assert all("s" in p for p in r.patterns)  # every joint coasts
     assert 0.239523 < r.tf < 0.29
+
+
+# -- position holds (a joint at rest at its position limit) -------------------------------------------
+
+#: rp_set1, move 12 of ``benchmarks/near_min_time.py --arms rp`` (seed 0): the prismatic joint (limits
+#: -0.54 .. 0.9 m) passes its lower limit on the bang-bang structures; EMTC's direct value (mesh-limited,
+#: not verified) and TOPP-RA's straight path, s.
+RP_HOLD_MOVE = ([-1.6639386256704607, 0.6590075726208928], [1.1483932299547335, -0.19530800209014892])
+RP_HOLD_EMTC_DIRECT = 2.3523935948410504
+RP_HOLD_TOPPRA = 3.0525959454986187
+
+
+def test_position_hold_is_inserted_at_the_extreme_position_between_the_joints_events() -> None:
+    """The position-hold rule puts a sign-keeping coast (``"m"``) centred on the instant where the joint
+    passes its limit furthest, within its neighbouring events, on that joint only; none on a plan within
+    its limits."""
+    from ocp.near_min_time.planner import HOLD_WIDTH, _position_holds
+
+    arm = load_arm("rp_set1")
+    q0, qf = (np.array(x) for x in RP_HOLD_MOVE)
+    tf = 2.3576526694032207
+    sh = Shooter.for_model(arm.model, tf / 30)
+    prob = StructureProblem(sh, q0, qf, np.asarray(arm.effort_limit, float), np.full(2, np.inf),
+                            np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float), tf, None)
+    # a bang-bang structure a seed converges to (+-, -+-; at the terminal equations): the prismatic joint
+    # overshoots its target and passes -0.54 m by 2.2 cm
+    plan = BangBangPlan(np.array([1.0, -1.0]), [np.array([1.175259030287702, 2.354085364986384]),
+                                                np.array([0.9994160029681778, 1.905858043613813])], tf)
+    r = prob.rollout(plan)
+    k = int(np.argmin(r.x[:, 1]))
+    assert r.x[k, 1] < arm.q_lower[1]
+    held, joints = _position_holds(prob, plan)
+    assert joints == [1] and held.events == ["ss", "sms"] and held.first_sign.tolist() == [1.0, -1.0]
+    a, b = held.switches[1][1:3]
+    assert a == pytest.approx(r.t[k] - HOLD_WIDTH * tf / 2) and b == pytest.approx(r.t[k] + HOLD_WIDTH * tf / 2)
+    assert np.all(np.diff(held.switches[1]) > 0)
+    inside = BangBangPlan(np.array([1.0, -1.0]), [np.arange(0.01, 0.2, 0.02)] * 2, 0.2)  # (a dither, 0.2 s)
+    x = prob.rollout(inside).x
+    assert np.all((x[:, :2] > arm.q_lower) & (x[:, :2] < arm.q_upper))
+    assert _position_holds(prob, inside) is None
+
+
+def test_position_hold_reaches_emtc_where_bang_bang_passes_the_limit() -> None:
+    """On the move where every bang-bang structure passes the prismatic joint's lower limit, the planner
+    holds the joint at rest at that limit while the revolute joint turns: verified, at the mesh-limited
+    EMTC value (not above it by more than its mesh error) and 23 % below the straight path, where the
+    coast structure took 3.000 s."""
+    arm = load_arm("rp_set1")
+    r = solve_multi(arm, *RP_HOLD_MOVE)
+    assert r.found and r.status == MultiStatus.SOLVED, r.message
+    assert r.events[1] == "sms" and r.patterns[1] == "-+s+-"
+    assert r.tf <= RP_HOLD_EMTC_DIRECT * (1 + 1e-5) and r.tf < 0.78 * RP_HOLD_TOPPRA
+    plan = r.plan()
+    m = simulate_plan(arm, plan, np.asarray(r.q0, float))
+    assert np.max(np.abs(m.end_state - np.concatenate([r.qf, np.zeros(2)]))) < 1e-6
+    # during the hold the prismatic joint sits at its lower limit, at rest, within the limit
+    a, b = plan.switches[1][1:3]
+    for p, dense in m.dense.items():
+        if m.bounds[p] >= a - 1e-12 and m.bounds[p + 1] <= b + 1e-12:
+            x = np.asarray(dense(np.linspace(m.bounds[p], m.bounds[p + 1], 7)))
+            assert np.all(x[1] >= arm.q_lower[1] - 1e-9) and np.all(x[1] <= arm.q_lower[1] + 1e-3)
+            assert np.all(np.abs(x[3]) < 1e-3)
+    assert cruise_torque_ratio(arm, plan, m) <= 1.0 + 1e-6

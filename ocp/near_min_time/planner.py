@@ -723,6 +723,47 @@ def _split_coasts(prob: StructureProblem, plan: BangBangPlan, over: float = 1.0)
     return out if changed else None
 
 
+#: Width of a position hold (:func:`_position_holds`) as a fraction of t_f, before the NLP sizes it.
+HOLD_WIDTH = 0.02
+
+
+def _position_holds(prob: StructureProblem, plan: BangBangPlan) -> tuple[BangBangPlan, list[int]] | None:
+    """``plan`` with a **position hold** on every joint whose rollout passes a position limit: a coast
+    (``"m"``: locked, the torque sign kept) of :data:`HOLD_WIDTH` · t_f centred on the instant of its
+    extreme position, where its velocity is zero, so the joint waits there (at the limit, once the NLP
+    has moved it) while the others go on; the joints held; None when no joint passes a limit (or the
+    extreme lies in a locked arc). A position limit is a state constraint of order two: on the
+    optimum the joint reaches it at rest and stays there as long as the coupling makes that worth
+    it (rp_set1, a random move of ``benchmarks/near_min_time.py``: the prismatic joint held at its
+    lower limit while the revolute joint turns, 2.352379 s, the direct value of EMTC 2.352394 s; the
+    bang-bang structures pass the limit by 2.2 cm and the coast structure takes 3.000 s)."""
+    r = prob.rollout(plan)
+    if not r.ok:
+        return None
+    out, held = plan, []
+    for i in range(plan.n):
+        q = r.x[:, i]
+        over_hi = q - prob.q_upper[i]
+        over_lo = prob.q_lower[i] - q
+        k = int(np.argmax(over_hi)) if over_hi.max() >= over_lo.max() else int(np.argmin(q))
+        if not max(float(over_hi.max()), float(over_lo.max())) > 0.0:
+            continue
+        t = float(r.t[k])
+        evs = out.event_list(i)
+        if any(kind in "cklmh" and a <= t <= b for kind, a, b in evs):
+            continue
+        # between the joint's neighbouring events (its instants stay in order)
+        lo = max([b for _k, _a, b in evs if b <= t] + [0.0])
+        hi = min([a for _k, a, _b in evs if a >= t] + [out.tf])
+        w = HOLD_WIDTH * out.tf
+        a, b = max(lo, t - w / 2), min(hi, t + w / 2)
+        if not b > a:
+            continue
+        out = out._with_joint(i, float(out.first_sign[i]), evs + [("m", a, b)])
+        held.append(i)
+    return (out, held) if held else None
+
+
 def _arc_torques(r: Any, prob: StructureProblem, i: int, a: float, b: float) -> tuple[np.ndarray, np.ndarray] | None:
     """Joint ``i``'s torques / its bound over ``[a, b]`` on the rollout ``r`` and their instants, in time
     order: the grid torques and those at every phase start (where another joint switches); None when
@@ -1175,6 +1216,22 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 run(base.with_cruise(i, t, 0.01 * base.tf), f"cruise arc on {arm.joint_names[i]}")
         if best.plan.tf >= before - 1e-12:
             break
+    # position holds where a plan that meets the terminal equations faster than the best passes a
+    # position limit (the nearest to feasible first, two at most)
+    if not coasted and np.isfinite(np.concatenate([prob.q_lower, prob.q_upper])).any():
+        passing = sorted((o for o in [t["_out"] for t in tried if t.get("_out") is not None]
+                          if not o.feasible and o.residual < 1e-3 and -1e-1 < o.path_margin < -1e-9
+                          and (best is None or o.plan.tf < best.plan.tf * (1 - 1e-3))), key=lambda o: -o.path_margin)
+        before_hold = best.plan.tf if best is not None else math.inf
+        for o in passing[:2]:
+            ph = _position_holds(prob, o.plan)
+            if ph is None:
+                continue
+            # (settle: a hold that ends a hair outside its limit is solved again with the limits tightened)
+            out = settle(solve_structure(prob, ph[0], max_iterations=max_iterations, restore_first=0.1))
+            keep(out, "position holds (at rest at the limit) on " + ", ".join(arm.joint_names[i] for i in ph[1]))
+            if best is not None and best.plan.tf < before_hold:
+                break
     if best is None and coast and not (coast_first or coast_early) and (cruise or not v_active.any()):
         # the last resort of the smaller arms; and with torque bounds only (no velocity limit active), the coast
         # structure with coasts at any speed (UR5-6, reports/ur5 random_3 torque only: no plan among the 8
