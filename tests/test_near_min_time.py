@@ -204,6 +204,13 @@ def test_plan_events_round_trip() -> None:
     assert k.last_sign(0) == np.sign(tau[-1, 0]) == 1.0
     _b, tau_c, _w = c.phases_masked(np.array([1.0, 1.0]))
     assert [c.last_sign(i) for i in range(2)] == np.sign(tau_c[-1]).tolist() == [1.0, -1.0]
+    # a rest keeps the sign, locks the joint and has an entry equation (at rest); it is an "s" arc
+    rr = BangBangPlan(np.array([-1.0]), [np.array([0.3, 0.5, 0.55, 0.9])], 1.0, events=["srs"])
+    assert rr.patterns() == ["-+s+-"] and rr.last_sign(0) == -1.0 and rr.has_cruise
+    assert rr.locked_arcs() == [(0, 0.5, 0.55)] and rr.entry_arcs() == [(0, 1, 0.5, 0.55, "r")] and rr.cruise_arcs() == []
+    _b, tau_r, w_r = rr.phases_masked(np.array([2.0]))
+    assert tau_r[:, 0].tolist() == [-2, 2, 2, 2, -2] and w_r[:, 0].tolist() == [1, 1, 0, 1, 1]
+    assert rr.cleaned(0.06).events == ["ss"]  # a short rest goes (the sign is kept across it)
     h = BangBangPlan(np.array([1.0]), [np.array([0.4, 0.8])], 1.0, events=["sh"])
     assert h.patterns() == ["+-h"] and h.locked_arcs() == [(0, 0.8, 1.0)]
 
@@ -448,11 +455,11 @@ def test_locked_evaluator_equals_the_reference_rollout() -> None:
     rng = np.random.default_rng(3)
     checked = 0
     while checked < 60:
-        evs = ["".join(rng.choice(list("scklm")) for _ in range(rng.integers(0, 4))) + ("h" if rng.random() < 0.3 else "")
+        evs = ["".join(rng.choice(list("scklmr")) for _ in range(rng.integers(0, 4))) + ("h" if rng.random() < 0.3 else "")
                for _ in range(2)]
-        if not any(k in "".join(evs) for k in "cklmh"):
+        if not any(k in "".join(evs) for k in "cklmrh"):
             continue
-        sizes = [e.count("s") + e.count("h") + 2 * sum(e.count(k) for k in "cklm") for e in evs]
+        sizes = [e.count("s") + e.count("h") + 2 * sum(e.count(k) for k in "cklmr") for e in evs]
         tf = float(rng.uniform(0.5, 2.0))
         sw = [np.sort(rng.uniform(-0.1, 1.1 * tf, m)) for m in sizes]
         plan = BangBangPlan(rng.choice([-1.0, 1.0], 2), sw, tf, events=evs)
@@ -783,7 +790,7 @@ RP_HOLD_TOPPRA = 3.0525959454986187
 
 
 def test_position_hold_is_inserted_at_the_extreme_position_between_the_joints_events() -> None:
-    """The position-hold rule puts a sign-keeping coast (``"m"``) centred on the instant where the joint
+    """The position-hold rule puts a rest (``"r"``: locked at zero speed, sign kept) centred on the instant where the joint
     passes its limit furthest, within its neighbouring events, on that joint only; none on a plan within
     its limits."""
     from ocp.near_min_time.planner import HOLD_WIDTH, _position_holds
@@ -802,7 +809,7 @@ def test_position_hold_is_inserted_at_the_extreme_position_between_the_joints_ev
     k = int(np.argmin(r.x[:, 1]))
     assert r.x[k, 1] < arm.q_lower[1]
     held, joints = _position_holds(prob, plan)
-    assert joints == [1] and held.events == ["ss", "sms"] and held.first_sign.tolist() == [1.0, -1.0]
+    assert joints == [1] and held.events == ["ss", "srs"] and held.first_sign.tolist() == [1.0, -1.0]
     a, b = held.switches[1][1:3]
     assert a == pytest.approx(r.t[k] - HOLD_WIDTH * tf / 2) and b == pytest.approx(r.t[k] + HOLD_WIDTH * tf / 2)
     assert np.all(np.diff(held.switches[1]) > 0)
@@ -820,7 +827,7 @@ def test_position_hold_reaches_emtc_where_bang_bang_passes_the_limit() -> None:
     arm = load_arm("rp_set1")
     r = solve_multi(arm, *RP_HOLD_MOVE)
     assert r.found and r.status == MultiStatus.SOLVED, r.message
-    assert r.events[1] == "sms" and r.patterns[1] == "-+s+-"
+    assert r.events[1] == "srs" and r.patterns[1] == "-+s+-"
     assert r.tf <= RP_HOLD_EMTC_DIRECT * (1 + 1e-5) and r.tf < 0.78 * RP_HOLD_TOPPRA
     plan = r.plan()
     m = simulate_plan(arm, plan, np.asarray(r.q0, float))

@@ -101,13 +101,15 @@ class StructureProblem:
 
     def terminal(self, r: PhaseRollout, plan: BangBangPlan | None = None) -> np.ndarray:
         """The 2n terminal equations (position rad or m, velocity scaled by t_s/2), then one per
-        cruise arc of ``plan`` (entry velocity at the limit, scaled by t_s/2)."""
+        cruise arc or rest of ``plan`` (:meth:`BangBangPlan.entry_arcs`: the entry velocity at the
+        limit, or zero, scaled by t_s/2)."""
         n = len(self.q0)
         x = r.end_state
         out = [x[:n] - self.qf, x[n:] * (0.5 * self.t_scale)]
         if plan is not None and plan.has_cruise:
-            vs = [(i, r.x[r.step_at(a), n + i]) for i, _k, a, _b, _sg in plan.cruise_arcs()]
-            out.append(np.array([(v - np.sign(v) * self.v_max[i]) * (0.5 * self.t_scale) for i, v in vs]))
+            vs = [(i, r.x[r.step_at(a), n + i], kind) for i, _k, a, _b, kind in plan.entry_arcs()]
+            out.append(np.array([(v - np.sign(v) * (self.v_max[i] if kind in "ck" else 0.0)) * (0.5 * self.t_scale)
+                                 for i, v, kind in vs]))
         return np.concatenate(out)
 
     def cruise_torque(self, r: PhaseRollout, plan: BangBangPlan) -> np.ndarray:
@@ -209,7 +211,7 @@ class _Evaluator:
         # and their terminal equations (identically met) dropped; else the equations outnumber the unknowns
         rest = plan.rest_joints(prob.q0, prob.qf)
         self.pinned = np.array([self._slices[i][0] for i in rest], int)
-        n, ne = plan.n, len(plan.cruise_arcs())
+        n, ne = plan.n, len(plan.entry_arcs())
         self._rows = None if not rest else \
             np.array([k for k in range(2 * n) if k % n not in rest] + list(range(2 * n, 2 * n + ne)), int)
         self._su = [float(plan.first_sign[i] * prob.u_max[i]) for i in range(plan.n)]  # first-arc torques
@@ -232,10 +234,11 @@ class _Evaluator:
         # per joint: None (plain switches) or (flip instants, locks): indices into its sorted instants,
         # -1 standing for t_f (a hold's end; a hold's flip)
         self._joint_layout: list[tuple[list[int], list[tuple[int, int]]] | None] = []
-        self._entries: list[tuple[int, int]] = []  # cruise arcs (c/k): (joint, index of the entry in its instants)
+        self._entries: list[tuple[int, int]] = []  # cruise arcs (c/k), rests (r): (joint, index of the entry in its instants)
+        self._entry_target: list[float] = []  # their entry speeds: v_max (cruise arcs), 0 (rests)
         self._locks: list[tuple[int, int, int]] = []  # locked arcs: (joint, start index, end index or -1)
         for i, ev in enumerate(plan.events):
-            if not any(k in ev for k in "cklmh"):
+            if not any(k in ev for k in "cklmrh"):
                 self._joint_layout.append(None)
                 continue
             flips, locks, k = [], [], 0
@@ -249,12 +252,13 @@ class _Evaluator:
                     self._locks.append((i, k, -1))
                     k += 1
                 else:
-                    if kind not in "km":
+                    if kind not in "kmr":
                         flips.append(k + 1)
                     locks.append((k, k + 1))
                     self._locks.append((i, k, k + 1))
-                    if kind in "ck":
+                    if kind in "ckr":
                         self._entries.append((i, k))
+                        self._entry_target.append(float(prob.v_max[i]) if kind in "ck" else 0.0)
                     k += 2
             self._joint_layout.append((flips, locks))
 
@@ -273,7 +277,7 @@ class _Evaluator:
                                   i32([k for t in self._locks for k in t]))
         self._csizes = i32(plan.sizes)
         self._csu = np.asarray(self._su, float)
-        self._entry_vmax = np.array([prob.v_max[i] for i, _k in self._entries], float)
+        self._entry_vmax = np.array(self._entry_target, float)
         self._lock_umax = np.array([prob.u_max[i] for i, _a, _b in self._locks], float)
 
     def _locked_batch(self, zs: list[np.ndarray], base: PhaseRollout | None,
@@ -350,8 +354,8 @@ class _Evaluator:
         x = r.end_state
         out = [x[:n] - prob.qf, x[n:] * (0.5 * prob.t_scale)]
         if self._entries:
-            vs = [(i, r.x[r.step_at(float(segs[i][k])), n + i]) for i, k in self._entries]
-            out.append(np.array([(v - np.sign(v) * prob.v_max[i]) * (0.5 * prob.t_scale) for i, v in vs]))
+            vs = [r.x[r.step_at(float(segs[i][k])), n + i] for i, k in self._entries]
+            out.append(np.array([(v - np.sign(v) * vt) * (0.5 * prob.t_scale) for v, vt in zip(vs, self._entry_target)]))
         g = np.concatenate(out)
         if self._rows is not None:
             g = g[self._rows]
@@ -398,7 +402,7 @@ class _Evaluator:
         return r
 
     def _failure(self) -> tuple[np.ndarray, np.ndarray]:
-        ng = 2 * len(self.prob.q0) + len(self.plan.cruise_arcs()) if self._rows is None else len(self._rows)
+        ng = 2 * len(self.prob.q0) + len(self.plan.entry_arcs()) if self._rows is None else len(self._rows)
         return (np.full(ng, 1e3), np.full(self._path_size(), -1e3))
 
     def prefetch(self, zs: list[np.ndarray] | np.ndarray, base_z: np.ndarray | None = None,

@@ -25,7 +25,12 @@ t_f (the structure of the exact minimum-time motions of the thesis arms). An eve
   the joint is locked (``q̈_i = 0``, the torque from the dynamics, checked against the bound) at
   whatever speed it has at the entry, below its limit: no entry equation, the speed is set by the
   instants (accelerate, coast, brake; a coast at the limit is a cruise arc). Its arc letter in
-  :meth:`BangBangPlan.patterns` is ``s`` (an unsaturated arc, as in the EMTC patterns).
+  :meth:`BangBangPlan.patterns` is ``s`` (an unsaturated arc, as in the EMTC patterns), or
+* a **rest** (``"r"``, sign kept): two instants between which the joint is locked *at rest*: its
+  velocity at the entry is zero (an equation of the NLP, as a cruise arc's entry velocity is its
+  limit), so it waits where it stopped, with the torque that holds it there (the dynamics; checked
+  against the bound). The position hold of a joint at its position limit (a state constraint of
+  order two, entered at rest). Its arc letter is ``s`` as well.
 
 ``switches[i]`` holds joint ``i``'s instants in time order (a cruise arc contributes two
 consecutive ones) and ``events[i]`` the kinds (``"scs"``: a switch, a cruise arc, a switch), so
@@ -69,7 +74,7 @@ class BangBangPlan:
         if self.events is None:
             self.events = ["s" * len(s) for s in self.switches]
         for s, e in zip(self.switches, self.events):
-            if len(s) != e.count("s") + e.count("h") + 2 * (e.count("c") + e.count("k") + e.count("l") + e.count("m")) \
+            if len(s) != e.count("s") + e.count("h") + 2 * sum(e.count(k) for k in "cklmr") \
                     or ("h" in e and e[-1:] != "h") \
                     or e.count("h") > 1:
                 raise ValueError(f"events {e!r} do not match {len(s)} instants")
@@ -86,8 +91,8 @@ class BangBangPlan:
 
     @property
     def has_cruise(self) -> bool:
-        """True when some joint has a cruise arc, a coast or a hold (a locked joint)."""
-        return any(any(k in e for k in "cklmh") for e in self.events)
+        """True when some joint has a cruise arc, a coast, a rest or a hold (a locked joint)."""
+        return any(any(k in e for k in "cklmrh") for e in self.events)
 
     def rest_joints(self, q0: np.ndarray, qf: np.ndarray) -> list[int]:
         """The joints at rest for the whole motion: a hold is their only event and their start
@@ -150,10 +155,10 @@ class BangBangPlan:
 
     def last_sign(self, joint: int) -> float:
         """The torque sign (±1) of ``joint``'s last arc: its first sign, flipped by every event but a
-        sign-keeping cruise arc or coast (``"k"``, ``"m"``)."""
+        sign-keeping cruise arc, coast or rest (``"k"``, ``"m"``, ``"r"``)."""
         sign = float(self.first_sign[joint])
         for kind in self.events[joint]:
-            if kind not in "km":
+            if kind not in "kmr":
                 sign = -sign
         return sign
 
@@ -167,15 +172,29 @@ class BangBangPlan:
             for kind, a, b in self.event_list(i):
                 if kind in "ck":
                     out.append((i, off + k, a, b, float(sign)))
-                k += 2 if kind in "cklm" else 1
-                if kind not in "km":
+                k += 2 if kind in "cklmr" else 1
+                if kind not in "kmr":
                     sign = -sign
             off += self.sizes[i]
         return out
 
+    def entry_arcs(self) -> list[tuple[int, int, float, float, str]]:
+        """The arcs with an entry equation, cruise arcs (``"c"``/``"k"``: the velocity at the limit) and
+        rests (``"r"``: at rest), as ``(joint, index of the entry instant in z, entry, exit, kind)``, by
+        joint and in time order (the order of the NLP's entry equations)."""
+        out, off = [], 0
+        for i in range(self.n):
+            k = 0
+            for kind, a, b in self.event_list(i):
+                if kind in "ckr":
+                    out.append((i, off + k, a, b, kind))
+                k += 2 if kind in "cklmr" else 1
+            off += self.sizes[i]
+        return out
+
     def locked_arcs(self) -> list[tuple[int, float, float]]:
-        """All intervals in which a joint is locked (cruise arcs, coasts and holds) as ``(joint, start, end)``, s."""
-        return [(i, a, b) for i in range(self.n) for kind, a, b in self.event_list(i) if kind in "cklmh"]
+        """All intervals in which a joint is locked (cruise arcs, coasts, rests and holds) as ``(joint, start, end)``, s."""
+        return [(i, a, b) for i in range(self.n) for kind, a, b in self.event_list(i) if kind in "cklmrh"]
 
     @staticmethod
     def _from_events(first_sign: float, evs: list[tuple[str, float, float]]) -> tuple[float, np.ndarray, str]:
@@ -183,7 +202,7 @@ class BangBangPlan:
         inst: list[float] = []
         kinds = ""
         for kind, a, b in evs:
-            inst += [a, b] if kind in "cklm" else [a]
+            inst += [a, b] if kind in "cklmr" else [a]
             kinds += kind
         return first_sign, np.array(inst, float), kinds
 
@@ -213,15 +232,15 @@ class BangBangPlan:
         w = np.ones((len(mids), self.n))
         for i in range(self.n):
             ev = self.events[i]
-            if not any(k in ev for k in "cklmh"):  # plain switches
+            if not any(k in ev for k in "cklmrh"):  # plain switches
                 cnt = np.searchsorted(self.switches[i], mids) if len(ev) else np.zeros(len(mids), int)
                 tau[:, i] = (self.first_sign[i] * u_max[i]) * (1.0 - 2.0 * (cnt % 2))
                 continue
             flips, locks = [], []
             for kind, a, b in self.event_list(i):
-                if kind not in "km":
+                if kind not in "kmr":
                     flips.append(b)
-                if kind in "cklmh":
+                if kind in "cklmrh":
                     locks.append((a, b if kind != "h" else np.inf))
             cnt = np.searchsorted(np.asarray(flips), mids) if flips else np.zeros(len(mids), int)
             tau[:, i] = (self.first_sign[i] * u_max[i]) * (1.0 - 2.0 * (cnt % 2))
@@ -244,10 +263,10 @@ class BangBangPlan:
                     c = "+" if sign > 0 else "-"
                     if not pat or pat[-1] != c:
                         pat += c
-                if kind in "cklmh" and b > a:
-                    pat += {"k": "c", "l": "s", "m": "s"}.get(kind, kind)
+                if kind in "cklmrh" and b > a:
+                    pat += {"k": "c", "l": "s", "m": "s", "r": "s"}.get(kind, kind)
                 t0 = max(t0, b)
-                if kind not in "km":
+                if kind not in "kmr":
                     sign = -sign
             out.append(pat)
         return out
@@ -263,7 +282,7 @@ class BangBangPlan:
             sig = float(self.first_sign[i])
             evs = [(k, min(max(a, 0.0), self.tf), min(max(b, 0.0), self.tf)) for k, a, b in self.event_list(i)]
             evs = [("s", 0.5 * (a + b), 0.5 * (a + b)) if k in "cl" and b - a <= tol else (k, a, b) for k, a, b in evs]
-            evs = [e for e in evs if not (e[0] == "h" and self.tf - e[1] <= tol) and not (e[0] in "km" and e[2] - e[1] <= tol)]
+            evs = [e for e in evs if not (e[0] == "h" and self.tf - e[1] <= tol) and not (e[0] in "kmr" and e[2] - e[1] <= tol)]
             changed = True
             while changed and evs:
                 changed = False
@@ -291,7 +310,7 @@ class BangBangPlan:
         b = float(np.clip(t + width / 2, 0.0, self.tf))
         evs = self.event_list(joint)
         sig = float(self.first_sign[joint])
-        if any(k in "cklmh" and ea < b and eb > a for k, ea, eb in evs):
+        if any(k in "cklmrh" and ea < b and eb > a for k, ea, eb in evs):
             return self.copy()  # never inside a cruise arc
         if a <= 0.0:  # at the start: flip the first sign, switch back at b
             return self._with_joint(joint, -sig, evs + [("s", b, b)])
@@ -327,7 +346,7 @@ class BangBangPlan:
                 first = ("k" if sign == before else "c", a, t_lo)
                 second = ("c" if after == -sign else "k", t_hi, b)
                 return self._with_joint(joint, float(self.first_sign[joint]), evs[:k] + [first, second] + evs[k + 1:])
-            if kind not in "km":
+            if kind not in "kmr":
                 before = -before
         return self.copy()
 
@@ -342,7 +361,7 @@ class BangBangPlan:
         before = float(self.first_sign[joint])
         fs = float(self.first_sign[joint])
         for k, (kind, a, b) in enumerate(evs):
-            after = before if kind in "km" else -before
+            after = before if kind in "kmr" else -before
             if kind in "lm" and t_lo < b and t_hi > a:
                 lo, hi = max(t_lo, a), min(t_hi, b)
                 if lo <= a and hi >= b:

@@ -32,6 +32,11 @@
    motion without velocity limits gets cruise arcs where it exceeds them (continuation); a cruise
    arc whose holding torque exceeds the bound is split around the excess (a saturated arc with the
    sign of the excess between two cruise arcs, found on the problem without that bound).
+   **Position holds**: where a plan that meets the terminal equations faster than the best passes a
+   position limit, the joint gets a rest (``"r"``: locked at zero speed) at its extreme position
+   (:func:`_position_holds`: it waits at the limit while the others go on; the position limit is a
+   state constraint of order two, entered at rest), solved, and solved again with the limits tightened
+   by twice the miss when it ends a hair outside them.
 3. **Structure rule**: the switching functions ``S_i = (M⁻¹λ_v)_i`` of the current solution, with
    costates by backward integration on Pinocchio's ABA derivatives and ``λ(t_f)`` fitted to the
    minimum principle (:func:`ocp.pontryagin.check_pontryagin`). Where ``τ_i·S_i > 0`` (the sign the
@@ -728,11 +733,11 @@ HOLD_WIDTH = 0.02
 
 
 def _position_holds(prob: StructureProblem, plan: BangBangPlan) -> tuple[BangBangPlan, list[int]] | None:
-    """``plan`` with a **position hold** on every joint whose rollout passes a position limit: a coast
-    (``"m"``: locked, the torque sign kept) of :data:`HOLD_WIDTH` · t_f centred on the instant of its
-    extreme position, where its velocity is zero, so the joint waits there (at the limit, once the NLP
-    has moved it) while the others go on; the joints held; None when no joint passes a limit (or the
-    extreme lies in a locked arc). A position limit is a state constraint of order two: on the
+    """``plan`` with a **position hold** on every joint whose rollout passes a position limit: a rest
+    (``"r"``: locked at zero speed, its entry velocity an equation, the torque sign kept) of
+    :data:`HOLD_WIDTH` · t_f centred on the instant of its extreme position, where its velocity is zero,
+    so the joint waits there (at the limit, once the NLP has moved it) while the others go on; the
+    joints held; None when no joint passes a limit (or the extreme lies in a locked arc). A position limit is a state constraint of order two: on the
     optimum the joint reaches it at rest and stays there as long as the coupling makes that worth
     it (rp_set1, a random move of ``benchmarks/near_min_time.py``: the prismatic joint held at its
     lower limit while the revolute joint turns, 2.352379 s, the direct value of EMTC 2.352394 s; the
@@ -750,7 +755,7 @@ def _position_holds(prob: StructureProblem, plan: BangBangPlan) -> tuple[BangBan
             continue
         t = float(r.t[k])
         evs = out.event_list(i)
-        if any(kind in "cklmh" and a <= t <= b for kind, a, b in evs):
+        if any(kind in "cklmrh" and a <= t <= b for kind, a, b in evs):
             continue
         # between the joint's neighbouring events (its instants stay in order)
         lo = max([b for _k, _a, b in evs if b <= t] + [0.0])
@@ -759,7 +764,7 @@ def _position_holds(prob: StructureProblem, plan: BangBangPlan) -> tuple[BangBan
         a, b = max(lo, t - w / 2), min(hi, t + w / 2)
         if not b > a:
             continue
-        out = out._with_joint(i, float(out.first_sign[i]), evs + [("m", a, b)])
+        out = out._with_joint(i, float(out.first_sign[i]), evs + [("r", a, b)])
         held.append(i)
     return (out, held) if held else None
 
@@ -984,24 +989,31 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             best_bb = out
         return out
 
-    def settle(out: NlpOutcome) -> NlpOutcome:
+    def settle(out: NlpOutcome, rounds: int = 1) -> NlpOutcome:
         # a coast answer near the target (terminal residual below 1e-3) that misses a limit by less than
-        # 1e-2 (or none): once more with every limit tightened by twice the miss (at least 1e-6), from there
+        # 1e-2 (or none): once more with every limit tightened by twice the miss (at least 1e-6), from there.
+        # rounds > 1 (position holds): the tightening grows by twice the remaining miss each round, and a
+        # round's answer at the terminal equations is taken where it is within the real limits even when it
+        # misses the tightened ones
         nonlocal n_roll
         n_roll += out.n_rollouts
-        if out.feasible or not (out.residual < 1e-3 and -1e-2 < out.path_margin):
-            return out
-        dm = max(2.0 * -out.path_margin, 1e-6)
-        tight = StructureProblem(shooter, q0a, qfa, prob.u_max, vmax - dm, prob.q_lower + dm, prob.q_upper - dm,
-                                 prob.t_scale, v_active, torque_backoff=dm)
-        o2 = solve_structure(tight, out.plan, max_iterations=max_iterations)
-        n_roll += o2.n_rollouts
-        if o2.feasible:
+        cur, dm = out, 0.0
+        for _round in range(int(rounds)):
+            if cur.feasible or not (cur.residual < 1e-3 and -1e-2 < cur.path_margin):
+                break
+            dm += max(2.0 * -cur.path_margin, 1e-6)
+            tight = StructureProblem(shooter, q0a, qfa, prob.u_max, vmax - dm, prob.q_lower + dm, prob.q_upper - dm,
+                                     prob.t_scale, v_active, torque_backoff=dm)
+            o2 = solve_structure(tight, cur.plan, max_iterations=max_iterations)
+            n_roll += o2.n_rollouts
+            if not (o2.feasible or (rounds > 1 and o2.residual <= 1e-9)):
+                break
             o3 = solve_structure(prob, o2.plan, max_iterations=0, polish=0)  # its values on the real limits
             n_roll += o3.n_rollouts
             if o3.feasible:
                 o3.message = f"{out.message}; feasible after a solve with the limits tightened by {dm:.2g}"
                 return o3
+            cur = o3
         return out
 
     def coast_stage(restored_only: bool = False, coupling: bool = False) -> None:
@@ -1080,6 +1092,33 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             keep(out, "coast structure with short opposite arcs at both ends of every joint's motion, from "
                       f"the coast answer ({found.plan.tf:.6f} s)")
         best.plan = _cruise_labels(prob, best.plan)
+
+    held_from: set[int] = set()  # the outcomes position_holds has tried
+
+    def position_holds() -> None:
+        # position holds where a plan that meets the terminal equations faster than the best passes a
+        # position limit (the nearest to feasible first, two at most); after the bang-bang and cruise
+        # stages, and again after the switching-function rule (its insertions can pass a limit: rp_set1,
+        # move 13 of the benchmark)
+        if coasted or not np.isfinite(np.concatenate([prob.q_lower, prob.q_upper])).any():
+            return
+        passing = sorted((o for o in [t["_out"] for t in tried if t.get("_out") is not None]
+                          if id(o) not in held_from and not o.feasible and o.residual < 1e-3
+                          and -1e-1 < o.path_margin < -1e-9 and (best is None or o.plan.tf < best.plan.tf * (1 - 1e-3))),
+                         key=lambda o: -o.path_margin)
+        before_hold = best.plan.tf if best is not None else math.inf
+        for o in passing[:2]:
+            held_from.add(id(o))
+            ph = _position_holds(prob, o.plan)
+            if ph is None:
+                continue
+            # (settle: a hold that ends a hair outside its limit is solved again with the limits tightened, up
+            # to three rounds: the joint enters the hold at a speed the NLP only drives to zero, and on a long
+            # hold it drifts)
+            out = settle(solve_structure(prob, ph[0], max_iterations=max_iterations, restore_first=0.1), rounds=3)
+            keep(out, "position holds (at rest at the limit) on " + ", ".join(arm.joint_names[i] for i in ph[1]))
+            if best is not None and best.plan.tf < before_hold:
+                break
 
     def multistart(plans: list[BangBangPlan]) -> None:
         # screening: a few SLSQP iterations per seed, then the most promising ones to convergence
@@ -1216,22 +1255,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 run(base.with_cruise(i, t, 0.01 * base.tf), f"cruise arc on {arm.joint_names[i]}")
         if best.plan.tf >= before - 1e-12:
             break
-    # position holds where a plan that meets the terminal equations faster than the best passes a
-    # position limit (the nearest to feasible first, two at most)
-    if not coasted and np.isfinite(np.concatenate([prob.q_lower, prob.q_upper])).any():
-        passing = sorted((o for o in [t["_out"] for t in tried if t.get("_out") is not None]
-                          if not o.feasible and o.residual < 1e-3 and -1e-1 < o.path_margin < -1e-9
-                          and (best is None or o.plan.tf < best.plan.tf * (1 - 1e-3))), key=lambda o: -o.path_margin)
-        before_hold = best.plan.tf if best is not None else math.inf
-        for o in passing[:2]:
-            ph = _position_holds(prob, o.plan)
-            if ph is None:
-                continue
-            # (settle: a hold that ends a hair outside its limit is solved again with the limits tightened)
-            out = settle(solve_structure(prob, ph[0], max_iterations=max_iterations, restore_first=0.1))
-            keep(out, "position holds (at rest at the limit) on " + ", ".join(arm.joint_names[i] for i in ph[1]))
-            if best is not None and best.plan.tf < before_hold:
-                break
+    position_holds()
     if best is None and coast and not (coast_first or coast_early) and (cruise or not v_active.any()):
         # the last resort of the smaller arms; and with torque bounds only (no velocity limit active), the coast
         # structure with coasts at any speed (UR5-6, reports/ur5 random_3 torque only: no plan among the 8
@@ -1269,6 +1293,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         if best_bb.plan.tf >= before - 1e-12:
             break
         motion, chk = None, None
+    position_holds()
     # joints that do not move: also the ZNW structures with them at rest all along, as ZNW holds them. The
     # seeds give them bang-bang arcs, whose structures may all fail (UR5-3 (1.5, 0, 0) -> 0 with velocity
     # limits, where the coast fallback gave 0.646 s and ZNW 0.568 s); their holding torque may exceed the

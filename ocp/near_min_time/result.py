@@ -90,7 +90,8 @@ class MultiResult:
     pmp: dict[str, Any] | None = None
     method: str = "multi"
     #: Per joint, the first torque sign (±1) and the kinds of its events (``"s"`` switch, ``"c"``/``"k"``
-    #: cruise arc flipping/keeping the sign, ``"l"``/``"m"`` coast flipping/keeping it, ``"h"`` hold);
+    #: cruise arc flipping/keeping the sign, ``"l"``/``"m"`` coast flipping/keeping it, ``"r"`` rest (at
+    #: rest at a position limit, keeping it), ``"h"`` hold);
     #: see :class:`ocp.near_min_time.BangBangPlan`.
     first_sign: list[float] = field(default_factory=list)
     events: list[str] = field(default_factory=list)
