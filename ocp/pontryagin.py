@@ -47,7 +47,7 @@ from znw_pin.mass_matrix import mirror_upper
 
 from .core.refine import RefinedSolution
 from .exceptions import OcpError
-from .core.resimulation import point_dense, sample_dense
+from .core.resimulation import point_dense
 from .phase_simulation import PhaseMotion, simulate_phases
 
 #: Phase kinds of a boundary arc (as :data:`ocp.boundary_refine.BOUNDARY_KINDS`; not imported: that
@@ -219,8 +219,9 @@ def check_pontryagin(
     bwd: dict[int, Any] = {}
     a_mat = np.zeros((2 * n, 2 * n))  # A = [[0, I], [∂q̈/∂q, ∂q̈/∂q̇]]; the lower rows refilled per call
     a_mat[:n, n:] = np.eye(n)
+    readers: dict[int, Any] = {}  # per phase, its forward motion read one time at a time
     for p in reversed(phases):
-        at = point_dense(fwd[p])
+        at = readers[p] = point_dense(fwd[p])
         const = refined.phase_constant(p) if refined._phase_controls else None  # (bang arcs: tau_of's value)
 
         def adj(t: float, y: np.ndarray, p: int = p, at: Any = at, const: Any = const) -> np.ndarray:
@@ -243,17 +244,16 @@ def check_pontryagin(
     f_list, sel_list, tau_list, phi_list = [], [], [], []
     for p in phases:
         tp = np.linspace(bounds[p], bounds[p + 1], k)
-        # the dense outputs at all of the phase's samples in one call (the same values as one by one)
-        xs_p = sample_dense(fwd[p], tp)
-        phi_p = bwd[p](tp)
-        for c, t in enumerate(tp):
-            ts.append(float(t))
+        # the dense outputs read at each sample (the values of one call on all of them, which costs more)
+        at_f, at_b = readers[p], point_dense(bwd[p])
+        for t in tp.tolist():
+            ts.append(t)
             ph.append(p)
-            xs = xs_p[:, c]
-            tau = tau_of(p, float(t))
+            xs = at_f(t)
+            tau = tau_of(p, t)
             a = pin.aba(model, data, xs[:n], xs[n:], tau)
             minv = mirror_upper(np.array(pin.computeMinverse(model, data, xs[:n])))
-            phi = phi_p[:, c].reshape(2 * n, 2 * n)
+            phi = at_b(t).reshape(2 * n, 2 * n)
             f = np.concatenate([xs[n:], a])
             sel = minv @ phi[n:, :]  # S(t) = sel @ λ(t_f)
             f_list.append(f @ phi)
