@@ -1021,8 +1021,12 @@ def _finish(arm: Arm, problem: TimeOptimalProblem, res: Any, guesses: list[Any],
             message = f"refined extremal fails the Pontryagin check: {pmp.message}"
     else:
         status = EmtcStatus.DIRECT_ONLY
-        message = ("mesh-limited direct value only: the switching-time refinement does not handle this "
-                   "structure" + (" (velocity-constrained arcs)" if problem.v_max is not None else ""))
+        tried = sorted({str(r.status) for r in res.refined_optima if not r.found})
+        contacts = _limit_contacts(arm, res.direct, problem.v_max)
+        message = ("mesh-limited direct value only: the switching-time refinement gave no accepted extremal"
+                   + (f" ({', '.join(tried)})" if tried else "")
+                   + ("; the direct optimum has state-constrained arcs, which it does not handle: " + "; ".join(contacts)
+                      if contacts else "; the direct optimum has no joint at a position or velocity limit"))
         switch_times = [[float(a.t_end) for a in arcs[:-1]] for arcs in res.structure]
         peak = float(np.max(np.abs(res.direct.tau) / arm.effort_limit)) if res.direct is not None else float("nan")
     elapsed = time.perf_counter() - t_start
@@ -1046,6 +1050,32 @@ def _finish(arm: Arm, problem: TimeOptimalProblem, res: Any, guesses: list[Any],
         pmp=pmp,
         **common,
     )
+
+
+def _limit_contacts(arm: Arm, direct: Any, v_max: np.ndarray | None) -> list[str]:
+    """Where the direct solution ``direct`` sits at a joint's position limit or velocity limit (within
+    1e-6 of it, relative to max(1, |limit|), on its nodes): per joint and limit, ``"<joint> at its
+    lower position limit (-0.54 m) at 2 nodes, t = 1.482-1.529 s"``; empty when none (or no solution)."""
+    if direct is None:
+        return []
+    t = np.asarray(direct.t, float)
+    q, v = np.asarray(direct.q, float), np.asarray(direct.v, float)
+    units = arm.units()
+    out = []
+    checks = [("lower position limit", np.asarray(arm.q_lower, float), q, -1.0, ""),
+              ("upper position limit", np.asarray(arm.q_upper, float), q, 1.0, "")]
+    if v_max is not None:
+        checks.append(("velocity limit", np.asarray(v_max, float), np.abs(v), 1.0, "/s"))
+    for name, lim, x, sign, per in checks:
+        for j in range(arm.n):
+            if not np.isfinite(lim[j]):
+                continue
+            at = np.flatnonzero(sign * (x[:, j] - lim[j]) >= -1e-6 * max(1.0, abs(float(lim[j]))))
+            if at.size:
+                span = f"t = {t[at[0]]:.3f} s" if at.size == 1 else f"t = {t[at[0]]:.3f}-{t[at[-1]]:.3f} s"
+                out.append(f"{arm.joint_names[j]} at its {name} ({lim[j]:.6g} {units[j]}{per}) at {at.size} "
+                           f"node{'s' if at.size > 1 else ''}, {span}")
+    return out
 
 
 def _at_rest(arm: Arm, q0: np.ndarray, common: dict[str, Any], elapsed: float) -> EmtcResult:

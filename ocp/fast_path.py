@@ -98,7 +98,7 @@ def fast_refined(arm: Arm, problem: TimeOptimalProblem, *, velocity_limits: bool
         if any(set(p) & set("ck") for p in pats):
             cruise = True
         if any(set(p) - set("+-") for p in pats):
-            reasons.append(f"plan {'/'.join(pats)} has non-bang arcs (cruise arcs are not refined on the fast path)")
+            reasons.append(f"plan {'/'.join(pats)} has non-bang arcs (cruise arcs, coasts, rests and holds are not refined on the fast path)")
             continue
         key = (tuple(pats), float(plan.tf))
         if any(k[0] == key[0] and abs(k[1] - key[1]) <= 1e-6 * key[1] for k in seen):

@@ -108,3 +108,25 @@ def test_cli_ocp_plot(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["ocp", "one_link_horizontal", "--q0", "1", "--starts", "1", "--plot", str(fig)]) == 0
     assert f"figure: {fig}" in capsys.readouterr().out
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and fig.stat().st_size > 20_000
+
+
+def test_direct_only_names_the_joint_at_its_position_limit() -> None:
+    """A direct value the refinement cannot turn into an extremal says why, by joint and limit: on the
+    RP move whose optimum holds the prismatic joint at its lower limit (-0.54 m), the message names the
+    joint, the limit and where; a synthetic solution away from every limit says it has none."""
+    from types import SimpleNamespace
+
+    from ocp.emtc import _limit_contacts
+
+    arm = load_arm("rp_set1")
+    e = solve_emtc(arm, [-1.6639386256704607, 0.6590075726208928], [1.1483932299547335, -0.19530800209014892])
+    assert e.status == "direct_only" and not e.found
+    assert "r at its lower position limit (-0.54 m)" in e.message and "velocity limit" not in e.message.split(";")[1]
+    t = np.linspace(0.0, 1.0, 5)
+    q = np.column_stack([np.zeros(5), np.array([0.0, 0.2, 0.9, 0.9, 0.5])])
+    v = np.column_stack([np.array([0.0, 100.0, 3.0, 0.0, 0.0]), np.zeros(5)])
+    d = SimpleNamespace(t=t, q=q, v=v)
+    assert _limit_contacts(arm, d, np.array([100.0, 100.0])) == [
+        "r at its upper position limit (0.9 m) at 2 nodes, t = 0.500-0.750 s",
+        "theta1 at its velocity limit (100 rad/s) at 1 node, t = 0.250 s"]
+    assert _limit_contacts(arm, SimpleNamespace(t=t, q=np.zeros((5, 2)), v=np.zeros((5, 2))), None) == []
