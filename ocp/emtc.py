@@ -55,6 +55,16 @@ logger = logging.getLogger(__name__)
 #: Guesses of the direct multi-start when ``solve_emtc(starts=None)`` falls back to it.
 DEFAULT_STARTS = 4
 
+#: On arms with at least this many joints, where the velocity limits do not bind and the planner has no
+#: bang-bang plan for the fast path, ``solve_emtc(starts=None)`` takes the direct path of
+#: :mod:`ocp.velocity_emtc` (one TOPP-RA-seeded lifted direct solve, 40 -> 80 intervals, the refinement,
+#: the direct value polished and verified) instead of the multi-start, and returns its answer when it is
+#: verified. UR5-6 torque only, random_3 of ``reports/ur5`` (the planner's answer is a coast plan):
+#: ``direct_verified`` 0.239553 s in 5.6 s, against the 4-start multi-start's 0.239523 s in 333-337 s
+#: (``local_optimum``: its refined structure fails the Pontryagin check). On fewer joints the multi-start
+#: takes seconds.
+DIRECT_PATH_JOINTS = 4
+
 
 class EmtcStatus(StrEnum):
     """Status of :func:`solve_emtc`.
@@ -390,6 +400,19 @@ def solve_emtc(
                 return vel
             if isinstance(vel, EmtcResult):
                 fast_note += f"; velocity-limited path gave {vel.status} ({vel.message[:200]})"
+        if (not velocity_binds(problem) and arm.n >= DIRECT_PATH_JOINTS
+                and not any(all(set(p) <= set("+-") for p in m.patterns) for m in (planned or []))):
+            # no bang-bang plan to refine on an arm whose multi-start takes minutes: the direct path (TOPP-RA
+            # seed, lifted direct 40 -> 80 intervals, refinement, the direct value polished and verified)
+            direct = _velocity_path(arm, problem, common, q0a, qfa, znw_result, znw_warm_start, t_start,
+                                    check_invariants)
+            if isinstance(direct, EmtcResult) and direct.found:
+                direct.message += (f"; the direct path instead of the {DEFAULT_STARTS}-start direct multi-start (no "
+                                   f"bang-bang plan to refine, {arm.n} joints: it takes minutes there; starts="
+                                   f"{DEFAULT_STARTS} runs it): " + fast_note.replace("multi-start run because ", ""))
+                return direct
+            fast_note += ("; direct path gave " + (f"{direct.status} ({direct.message[:200]})"
+                                                   if isinstance(direct, EmtcResult) else direct))
         starts = DEFAULT_STARTS
     elif starts is None:
         starts = DEFAULT_STARTS
@@ -567,10 +590,12 @@ DIRECT_REPLAY_VELOCITY_EXCESS = 5e-2
 DIRECT_SCALES = (1.0 + 1e-4, 1.0 + 1e-3)
 
 
-def _motion_peaks(arm: Arm, ref: RefinedSolution, motion: PhaseMotion, samples: int = 12) -> tuple[float, float]:
-    """``(peak |tau|/effort_limit, peak |v|/velocity limit)`` of a re-simulated motion (dense samples)."""
+def _motion_peaks(arm: Arm, ref: RefinedSolution, motion: PhaseMotion, samples: int = 12,
+                  vl: np.ndarray | None = None) -> tuple[float, float]:
+    """``(peak |tau|/effort_limit, peak |v|/velocity limit)`` of a re-simulated motion (dense samples);
+    ``vl``: the velocity limits of the problem (default the arm's; inf where none, so 0 without any)."""
     n = arm.n
-    vl = velocity_limit(arm)
+    vl = velocity_limit(arm) if vl is None else np.asarray(vl, float)
     pt = float(np.max(np.abs(ref.tau) / arm.effort_limit)) if np.size(ref.tau) else 0.0
     pv = 0.0
     law = motion.law(ref)
@@ -581,6 +606,29 @@ def _motion_peaks(arm: Arm, ref: RefinedSolution, motion: PhaseMotion, samples: 
             pv = max(pv, float(np.max(np.abs(ys[n:, c]) / vl)))
             pt = max(pt, float(np.max(np.abs(law(p, t)) / arm.effort_limit)))
     return pt, pv
+
+
+def _problem_vlimits(arm: Arm, problem: TimeOptimalProblem) -> np.ndarray:
+    """The velocity limits the problem imposes, rad/s or m/s (inf everywhere on a torque-only problem)."""
+    return np.full(arm.n, np.inf) if problem.v_max is None else np.asarray(velocity_limit(arm), float)
+
+
+#: How far an independently re-simulated motion of the direct path may pass a position limit, rad or m
+#: (the planner's acceptance, :func:`ocp.near_min_time.planner.verify_plan`).
+POSITION_EXCESS_TOL = 1e-6
+
+
+def _position_excess(arm: Arm, motion: PhaseMotion, samples: int = 12) -> float:
+    """How far a re-simulated motion (dense samples) passes a joint's position limit at most, rad or m
+    (negative: the least distance to one; -inf without limits)."""
+    n = arm.n
+    lo, hi = np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float)
+    worst = -np.inf
+    for p, dense in motion.dense.items():
+        q = sample_dense(dense, np.linspace(motion.bounds[p], motion.bounds[p + 1], samples))[:n].T
+        with np.errstate(invalid="ignore"):
+            worst = max(worst, float(np.nanmax(np.maximum(q - hi, lo - q))))
+    return worst
 
 
 def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any], q0a: np.ndarray, qfa: np.ndarray,
@@ -635,7 +683,7 @@ def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any]
                                           "not checked: the direct value's re-simulation failed (its t_f is no "
                                           "time of a motion)")]
         else:
-            planner = _planner_motion(arm, q0a, qfa, True)
+            planner = _planner_motion(arm, q0a, qfa, problem.v_max is not None)
             invs = [*invs, check_planner(_optimizer_tf(result), planner, _planner_rtol(result))]
         if invs[-1].passed is False:
             logger.warning("emtc: the planner's verified motion is faster (%s); seeding the direct solve from it",
@@ -673,7 +721,8 @@ def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any]
 
 
 def _verified_direct(arm: Arm, direct: Any, dref: RefinedSolution, te: TerminalError, peak_t: float, peak_v: float,
-                     q0a: np.ndarray, qfa: np.ndarray) -> tuple[RefinedSolution, TerminalError, float, float, str] | str:
+                     q0a: np.ndarray, qfa: np.ndarray, vl: np.ndarray | None = None, motion: PhaseMotion | None = None
+                     ) -> tuple[RefinedSolution, TerminalError, float, float, str] | str:
     """The direct value's motion as a verified feasible motion, or why not (a string).
 
     ``te``, ``peak_t``, ``peak_v``: the terminal error, peak |tau|/limit and peak |v|/limit of its
@@ -683,17 +732,28 @@ def _verified_direct(arm: Arm, direct: Any, dref: RefinedSolution, te: TerminalE
     (:func:`ocp.direct_polish.polish_direct`). Above it (the replay passes a limit between the nodes):
     the motion run :data:`DIRECT_SCALES` × ``peak_v`` slower (:func:`ocp.direct_polish.time_scaled`) and
     polished with the velocity limits imposed on the nodes and inside every interval. Every candidate is
-    re-simulated independently again. Returns ``(solution, terminal error, peak |tau|/limit,
-    peak |v|/limit, how)``; the solution's t_f is the motion's (the mesh value times the scale)."""
+    re-simulated independently again, and must keep the position limits to :data:`POSITION_EXCESS_TOL`.
+    ``vl``: the problem's velocity limits (default the arm's); ``motion``: ``dref``'s re-simulation, if
+    already computed. Returns ``(solution, terminal error,
+    peak |tau|/limit, peak |v|/limit, how)``; the solution's t_f is the motion's (the mesh value times
+    the scale)."""
     import dataclasses
 
+    vl = velocity_limit(arm) if vl is None else np.asarray(vl, float)
+
     if peak_v <= 1.0 + VELOCITY_EXCESS_TOL and te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL:
+        try:
+            excess = _position_excess(arm, motion if motion is not None else simulate_phases(arm.model, dref, q0a))
+        except OcpError as exc:
+            return f"the independent re-simulation failed: {exc}"
+        if excess > POSITION_EXCESS_TOL:
+            return f"its replay passes a position limit by {excess:.2g}"
         return dref, te, peak_t, peak_v, "its torques replayed open loop as they are"
     t = np.asarray(direct.t, float)
     tau = np.asarray(direct.tau, float)
     lim = np.asarray(arm.effort_limit, float)
     tries = [(1.0, None)] if peak_v <= 1.0 + VELOCITY_EXCESS_TOL else \
-        [(peak_v * f, velocity_limit(arm)) for f in DIRECT_SCALES]
+        [(peak_v * f, vl) for f in DIRECT_SCALES]
     why = ""
     for scale, vmax in tries:
         ts, taus = (t, tau) if scale == 1.0 else time_scaled(arm.model, t, tau, np.asarray(direct.q, float), scale, lim)
@@ -710,7 +770,8 @@ def _verified_direct(arm: Arm, direct: Any, dref: RefinedSolution, te: TerminalE
         try:
             motion = simulate_phases(arm.model, ref, q0a)
             te_p = resimulate(arm, ref, q0a, qfa, motion)
-            pt, pv = _motion_peaks(arm, ref, motion)
+            pt, pv = _motion_peaks(arm, ref, motion, vl=vl)
+            excess = _position_excess(arm, motion)
         except OcpError as exc:
             why = f"the polished torques' independent re-simulation failed: {exc}"
             continue
@@ -718,8 +779,9 @@ def _verified_direct(arm: Arm, direct: Any, dref: RefinedSolution, te: TerminalE
             why = (f"the polished torques' independent re-simulation ends {te_p.position:.1e} / {te_p.velocity:.1e} "
                    "from rest at the target")
             continue
-        if not (pv <= 1.0 + VELOCITY_EXCESS_TOL and pt <= 1.0 + 1e-9):
-            why = f"the polished torques leave the limits (peak |v|/limit {pv:.6f}, peak |tau|/limit {pt:.6f})"
+        if not (pv <= 1.0 + VELOCITY_EXCESS_TOL and pt <= 1.0 + 1e-9 and excess <= POSITION_EXCESS_TOL):
+            why = (f"the polished torques leave the limits (peak |v|/limit {pv:.6f}, peak |tau|/limit {pt:.6f}, "
+                   f"position limits passed by {max(excess, 0.0):.2g})")
             continue
         polished = f"torques polished so that the exact motion ends at rest at the target ({pol.message}, {pol.time_s:.2f} s)"
         how = f"its {polished}" if scale == 1.0 else (
@@ -741,7 +803,9 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
     (:data:`DIRECT_REPLAY_POSITION_TOL`, :data:`DIRECT_REPLAY_VELOCITY_EXCESS`)."""
     timing = ", ".join(f"{k} {v:.2f} s" for k, v in plan.timings.items())
     refined_mesh = plan.direct is not None and plan.direct.mesh is not None
-    head = (f"velocity-limited path ({plan.seed} seed, lifted direct 40 -> {plan.direct.nodes if plan.direct else '?'} "
+    vl = _problem_vlimits(arm, problem)
+    head = (f"{'velocity-limited' if problem.v_max is not None else 'direct'} path ({plan.seed} seed, lifted direct 40 -> "
+            f"{plan.direct.nodes if plan.direct else '?'} "
             f"intervals{' (refined mesh)' if refined_mesh else ''}, boundary-arc refinement; {timing})")
     why = plan.reason
     ref = plan.refined
@@ -750,12 +814,13 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
         try:
             motion = simulate_phases(arm.model, ref, q0a)
             te = resimulate(arm, ref, q0a, qfa, motion)
-            peak_t, peak_v = _motion_peaks(arm, ref, motion)
+            peak_t, peak_v = _motion_peaks(arm, ref, motion, vl=vl)
+            excess = _position_excess(arm, motion)
         except OcpError as exc:
             te, why = None, f"the refined control's independent re-simulation failed: {exc}"
         if te is not None:
             ok_end = te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL
-            ok_lim = peak_v <= 1.0 + VELOCITY_EXCESS_TOL and peak_t <= 1.0 + 1e-9
+            ok_lim = peak_v <= 1.0 + VELOCITY_EXCESS_TOL and peak_t <= 1.0 + 1e-9 and excess <= POSITION_EXCESS_TOL
             if ok_end and ok_lim:
                 pmp = check_pontryagin(arm.model, ref, q0a, arm.effort_limit, q_lower=arm.q_lower,
                                        q_upper=arm.q_upper, v_max=problem.v_max, motion=motion)
@@ -774,7 +839,7 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
             else:
                 why = (f"the refined extremal {'/'.join(ref.patterns)} is not verified: re-simulation ends "
                        f"{te.position:.2e} / {te.velocity:.2e} from rest at the target, peak |v|/limit "
-                       f"{peak_v:.6f}, peak |tau|/limit {peak_t:.6f}")
+                       f"{peak_v:.6f}, peak |tau|/limit {peak_t:.6f}, position limits passed by {max(excess, 0.0):.2g}")
     direct = plan.direct
     assert direct is not None
     dref = direct_as_refined(direct)
@@ -783,7 +848,7 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
     try:
         motion_d = simulate_phases(arm.model, dref, q0a)
         te_d = resimulate(arm, dref, q0a, qfa, motion_d)
-        peak_t, peak_v = _motion_peaks(arm, dref, motion_d)
+        peak_t, peak_v = _motion_peaks(arm, dref, motion_d, vl=vl)
         resim = (f"its piecewise-constant torques re-simulated independently end {te_d.position:.1e} / "
                  f"{te_d.velocity:.1e} from rest at the target, peak |v|/limit {peak_v:.6f}, peak |tau|/limit "
                  f"{peak_t:.6f}")
@@ -792,11 +857,11 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
     defect = ""
     try:
         dq, dv = interval_defects(arm.model, dref)
-        vl = velocity_limit(arm)
         rel = dv / np.where(np.isfinite(vl), vl, 1.0)
         k, j = np.unravel_index(int(np.argmax(rel)), rel.shape)
         defect = (f"; its largest local defect (one interval re-simulated from the solution's own state) "
-                  f"{dv[k, j]:.1e} rad/s ({rel[k, j]:.1e} of the limit) on {arm.joint_names[j]} at "
+                  f"{dv[k, j]:.1e} rad/s{f' ({rel[k, j]:.1e} of the limit)' if np.isfinite(vl[j]) else ''} on "
+                  f"{arm.joint_names[j]} at "
                   f"t = {direct.t[k]:.4f} s, {float(np.max(dq)):.1e} in position")
     except OcpError as exc:
         defect = f"; its local defects could not be computed: {exc}"
@@ -813,7 +878,7 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
                       patterns=list(plan.structure_patterns),
                       local_optima=[LocalOptimum(float(direct.tf), tuple(plan.structure_patterns))])
     if resolved and te_d is not None and peak_t <= 1.0 + 1e-9:
-        ver = _verified_direct(arm, direct, dref, te_d, peak_t, peak_v, q0a, qfa)
+        ver = _verified_direct(arm, direct, dref, te_d, peak_t, peak_v, q0a, qfa, vl, motion_d)
         if isinstance(ver, tuple):
             ref_p, te_p, pt_p, pv_p, how = ver
             msg = (f"feasible motion from the mesh value ({direct.nodes} intervals), verified: {how}; its independent "

@@ -130,3 +130,42 @@ def test_direct_only_names_the_joint_at_its_position_limit() -> None:
         "r at its upper position limit (0.9 m) at 2 nodes, t = 0.500-0.750 s",
         "theta1 at its velocity limit (100 rad/s) at 1 node, t = 0.250 s"]
     assert _limit_contacts(arm, SimpleNamespace(t=t, q=np.zeros((5, 2)), v=np.zeros((5, 2))), None) == []
+
+
+#: rp_set1, the move whose optimum holds the prismatic joint at its lower limit (test_near_min_time).
+RP_HOLD = ([-1.6639386256704607, 0.6590075726208928], [1.1483932299547335, -0.19530800209014892])
+
+
+def test_direct_path_replaces_the_multistart_where_no_bang_bang_plan(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Where the planner has no bang-bang plan for the fast path (here a rest at the position limit) on an
+    arm of ``DIRECT_PATH_JOINTS`` joints or more (lowered to 2 for the test), EMTC takes the direct path
+    and returns its verified answer, within the position limits, saying so; below that many joints the
+    multi-start runs as before."""
+    import ocp.emtc as emtc
+    from ocp.phase_simulation import simulate_phases
+
+    arm = load_arm("rp_set1")
+    monkeypatch.setattr(emtc, "DIRECT_PATH_JOINTS", 2)
+    e = solve_emtc(arm, *RP_HOLD, velocity_limits=False)
+    assert e.found and e.status in ("solved", "direct_verified"), e.message
+    assert "the direct path instead of the 4-start direct multi-start" in e.message and e.message.startswith("direct path")
+    assert e.tf == pytest.approx(2.352379, abs=2e-6)  # the planner's rest: 2.3523786 s
+    motion = simulate_phases(arm.model, e.refined, np.asarray(RP_HOLD[0]))
+    assert emtc._position_excess(arm, motion) <= emtc.POSITION_EXCESS_TOL
+    assert e.terminal_error.position <= 1e-6 and e.peak_torque_ratio <= 1.0 + 1e-9
+    monkeypatch.setattr(emtc, "DIRECT_PATH_JOINTS", 4)
+    m = solve_emtc(arm, *RP_HOLD, velocity_limits=False)
+    assert "direct path instead" not in m.message and m.status == "direct_only"
+
+
+@pytest.mark.slow
+def test_six_joint_torque_only_move_without_a_bang_bang_plan_takes_the_direct_path() -> None:
+    """UR5-6 torque only, random_3 of reports/ur5: the planner's answer is a coast plan, so the fast path
+    does not apply; the direct path gives a verified motion within 0.02 % of the 4-start multi-start's
+    0.239523 s (333-337 s, local_optimum; the direct path about 10 s, benchmarks/emtc_speed.py)."""
+    arm = load_arm("ur5")
+    e = solve_emtc(arm, [-1.046, 1.048, 0.358, 0.892, -0.221, -0.673], [0.703, 0.388, 0.669, -0.717, -0.878, 0.633],
+                   velocity_limits=False)
+    assert e.found and e.status in ("solved", "direct_verified"), e.message
+    assert 0.2395 < e.tf < 0.239523 * 1.0002 and e.terminal_error.position <= 1e-6
+    assert "the direct path instead of the 4-start direct multi-start" in e.message
