@@ -840,3 +840,18 @@ def test_position_hold_reaches_emtc_where_bang_bang_passes_the_limit() -> None:
             assert np.all(x[1] >= arm.q_lower[1] - 1e-9) and np.all(x[1] <= arm.q_lower[1] + 1e-3)
             assert np.all(np.abs(x[3]) < 1e-3)
     assert cruise_torque_ratio(arm, plan, m) <= 1.0 + 1e-6
+
+
+def test_position_hold_on_a_six_joint_arm_where_a_wrist_swings_past_its_limit() -> None:
+    """UR5-6 torque only, random_1 of reports/ur5: the bang-bang structures swing wrist 3 past its
+    -2π..2π limit (by up to 0.87 rad at 29x its URDF speed); with a rest there the planner's answer is
+    20 % below the ZNW motion it returned before (0.321973 s), verified, and 4 % above EMTC's verified
+    motion (0.245665 s)."""
+    arm = load_arm("ur5")
+    r = solve_multi(arm, [-0.598, 1.072, -0.746, -0.770, -0.360, -0.647], [0.409, -0.924, 0.951, 0.860, -1.193, 0.100],
+                    velocity_limits=False)
+    assert r.found and r.status == MultiStatus.SOLVED, r.message
+    assert "r" in r.events[5] and r.tf < 0.8 * 0.321973 and r.tf > 0.245665
+    m = simulate_plan(arm, r.plan(), np.asarray(r.q0, float))
+    assert np.max(np.abs(m.end_state - np.concatenate([r.qf, np.zeros(6)]))) < 1e-6
+    assert cruise_torque_ratio(arm, r.plan(), m) <= 1.0 + 1e-6

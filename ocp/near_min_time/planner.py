@@ -1097,14 +1097,15 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
 
     def position_holds() -> None:
         # position holds where a plan that meets the terminal equations faster than the best passes a
-        # position limit (the nearest to feasible first, two at most); after the bang-bang and cruise
+        # position limit (by less than 1 rad or m: torque only, UR5-6 random_1 of reports/ur5, wrist 3 passes
+        # its 2π by 0.87 rad at 29x its URDF speed; the nearest to feasible first, two at most); after the bang-bang and cruise
         # stages, and again after the switching-function rule (its insertions can pass a limit: rp_set1,
         # move 13 of the benchmark)
         if coasted or not np.isfinite(np.concatenate([prob.q_lower, prob.q_upper])).any():
             return
         passing = sorted((o for o in [t["_out"] for t in tried if t.get("_out") is not None]
                           if id(o) not in held_from and not o.feasible and o.residual < 1e-3
-                          and -1e-1 < o.path_margin < -1e-9 and (best is None or o.plan.tf < best.plan.tf * (1 - 1e-3))),
+                          and -1.0 < o.path_margin < -1e-9 and (best is None or o.plan.tf < best.plan.tf * (1 - 1e-3))),
                          key=lambda o: -o.path_margin)
         before_hold = best.plan.tf if best is not None else math.inf
         for o in passing[:2]:
