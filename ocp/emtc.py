@@ -77,12 +77,13 @@ class EmtcStatus(StrEnum):
       ``terminal_error``, ``peak_torque_ratio`` and ``peak_velocity_ratio`` are those of that motion
       and the message says why the refinement was not accepted.
     * ``direct_verified``: the velocity-limited path's direct value (mesh-limited, not an exact
-      extremal: no Pontryagin check), whose piecewise-constant torques -- as they are, or polished so
+      extremal: no Pontryagin check; or the same path's without velocity limits, the direct path of
+      :data:`DIRECT_PATH_JOINTS`), whose piecewise-constant torques -- as they are, or polished so
       that the exact motion ends at rest at the target (:mod:`ocp.direct_polish`, on the torques off
       their bounds; where they pass a velocity limit between the nodes, the motion run that much
       slower first, so ``tf`` is then above the mesh value) -- are re-simulated independently to rest
-      at the target within the torque and velocity limits (velocity up to
-      :data:`VELOCITY_EXCESS_TOL`): a feasible motion, so ``tf`` is an upper bound of the minimum, not
+      at the target within the torque, velocity and position limits (velocity up to
+      :data:`VELOCITY_EXCESS_TOL`, position up to :data:`POSITION_EXCESS_TOL`): a feasible motion, so ``tf`` is an upper bound of the minimum, not
       the minimum (other verified motions can be faster: the planner's on some random UR5-6 moves);
       ``found`` is True and ``refined`` holds those torques.
     * ``not_converged``: no direct solve converged.

@@ -736,12 +736,13 @@ def _position_holds(prob: StructureProblem, plan: BangBangPlan) -> tuple[BangBan
     """``plan`` with a **position hold** on every joint whose rollout passes a position limit: a rest
     (``"r"``: locked at zero speed, its entry velocity an equation, the torque sign kept) of
     :data:`HOLD_WIDTH` · t_f centred on the instant of its extreme position, where its velocity is zero,
-    so the joint waits there (at the limit, once the NLP has moved it) while the others go on; the
-    joints held; None when no joint passes a limit (or the extreme lies in a locked arc). A position limit is a state constraint of order two: on the
-    optimum the joint reaches it at rest and stays there as long as the coupling makes that worth
-    it (rp_set1, a random move of ``benchmarks/near_min_time.py``: the prismatic joint held at its
-    lower limit while the revolute joint turns, 2.352379 s, the direct value of EMTC 2.352394 s; the
-    bang-bang structures pass the limit by 2.2 cm and the coast structure takes 3.000 s)."""
+    so the joint waits there (at the limit, once the NLP has moved it) while the others go on; and the
+    joints held. None when no joint passes a limit (or its extreme lies in a locked arc). A position
+    limit is a state constraint of order two: on the optimum the joint reaches it at rest and stays
+    there as long as the coupling makes that worth it (rp_set1, a random move of
+    ``benchmarks/near_min_time.py``: the prismatic joint held at its lower limit while the revolute
+    joint turns, 2.352379 s, the direct value of EMTC 2.352394 s; the bang-bang structures pass the
+    limit by 2.2 cm and the coast structure takes 3.000 s)."""
     r = prob.rollout(plan)
     if not r.ok:
         return None
@@ -1097,10 +1098,10 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
 
     def position_holds() -> None:
         # position holds where a plan that meets the terminal equations faster than the best passes a
-        # position limit (by less than 1 rad or m: torque only, UR5-6 random_1 of reports/ur5, wrist 3 passes
-        # its 2π by 0.87 rad at 29x its URDF speed; the nearest to feasible first, two at most); after the bang-bang and cruise
-        # stages, and again after the switching-function rule (its insertions can pass a limit: rp_set1,
-        # move 13 of the benchmark)
+        # position limit by less than 1 rad or m (torque only, UR5-6 random_1 of reports/ur5: wrist 3 passes
+        # its 2π by 0.87 rad at 29x its URDF speed), the nearest to feasible first, two at most; after the
+        # bang-bang and cruise stages, and again after the switching-function rule (its insertions can pass
+        # a limit: rp_set1, move 13 of the benchmark)
         if coasted or not np.isfinite(np.concatenate([prob.q_lower, prob.q_upper])).any():
             return
         passing = sorted((o for o in [t["_out"] for t in tried if t.get("_out") is not None]
