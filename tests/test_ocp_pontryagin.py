@@ -31,6 +31,17 @@ def test_point_dense_output_is_scipys_to_the_bit() -> None:
         assert at(float(t)).tobytes() == sol(float(t)).tobytes()
     other = solve_ivp(f, (0.0, 1.0), [1.0, 0.0], method="RK45", dense_output=True).sol
     assert point_dense(other) is other
+    # more components than POINT_DENSE_FLOATS (a 7-joint arm's costate matrix: 196): the NumPy reader
+    rng = np.random.default_rng(0)
+    big_a = rng.normal(size=(40, 40)) / 40
+
+    def g(_t, y):
+        return big_a @ y
+
+    big = solve_ivp(g, (0.0, 2.0), rng.normal(size=40), method="DOP853", rtol=1e-9, dense_output=True).sol
+    at_big = point_dense(big)
+    for t in np.concatenate([big.ts, np.linspace(-1e-3, 2.001, 101)]):
+        assert at_big(float(t)).tobytes() == big(float(t)).tobytes()
 
 
 def test_double_integrator_costates_are_analytic() -> None:

@@ -85,39 +85,61 @@ def sample_dense(dense: Any, t: FloatArray) -> FloatArray:
     return np.column_stack([dense(x) for x in t])
 
 
+#: Up to this many state components :func:`point_dense` evaluates the polynomial in Python floats, one
+#: component at a time (on more, one NumPy operation per row of all components is cheaper).
+POINT_DENSE_FLOATS = 16
+
+
 def point_dense(dense: Any) -> Callable[[float], FloatArray]:
     """``dense`` (a phase's dense output) as ``t -> (q, v)`` for one time ``t`` [s] at a time, for
     right-hand sides that read it at every stage (the costates of :mod:`ocp.pontryagin`).
 
     For SciPy's :class:`~scipy.integrate.OdeSolution` of DOP853 the segment search and the
     interpolant are evaluated here, with SciPy's arithmetic in SciPy's order (the same values to the
-    bit, in Python floats: a fifth of the time of ``dense(t)`` on a 2-joint arm, whose array
-    operations cost more than the polynomial for a few joints); other dense outputs are called as
-    they are."""
+    bit): up to :data:`POINT_DENSE_FLOATS` components in Python floats (3.1 against 15.7 us for
+    ``dense(t)`` on a 2-joint arm, whose array checks cost more than the polynomial for a few
+    joints), above that with one NumPy operation per row; other dense outputs are called as they are."""
     if not (isinstance(dense, OdeSolution) and dense.interpolants
-            and all(type(f) is Dop853DenseOutput for f in dense.interpolants)):
+            and all(type(f) is Dop853DenseOutput and len(f.F) == 7 for f in dense.interpolants)):
         return dense
     ts = [float(x) for x in dense.ts_sorted]
     find = bisect.bisect_left if dense.side == "left" else bisect.bisect_right
     last = dense.n_segments - 1
     ascending = dense.ascending
-    # per segment: t_old, h and, per state component, the rows of F in SciPy's evaluation order
-    # (reversed) and y_old, as Python floats
-    segs = [(float(f.t_old), float(f.h), list(zip(*[r.tolist() for r in f.F[::-1]], f.y_old.tolist())))
-            for f in dense.interpolants]
-    if not all(len(c) == 8 for _t, _h, cols in segs for c in cols):  # (DOP853: 7 rows)
-        return dense
 
-    def at(t: float) -> FloatArray:
+    def segment(t: float) -> int:
         k = min(max(find(ts, t) - 1, 0), last)
-        t_old, h, cols = segs[k if ascending else last - k]
-        x = (t - t_old) / h
-        u = 1.0 - x
-        # SciPy: y = 0; then y += F[i]; y *= x or 1 - x in turn; y += y_old (IEEE double, element by element)
-        return np.array([(((((((0.0 + r0) * x + r1) * u + r2) * x + r3) * u + r4) * x + r5) * u + r6) * x + y0
-                         for r0, r1, r2, r3, r4, r5, r6, y0 in cols])
+        return k if ascending else last - k
 
-    return at
+    if dense.interpolants[0].y_old.size <= POINT_DENSE_FLOATS:
+        # per segment: t_old, h and, per state component, the rows of F in SciPy's evaluation order
+        # (reversed) and y_old, as Python floats
+        segs = [(float(f.t_old), float(f.h), list(zip(*[r.tolist() for r in f.F[::-1]], f.y_old.tolist())))
+                for f in dense.interpolants]
+
+        def at(t: float) -> FloatArray:
+            t_old, h, cols = segs[segment(t)]
+            x = (t - t_old) / h
+            u = 1.0 - x
+            # SciPy: y = 0; then y += F[i]; y *= x or 1 - x in turn; y += y_old (IEEE double, element by element)
+            return np.array([(((((((0.0 + r0) * x + r1) * u + r2) * x + r3) * u + r4) * x + r5) * u + r6) * x + y0
+                             for r0, r1, r2, r3, r4, r5, r6, y0 in cols])
+
+        return at
+    rows_of = [(float(f.t_old), float(f.h), [np.array(r) for r in f.F[::-1]], f.y_old) for f in dense.interpolants]
+
+    def at_rows(t: float) -> FloatArray:
+        t_old, h, rows, y_old = rows_of[segment(t)]
+        x = (t - t_old) / h
+        y = rows[0] + 0.0  # (SciPy: zeros, then += the first row; -0.0 becomes +0.0 either way)
+        y *= x
+        for i in range(1, len(rows)):
+            y += rows[i]
+            y *= x if i % 2 == 0 else 1.0 - x
+        y += y_old
+        return y
+
+    return at_rows
 
 
 def integrate_phases(flow: PhaseFlow, x0: FloatArray, bounds: FloatArray) -> PhaseMotion:
