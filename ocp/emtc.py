@@ -60,7 +60,7 @@ DEFAULT_STARTS = 4
 #: :mod:`ocp.velocity_emtc` (one TOPP-RA-seeded lifted direct solve, 40 -> 80 intervals, the refinement,
 #: the direct value polished and verified) instead of the multi-start, and returns its answer when it is
 #: verified. UR5-6 torque only, random_3 of ``reports/ur5`` (the planner's answer is a coast plan):
-#: ``direct_verified`` 0.239553 s in 5.6 s, against the 4-start multi-start's 0.239523 s in 333-337 s
+#: ``direct_verified`` 0.239553 s in about 10 s (5.6 s of it the path), against the 4-start multi-start's 0.239523 s in 333-337 s
 #: (``local_optimum``: its refined structure fails the Pontryagin check). On fewer joints the multi-start
 #: takes seconds.
 DIRECT_PATH_JOINTS = 4
@@ -83,8 +83,9 @@ class EmtcStatus(StrEnum):
       their bounds; where they pass a velocity limit between the nodes, the motion run that much
       slower first, so ``tf`` is then above the mesh value) -- are re-simulated independently to rest
       at the target within the torque, velocity and position limits (velocity up to
-      :data:`VELOCITY_EXCESS_TOL`, position up to :data:`POSITION_EXCESS_TOL`): a feasible motion, so ``tf`` is an upper bound of the minimum, not
-      the minimum (other verified motions can be faster: the planner's on some random UR5-6 moves);
+      :data:`VELOCITY_EXCESS_TOL`, position up to :data:`POSITION_EXCESS_TOL`): a feasible motion, so
+      ``tf`` is an upper bound of the minimum, not the minimum (other verified motions can be faster:
+      the planner's on some random UR5-6 moves);
       ``found`` is True and ``refined`` holds those torques.
     * ``not_converged``: no direct solve converged.
     * ``resimulation_failed``: the refined control, re-simulated independently, misses the target; or,
@@ -735,9 +736,8 @@ def _verified_direct(arm: Arm, direct: Any, dref: RefinedSolution, te: TerminalE
     polished with the velocity limits imposed on the nodes and inside every interval. Every candidate is
     re-simulated independently again, and must keep the position limits to :data:`POSITION_EXCESS_TOL`.
     ``vl``: the problem's velocity limits (default the arm's); ``motion``: ``dref``'s re-simulation, if
-    already computed. Returns ``(solution, terminal error,
-    peak |tau|/limit, peak |v|/limit, how)``; the solution's t_f is the motion's (the mesh value times
-    the scale)."""
+    already computed. Returns ``(solution, terminal error, peak |tau|/limit, peak |v|/limit, how)``;
+    the solution's t_f is the motion's (the mesh value times the scale)."""
     import dataclasses
 
     vl = velocity_limit(arm) if vl is None else np.asarray(vl, float)
