@@ -60,9 +60,9 @@ DEFAULT_STARTS = 4
 #: :mod:`ocp.velocity_emtc` (one TOPP-RA-seeded lifted direct solve, 40 -> 80 intervals, the refinement,
 #: the direct value polished and verified) instead of the multi-start, and returns its answer when it is
 #: verified. UR5-6 torque only, random_3 of ``reports/ur5`` (the planner's answer is a coast plan):
-#: ``direct_verified`` 0.239553 s in about 10 s (5.6 s of it the path), against the 4-start multi-start's 0.239523 s in 333-337 s
-#: (``local_optimum``: its refined structure fails the Pontryagin check). On fewer joints the multi-start
-#: takes seconds.
+#: ``direct_verified`` 0.239553 s in about 10 s (5.6 s of it the path), against the 4-start multi-start's
+#: 0.239523 s in 333-337 s (``local_optimum``: its refined structure fails the Pontryagin check). On fewer
+#: joints the multi-start takes seconds.
 DIRECT_PATH_JOINTS = 4
 
 
