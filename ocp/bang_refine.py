@@ -79,12 +79,13 @@ class _Flow:
         A[:n, n:] = np.eye(n)
 
         def rhs(_t: float, y: np.ndarray) -> np.ndarray:
-            q, v = y[:n], y[n:m]
-            pin.computeABADerivatives(model, data, q, v, u)
-            A[n:, :n] = data.ddq_dq
-            A[n:, n:] = data.ddq_dv
-            phi = y[m:].reshape(m, m)
-            return np.concatenate([v, data.ddq, (A @ phi).ravel()])
+            v = y[n:m]
+            # (the derivatives as returned: the values of data.ddq_dq and data.ddq_dv, without their
+            # attribute reads, which cost a third of this function on the 2R arm)
+            dq, dv, _ = pin.computeABADerivatives(model, data, y[:n], v, u)
+            A[n:, :n] = dq
+            A[n:, n:] = dv
+            return np.concatenate([v, data.ddq, (A @ y[m:].reshape(m, m)).ravel()])
 
         return rhs
 

@@ -113,9 +113,9 @@ class _Flow:
         B = np.zeros((m, n))
 
         def rhs(_t: float, y: np.ndarray) -> np.ndarray:
-            pin.computeABADerivatives(model, data, y[:n], y[n:m], u)
-            A[n:, :n] = data.ddq_dq
-            A[n:, n:] = data.ddq_dv
+            dq, dv, _ = pin.computeABADerivatives(model, data, y[:n], y[n:m], u)
+            A[n:, :n] = dq
+            A[n:, n:] = dv
             upper = np.triu(data.Minv)  # ∂q̈/∂τ = M⁻¹ (Pinocchio fills its upper triangle)
             B[n:, :] = upper + np.triu(upper, 1).T
             phi = y[m:m + m * m].reshape(m, m)
