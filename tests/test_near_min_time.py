@@ -855,3 +855,12 @@ def test_position_hold_on_a_six_joint_arm_where_a_wrist_swings_past_its_limit() 
     m = simulate_plan(arm, r.plan(), np.asarray(r.q0, float))
     assert np.max(np.abs(m.end_state - np.concatenate([r.qf, np.zeros(6)]))) < 1e-6
     assert cruise_torque_ratio(arm, r.plan(), m) <= 1.0 + 1e-6
+
+
+def test_cli_names_the_rest_arc() -> None:
+    """The planner's summary explains the ``s`` letter of a rest (the RP move held at its limit)."""
+    from znw_app.formatting import format_multi
+
+    r = solve_multi(load_arm("rp_set1"), *RP_HOLD_MOVE)
+    text = format_multi(r)
+    assert "or rest (locked at rest, at a position limit)" in text and "r [m]" in text and "-+s+-" in text

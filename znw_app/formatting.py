@@ -99,9 +99,10 @@ def format_multi(r: MultiResult) -> str:
         lines.append(f"  re-simulation ({te.integrator}): |q - qf| = {te.position:.2e}, |qdot| = {te.velocity:.2e} "
                      f"at t_f = {te.tf:.6f} s")
     if any(set(p) & set("chs") for p in r.patterns):
+        rest = " or rest (locked at rest, at a position limit)" if any("r" in e for e in (r.events or [])) else ""
         lines.append(f"  arcs: + / - torque at its bound, c cruise at the velocity limit, s coast (locked at the "
-                     f"speed it has reached, below the limit), h hold at the target (locked joints: torque from the "
-                     f"dynamics, checked against the bound; peak |q̇|/limit = {r.peak_velocity_ratio:.6f})")
+                     f"speed it has reached, below the limit){rest}, h hold at the target (locked joints: torque from "
+                     f"the dynamics, checked against the bound; peak |q̇|/limit = {r.peak_velocity_ratio:.6f})")
     if r.pmp is not None:
         lines.append(f"  Pontryagin check: {r.pmp.get('message')}")
     return "\n".join(lines)

@@ -1390,8 +1390,8 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     peak_tau = max(1.0, cruise_ratio) if np.isfinite(cruise_ratio) else float("nan")
     pmp = None
     if pmp_check and te is not None and plan.has_cruise:
-        pmp = {"passed": None, "message": "not checked: the plan has locked arcs (cruise at the velocity limit or hold; "
-                                          "the unconstrained minimum principle does not apply there)"}
+        pmp = {"passed": None, "message": "not checked: the plan has locked arcs (cruise at the velocity limit, coast, "
+                                          "rest or hold; the unconstrained minimum principle does not apply there)"}
     elif pmp_check and te is not None:
         if chk is None:
             try:
