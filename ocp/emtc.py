@@ -41,7 +41,7 @@ from .invariants import PLANNER_RTOL, InvariantCheck, check_planner, check_toppr
 from .core.resimulation import sample_dense
 from .direct_polish import RTOL as RESIM_RTOL, open_loop_gain, polish_direct, time_scaled
 from .phase_simulation import INTEGRATOR, PhaseMotion, interval_defects, simulate_phases
-from .verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
+from .verification import VERIFY_POSITION_EXCESS_TOL, VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
 from .pontryagin import PontryaginCheck, check_pontryagin
 from .velocity_emtc import MESH_TOL, VelocityPlan, direct_as_refined, solve_velocity_limited, velocity_binds
 from .transcription import Guess, RefinedSolution, TimeOptimalProblem, default_guess, solve
@@ -83,10 +83,10 @@ class EmtcStatus(StrEnum):
       their bounds; where they pass a velocity limit between the nodes, the motion run that much
       slower first, so ``tf`` is then above the mesh value) -- are re-simulated independently to rest
       at the target within the torque, velocity and position limits (velocity up to
-      :data:`VELOCITY_EXCESS_TOL`, position up to :data:`POSITION_EXCESS_TOL`): a feasible motion, so
-      ``tf`` is an upper bound of the minimum, not the minimum (other verified motions can be faster:
-      the planner's on some random UR5-6 moves);
-      ``found`` is True and ``refined`` holds those torques.
+      :data:`VELOCITY_EXCESS_TOL`, position up to
+      :data:`ocp.verification.VERIFY_POSITION_EXCESS_TOL`): a feasible motion, so ``tf`` is an upper
+      bound of the minimum, not the minimum (other verified motions can be faster: the planner's on
+      some random UR5-6 moves); ``found`` is True and ``refined`` holds those torques.
     * ``not_converged``: no direct solve converged.
     * ``resimulation_failed``: the refined control, re-simulated independently, misses the target; or,
       on the velocity-limited path, the direct value's torques replayed open loop leave the target or
@@ -593,44 +593,33 @@ DIRECT_SCALES = (1.0 + 1e-4, 1.0 + 1e-3)
 
 
 def _motion_peaks(arm: Arm, ref: RefinedSolution, motion: PhaseMotion, samples: int = 12,
-                  vl: np.ndarray | None = None) -> tuple[float, float]:
-    """``(peak |tau|/effort_limit, peak |v|/velocity limit)`` of a re-simulated motion (dense samples);
-    ``vl``: the velocity limits of the problem (default the arm's; inf where none, so 0 without any)."""
+                  vl: np.ndarray | None = None) -> tuple[float, float, float]:
+    """``(peak |tau|/effort_limit, peak |v|/velocity limit, position excess)`` of a re-simulated motion
+    (dense samples): the excess is how far it passes a joint's position limit at most, rad or m
+    (negative: the least distance to one; -inf without limits). ``vl``: the velocity limits of the
+    problem (default the arm's; inf where none, so 0 without any)."""
     n = arm.n
     vl = velocity_limit(arm) if vl is None else np.asarray(vl, float)
+    lo, hi = np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float)
     pt = float(np.max(np.abs(ref.tau) / arm.effort_limit)) if np.size(ref.tau) else 0.0
     pv = 0.0
+    excess = -np.inf
     law = motion.law(ref)
     for p, dense in motion.dense.items():
         tp = np.linspace(motion.bounds[p], motion.bounds[p + 1], samples)
         ys = sample_dense(dense, tp)
+        q = ys[:n].T
+        with np.errstate(invalid="ignore"):
+            excess = max(excess, float(np.nanmax(np.maximum(q - hi, lo - q))))
         for c, t in enumerate(tp):
             pv = max(pv, float(np.max(np.abs(ys[n:, c]) / vl)))
             pt = max(pt, float(np.max(np.abs(law(p, t)) / arm.effort_limit)))
-    return pt, pv
+    return pt, pv, excess
 
 
 def _problem_vlimits(arm: Arm, problem: TimeOptimalProblem) -> np.ndarray:
     """The velocity limits the problem imposes, rad/s or m/s (inf everywhere on a torque-only problem)."""
-    return np.full(arm.n, np.inf) if problem.v_max is None else np.asarray(velocity_limit(arm), float)
-
-
-#: How far an independently re-simulated motion of the direct path may pass a position limit, rad or m
-#: (the planner's acceptance, :func:`ocp.near_min_time.planner.verify_plan`).
-POSITION_EXCESS_TOL = 1e-6
-
-
-def _position_excess(arm: Arm, motion: PhaseMotion, samples: int = 12) -> float:
-    """How far a re-simulated motion (dense samples) passes a joint's position limit at most, rad or m
-    (negative: the least distance to one; -inf without limits)."""
-    n = arm.n
-    lo, hi = np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float)
-    worst = -np.inf
-    for p, dense in motion.dense.items():
-        q = sample_dense(dense, np.linspace(motion.bounds[p], motion.bounds[p + 1], samples))[:n].T
-        with np.errstate(invalid="ignore"):
-            worst = max(worst, float(np.nanmax(np.maximum(q - hi, lo - q))))
-    return worst
+    return np.full(arm.n, np.inf) if problem.v_max is None else np.asarray(problem.v_max, float)
 
 
 def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any], q0a: np.ndarray, qfa: np.ndarray,
@@ -723,31 +712,28 @@ def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any]
 
 
 def _verified_direct(arm: Arm, direct: Any, dref: RefinedSolution, te: TerminalError, peak_t: float, peak_v: float,
-                     q0a: np.ndarray, qfa: np.ndarray, vl: np.ndarray | None = None, motion: PhaseMotion | None = None
+                     excess: float, q0a: np.ndarray, qfa: np.ndarray, vl: np.ndarray | None = None
                      ) -> tuple[RefinedSolution, TerminalError, float, float, str] | str:
     """The direct value's motion as a verified feasible motion, or why not (a string).
 
-    ``te``, ``peak_t``, ``peak_v``: the terminal error, peak |tau|/limit and peak |v|/limit of its
+    ``te``, ``peak_t``, ``peak_v``, ``excess``: the terminal error, peak |tau|/limit, peak |v|/limit and
+    position excess (:func:`_motion_peaks`) of its
     piecewise-constant torques replayed open loop (``dref``'s independent re-simulation). Within the
     velocity tolerance (:data:`VELOCITY_EXCESS_TOL`): the torques as they are when that replay ends
     within the verification tolerances, else polished on the terminal state
     (:func:`ocp.direct_polish.polish_direct`). Above it (the replay passes a limit between the nodes):
     the motion run :data:`DIRECT_SCALES` × ``peak_v`` slower (:func:`ocp.direct_polish.time_scaled`) and
     polished with the velocity limits imposed on the nodes and inside every interval. Every candidate is
-    re-simulated independently again, and must keep the position limits to :data:`POSITION_EXCESS_TOL`.
-    ``vl``: the problem's velocity limits (default the arm's); ``motion``: ``dref``'s re-simulation, if
-    already computed. Returns ``(solution, terminal error, peak |tau|/limit, peak |v|/limit, how)``;
+    re-simulated independently again, and must keep the position limits to
+    :data:`ocp.verification.VERIFY_POSITION_EXCESS_TOL`.
+    ``vl``: the problem's velocity limits (default the arm's). Returns ``(solution, terminal error, peak |tau|/limit, peak |v|/limit, how)``;
     the solution's t_f is the motion's (the mesh value times the scale)."""
     import dataclasses
 
     vl = velocity_limit(arm) if vl is None else np.asarray(vl, float)
 
     if peak_v <= 1.0 + VELOCITY_EXCESS_TOL and te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL:
-        try:
-            excess = _position_excess(arm, motion if motion is not None else simulate_phases(arm.model, dref, q0a))
-        except OcpError as exc:
-            return f"the independent re-simulation failed: {exc}"
-        if excess > POSITION_EXCESS_TOL:
+        if excess > VERIFY_POSITION_EXCESS_TOL:
             return f"its replay passes a position limit by {excess:.2g}"
         return dref, te, peak_t, peak_v, "its torques replayed open loop as they are"
     t = np.asarray(direct.t, float)
@@ -771,8 +757,7 @@ def _verified_direct(arm: Arm, direct: Any, dref: RefinedSolution, te: TerminalE
         try:
             motion = simulate_phases(arm.model, ref, q0a)
             te_p = resimulate(arm, ref, q0a, qfa, motion)
-            pt, pv = _motion_peaks(arm, ref, motion, vl=vl)
-            excess = _position_excess(arm, motion)
+            pt, pv, excess_p = _motion_peaks(arm, ref, motion, vl=vl)
         except OcpError as exc:
             why = f"the polished torques' independent re-simulation failed: {exc}"
             continue
@@ -780,9 +765,9 @@ def _verified_direct(arm: Arm, direct: Any, dref: RefinedSolution, te: TerminalE
             why = (f"the polished torques' independent re-simulation ends {te_p.position:.1e} / {te_p.velocity:.1e} "
                    "from rest at the target")
             continue
-        if not (pv <= 1.0 + VELOCITY_EXCESS_TOL and pt <= 1.0 + 1e-9 and excess <= POSITION_EXCESS_TOL):
+        if not (pv <= 1.0 + VELOCITY_EXCESS_TOL and pt <= 1.0 + 1e-9 and excess_p <= VERIFY_POSITION_EXCESS_TOL):
             why = (f"the polished torques leave the limits (peak |v|/limit {pv:.6f}, peak |tau|/limit {pt:.6f}, "
-                   f"position limits passed by {max(excess, 0.0):.2g})")
+                   f"position limits passed by {max(excess_p, 0.0):.2g})")
             continue
         polished = f"torques polished so that the exact motion ends at rest at the target ({pol.message}, {pol.time_s:.2f} s)"
         how = f"its {polished}" if scale == 1.0 else (
@@ -815,13 +800,12 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
         try:
             motion = simulate_phases(arm.model, ref, q0a)
             te = resimulate(arm, ref, q0a, qfa, motion)
-            peak_t, peak_v = _motion_peaks(arm, ref, motion, vl=vl)
-            excess = _position_excess(arm, motion)
+            peak_t, peak_v, excess = _motion_peaks(arm, ref, motion, vl=vl)
         except OcpError as exc:
             te, why = None, f"the refined control's independent re-simulation failed: {exc}"
         if te is not None:
             ok_end = te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL
-            ok_lim = peak_v <= 1.0 + VELOCITY_EXCESS_TOL and peak_t <= 1.0 + 1e-9 and excess <= POSITION_EXCESS_TOL
+            ok_lim = peak_v <= 1.0 + VELOCITY_EXCESS_TOL and peak_t <= 1.0 + 1e-9 and excess <= VERIFY_POSITION_EXCESS_TOL
             if ok_end and ok_lim:
                 pmp = check_pontryagin(arm.model, ref, q0a, arm.effort_limit, q_lower=arm.q_lower,
                                        q_upper=arm.q_upper, v_max=problem.v_max, motion=motion)
@@ -845,11 +829,11 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
     assert direct is not None
     dref = direct_as_refined(direct)
     te_d: TerminalError | None = None
-    peak_t = peak_v = float("nan")
+    peak_t = peak_v = excess_d = float("nan")
     try:
         motion_d = simulate_phases(arm.model, dref, q0a)
         te_d = resimulate(arm, dref, q0a, qfa, motion_d)
-        peak_t, peak_v = _motion_peaks(arm, dref, motion_d, vl=vl)
+        peak_t, peak_v, excess_d = _motion_peaks(arm, dref, motion_d, vl=vl)
         resim = (f"its piecewise-constant torques re-simulated independently end {te_d.position:.1e} / "
                  f"{te_d.velocity:.1e} from rest at the target, peak |v|/limit {peak_v:.6f}, peak |tau|/limit "
                  f"{peak_t:.6f}")
@@ -879,7 +863,7 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
                       patterns=list(plan.structure_patterns),
                       local_optima=[LocalOptimum(float(direct.tf), tuple(plan.structure_patterns))])
     if resolved and te_d is not None and peak_t <= 1.0 + 1e-9:
-        ver = _verified_direct(arm, direct, dref, te_d, peak_t, peak_v, q0a, qfa, vl, motion_d)
+        ver = _verified_direct(arm, direct, dref, te_d, peak_t, peak_v, excess_d, q0a, qfa, vl)
         if isinstance(ver, tuple):
             ref_p, te_p, pt_p, pv_p, how = ver
             msg = (f"feasible motion from the mesh value ({direct.nodes} intervals), verified: {how}; its independent "

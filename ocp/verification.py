@@ -8,12 +8,15 @@ import numpy as np
 
 from znw_pin import Arm
 
-__all__ = ["VERIFY_POSITION_TOL", "VERIFY_VELOCITY_TOL", "velocity_limit"]
+__all__ = ["VERIFY_POSITION_TOL", "VERIFY_VELOCITY_TOL", "VERIFY_POSITION_EXCESS_TOL", "velocity_limit"]
 
 #: An answer is verified when its independent re-simulation ends within these of rest at the
 #: target: rad or m, and rad/s or m/s.
 VERIFY_POSITION_TOL = 1e-6
 VERIFY_VELOCITY_TOL = 1e-6
+
+#: ... and when that re-simulation passes no position limit by more than this, rad or m.
+VERIFY_POSITION_EXCESS_TOL = 1e-6
 
 
 def velocity_limit(arm: Arm) -> np.ndarray:

@@ -143,6 +143,7 @@ def test_direct_path_replaces_the_multistart_where_no_bang_bang_plan(monkeypatch
     multi-start runs as before."""
     import ocp.emtc as emtc
     from ocp.phase_simulation import simulate_phases
+    from ocp.verification import VERIFY_POSITION_EXCESS_TOL
 
     arm = load_arm("rp_set1")
     monkeypatch.setattr(emtc, "DIRECT_PATH_JOINTS", 2)
@@ -151,7 +152,7 @@ def test_direct_path_replaces_the_multistart_where_no_bang_bang_plan(monkeypatch
     assert "the direct path instead of the 4-start direct multi-start" in e.message and e.message.startswith("direct path")
     assert e.tf == pytest.approx(2.352379, abs=2e-6)  # the planner's rest: 2.3523786 s
     motion = simulate_phases(arm.model, e.refined, np.asarray(RP_HOLD[0]))
-    assert emtc._position_excess(arm, motion) <= emtc.POSITION_EXCESS_TOL
+    assert emtc._motion_peaks(arm, e.refined, motion)[2] <= VERIFY_POSITION_EXCESS_TOL
     assert e.terminal_error.position <= 1e-6 and e.peak_torque_ratio <= 1.0 + 1e-9
     monkeypatch.setattr(emtc, "DIRECT_PATH_JOINTS", 4)
     m = solve_emtc(arm, *RP_HOLD, velocity_limits=False)

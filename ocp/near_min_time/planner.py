@@ -103,7 +103,7 @@ from znw_pin.result import TerminalError
 from ..core.refine import RefinedSolution
 from ..core.resimulation import PhaseMotion, dop853_flow, integrate_phases, sample_dense
 from ..invariants import velocity_bound
-from ..verification import VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
+from ..verification import VERIFY_POSITION_EXCESS_TOL, VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
 from ..exceptions import OcpError
 from ..phase_simulation import aba_acceleration
 from ..pontryagin import PontryaginCheck, check_pontryagin
@@ -875,7 +875,7 @@ def verify_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray, qf: np.ndarray, v_
                f"(tolerances {VERIFY_POSITION_TOL:g}, {VERIFY_VELOCITY_TOL:g})")
     elif peak_v > 1.0 + 1e-6:
         msg = f"re-simulation exceeds a velocity limit ({peak_v:.6f} x)"
-    elif excess > 1e-6:
+    elif excess > VERIFY_POSITION_EXCESS_TOL:
         msg = f"re-simulation leaves a position limit by {excess:.3g}"
     return te, peak_v, excess, sw_pos, msg
 
