@@ -25,11 +25,12 @@ Dimensionless measures (``λ₀ = 1`` normalization):
 * ``singular_residual``: ``max |S_i| / max_t |S_i|`` over unsaturated samples (0 if none).
 
 The unconstrained minimum principle does not apply where a joint position or velocity limit is
-active; the check then reports ``passed = None``. On a solution with **boundary arcs** (phase kinds
-``'c'``/``'k'`` of :mod:`ocp.boundary_refine`: a joint held at its velocity limit, torque interior) the
-message says what is and is not verified: not H = 0 nor the sign conditions (the costate of the
-state-constrained problem may jump at the junctions and needs the constraint multiplier, not computed
-here); only that the boundary-arc torques stay strictly inside their bounds.
+active; the check then reports ``passed = None``, except on a solution with **boundary arcs** (phase
+kinds ``'c'``/``'k'`` of :mod:`ocp.boundary_refine`: a joint held at its velocity limit, torque
+interior). There the minimum principle of the state-constrained problem is checked instead
+(:mod:`ocp.pontryagin_boundary`: the velocity limit's multiplier from the boundary torques' stationarity,
+the costate's jumps at the junctions fitted, ``μ >= 0`` measured as ``multiplier_sign``); a boundary arc
+whose torque reaches its bound is not checked (``passed = None``).
 """
 
 from __future__ import annotations
@@ -86,6 +87,12 @@ class PontryaginCheck:
         switching_functions: S(t) = M⁻¹λ_v on ``t``, shape (K, n), s³/(kg·m²) or s³/kg.
         hamiltonian: H(t) on ``t``, shape (K,).
         tau: Control on ``t`` (right-continuous), N·m or N, shape (K, n).
+        multiplier_sign: On a motion with boundary arcs (:mod:`ocp.pontryagin_boundary`): the largest
+            violation of ``μ >= 0`` relative to ``max |μ_b|`` (NaN otherwise); ``switching_functions``
+            then hold ``S̃``, the switching functions with the multipliers, and ``hamiltonian`` the
+            Lagrangian ``H + μ̃ᵀ q̈_B``.
+        junction_jumps: There: per junction ``(joint, time s, η >= 0)``, the jump of ``λ_v`` of that joint.
+        multipliers: There: the signed multipliers ``μ̃`` on ``t``, shape (K, n), 0 off the boundary arcs.
     """
 
     passed: bool | None
@@ -101,6 +108,9 @@ class PontryaginCheck:
     switching_functions: np.ndarray = field(repr=False)
     hamiltonian: np.ndarray = field(repr=False)
     tau: np.ndarray = field(repr=False)
+    multiplier_sign: float = float("nan")
+    junction_jumps: list[tuple[int, float, float]] = field(default_factory=list, repr=False)
+    multipliers: np.ndarray | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (no arrays; nan -> None)."""
@@ -115,6 +125,9 @@ class PontryaginCheck:
             "singular_residual": f(self.singular_residual),
             "rank": self.rank,
             "tolerances": dict(self.tolerances),
+            **({"multiplier_sign": f(self.multiplier_sign),
+                "junction_jumps": [[int(j), float(t), float(e)] for j, t, e in self.junction_jumps]}
+               if math.isfinite(self.multiplier_sign) else {}),
         }
 
 
@@ -182,15 +195,14 @@ def check_pontryagin(
             for j, k in enumerate(kinds):
                 if k in BOUNDARY_KINDS and refined._phase_controls:
                     ratio = max(ratio, float(np.max(np.abs(refined._phase_controls[p][j]))) / float(u_max[j]))
-        interior = ratio < 1.0
-        return _not_applicable(
-            f"not verified on boundary arcs (joint{'s' if len(boundary) > 1 else ''} "
-            f"{', '.join(str(j) for j in boundary)} held at the velocity limit): with |v_i| <= v_max,i active the "
-            "costate may jump at the junctions and H and the switching functions need the multiplier of the "
-            "state constraint, which this check does not compute, so neither H = 0 nor the sign conditions are "
-            "checked anywhere on this motion; checked: the boundary-arc torques "
-            + (f"stay interior (max |tau|/limit {ratio:.4f} < 1)" if interior else
-               f"reach the torque bound (max |tau|/limit {ratio:.4f}): not a pure boundary arc"), n)
+        if not ratio < 1.0:
+            return _not_applicable(
+                f"not verified on boundary arcs (joint{'s' if len(boundary) > 1 else ''} "
+                f"{', '.join(str(j) for j in boundary)} held at the velocity limit): the boundary-arc torques reach "
+                f"the torque bound (max |tau|/limit {ratio:.4f}), not a pure boundary arc, where the multiplier of "
+                "the velocity limit is not determined by the torque alone", n)
+        return _check_boundary(model, refined, q0, u_max, v_max, motion, samples_per_phase, tol, costate_rtol,
+                               ratio)
     if v_max is not None:
         vm = np.asarray(v_max, float)
         ratio = np.max(np.abs(refined.v) / vm, axis=0)
@@ -311,3 +323,31 @@ def check_pontryagin(
     logger.info("pontryagin: %s", msg)
     return PontryaginCheck(passed, msg, max_h, float(sw_res), float(viol), float(sing), int(rank), tol,
                            np.asarray(ts), lam, s_fun, ham, taus)
+
+
+def _check_boundary(model: pin.Model, refined: RefinedSolution, q0: np.ndarray, u_max: np.ndarray,
+                    v_max: np.ndarray | None, motion: PhaseMotion | None, samples_per_phase: int,
+                    tol: dict[str, float], costate_rtol: float, ratio: float) -> PontryaginCheck:
+    """:func:`check_pontryagin` on a motion with boundary arcs (:mod:`ocp.pontryagin_boundary`)."""
+    from .pontryagin_boundary import check_boundary_arcs  # noqa: PLC0415 - it imports this module's neighbours
+
+    n = model.nv
+    if motion is None:
+        try:
+            motion = simulate_phases(model, refined, np.asarray(q0, float))
+        except OcpError as exc:
+            return _not_applicable(f"forward {exc}", n)
+    try:
+        out = check_boundary_arcs(model, refined, u_max, motion, tol, samples_per_phase=samples_per_phase,
+                                  costate_rtol=costate_rtol, v_max=v_max)
+    except (RuntimeError, np.linalg.LinAlgError) as exc:
+        return _not_applicable(f"boundary arcs: {exc}", n)
+    if out["passed"] is None:
+        return _not_applicable(out["message"], n)
+    msg = out["message"] + f"; the boundary-arc torques stay interior (max |tau|/limit {ratio:.4f} < 1)"
+    logger.info("pontryagin: %s", msg)
+    return PontryaginCheck(out["passed"], msg, out["max_abs_hamiltonian"], out["switch_residual"],
+                           out["sign_violation"], out["singular_residual"], out["rank"], out["tolerances"], out["t"],
+                           out["costates"], out["switching_functions"], out["hamiltonian"], out["tau"],
+                           multiplier_sign=out["multiplier_sign"], junction_jumps=out["junction_jumps"],
+                           multipliers=out["multipliers"])

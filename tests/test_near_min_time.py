@@ -13,7 +13,8 @@ from hypothesis import given, settings, strategies as st
 from ocp import solve_multi
 from ocp.near_min_time import BangBangPlan, MultiStatus
 from ocp.near_min_time.nlp import StructureProblem
-from ocp.near_min_time.planner import cruise_torque_ratio, locked_dynamics, simulate_plan
+from ocp.near_min_time.planner import (cruise_switching_functions, cruise_torque_ratio, locked_dynamics,
+                                      simulate_plan)
 from ocp.near_min_time.shooting import Shooter
 from znw_pin import load_arm, solve_znw
 from znw_pin.mass_matrix import mass_matrix
@@ -129,7 +130,39 @@ def test_one_link_cruise_closed_form() -> None:
     assert r.patterns == ["-c+"]
     assert r.switch_times[0] == pytest.approx([v / a, tf - v / a], rel=1e-8)
     assert r.peak_velocity_ratio == pytest.approx(1.0, abs=1e-6)
-    assert r.pmp is not None and r.pmp["passed"] is None  # the unconstrained minimum principle is not applied
+    # the minimum principle with the velocity limit's multiplier (the cruise arc a boundary arc, its torque
+    # from the dynamics): the double integrator's extremal, the multiplier's jump at the entry only,
+    # (t2 - t1)/v (as tests/test_ocp_boundary.py::test_one_link_closed_form derives)
+    assert r.pmp is not None and r.pmp["passed"] is True, r.pmp
+    (_j, t_in, eta_in), (_j2, t_out, eta_out) = r.pmp["junction_jumps"]
+    assert eta_in == pytest.approx((t_out - t_in) / v, rel=1e-9) and abs(eta_out) <= 1e-9 * eta_in
+
+
+def test_the_minimum_principle_on_cruise_plans_tells_the_extremal_from_a_slower_motion() -> None:
+    """The thesis 2R arm at 4 rad/s, case 1 (q0 = (0.975, 0) -> 0): EMTC's extremal (its structure and
+    instants, the elbow cruising at +4 rad/s; 1.0845691 s) as a plan passes the minimum principle with
+    the velocity limit's multiplier; another structure that reaches the same target, 0.085 % slower (an
+    earlier answer of the planner), fails it (H is not constant); a plan with a hold is not checked."""
+    arm = load_arm("two_link_ibm7535", velocity_limit=4.0)
+    q0, qf = np.array([0.975, 0.0]), np.zeros(2)
+    tf = 1.0845691403010733
+    best = BangBangPlan(np.array([-1.0, 1.0]), [np.array([0.5422845701880072]),
+                                                np.array([0.06888563902465313, 0.161097776069663, 0.5901434681940757])],
+                        tf, events=["s", "cs"])
+    slower = BangBangPlan(np.array([1.0, -1.0]), [np.array([0.006892738912679834, 0.5496366492015599]),
+                                                  np.array([0.48507659110182455, 0.8978750554803738, 1.0166021817486945])],
+                          1.0854878205934926, events=["ss", "sc"])
+    prob = StructureProblem(Shooter.for_model(arm.model, tf / 30), q0, qf, arm.effort_limit, arm.velocity_limit,
+                            arm.q_lower, arm.q_upper, tf)
+    chk = cruise_switching_functions(arm, best, prob, simulate_plan(arm, best, q0))
+    assert chk is not None and chk.passed is True, chk.message
+    assert chk.max_abs_hamiltonian < 1e-5 and len(chk.junction_jumps) == 2
+    m = simulate_plan(arm, slower, q0)
+    assert np.max(np.abs(m.end_state - np.concatenate([qf, qf]))) < 1e-6  # it reaches the target
+    chk = cruise_switching_functions(arm, slower, prob, m)
+    assert chk is not None and chk.passed is False and chk.max_abs_hamiltonian > 1e-2, chk.message
+    held = BangBangPlan(np.array([1.0, -1.0]), [np.array([0.3]), np.array([0.4])], 1.0, events=["h", "s"])
+    assert cruise_switching_functions(arm, held, prob, simulate_plan(arm, held, q0)) is None
 
 
 def test_vertical_link_cruise_torque_is_gravity_within_bound() -> None:

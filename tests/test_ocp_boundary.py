@@ -92,10 +92,17 @@ def test_invariant_below_the_straight_path(arm, problem, plan):
     assert chk.passed is True and chk.bound_tf > plan.refined.tf
 
 
-def test_pontryagin_says_what_it_does_not_verify(arm, problem, plan):
+def test_pontryagin_with_the_velocity_limit_multiplier(arm, problem, plan):
+    """The refined extremal satisfies the state-constrained minimum principle: H = 0, the shoulder's
+    signs and switch, the elbow's multiplier >= 0 on its arc and the costate's jumps at its ends >= 0."""
     chk = check_pontryagin(arm.model, plan.refined, problem.q0, arm.effort_limit, v_max=problem.v_max)
-    assert chk.passed is None
-    assert "not verified on boundary arcs" in chk.message and "stay interior" in chk.message
+    assert chk.passed is True, chk.message
+    assert "velocity-limit multipliers" in chk.message and "stay interior" in chk.message
+    assert chk.max_abs_hamiltonian <= 1e-4 and chk.sign_violation <= 1e-6 and chk.multiplier_sign <= 1e-6
+    assert len(chk.junction_jumps) == 2 and all(j == 1 and eta >= 0.0 for j, _t, eta in chk.junction_jumps)
+    on_arc = np.abs(chk.multipliers[:, 1]) > 0
+    assert on_arc.any() and np.all(chk.multipliers[on_arc, 1] >= -1e-9 * np.max(np.abs(chk.multipliers[:, 1])))
+    assert chk.to_dict()["multiplier_sign"] == chk.multiplier_sign
 
 
 def test_velocity_binds_rule(arm, problem):
@@ -155,5 +162,16 @@ def test_one_link_closed_form():
     assert abs(r.tf - expected) <= 1e-9 * expected
     assert r.terminal_error.position <= VERIFY_POSITION_TOL and r.terminal_error.velocity <= VERIFY_VELOCITY_TOL
     assert r.peak_velocity_ratio <= 1.0 + 1e-9 and r.peak_torque_ratio <= 1.0 + 1e-12
-    assert r.pmp_ok is None and "not verified on boundary arcs" in r.pmp.message
+    assert r.pmp_ok is True and "velocity-limit multipliers" in r.pmp.message, r.pmp.message
+    # the closed form of the double integrator's state-constrained extremal (H = 1 + λ_q v + λ_v τ/I): λ_q =
+    # -1/v_max; on the arc [t1, t2] (t1 = v_max/alpha) the multiplier μ = (t2 - t)/v_max, from the jump
+    # η = (t2 - t1)/v_max at the entry down to 0 at the exit, where the costate does not jump
+    chk = r.pmp
+    t1, t2 = v_max / alpha, r.tf - v_max / alpha
+    assert chk.costates[:, 0] == pytest.approx(-1.0 / v_max, rel=1e-6)
+    (j_in, t_in, eta_in), (j_out, t_out, eta_out) = chk.junction_jumps
+    assert (t_in, t_out) == (pytest.approx(t1, rel=1e-6), pytest.approx(t2, rel=1e-6))
+    assert eta_in == pytest.approx((t2 - t1) / v_max, rel=1e-6) and abs(eta_out) <= 1e-6 * eta_in
+    arc = (chk.t > t1 + 1e-9) & (chk.t < t2 - 1e-9)
+    assert chk.multipliers[arc, 0] == pytest.approx((t2 - chk.t[arc]) / v_max, rel=1e-6, abs=1e-6 * eta_in)
     assert all(c.passed is not False for c in r.invariants)

@@ -59,7 +59,9 @@ def test_ur5_3_reference_move_is_refined_and_verified(ur5_3):
     te = r.terminal_error
     assert te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL
     assert r.peak_velocity_ratio <= 1.0 + 1e-4 and r.peak_torque_ratio <= 1.0 + 1e-9
-    assert r.pmp_ok is None and "not verified on boundary arcs" in r.pmp.message
+    # the state-constrained minimum principle holds (every joint on boundary arcs, 8 junctions)
+    assert r.pmp_ok is True and "velocity-limit multipliers" in r.pmp.message, r.pmp.message
+    assert r.pmp.max_abs_hamiltonian <= 1e-4 and r.pmp.multiplier_sign <= 1e-6 and len(r.pmp.junction_jumps) == 8
     assert all(c.passed is not False for c in r.invariants)
     vb = [c for c in r.invariants if c.name == "velocity_bound"]
     bound = float(np.max(np.abs(np.asarray(UR5_Q0)) / ur5_3.velocity_limit))

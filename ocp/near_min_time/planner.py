@@ -542,6 +542,61 @@ def switching_functions(arm: Arm, plan: BangBangPlan, prob: StructureProblem, mo
                             v_max=v_max, motion=motion, samples_per_phase=12, costate_rtol=SWITCHING_COSTATE_RTOL)
 
 
+def cruise_switching_functions(arm: Arm, plan: BangBangPlan, prob: StructureProblem,
+                               motion: PhaseMotion) -> PontryaginCheck | None:
+    """The Pontryagin check of a plan whose only locked arcs are cruise arcs
+    (:func:`ocp.pontryagin_boundary.check_boundary_arcs`): they are boundary arcs of the velocity limit
+    (kinds ``'c'``/``'k'`` by the sign of the speed; the limit's multiplier and the costate's jumps at
+    their ends fitted), their torques from the dynamics (:func:`locked_dynamics`); costates to
+    :data:`SWITCHING_COSTATE_RTOL`. None for a plan with a hold, coast or rest (a joint locked off a limit
+    by choice, which no extremal does). ``passed`` None when a joint touches its velocity limit outside its
+    cruise arcs. Raises OcpError when the costates cannot be integrated."""
+    from ..pontryagin import DEFAULT_TOLERANCES  # noqa: PLC0415
+    from ..pontryagin_boundary import check_boundary_arcs  # noqa: PLC0415
+
+    n = plan.n
+    bounds, tau, w = plan.phases_masked(prob.u_max)
+    mids = 0.5 * (bounds[:-1] + bounds[1:])
+    kinds = [["+" if tau[p, j] > 0 else "-" for j in range(n)] for p in range(len(mids))]
+    for i, _k, a, b, sign in plan.cruise_arcs():
+        for p in np.flatnonzero((mids > a) & (mids < b)):
+            kinds[p][i] = "c" if sign > 0 else "k"
+    if any(w[p, j] < 0.5 and kinds[p][j] in "+-" for p in range(len(mids)) for j in range(n)):
+        return None  # a hold, coast or rest
+    torques: dict[bytes, Any] = {}
+
+    def control(p: int, t: float, x: np.ndarray) -> np.ndarray:
+        if np.all(w[p] > 0.5):
+            return tau[p]
+        key = (w[p] > 0.5).tobytes()
+        if key not in torques:
+            torques[key] = locked_dynamics(arm.model, w[p] > 0.5)[1]
+        return torques[key](x[:n], x[n:], tau[p])
+
+    r = prob.rollout(plan)
+    ref = RefinedSolution(
+        found=True, status="near_min_time", tf=float(plan.tf),
+        switching_times=[list(map(float, sw)) for sw in plan.switches], patterns=plan.patterns(), structure=[],
+        input_patterns=plan.patterns(), phase_durations=np.diff(bounds), phase_kinds=["".join(k) for k in kinds],
+        collapsed_phases=[], spurious_arcs=[], t=r.t, q=r.x[:, :n], v=r.x[:, n:], tau=np.zeros((len(r.t) - 1, n)),
+        terminal_defect=float("nan"), iterations=0, solve_time_s=0.0,
+        _phase_controls=[[np.array([tau[p, j] * w[p, j]]) for j in range(n)] for p in range(len(mids))])
+    try:
+        out = check_boundary_arcs(arm.model, ref, prob.u_max, motion, DEFAULT_TOLERANCES, samples_per_phase=12,
+                                  costate_rtol=SWITCHING_COSTATE_RTOL, v_max=prob.v_max, control=control)
+    except (RuntimeError, np.linalg.LinAlgError) as exc:
+        raise OcpError(f"switching functions of the cruise plan: {exc}") from exc
+    if out["passed"] is None:
+        nan = float("nan")
+        return PontryaginCheck(None, out["message"], nan, nan, nan, nan, 0, dict(DEFAULT_TOLERANCES), np.zeros(0),
+                               np.zeros((0, 2 * n)), np.zeros((0, n)), np.zeros(0), np.zeros((0, n)))
+    return PontryaginCheck(out["passed"], out["message"], out["max_abs_hamiltonian"], out["switch_residual"],
+                           out["sign_violation"], out["singular_residual"], out["rank"], out["tolerances"], out["t"],
+                           out["costates"], out["switching_functions"], out["hamiltonian"], out["tau"],
+                           multiplier_sign=out["multiplier_sign"], junction_jumps=out["junction_jumps"],
+                           multipliers=out["multipliers"])
+
+
 def _cruise_candidates(prob: StructureProblem, plan: BangBangPlan, over: bool = False,
                        rel: float = 1e-6) -> list[tuple[int, float]]:
     """``(joint, instant of its peak |v|)`` of the joints whose velocity limit is active (``over``:
@@ -1389,9 +1444,18 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         status, message = MultiStatus.RESIMULATION_FAILED, msg
     peak_tau = max(1.0, cruise_ratio) if np.isfinite(cruise_ratio) else float("nan")
     pmp = None
+    chk_c = None
     if pmp_check and te is not None and plan.has_cruise:
-        pmp = {"passed": None, "message": "not checked: the plan has locked arcs (cruise at the velocity limit, coast, "
-                                          "rest or hold; the unconstrained minimum principle does not apply there)"}
+        try:
+            chk_c = cruise_switching_functions(arm, plan, prob, motion)
+        except OcpError as exc:
+            logger.info("multi: switching functions of the cruise plan failed: %s", exc)
+    if chk_c is not None:
+        pmp = chk_c.to_dict()
+    elif pmp_check and te is not None and plan.has_cruise:
+        pmp = {"passed": None, "message": "not checked: the plan has locked arcs off a velocity limit (coast, rest or "
+                                          "hold: a joint kept locked by choice, which no extremal does), or the check "
+                                          "of its cruise arcs failed"}
     elif pmp_check and te is not None:
         if chk is None:
             try:
