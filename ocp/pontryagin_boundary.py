@@ -80,6 +80,11 @@ def joint_arc_kinds(refined: RefinedSolution, u_max: np.ndarray) -> list[list[st
     return out
 
 
+def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a⁻¹ b`` (a division for one boundary joint, the usual case)."""
+    return b / a[0, 0] if a.shape == (1, 1) else np.linalg.solve(a, b)
+
+
 def _select(theta: np.ndarray, h_rows: list[np.ndarray], eq_rows: list[tuple[int, int, str]], kinds: list[list[str]],
             ph: list[int], s_rows: list[np.ndarray], mu_rows: list[np.ndarray], orient: Any, n: int, m: int,
             n_jumps: int, tol: dict[str, float]) -> np.ndarray:
@@ -217,8 +222,10 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
         p = phases[i]
         at = readers[p] = point_dense(fwd[p])
         bset = [j for j in range(n) if orient(p, j)]
+        bb, vrows = np.ix_(bset, bset), [n + j for j in bset]
 
-        def adj(t: float, y: np.ndarray, p: int = p, at: Any = at, bset: list[int] = bset) -> np.ndarray:
+        def adj(t: float, y: np.ndarray, p: int = p, at: Any = at, bset: list[int] = bset, bb: Any = bb,
+                vrows: list[int] = vrows) -> np.ndarray:
             xs = at(t)
             q, v = xs[:n], xs[n:]
             dq, dv, _ = pin.computeABADerivatives(model, data, q, v, tau_of(p, t, xs))
@@ -227,9 +234,8 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
             psi = y.reshape(2 * n, 2 * n)
             if bset:
                 w = mirror_upper(np.array(pin.computeMinverse(model, data, q)))
-                mu = -np.linalg.solve(w[np.ix_(bset, bset)], w[bset, :] @ psi[n:, :])  # μ̃ per column
                 psi = psi.copy()
-                psi[[n + j for j in bset], :] += mu
+                psi[vrows, :] -= _solve(w[bb], w[bset, :] @ psi[n:, :])  # + μ̃ per column
             return (-a_mat.T @ psi).reshape(-1)
 
         sol = solve_ivp(adj, (bounds[p + 1], bounds[p]), eye.reshape(-1), method="DOP853", rtol=costate_rtol,
@@ -252,6 +258,7 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
         dense_b, g_p = per_phase[p]
         at_f, at_b = readers[p], point_dense(dense_b)
         bset = [j for j in range(n) if orient(p, j)]
+        bb = np.ix_(bset, bset)
         tp = np.linspace(bounds[p], bounds[p + 1], kk).tolist()
         for kt, t in enumerate(tp):
             xs = at_f(t)
@@ -269,7 +276,7 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
             s = w @ g[n:, :]
             mu = np.zeros((n, m))
             if bset:
-                mb = -np.linalg.solve(w[np.ix_(bset, bset)], s[bset, :])
+                mb = -_solve(w[bb], s[bset, :])
                 s = s + w[:, bset] @ mb
                 mu[bset, :] = mb
             ts.append(t)
