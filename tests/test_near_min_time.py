@@ -138,6 +138,27 @@ def test_one_link_cruise_closed_form() -> None:
     assert eta_in == pytest.approx((t_out - t_in) / v, rel=1e-9) and abs(eta_out) <= 1e-9 * eta_in
 
 
+@settings(max_examples=12, deadline=None)
+@given(v=st.floats(0.2, 0.9), d=st.floats(-2.0, 2.0).filter(lambda x: abs(x) > 0.3))
+def test_one_link_cruise_multiplier_closed_form(v: float, d: float) -> None:
+    """Any move of the horizontal link long enough to reach its limit: the planner's '±c∓' answer is the
+    double integrator's extremal, and the check's multiplier is its closed form: λ_q = -sign(d)/v,
+    μ(t) = (t2 - t)/v on the cruise, one jump η = (t2 - t1)/v at its entry, none at its exit."""
+    arm = load_arm("one_link_horizontal", velocity_limit=[v])
+    inertia = pin.crba(arm.model, arm.new_data(), np.zeros(1))[0, 0]
+    a = arm.effort_limit[0] / inertia
+    if math.sqrt(a * abs(d)) <= v * (1 + 1e-3):
+        return  # too short to reach the limit: no cruise arc
+    r = solve_multi(arm, [0.0], [d])
+    _assert_verified(r, arm)
+    assert "c" in r.patterns[0]
+    t1, t2 = v / a, r.tf - v / a
+    assert r.pmp is not None and r.pmp["passed"] is True, r.pmp
+    (_j, t_in, eta_in), (_j2, t_out, eta_out) = r.pmp["junction_jumps"]
+    assert (t_in, t_out) == (pytest.approx(t1, rel=1e-8), pytest.approx(t2, rel=1e-8))
+    assert eta_in == pytest.approx((t2 - t1) / v, rel=1e-8) and abs(eta_out) <= 1e-8 * eta_in
+
+
 def test_the_minimum_principle_on_cruise_plans_tells_the_extremal_from_a_slower_motion() -> None:
     """The thesis 2R arm at 4 rad/s, case 1 (q0 = (0.975, 0) -> 0): EMTC's extremal (its structure and
     instants, the elbow cruising at +4 rad/s; 1.0845691 s) as a plan passes the minimum principle with
