@@ -18,12 +18,20 @@ its time derivative ``ṡ_b = ±q̈_b``, the Lagrangian on a phase with the boun
   their switches and on their unsaturated arcs, and ``μ ≥ 0`` (the joint pushes against its limit).
 
 The unknowns, ``λ(t_f)`` and one ``η ≥ 0`` per junction, are fitted by bounded linear least squares
-to the equations (``H = 0`` on the samples, ``S̃_j = 0`` at switches and on unsaturated arcs); then the
-inequalities are measured on the fitted costate, as for the unconstrained check. A refinement arc of
-kind ``'s'`` whose control sits on one bound is a saturated arc of that sign. The measures are
-those of :class:`ocp.pontryagin.PontryaginCheck`, the switching functions normalized by their peaks
-off the joint's own boundary arcs, plus ``multiplier_sign``: the largest ``max(0, −μ_b)`` over the
-boundary samples relative to ``max |μ_b|`` (the check's ``switching_functions`` hold ``S̃``).
+to the equations (``L = 0`` on the samples, ``S̃_j = 0`` at switches and on unsaturated arcs). The
+equations leave directions free (for the double integrator, the jumps at a boundary arc's entry and
+exit trade against each other; the minimum principle puts all of it at the entry, where ``μ`` starts,
+and ``μ`` falls linearly to 0 at the exit), which only the inequalities fix, so a linear program then
+picks the unknowns that best meet every condition at once (:func:`_select`). ``L = H + μ̃ᵀ q̈_B`` stands
+for ``H``: equal where the motion holds the limit exactly, and stationary in ``τ_B`` where a
+refinement's piecewise-constant boundary torque lets it drift off by O(h²) (``H`` moves with that
+torque's error at first order: 2.6e-3 on the UR5-3 reference move, ``L`` 2.6e-6). A refinement arc of
+kind ``'s'`` whose control sits on one bound is a saturated arc of that sign. The measures are those
+of :class:`ocp.pontryagin.PontryaginCheck` (``max_abs_hamiltonian`` that of ``L``), the switching
+functions normalized by their peaks off the joint's own boundary arcs, plus ``multiplier_sign``: the
+largest ``max(0, −μ_b)`` over the boundary samples relative to ``max |μ_b|`` (the check's
+``switching_functions`` hold ``S̃``). A joint that touches its limit off its boundary arcs (a contact
+point) makes the check not applicable.
 
 Units: as :mod:`ocp.pontryagin`.
 """
