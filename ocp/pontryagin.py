@@ -50,6 +50,7 @@ from .core.refine import RefinedSolution
 from .exceptions import OcpError
 from .core.resimulation import point_dense
 from .phase_simulation import PhaseMotion, simulate_phases
+from .pontryagin_boundary import check_boundary_arcs
 
 #: Phase kinds of a boundary arc (as :data:`ocp.boundary_refine.BOUNDARY_KINDS`; not imported: that
 #: module imports the compiled kernels).
@@ -111,6 +112,19 @@ class PontryaginCheck:
     multiplier_sign: float = float("nan")
     junction_jumps: list[tuple[int, float, float]] = field(default_factory=list, repr=False)
     multipliers: np.ndarray | None = field(default=None, repr=False)
+
+    @classmethod
+    def from_boundary(cls, out: dict[str, Any], n: int, message: str | None = None) -> "PontryaginCheck":
+        """The check of an ``n``-joint motion from the outcome of
+        :func:`ocp.pontryagin_boundary.check_boundary_arcs` (``message``: instead of its own); not
+        applicable when that outcome has ``passed`` None."""
+        if out["passed"] is None:
+            return _not_applicable(out["message"], n)
+        return cls(out["passed"], out["message"] if message is None else message, out["max_abs_hamiltonian"],
+                   out["switch_residual"], out["sign_violation"], out["singular_residual"], out["rank"],
+                   out["tolerances"], out["t"], out["costates"], out["switching_functions"], out["hamiltonian"],
+                   out["tau"], multiplier_sign=out["multiplier_sign"], junction_jumps=out["junction_jumps"],
+                   multipliers=out["multipliers"])
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (no arrays; nan -> None)."""
@@ -329,8 +343,6 @@ def _check_boundary(model: pin.Model, refined: RefinedSolution, q0: np.ndarray, 
                     v_max: np.ndarray | None, motion: PhaseMotion | None, samples_per_phase: int,
                     tol: dict[str, float], costate_rtol: float, ratio: float) -> PontryaginCheck:
     """:func:`check_pontryagin` on a motion with boundary arcs (:mod:`ocp.pontryagin_boundary`)."""
-    from .pontryagin_boundary import check_boundary_arcs  # noqa: PLC0415 - it imports this module's neighbours
-
     n = model.nv
     if motion is None:
         try:
@@ -343,11 +355,7 @@ def _check_boundary(model: pin.Model, refined: RefinedSolution, q0: np.ndarray, 
     except (RuntimeError, np.linalg.LinAlgError) as exc:
         return _not_applicable(f"boundary arcs: {exc}", n)
     if out["passed"] is None:
-        return _not_applicable(out["message"], n)
+        return PontryaginCheck.from_boundary(out, n)
     msg = out["message"] + f"; the boundary-arc torques stay interior (max |tau|/limit {ratio:.4f} < 1)"
     logger.info("pontryagin: %s", msg)
-    return PontryaginCheck(out["passed"], msg, out["max_abs_hamiltonian"], out["switch_residual"],
-                           out["sign_violation"], out["singular_residual"], out["rank"], out["tolerances"], out["t"],
-                           out["costates"], out["switching_functions"], out["hamiltonian"], out["tau"],
-                           multiplier_sign=out["multiplier_sign"], junction_jumps=out["junction_jumps"],
-                           multipliers=out["multipliers"])
+    return PontryaginCheck.from_boundary(out, n, msg)

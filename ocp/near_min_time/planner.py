@@ -106,7 +106,8 @@ from ..invariants import velocity_bound
 from ..verification import VERIFY_POSITION_EXCESS_TOL, VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
 from ..exceptions import OcpError
 from ..phase_simulation import aba_acceleration
-from ..pontryagin import PontryaginCheck, check_pontryagin
+from ..pontryagin import DEFAULT_TOLERANCES, PontryaginCheck, check_pontryagin
+from ..pontryagin_boundary import check_boundary_arcs
 from .nlp import NlpOutcome, StructureProblem, descend_tf, restore_terminal, solve_structure
 from .plan import BangBangPlan
 from .result import MultiResult, MultiStatus
@@ -551,9 +552,6 @@ def cruise_switching_functions(arm: Arm, plan: BangBangPlan, prob: StructureProb
     :data:`SWITCHING_COSTATE_RTOL`. None for a plan with a hold, coast or rest (a joint locked off a limit
     by choice, which no extremal does). ``passed`` None when a joint touches its velocity limit outside its
     cruise arcs. Raises OcpError when the costates cannot be integrated."""
-    from ..pontryagin import DEFAULT_TOLERANCES  # noqa: PLC0415
-    from ..pontryagin_boundary import check_boundary_arcs  # noqa: PLC0415
-
     n = plan.n
     bounds, tau, w = plan.phases_masked(prob.u_max)
     mids = 0.5 * (bounds[:-1] + bounds[1:])
@@ -586,15 +584,7 @@ def cruise_switching_functions(arm: Arm, plan: BangBangPlan, prob: StructureProb
                                   costate_rtol=SWITCHING_COSTATE_RTOL, v_max=prob.v_max, control=control)
     except (RuntimeError, np.linalg.LinAlgError) as exc:
         raise OcpError(f"switching functions of the cruise plan: {exc}") from exc
-    if out["passed"] is None:
-        nan = float("nan")
-        return PontryaginCheck(None, out["message"], nan, nan, nan, nan, 0, dict(DEFAULT_TOLERANCES), np.zeros(0),
-                               np.zeros((0, 2 * n)), np.zeros((0, n)), np.zeros(0), np.zeros((0, n)))
-    return PontryaginCheck(out["passed"], out["message"], out["max_abs_hamiltonian"], out["switch_residual"],
-                           out["sign_violation"], out["singular_residual"], out["rank"], out["tolerances"], out["t"],
-                           out["costates"], out["switching_functions"], out["hamiltonian"], out["tau"],
-                           multiplier_sign=out["multiplier_sign"], junction_jumps=out["junction_jumps"],
-                           multipliers=out["multipliers"])
+    return PontryaginCheck.from_boundary(out, n)
 
 
 def _cruise_candidates(prob: StructureProblem, plan: BangBangPlan, over: bool = False,
