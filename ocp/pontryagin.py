@@ -50,7 +50,7 @@ from .core.refine import RefinedSolution
 from .exceptions import OcpError
 from .core.resimulation import point_dense
 from .phase_simulation import PhaseMotion, simulate_phases
-from .pontryagin_boundary import check_boundary_arcs
+from .pontryagin_boundary import check_boundary_arcs, condition_rows
 
 #: Phase kinds of a boundary arc (as :data:`ocp.boundary_refine.BOUNDARY_KINDS`; not imported: that
 #: module imports the compiled kernels).
@@ -229,11 +229,9 @@ def check_pontryagin(
     bounds = np.concatenate([[0.0], np.cumsum(durations)])
     kinds = refined.phase_kinds
 
-    if motion is None:
-        try:
-            motion = simulate_phases(model, refined, np.asarray(q0, float))
-        except OcpError as exc:
-            return _not_applicable(f"forward {exc}", n)
+    motion = _motion(model, refined, q0, motion)
+    if isinstance(motion, str):
+        return _not_applicable(motion, n)
     fwd = motion.dense
     phases = sorted(fwd)  # the phases of positive duration
 
@@ -286,12 +284,6 @@ def check_pontryagin(
             sel_list.append(sel)
             tau_list.append(tau)
             phi_list.append(phi)
-    rows: list[np.ndarray] = []
-    rhs_v: list[float] = []
-    for r in f_list:
-        nr = float(np.linalg.norm(r)) or 1.0
-        rows.append(r / nr)
-        rhs_v.append(-1.0 / nr)
     # switches: phase boundaries where a joint's kind changes (evaluated at the end of the earlier phase)
     switch_rows: list[tuple[int, int]] = []  # (sample index, joint)
     for i in range(len(ts) - 1):
@@ -302,13 +294,7 @@ def check_pontryagin(
             if kinds[p][j] != kinds[q][j]:
                 switch_rows.append((i, j))
     singular_rows = [(i, j) for i in range(len(ts)) for j in range(n) if kinds[ph[i]][j] == "s"]
-    for i, j in switch_rows + singular_rows:
-        r = sel_list[i][j]
-        nr = float(np.linalg.norm(r)) or 1.0
-        rows.append(r / nr)
-        rhs_v.append(0.0)
-    a_ls = np.vstack(rows)
-    b_ls = np.asarray(rhs_v)
+    a_ls, b_ls = condition_rows(f_list, sel_list, switch_rows + singular_rows)
     lam_f, *_ , rank, _sv = np.linalg.lstsq(a_ls, b_ls, rcond=1e-10)
     lam = np.array([phi @ lam_f for phi in phi_list])
     s_fun = np.array([sel @ lam_f for sel in sel_list])
@@ -344,11 +330,9 @@ def _check_boundary(model: pin.Model, refined: RefinedSolution, q0: np.ndarray, 
                     tol: dict[str, float], costate_rtol: float, ratio: float) -> PontryaginCheck:
     """:func:`check_pontryagin` on a motion with boundary arcs (:mod:`ocp.pontryagin_boundary`)."""
     n = model.nv
-    if motion is None:
-        try:
-            motion = simulate_phases(model, refined, np.asarray(q0, float))
-        except OcpError as exc:
-            return _not_applicable(f"forward {exc}", n)
+    motion = _motion(model, refined, q0, motion)
+    if isinstance(motion, str):
+        return _not_applicable(motion, n)
     try:
         out = check_boundary_arcs(model, refined, u_max, motion, tol, samples_per_phase=samples_per_phase,
                                   costate_rtol=costate_rtol, v_max=v_max)
@@ -359,3 +343,13 @@ def _check_boundary(model: pin.Model, refined: RefinedSolution, q0: np.ndarray, 
     msg = out["message"] + f"; the boundary-arc torques stay interior (max |tau|/limit {ratio:.4f} < 1)"
     logger.info("pontryagin: %s", msg)
     return PontryaginCheck.from_boundary(out, n, msg)
+
+
+def _motion(model: pin.Model, refined: RefinedSolution, q0: np.ndarray, motion: PhaseMotion | None) -> PhaseMotion | str:
+    """``motion``, else the re-simulation of ``refined`` from ``q0``; why not, as a message, when it fails."""
+    if motion is not None:
+        return motion
+    try:
+        return simulate_phases(model, refined, np.asarray(q0, float))
+    except OcpError as exc:
+        return f"forward {exc}"

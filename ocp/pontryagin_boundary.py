@@ -52,7 +52,7 @@ from znw_pin.mass_matrix import mirror_upper
 from .core.refine import RefinedSolution
 from .core.resimulation import PhaseMotion, point_dense
 
-__all__ = ["BOUNDARY_TOLERANCES", "check_boundary_arcs", "joint_arc_kinds"]
+__all__ = ["BOUNDARY_TOLERANCES", "check_boundary_arcs", "condition_rows", "joint_arc_kinds"]
 
 logger = logging.getLogger(__name__)
 
@@ -86,6 +86,24 @@ def joint_arc_kinds(refined: RefinedSolution, u_max: np.ndarray) -> list[list[st
             row.append(k)
         out.append(row)
     return out
+
+
+def condition_rows(h_rows: list[np.ndarray], s_rows: list[np.ndarray],
+                   zeros: list[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
+    """The least-squares system of both checks: ``H = 1 + r θ = 0`` for every row ``r`` of ``h_rows``, then
+    ``S_j = s_rows[i][j] θ = 0`` for every ``(i, j)`` of ``zeros``, each row scaled to unit length."""
+    rows: list[np.ndarray] = []
+    rhs: list[float] = []
+    for r in h_rows:
+        nr = float(np.linalg.norm(r)) or 1.0
+        rows.append(r / nr)
+        rhs.append(-1.0 / nr)
+    for i, j in zeros:
+        r = s_rows[i][j]
+        nr = float(np.linalg.norm(r)) or 1.0
+        rows.append(r / nr)
+        rhs.append(0.0)
+    return np.vstack(rows), np.asarray(rhs)
 
 
 def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -297,12 +315,6 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
             mu_rows.append(mu)
             lam_rows.append(g)
             taus.append(tau)
-    rows: list[np.ndarray] = []
-    rhs: list[float] = []
-    for r in h_rows:
-        nr = float(np.linalg.norm(r)) or 1.0
-        rows.append(r / nr)
-        rhs.append(-1.0 / nr)
     switch_rows: list[tuple[int, int]] = []
     for i in range(len(ts) - 1):
         a, b = ph[i], ph[i + 1]
@@ -312,13 +324,7 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
             if {kinds[a][j], kinds[b][j]} == {"+", "-"}:
                 switch_rows.append((i, j))
     singular_rows = [(i, j) for i in range(len(ts)) for j in range(n) if kinds[ph[i]][j] == "s"]
-    for i, j in switch_rows + singular_rows:
-        r = s_rows[i][j]
-        nr = float(np.linalg.norm(r)) or 1.0
-        rows.append(r / nr)
-        rhs.append(0.0)
-    a_ls = np.vstack(rows)
-    b_ls = np.asarray(rhs)
+    a_ls, b_ls = condition_rows(h_rows, s_rows, switch_rows + singular_rows)
     lb = np.concatenate([np.full(2 * n, -np.inf), np.zeros(len(junctions))])
     fit = lsq_linear(a_ls, b_ls, bounds=(lb, np.full(m, np.inf)), method="bvls", tol=1e-14)
     theta = fit.x
