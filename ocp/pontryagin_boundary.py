@@ -30,8 +30,9 @@ kind ``'s'`` whose control sits on one bound is a saturated arc of that sign. Th
 of :class:`ocp.pontryagin.PontryaginCheck` (``max_abs_hamiltonian`` that of ``L``), the switching
 functions normalized by their peaks off the joint's own boundary arcs, plus ``multiplier_sign``: the
 largest ``max(0, −μ_b)`` over the boundary samples relative to ``max |μ_b|`` (the check's
-``switching_functions`` hold ``S̃``). A joint that touches its limit off its boundary arcs (a contact
-point) makes the check not applicable.
+``switching_functions`` hold ``S̃``). Where a joint off its boundary arcs touches its limit (a contact
+point, :data:`CONTACT_RTOL`; found as the peak of its speed in every phase), the costate may jump there
+too: the phase is split at that instant and the jump fitted as at a junction.
 
 Units: as :mod:`ocp.pontryagin`.
 """
@@ -45,7 +46,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
-from scipy.optimize import linprog, lsq_linear
+from scipy.optimize import linprog, lsq_linear, minimize_scalar
 
 from znw_pin.mass_matrix import mirror_upper
 
@@ -63,6 +64,13 @@ BOUNDARY_TOLERANCES: dict[str, float] = {"multiplier_sign": 1e-3}
 #: UR5-3 reference move with velocity limits has 300, where 40 a phase took 6.8 s, mostly the program of
 #: :func:`_select`, and 8 a phase gave the same measures to 1e-6 in 1.4 s), but at least 4 a phase.
 MAX_SAMPLES = 2400
+
+#: A joint off its boundary arcs whose peak speed in a phase is within this fraction of its limit touches
+#: it there: a contact point, where the costate may jump as at a junction (a random 2R move at 3 rad/s:
+#: the elbow leaves its lower limit, brakes through 0 and touches its upper one at 0.8619 s, 1.5e-6 above
+#: it in the re-simulation, inside a saturated arc; without that jump the fit misses H = 0 by 1.1e-2 at
+#: every refinement of 160-1280 steps, with it by 2.0e-5 -> 3.0e-7, as h²).
+CONTACT_RTOL = 1e-4
 
 #: A refinement control within this fraction of its bound counts as saturated (the refinement's interior
 #: point keeps an arc it labels ``'s'`` 1e-5 to 1e-4 of a bound inside it where the optimum is a bang: the
@@ -104,6 +112,25 @@ def condition_rows(h_rows: list[np.ndarray], s_rows: list[np.ndarray],
         rows.append(r / nr)
         rhs.append(0.0)
     return np.vstack(rows), np.asarray(rhs)
+
+
+def _peaks(dense: Any, t_a: float, t_b: float, joints: list[int], n: int,
+           grid: int = 65) -> list[tuple[int, float, float, int]]:
+    """Per joint of ``joints``: ``(joint, time s, max |q̇_j|, sign of q̇_j there)`` on ``[t_a, t_b]`` of a
+    phase's dense output (a grid, then a bounded scalar search around its best point)."""
+    if not joints or t_b <= t_a:
+        return []
+    tt = np.linspace(t_a, t_b, grid)
+    vv = np.asarray(dense(tt), float)[n:, :]
+    out = []
+    for j in joints:
+        k = int(np.argmax(np.abs(vv[j])))
+        lo, hi = tt[max(k - 1, 0)], tt[min(k + 1, grid - 1)]
+        res = minimize_scalar(lambda t: -abs(float(dense(t)[n + j])), bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-12 * max(t_b, 1.0)})
+        t_c, peak = (float(res.x), -float(res.fun)) if -res.fun >= abs(vv[j, k]) else (float(tt[k]), abs(float(vv[j, k])))
+        out.append((j, t_c, peak, 1 if float(dense(t_c)[n + j]) > 0 else -1))
+    return out
 
 
 def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -189,9 +216,7 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
             :data:`BOUNDARY_TOLERANCES`).
         samples_per_phase: Samples per phase for the conditions (at most :data:`MAX_SAMPLES` in all).
         costate_rtol: Relative tolerance of the backward integration.
-        v_max: The velocity limits, rad/s or m/s: a joint that reaches its limit inside a phase where it is
-            not on a boundary arc (a contact point, where the costate may jump too) makes the check not
-            applicable (``passed`` None).
+        v_max: The velocity limits, rad/s or m/s (for the contact points; without them none is looked for).
         control: ``tau = control(p, t, x)``, the torques of phase ``p`` at time ``t`` s and state ``x``
             (N·m or N); default ``refined``'s control law (:meth:`PhaseMotion.law`). A motion whose
             boundary torques come from the dynamics (the near-minimum-time planner's locked joints) passes
@@ -223,10 +248,39 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
         k = kinds[p][j]
         return 1 if k == "c" else (-1 if k == "k" else 0)
 
-    # junctions between consecutive phases: (index in phases of the later phase, joint, orientation)
+    # segments (phase, start s, end s): the phases, split where a joint off its boundary arcs touches its
+    # limit inside one (a contact point, where the costate may jump as at a junction)
+    eps = 1e-9 * max(float(bounds[-1]), 1.0)
+    cuts: dict[int, list[tuple[float, int, int]]] = {p: [] for p in phases}  # phase -> (time, joint, orientation)
+    if vm is not None:
+        for i, p in enumerate(phases):
+            free = [j for j in range(n) if not orient(p, j) and np.isfinite(vm[j])]
+            for j, t_c, peak, o in _peaks(fwd[p], float(bounds[p]), float(bounds[p + 1]), free, n):
+                if peak < (1.0 - CONTACT_RTOL) * vm[j]:
+                    continue
+                at_start, at_end = t_c - bounds[p] <= eps, bounds[p + 1] - t_c <= eps
+                nb = phases[i - 1] if at_start and i > 0 else (phases[i + 1] if at_end and i + 1 < len(phases) else None)
+                if (at_start or at_end) and (nb is None or orient(nb, j)):
+                    continue  # the motion's end, or the joint's own entry or exit: no contact
+                t_c = float(bounds[p]) if at_start else (float(bounds[p + 1]) if at_end else t_c)
+                cuts[p].append((t_c, j, o))
+    segs: list[tuple[int, float, float]] = []
+    seg_contacts: list[list[tuple[int, int]]] = []  # per segment: (joint, orientation) touching at its start
+    pending: dict[float, list[tuple[int, int]]] = {}
+    for p in phases:
+        edges = [float(bounds[p])] + sorted({t for t, _j, _o in cuts[p] if bounds[p] + eps < t < bounds[p + 1] - eps}) \
+            + [float(bounds[p + 1])]
+        for t, j, o in cuts[p]:
+            pending.setdefault(min(edges, key=lambda e: abs(e - t)), []).append((j, o))
+        for e0, e1 in zip(edges[:-1], edges[1:]):
+            segs.append((p, e0, e1))
+            seg_contacts.append(sorted(set(pending.pop(e0, []))) if segs[:-1] else [])
+    contacts = [(j, segs[i][1]) for i, cs in enumerate(seg_contacts) for j, _o in cs]
+
+    # junctions between consecutive segments: (index in segs of the later one, joint, orientation)
     junctions: list[tuple[int, int, int]] = []
-    for i in range(1, len(phases)):
-        a, b = phases[i - 1], phases[i]
+    for i in range(1, len(segs)):
+        a, b = segs[i - 1][0], segs[i][0]
         for j in range(n):
             oa, ob = orient(a, j), orient(b, j)
             if oa != ob:
@@ -234,19 +288,20 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
                     junctions.append((i, j, oa))  # exit
                 if ob:
                     junctions.append((i, j, ob))  # entry
+        junctions += [(i, j, o) for j, o in seg_contacts[i]]  # contacts
     m = 2 * n + len(junctions)
 
-    # backward: per phase Ψ̇ = −Aᵀ P Ψ from Ψ(t_{p+1}) = I; λ(t) = Ψ_p(t) G_p θ, θ = (λ(t_f), η)
+    # backward: per segment Ψ̇ = −Aᵀ P Ψ from Ψ(end) = I; λ(t) = Ψ(t) G θ, θ = (λ(t_f), η)
     eye = np.eye(2 * n)
     g_end = np.zeros((2 * n, m))
     g_end[:, :2 * n] = eye
     a_mat = np.zeros((2 * n, 2 * n))
     a_mat[:n, n:] = np.eye(n)
-    per_phase: dict[int, tuple[Any, np.ndarray]] = {}
-    readers: dict[int, Any] = {}
-    for i in reversed(range(len(phases))):
-        p = phases[i]
-        at = readers[p] = point_dense(fwd[p])
+    per_seg: dict[int, tuple[Any, np.ndarray]] = {}
+    readers = {p: point_dense(fwd[p]) for p in phases}
+    for i in reversed(range(len(segs))):
+        p, t_a, t_b = segs[i]
+        at = readers[p]
         bset = [j for j in range(n) if orient(p, j)]
         bb, vrows = np.ix_(bset, bset), [n + j for j in bset]
 
@@ -264,11 +319,11 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
                 psi[vrows, :] -= _solve(w[bb], w[bset, :] @ psi[n:, :])  # + μ̃ per column
             return (-a_mat.T @ psi).reshape(-1)
 
-        sol = solve_ivp(adj, (bounds[p + 1], bounds[p]), eye.reshape(-1), method="DOP853", rtol=costate_rtol,
+        sol = solve_ivp(adj, (t_b, t_a), eye.reshape(-1), method="DOP853", rtol=costate_rtol,
                         atol=1e-2 * costate_rtol, dense_output=True)
         if not sol.success:
             raise RuntimeError(f"costate integration failed in phase {p}: {sol.message}")
-        per_phase[p] = (sol.sol, g_end.copy())
+        per_seg[i] = (sol.sol, g_end.copy())
         g_start = sol.y[:, -1].reshape(2 * n, 2 * n) @ g_end
         for k, (ii, j, o) in enumerate(junctions):
             if ii == i:  # λ(τ⁻) = λ(τ⁺) + η o e_{v_j}
@@ -276,26 +331,19 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
         g_end = g_start
 
     # samples
-    kk = max(4, min(int(samples_per_phase), -(-MAX_SAMPLES // max(len(phases), 1))))
+    kk = max(4, min(int(samples_per_phase), -(-MAX_SAMPLES // max(len(segs), 1))))
     ts: list[float] = []
     ph: list[int] = []
     h_rows, s_rows, mu_rows, lam_rows, taus = [], [], [], [], []
-    for p in phases:
-        dense_b, g_p = per_phase[p]
+    for i, (p, t_a, t_b) in enumerate(segs):
+        dense_b, g_p = per_seg[i]
         at_f, at_b = readers[p], point_dense(dense_b)
         bset = [j for j in range(n) if orient(p, j)]
         bb = np.ix_(bset, bset)
-        tp = np.linspace(bounds[p], bounds[p + 1], kk).tolist()
-        for kt, t in enumerate(tp):
+        for t in np.linspace(t_a, t_b, kk).tolist():
             xs = at_f(t)
             q, v = xs[:n], xs[n:]
             tau = tau_of(p, t, xs)
-            if vm is not None and 0 < kt < kk - 1:
-                touch = [j for j in range(n) if j not in bset and abs(v[j]) >= (1.0 - 1e-6) * vm[j]]
-                if touch:
-                    return {"passed": None, "message": (
-                        f"joint {touch[0]} reaches its velocity limit at t = {t:.4f} s off its boundary arcs (a "
-                        "contact point, where the costate may jump too): not checked")}
             acc = pin.aba(model, data, q, v, tau)
             w = mirror_upper(np.array(pin.computeMinverse(model, data, q)))
             g = at_b(t).reshape(2 * n, 2 * n) @ g_p  # λ(t) = g θ
@@ -355,11 +403,13 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
     checks = {"max_abs_hamiltonian": float(np.max(np.abs(ham))), "switch_residual": float(sw_res),
               "sign_violation": float(viol), "singular_residual": float(sing), "multiplier_sign": mult}
     bad = [f"{k} = {v:.2g} > {tol[k]:.2g}" for k, v in checks.items() if not v <= tol[k]]
-    jumps = [(j, float(bounds[phases[i]]), float(theta[2 * n + k])) for k, (i, j, _o) in enumerate(junctions)]
+    jumps = [(j, float(segs[i][1]), float(theta[2 * n + k])) for k, (i, j, _o) in enumerate(junctions)]
     bjoints = sorted({j for p in phases for j in range(n) if orient(p, j)})
     what = (f"with the velocity-limit multipliers (boundary arcs of joint{'s' if len(bjoints) != 1 else ''} "
-            f"{', '.join(str(j) for j in bjoints)}; {len(junctions)} junction jump{'s' if len(junctions) != 1 else ''} "
-            "fitted, η >= 0)")
+            f"{', '.join(str(j) for j in bjoints)}"
+            + (f"; contact{'s' if len(contacts) > 1 else ''} with the limit: "
+               + ", ".join(f"joint {j} at t = {t:.4f} s" for j, t in contacts) if contacts else "")
+            + f"; {len(junctions)} junction jump{'s' if len(junctions) != 1 else ''} fitted, η >= 0)")
     msg = ((f"minimum principle {what} satisfied: " + ", ".join(f"{k} = {v:.1e}" for k, v in checks.items()))
            if not bad else f"minimum principle {what} violated: " + "; ".join(bad))
     if rank < m:

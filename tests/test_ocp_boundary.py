@@ -175,3 +175,30 @@ def test_one_link_closed_form():
     arc = (chk.t > t1 + 1e-9) & (chk.t < t2 - 1e-9)
     assert chk.multipliers[arc, 0] == pytest.approx((t2 - chk.t[arc]) / v_max, rel=1e-6, abs=1e-6 * eta_in)
     assert all(c.passed is not False for c in r.invariants)
+
+
+def test_a_contact_point_is_a_junction():
+    """The 2R arm at 3 rad/s, (-0.5645, -0.2300) -> (0.9831, -0.2724): the elbow leaves its lower limit,
+    brakes through zero and touches its upper limit at t = 0.8619 s inside a saturated arc (a contact
+    point, where the costate may jump as at a junction). With that jump the refined extremal passes the
+    state-constrained minimum principle, and what is left of H = 0 is the refinement's discretization: it
+    falls as h² (160 -> 640 RK4 steps: 2.0e-5 -> 1.2e-6); without it (the contact not seen) the fit misses
+    by 1.1e-2 at every step count."""
+    arm3 = load_arm("two_link_ibm7535", velocity_limit=3.0)
+    q0, qf = [-0.5645056439685436, -0.23002065308227304], [0.9831077814613254, -0.2724025908925163]
+    pr = dataclasses.replace(build_problem(arm3, q0, qf), inverse_dynamics=inverse_dynamics(arm3.model))
+    traj = straight_path_motion(arm3.model, pr.q0, pr.qf, pr.u_max, pr.v_max) if toppra_available() else None
+    vp = solve_velocity_limited(pr, traj)
+    structure = detect_boundary_structure(vp.direct, pr)
+    residual = {}
+    for steps in (160, 640):
+        ref = refine_boundary(pr, structure, vp.direct, steps_total=steps, warm=True, cold_fallback=False)
+        assert ref.found and ref.patterns == ["+-+", "-k+-"]
+        chk = check_pontryagin(arm3.model, ref, pr.q0, arm3.effort_limit, v_max=pr.v_max)
+        assert chk.passed is True, chk.message
+        assert "contact with the limit: joint 1 at t = 0.86" in chk.message
+        (j1, t1, e1), (j2, t2, e2), (j3, t3, e3) = chk.junction_jumps  # entry, exit, contact
+        assert (j1, j2, j3) == (1, 1, 1) and t3 == pytest.approx(0.8619, abs=1e-3)
+        assert e1 > 0 and e3 > 0 and abs(e2) <= 1e-9 * e1  # no jump where the arc ends, as for the double integrator
+        residual[steps] = chk.max_abs_hamiltonian
+    assert residual[640] < residual[160] / 8.0  # O(h²): 16x

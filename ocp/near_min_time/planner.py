@@ -550,8 +550,8 @@ def cruise_switching_functions(arm: Arm, plan: BangBangPlan, prob: StructureProb
     (kinds ``'c'``/``'k'`` by the sign of the speed; the limit's multiplier and the costate's jumps at
     their ends fitted), their torques from the dynamics (:func:`locked_dynamics`); costates to
     :data:`SWITCHING_COSTATE_RTOL`. None for a plan with a hold, coast or rest (a joint locked off a limit
-    by choice, which no extremal does). ``passed`` None when a joint touches its velocity limit outside its
-    cruise arcs. Raises OcpError when the costates cannot be integrated."""
+    by choice, which no extremal does). A joint that touches its velocity limit outside its cruise arcs is a
+    contact point (a jump fitted there too). Raises OcpError when the costates cannot be integrated."""
     n = plan.n
     bounds, tau, w = plan.phases_masked(prob.u_max)
     mids = 0.5 * (bounds[:-1] + bounds[1:])
