@@ -43,7 +43,8 @@ from .direct_polish import RTOL as RESIM_RTOL, open_loop_gain, polish_direct, ti
 from .phase_simulation import INTEGRATOR, PhaseMotion, interval_defects, simulate_phases
 from .verification import VERIFY_POSITION_EXCESS_TOL, VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
 from .pontryagin import PontryaginCheck, check_pontryagin
-from .velocity_emtc import MESH_TOL, VelocityPlan, direct_as_refined, solve_velocity_limited, velocity_binds
+from .velocity_emtc import (MESH_TOL, VelocityPlan, contact_refinement, direct_as_refined, solve_velocity_limited,
+                            velocity_binds)
 from .transcription import Guess, RefinedSolution, TimeOptimalProblem, default_guess, solve
 
 __all__ = ["EmtcResult", "EmtcStatus", "LocalOptimum", "build_problem", "solve_emtc", "resimulate", "velocity_limit",
@@ -794,37 +795,54 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
             f"{plan.direct.nodes if plan.direct else '?'} "
             f"intervals{' (refined mesh)' if refined_mesh else ''}, boundary-arc refinement; {timing})")
     why = plan.reason
-    ref = plan.refined
     mesh = [{"intervals": int(k), "tf": float(tf), "status": st, "converged": ok} for k, tf, st, ok in plan.mesh]
-    if ref is not None:
+
+    def refined_result(ref: RefinedSolution, note: str = "") -> tuple["EmtcResult | None", str, PontryaginCheck | None]:
+        # the refined extremal re-simulated independently, within the limits and Pontryagin-checked: its
+        # result, else why not (and its check, when it ran)
         try:
             motion = simulate_phases(arm.model, ref, q0a)
             te = resimulate(arm, ref, q0a, qfa, motion)
             peak_t, peak_v, excess = _motion_peaks(arm, ref, motion, vl=vl)
         except OcpError as exc:
-            te, why = None, f"the refined control's independent re-simulation failed: {exc}"
-        if te is not None:
-            ok_end = te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL
-            ok_lim = peak_v <= 1.0 + VELOCITY_EXCESS_TOL and peak_t <= 1.0 + 1e-9 and excess <= VERIFY_POSITION_EXCESS_TOL
-            if ok_end and ok_lim:
-                pmp = check_pontryagin(arm.model, ref, q0a, arm.effort_limit, q_lower=arm.q_lower,
-                                       q_upper=arm.q_upper, v_max=problem.v_max, motion=motion)
-                if pmp.passed is not False:
-                    msg = (f"{head}: refined extremal {'/'.join(ref.patterns)} verified (independent re-simulation "
-                           f"{te.position:.1e} / {te.velocity:.1e} from rest at the target, peak |v|/limit "
-                           f"{peak_v:.6f}, peak |tau|/limit {peak_t:.6f}); Pontryagin: {pmp.message}")
-                    return EmtcResult(
-                        status=EmtcStatus.SOLVED, found=True, message=msg, tf=float(ref.tf),
-                        switch_times=[[float(t) for t in sw] for sw in ref.switching_times],
-                        patterns=list(ref.patterns), local_optima=[LocalOptimum(float(ref.tf), tuple(ref.patterns))],
-                        terminal_error=te, peak_torque_ratio=peak_t, peak_velocity_ratio=peak_v,
-                        pmp_ok=pmp.passed, solve_time_s=time.perf_counter() - t_start, znw_tf=znw_tf, refined=ref,
-                        pmp=pmp, direct_mesh=mesh, **common)
-                why = f"the refined extremal {'/'.join(ref.patterns)} fails the Pontryagin check: {pmp.message}"
-            else:
-                why = (f"the refined extremal {'/'.join(ref.patterns)} is not verified: re-simulation ends "
-                       f"{te.position:.2e} / {te.velocity:.2e} from rest at the target, peak |v|/limit "
-                       f"{peak_v:.6f}, peak |tau|/limit {peak_t:.6f}, position limits passed by {max(excess, 0.0):.2g}")
+            return None, f"the refined control's independent re-simulation failed{note}: {exc}", None
+        ok_end = te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL
+        ok_lim = peak_v <= 1.0 + VELOCITY_EXCESS_TOL and peak_t <= 1.0 + 1e-9 and excess <= VERIFY_POSITION_EXCESS_TOL
+        if not (ok_end and ok_lim):
+            return None, (f"the refined extremal {'/'.join(ref.patterns)}{note} is not verified: re-simulation ends "
+                          f"{te.position:.2e} / {te.velocity:.2e} from rest at the target, peak |v|/limit "
+                          f"{peak_v:.6f}, peak |tau|/limit {peak_t:.6f}, position limits passed by "
+                          f"{max(excess, 0.0):.2g}"), None
+        pmp = check_pontryagin(arm.model, ref, q0a, arm.effort_limit, q_lower=arm.q_lower,
+                               q_upper=arm.q_upper, v_max=problem.v_max, motion=motion)
+        if pmp.passed is False:
+            return None, f"the refined extremal {'/'.join(ref.patterns)}{note} fails the Pontryagin check: {pmp.message}", pmp
+        msg = (f"{head}: refined extremal {'/'.join(ref.patterns)}{note} verified (independent re-simulation "
+               f"{te.position:.1e} / {te.velocity:.1e} from rest at the target, peak |v|/limit "
+               f"{peak_v:.6f}, peak |tau|/limit {peak_t:.6f}); Pontryagin: {pmp.message}")
+        return EmtcResult(
+            status=EmtcStatus.SOLVED, found=True, message=msg, tf=float(ref.tf),
+            switch_times=[[float(t) for t in sw] for sw in ref.switching_times],
+            patterns=list(ref.patterns), local_optima=[LocalOptimum(float(ref.tf), tuple(ref.patterns))],
+            terminal_error=te, peak_torque_ratio=peak_t, peak_velocity_ratio=peak_v,
+            pmp_ok=pmp.passed, solve_time_s=time.perf_counter() - t_start, znw_tf=znw_tf, refined=ref,
+            pmp=pmp, direct_mesh=mesh, **common), "", pmp
+
+    if plan.refined is not None:
+        res, why, pmp = refined_result(plan.refined)
+        if res is not None:
+            return res
+        if pmp is not None and any(sw for *_c, sw in pmp.contacts):
+            # a point contact with the limit at a joint's own switch, and the minimum principle fails: once more
+            # with a short boundary arc there (ocp.velocity_emtc.contact_refinement)
+            ref2 = contact_refinement(problem, plan, plan.refined, pmp.contacts)
+            if ref2 is not None:
+                res, why2, _pmp2 = refined_result(ref2, note=" (with a boundary arc where the first one touched the "
+                                                              f"limit at a switch, {'/'.join(plan.refined.patterns)} "
+                                                              f"at {plan.refined.tf:.9g} s)")
+                if res is not None:
+                    return res
+                why += f"; with a boundary arc at that contact: {why2}"
     direct = plan.direct
     assert direct is not None
     dref = direct_as_refined(direct)

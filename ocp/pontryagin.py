@@ -93,6 +93,8 @@ class PontryaginCheck:
             then hold ``S̃``, the switching functions with the multipliers, and ``hamiltonian`` the
             Lagrangian ``H + μ̃ᵀ q̈_B``.
         junction_jumps: There: per junction ``(joint, time s, η >= 0)``, the jump of ``λ_v`` of that joint.
+        contacts: There: where a joint touches its limit off its boundary arcs, ``(joint, time s, sign of its
+            speed, whether its own torque switches there)``.
         multipliers: There: the signed multipliers ``μ̃`` on ``t``, shape (K, n), 0 off the boundary arcs.
     """
 
@@ -112,6 +114,7 @@ class PontryaginCheck:
     multiplier_sign: float = float("nan")
     junction_jumps: list[tuple[int, float, float]] = field(default_factory=list, repr=False)
     multipliers: np.ndarray | None = field(default=None, repr=False)
+    contacts: list[tuple[int, float, int, bool]] = field(default_factory=list, repr=False)
 
     @classmethod
     def from_boundary(cls, out: dict[str, Any], n: int, message: str | None = None) -> "PontryaginCheck":
@@ -124,7 +127,7 @@ class PontryaginCheck:
                    out["switch_residual"], out["sign_violation"], out["singular_residual"], out["rank"],
                    out["tolerances"], out["t"], out["costates"], out["switching_functions"], out["hamiltonian"],
                    out["tau"], multiplier_sign=out["multiplier_sign"], junction_jumps=out["junction_jumps"],
-                   multipliers=out["multipliers"])
+                   multipliers=out["multipliers"], contacts=out["contacts"])
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (no arrays; nan -> None)."""
@@ -140,7 +143,8 @@ class PontryaginCheck:
             "rank": self.rank,
             "tolerances": dict(self.tolerances),
             **({"multiplier_sign": f(self.multiplier_sign),
-                "junction_jumps": [[int(j), float(t), float(e)] for j, t, e in self.junction_jumps]}
+                "junction_jumps": [[int(j), float(t), float(e)] for j, t, e in self.junction_jumps],
+                "contacts": [[int(j), float(t), int(o), bool(sw)] for j, t, o, sw in self.contacts]}
                if math.isfinite(self.multiplier_sign) else {}),
         }
 

@@ -225,8 +225,8 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
     Returns:
         The fields of a :class:`ocp.pontryagin.PontryaginCheck` as a dict (``passed``, ``message``, the
         measures, ``rank``, the sample arrays), and ``multiplier_sign``, ``junction_jumps`` (η per
-        junction: ``(joint, time s, η)``) and ``multipliers`` (μ̃ on the samples, shape (K, n), 0 off
-        the boundary arcs).
+        junction: ``(joint, time s, η)``), ``multipliers`` (μ̃ on the samples, shape (K, n), 0 off
+        the boundary arcs) and ``contacts`` (``(joint, time s, sign of its speed, at its own switch)``).
     """
     n = model.nv
     u_max = np.asarray(u_max, float)
@@ -275,7 +275,7 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
         for e0, e1 in zip(edges[:-1], edges[1:]):
             segs.append((p, e0, e1))
             seg_contacts.append(sorted(set(pending.pop(e0, []))) if segs[:-1] else [])
-    contacts = [(j, segs[i][1]) for i, cs in enumerate(seg_contacts) for j, _o in cs]
+    contacts = [(j, segs[i][1], o) for i, cs in enumerate(seg_contacts) for j, o in cs]
 
     # junctions between consecutive segments: (index in segs of the later one, joint, orientation)
     junctions: list[tuple[int, int, int]] = []
@@ -334,6 +334,7 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
     kk = max(4, min(int(samples_per_phase), -(-MAX_SAMPLES // max(len(segs), 1))))
     ts: list[float] = []
     ph: list[int] = []
+    sg: list[int] = []
     h_rows, s_rows, mu_rows, lam_rows, taus = [], [], [], [], []
     for i, (p, t_a, t_b) in enumerate(segs):
         dense_b, g_p = per_seg[i]
@@ -355,6 +356,7 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
                 mu[bset, :] = mb
             ts.append(t)
             ph.append(p)
+            sg.append(i)
             # L = H + μ̃ᵀ ṡ_B = 1 + λᵀ f + μ̃ᵀ q̈_B: equal to H where the motion holds the limit exactly, and
             # stationary in τ_B where a piecewise-constant boundary torque lets it drift off by O(h²)
             # (H is not: it moves with that torque's error at first order)
@@ -364,12 +366,14 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
             lam_rows.append(g)
             taus.append(tau)
     switch_rows: list[tuple[int, int]] = []
+    jumped = [{j for ii, j, _o in junctions if ii == i} for i in range(len(segs))]
     for i in range(len(ts) - 1):
         a, b = ph[i], ph[i + 1]
         if a == b:
             continue
         for j in range(n):
-            if {kinds[a][j], kinds[b][j]} == {"+", "-"}:
+            # (a joint that switches where it touches its limit may jump across S = 0: only the signs hold)
+            if {kinds[a][j], kinds[b][j]} == {"+", "-"} and j not in jumped[sg[i + 1]]:
                 switch_rows.append((i, j))
     singular_rows = [(i, j) for i in range(len(ts)) for j in range(n) if kinds[ph[i]][j] == "s"]
     a_ls, b_ls = condition_rows(h_rows, s_rows, switch_rows + singular_rows)
@@ -404,11 +408,18 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
               "sign_violation": float(viol), "singular_residual": float(sing), "multiplier_sign": mult}
     bad = [f"{k} = {v:.2g} > {tol[k]:.2g}" for k, v in checks.items() if not v <= tol[k]]
     jumps = [(j, float(segs[i][1]), float(theta[2 * n + k])) for k, (i, j, _o) in enumerate(junctions)]
+    # a contact where the joint's own torque switches: only the signs hold there (no S = 0 row), and a short
+    # boundary arc may be missing (the caller may refine with one)
+    at_switch = []
+    for j, t_c, o in contacts:
+        i = next(i for i, sgm in enumerate(segs) if sgm[1] == t_c)
+        at_switch.append((j, t_c, o, i > 0 and {kinds[segs[i - 1][0]][j], kinds[segs[i][0]][j]} == {"+", "-"}))
     bjoints = sorted({j for p in phases for j in range(n) if orient(p, j)})
     what = (f"with the velocity-limit multipliers (boundary arcs of joint{'s' if len(bjoints) != 1 else ''} "
             f"{', '.join(str(j) for j in bjoints)}"
             + (f"; contact{'s' if len(contacts) > 1 else ''} with the limit: "
-               + ", ".join(f"joint {j} at t = {t:.4f} s" for j, t in contacts) if contacts else "")
+               + ", ".join(f"joint {j} at t = {t:.4f} s" + (" (at its switch)" if sw else "") for j, t, _o, sw in
+                           at_switch) if contacts else "")
             + f"; {len(junctions)} junction jump{'s' if len(junctions) != 1 else ''} fitted, η >= 0)")
     msg = ((f"minimum principle {what} satisfied: " + ", ".join(f"{k} = {v:.1e}" for k, v in checks.items()))
            if not bad else f"minimum principle {what} violated: " + "; ".join(bad))
@@ -418,4 +429,4 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
     logger.info("pontryagin (boundary arcs): %s", msg)
     return {"passed": not bad, "message": msg, **checks, "rank": rank, "t": np.asarray(ts), "costates": lam,
             "switching_functions": s_fun, "hamiltonian": ham, "tau": tau_arr, "junction_jumps": jumps,
-            "multipliers": mus, "tolerances": tol}
+            "multipliers": mus, "tolerances": tol, "contacts": at_switch}

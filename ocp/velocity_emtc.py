@@ -147,8 +147,8 @@ from .core.problem import TimeOptimalProblem
 from .core.refine import RefinedSolution
 from .core.structure import Arc
 
-__all__ = ["VelocityPlan", "velocity_binds", "solve_velocity_limited", "direct_as_refined", "SLACK_SKIP", "MESH_TOL",
-           "MESH_EXCESS", "MESH_MAX_SIZE"]
+__all__ = ["VelocityPlan", "velocity_binds", "solve_velocity_limited", "direct_as_refined", "contact_structure",
+           "contact_refinement", "SLACK_SKIP", "MESH_TOL", "MESH_EXCESS", "MESH_MAX_SIZE", "CONTACT_ARC_FRACTION"]
 
 logger = logging.getLogger(__name__)
 
@@ -412,6 +412,62 @@ def _direct_and_boundary(problem: TimeOptimalProblem, toppra_traj: Any, *, coars
     logger.info("velocity path: direct %d/%d tf=%.9g, refined %s tf=%.12g (%s)", coarse, fine, sol_f.tf,
                 "/".join(ref.patterns), ref.tf, ", ".join(f"{k} {v:.2f}s" for k, v in timings.items()))
     return VelocityPlan(sol_f, ref, structure, note + "ok", timings, seed, mesh)
+
+
+#: Width of the boundary arc :func:`contact_refinement` puts at a contact, as a fraction of t_f (the
+#: refinement sets its length; a random 2R move at 2 rad/s: 6 ms of 0.948 s).
+CONTACT_ARC_FRACTION = 5e-3
+
+
+def contact_structure(structure: list[list[Arc]], refined: RefinedSolution,
+                      contacts: list[tuple[int, float, int, bool]]) -> list[list[Arc]] | None:
+    """``structure`` with a short boundary arc (``'c'`` at +v_max, ``'k'`` at -v_max, by the sign of the
+    speed; :data:`CONTACT_ARC_FRACTION` of t_f wide) at every contact where a joint touches its limit at
+    its own switch (``contacts`` as :attr:`ocp.pontryagin.PontryaginCheck.contacts`, on ``refined``'s
+    time, mapped onto the structure's by the ratio of their t_f); None when there is none."""
+    tf_s = max(a.t_end for arcs in structure for a in arcs)
+    scale = tf_s / float(refined.tf)
+    out = [list(arcs) for arcs in structure]
+    changed = False
+    for j, t_c, o, at_switch in contacts:
+        if not at_switch:
+            continue
+        arcs = out[j]
+        edges = [k for k in range(len(arcs) - 1) if {arcs[k].kind, arcs[k + 1].kind} == {"+", "-"}]
+        if not edges:
+            continue
+        k = min(edges, key=lambda k: abs(arcs[k].t_end - t_c * scale))
+        a, b = arcs[k], arcs[k + 1]
+        half = 0.5 * min(CONTACT_ARC_FRACTION * tf_s, a.t_end - a.t_start, b.t_end - b.t_start)
+        t_b = a.t_end
+        arcs[k:k + 2] = [Arc(a.kind, a.t_start, t_b - half), Arc("c" if o > 0 else "k", t_b - half, t_b + half),
+                         Arc(b.kind, t_b + half, b.t_end)]
+        changed = True
+    return out if changed else None
+
+
+def contact_refinement(problem: TimeOptimalProblem, plan: VelocityPlan, refined: RefinedSolution,
+                       contacts: list[tuple[int, float, int, bool]], refine_steps: int = 320,
+                       refine_max_iter: int = 40) -> RefinedSolution | None:
+    """The boundary-arc refinement once more, on :func:`contact_structure` of the plan's structure: where
+    the refined extremal touches a limit at a joint's own switch and fails the minimum principle, the
+    joint may have to ride its limit a while there (a random 2R move at 2 rad/s: the elbow's point
+    contact fails it, max |H| 1.4e-3; with a 6 ms arc there the refinement gives t_f 2.1e-6 s lower and
+    passes, 2.6e-6). The same settings and acceptance as the first refinement (found, not above the
+    direct t_f, within the state bounds); None otherwise or without such a contact."""
+    structure = contact_structure(plan.structure, refined, contacts) if plan.direct is not None else None
+    if structure is None:
+        return None
+    try:
+        ref = refine_boundary(problem, structure, plan.direct, steps_total=refine_steps, warm=True, cold_fallback=False,
+                              ipopt_options={"max_iter": int(refine_max_iter)})
+    except Exception as exc:  # noqa: BLE001 - reported, the first answer remains
+        logger.info("velocity path: refinement with contact arcs failed: %s", exc)
+        return None
+    if not ref.found or not ref.tf <= plan.direct.tf * (1.0 + 1e-6) or ref.path_violation > 1e-6:
+        logger.info("velocity path: refinement with contact arcs not accepted (%s, tf %.9g)", ref.status, ref.tf)
+        return None
+    return ref
 
 
 def direct_as_refined(sol: DirectSolution) -> RefinedSolution:

@@ -296,3 +296,20 @@ def test_the_refinement_is_not_run_on_a_slack_joint(ur5_3):
     # not an extremal, but its direct value's motion is verified (a feasible motion, no Pontryagin check)
     assert r.status == "direct_verified" and r.found and "not run" in r.message and r.pmp is None
     assert r.terminal_error.position <= 1e-6 and r.peak_velocity_ratio <= 1.0 + 1e-3
+
+
+def test_a_point_contact_at_a_switch_becomes_a_boundary_arc():
+    """The 2R arm at 2 rad/s, (-1.3382, -0.3499) -> (-0.2746, -1.3642): the first refinement touches the
+    elbow's lower limit at its own switch (0.5903 s) and fails the state-constrained minimum principle
+    (max |H| 1.4e-3 at every step count: no discretization error); with a short boundary arc there the
+    refinement is 2.1e-6 s faster and passes (ocp.velocity_emtc.contact_refinement)."""
+    arm2 = load_arm("two_link_ibm7535", velocity_limit=2.0)
+    q0, qf = [-1.3382078928550307, -0.3498933576434453], [-0.27458038374000404, -1.3641744182926645]
+    r = solve_emtc(arm2, q0, qf)
+    assert r.status == "solved" and r.found and r.pmp_ok is True, r.message
+    assert r.patterns == ["+c-", "-k+-k+-"] and "with a boundary arc where the first one touched the limit" in r.message
+    first = float(r.message.split("-k+-+- at ")[1].split(" s)")[0])
+    assert first - 5e-6 < r.tf < first  # the point contact's extremal was slower
+    assert r.pmp.max_abs_hamiltonian < 1e-4 and not any(sw for *_c, sw in r.pmp.contacts)
+    te = r.terminal_error
+    assert te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL
