@@ -54,7 +54,11 @@ unlifted direct solve of the multi-start without finishing):
    moves need none (0.08 % and 0.05 % from 40 to 80 intervals, peaks 1.0003 and 1.0007 of the limit).
 
 The caller (:func:`ocp.emtc.solve_emtc`) re-simulates whatever comes out independently and reports
-``solved`` only for a refined, verified extremal; a direct value alone is ``direct_verified`` when its
+``solved`` only for a refined, verified extremal that passes the state-constrained minimum principle
+(:mod:`ocp.pontryagin_boundary`). Where the refined extremal fails it while a joint touches its limit at
+its own switch (a point contact that the structure read off the mesh gives where the optimum rides the
+limit a while), it refines once more with a short boundary arc there (:func:`contact_refinement`) and
+checks that one. A direct value alone is ``direct_verified`` when its
 torques (polished, and run slower where they pass a velocity limit between the nodes:
 :mod:`ocp.direct_polish`) give a verified motion, else ``direct_only``.
 
