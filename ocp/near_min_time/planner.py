@@ -43,7 +43,9 @@
    minimum principle forbids) on an interval, an arc of the opposite sign is inserted at the worst
    instant and the NLP re-solved; the new structure is kept when t_f decreases. Repeated until no
    joint violates the sign condition (or ``max_structure_updates``). Not applied while a velocity or
-   position limit is active (the unconstrained minimum principle does not hold there).
+   position limit is active (the unconstrained minimum principle does not hold there; the answer's reported
+   check is then that of the state-constrained problem where its only locked arcs are cruise arcs,
+   :func:`cruise_switching_functions`).
 **Coast structure** (velocity limits binding; tried first. On arms with more first-sign combinations
 than seeds, UR5-6 and Panda-7, where the stages above cost seconds and their cruise and hold arcs need
 1.5-4x a wrist's bound while a big joint bangs, its answer stands alone; on smaller arms first on

@@ -61,8 +61,10 @@ class MultiResult:
         znw_status, znw_tf: The ZNW seed's status and t_f (s; nan when ZNW gave no t_f).
         n_rollouts: Compiled rollouts spent.
         structures: Per structure tried: patterns, tf, feasible, how it was made.
-        pmp: Pontryagin verdict on the answer (:func:`ocp.pontryagin.check_pontryagin` summary; None
-            when not checked).
+        pmp: Pontryagin verdict on the answer (:func:`ocp.pontryagin.check_pontryagin` summary; on a plan whose
+            only locked arcs are cruise arcs that of the state-constrained minimum principle,
+            :func:`ocp.near_min_time.planner.cruise_switching_functions`; ``passed`` None with a hold, coast or
+            rest; None when not checked).
     """
 
     status: MultiStatus
