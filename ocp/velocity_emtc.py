@@ -156,6 +156,11 @@ __all__ = ["VelocityPlan", "velocity_binds", "solve_velocity_limited", "direct_a
 
 logger = logging.getLogger(__name__)
 
+#: RK4 steps and IPOPT iterations of the boundary-arc refinement (``refine_steps``, ``refine_max_iter`` of
+#: :func:`solve_velocity_limited`; :func:`contact_refinement` uses the same).
+REFINE_STEPS = 320
+REFINE_MAX_ITER = 40
+
 #: The boundary-arc refinement is not run when some joint's interior (``'s'``) arcs cover at least this
 #: fraction of the direct t_f (a slack joint). Measured on the direct solutions: the moves it converged
 #: on have at most 0.04 (the 2R arm at 4 rad/s 0.00, the UR5-3 reference move 0.04); those it did not
@@ -254,8 +259,8 @@ def _toppra_guess(traj: Any, nodes: int) -> Guess:
 
 def solve_velocity_limited(problem: TimeOptimalProblem, toppra_traj: Any = None, *, guess: Guess | None = None,
                            seed_name: str = "given", coarse: int = 40,
-                           fine: int = 80, refine_steps: int = 320, fine_max_iter: int = 250,
-                           refine_max_iter: int = 40, slack_skip: float | None = SLACK_SKIP,
+                           fine: int = 80, refine_steps: int = REFINE_STEPS, fine_max_iter: int = 250,
+                           refine_max_iter: int = REFINE_MAX_ITER, slack_skip: float | None = SLACK_SKIP,
                            mesh_rounds: int = 3, mesh_tol: float = MESH_TOL,
                            mesh_max_size: int = MESH_MAX_SIZE, travel_limits: bool = True) -> VelocityPlan:
     """Direct transcription (coarse to fine), boundary-arc refinement, and where that gives no extremal
@@ -451,8 +456,8 @@ def contact_structure(structure: list[list[Arc]], refined: RefinedSolution,
 
 
 def contact_refinement(problem: TimeOptimalProblem, plan: VelocityPlan, refined: RefinedSolution,
-                       contacts: list[tuple[int, float, int, bool]], refine_steps: int = 320,
-                       refine_max_iter: int = 40) -> RefinedSolution | None:
+                       contacts: list[tuple[int, float, int, bool]], refine_steps: int = REFINE_STEPS,
+                       refine_max_iter: int = REFINE_MAX_ITER) -> RefinedSolution | None:
     """The boundary-arc refinement once more, on :func:`contact_structure` of the plan's structure: where
     the refined extremal touches a limit at a joint's own switch and fails the minimum principle, the
     joint may have to ride its limit a while there (a random 2R move at 2 rad/s: the elbow's point
