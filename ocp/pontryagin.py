@@ -30,7 +30,8 @@ kinds ``'c'``/``'k'`` of :mod:`ocp.boundary_refine`: a joint held at its velocit
 interior). There the minimum principle of the state-constrained problem is checked instead
 (:mod:`ocp.pontryagin_boundary`: the velocity limit's multiplier from the boundary torques' stationarity,
 the costate's jumps at the junctions fitted, ``μ >= 0`` measured as ``multiplier_sign``); a boundary arc
-whose torque reaches its bound is not checked (``passed = None``).
+whose torque comes within :data:`ocp.pontryagin_boundary.SATURATED_RTOL` of its bound is not checked
+(``passed = None``).
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ from .core.refine import RefinedSolution
 from .exceptions import OcpError
 from .core.resimulation import point_dense
 from .phase_simulation import PhaseMotion, simulate_phases
-from .pontryagin_boundary import check_boundary_arcs, condition_rows
+from .pontryagin_boundary import SATURATED_RTOL, check_boundary_arcs, condition_rows
 
 #: Phase kinds of a boundary arc (as :data:`ocp.boundary_refine.BOUNDARY_KINDS`; not imported: that
 #: module imports the compiled kernels).
@@ -213,12 +214,15 @@ def check_pontryagin(
             for j, k in enumerate(kinds):
                 if k in BOUNDARY_KINDS and refined._phase_controls:
                     ratio = max(ratio, float(np.max(np.abs(refined._phase_controls[p][j]))) / float(u_max[j]))
-        if not ratio < 1.0:
+        if not ratio < 1.0 - SATURATED_RTOL:
+            # (a random 2R move at 3 rad/s: -+/+-k+k+, the elbow's torque 0.99999x its bound on a boundary arc,
+            # where the optimum may hold the limit with the torque saturated: checked as a pure one, its signs
+            # missed by 1.2e-3)
             return _not_applicable(
                 f"not verified on boundary arcs (joint{'s' if len(boundary) > 1 else ''} "
                 f"{', '.join(str(j) for j in boundary)} held at the velocity limit): the boundary-arc torques reach "
-                f"the torque bound (max |tau|/limit {ratio:.4f}), not a pure boundary arc, where the multiplier of "
-                "the velocity limit is not determined by the torque alone", n)
+                f"the torque bound (max |tau|/limit {ratio:.6f}, within {SATURATED_RTOL:g} of it), not a pure "
+                "boundary arc, where the multiplier of the velocity limit is not determined by the torque alone", n)
         return _check_boundary(model, refined, q0, u_max, v_max, motion, samples_per_phase, tol, costate_rtol,
                                ratio)
     if v_max is not None:
