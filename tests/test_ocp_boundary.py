@@ -202,3 +202,17 @@ def test_a_contact_point_is_a_junction():
         assert e1 > 0 and e3 > 0 and abs(e2) <= 1e-9 * e1  # no jump where the arc ends, as for the double integrator
         residual[steps] = chk.max_abs_hamiltonian
     assert residual[640] < residual[160] / 8.0  # O(h²): 16x
+
+
+def test_a_boundary_arc_at_the_torque_bound_is_not_checked(arm, problem, plan):
+    """Where the boundary torque comes within 1e-3 of its bound, the velocity limit's multiplier is not
+    fixed by the torque's stationarity alone (the torque bound may be active too): not checked."""
+    ref = plan.refined
+    controls = [[np.array(c, float) for c in row] for row in ref._phase_controls]
+    for p, kinds in enumerate(ref.phase_kinds):
+        for j, k in enumerate(kinds):
+            if k in "ck":
+                controls[p][j] = np.full_like(controls[p][j], np.sign(controls[p][j][0]) * arm.effort_limit[j] * (1 - 1e-4))
+    near = dataclasses.replace(ref, _phase_controls=controls)
+    chk = check_pontryagin(arm.model, near, problem.q0, arm.effort_limit, v_max=problem.v_max)
+    assert chk.passed is None and "reach the torque bound" in chk.message
