@@ -114,10 +114,11 @@ def condition_rows(h_rows: list[np.ndarray], s_rows: list[np.ndarray],
     return np.vstack(rows), np.asarray(rhs)
 
 
-def _peaks(dense: Any, t_a: float, t_b: float, joints: list[int], n: int,
+def _peaks(dense: Any, t_a: float, t_b: float, joints: list[int], n: int, floor: np.ndarray,
            grid: int = 65) -> list[tuple[int, float, float, int]]:
-    """Per joint of ``joints``: ``(joint, time s, max |q̇_j|, sign of q̇_j there)`` on ``[t_a, t_b]`` of a
-    phase's dense output (a grid, then a bounded scalar search around its best point)."""
+    """Per joint of ``joints`` whose speed comes above ``floor[j]`` on a grid of ``[t_a, t_b]`` (a phase's
+    dense output): ``(joint, time s, max |q̇_j|, sign of q̇_j there)``, the peak from a bounded scalar
+    search around the grid's best point."""
     if not joints or t_b <= t_a:
         return []
     tt = np.linspace(t_a, t_b, grid)
@@ -125,6 +126,8 @@ def _peaks(dense: Any, t_a: float, t_b: float, joints: list[int], n: int,
     out = []
     for j in joints:
         k = int(np.argmax(np.abs(vv[j])))
+        if abs(vv[j, k]) < floor[j]:
+            continue
         lo, hi = tt[max(k - 1, 0)], tt[min(k + 1, grid - 1)]
         res = minimize_scalar(lambda t: -abs(float(dense(t)[n + j])), bounds=(lo, hi), method="bounded",
                               options={"xatol": 1e-12 * max(t_b, 1.0)})
@@ -255,7 +258,7 @@ def check_boundary_arcs(model: pin.Model, refined: RefinedSolution, u_max: np.nd
     if vm is not None:
         for i, p in enumerate(phases):
             free = [j for j in range(n) if not orient(p, j) and np.isfinite(vm[j])]
-            for j, t_c, peak, o in _peaks(fwd[p], float(bounds[p]), float(bounds[p + 1]), free, n):
+            for j, t_c, peak, o in _peaks(fwd[p], float(bounds[p]), float(bounds[p + 1]), free, n, 0.99 * vm):
                 if peak < (1.0 - CONTACT_RTOL) * vm[j]:
                     continue
                 at_start, at_end = t_c - bounds[p] <= eps, bounds[p + 1] - t_c <= eps
