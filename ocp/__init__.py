@@ -5,7 +5,8 @@
   multi-start.
 * Arm level: :mod:`ocp.emtc` (exact minimum-time control of a :class:`znw_pin.Arm`),
   :mod:`ocp.seeded` (extremals seeded with printed switching instants), :mod:`ocp.pontryagin`
-  (the minimum-principle check), :mod:`ocp.phase_simulation` (independent re-simulation),
+  (the minimum-principle check; :mod:`ocp.pontryagin_boundary`: that of the velocity-limited problem,
+  with the limits' multipliers, on motions with boundary arcs), :mod:`ocp.phase_simulation` (independent re-simulation),
   :mod:`ocp.plotting`.
 * :mod:`ocp.near_min_time`: the near-minimum-time planner (bang-bang, few switches, no costate
   guess, no transcription), :func:`solve_multi`.
