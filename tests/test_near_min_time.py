@@ -142,8 +142,9 @@ def test_one_link_cruise_closed_form() -> None:
 @given(v=st.floats(0.2, 0.9), d=st.floats(-2.0, 2.0).filter(lambda x: abs(x) > 0.3))
 def test_one_link_cruise_multiplier_closed_form(v: float, d: float) -> None:
     """Any move of the horizontal link long enough to reach its limit: the planner's '±c∓' answer is the
-    double integrator's extremal, and the check's multiplier is its closed form: λ_q = -sign(d)/v,
-    μ(t) = (t2 - t)/v on the cruise, one jump η = (t2 - t1)/v at its entry, none at its exit."""
+    double integrator's extremal, and the check's costate is its closed form: one jump η = (t2 - t1)/v at
+    the cruise's entry (where the multiplier μ(t) = (t2 - t)/v starts), none at its exit, the junctions
+    at t1 = v/a and t2 = t_f - v/a."""
     arm = load_arm("one_link_horizontal", velocity_limit=[v])
     inertia = pin.crba(arm.model, arm.new_data(), np.zeros(1))[0, 0]
     a = arm.effort_limit[0] / inertia
