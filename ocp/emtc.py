@@ -835,7 +835,7 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
         if pmp is not None and any(sw for *_c, sw in pmp.contacts):
             # a point contact with the limit at a joint's own switch, and the minimum principle fails: once more
             # with a short boundary arc there (ocp.velocity_emtc.contact_refinement)
-            ref2 = contact_refinement(problem, plan, plan.refined, pmp.contacts)
+            ref2 = contact_refinement(problem, plan, pmp.contacts)
             if ref2 is not None:
                 res, why2, _pmp2 = refined_result(ref2, note=" (with a boundary arc where the first one touched the "
                                                               f"limit at a switch, {'/'.join(plan.refined.patterns)} "

@@ -401,8 +401,7 @@ def _direct_and_boundary(problem: TimeOptimalProblem, toppra_traj: Any, *, coars
                             f"move; ocp.velocity_emtc)", timings, seed, mesh)
     t3 = time.perf_counter()
     try:
-        ref = refine_boundary(problem, structure, sol_f, steps_total=refine_steps, warm=True, cold_fallback=False,
-                              ipopt_options={"max_iter": int(refine_max_iter)})
+        ref = _refine(problem, structure, sol_f, refine_steps, refine_max_iter)
     except Exception as exc:  # noqa: BLE001 - reported, the direct value remains
         timings["refine"] = time.perf_counter() - t3
         return VelocityPlan(sol_f, None, structure, note + f"boundary-arc refinement of {'/'.join(pats)} failed: {exc}",
@@ -455,21 +454,28 @@ def contact_structure(structure: list[list[Arc]], refined: RefinedSolution,
     return out if changed else None
 
 
-def contact_refinement(problem: TimeOptimalProblem, plan: VelocityPlan, refined: RefinedSolution,
-                       contacts: list[tuple[int, float, int, bool]], refine_steps: int = REFINE_STEPS,
-                       refine_max_iter: int = REFINE_MAX_ITER) -> RefinedSolution | None:
+def _refine(problem: TimeOptimalProblem, structure: list[list[Arc]], direct: DirectSolution, refine_steps: int,
+            refine_max_iter: int) -> RefinedSolution:
+    """The boundary-arc refinement of ``structure`` from ``direct`` (IPOPT's warm start only, at most
+    ``refine_max_iter`` iterations, ``refine_steps`` RK4 steps); raises what it raises."""
+    return refine_boundary(problem, structure, direct, steps_total=refine_steps, warm=True, cold_fallback=False,
+                           ipopt_options={"max_iter": int(refine_max_iter)})
+
+
+def contact_refinement(problem: TimeOptimalProblem, plan: VelocityPlan, contacts: list[tuple[int, float, int, bool]],
+                       refine_steps: int = REFINE_STEPS, refine_max_iter: int = REFINE_MAX_ITER) -> RefinedSolution | None:
     """The boundary-arc refinement once more, on :func:`contact_structure` of the plan's structure: where
-    the refined extremal touches a limit at a joint's own switch and fails the minimum principle, the
+    the plan's refined extremal touches a limit at a joint's own switch and fails the minimum principle, the
     joint may have to ride its limit a while there (a random 2R move at 2 rad/s: the elbow's point
     contact fails it, max |H| 1.4e-3; with a 6 ms arc there the refinement gives t_f 2.1e-6 s lower and
     passes, 2.6e-6). The same settings and acceptance as the first refinement (found, not above the
     direct t_f, within the state bounds); None otherwise or without such a contact."""
-    structure = contact_structure(plan.structure, refined, contacts) if plan.direct is not None else None
+    ok = plan.direct is not None and plan.refined is not None
+    structure = contact_structure(plan.structure, plan.refined, contacts) if ok else None
     if structure is None:
         return None
     try:
-        ref = refine_boundary(problem, structure, plan.direct, steps_total=refine_steps, warm=True, cold_fallback=False,
-                              ipopt_options={"max_iter": int(refine_max_iter)})
+        ref = _refine(problem, structure, plan.direct, refine_steps, refine_max_iter)
     except Exception as exc:  # noqa: BLE001 - reported, the first answer remains
         logger.info("velocity path: refinement with contact arcs failed: %s", exc)
         return None

@@ -88,6 +88,7 @@ The module logs to ``logging.getLogger("ocp.near_min_time")`` (silent unless con
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -573,14 +574,8 @@ def cruise_switching_functions(arm: Arm, plan: BangBangPlan, prob: StructureProb
             torques[key] = locked_dynamics(arm.model, w[p] > 0.5)[1]
         return torques[key](x[:n], x[n:], tau[p])
 
-    r = prob.rollout(plan)
-    ref = RefinedSolution(
-        found=True, status="near_min_time", tf=float(plan.tf),
-        switching_times=[list(map(float, sw)) for sw in plan.switches], patterns=plan.patterns(), structure=[],
-        input_patterns=plan.patterns(), phase_durations=np.diff(bounds), phase_kinds=["".join(k) for k in kinds],
-        collapsed_phases=[], spurious_arcs=[], t=r.t, q=r.x[:, :n], v=r.x[:, n:], tau=np.zeros((len(r.t) - 1, n)),
-        terminal_defect=float("nan"), iterations=0, solve_time_s=0.0,
-        _phase_controls=[[np.array([tau[p, j] * w[p, j]]) for j in range(n)] for p in range(len(mids))])
+    # (the bang-bang view, its phases with the cruise arcs' kinds; its locked joints' torques are control's)
+    ref = dataclasses.replace(_refined_view(plan, prob), phase_kinds=["".join(k) for k in kinds])
     try:
         out = check_boundary_arcs(arm.model, ref, prob.u_max, motion, DEFAULT_TOLERANCES, samples_per_phase=12,
                                   costate_rtol=SWITCHING_COSTATE_RTOL, v_max=prob.v_max, control=control)
