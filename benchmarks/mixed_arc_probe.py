@@ -1,0 +1,271 @@
+"""Probe: what a *mixed arc* would give the planner on a velocity-limited UR5-3 move (not part of the package).
+
+On UR5-3 move 2 of ``benchmarks/near_min_time.py --arms ur5-3 --n 20``, the lift is the bottleneck. EMTC
+puts the pan and the elbow on their own velocity limits while the lift accelerates and brakes, and lets
+them leave those limits on interior arcs while the lift cruises. The planner's arcs are bangs, cruise arcs,
+coasts, holds and rests. When the elbow brakes or accelerates at full torque while the lift cruises,
+holding the lift on its limit needs 2.18x and 1.86x its bound, so the planner's answer is 3.54 % slower.
+
+A **mixed arc** of joint ``j`` with partner ``b`` gives ``j`` the torque that holds ``b`` on its limit
+(q̈_b = 0) with ``b``'s torque at ``s·τ_max,b``. It is the masked solve with row ``b`` in place of row
+``j``: ``M[R, F] q̈_F = τ_R − h_R`` with ``R = F \\ {j} ∪ {b}``, where ``F`` is the joints not locked;
+then ``τ_j = M[j, F] q̈_F + h_j``. This script solves the plan below with it and re-simulates the answer:
+
+* pan ``+ c − coast x c +``, lift ``+ c −``, elbow ``− c x coast x c +``;
+* unknowns: the 14 arc ends (t_f fixed at each value of ``--tf``);
+* fixed-step RK4 (``--steps`` per t_f) on Pinocchio (CRBA, RNEA), in Python;
+* Levenberg–Marquardt on the terminal and cruise-entry equations with the order kept, then SLSQP
+  (minimize t_f; velocity limits, locked and mixed torques within their bounds, and every mixed arc
+  inside its partner's cruise arc);
+* the answer re-simulated with SciPy DOP853 (rtol 1e-11): terminal error, peak |τ|/limit, peak speed/limit.
+
+It prints the planner's t_f for the move (``ocp.solve_multi``), and EMTC's with ``--emtc`` (about 7 s).
+Measured 2026-12-24: 1.076 s is feasible (re-simulated terminal error 3.0e-7 rad, 1.0e-6 rad/s), against EMTC's
+1.07561 s and the planner's 1.11366 s. It takes minutes, because the rollouts run in Python.
+
+    python benchmarks/mixed_arc_probe.py [--tf 1.08 1.078 1.076] [--steps 150] [--emtc]
+
+Units: s, rad, rad/s, N·m.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import pinocchio as pin
+from scipy.integrate import solve_ivp
+from scipy.optimize import least_squares, minimize
+
+from ocp import solve_multi
+from ocp.emtc import solve_emtc
+from ocp.verification import velocity_limit
+from znw_pin import load_arm
+
+JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"]
+Q0 = np.array([1.4296171063502774, -1.8656576987781426, 0.9186217857197763])
+QF = np.array([-1.297377517589764, 1.4527156893995463, 0.16584488099636685])
+#: Per joint its arcs: "+"/"-" bang, "c" cruise (locked; entered at the velocity limit), "l" coast
+#: (locked at its entry speed), ("x", b, s) mixed arc with partner b whose torque is s·τ_max,b.
+PLAN = [["+", "c", "-", "l", ("x", 1, -1.0), "c", "+"],
+        ["+", "c", "-"],
+        ["-", "c", ("x", 1, 1.0), "l", ("x", 1, -1.0), "c", "+"]]
+#: Arc ends per joint (s), read off EMTC's mesh and a first restoration at 1.08 s.
+SEED = [[0.0088, 0.0156, 0.0406, 1.0363, 1.0379, 1.0745], [0.0558, 1.0385],
+        [0.0051, 0.0566, 0.0808, 1.0074, 1.0356, 1.0771]]
+
+
+class MixedPlan:
+    """The plan's rollouts and constraints on ``arm`` (see the module docstring)."""
+
+    def __init__(self, arm, plan, steps: float):
+        self.model, self.data = arm.model, arm.model.createData()
+        self.n = arm.n
+        self.u = np.asarray(arm.effort_limit, float)
+        self.v = velocity_limit(arm)
+        self.plan = [[m if isinstance(m, tuple) else (m,) for m in arcs] for arcs in plan]
+        self.steps = steps
+
+    def accel(self, q, v, modes):
+        """(q̈, τ) with the joints' modes of one phase (locked and mixed torques from the dynamics)."""
+        n = self.n
+        M = pin.crba(self.model, self.data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        h = pin.nonLinearEffects(self.model, self.data, q, v)
+        locked = [j for j, m in enumerate(modes) if m[0] in "cl"]
+        if any(m[0] == "x" and m[1] not in locked for m in modes):
+            raise ValueError("a mixed arc outside its partner's cruise arc")
+        mixed = [(j, m[1], m[2]) for j, m in enumerate(modes) if m[0] == "x"]
+        free = [j for j in range(n) if j not in locked]
+        tau = np.array([(1.0 if m[0] == "+" else -1.0) * self.u[j] if m[0] in "+-" else np.nan
+                        for j, m in enumerate(modes)])
+        for _, b, s in mixed:
+            tau[b] = s * self.u[b]
+        rows = [j for j in free if all(j != mj for mj, _, _ in mixed)] + [b for _, b, _ in mixed]
+        qdd = np.zeros(n)
+        if free:
+            qdd[free] = np.linalg.solve(M[np.ix_(rows, free)], tau[rows] - h[rows])
+        return qdd, M @ qdd + h
+
+    def _split(self, z):
+        out, k = [], 0
+        for arcs in self.plan:
+            out.append(np.asarray(z[k:k + len(arcs) - 1]))
+            k += len(arcs) - 1
+        return out
+
+    def _phases(self, z, tf):
+        ends = self._split(z)
+        events = sorted((float(t), j) for j, e in enumerate(ends) for t in e)
+        return [0.0] + [t for t, _ in events] + [tf], [j for _, j in events]
+
+    def phase_steps(self, z, tf):
+        """RK4 steps per phase at the arc ends ``z`` (kept fixed while a solver varies them: smooth rollouts)."""
+        times, _ = self._phases(z, tf)
+        return [max(2, int(np.ceil(max(b - a, 0.0) * self.steps / tf))) for a, b in zip(times[:-1], times[1:])]
+
+    def rollout(self, z, tf, x0, xf, steps):
+        """Terminal equations, cruise-entry equations and the margins (≥ 0 feasible) of the arc ends ``z``
+        (``steps``: RK4 steps per phase, :meth:`phase_steps`)."""
+        n = self.n
+        times, who = self._phases(z, tf)
+        cur = [0] * n
+        x = x0.copy()
+        entry, margin = [], {}
+        for p in range(len(times) - 1):
+            modes = [self.plan[j][cur[j]] for j in range(n)]
+            k = steps[p]
+            hh = (times[p + 1] - times[p]) / k
+
+            def f(xx, modes=modes):
+                qdd, tq = self.accel(xx[:n], xx[n:], modes)
+                return np.concatenate([xx[n:], qdd]), tq
+
+            for _ in range(k):
+                k1, tq = f(x)
+                for j, m in enumerate(modes):
+                    if m[0] in "clx":
+                        key = (j, cur[j], "torque")
+                        margin[key] = min(margin.get(key, np.inf), 1.0 - abs(tq[j]) / self.u[j])
+                    if m[0] != "c":
+                        key = (j, cur[j], "speed")
+                        margin[key] = min(margin.get(key, np.inf), self.v[j] - abs(x[n + j]))
+                k2, _ = f(x + 0.5 * hh * k1)
+                k3, _ = f(x + 0.5 * hh * k2)
+                k4, _ = f(x + hh * k3)
+                x = x + hh / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            if p < len(who):
+                j = who[p]
+                cur[j] += 1
+                if self.plan[j][cur[j]][0] == "c":
+                    entry.append(abs(x[n + j]) - self.v[j])
+        keys = [(j, a, kind) for j, arcs in enumerate(self.plan) for a, m in enumerate(arcs)
+                for kind in (("torque",) if m[0] in "clx" else ()) + (("speed",) if m[0] != "c" else ())]
+        term = np.concatenate([x[:n] - xf[:n], x[n:] * tf / 2.0])
+        return term, np.array(entry), np.array([margin.get(k_, 0.0) for k_ in keys])
+
+    def order(self, z, tf):
+        """Arc lengths (≥ 0) and, per mixed arc, its distance inside its partner's cruise arc."""
+        ends = self._split(z)
+        out = []
+        for e in ends:
+            if len(e):
+                out += [e[0], *np.diff(e), tf - e[-1]]
+        for j, arcs in enumerate(self.plan):
+            for a, m in enumerate(arcs):
+                if m[0] == "x":
+                    c = next(k for k, mm in enumerate(self.plan[m[1]]) if mm[0] == "c")
+                    x_in = ends[j][a - 1] if a > 0 else 0.0
+                    x_out = ends[j][a] if a < len(arcs) - 1 else tf
+                    out += [x_in - ends[m[1]][c - 1], ends[m[1]][c] - x_out]
+        return np.array(out)
+
+
+def restore(mp: MixedPlan, z0, tf, x0, xf):
+    """Levenberg–Marquardt (SciPy ``least_squares``) on the terminal and cruise-entry equations at ``tf``,
+    the order as a penalty; returns the arc ends and the largest residual."""
+
+    steps = mp.phase_steps(z0, tf)
+    n_res = None
+
+    def res(z):
+        nonlocal n_res
+        o = np.minimum(mp.order(z, tf), 0.0)
+        try:
+            term, entry, _ = mp.rollout(z, tf, x0, xf, steps)
+        except (ValueError, np.linalg.LinAlgError):  # a mixed arc outside its partner's cruise
+            return np.full(n_res, 1e3)
+        out = np.concatenate([term, entry, 10.0 * o])
+        n_res = out.size
+        return out
+
+    r = least_squares(res, np.clip(z0, 0.0, tf), bounds=(0.0, tf), xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=400)
+    return r.x, float(np.max(np.abs(r.fun)))
+
+
+def minimize_tf(mp: MixedPlan, z0, tf0, x0, xf):
+    """SLSQP over the arc ends and t_f from a restored plan; returns ``(z, tf, residual, min margin)``."""
+    steps = mp.phase_steps(z0, tf0)
+    sizes = [v.size for v in mp.rollout(z0, tf0, x0, xf, steps)]
+
+    def ev(w):
+        try:
+            return mp.rollout(w[:-1], w[-1], x0, xf, steps)
+        except (ValueError, np.linalg.LinAlgError):  # an iterate with a mixed arc outside its partner's cruise
+            return np.full(sizes[0], 1e3), np.full(sizes[1], 1e3), np.full(sizes[2], -1e3)
+
+    cons = [{"type": "eq", "fun": lambda w: np.concatenate(ev(w)[:2])},
+            {"type": "ineq", "fun": lambda w: ev(w)[2]},
+            {"type": "ineq", "fun": lambda w: mp.order(w[:-1], w[-1])}]
+    w0 = np.concatenate([z0, [tf0]])
+    r = minimize(lambda w: w[-1], w0, jac=lambda w: np.eye(w.size)[-1], constraints=cons, method="SLSQP",
+                 options={"maxiter": 150, "ftol": 1e-12})
+    term, entry, marg = ev(r.x)
+    return r.x[:-1], float(r.x[-1]), float(np.max(np.abs(np.concatenate([term, entry])))), float(np.min(marg))
+
+
+def resimulate(mp: MixedPlan, z, tf, x0, xf):
+    """SciPy DOP853 (rtol 1e-11) on the same control law, phase by phase: (max |q − q_f|, max |v|,
+    peak |τ|/limit, peak speed/limit)."""
+    n = mp.n
+    times, who = mp._phases(z, tf)
+    cur = [0] * n
+    x = x0.copy()
+    peak_tau = peak_v = 0.0
+    for p in range(len(times) - 1):
+        modes = [mp.plan[j][cur[j]] for j in range(n)]
+        if times[p + 1] > times[p]:
+            sol = solve_ivp(lambda _t, xx: np.concatenate([xx[n:], mp.accel(xx[:n], xx[n:], modes)[0]]),
+                            (times[p], times[p + 1]), x, method="DOP853", rtol=1e-11, atol=1e-12, dense_output=True)
+            for t in np.linspace(times[p], times[p + 1], 20):
+                xx = sol.sol(t)
+                tq = mp.accel(xx[:n], xx[n:], modes)[1]
+                peak_tau = max(peak_tau, float(np.max(np.abs(tq) / mp.u)))
+                peak_v = max(peak_v, float(np.max(np.abs(xx[n:]) / mp.v)))
+            x = sol.y[:, -1]
+        if p < len(who):
+            cur[who[p]] += 1
+    return float(np.max(np.abs(x[:n] - xf[:n]))), float(np.max(np.abs(x[n:]))), peak_tau, peak_v
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--tf", type=float, nargs="+", default=[1.08, 1.078, 1.076], help="t_f values to restore at, s")
+    ap.add_argument("--steps", type=float, default=150.0, help="RK4 steps per t_f")
+    ap.add_argument("--emtc", action="store_true", help="also solve EMTC on the move (about 7 s)")
+    args = ap.parse_args()
+    arm = load_arm("ur5", joints=JOINTS)
+    x0, xf = np.concatenate([Q0, np.zeros(3)]), np.concatenate([QF, np.zeros(3)])
+    m = solve_multi(arm, Q0, QF)
+    print(f"planner (ocp.solve_multi): {m.status}, t_f {m.tf:.6f} s, patterns {m.patterns}")
+    if args.emtc:
+        e = solve_emtc(arm, Q0, QF)
+        print(f"EMTC: {e.status}, t_f {e.tf:.6f} s")
+    mp = MixedPlan(arm, PLAN, args.steps)
+    z = np.concatenate([np.asarray(s, float) for s in SEED])
+    best = None
+    t0 = time.perf_counter()
+    for tf in args.tf:
+        zr, rr = restore(mp, z * tf / 1.08, tf, x0, xf)
+        print(f"restored at t_f {tf:.6f} s: residual {rr:.1e} ({time.perf_counter() - t0:.0f} s)")
+        if rr > 1e-8:
+            continue
+        zs, tfs, res, marg = minimize_tf(mp, zr, tf, x0, xf)
+        ok = res < 1e-8 and marg > -1e-9
+        print(f"  SLSQP: t_f {tfs:.6f} s, residual {res:.1e}, min margin {marg:.1e}, {'feasible' if ok else 'infeasible'}"
+              f" ({time.perf_counter() - t0:.0f} s)")
+        z = zs if ok else zr
+        if ok and (best is None or tfs < best[1]):
+            best = (zs, tfs)
+    if best is None:
+        print("no feasible plan")
+        return
+    dq, dv, pt, pv = resimulate(mp, best[0], best[1], x0, xf)
+    print(f"best t_f {best[1]:.6f} s ({100 * (best[1] / m.tf - 1):+.2f} % against the planner); re-simulated "
+          f"(DOP853 rtol 1e-11): |q - q_f| {dq:.1e} rad, |v| {dv:.1e} rad/s, peak |tau|/limit {pt:.6f}, "
+          f"peak speed/limit {pv:.9f}")
+
+
+if __name__ == "__main__":
+    main()
