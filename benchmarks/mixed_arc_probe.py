@@ -135,6 +135,8 @@ class MixedPlan:
                 k3, _ = f(x + 0.5 * hh * k2)
                 k4, _ = f(x + hh * k3)
                 x = x + hh / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+                if not np.all(np.abs(x) < 1e6):
+                    raise ValueError("the rollout diverged")
             if p < len(who):
                 j = who[p]
                 cur[j] += 1
@@ -167,18 +169,15 @@ def restore(mp: MixedPlan, z0, tf, x0, xf):
     the order as a penalty; returns the arc ends and the largest residual."""
 
     steps = mp.phase_steps(z0, tf)
-    n_res = None
+    n_res = 2 * mp.n + sum(m[0] == "c" for arcs in mp.plan for m in arcs) + mp.order(z0, tf).size
 
     def res(z):
-        nonlocal n_res
         o = np.minimum(mp.order(z, tf), 0.0)
         try:
             term, entry, _ = mp.rollout(z, tf, x0, xf, steps)
         except (ValueError, np.linalg.LinAlgError):  # a mixed arc outside its partner's cruise
             return np.full(n_res, 1e3)
-        out = np.concatenate([term, entry, 10.0 * o])
-        n_res = out.size
-        return out
+        return np.concatenate([term, entry, 10.0 * o])
 
     r = least_squares(res, np.clip(z0, 0.0, tf), bounds=(0.0, tf), xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=400)
     return r.x, float(np.max(np.abs(r.fun)))
