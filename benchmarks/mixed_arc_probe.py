@@ -25,6 +25,16 @@ Measured 2026-12-24: 1.076 s is feasible (re-simulated terminal error 3.0e-7 rad
 
     python benchmarks/mixed_arc_probe.py [--tf 1.08 1.078 1.076] [--steps 150] [--emtc]
 
+``--ramps``: instead, the **ramp estimate** of t_f on the 20 UR5-3 moves of ``near_min_time.py --arms ur5-3
+--n 20`` (seed 0), beside the planner's t_f (and EMTC's with ``--emtc``, minutes). The bottleneck ``b``
+(largest |Δq_i|/v_max,i) bangs toward its target from rest. Every other joint bangs with the sign
+``σ_b·sign((M⁻¹)_ib)`` (at q0), which helps b accelerate, and is locked when it reaches its own limit.
+This is simulated (RK4, 0.2 ms) until b reaches its limit, at t_a. The same is done backward in time
+from rest at qf (the braking torques, signs from M⁻¹ at qf), until t_d. Then t_f = t_a + T_c + t_d, where
+b cruises through T_c = (the remaining distance)/v_max,b. The helpers' motion between the ramps is left
+out, so this is an estimate, not a motion. Measured 2026-12-24 against EMTC's (mesh) values: within
+0.06 % on 16 of the 20 moves, among them moves 2 and 14, which the planner misses by 3.5 % and 4.2 %.
+
 Units: s, rad, rad/s, N·m.
 """
 
@@ -228,12 +238,93 @@ def resimulate(mp: MixedPlan, z, tf, x0, xf):
     return float(np.max(np.abs(x[:n] - xf[:n]))), float(np.max(np.abs(x[n:]))), peak_tau, peak_v
 
 
+def _ramp(mp: MixedPlan, x0, signs, b, backward: bool, h: float = 2e-4, t_max: float = 2.0):
+    """Bang every joint with ``signs`` from ``x0``, locking each joint when it reaches its velocity limit,
+    until ``b`` reaches its own; in reversed time with ``backward`` (from rest at the target). Returns
+    (time, state there); raises ValueError when b does not reach its limit within ``t_max``."""
+    n = mp.n
+    locked = [False] * n
+    x, t = x0.copy(), 0.0
+    direction = -1.0 if backward else 1.0
+    while t < t_max:
+        modes = [("c",) if locked[j] else (("+",) if signs[j] > 0 else ("-",)) for j in range(n)]
+
+        def f(xx, modes=modes):
+            return direction * np.concatenate([xx[n:], mp.accel(xx[:n], xx[n:], modes)[0]])
+
+        k1 = f(x)
+        k2 = f(x + 0.5 * h * k1)
+        k3 = f(x + 0.5 * h * k2)
+        k4 = f(x + h * k3)
+        xn = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        over = [j for j in range(n) if not locked[j] and abs(xn[n + j]) >= mp.v[j]]
+        if over:  # the first joint to reach its limit in this step, cut there (linearly) and locked
+            frac = {j: (mp.v[j] - abs(x[n + j])) / max(abs(xn[n + j]) - abs(x[n + j]), 1e-300) for j in over}
+            j = min(over, key=lambda k: frac[k])
+            xn = x + frac[j] * (xn - x)
+            xn[n + j] = np.sign(xn[n + j]) * mp.v[j]
+            locked[j] = True
+            t += frac[j] * h
+            if j == b:
+                return t, xn
+        else:
+            t += h
+        x = xn
+    raise ValueError(f"joint {b} does not reach its velocity limit within {t_max} s")
+
+
+def ramp_estimate(arm, q0, qf) -> tuple[float, int]:
+    """The ramp estimate of t_f (see the module docstring) and the bottleneck joint."""
+    n = arm.n
+    mp = MixedPlan(arm, [["+"]] * n, 150.0)
+    d = qf - q0
+    b = int(np.argmax(np.abs(d) / mp.v))
+    sb = float(np.sign(d[b]))
+
+    def helping(q):
+        M = pin.crba(mp.model, mp.data, q)
+        m_inv = np.linalg.inv(np.triu(M) + np.triu(M, 1).T)
+        return np.array([sb * np.sign(m_inv[i, b]) if i != b else sb for i in range(n)])
+
+    ta, xa = _ramp(mp, np.concatenate([q0, np.zeros(n)]), helping(q0), b, backward=False)
+    td, xd = _ramp(mp, np.concatenate([qf, np.zeros(n)]), -helping(qf), b, backward=True)
+    tc = (xd[b] - xa[b]) / (sb * mp.v[b])
+    if tc < 0.0:
+        raise ValueError(f"joint {b} does not cruise: its ramps overlap by {-tc:.3g} s")
+    return ta + tc + td, b
+
+
+def ramps(emtc: bool) -> None:
+    """The ramp estimate beside the planner (and EMTC) on the 20 UR5-3 moves of the planner benchmark."""
+    from near_min_time import random_moves  # (benchmarks/, this script's folder)
+
+    arm = load_arm("ur5", joints=JOINTS)
+    print("| move | bottleneck | ramp t_f | planner t_f | " + ("EMTC t_f | ramp / EMTC − 1 | planner / EMTC − 1 |" if emtc else ""))
+    print("|---|---|---|---|" + ("---|---|---|" if emtc else ""))
+    for i, (q0, qf) in enumerate(random_moves(arm, 20, 0, 2.0)):
+        m = solve_multi(arm, q0, qf)
+        try:
+            tr, b = ramp_estimate(arm, q0, qf)
+            ramp_s, b_s = f"{tr:.5f}", arm.joint_names[b]
+        except ValueError as exc:
+            tr, ramp_s, b_s = float("nan"), f"({exc})", ""
+        row = f"| {i} | {b_s} | {ramp_s} | {m.tf:.5f} |"
+        if emtc:
+            e = solve_emtc(arm, q0, qf)
+            row += f" {e.tf:.5f} | {100 * (tr / e.tf - 1):+.3f} % | {100 * (m.tf / e.tf - 1):+.3f} % |"
+        print(row, flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--tf", type=float, nargs="+", default=[1.08, 1.078, 1.076], help="t_f values to restore at, s")
     ap.add_argument("--steps", type=float, default=150.0, help="RK4 steps per t_f")
-    ap.add_argument("--emtc", action="store_true", help="also solve EMTC on the move (about 7 s)")
+    ap.add_argument("--emtc", action="store_true", help="also solve EMTC on the move (about 7 s; --ramps: every move)")
+    ap.add_argument("--ramps", action="store_true", help="the ramp estimate on the 20 UR5-3 benchmark moves instead")
     args = ap.parse_args()
+    if args.ramps:
+        ramps(args.emtc)
+        return
     arm = load_arm("ur5", joints=JOINTS)
     x0, xf = np.concatenate([Q0, np.zeros(3)]), np.concatenate([QF, np.zeros(3)])
     m = solve_multi(arm, Q0, QF)
