@@ -24,6 +24,8 @@ Measured 2026-12-24: 1.076 s is feasible (re-simulated terminal error 3.0e-7 rad
 1.07561 s and the planner's 1.11366 s. It takes minutes, because the rollouts run in Python.
 
     python benchmarks/mixed_arc_probe.py [--tf 1.08 1.078 1.076] [--steps 150] [--emtc]
+    python benchmarks/mixed_arc_probe.py --ramps [--emtc]
+    python benchmarks/mixed_arc_probe.py --auto 2 14 [--emtc]
 
 ``--ramps``: instead, the **ramp estimate** of t_f on the 20 UR5-3 moves of ``near_min_time.py --arms ur5-3
 --n 20`` (seed 0), beside the planner's t_f (and EMTC's with ``--emtc``, minutes). The bottleneck ``b``
@@ -34,6 +36,23 @@ from rest at qf (the braking torques, signs from M⁻¹ at qf), until t_d. Then 
 b cruises through T_c = (the remaining distance)/v_max,b. The helpers' motion between the ramps is left
 out, so this is an estimate, not a motion. Measured 2026-12-24 against EMTC's (mesh) values: within
 0.06 % on 16 of the 20 moves, among them moves 2 and 14, which the planner misses by 3.5 % and 4.2 %.
+
+``--auto MOVE ...``: the **automatic helper plan** on those UR5-3 moves, built without EMTC's motion:
+
+1. the two ramps above (their end states, and when each helper reached its limit);
+2. between them, the bottleneck cruises and every helper makes a transition from its limit speed to a
+   coast speed, coasts, and makes a transition to its limit speed at the start of the down-ramp. The
+   transitions are bangs, simulated forward from the up-ramp's end and backward from the down-ramp's
+   start; the coast speeds make the two coasts meet (Levenberg–Marquardt, one unknown a helper);
+3. where a bang transition needs more than the bottleneck's bound to hold it on its limit, that
+   transition becomes a mixed arc (for the helper with the largest coupling M_bj only: two mixed arcs with
+   one partner at the same time are singular), and step 2 is repeated;
+4. the plan is restored at the ramp t_f and SLSQP minimizes t_f (from slightly later t_f when it stops a
+   hair outside), then the answer is re-simulated.
+
+Measured 2026-12-24: move 2, 1.075515 s (EMTC 1.075612 s, the planner 1.113661 s); move 14, 0.809599 s
+(EMTC 0.809645 s, the planner 0.843418 s); each re-simulated within 5.1e-7 rad and 3.7e-7 rad/s of rest at
+the target, at peak |τ|/limit 1.0. On moves 5 and 7 the coasts do not meet (step 2), so there is no plan.
 
 Units: s, rad, rad/s, N·m.
 """
@@ -241,9 +260,11 @@ def resimulate(mp: MixedPlan, z, tf, x0, xf):
 def _ramp(mp: MixedPlan, x0, signs, b, backward: bool, h: float = 2e-4, t_max: float = 2.0):
     """Bang every joint with ``signs`` from ``x0``, locking each joint when it reaches its velocity limit,
     until ``b`` reaches its own; in reversed time with ``backward`` (from rest at the target). Returns
-    (time, state there); raises ValueError when b does not reach its limit within ``t_max``."""
+    (time, state there, per joint the time it reached its limit or None); raises ValueError when b does
+    not reach its limit within ``t_max``."""
     n = mp.n
     locked = [False] * n
+    lock_t: list[float | None] = [None] * n
     x, t = x0.copy(), 0.0
     direction = -1.0 if backward else 1.0
     while t < t_max:
@@ -265,16 +286,17 @@ def _ramp(mp: MixedPlan, x0, signs, b, backward: bool, h: float = 2e-4, t_max: f
             xn[n + j] = np.sign(xn[n + j]) * mp.v[j]
             locked[j] = True
             t += frac[j] * h
+            lock_t[j] = t
             if j == b:
-                return t, xn
+                return t, xn, lock_t
         else:
             t += h
         x = xn
     raise ValueError(f"joint {b} does not reach its velocity limit within {t_max} s")
 
 
-def ramp_estimate(arm, q0, qf) -> tuple[float, int]:
-    """The ramp estimate of t_f (see the module docstring) and the bottleneck joint."""
+def _ramps(arm, q0, qf):
+    """The two ramps of the ramp estimate (module docstring): ``(mp, b, sb, (ta, xa, la), (td, xd, ld), tc)``."""
     n = arm.n
     mp = MixedPlan(arm, [["+"]] * n, 150.0)
     d = qf - q0
@@ -286,12 +308,171 @@ def ramp_estimate(arm, q0, qf) -> tuple[float, int]:
         m_inv = np.linalg.inv(np.triu(M) + np.triu(M, 1).T)
         return np.array([sb * np.sign(m_inv[i, b]) if i != b else sb for i in range(n)])
 
-    ta, xa = _ramp(mp, np.concatenate([q0, np.zeros(n)]), helping(q0), b, backward=False)
-    td, xd = _ramp(mp, np.concatenate([qf, np.zeros(n)]), -helping(qf), b, backward=True)
-    tc = (xd[b] - xa[b]) / (sb * mp.v[b])
+    up = _ramp(mp, np.concatenate([q0, np.zeros(n)]), helping(q0), b, backward=False)
+    down = _ramp(mp, np.concatenate([qf, np.zeros(n)]), -helping(qf), b, backward=True)
+    tc = (down[1][b] - up[1][b]) / (sb * mp.v[b])
     if tc < 0.0:
         raise ValueError(f"joint {b} does not cruise: its ramps overlap by {-tc:.3g} s")
-    return ta + tc + td, b
+    return mp, b, sb, up, down, tc
+
+
+def ramp_estimate(arm, q0, qf) -> tuple[float, int]:
+    """The ramp estimate of t_f (see the module docstring) and the bottleneck joint."""
+    _, b, _, up, down, tc = _ramps(arm, q0, qf)
+    return up[0] + tc + down[0], b
+
+
+def _transfer(mp: MixedPlan, b, up, down, tc, mixed: dict, h: float = 1e-4):
+    """The helpers' coast speeds between the ramps: each helper leaves the up-ramp's end state at t_a with a
+    transition (a bang toward its coast speed, or the mixed arc ``mixed[(j, "X1")]``) and coasts; backward
+    in time from the down-ramp's start likewise ("X2"); the coast speeds make the two coasts meet
+    (Levenberg–Marquardt, one unknown a helper). Returns (speeds, residual, forward and backward switch
+    times after t_a and before t_a + T_c)."""
+    n = mp.n
+    helpers = [k for k in range(n) if k != b]
+    xa, xd = up[1], down[1]
+
+    def sim(vc, backward):
+        x, t = (xd if backward else xa).copy(), 0.0
+        done = {k: False for k in helpers}
+        tsw, qsw = {}, {}
+        direction = -1.0 if backward else 1.0
+        while not all(done.values()):
+            if t > tc:
+                raise ValueError("a helper does not reach its coast speed")
+            modes = []
+            for k in range(n):
+                if k == b:
+                    modes.append(("c",))
+                elif done[k]:
+                    modes.append(("l",))
+                else:
+                    key = (k, "X2" if backward else "X1")
+                    target = vc[helpers.index(k)]
+                    # forward: toward the coast speed; backward: the forward-time torque that reaches the limit
+                    up_ = (target > x[n + k]) if not backward else (x[n + k] > target)
+                    modes.append(mixed[key] if key in mixed else (("+",) if up_ else ("-",)))
+
+            def f(xx, modes=modes):
+                return direction * np.concatenate([xx[n:], mp.accel(xx[:n], xx[n:], modes)[0]])
+
+            k1 = f(x)
+            k2 = f(x + 0.5 * h * k1)
+            k3 = f(x + 0.5 * h * k2)
+            k4 = f(x + h * k3)
+            xn = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            for k in helpers:
+                target = vc[helpers.index(k)]
+                if not done[k] and (x[n + k] - target) * (xn[n + k] - target) <= 0.0:
+                    fr = (target - x[n + k]) / (xn[n + k] - x[n + k]) if xn[n + k] != x[n + k] else 0.0
+                    tsw[k], qsw[k], done[k] = t + fr * h, x[k] + fr * (xn[k] - x[k]), True
+                    xn[n + k] = target
+            if not np.all(np.abs(xn) < 1e6):
+                raise ValueError("the transfer diverged")
+            x, t = xn, t + h
+        return tsw, qsw
+
+    def resid(vc):
+        try:
+            (tf_, qf_), (tb_, qb_) = sim(vc, False), sim(vc, True)
+        except (ValueError, np.linalg.LinAlgError):
+            return np.full(len(helpers), 1e2)
+        return np.array([qb_[k] - qf_[k] - vc[j] * (tc - tf_[k] - tb_[k]) for j, k in enumerate(helpers)])
+
+    vmax = mp.v[helpers] * 0.999
+    vc0 = np.clip([(xd[k] - xa[k]) / tc for k in helpers], -0.99 * vmax, 0.99 * vmax)
+    r = least_squares(resid, vc0, bounds=(-vmax, vmax), xtol=1e-13, ftol=1e-13)
+    (tf_, _), (tb_, _) = sim(r.x, False), sim(r.x, True)
+    return r.x, float(np.max(np.abs(r.fun))), tf_, tb_
+
+
+def _assemble(mp: MixedPlan, b, sb, up, down, tc, speeds, tsw_f, tsw_b, mixed: dict):
+    """The plan (bottleneck ``± c ∓``; helpers ``σ c X1 coast X2 c −σ'``) and its arc ends."""
+    n = mp.n
+    (ta, xa, la), (td, xd, ld) = up, down
+    helpers = [k for k in range(n) if k != b]
+    plan, z = [], []
+    for k in range(n):
+        if k == b:
+            plan.append(["+" if sb > 0 else "-", "c", "-" if sb > 0 else "+"])
+            z += [ta, ta + tc]
+            continue
+        vc = speeds[helpers.index(k)]
+        x1 = mixed.get((k, "X1"), ("+" if vc > xa[n + k] else "-",))
+        x2 = mixed.get((k, "X2"), ("+" if xd[n + k] > vc else "-",))
+        plan.append([("+" if xa[n + k] > 0 else "-",), ("c",), x1, ("l",), x2, ("c",), ("-" if xd[n + k] > 0 else "+",)])
+        eps = 1e-6 if any(j == k for j, _ in mixed) else 0.0  # a mixed arc strictly inside b's cruise
+        z += [la[k] if la[k] is not None else 0.5 * ta, ta + eps, ta + tsw_f[k], ta + tc - tsw_b[k], ta + tc - eps,
+              ta + tc + td - (ld[k] if ld[k] is not None else 0.0)]
+    return plan, np.array(z), ta + tc + td
+
+
+def _bottleneck_torque_peaks(mp: MixedPlan, z, tf, x0, b):
+    """Per helper transition ("X1"/"X2") of a plan with bang transitions, b's torque/limit of largest
+    magnitude over it (SciPy DOP853 on the plan, 6 samples a phase)."""
+    n = mp.n
+    times, who = mp._phases(z, tf)
+    cur, x, peaks = [0] * n, x0.copy(), {}
+    for p in range(len(times) - 1):
+        modes = [mp.plan[j][cur[j]] for j in range(n)]
+        if times[p + 1] > times[p]:
+            sol = solve_ivp(lambda _t, xx: np.concatenate([xx[n:], mp.accel(xx[:n], xx[n:], modes)[0]]),
+                            (times[p], times[p + 1]), x, method="DOP853", rtol=1e-9, atol=1e-10, dense_output=True)
+            for t in np.linspace(times[p], times[p + 1], 6):
+                y = sol.sol(t)
+                tq = mp.accel(y[:n], y[n:], modes)[1][b] / mp.u[b]
+                for k in range(n):
+                    for key, a in (("X1", 2), ("X2", 4)):
+                        if k != b and cur[k] == a and abs(tq) > abs(peaks.get((k, key), 0.0)):
+                            peaks[(k, key)] = tq
+            x = sol.y[:, -1]
+        if p < len(who):
+            cur[who[p]] += 1
+    return peaks
+
+
+def auto_motion(arm, q0, qf, log=print):
+    """The automatic helper plan (see the module docstring's ``--auto``): ``(t_f, re-simulation)`` of the
+    feasible answer, or None."""
+    n = arm.n
+    mp0, b, sb, up, down, tc = _ramps(arm, q0, qf)
+    x0, xf = np.concatenate([q0, np.zeros(n)]), np.concatenate([qf, np.zeros(n)])
+    mixed: dict = {}
+    speeds, res, tsw_f, tsw_b = _transfer(mp0, b, up, down, tc, mixed)
+    plan, z, tf = _assemble(mp0, b, sb, up, down, tc, speeds, tsw_f, tsw_b, mixed)
+    mp = MixedPlan(arm, plan, 150.0)
+    peaks = _bottleneck_torque_peaks(mp, z, tf, x0, b)
+    M = pin.crba(mp.model, mp.data, q0)
+    M = np.triu(M) + np.triu(M, 1).T
+    top = max((k for k in range(n) if k != b), key=lambda k: abs(M[b, k]))
+    mixed = {key: ("x", b, float(np.sign(v))) for key, v in peaks.items() if abs(v) > 1.0 and key[0] == top}
+    log(f"  bottleneck {arm.joint_names[b]}; ramp t_f {tf:.6f} s; bang transfer residual {res:.1e}; "
+        f"its largest |tau_b|/limit {max(abs(v) for v in peaks.values()):.2f}; mixed arcs {sorted(mixed)}")
+    if mixed:
+        speeds, res, tsw_f, tsw_b = _transfer(mp0, b, up, down, tc, mixed)
+        plan, z, tf = _assemble(mp0, b, sb, up, down, tc, speeds, tsw_f, tsw_b, mixed)
+        mp = MixedPlan(arm, plan, 150.0)
+        log(f"  transfer with the mixed arcs: residual {res:.1e}")
+    if res > 1e-8:
+        log("  no transfer: the helpers' coasts do not meet")
+        return None
+    zr, rr = restore(mp, z, tf, x0, xf)
+    if rr < 1e-3:  # a second pass from there (its phase steps re-counted at the restored arc ends)
+        zr, rr = restore(mp, zr, tf, x0, xf)
+    zs, tfs, r2, marg = minimize_tf(mp, zr, tf, x0, xf)
+    log(f"  restored at the ramp t_f: residual {rr:.1e}; SLSQP: t_f {tfs:.6f} s, residual {r2:.1e}, min margin {marg:.1e}")
+    for k in range(1, 4):
+        if r2 < 1e-8 and marg > -1e-9:
+            break
+        # SLSQP stuck at a point that misses by a hair: again from the plan restored a little later (the
+        # ramp t_f is a limit of full effort, where its finite differences see no way to a feasible side)
+        t_k = tf * (1.0 + 1e-5 * 4 ** k)
+        zr, rr = restore(mp, np.where(zr > up[0] + 0.5 * tc, zr + (t_k - tf), zr), t_k, x0, xf)
+        zs, tfs, r2, marg = minimize_tf(mp, zr, t_k, x0, xf)
+        log(f"  from {t_k:.6f} s: restored {rr:.1e}; SLSQP: t_f {tfs:.6f} s, residual {r2:.1e}, min margin {marg:.1e}")
+    if not (r2 < 1e-8 and marg > -1e-9):
+        return None
+    return tfs, resimulate(mp, zs, tfs, x0, xf)
 
 
 def ramps(emtc: bool) -> None:
@@ -315,15 +496,50 @@ def ramps(emtc: bool) -> None:
         print(row, flush=True)
 
 
+def auto(moves: list[int], emtc: bool) -> None:
+    """The automatic helper plan on UR5-3 benchmark moves, beside the planner (and EMTC)."""
+    from near_min_time import random_moves  # (benchmarks/, this script's folder)
+
+    arm = load_arm("ur5", joints=JOINTS)
+    all_moves = random_moves(arm, 20, 0, 2.0)
+    for i in moves:
+        q0, qf = all_moves[i]
+        t0 = time.perf_counter()
+        m = solve_multi(arm, q0, qf)
+        ref = f"planner {m.tf:.6f} s"
+        if emtc:
+            e = solve_emtc(arm, q0, qf)
+            ref += f", EMTC {e.tf:.6f} s ({e.status})"
+        print(f"move {i}: {ref}")
+        try:
+            out = auto_motion(arm, q0, qf)
+        except ValueError as exc:
+            out = None
+            print(f"  {exc}")
+        if out is None:
+            print(f"  no feasible helper plan ({time.perf_counter() - t0:.0f} s)")
+            continue
+        tf, (dq, dv, pt, pv) = out
+        print(f"  helper plan t_f {tf:.6f} s ({100 * (tf / m.tf - 1):+.2f} % against the planner"
+              + (f", {100 * (tf / e.tf - 1):+.3f} % against EMTC" if emtc else "") + f"); re-simulated: |q - q_f| "
+              f"{dq:.1e} rad, |v| {dv:.1e} rad/s, peak |tau|/limit {pt:.6f}, peak speed/limit {pv:.9f} "
+              f"({time.perf_counter() - t0:.0f} s)", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--tf", type=float, nargs="+", default=[1.08, 1.078, 1.076], help="t_f values to restore at, s")
     ap.add_argument("--steps", type=float, default=150.0, help="RK4 steps per t_f")
     ap.add_argument("--emtc", action="store_true", help="also solve EMTC on the move (about 7 s; --ramps: every move)")
     ap.add_argument("--ramps", action="store_true", help="the ramp estimate on the 20 UR5-3 benchmark moves instead")
+    ap.add_argument("--auto", type=int, nargs="+", metavar="MOVE",
+                    help="the automatic helper plan on these UR5-3 benchmark moves instead")
     args = ap.parse_args()
     if args.ramps:
         ramps(args.emtc)
+        return
+    if args.auto:
+        auto(args.auto, args.emtc)
         return
     arm = load_arm("ur5", joints=JOINTS)
     x0, xf = np.concatenate([Q0, np.zeros(3)]), np.concatenate([QF, np.zeros(3)])
