@@ -233,28 +233,52 @@ def minimize_tf(mp: MixedPlan, z0, tf0, x0, xf):
     return r.x[:-1], float(r.x[-1]), float(np.max(np.abs(np.concatenate([term, entry])))), float(np.min(marg))
 
 
+def _dop853_samples(mp: MixedPlan, z, tf, x0, rtol: float, samples: int, out: dict):
+    """SciPy DOP853 on the plan, phase by phase: yields ``(arc index per joint, state, torques)`` at
+    ``samples`` instants of every phase; ``out["x"]`` is the end state afterwards."""
+    n = mp.n
+    times, who = mp._phases(z, tf)
+    cur, x = [0] * n, x0.copy()
+    for p in range(len(times) - 1):
+        modes = [mp.plan[j][cur[j]] for j in range(n)]
+        if times[p + 1] > times[p]:
+            sol = solve_ivp(lambda _t, xx, modes=modes: np.concatenate([xx[n:], mp.accel(xx[:n], xx[n:], modes)[0]]),
+                            (times[p], times[p + 1]), x, method="DOP853", rtol=rtol, atol=0.1 * rtol,
+                            dense_output=True)
+            for t in np.linspace(times[p], times[p + 1], samples):
+                y = sol.sol(t)
+                yield list(cur), y, mp.accel(y[:n], y[n:], modes)[1]
+            x = sol.y[:, -1]
+        if p < len(who):
+            cur[who[p]] += 1
+    out["x"] = x
+
+
 def resimulate(mp: MixedPlan, z, tf, x0, xf):
     """SciPy DOP853 (rtol 1e-11) on the same control law, phase by phase: (max |q − q_f|, max |v|,
     peak |τ|/limit, peak speed/limit)."""
     n = mp.n
-    times, who = mp._phases(z, tf)
-    cur = [0] * n
-    x = x0.copy()
+    out: dict = {}
     peak_tau = peak_v = 0.0
-    for p in range(len(times) - 1):
-        modes = [mp.plan[j][cur[j]] for j in range(n)]
-        if times[p + 1] > times[p]:
-            sol = solve_ivp(lambda _t, xx: np.concatenate([xx[n:], mp.accel(xx[:n], xx[n:], modes)[0]]),
-                            (times[p], times[p + 1]), x, method="DOP853", rtol=1e-11, atol=1e-12, dense_output=True)
-            for t in np.linspace(times[p], times[p + 1], 20):
-                xx = sol.sol(t)
-                tq = mp.accel(xx[:n], xx[n:], modes)[1]
-                peak_tau = max(peak_tau, float(np.max(np.abs(tq) / mp.u)))
-                peak_v = max(peak_v, float(np.max(np.abs(xx[n:]) / mp.v)))
-            x = sol.y[:, -1]
-        if p < len(who):
-            cur[who[p]] += 1
+    for _, y, tq in _dop853_samples(mp, z, tf, x0, 1e-11, 20, out):
+        peak_tau = max(peak_tau, float(np.max(np.abs(tq) / mp.u)))
+        peak_v = max(peak_v, float(np.max(np.abs(y[n:]) / mp.v)))
+    x = out["x"]
     return float(np.max(np.abs(x[:n] - xf[:n]))), float(np.max(np.abs(x[n:]))), peak_tau, peak_v
+
+
+def _rk4_step(mp: "MixedPlan", x, modes, h: float, direction: float = 1.0):
+    """One classical RK4 step of size ``h`` of the dynamics under ``modes`` (``direction`` −1: reversed time)."""
+    n = mp.n
+
+    def f(xx):
+        return direction * np.concatenate([xx[n:], mp.accel(xx[:n], xx[n:], modes)[0]])
+
+    k1 = f(x)
+    k2 = f(x + 0.5 * h * k1)
+    k3 = f(x + 0.5 * h * k2)
+    k4 = f(x + h * k3)
+    return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
 def _ramp(mp: MixedPlan, x0, signs, b, backward: bool, h: float = 2e-4, t_max: float = 2.0):
@@ -269,15 +293,7 @@ def _ramp(mp: MixedPlan, x0, signs, b, backward: bool, h: float = 2e-4, t_max: f
     direction = -1.0 if backward else 1.0
     while t < t_max:
         modes = [("c",) if locked[j] else (("+",) if signs[j] > 0 else ("-",)) for j in range(n)]
-
-        def f(xx, modes=modes):
-            return direction * np.concatenate([xx[n:], mp.accel(xx[:n], xx[n:], modes)[0]])
-
-        k1 = f(x)
-        k2 = f(x + 0.5 * h * k1)
-        k3 = f(x + 0.5 * h * k2)
-        k4 = f(x + h * k3)
-        xn = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        xn = _rk4_step(mp, x, modes, h, direction)
         over = [j for j in range(n) if not locked[j] and abs(xn[n + j]) >= mp.v[j]]
         if over:  # the first joint to reach its limit in this step, cut there (linearly) and locked
             frac = {j: (mp.v[j] - abs(x[n + j])) / max(abs(xn[n + j]) - abs(x[n + j]), 1e-300) for j in over}
@@ -352,15 +368,7 @@ def _transfer(mp: MixedPlan, b, up, down, tc, mixed: dict, h: float = 1e-4):
                     # forward: toward the coast speed; backward: the forward-time torque that reaches the limit
                     up_ = (target > x[n + k]) if not backward else (x[n + k] > target)
                     modes.append(mixed[key] if key in mixed else (("+",) if up_ else ("-",)))
-
-            def f(xx, modes=modes):
-                return direction * np.concatenate([xx[n:], mp.accel(xx[:n], xx[n:], modes)[0]])
-
-            k1 = f(x)
-            k2 = f(x + 0.5 * h * k1)
-            k3 = f(x + 0.5 * h * k2)
-            k4 = f(x + h * k3)
-            xn = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            xn = _rk4_step(mp, x, modes, h, direction)
             for k in helpers:
                 target = vc[helpers.index(k)]
                 if not done[k] and (x[n + k] - target) * (xn[n + k] - target) <= 0.0:
@@ -410,24 +418,13 @@ def _assemble(mp: MixedPlan, b, sb, up, down, tc, speeds, tsw_f, tsw_b, mixed: d
 def _bottleneck_torque_peaks(mp: MixedPlan, z, tf, x0, b):
     """Per helper transition ("X1"/"X2") of a plan with bang transitions, b's torque/limit of largest
     magnitude over it (SciPy DOP853 on the plan, 6 samples a phase)."""
-    n = mp.n
-    times, who = mp._phases(z, tf)
-    cur, x, peaks = [0] * n, x0.copy(), {}
-    for p in range(len(times) - 1):
-        modes = [mp.plan[j][cur[j]] for j in range(n)]
-        if times[p + 1] > times[p]:
-            sol = solve_ivp(lambda _t, xx: np.concatenate([xx[n:], mp.accel(xx[:n], xx[n:], modes)[0]]),
-                            (times[p], times[p + 1]), x, method="DOP853", rtol=1e-9, atol=1e-10, dense_output=True)
-            for t in np.linspace(times[p], times[p + 1], 6):
-                y = sol.sol(t)
-                tq = mp.accel(y[:n], y[n:], modes)[1][b] / mp.u[b]
-                for k in range(n):
-                    for key, a in (("X1", 2), ("X2", 4)):
-                        if k != b and cur[k] == a and abs(tq) > abs(peaks.get((k, key), 0.0)):
-                            peaks[(k, key)] = tq
-            x = sol.y[:, -1]
-        if p < len(who):
-            cur[who[p]] += 1
+    peaks: dict = {}
+    for cur, _, tq in _dop853_samples(mp, z, tf, x0, 1e-9, 6, {}):
+        ratio = tq[b] / mp.u[b]
+        for k in range(mp.n):
+            for key, a in (("X1", 2), ("X2", 4)):
+                if k != b and cur[k] == a and abs(ratio) > abs(peaks.get((k, key), 0.0)):
+                    peaks[(k, key)] = ratio
     return peaks
 
 
