@@ -71,6 +71,7 @@ from ocp import solve_multi
 from ocp.emtc import solve_emtc
 from ocp.verification import velocity_limit
 from znw_pin import load_arm
+from znw_pin.mass_matrix import mass_matrix
 
 JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"]
 Q0 = np.array([1.4296171063502774, -1.8656576987781426, 0.9186217857197763])
@@ -99,8 +100,7 @@ class MixedPlan:
     def accel(self, q, v, modes):
         """(q̈, τ) with the joints' modes of one phase (locked and mixed torques from the dynamics)."""
         n = self.n
-        M = pin.crba(self.model, self.data, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = mass_matrix(self.model, self.data, q)
         h = pin.nonLinearEffects(self.model, self.data, q, v)
         locked = [j for j, m in enumerate(modes) if m[0] in "cl"]
         if any(m[0] == "x" and m[1] not in locked for m in modes):
@@ -320,8 +320,7 @@ def _ramps(arm, q0, qf):
     sb = float(np.sign(d[b]))
 
     def helping(q):
-        M = pin.crba(mp.model, mp.data, q)
-        m_inv = np.linalg.inv(np.triu(M) + np.triu(M, 1).T)
+        m_inv = np.linalg.inv(mass_matrix(mp.model, mp.data, q))
         return np.array([sb * np.sign(m_inv[i, b]) if i != b else sb for i in range(n)])
 
     up = _ramp(mp, np.concatenate([q0, np.zeros(n)]), helping(q0), b, backward=False)
@@ -439,12 +438,11 @@ def auto_motion(arm, q0, qf, log=print):
     plan, z, tf = _assemble(mp0, b, sb, up, down, tc, speeds, tsw_f, tsw_b, mixed)
     mp = MixedPlan(arm, plan, 150.0)
     peaks = _bottleneck_torque_peaks(mp, z, tf, x0, b)
-    M = pin.crba(mp.model, mp.data, q0)
-    M = np.triu(M) + np.triu(M, 1).T
+    M = mass_matrix(mp.model, mp.data, q0)
     top = max((k for k in range(n) if k != b), key=lambda k: abs(M[b, k]))
     mixed = {key: ("x", b, float(np.sign(v))) for key, v in peaks.items() if abs(v) > 1.0 and key[0] == top}
     log(f"  bottleneck {arm.joint_names[b]}; ramp t_f {tf:.6f} s; bang transfer residual {res:.1e}; "
-        f"its largest |tau_b|/limit {max(abs(v) for v in peaks.values()):.2f}; mixed arcs {sorted(mixed)}")
+        f"its largest |tau_b|/limit {max((abs(v) for v in peaks.values()), default=0.0):.2f}; mixed arcs {sorted(mixed)}")
     if mixed:
         speeds, res, tsw_f, tsw_b = _transfer(mp0, b, up, down, tc, mixed)
         plan, z, tf = _assemble(mp0, b, sb, up, down, tc, speeds, tsw_f, tsw_b, mixed)
