@@ -324,7 +324,8 @@ def test_joints_that_do_not_move_are_held_as_znw_holds_them() -> None:
     that gives the still shoulder-lift and elbow bang-bang arcs fails, and the coast fallback took
     0.646225 s against ZNW's verified 0.568099 s (pan: accelerate, cruise, brake; the others held).
     The ZNW structures with those joints at rest all along are candidates too, so the answer is
-    never slower than that ZNW motion."""
+    never slower than that ZNW motion. (The ramp stage's answer, in which the still joints ride their
+    limits to help the pan, is faster still: 0.567190 s, against EMTC's verified mesh value 0.566231 s.)"""
     arm = load_arm("ur5", joints=["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"])
     q0, qf = [1.5, 0.0, 0.0], [0.0, 0.0, 0.0]
     z = solve_znw(arm, q0, qf, trajectory=False)
@@ -332,7 +333,9 @@ def test_joints_that_do_not_move_are_held_as_znw_holds_them() -> None:
     r = solve_multi(arm, q0, qf)
     _assert_verified(r, arm)
     assert r.tf <= z.tf * (1 + 1e-9)
-    assert r.patterns[1:] == ["h", "h"] and r.switch_times[1] == [0.0] == r.switch_times[2]
+    held = [t for t in r.structures if "joints that do not move at rest" in t["how"] and t["feasible"]]
+    assert held and all(t["patterns"][1:] == ["h", "h"] for t in held)
+    assert min(t["tf"] for t in held) <= z.tf * (1 + 1e-9)
     assert r.peak_velocity_ratio <= 1.0 + 1e-6
 
 
@@ -555,7 +558,7 @@ def test_coast_structure_answers_where_cruise_and_hold_cannot() -> None:
     arm = load_arm("two_link_ibm7535", velocity_limit=[1.0, 100.0])
     q0 = [-1.3573919648994925, 1.8797016528645303]
     qf = [0.06427434219151484, -1.5365375501169187]
-    r0 = solve_multi(arm, q0, qf, coast=False, pmp_check=False)
+    r0 = solve_multi(arm, q0, qf, coast=False, ramp=False, pmp_check=False)
     assert not r0.found
     r = solve_multi(arm, q0, qf, pmp_check=False)
     _assert_verified(r, arm)
@@ -739,9 +742,10 @@ def test_coupling_arcs_bring_a_velocity_limited_move_to_emtc() -> None:
     """UR5-3 move 10: the bang-bang/cruise structures end 1.91 % above EMTC's verified motion, the
     coast structure 1.37 % (the pan and lift push toward their targets while the elbow accelerates,
     which cuts its acceleration to a third). With the coupling arcs the answer, verified, is within
-    0.01 % of EMTC and within 1 % of the velocity bound, so the coast answer stands alone."""
+    0.01 % of EMTC and within 1 % of the velocity bound, so the coast answer stands alone (the ramp stage,
+    which finds the same motion, left out)."""
     arm = _ur5_three()
-    r = solve_multi(arm, *UR53_MOVE10)
+    r = solve_multi(arm, *UR53_MOVE10, ramp=False)
     _assert_verified(r, arm)
     assert r.peak_velocity_ratio <= 1.0 + 1e-6
     assert r.tf <= UR53_MOVE10_EMTC_TF * (1 + 1e-3)
@@ -771,11 +775,12 @@ def test_torque_shaped_move_keeps_the_bang_bang_stages_first() -> None:
     """UR5-3 move 2: ZNW's t_f is 6.2 % above the velocity bound (1.053452 s: the lift's 3.318 rad at
     its limit), beyond ``COAST_EARLY``, so the coast structure is not tried (a feasible bang-bang plan
     exists); the answer is the cruise plan of the bang-bang stages, 1.113661 s (EMTC's verified direct
-    motion 1.075612 s: the pan runs the wrong way at its limit first, on singular arcs)."""
+    motion 1.075612 s: the pan runs the wrong way at its limit first, on singular arcs). (Without the
+    ramp stage, which serves this move: :func:`test_ramp_stage_rides_the_helpers_limits_with_mixed_arcs`.)"""
     arm = _ur5_three()
     q0 = [1.4296171063502774, -1.8656576987781426, 0.9186217857197763]
     qf = [-1.297377517589764, 1.4527156893995463, 0.16584488099636685]
-    r = solve_multi(arm, q0, qf)
+    r = solve_multi(arm, q0, qf, ramp=False)
     _assert_verified(r, arm)
     assert r.znw_tf > 1.04 * 1.053452
     assert not any(s["how"].startswith(("coast structure", "coupling arcs")) for s in r.structures)

@@ -96,8 +96,8 @@ class StructureProblem:
 
     def rollout(self, plan: BangBangPlan, base: PhaseRollout | None = None) -> PhaseRollout:
         """Shoot ``plan`` from rest at q0 (``base``: see :meth:`Shooter.rollout`)."""
-        bounds, tau, w = plan.phases_masked(self.u_max)
-        return self.shooter.rollout(np.concatenate([self.q0, np.zeros(len(self.q0))]), bounds, tau, w, base)
+        bounds, tau, w, mix = plan.phases_mixed(self.u_max)
+        return self.shooter.rollout(np.concatenate([self.q0, np.zeros(len(self.q0))]), bounds, tau, w, base, mix)
 
     def terminal(self, r: PhaseRollout, plan: BangBangPlan | None = None) -> np.ndarray:
         """The 2n terminal equations (position rad or m, velocity scaled by t_s/2), then one per
@@ -113,8 +113,9 @@ class StructureProblem:
         return np.concatenate(out)
 
     def cruise_torque(self, r: PhaseRollout, plan: BangBangPlan) -> np.ndarray:
-        """Per cruise arc or hold, max |τ_i|/τ_max,i of the locked joint on the step grid (0 if empty)."""
-        return self.locked_torque_ratios(r, plan.locked_arcs())
+        """Per locked arc (cruise arc, coast, rest, hold), then per mixed arc, max |τ_i|/τ_max,i of its joint
+        on the step grid (0 if empty; :meth:`BangBangPlan.torque_arcs`)."""
+        return self.locked_torque_ratios(r, plan.torque_arcs())
 
     def locked_torque_ratios(self, r: PhaseRollout, arcs: list[tuple[int, float, float]]) -> np.ndarray:
         """Per locked arc ``(joint, start, end)``, max |τ_i|/τ_max,i on the step grid and at the phase
@@ -221,7 +222,8 @@ class _Evaluator:
         self._batch = self._plain and prob.shooter.has_plain_batch
         self._last: tuple[bytes, PhaseRollout] | None = None  # the last rollout shot (plans with locked arcs)
         self._lbatch = False
-        if not self._plain:
+        self._mixed = plan.has_mixed  # mixed arcs: the plan objects' path (StructureProblem.rollout), no batch
+        if not self._plain and not self._mixed:
             self._layout_locked(prob, plan)
             self._lbatch = prob.shooter.has_locked_batch
             if self._lbatch:
@@ -325,6 +327,15 @@ class _Evaluator:
         values None when the rollout fails)."""
         prob = self.prob
         n = len(self._su)
+        if self._mixed:
+            plan = self.plan.with_vector(z)
+            r = prob.rollout(plan)
+            if not r.ok:
+                return None, r
+            g = prob.terminal(r, plan)
+            if self._rows is not None:
+                g = g[self._rows]
+            return (g, prob.path(r, plan)), r
         segs = [np.sort(np.asarray(z[a:b], float)) for a, b in self._slices]
         tf = float(z[-1])
         bounds = np.unique(np.clip(np.concatenate(segs + [[0.0, tf]]), 0.0, tf))
@@ -480,7 +491,7 @@ class _Evaluator:
         pr = self.prob
         vm = np.isfinite(pr.v_max) if pr.v_active is None else pr.v_active
         return int(np.sum(vm) + np.isfinite(pr.q_upper).sum() + np.isfinite(pr.q_lower).sum()
-                   + (len(self.plan.locked_arcs()) if pr.locked_torque else 0))
+                   + (len(self.plan.torque_arcs()) if pr.locked_torque else 0))
 
     def _fd_layout(self, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """For :meth:`jac` on ``m`` unknowns: the free columns (pinned instants excepted), their row
@@ -642,13 +653,14 @@ class _GiveUp(Exception):
 
 
 def restore_terminal(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 1e-9,
-                     iterations: int = 30, secant: bool = True) -> NlpOutcome:
+                     iterations: int = 30, secant: bool = True, free_tf: bool = False) -> NlpOutcome:
     """``plan`` with its instants moved by Levenberg–Marquardt toward the terminal equations, t_f
-    kept (no minimization): a seed restored before :func:`solve_structure`. ``feasible`` as there.
-    ``secant``: Broyden's update between forward-difference Jacobians (False: a forward-difference
-    Jacobian at every iterate; see :func:`_feasibility`)."""
+    kept (no minimization; ``free_tf``: t_f one more unknown of the minimum-norm steps): a seed restored
+    before :func:`solve_structure`. ``feasible`` as there. ``secant``: Broyden's update between
+    forward-difference Jacobians (False: a forward-difference Jacobian at every iterate; see
+    :func:`_feasibility`)."""
     ev = _Evaluator(prob, plan)
-    z = _feasibility(ev, plan.to_vector(), plan, tol, iterations=iterations, secant=secant)
+    z = _feasibility(ev, plan.to_vector(), plan, tol, iterations=iterations, secant=secant, free_tf=free_tf)
     resid, margin = _measures(*ev.values(z))
     return NlpOutcome(plan.with_vector(z), resid <= tol and margin >= -1e-9, resid, margin, ev.n_rollouts,
                       "terminal equations restored" if resid <= tol else "terminal equations not restored")

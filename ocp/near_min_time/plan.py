@@ -30,7 +30,16 @@ t_f (the structure of the exact minimum-time motions of the thesis arms). An eve
   velocity at the entry is zero (an equation of the NLP, as a cruise arc's entry velocity is its
   limit), so it waits where it stopped, with the torque that holds it there (the dynamics; checked
   against the bound). The position hold of a joint at its position limit (a state constraint of
-  order two, entered at rest). Its arc letter is ``s`` as well.
+  order two, entered at rest). Its arc letter is ``s`` as well, or
+* a **mixed arc** (``"x"``, sign kept): two instants between which the joint's torque is the one that
+  holds a *partner* joint ``b`` (``partners[i]``: per mixed arc of joint ``i``, in time order,
+  ``(b, s)``), locked on a cruise arc, with ``b``'s torque at ``s·τ_max,b`` (``s = ±1``): the masked
+  solve with ``b``'s row in place of the joint's (:func:`~ocp.near_min_time.mixed_step.mixed_acceleration`).
+  The joint is not locked: its acceleration comes from the dynamics. It serves where a helper joint's
+  full torque would need more than the bound to hold the cruising bottleneck on its limit: the helper
+  gives way just enough. In a phase where ``b`` is not locked the mixed arc has no effect (the joint
+  applies its bang-bang torque there). Its arc letter is ``x``. Two mixed arcs with one partner at
+  the same time are singular (the rollout fails).
 
 ``switches[i]`` holds joint ``i``'s instants in time order (a cruise arc contributes two
 consecutive ones) and ``events[i]`` the kinds (``"scs"``: a switch, a cruise arc, a switch), so
@@ -46,7 +55,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["BangBangPlan"]
+__all__ = ["BangBangPlan", "TWO_INSTANTS", "KEEPS_SIGN", "LOCKED", "GLUED"]
+
+#: Event kinds with two instants (an arc): cruise arcs, coasts, rests, mixed arcs.
+TWO_INSTANTS = "cklmrx"
+#: Event kinds after which the torque keeps its sign.
+KEEPS_SIGN = "kmrx"
+#: Event kinds during which the joint is locked (q̈ = 0).
+LOCKED = "cklmrh"
+#: A two-instant kind in upper case is *glued*: the arc starts where the joint's previous event ends and
+#: has one instant of its own (its end), so the two cannot drift apart (a mixed arc between a cruise arc
+#: and a coast, where any bang between them would need more than the partner's bound).
+GLUED = TWO_INSTANTS.upper()
 
 
 @dataclass
@@ -67,6 +87,8 @@ class BangBangPlan:
     tf: float
     notes: list[str] = field(default_factory=list)
     events: list[str] | None = None
+    #: Per joint, per mixed arc (``"x"``) in time order, ``(partner joint, sign of its torque)``; None: no mixed arcs.
+    partners: list[list[tuple[int, float]]] | None = None
 
     def __post_init__(self) -> None:
         self.first_sign = np.asarray(self.first_sign, float)
@@ -74,10 +96,21 @@ class BangBangPlan:
         if self.events is None:
             self.events = ["s" * len(s) for s in self.switches]
         for s, e in zip(self.switches, self.events):
-            if len(s) != e.count("s") + e.count("h") + 2 * sum(e.count(k) for k in "cklmr") \
+            if len(s) != e.count("s") + e.count("h") + sum(e.count(k) for k in GLUED) \
+                    + 2 * sum(e.count(k) for k in TWO_INSTANTS) \
                     or ("h" in e and e[-1:] != "h") \
-                    or e.count("h") > 1:
+                    or e.count("h") > 1 or e[:1] in tuple(GLUED) or set(e) - set("sh" + TWO_INSTANTS + GLUED):
                 raise ValueError(f"events {e!r} do not match {len(s)} instants")
+        if self.partners is not None or any("x" in e.lower() for e in self.events):
+            parts = self.partners or [[] for _ in self.events]
+            self.partners = [[(int(b), float(sg)) for b, sg in pj] for pj in parts]
+            for i, (e, pj) in enumerate(zip(self.events, self.partners)):
+                if len(pj) != e.lower().count("x") or any(b == i or not 0 <= b < len(self.events) or abs(sg) != 1.0
+                                                  for b, sg in pj):
+                    raise ValueError(f"partners {pj!r} of joint {i} do not match its events {e!r} (one (joint, ±1) "
+                                     "per mixed arc, another joint)")
+            if not any(self.partners):
+                self.partners = None
 
     @property
     def n(self) -> int:
@@ -91,8 +124,14 @@ class BangBangPlan:
 
     @property
     def has_cruise(self) -> bool:
-        """True when some joint has a cruise arc, a coast, a rest or a hold (a locked joint)."""
-        return any(any(k in e for k in "cklmrh") for e in self.events)
+        """True when some joint has a cruise arc, a coast, a rest, a hold (a locked joint) or a mixed arc
+        (a torque from the dynamics: not a plain bang-bang plan)."""
+        return any(any(k in e.lower() for k in LOCKED + "x") for e in self.events)
+
+    @property
+    def has_mixed(self) -> bool:
+        """True when some joint has a mixed arc."""
+        return self.partners is not None
 
     def rest_joints(self, q0: np.ndarray, qf: np.ndarray) -> list[int]:
         """The joints at rest for the whole motion: a hold is their only event and their start
@@ -102,7 +141,10 @@ class BangBangPlan:
     def copy(self) -> BangBangPlan:
         """A deep copy."""
         return BangBangPlan(self.first_sign.copy(), [s.copy() for s in self.switches], float(self.tf), list(self.notes),
-                            list(self.events))
+                            list(self.events), self._partners_copy())
+
+    def _partners_copy(self) -> list[list[tuple[int, float]]] | None:
+        return None if self.partners is None else [list(pj) for pj in self.partners]
 
     # -- vector of unknowns ---------------------------------------------------------------------
     def to_vector(self) -> np.ndarray:
@@ -115,7 +157,8 @@ class BangBangPlan:
         for m in self.sizes:
             out.append(np.sort(np.asarray(z[k:k + m], float)))
             k += m
-        return BangBangPlan(self.first_sign.copy(), out, float(z[-1]), list(self.notes), list(self.events))
+        return BangBangPlan(self.first_sign.copy(), out, float(z[-1]), list(self.notes), list(self.events),
+                            self._partners_copy())
 
     def order_constraints(self) -> np.ndarray:
         """Matrix ``A`` with ``A z ≥ 0`` ⇔ ``0 ≤ t_i1 ≤ t_i2 ≤ … ≤ t_f`` for every joint."""
@@ -137,28 +180,34 @@ class BangBangPlan:
         return np.array(rows) if rows else np.zeros((0, m))
 
     # -- events ---------------------------------------------------------------------------------
-    def event_list(self, joint: int) -> list[tuple[str, float, float]]:
-        """Joint's events as ``(kind, start, end)`` (``start == end`` for a switch), s."""
+    def _layout(self, joint: int) -> list[tuple[str, int, int]]:
+        """Joint's events as ``(kind, index of the start instant, index of the end instant)`` into its
+        instants (lower-case kinds; a hold's end -1, t_f; a glued arc's start the previous event's end)."""
         out, k = [], 0
-        s = self.switches[joint]
         for e in self.events[joint]:
-            if e == "s":
-                out.append(("s", float(s[k]), float(s[k])))
+            if e in "sh":
+                out.append((e, k, k if e == "s" else -1))
                 k += 1
-            elif e == "h":
-                out.append(("h", float(s[k]), float(self.tf)))
+            elif e in GLUED:
+                out.append((e.lower(), k - 1, k))
                 k += 1
             else:
-                out.append((e, float(s[k]), float(s[k + 1])))
+                out.append((e, k, k + 1))
                 k += 2
         return out
 
+    def event_list(self, joint: int) -> list[tuple[str, float, float]]:
+        """Joint's events as ``(kind, start, end)`` (``start == end`` for a switch; lower-case kinds: a glued
+        arc starts at the previous event's end), s."""
+        s = self.switches[joint]
+        return [(kind, float(s[a]), float(self.tf) if b < 0 else float(s[b])) for kind, a, b in self._layout(joint)]
+
     def last_sign(self, joint: int) -> float:
         """The torque sign (±1) of ``joint``'s last arc: its first sign, flipped by every event but a
-        sign-keeping cruise arc, coast or rest (``"k"``, ``"m"``, ``"r"``)."""
+        sign-keeping cruise arc, coast, rest or mixed arc (``"k"``, ``"m"``, ``"r"``, ``"x"``)."""
         sign = float(self.first_sign[joint])
-        for kind in self.events[joint]:
-            if kind not in "kmr":
+        for kind in self.events[joint].lower():
+            if kind not in KEEPS_SIGN:
                 sign = -sign
         return sign
 
@@ -168,12 +217,10 @@ class BangBangPlan:
         out, off = [], 0
         for i in range(self.n):
             sign = self.first_sign[i]
-            k = 0
-            for kind, a, b in self.event_list(i):
+            for (kind, a, b), (_k, ia, _ib) in zip(self.event_list(i), self._layout(i)):
                 if kind in "ck":
-                    out.append((i, off + k, a, b, float(sign)))
-                k += 2 if kind in "cklmr" else 1
-                if kind not in "kmr":
+                    out.append((i, off + ia, a, b, float(sign)))
+                if kind not in KEEPS_SIGN:
                     sign = -sign
             off += self.sizes[i]
         return out
@@ -184,34 +231,59 @@ class BangBangPlan:
         joint and in time order (the order of the NLP's entry equations)."""
         out, off = [], 0
         for i in range(self.n):
-            k = 0
-            for kind, a, b in self.event_list(i):
+            for (kind, a, b), (_k, ia, _ib) in zip(self.event_list(i), self._layout(i)):
                 if kind in "ckr":
-                    out.append((i, off + k, a, b, kind))
-                k += 2 if kind in "cklmr" else 1
+                    out.append((i, off + ia, a, b, kind))
             off += self.sizes[i]
         return out
 
     def locked_arcs(self) -> list[tuple[int, float, float]]:
         """All intervals in which a joint is locked (cruise arcs, coasts, rests and holds) as ``(joint, start, end)``, s."""
-        return [(i, a, b) for i in range(self.n) for kind, a, b in self.event_list(i) if kind in "cklmrh"]
+        return [(i, a, b) for i in range(self.n) for kind, a, b in self.event_list(i) if kind in LOCKED]
+
+    def mixed_arcs(self) -> list[tuple[int, float, float, int, float]]:
+        """All mixed arcs as ``(joint, start, end, partner, sign of the partner's torque)``, s."""
+        out = []
+        for i in range(self.n):
+            pj = iter(self.partners[i] if self.partners is not None else [])
+            for kind, a, b in self.event_list(i):
+                if kind == "x":
+                    out.append((i, a, b, *next(pj)))
+        return out
+
+    def torque_arcs(self) -> list[tuple[int, float, float]]:
+        """The arcs whose torque comes from the dynamics and is bounded: :meth:`locked_arcs`, then the mixed
+        arcs (``(joint, start, end)``, s)."""
+        return self.locked_arcs() + [(i, a, b) for i, a, b, _p, _s in self.mixed_arcs()]
 
     @staticmethod
-    def _from_events(first_sign: float, evs: list[tuple[str, float, float]]) -> tuple[float, np.ndarray, str]:
+    def _from_events(first_sign: float, evs: list[tuple[str, float, float]],
+                     glue: bool = False) -> tuple[float, np.ndarray, str]:
+        """``(first sign, instants, kinds)`` of events ``(kind, start, end)``; ``glue``: an arc that starts
+        exactly where the previous event ends is glued to it (upper-case kind, one instant)."""
         evs = sorted(evs, key=lambda e: e[1])
         inst: list[float] = []
         kinds = ""
+        prev_end = None
         for kind, a, b in evs:
-            inst += [a, b] if kind in "cklmr" else [a]
-            kinds += kind
+            if glue and kind in TWO_INSTANTS and prev_end is not None and a == prev_end:
+                inst += [b]
+                kinds += kind.upper()
+            else:
+                inst += [a, b] if kind in TWO_INSTANTS else [a]
+                kinds += kind
+            prev_end = b
         return first_sign, np.array(inst, float), kinds
 
     def _with_joint(self, joint: int, first_sign: float, evs: list[tuple[str, float, float]]) -> BangBangPlan:
         out = self.copy()
-        sig, inst, kinds = self._from_events(first_sign, evs)
+        glue = any(k in GLUED for k in self.events[joint])
+        sig, inst, kinds = self._from_events(first_sign, evs, glue)
         out.first_sign[joint] = sig
         out.switches[joint] = inst
         out.events[joint] = kinds
+        if self.partners is not None and kinds.lower().count("x") != self.events[joint].lower().count("x"):
+            raise ValueError(f"an edit of joint {joint} changes its mixed arcs ({self.events[joint]!r} -> {kinds!r})")
         return out
 
     # -- phases ---------------------------------------------------------------------------------
@@ -231,16 +303,16 @@ class BangBangPlan:
         tau = np.empty((len(mids), self.n))
         w = np.ones((len(mids), self.n))
         for i in range(self.n):
-            ev = self.events[i]
-            if not any(k in ev for k in "cklmrh"):  # plain switches
+            ev = self.events[i].lower()
+            if not any(k in ev for k in LOCKED + "x"):  # plain switches
                 cnt = np.searchsorted(self.switches[i], mids) if len(ev) else np.zeros(len(mids), int)
                 tau[:, i] = (self.first_sign[i] * u_max[i]) * (1.0 - 2.0 * (cnt % 2))
                 continue
             flips, locks = [], []
             for kind, a, b in self.event_list(i):
-                if kind not in "kmr":
+                if kind not in KEEPS_SIGN:
                     flips.append(b)
-                if kind in "cklmrh":
+                if kind in LOCKED:
                     locks.append((a, b if kind != "h" else np.inf))
             cnt = np.searchsorted(np.asarray(flips), mids) if flips else np.zeros(len(mids), int)
             tau[:, i] = (self.first_sign[i] * u_max[i]) * (1.0 - 2.0 * (cnt % 2))
@@ -248,9 +320,25 @@ class BangBangPlan:
                 w[(mids > a) & (mids < b), i] = 0.0
         return bounds, tau, w
 
+    def phases_mixed(self, u_max: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+        """:meth:`phases_masked`, and the partner map of the mixed arcs (P, n) (``partner + 1`` where the joint
+        is on a mixed arc and its partner is locked in that phase, else 0; None without mixed arcs). Where a
+        mixed arc acts, the partner's torque entry is its target ``s·τ_max,b`` (unused by the locked solve
+        otherwise)."""
+        bounds, tau, w = self.phases_masked(u_max)
+        if self.partners is None:
+            return bounds, tau, w, None
+        mids = 0.5 * (bounds[:-1] + bounds[1:])
+        mix = np.zeros((len(mids), self.n))
+        for i, a, b, partner, sign in self.mixed_arcs():
+            on = (mids > a) & (mids < b) & (w[:, partner] < 0.5)
+            mix[on, i] = partner + 1
+            tau[on, partner] = sign * u_max[partner]
+        return bounds, tau, w, mix
+
     def patterns(self) -> list[str]:
         """Per joint, its arcs in time order: torque signs ``+``/``-``, ``c`` for a cruise arc, ``s`` for
-        a coast, ``h`` for a hold (arcs of zero length dropped)."""
+        a coast, ``h`` for a hold, ``x`` for a mixed arc (arcs of zero length dropped)."""
         out = []
         for i in range(self.n):
             sign = self.first_sign[i]
@@ -263,10 +351,10 @@ class BangBangPlan:
                     c = "+" if sign > 0 else "-"
                     if not pat or pat[-1] != c:
                         pat += c
-                if kind in "cklmrh" and b > a:
+                if kind in LOCKED + "x" and b > a:
                     pat += {"k": "c", "l": "s", "m": "s", "r": "s"}.get(kind, kind)
                 t0 = max(t0, b)
-                if kind not in "kmr":
+                if kind not in KEEPS_SIGN:
                     sign = -sign
             out.append(pat)
         return out
@@ -279,6 +367,8 @@ class BangBangPlan:
         its switch (bang arcs next to a cruise arc are kept)."""
         out = self.copy()
         for i in range(self.n):
+            if "x" in self.events[i].lower() or any(k in GLUED for k in self.events[i]):
+                continue  # a joint with mixed or glued arcs is kept as it is (its arcs are adjacent by design)
             sig = float(self.first_sign[i])
             evs = [(k, min(max(a, 0.0), self.tf), min(max(b, 0.0), self.tf)) for k, a, b in self.event_list(i)]
             evs = [("s", 0.5 * (a + b), 0.5 * (a + b)) if k in "cl" and b - a <= tol else (k, a, b) for k, a, b in evs]
@@ -310,7 +400,7 @@ class BangBangPlan:
         b = float(np.clip(t + width / 2, 0.0, self.tf))
         evs = self.event_list(joint)
         sig = float(self.first_sign[joint])
-        if any(k in "cklmrh" and ea < b and eb > a for k, ea, eb in evs):
+        if any(k in LOCKED + "x" and ea < b and eb > a for k, ea, eb in evs):
             return self.copy()  # never inside a cruise arc
         if a <= 0.0:  # at the start: flip the first sign, switch back at b
             return self._with_joint(joint, -sig, evs + [("s", b, b)])
@@ -346,7 +436,7 @@ class BangBangPlan:
                 first = ("k" if sign == before else "c", a, t_lo)
                 second = ("c" if after == -sign else "k", t_hi, b)
                 return self._with_joint(joint, float(self.first_sign[joint]), evs[:k] + [first, second] + evs[k + 1:])
-            if kind not in "kmr":
+            if kind not in KEEPS_SIGN:
                 before = -before
         return self.copy()
 
@@ -361,7 +451,7 @@ class BangBangPlan:
         before = float(self.first_sign[joint])
         fs = float(self.first_sign[joint])
         for k, (kind, a, b) in enumerate(evs):
-            after = before if kind in "kmr" else -before
+            after = before if kind in KEEPS_SIGN else -before
             if kind in "lm" and t_lo < b and t_hi > a:
                 lo, hi = max(t_lo, a), min(t_hi, b)
                 if lo <= a and hi >= b:

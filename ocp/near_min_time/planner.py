@@ -111,8 +111,10 @@ from ..exceptions import OcpError
 from ..phase_simulation import aba_acceleration
 from ..pontryagin import DEFAULT_TOLERANCES, PontryaginCheck, check_pontryagin
 from ..pontryagin_boundary import check_boundary_arcs
+from .mixed_step import mixed_acceleration
 from .nlp import NlpOutcome, StructureProblem, descend_tf, restore_terminal, solve_structure
 from .plan import BangBangPlan
+from .ramps import ramp_stage
 from .result import MultiResult, MultiStatus
 from .shooting import Shooter
 
@@ -492,11 +494,16 @@ def locked_dynamics(model: pin.Model, driven: np.ndarray):
 def simulate_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray) -> PhaseMotion:
     """Independent re-simulation of ``plan`` (DOP853 on ``pinocchio.aba``, phase by phase; in a phase
     with a cruising joint, on the locked dynamics of :func:`locked_dynamics`); raises OcpError."""
-    bounds, tau, w = plan.phases_masked(arm.effort_limit)
+    bounds, tau, w, mix = plan.phases_mixed(arm.effort_limit)
     free = dop853_flow(aba_acceleration(arm.model), lambda p, t: tau[p])
     flows: dict[bytes, Any] = {}
 
     def flow(p, t0, t1, x):
+        if mix is not None and np.any(mix[p]):
+            key = b"x" + (w[p] > 0.5).tobytes() + mix[p].tobytes()
+            if key not in flows:
+                flows[key] = dop853_flow(_mixed_accel(arm.model, w[p], mix[p]), lambda pp, t: tau[pp])
+            return flows[key](p, t0, t1, x)
         if np.all(w[p] > 0.5):
             return free(p, t0, t1, x)
         key = (w[p] > 0.5).tobytes()
@@ -507,25 +514,42 @@ def simulate_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray) -> PhaseMotion:
     return integrate_phases(flow, np.concatenate([q0, np.zeros(arm.n)]), bounds)
 
 
+def _mixed_accel(model: pin.Model, w: np.ndarray, mix: np.ndarray):
+    """``accel(q, v, tau)`` of a phase with mixed arcs (:func:`~ocp.near_min_time.mixed_step.mixed_acceleration`)."""
+    data = model.createData()
+    w, mix = np.array(w, float), np.array(mix, float)
+
+    def accel(q, v, tau):
+        return mixed_acceleration(model, data, q, v, tau, w, mix)[0]
+
+    return accel
+
+
 def cruise_torque_ratio(arm: Arm, plan: BangBangPlan, motion: PhaseMotion, samples: int = 25) -> float:
-    """max |τ_i|/τ_max,i of the locked joints on their cruise arcs along the re-simulated ``motion``
-    (0 without cruise arcs)."""
+    """max |τ_i|/τ_max,i of the locked joints on their locked arcs and of the mixed joints on their mixed
+    arcs, along the re-simulated ``motion`` (0 without either)."""
     if not plan.has_cruise:
         return 0.0
-    bounds, tau, w = plan.phases_masked(arm.effort_limit)
+    bounds, tau, w, mix = plan.phases_mixed(arm.effort_limit)
     n = arm.n
+    data = arm.model.createData()
     peak = 0.0
     for p, sol in motion.dense.items():
         locked = w[p] < 0.5
-        if not locked.any():
+        mixed = mix is not None and bool(np.any(mix[p]))
+        watch = locked | (mix[p] > 0) if mixed else locked
+        if not watch.any():
             continue
-        torque = locked_dynamics(arm.model, ~locked)[1]
+        torque = None if mixed else locked_dynamics(arm.model, ~locked)[1]
         tp = np.linspace(motion.bounds[p], motion.bounds[p + 1], samples)
         xp = sample_dense(sol, tp)
         for c in range(tp.size):
             x = xp[:, c]
-            tq = torque(x[:n], x[n:], tau[p])
-            peak = max(peak, float(np.max(np.abs(tq[locked]) / arm.effort_limit[locked])))
+            if mixed:
+                tq = mixed_acceleration(arm.model, data, x[:n], x[n:], tau[p], w[p], mix[p])[1]
+            else:
+                tq = torque(x[:n], x[n:], tau[p])
+            peak = max(peak, float(np.max(np.abs(tq[watch]) / arm.effort_limit[watch])))
     return peak
 
 
@@ -927,7 +951,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 steps: int = 30, max_structure_updates: int = 3, znw_seed: bool = True, pmp_check: bool = True,
                 max_iterations: int = 60, max_seeds: int = 8, screen_iterations: int = 8,
                 keep_seeds: int = 1, cruise: bool = True, coast: bool = True,
-                coast_iterations: int = 40, descend: bool = True) -> MultiResult:
+                coast_iterations: int = 40, descend: bool = True, ramp: bool = True) -> MultiResult:
     """Near-minimum-time bang-bang motion ``q0 -> qf`` of ``arm`` (see the module docstring).
 
     Args:
@@ -957,6 +981,8 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             structure is feasible.
         coast_iterations: SLSQP iterations of the coast answer's refinement with short arcs at both
             ends of every joint's motion (:func:`coast_ends`).
+        ramp: Run the ramp stage (:func:`~ocp.near_min_time.ramps.ramp_stage`) where a velocity limit is
+            active: its answer is one more candidate.
         descend: Lower the coast answer's t_f by restoration at shorter t_f
             (:func:`~ocp.near_min_time.nlp.descend_tf`) before that refinement, when none of its limits
             is active (every path margin above :data:`DESCENT_MARGIN`: SLSQP stopped short).
@@ -1343,6 +1369,17 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     # limits, where the coast fallback gave 0.646 s and ZNW 0.568 s); their holding torque may exceed the
     # bound instead (UR5-3 (0, 0, 2) -> 0, where the bang-bang arcs serve). Last, as one more candidate:
     # the stages above run as without it
+    if ramp and cruise and v_active.any() and n > 1:
+        # the ramp stage (ocp.near_min_time.ramps): the bottleneck on its velocity limit, the helpers riding
+        # theirs while it accelerates and brakes (mixed arcs where holding it there would need more than its
+        # bound); one more candidate, kept where it is faster
+        _t0 = time.perf_counter()
+        out = ramp_stage(prob, arm.model)
+        if out is not None:
+            n_roll += out.n_rollouts
+            keep(out, out.message)
+        logger.debug("multi: ramp stage %.3f s: %s", time.perf_counter() - _t0,
+                     "no plan" if out is None else f"t_f {out.plan.tf:.9g}")
     for sd in seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds, v_max=v_seed if cruise and v_active.any() else None,
                          which="at_rest"):
         out = solve_structure(prob, sd, max_iterations=max_iterations, restore_first=0.1)
@@ -1394,7 +1431,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                                      (shooter.h / 4.0, back, tb, vb)):
             if h == shooter.h and off == 0.0 and tback == 0.0 and vback == 0.0:
                 continue
-            fine = StructureProblem(Shooter(shooter.eng, h), q0a, qfa, prob.u_max, vmax * (1.0 - vback),
+            fine = StructureProblem(shooter.with_step(h), q0a, qfa, prob.u_max, vmax * (1.0 - vback),
                                     prob.q_lower + off, prob.q_upper - off, prob.t_scale, v_active,
                                     torque_backoff=tback)
             out = solve_structure(fine, plan, max_iterations=max_iterations)
@@ -1432,7 +1469,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     peak_tau = max(1.0, cruise_ratio) if np.isfinite(cruise_ratio) else float("nan")
     pmp = None
     chk_c = None
-    if pmp_check and te is not None and plan.has_cruise:
+    if pmp_check and te is not None and plan.has_cruise and not plan.has_mixed:
         try:
             chk_c = cruise_switching_functions(arm, plan, prob, motion)
         except OcpError as exc:
@@ -1450,6 +1487,9 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             except OcpError:
                 chk = None
         pmp = chk.to_dict() if chk is not None else None
+    if pmp_check and te is not None and plan.has_mixed:
+        pmp = {"passed": None, "message": "not checked: the plan has mixed arcs (a helper's torque set by its partner's "
+                                          "bound), which the check's arc kinds do not cover"}
     verify_time = time.perf_counter() - tv
     bb = None
     if plan.has_cruise and best_bb is not None:
@@ -1463,4 +1503,6 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                        patterns=plan.patterns(), terminal_error=te, peak_torque_ratio=peak_tau, peak_velocity_ratio=peak_v,
                        solve_time_s=solve_time, verify_time_s=verify_time, znw_status=znw_status, znw_tf=znw_tf,
                        n_rollouts=n_roll, structures=tried, pmp=pmp, first_sign=[float(x) for x in plan.first_sign],
-                       events=list(plan.events), bang_bang=bb, **common)
+                       events=list(plan.events), bang_bang=bb,
+                       partners=[[[int(b), float(sg)] for b, sg in pj] for pj in plan.partners] if plan.partners else
+                       [[] for _ in range(n)], **common)

@@ -93,10 +93,13 @@ class MultiResult:
     method: str = "multi"
     #: Per joint, the first torque sign (±1) and the kinds of its events (``"s"`` switch, ``"c"``/``"k"``
     #: cruise arc flipping/keeping the sign, ``"l"``/``"m"`` coast flipping/keeping it, ``"r"`` rest (at
-    #: rest at a position limit, keeping it), ``"h"`` hold);
+    #: rest at a position limit, keeping it), ``"h"`` hold, ``"x"`` mixed arc; upper case: glued to the
+    #: previous event, one instant);
     #: see :class:`ocp.near_min_time.BangBangPlan`.
     first_sign: list[float] = field(default_factory=list)
     events: list[str] = field(default_factory=list)
+    #: Per joint, per mixed arc in time order, ``[partner joint, sign of its torque]`` (empty lists without).
+    partners: list[list[list[float]]] = field(default_factory=list)
     #: When the answer has locked arcs (cruise or hold): the best purely bang-bang plan the planner
     #: met (``tf``, ``patterns``, ``switch_times``, ``first_sign``; its own rollouts only, not re-simulated),
     #: e.g. for a switching-time refinement that handles bang arcs only; else None.
@@ -110,7 +113,9 @@ class MultiResult:
         if not self.first_sign or not math.isfinite(self.tf):
             return None
         return BangBangPlan(np.asarray(self.first_sign, float), [np.asarray(s, float) for s in self.switch_times],
-                            float(self.tf), events=list(self.events))
+                            float(self.tf), events=list(self.events),
+                            partners=[[(int(b), float(sg)) for b, sg in pj] for pj in self.partners]
+                            if any(self.partners) else None)
 
     def __post_init__(self) -> None:
         self.status = MultiStatus(self.status)
@@ -135,6 +140,7 @@ class MultiResult:
                 "pmp": self.pmp,
                 "first_sign": list(self.first_sign),
                 "events": list(self.events),
+                "partners": [list(map(list, pj)) for pj in self.partners],
                 "bang_bang": self.bang_bang,
                 "compile_time_s": self.compile_time_s,
             }},

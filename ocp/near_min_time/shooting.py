@@ -31,7 +31,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+import pinocchio as pin
+
 from znw_pin.compiled import CompiledDynamics, cache_dir, compiled_dynamics
+
+from .mixed_step import MixedStep, mixed_step
 
 __all__ = ["PhaseRollout", "Shooter", "LockedLayout", "DRIVER_SOURCE"]
 
@@ -93,6 +97,35 @@ int nmt_rollout(void* stepv, void* workv, int n, int P, const double* dur, const
     }
   }
   work_free(&ws); free(p_buf); free(dx); free(xtmp);
+  return rc;
+}
+
+/* As nmt_rollout, with a parameter block of npar values per phase (the mixed step's (tau, w, P)). */
+int nmt_rollout_p(void* stepv, void* workv, int n, int npar, int P, const double* dur, const double* par,
+                  const int* nst, const double* x0, double* xs, double* taus, double* tstart) {
+  step_fn step = (step_fn)stepv;
+  step_work ws = work_new(workv);
+  int nx = 2 * n, p, k, rc = 0;
+  double* dx = (double*)calloc(nx, sizeof(double));
+  double* xtmp = (double*)calloc(nx, sizeof(double));
+  double h0 = 0.0, h;
+  memcpy(xs, x0, nx * sizeof(double));
+  double* x = xs;
+  double* tn = taus;
+  for (p = 0; p < P && !rc; ++p) {
+    const double* pp = par + (size_t)p * npar;
+    h = nst[p] > 0 ? dur[p] / nst[p] : 0.0;
+    ws.arg[0] = x; ws.arg[1] = &h0; ws.arg[2] = pp;
+    ws.res[0] = xtmp; ws.res[1] = dx; ws.res[2] = tstart + p * n;
+    if (step(ws.arg, ws.res, ws.iw, ws.w, 0)) { rc = 1; break; }
+    for (k = 0; k < nst[p]; ++k) {
+      ws.arg[0] = x; ws.arg[1] = &h; ws.arg[2] = pp;
+      ws.res[0] = x + nx; ws.res[1] = dx; ws.res[2] = tn;
+      if (step(ws.arg, ws.res, ws.iw, ws.w, 0)) { rc = 1; break; }
+      x += nx; tn += n;
+    }
+  }
+  work_free(&ws); free(dx); free(xtmp);
   return rc;
 }
 
@@ -475,6 +508,9 @@ def _driver() -> ctypes.CDLL | None:
         vp = ctypes.c_void_p
         fn.argtypes = [vp, vp, ctypes.c_int, ctypes.c_int, vp, vp, vp, vp, vp, vp, vp, vp]
         fn.restype = ctypes.c_int
+        fp = cdll.nmt_rollout_p
+        fp.argtypes = [vp, vp, ctypes.c_int, ctypes.c_int, ctypes.c_int, vp, vp, vp, vp, vp, vp, vp]
+        fp.restype = ctypes.c_int
         fb = cdll.nmt_plain_batch
         fb.argtypes = [vp, vp, ctypes.c_int, ctypes.c_int, ctypes.c_int, vp, vp, vp, ctypes.c_double, vp, vp, vp,
                        vp, vp, vp]
@@ -577,11 +613,14 @@ class Shooter:
         step_size: Nominal fixed step, s (each phase gets ``ceil(d/step_size)`` equal steps).
     """
 
-    def __init__(self, eng: CompiledDynamics, step_size: float):
+    def __init__(self, eng: CompiledDynamics, step_size: float, model: pin.Model | None = None):
         self.eng = eng
         self.n = eng.n
         self.h = float(step_size)
+        self.model = model  # for the mixed step (plans with mixed arcs), built on first use
+        self._mixed: MixedStep | None = None
         self._c = None
+        self._p_c = None
         self._plain_c = None
         self._locked_c = None
         if eng.backend == "c" and eng.library is not None:
@@ -592,6 +631,7 @@ class Shooter:
                 self._step_addr = ctypes.cast(lib.znw_step, ctypes.c_void_p).value
                 self._work_addr = ctypes.cast(lib.znw_step_work, ctypes.c_void_p).value
                 self._c = drv.nmt_rollout
+                self._p_c = drv.nmt_rollout_p
                 self._plain_c = drv.nmt_plain_batch
                 self._locked_c = drv.nmt_locked_batch
         self.backend = "c" if self._c is not None else "python"
@@ -599,7 +639,51 @@ class Shooter:
     @classmethod
     def for_model(cls, model, step_size: float) -> Shooter:
         """A shooter on the (cached) compiled engine of ``model``."""
-        return cls(compiled_dynamics(model), step_size)
+        return cls(compiled_dynamics(model), step_size, model)
+
+    def with_step(self, step_size: float) -> Shooter:
+        """A shooter on the same engine (and arm) with another nominal step, s."""
+        out = Shooter(self.eng, step_size, self.model)
+        out._mixed = self._mixed
+        return out
+
+    @property
+    def mixed(self) -> MixedStep:
+        """The arm's mixed step (:func:`~ocp.near_min_time.mixed_step.mixed_step`; needs ``model``)."""
+        if self._mixed is None:
+            if self.model is None:
+                raise ValueError("a plan with mixed arcs needs the shooter's model (Shooter.for_model)")
+            self._mixed = mixed_step(self.eng, self.model)
+        return self._mixed
+
+    def shoot_mixed(self, x0: np.ndarray, dur: np.ndarray, tau: np.ndarray, w: np.ndarray, mix: np.ndarray,
+                    nst: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+        """:meth:`shoot` with mixed arcs: ``mix`` (P, n), per phase the partner map (``b + 1`` or 0, see
+        :meth:`~ocp.near_min_time.plan.BangBangPlan.phases_mixed`), on the mixed step."""
+        n = self.n
+        ms = self.mixed
+        par = ms.parameters(tau, w, mix)
+        K = int(nst.sum())
+        xs = np.zeros((K + 1, 2 * n))
+        taus = np.zeros((max(K, 1), n))
+        tstart = np.zeros((max(len(dur), 1), n))
+        if self._p_c is not None and ms.step_address is not None:
+            rc = self._p_c(ms.step_address, ms.work_address, n, par.shape[1], len(dur), _addr(dur), _addr(par),
+                           _addr(nst), _addr(x0), _addr(xs), _addr(taus), _addr(tstart))
+            return xs, taus, tstart, rc == 0
+        xs[0] = x0
+        k = 0
+        for p in range(len(dur)):
+            if nst[p] == 0:
+                continue
+            h = dur[p] / nst[p]
+            tstart[p] = np.asarray(ms.step(xs[k], 0.0, par[p])[2]).reshape(-1)
+            for _ in range(nst[p]):
+                res = ms.step(xs[k], h, par[p])
+                xs[k + 1] = np.asarray(res[0]).reshape(-1)
+                taus[k] = np.asarray(res[2]).reshape(-1)
+                k += 1
+        return xs, taus, tstart, bool(np.isfinite(xs).all())
 
     def steps(self, durations: np.ndarray) -> np.ndarray:
         """Fixed steps per phase: ``ceil(d / h)`` (0 for an empty phase)."""
@@ -759,14 +843,16 @@ class Shooter:
         return status, xend, vent, vabs, qmax, qmin, tmax, kept
 
     def rollout(self, x0: np.ndarray, bounds: np.ndarray, tau: np.ndarray, w: np.ndarray | None = None,
-                base: PhaseRollout | None = None) -> PhaseRollout:
+                base: PhaseRollout | None = None, mix: np.ndarray | None = None) -> PhaseRollout:
         """Integrate from ``x0`` through the phases ``[bounds[p], bounds[p+1]]`` with torques ``tau[p]``
         (joints with ``w[p, i] = 0`` locked: q̈_i = 0).
 
         ``base``: an earlier rollout from the same ``x0`` (e.g. the point of a finite-difference
         Jacobian); its leading phases that are the same here (boundaries, torques and masks) are
         not integrated again: the integration restarts from its state at the first boundary that
-        differs. The steps of those phases are the same, so the result is the same to the bit."""
+        differs. The steps of those phases are the same, so the result is the same to the bit.
+
+        ``mix``: per phase the partner map of the mixed arcs (:meth:`shoot_mixed`; ``base`` is then not used)."""
         n = self.n
         bounds = np.asarray(bounds, float)
         dur = np.ascontiguousarray(np.maximum(np.diff(bounds), 0.0))
@@ -778,8 +864,15 @@ class Shooter:
         tau = np.ascontiguousarray(np.asarray(tau, float).reshape(len(dur), n))
         w = np.ones_like(tau) if w is None else np.ascontiguousarray(np.asarray(w, float).reshape(len(dur), n))
         K = int(nst.sum())
-        s = _common_phases(base, bounds, tau, w) if base is not None else 0
-        if s > 0:
+        if mix is not None and np.any(mix):
+            xs, taus, tstart, ok = self.shoot_mixed(np.ascontiguousarray(np.asarray(x0, float)), dur, tau, w,
+                                                    np.asarray(mix, float), nst)
+            s = -1
+        else:
+            s = _common_phases(base, bounds, tau, w) if base is not None else 0
+        if s < 0:
+            pass
+        elif s > 0:
             # phases 0..s-1 as in base: restart from its state at boundary s
             k0 = int(base.first_step[s])
             xs1, taus1, tstart1, ok = self.shoot(np.ascontiguousarray(base.x[k0]), dur[s:], tau[s:], w[s:], nst[s:])

@@ -1,0 +1,171 @@
+"""The mixed-arc dynamics of the planner: a masked solve in which a helper joint's row is its partner's.
+
+On a *mixed arc* (:class:`~ocp.near_min_time.plan.BangBangPlan`, event ``"x"``) joint ``j`` gets the
+torque that holds its partner ``b`` (locked, cruising on its velocity limit: q̈_b = 0) with ``b``'s
+torque at a given value ``τ_b``. With ``F`` the joints that are not locked, the accelerations solve
+
+    M[R, F] q̈_F = τ_R − h_R,   R = (F \\ J) ∪ B,
+
+where ``J`` are the mixed joints and ``B`` their partners (row ``b`` in the place of row ``j``), and the
+applied torques are ``τ = M q̈ + h`` (the mixed joints' own, the locked joints' holding torques, the
+partners' ≈ their targets). ``M`` and ``h`` come from the planner's CasADi RNEA
+(:func:`znw_pin.casadi_dynamics.inverse_dynamics`): ``h = rnea(q, v, 0)``, column ``k`` of ``M`` is
+``rnea(q, 0, e_k) − rnea(q, 0, 0)``. Without mixed joints the solve is the engine's masked ABA's.
+
+The one-step function ``nmt_mstep(x, h, p) -> (x⁺, ẋ⁺, τ⁺)`` has the signature of the engine's
+``znw_step`` (:mod:`znw_pin.compiled`: the 12-stage DOP853 at a fixed step) with the parameters
+``p = (τ, w, P)``: torques (n), drive mask (n) and the partner matrix ``P`` (n·n, row-major,
+``P[j, b] = 1`` when ``j`` is mixed with partner ``b``; the target ``τ_b`` is ``τ[b]``). It is compiled
+to C once per arm and cached on disk beside the engine (:func:`znw_pin.compiled.cache_dir`), with its
+compile time reported like the engine's; without a C compiler it runs in CasADi's virtual machine.
+
+Units: s, rad or m, rad/s or m/s, N·m or N.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import logging
+import threading
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from znw_pin.casadi_dynamics import inverse_dynamics
+from znw_pin.compiled import CompiledDynamics, RawFunction, cache_dir, compile_library, dop853_fixed_step
+from znw_pin.mass_matrix import mass_matrix
+
+__all__ = ["MixedStep", "mixed_step", "mixed_acceleration", "MIXED_VERSION"]
+
+logger = logging.getLogger(__name__)
+
+#: Part of the cache key of the compiled mixed step (bump when the generated function changes).
+MIXED_VERSION = "nmt-mixed-1"
+
+
+def mixed_acceleration(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+                       w: np.ndarray, mix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(q̈, τ)`` of the masked solve with mixed rows (module docstring), on Pinocchio's CRBA and
+    non-linear effects (independent of the planner's CasADi functions; the re-simulation's dynamics).
+
+    Args:
+        tau: Torques (n): driven joints their own, partners their targets (N·m or N).
+        w: Drive mask (n): 0 locked (q̈ = 0), 1 driven or mixed.
+        mix: Partner map (n): ``b + 1`` for a joint mixed with partner ``b``, else 0.
+    """
+    M = mass_matrix(model, data, q)
+    h = pin.nonLinearEffects(model, data, q, v)
+    free = np.flatnonzero(np.asarray(w) > 0.5)
+    rows = np.array([int(mix[j]) - 1 if mix[j] > 0 else j for j in free], int)
+    a = np.zeros(model.nv)
+    if free.size:
+        a[free] = np.linalg.solve(M[np.ix_(rows, free)], np.asarray(tau, float)[rows] - h[rows])
+    return a, M @ a + h
+
+
+def _mixed_accel_function(model: pin.Model) -> ca.Function:
+    """SX ``nmt_maccel(q, v, τ, w, P) -> (q̈, τ_applied)`` (module docstring)."""
+    n = model.nv
+    rnea = inverse_dynamics(model, backend="native")
+    q, v, tau, w = (ca.SX.sym(nm, n) for nm in ("q", "v", "tau", "w"))
+    P = ca.SX.sym("P", n * n)
+    zero = ca.SX.zeros(n)
+    hv = rnea(q, v, zero)
+    g = rnea(q, zero, zero)
+    M = ca.horzcat(*[rnea(q, zero, ca.DM.eye(n)[:, k]) - g for k in range(n)])
+    Pm = ca.reshape(P, n, n).T  # row-major: Pm[j, b] = P[j*n + b]
+    mixed = ca.sum2(Pm)  # 1 on a mixed joint's row
+    S = ca.SX.eye(n) - ca.diag(mixed) + Pm  # row j of S selects row b of the system
+    W = ca.diag(w)
+    A = W @ S @ M @ W + ca.diag(1 - w)
+    rhs = W @ S @ (tau - hv)
+    a = ca.solve(A, rhs)
+    return ca.Function("nmt_maccel", [q, v, tau, w, P], [a, M @ a + hv])
+
+
+def _build(model: pin.Model) -> list[ca.Function]:
+    """``[nmt_mstep]``: the DOP853 step of the mixed dynamics, an MX graph calling the SX accelerations."""
+    n = model.nv
+    acc = _mixed_accel_function(model)
+    x, h, p = ca.MX.sym("x", 2 * n), ca.MX.sym("h"), ca.MX.sym("p", 2 * n + n * n)
+    tau, w, P = p[:n], p[n:2 * n], p[2 * n:]
+
+    def f(xx):
+        return ca.vertcat(xx[n:], acc(xx[:n], xx[n:], tau, w, P)[0])
+
+    fx = f(x)
+    xn = dop853_fixed_step(f, x, h, fx)
+    an, taun = acc(xn[:n], xn[n:], tau, w, P)
+    step = ca.Function("nmt_mstep", [x, h, p], [xn, ca.vertcat(xn[n:], an), taun], ["x", "h", "p"],
+                       ["xn", "xdotn", "taun"])
+    return [step]
+
+
+@dataclass
+class MixedStep:
+    """The compiled (or VM) mixed step of one arm.
+
+    Attributes:
+        n: Joints.
+        step: ``(x, h, p) -> (x⁺, ẋ⁺, τ⁺)``, ``p = (τ, w, P)`` (module docstring).
+        backend: ``"c"`` or ``"vm"``.
+        compile_time_s: Time spent compiling in this process (0 when cached), s.
+        library: The shared library (None for the VM).
+    """
+
+    n: int
+    step: RawFunction
+    backend: str
+    compile_time_s: float
+    library: str | None
+    step_address: int | None = None
+    work_address: int | None = None
+
+    def parameters(self, tau: np.ndarray, w: np.ndarray, mix: np.ndarray) -> np.ndarray:
+        """The step parameters ``(τ, w, P)`` of phases with torques ``tau``, masks ``w`` and partner maps
+        ``mix`` (``b + 1`` or 0), each (P, n) -> (P, 2n + n²)."""
+        tau, w, mix = (np.atleast_2d(np.asarray(a, float)) for a in (tau, w, mix))
+        Pn, n = tau.shape
+        Pm = np.zeros((Pn, n, n))
+        rows, cols = np.nonzero(mix > 0)
+        Pm[rows, cols, mix[rows, cols].astype(int) - 1] = 1.0
+        return np.ascontiguousarray(np.concatenate([tau, w, Pm.reshape(Pn, n * n)], axis=1))
+
+
+_LOCK = threading.Lock()
+_MEMO: dict[str, MixedStep] = {}
+
+
+def mixed_step(eng: CompiledDynamics, model: pin.Model) -> MixedStep:
+    """The mixed step of ``model`` (whose engine is ``eng``): compiled to C and cached on disk when the
+    engine is compiled, else the VM; memoised per process."""
+    key = hashlib.sha256(f"{MIXED_VERSION}|{eng.key}".encode()).hexdigest()[:24]
+    with _LOCK:
+        if key in _MEMO:
+            return _MEMO[key]
+        out = None
+        if eng.backend == "c":
+            lib = cache_dir() / f"nmt_mixed_{key}.so"
+            compile_time = 0.0
+            if not lib.exists():
+                t0 = time.perf_counter()
+                compile_library(_build(model), lib, opt="-O1")
+                compile_time = time.perf_counter() - t0
+            if not lib.exists():
+                logger.warning("mixed step: C compilation failed; using the CasADi VM")
+            else:
+                fn = ca.external("nmt_mstep", str(lib))
+                cdll = ctypes.CDLL(str(lib))
+                out = MixedStep(model.nv, RawFunction(fn, cdll), "c", compile_time, str(lib),
+                                ctypes.cast(cdll.nmt_mstep, ctypes.c_void_p).value,
+                                ctypes.cast(cdll.nmt_mstep_work, ctypes.c_void_p).value)
+                out._lib = cdll  # keep it loaded
+                logger.info("mixed step for nv=%d: compiled in %.2f s (0: cached)", model.nv, compile_time)
+        if out is None:
+            out = MixedStep(model.nv, RawFunction(_build(model)[0], None), "vm", 0.0, None)
+        _MEMO[key] = out
+        return out

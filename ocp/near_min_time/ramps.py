@@ -1,0 +1,359 @@
+"""The ramp stage of the planner: a bottleneck joint on its velocity limit, helpers that ride theirs.
+
+On velocity-limited moves of the larger arms the exact minimum-time motion often has one shape: the
+joint with the largest ``|Δq_i|/v_max,i`` (the *bottleneck* ``b``) is on its limit almost all the time,
+and while it accelerates and brakes the other joints (the *helpers*) ride **their own** velocity limits,
+leaving them on interior arcs while ``b`` cruises. This stage builds that motion without costates:
+
+1. **Ramps.** From rest at q0, ``b`` bangs toward its target and every helper bangs with the sign
+   ``σ_b·sign((M⁻¹)_ib)`` (at q0: the sign that helps ``b`` accelerate), locked when it reaches its own
+   limit, until ``b`` reaches its limit at ``t_a``. The same backward in time from rest at qf (signs from
+   M⁻¹ at qf), until ``t_d``. ``b`` cruises in between for ``T_c`` = the remaining distance / v_max,b, so
+   the **ramp estimate** of t_f is ``t_a + T_c + t_d`` (the helpers' motion between the ramps left out).
+2. **Transfer.** Between the ramps every helper makes a transition (a bang) from its limit speed to a
+   coast speed, coasts, and makes a transition back to its limit speed at the start of the down-ramp
+   (forward from the up-ramp's end, backward from the down-ramp's start); the coast speeds are solved
+   so that the two coasts meet (Levenberg–Marquardt, one unknown per helper).
+3. **Mixed arcs.** Where a bang transition needs more than ``b``'s bound to hold ``b`` on its limit,
+   the transitions of the helper most coupled to ``b`` (largest ``|M_bj|``) become mixed arcs
+   (:mod:`~ocp.near_min_time.mixed_step`: the helper gives way just enough), and step 2 is repeated.
+4. **Plan.** The motion as a :class:`~ocp.near_min_time.plan.BangBangPlan` (``b``: ``± c ∓``; a helper:
+   ``σ c X₁ coast X₂ c σ'``, the mixed arcs glued to their neighbours), restored at the ramp t_f (or
+   slightly later) by Levenberg–Marquardt and t_f lowered by restoration
+   (:func:`~ocp.near_min_time.nlp.descend_tf`); the planner verifies it like every answer.
+
+The ramps and the transfer are fixed-step simulations on the arm's compiled mixed step
+(:func:`~ocp.near_min_time.mixed_step.mixed_step`), with each limit crossing cut linearly within its
+step (a seed: the restoration makes the equations exact on the planner's rollouts).
+
+Units: s, rad or m, rad/s or m/s, N·m or N.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from znw_pin.mass_matrix import mass_matrix
+
+from .nlp import NlpOutcome, StructureProblem, restore_terminal
+from .plan import BangBangPlan
+
+__all__ = ["Ramps", "ramps", "ramp_plan", "ramp_stage", "RampError"]
+
+logger = logging.getLogger(__name__)
+
+#: Largest residual of the transfer's position equations (rad or m) that the restoration starts from.
+TRANSFER_TOL = 1e-6
+#: Step of the ramp and transfer simulations, as a fraction of the ramp estimate's scale (s per s).
+STEP_FRACTION = 5e-4
+
+
+class RampError(ValueError):
+    """The ramp stage does not apply to the move (the reason is the message)."""
+
+
+@dataclass
+class Ramps:
+    """The two ramps of a move (module docstring, step 1).
+
+    Attributes:
+        b: The bottleneck joint; ``sb`` the sign of its motion.
+        ta, xa, la: The up-ramp's duration (s), its end state, and per joint the time it reached its limit
+            (None: not reached).
+        td, xd, ld: The same for the down-ramp (backward from rest at qf; times before t_f).
+        tc: The bottleneck's cruise between the ramps, s.
+    """
+
+    b: int
+    sb: float
+    ta: float
+    xa: np.ndarray
+    la: list[float | None]
+    td: float
+    xd: np.ndarray
+    ld: list[float | None]
+    tc: float
+
+    @property
+    def tf(self) -> float:
+        """The ramp estimate of t_f, s."""
+        return self.ta + self.tc + self.td
+
+
+class _Stepper:
+    """Fixed steps of the mixed dynamics under per-joint modes: ``("+",)``/``("-",)`` bang,
+    ``("l",)`` locked, ``("x", b, s)`` mixed with partner b at ``s·τ_max,b``."""
+
+    def __init__(self, prob: StructureProblem):
+        self.ms = prob.shooter.mixed
+        self.u = np.asarray(prob.u_max, float)
+        self.n = len(self.u)
+        self._par: dict[tuple, np.ndarray] = {}
+
+    def params(self, modes: tuple) -> np.ndarray:
+        p = self._par.get(modes)
+        if p is None:
+            n = self.n
+            tau, w, mix = np.zeros(n), np.ones(n), np.zeros(n)
+            for j, m in enumerate(modes):
+                if m[0] in "+-":
+                    tau[j] = (1.0 if m[0] == "+" else -1.0) * self.u[j]
+                elif m[0] == "l":
+                    w[j] = 0.0
+            for j, m in enumerate(modes):
+                if m[0] == "x":
+                    mix[j] = m[1] + 1
+                    tau[m[1]] = m[2] * self.u[m[1]]
+            p = self._par[modes] = self.ms.parameters(tau, w, mix)[0]
+        return p
+
+    def step(self, x: np.ndarray, h: float, modes: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """``(x⁺, τ⁺)`` after one step of ``h`` (negative: backward in time)."""
+        xn, _xd, tq = self.ms.step(x, h, self.params(modes))
+        return np.asarray(xn).reshape(-1), np.asarray(tq).reshape(-1)
+
+
+def _ramp(st: _Stepper, x0: np.ndarray, signs: np.ndarray, b: int, v_max: np.ndarray, h: float, direction: float,
+          t_max: float) -> tuple[float, np.ndarray, list[float | None]]:
+    n = st.n
+    locked = [False] * n
+    lock_t: list[float | None] = [None] * n
+    x, t = x0.copy(), 0.0
+    while t < t_max:
+        modes = tuple(("l",) if locked[j] else (("+",) if signs[j] > 0 else ("-",)) for j in range(n))
+        xn, _ = st.step(x, direction * h, modes)
+        if not np.all(np.isfinite(xn)):
+            raise RampError("the ramp simulation diverged")
+        over = [j for j in range(n) if not locked[j] and abs(xn[n + j]) >= v_max[j]]
+        if over:  # the first joint to reach its limit in this step: cut there (linearly) and locked
+            frac = {j: (v_max[j] - abs(x[n + j])) / max(abs(xn[n + j]) - abs(x[n + j]), 1e-300) for j in over}
+            j = min(over, key=lambda k: frac[k])
+            xn = x + frac[j] * (xn - x)
+            xn[n + j] = np.sign(xn[n + j]) * v_max[j]
+            locked[j] = True
+            t += frac[j] * h
+            lock_t[j] = t
+            if j == b:
+                return t, xn, lock_t
+        else:
+            t += h
+        x = xn
+    raise RampError(f"joint {b} does not reach its velocity limit within {t_max:.3g} s")
+
+
+def ramps(prob: StructureProblem, model, b: int | None = None) -> Ramps:
+    """The ramps of ``prob``'s move (module docstring, step 1); ``b``: the bottleneck (default: the largest
+    ``|Δq_i|/v_max,i``). Raises :class:`RampError` where the stage does not apply."""
+    n = len(prob.q0)
+    vmax = np.where(np.isfinite(prob.v_max) & (prob.v_active if prob.v_active is not None else True),
+                    prob.v_max, np.inf)
+    d = prob.qf - prob.q0
+    if not np.isfinite(vmax).any():
+        raise RampError("no velocity limit is active")
+    b = int(np.argmax(np.abs(d) / vmax)) if b is None else int(b)
+    if not np.isfinite(vmax[b]) or d[b] == 0.0:
+        raise RampError("the bottleneck has no velocity limit or does not move")
+    sb = float(np.sign(d[b]))
+    data = model.createData()
+
+    def helping(q: np.ndarray) -> np.ndarray:
+        m_inv = np.linalg.inv(mass_matrix(model, data, q))
+        return np.array([sb * np.sign(m_inv[i, b]) if i != b else sb for i in range(n)])
+
+    st = _Stepper(prob)
+    # a scale: the bottleneck's own double-integrator time at its bound over its gravity-free inertia
+    t_scale = float(prob.t_scale)
+    h = STEP_FRACTION * t_scale
+    t_max = 2.0 * t_scale
+    up = _ramp(st, np.concatenate([prob.q0, np.zeros(n)]), helping(prob.q0), b, vmax, h, 1.0, t_max)
+    down = _ramp(st, np.concatenate([prob.qf, np.zeros(n)]), -helping(prob.qf), b, vmax, h, -1.0, t_max)
+    tc = (down[1][b] - up[1][b]) / (sb * vmax[b])
+    if tc <= 0.0:
+        raise RampError(f"joint {b} does not cruise: its ramps overlap by {-tc:.3g} s")
+    return Ramps(b, sb, up[0], up[1], up[2], down[0], down[1], down[2], float(tc))
+
+
+def _transfer(st: _Stepper, rp: Ramps, v_max: np.ndarray, mixed: dict, h: float):
+    """The helpers' coast speeds (module docstring, step 2): ``(speeds, residual, forward switch times after
+    t_a, backward ones before t_a + T_c)``; ``mixed[(k, "X1"|"X2")]``: a mixed transition's mode."""
+    n, b = st.n, rp.b
+    helpers = [k for k in range(n) if k != b]
+
+    def sim(vc, backward):
+        x, t = (rp.xd if backward else rp.xa).copy(), 0.0
+        done = {k: False for k in helpers}
+        tsw = {}
+        qsw = {}
+        while not all(done.values()):
+            if t > rp.tc:
+                raise RampError("a helper does not reach its coast speed")
+            modes = []
+            for k in range(n):
+                if k == b or done[k]:
+                    modes.append(("l",))
+                    continue
+                key = (k, "X2" if backward else "X1")
+                target = vc[helpers.index(k)]
+                up_ = (target > x[n + k]) if not backward else (x[n + k] > target)
+                modes.append(mixed[key] if key in mixed else (("+",) if up_ else ("-",)))
+            xn, _ = st.step(x, -h if backward else h, tuple(modes))
+            for k in helpers:
+                target = vc[helpers.index(k)]
+                if not done[k] and (x[n + k] - target) * (xn[n + k] - target) <= 0.0:
+                    fr = (target - x[n + k]) / (xn[n + k] - x[n + k]) if xn[n + k] != x[n + k] else 0.0
+                    tsw[k], qsw[k], done[k] = t + fr * h, x[k] + fr * (xn[k] - x[k]), True
+                    xn[n + k] = target
+            if not np.all(np.abs(xn) < 1e6):
+                raise RampError("the transfer diverged")
+            x, t = xn, t + h
+        return tsw, qsw
+
+    def resid(vc):
+        try:
+            (tf_, qf_), (tb_, qb_) = sim(vc, False), sim(vc, True)
+        except (RampError, np.linalg.LinAlgError):
+            return np.full(len(helpers), 1e2)
+        return np.array([qb_[k] - qf_[k] - vc[j] * (rp.tc - tf_[k] - tb_[k]) for j, k in enumerate(helpers)])
+
+    vm = v_max[helpers] * 0.999
+    vc0 = np.clip([(rp.xd[k] - rp.xa[k]) / rp.tc for k in helpers], -0.99 * vm, 0.99 * vm)
+    r = least_squares(resid, vc0, bounds=(-vm, vm), xtol=1e-12, ftol=1e-12, max_nfev=60)
+    (tf_, _), (tb_, _) = sim(r.x, False), sim(r.x, True)
+    return r.x, float(np.max(np.abs(r.fun))), tf_, tb_
+
+
+def _events_from_arcs(arcs: list[tuple]) -> tuple[float, list[float], str, list[tuple[int, float]]]:
+    """``(first sign, instants, events, partners)`` of one joint's arcs in time order: ``(±1.0, t0, t1)``
+    bangs and ``("c" | "l" | "x", t0, t1[, (partner, sign)])`` cruise arcs, coasts and mixed arcs. A cruise
+    arc or coast flips the torque to the next bang's sign or keeps it (``c``/``k``, ``l``/``m``); a mixed
+    arc keeps it (a switch at its end where the next bang has the other sign); two bangs of opposite
+    signs meet at a switch; an arc that starts where a locked or mixed arc ends is glued to it."""
+    arcs = [a for a in arcs if a[2] > a[1] or not isinstance(a[0], float)]
+    bangs = [a[0] for a in arcs if isinstance(a[0], float)]
+    first = bangs[0] if bangs else 1.0
+    cur, inst, ev, parts = first, [], "", []
+    prev_locked_end = None
+    for k, a in enumerate(arcs):
+        kind, t0, t1 = a[0], float(a[1]), float(a[2])
+        if isinstance(kind, float):
+            if kind != cur:
+                inst.append(t0)
+                ev += "s"
+                cur = kind
+            prev_locked_end = None
+            continue
+        nxt = next((b[0] for b in arcs[k + 1:] if isinstance(b[0], float)), cur)
+        if kind == "x":
+            letter = "x"
+            parts.append(a[3])
+        elif kind == "c":
+            letter = "c" if nxt == -cur else "k"
+        else:
+            letter = "l" if nxt == -cur else "m"
+        if letter in "cl":
+            cur = -cur
+        if prev_locked_end is not None and t0 == prev_locked_end:
+            ev += letter.upper()
+            inst.append(t1)
+        else:
+            ev += letter
+            inst += [t0, t1]
+        prev_locked_end = t1
+    return first, inst, ev, parts
+
+
+def _helper_arcs(vc: float, rp: Ramps, k: int, n: int, tsw_f: dict, tsw_b: dict, mixed: dict,
+                 eps: float) -> list[tuple]:
+    """One helper's arcs: ``σ c X₁ coast X₂ c σ'`` (without a cruise arc on a ramp where it did not reach
+    its limit)."""
+    ta, tc, tf = rp.ta, rp.tc, rp.tf
+    xa, xd = rp.xa, rp.xd
+    sig1 = 1.0 if xa[n + k] > 0 else -1.0  # toward its limit on the up-ramp
+    sig2 = -1.0 if xd[n + k] > 0 else 1.0  # braking at the end
+    m1, m2 = mixed.get((k, "X1")), mixed.get((k, "X2"))
+    a1, b1 = ta + (eps if m1 else 0.0), ta + tsw_f[k]
+    a2, b2 = ta + tc - tsw_b[k], ta + tc - (eps if m2 else 0.0)
+    arcs: list[tuple] = []
+    if rp.la[k] is not None:
+        arcs += [(sig1, 0.0, rp.la[k]), ("c", rp.la[k], a1)]
+    else:
+        arcs += [(sig1, 0.0, a1)]
+    arcs.append(("x", a1, b1, (m1[1], m1[2])) if m1 else (1.0 if vc > xa[n + k] else -1.0, a1, b1))
+    arcs.append(("l", b1, a2))
+    arcs.append(("x", a2, b2, (m2[1], m2[2])) if m2 else (1.0 if xd[n + k] > vc else -1.0, a2, b2))
+    if rp.ld[k] is not None:
+        arcs += [("c", b2, tf - rp.ld[k]), (sig2, tf - rp.ld[k], tf)]
+    else:
+        arcs += [(sig2, b2, tf)]
+    return arcs
+
+
+def ramp_plan(prob: StructureProblem, model, rp: Ramps | None = None) -> BangBangPlan:
+    """The stage's plan (module docstring, steps 1–4 before the restoration); raises :class:`RampError`."""
+    rp = ramps(prob, model) if rp is None else rp
+    n, b = len(prob.q0), rp.b
+    st = _Stepper(prob)
+    vmax = np.asarray(prob.v_max, float)
+    h = STEP_FRACTION * float(prob.t_scale)
+    helpers = [k for k in range(n) if k != b]
+
+    def assemble(mixed: dict, speeds, tsw_f, tsw_b) -> BangBangPlan:
+        fs, inst, evs, parts = np.zeros(n), [None] * n, [""] * n, [[] for _ in range(n)]
+        fs[b], inst[b], evs[b] = rp.sb, [rp.ta, rp.ta + rp.tc], "c"
+        for k in helpers:
+            fs[k], inst[k], evs[k], parts[k] = _events_from_arcs(
+                _helper_arcs(speeds[helpers.index(k)], rp, k, n, tsw_f, tsw_b, mixed, 1e-6 * rp.tf))
+        plan = BangBangPlan(fs, [np.array(i, float) for i in inst], rp.tf, events=evs,
+                            partners=parts if any(parts) else None)
+        plan.notes = ["ramp stage: the bottleneck on its velocity limit, helpers riding theirs"
+                      + (" with mixed arcs" if mixed else "")]
+        return plan
+
+    if any(not np.isfinite(vmax[k]) for k in helpers):
+        raise RampError("a helper has no velocity limit")
+    mixed: dict = {}
+    speeds, res, tsw_f, tsw_b = _transfer(st, rp, vmax, mixed, h)
+    plan = assemble(mixed, speeds, tsw_f, tsw_b)
+    # the bottleneck's torque during the helpers' bang transitions
+    r = prob.rollout(plan)
+    if not r.ok:
+        raise RampError("the transfer plan's rollout failed")
+    tq = r.tau_steps[:, b] / prob.u_max[b]
+    ts = r.t[1:]
+    M = mass_matrix(model, model.createData(), prob.q0)
+    top = max(helpers, key=lambda k: abs(M[b, k]))
+    for key, lo, hi in ((("X1"), rp.ta, rp.ta + tsw_f[top]), (("X2"), rp.ta + rp.tc - tsw_b[top], rp.ta + rp.tc)):
+        sel = (ts >= lo) & (ts <= hi)
+        if sel.any():
+            peak = tq[sel][np.argmax(np.abs(tq[sel]))]
+            if abs(peak) > 1.0:
+                mixed[(top, key)] = ("x", b, float(np.sign(peak)))
+    logger.debug("ramp stage: bottleneck %d, ramp t_f %.6f s, transfer residual %.1e, mixed %s", b, rp.tf, res,
+                 sorted(mixed))
+    if mixed:
+        speeds, res, tsw_f, tsw_b = _transfer(st, rp, vmax, mixed, h)
+        plan = assemble(mixed, speeds, tsw_f, tsw_b)
+    if res > TRANSFER_TOL:
+        raise RampError(f"the helpers' coasts do not meet (transfer residual {res:.1e})")
+    return plan
+
+
+def ramp_stage(prob: StructureProblem, model, rp: Ramps | None = None) -> NlpOutcome | None:
+    """The stage's answer (module docstring): the plan restored by Levenberg–Marquardt with t_f free (its
+    start the ramp estimate, a near-minimum: the structure has almost no slack, so the restoration moves
+    t_f little); None where the stage does not apply or the plan is not restored (the reason logged)."""
+    try:
+        plan = ramp_plan(prob, model, rp)
+    except (RampError, np.linalg.LinAlgError) as exc:
+        logger.debug("ramp stage: %s", exc)
+        return None
+    rs = restore_terminal(prob, plan, iterations=60, free_tf=True)
+    if not rs.feasible:
+        logger.debug("ramp stage: not restored (residual %.1e, path margin %.1e)", rs.residual, rs.path_margin)
+        return None
+    rs.message = f"ramp stage: restored from the ramp estimate {plan.tf:.6f} s with t_f free"
+    return rs
