@@ -1374,8 +1374,14 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         # theirs while it accelerates and brakes (mixed arcs where holding it there would need more than its
         # bound); one more candidate, kept where it is faster
         _t0 = time.perf_counter()
-        out = ramp_stage(prob, arm.model)
-        if out is not None:
+        out = ramp_stage(prob, arm.model, split=_split_coasts)
+        if out is not None and not out.feasible:  # near: SLSQP from there, the limits tightened if it ends a hair out
+            how = out.message
+            n_roll += out.n_rollouts
+            out = settle(solve_structure(prob, out.plan, max_iterations=max_iterations, rescue=True))
+            out.message = f"{how}; {out.message}"
+            keep(out, how)
+        elif out is not None:
             n_roll += out.n_rollouts
             keep(out, out.message)
         logger.debug("multi: ramp stage %.3f s: %s", time.perf_counter() - _t0,

@@ -32,6 +32,7 @@ Units: s, rad or m, rad/s or m/s, N·m or N.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,12 +43,15 @@ from znw_pin.mass_matrix import mass_matrix
 from .nlp import NlpOutcome, StructureProblem, restore_terminal
 from .plan import BangBangPlan
 
-__all__ = ["Ramps", "ramps", "ramp_plan", "ramp_stage", "RampError"]
+__all__ = ["Ramps", "ramps", "ramp_plan", "ramp_plans", "ramp_stage", "RampError"]
 
 logger = logging.getLogger(__name__)
 
 #: Largest residual of the transfer's position equations (rad or m) that the restoration starts from.
 TRANSFER_TOL = 1e-6
+#: A restored plan this near to feasible (terminal residual, path margin) is returned for the NLP to finish.
+NEAR_RESIDUAL = 1e-3
+NEAR_MARGIN = 1e-2
 #: Step of the ramp and transfer simulations, as a fraction of the ramp estimate's scale (s per s).
 STEP_FRACTION = 5e-4
 
@@ -293,7 +297,15 @@ def _helper_arcs(vc: float, rp: Ramps, k: int, n: int, tsw_f: dict, tsw_b: dict,
 
 
 def ramp_plan(prob: StructureProblem, model, rp: Ramps | None = None) -> BangBangPlan:
-    """The stage's plan (module docstring, steps 1–4 before the restoration); raises :class:`RampError`."""
+    """The stage's first plan (:func:`ramp_plans`)."""
+    return ramp_plans(prob, model, rp)[0]
+
+
+def ramp_plans(prob: StructureProblem, model, rp: Ramps | None = None) -> list[BangBangPlan]:
+    """The stage's plans (module docstring, steps 1–4 before the restoration), in the order to try: with
+    mixed arcs where a bang transition needs more than the bottleneck's bound (when their transfer
+    converges), then with bang transitions only (when theirs does); raises :class:`RampError` when neither
+    does."""
     rp = ramps(prob, model) if rp is None else rp
     n, b = len(prob.q0), rp.b
     st = _Stepper(prob)
@@ -317,9 +329,10 @@ def ramp_plan(prob: StructureProblem, model, rp: Ramps | None = None) -> BangBan
         raise RampError("a helper has no velocity limit")
     mixed: dict = {}
     speeds, res, tsw_f, tsw_b = _transfer(st, rp, vmax, mixed, h)
-    plan = assemble(mixed, speeds, tsw_f, tsw_b)
+    bang = assemble(mixed, speeds, tsw_f, tsw_b)
+    out = [bang] if res <= TRANSFER_TOL else []
     # the bottleneck's torque during the helpers' bang transitions
-    r = prob.rollout(plan)
+    r = prob.rollout(bang)
     if not r.ok:
         raise RampError("the transfer plan's rollout failed")
     tq = r.tau_steps[:, b] / prob.u_max[b]
@@ -335,25 +348,60 @@ def ramp_plan(prob: StructureProblem, model, rp: Ramps | None = None) -> BangBan
     logger.debug("ramp stage: bottleneck %d, ramp t_f %.6f s, transfer residual %.1e, mixed %s", b, rp.tf, res,
                  sorted(mixed))
     if mixed:
-        speeds, res, tsw_f, tsw_b = _transfer(st, rp, vmax, mixed, h)
-        plan = assemble(mixed, speeds, tsw_f, tsw_b)
-    if res > TRANSFER_TOL:
+        try:
+            speeds, res_x, tsw_f, tsw_b = _transfer(st, rp, vmax, mixed, h)
+            if res_x <= TRANSFER_TOL:
+                out.insert(0, assemble(mixed, speeds, tsw_f, tsw_b))
+            res = min(res, res_x)
+        except RampError as exc:
+            logger.debug("ramp stage: transfer with mixed arcs: %s", exc)
+    if not out:
         raise RampError(f"the helpers' coasts do not meet (transfer residual {res:.1e})")
-    return plan
+    return out
 
 
-def ramp_stage(prob: StructureProblem, model, rp: Ramps | None = None) -> NlpOutcome | None:
+def ramp_stage(prob: StructureProblem, model, rp: Ramps | None = None,
+               split: Callable[[StructureProblem, BangBangPlan], BangBangPlan | None] | None = None,
+               rounds: int = 3) -> NlpOutcome | None:
     """The stage's answer (module docstring): the plan restored by Levenberg–Marquardt with t_f free (its
     start the ramp estimate, a near-minimum: the structure has almost no slack, so the restoration moves
-    t_f little); None where the stage does not apply or the plan is not restored (the reason logged)."""
+    t_f little). Where the restored plan meets the terminal equations but a coast's torque exceeds its
+    bound (a helper that cannot hold its coast speed, e.g. a lift against gravity), ``split`` (the
+    planner's coast split: the joint driven with the sign of the excess there) and the restoration
+    again, at most ``rounds`` times. When no plan is restored, the one nearest to it (terminal residual
+    below :data:`NEAR_RESIDUAL`, path margins above −:data:`NEAR_MARGIN`; ``feasible`` False), for the
+    planner's NLP to finish; else None (the reasons logged)."""
     try:
-        plan = ramp_plan(prob, model, rp)
+        plans = ramp_plans(prob, model, rp)
     except (RampError, np.linalg.LinAlgError) as exc:
         logger.debug("ramp stage: %s", exc)
         return None
-    rs = restore_terminal(prob, plan, iterations=60, free_tf=True)
-    if not rs.feasible:
-        logger.debug("ramp stage: not restored (residual %.1e, path margin %.1e)", rs.residual, rs.path_margin)
-        return None
-    rs.message = f"ramp stage: restored from the ramp estimate {plan.tf:.6f} s with t_f free"
-    return rs
+    n_roll = 0
+    near: NlpOutcome | None = None
+    for plan in plans:
+        rs = restore_terminal(prob, plan, iterations=60, free_tf=True)
+        n_roll += rs.n_rollouts
+        splits = 0
+        while not rs.feasible and split is not None and splits < rounds and rs.residual <= 1e-6:
+            sp = split(prob, rs.plan)
+            if sp is None:
+                break
+            splits += 1
+            rs = restore_terminal(prob, sp, iterations=60, free_tf=True)
+            n_roll += rs.n_rollouts
+        if rs.feasible:
+            rs.n_rollouts = n_roll
+            rs.message = (f"ramp stage{' with mixed arcs' if plan.has_mixed else ''}: restored from the ramp "
+                          f"estimate {plan.tf:.6f} s with t_f free" + (f", {splits} coast splits" if splits else ""))
+            return rs
+        logger.debug("ramp stage: %s not restored (residual %.1e, path margin %.1e; %d coast splits)",
+                     "the plan with mixed arcs" if plan.has_mixed else "the bang plan", rs.residual, rs.path_margin,
+                     splits)
+        if rs.residual < NEAR_RESIDUAL and rs.path_margin > -NEAR_MARGIN and (
+                near is None or (rs.residual, -rs.path_margin) < (near.residual, -near.path_margin)):
+            near = rs
+            near.message = (f"ramp stage{' with mixed arcs' if plan.has_mixed else ''}: near the terminal equations "
+                            f"from the ramp estimate {plan.tf:.6f} s" + (f", {splits} coast splits" if splits else ""))
+    if near is not None:
+        near.n_rollouts = n_roll
+    return near
