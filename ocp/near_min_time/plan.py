@@ -133,6 +133,11 @@ class BangBangPlan:
         """True when some joint has a mixed arc."""
         return self.partners is not None
 
+    @property
+    def has_glue(self) -> bool:
+        """True when some joint has a glued arc (upper-case kind)."""
+        return any(k in GLUED for e in self.events for k in e)
+
     def rest_joints(self, q0: np.ndarray, qf: np.ndarray) -> list[int]:
         """The joints at rest for the whole motion: a hold is their only event and their start
         configuration ``q0[i]`` is their target ``qf[i]`` (rad or m); see the module docstring."""

@@ -70,14 +70,26 @@ b's velocity alone; on a UR5-3 move the elbow's acceleration from rest triples),
 into the rest of the time; terminal equations restored, then SLSQP (the opposite end arcs then only
 where they do not lower t_f).
 Coasts at the limit are reported as cruise arcs.
+**Ramp stage** (a velocity limit active; after the stages above, one more candidate, kept where it is
+faster; :mod:`~ocp.near_min_time.ramps`): the bottleneck joint cruises on its limit between two ramps at
+full torque, while every other joint rides its own limit during the ramps, leaves it on a bang transition,
+coasts and returns to it; the coast speeds come from the ramps' end states (Levenberg–Marquardt on the
+helpers' positions). Where a transition at full torque would need more than the bottleneck's bound to hold
+it on its limit, the most coupled helper's transitions become **mixed arcs** (its torque the one that
+keeps the bottleneck's at its bound: ``"x"`` events, glued to their neighbours,
+:mod:`~ocp.near_min_time.mixed_step`). The plan is restored with t_f free from the ramp estimate; a
+coast whose torque exceeds its bound is split as above; a plan left near feasible is finished by SLSQP.
+On the UR5-3 moves where the lift is the bottleneck this is EMTC's own shape (the planner's other
+structures end 1-4 % slower there).
 
 4. **Verification** (never trusted from the planner's own integrator): the switching instants are
    re-simulated phase by phase with adaptive DOP853 (rtol 1e-11) on ``pinocchio.aba``
    (:func:`ocp.core.resimulation.integrate_phases`); the answer is ``solved`` only when it ends at
    rest at the target (:data:`ocp.emtc.VERIFY_POSITION_TOL`, :data:`ocp.emtc.VERIFY_VELOCITY_TOL`)
    within the velocity and position limits; phases with a locked joint are integrated on the
-   locked dynamics from Pinocchio's CRBA and non-linear effects (:func:`locked_dynamics`), and the
-   locked joint's torque is checked against its bound (``torque_limit_exceeded`` when above; never
+   locked dynamics from Pinocchio's CRBA and non-linear effects (:func:`locked_dynamics`; with a mixed
+   arc, the mixed solve on them, :func:`~ocp.near_min_time.mixed_step.mixed_acceleration`), and the
+   locked or mixed joint's torque is checked against its bound (``torque_limit_exceeded`` when above; never
    clipped). A plan whose re-simulation fails is re-solved on 4x finer steps, with the position
    limits, velocity limits and locked torques it exceeded backed off, else the next-best structure
    that verifies is returned.

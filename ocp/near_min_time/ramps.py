@@ -66,9 +66,10 @@ class Ramps:
 
     Attributes:
         b: The bottleneck joint; ``sb`` the sign of its motion.
-        ta, xa, la: The up-ramp's duration (s), its end state, and per joint the time it reached its limit
-            (None: not reached).
-        td, xd, ld: The same for the down-ramp (backward from rest at qf; times before t_f).
+        ta, xa, la: The up-ramp's duration (s), its end state, and per joint its arcs on ``[0, t_a]`` in time
+            order: ``(sign, t0, t1)`` bangs and ``("c", t0, t1)`` locks on its limit.
+        td, xd, ld: The same for the down-ramp (simulated backward from rest at qf), its arcs in forward time
+            on ``[t_f − t_d, t_f]``.
         tc: The bottleneck's cruise between the ramps, s.
     """
 
@@ -76,10 +77,10 @@ class Ramps:
     sb: float
     ta: float
     xa: np.ndarray
-    la: list[float | None]
+    la: list[list[tuple]]
     td: float
     xd: np.ndarray
-    ld: list[float | None]
+    ld: list[list[tuple]]
     tc: float
 
     @property
@@ -122,14 +123,21 @@ class _Stepper:
 
 
 def _ramp(st: _Stepper, x0: np.ndarray, signs: np.ndarray, b: int, v_max: np.ndarray, h: float, direction: float,
-          t_max: float) -> tuple[float, np.ndarray, list[float | None]]:
+          t_max: float) -> tuple[float, np.ndarray, list[list[tuple]]]:
+    """Bang every joint with ``signs`` from ``x0`` (``direction`` −1: backward in time), locking each joint when
+    it reaches its velocity limit, until ``b`` reaches its own. A locked helper whose holding torque exceeds its
+    bound is released, with the sign of the excess (it cannot be held there, so it drops below its limit), and
+    locked again when it is back. Returns ``(duration, end state, per joint its arcs)``, the arcs in the
+    simulation's own time (``(sign, t0, t1)`` bangs, ``("c", t0, t1)`` locks)."""
     n = st.n
     locked = [False] * n
-    lock_t: list[float | None] = [None] * n
+    sign = [float(sg) for sg in signs]
+    start = [0.0] * n
+    arcs: list[list[tuple]] = [[] for _ in range(n)]
     x, t = x0.copy(), 0.0
     while t < t_max:
-        modes = tuple(("l",) if locked[j] else (("+",) if signs[j] > 0 else ("-",)) for j in range(n))
-        xn, _ = st.step(x, direction * h, modes)
+        modes = tuple(("l",) if locked[j] else (("+",) if sign[j] > 0 else ("-",)) for j in range(n))
+        xn, tq = st.step(x, direction * h, modes)
         if not np.all(np.isfinite(xn)):
             raise RampError("the ramp simulation diverged")
         over = [j for j in range(n) if not locked[j] and abs(xn[n + j]) >= v_max[j]]
@@ -138,13 +146,19 @@ def _ramp(st: _Stepper, x0: np.ndarray, signs: np.ndarray, b: int, v_max: np.nda
             j = min(over, key=lambda k: frac[k])
             xn = x + frac[j] * (xn - x)
             xn[n + j] = np.sign(xn[n + j]) * v_max[j]
-            locked[j] = True
             t += frac[j] * h
-            lock_t[j] = t
+            arcs[j].append((sign[j], start[j], t))
+            locked[j], start[j] = True, t
             if j == b:
-                return t, xn, lock_t
+                for k in range(n):
+                    arcs[k].append(("c" if locked[k] else sign[k], start[k], t))
+                return t, xn, [[a for a in ak if a[2] > a[1]] for ak in arcs]
         else:
             t += h
+            for j in range(n):
+                if locked[j] and j != b and abs(tq[j]) > st.u[j] * (1.0 + 1e-9):
+                    arcs[j].append(("c", start[j], t))
+                    locked[j], start[j], sign[j] = False, t, float(np.sign(tq[j]))
         x = xn
     raise RampError(f"joint {b} does not reach its velocity limit within {t_max:.3g} s")
 
@@ -178,7 +192,10 @@ def ramps(prob: StructureProblem, model, b: int | None = None) -> Ramps:
     tc = (down[1][b] - up[1][b]) / (sb * vmax[b])
     if tc <= 0.0:
         raise RampError(f"joint {b} does not cruise: its ramps overlap by {-tc:.3g} s")
-    return Ramps(b, sb, up[0], up[1], up[2], down[0], down[1], down[2], float(tc))
+    tf = up[0] + tc + down[0]
+    # the down-ramp's arcs in forward time (an arc of the backward simulation on [t0, t1] is on [t_f − t1, t_f − t0])
+    down_arcs = [[(kind, tf - t1, tf - t0) for kind, t0, t1 in reversed(ak)] for ak in down[2]]
+    return Ramps(b, sb, up[0], up[1], up[2], down[0], down[1], down_arcs, float(tc))
 
 
 def _transfer(st: _Stepper, rp: Ramps, v_max: np.ndarray, mixed: dict, h: float):
@@ -274,25 +291,19 @@ def _helper_arcs(vc: float, rp: Ramps, k: int, n: int, tsw_f: dict, tsw_b: dict,
                  eps: float) -> list[tuple]:
     """One helper's arcs: ``σ c X₁ coast X₂ c σ'`` (without a cruise arc on a ramp where it did not reach
     its limit)."""
-    ta, tc, tf = rp.ta, rp.tc, rp.tf
+    ta, tc = rp.ta, rp.tc
     xa, xd = rp.xa, rp.xd
-    sig1 = 1.0 if xa[n + k] > 0 else -1.0  # toward its limit on the up-ramp
-    sig2 = -1.0 if xd[n + k] > 0 else 1.0  # braking at the end
     m1, m2 = mixed.get((k, "X1")), mixed.get((k, "X2"))
     a1, b1 = ta + (eps if m1 else 0.0), ta + tsw_f[k]
     a2, b2 = ta + tc - tsw_b[k], ta + tc - (eps if m2 else 0.0)
-    arcs: list[tuple] = []
-    if rp.la[k] is not None:
-        arcs += [(sig1, 0.0, rp.la[k]), ("c", rp.la[k], a1)]
-    else:
-        arcs += [(sig1, 0.0, a1)]
+    up, down = [list(a) for a in rp.la[k]], [list(a) for a in rp.ld[k]]
+    up[-1][2] = a1  # the up-ramp's last arc reaches the transition (t_a + eps for a mixed one)
+    down[0][1] = b2
+    arcs: list[tuple] = [tuple(a) for a in up]
     arcs.append(("x", a1, b1, (m1[1], m1[2])) if m1 else (1.0 if vc > xa[n + k] else -1.0, a1, b1))
     arcs.append(("l", b1, a2))
     arcs.append(("x", a2, b2, (m2[1], m2[2])) if m2 else (1.0 if xd[n + k] > vc else -1.0, a2, b2))
-    if rp.ld[k] is not None:
-        arcs += [("c", b2, tf - rp.ld[k]), (sig2, tf - rp.ld[k], tf)]
-    else:
-        arcs += [(sig2, b2, tf)]
+    arcs += [tuple(a) for a in down]
     return arcs
 
 
