@@ -167,3 +167,18 @@ def test_ramp_stage_rides_the_helpers_limits_with_mixed_arcs() -> None:
     assert d["multi"]["partners"] == r.partners and any(d["multi"]["partners"])
     slow = solve_multi(arm, q0, qf, ramp=False, pmp_check=False)
     assert slow.tf > 1.03 * r.tf
+
+
+def test_cli_names_the_mixed_arcs_and_rejects_a_plot(capsys: pytest.CaptureFixture[str]) -> None:
+    """``znw solve --method multi`` on UR5-3 move 2 names the mixed arcs and their partner; ``--plot`` with
+    ``--method multi`` is refused with one line that names the flag (exit 2, nothing on stdout)."""
+    from znw_app.cli import main  # noqa: PLC0415
+
+    args = ["solve", "ur5", "--joints", "shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
+            "--q0", *map(str, MOVE2[0]), "--qf", *map(str, MOVE2[1]), "--method", "multi"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "pattern -cxsxc+" in out and "x mixed arc" in out and "elbow_joint with shoulder_lift_joint" in out
+    assert main(args + ["--plot", "m.png"]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and "--plot" in cap.err and len(cap.err.strip().splitlines()) == 1

@@ -156,6 +156,10 @@ def _run_solve(args: argparse.Namespace) -> int:
     if args.method == "multi":
         from ocp.near_min_time import solve_multi  # noqa: PLC0415
 
+        if args.plot:
+            raise ArgumentError("--plot: not drawn for --method multi; leave it out, or plot with --method root or "
+                                "`znw ocp --plot`")
+
         m = solve_multi(arm, parse_numbers(args.q0, "--q0"), parse_numbers(args.qf, "--qf"),
                         velocity_limits=args.velocity_limits)
         print(json.dumps(m.to_dict(), indent=2) if args.json else format_multi(m))

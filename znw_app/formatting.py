@@ -98,11 +98,16 @@ def format_multi(r: MultiResult) -> str:
     if te is not None:
         lines.append(f"  re-simulation ({te.integrator}): |q - qf| = {te.position:.2e}, |qdot| = {te.velocity:.2e} "
                      f"at t_f = {te.tf:.6f} s")
-    if any(set(p) & set("chs") for p in r.patterns):
+    if any(set(p) & set("chsx") for p in r.patterns):
         rest = " or rest (locked at rest, at a position limit)" if any("r" in e for e in (r.events or [])) else ""
+        mixed = ""
+        if any(r.partners or []):
+            pairs = "; ".join(f"{r.joint_names[i]} with {r.joint_names[int(b)]} at {'+' if s > 0 else '-'}tau_max"
+                              for i, pj in enumerate(r.partners) for b, s in pj)
+            mixed = f", x mixed arc (the torque that holds a cruising partner on its limit with the partner's torque at its bound: {pairs})"
         lines.append(f"  arcs: + / - torque at its bound, c cruise at the velocity limit, s coast (locked at the "
-                     f"speed it has reached, below the limit){rest}, h hold at the target (locked joints: torque from "
-                     f"the dynamics, checked against the bound; peak |q̇|/limit = {r.peak_velocity_ratio:.6f})")
+                     f"speed it has reached, below the limit){rest}, h hold at the target{mixed} (locked and mixed joints: "
+                     f"torque from the dynamics, checked against the bound; peak |q̇|/limit = {r.peak_velocity_ratio:.6f})")
     if r.pmp is not None:
         lines.append(f"  Pontryagin check: {r.pmp.get('message')}")
     return "\n".join(lines)

@@ -1386,7 +1386,11 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         # theirs while it accelerates and brakes (mixed arcs where holding it there would need more than its
         # bound); one more candidate, kept where it is faster
         _t0 = time.perf_counter()
-        out = ramp_stage(prob, arm.model, split=_split_coasts)
+        try:
+            out = ramp_stage(prob, arm.model, split=_split_coasts)
+        except (ValueError, np.linalg.LinAlgError, OcpError) as exc:  # a candidate stage: the others stand
+            logger.info("multi: ramp stage failed: %s", exc)
+            out = None
         if out is not None and not out.feasible:  # near: SLSQP from there, the limits tightened if it ends a hair out
             how = out.message
             n_roll += out.n_rollouts
