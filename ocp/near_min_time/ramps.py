@@ -49,6 +49,10 @@ logger = logging.getLogger(__name__)
 
 #: Largest residual of the transfer's position equations (rad or m) that the restoration starts from.
 TRANSFER_TOL = 1e-6
+#: Steps the transfer's simulations may take in all (its Levenberg–Marquardt's residuals and finite
+#: differences): where the helpers' coasts meet it needs at most about 8000 (UR5-3: the stage in 17–190 ms);
+#: on UR5-3 move 5, whose coasts do not meet, 141 000 steps took 2.4 s.
+TRANSFER_STEPS = 20_000
 #: A restored plan this near to feasible (terminal residual, path margin) is returned for the NLP to finish.
 NEAR_RESIDUAL = 1e-3
 NEAR_MARGIN = 1e-2
@@ -58,6 +62,10 @@ STEP_FRACTION = 5e-4
 
 class RampError(ValueError):
     """The ramp stage does not apply to the move (the reason is the message)."""
+
+
+class _Budget(Exception):
+    """The transfer's simulations used up :data:`TRANSFER_STEPS`."""
 
 
 @dataclass
@@ -204,6 +212,8 @@ def _transfer(st: _Stepper, rp: Ramps, v_max: np.ndarray, mixed: dict, h: float)
     n, b = st.n, rp.b
     helpers = [k for k in range(n) if k != b]
 
+    spent = [0]
+
     def sim(vc, backward):
         x, t = (rp.xd if backward else rp.xa).copy(), 0.0
         done = {k: False for k in helpers}
@@ -222,6 +232,9 @@ def _transfer(st: _Stepper, rp: Ramps, v_max: np.ndarray, mixed: dict, h: float)
                 up_ = (target > x[n + k]) if not backward else (x[n + k] > target)
                 modes.append(mixed[key] if key in mixed else (("+",) if up_ else ("-",)))
             xn, _ = st.step(x, -h if backward else h, tuple(modes))
+            spent[0] += 1
+            if spent[0] > TRANSFER_STEPS:
+                raise _Budget
             for k in helpers:
                 target = vc[helpers.index(k)]
                 if not done[k] and (x[n + k] - target) * (xn[n + k] - target) <= 0.0:
@@ -242,8 +255,12 @@ def _transfer(st: _Stepper, rp: Ramps, v_max: np.ndarray, mixed: dict, h: float)
 
     vm = v_max[helpers] * 0.999
     vc0 = np.clip([(rp.xd[k] - rp.xa[k]) / rp.tc for k in helpers], -0.99 * vm, 0.99 * vm)
-    r = least_squares(resid, vc0, bounds=(-vm, vm), xtol=1e-12, ftol=1e-12, max_nfev=60)
-    (tf_, _), (tb_, _) = sim(r.x, False), sim(r.x, True)
+    try:
+        r = least_squares(resid, vc0, bounds=(-vm, vm), xtol=1e-12, ftol=1e-12, max_nfev=60)
+        spent[0] = -10 ** 9  # the answer's own two simulations
+        (tf_, _), (tb_, _) = sim(r.x, False), sim(r.x, True)
+    except _Budget:
+        raise RampError(f"the transfer did not converge within {TRANSFER_STEPS} simulation steps") from None
     return r.x, float(np.max(np.abs(r.fun))), tf_, tb_
 
 
