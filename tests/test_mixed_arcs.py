@@ -182,3 +182,18 @@ def test_cli_names_the_mixed_arcs_and_rejects_a_plot(capsys: pytest.CaptureFixtu
     assert main(args + ["--plot", "m.png"]) == 2
     cap = capsys.readouterr()
     assert cap.out == "" and "--plot" in cap.err and len(cap.err.strip().splitlines()) == 1
+
+
+def test_mixed_rollout_without_a_compiler_is_the_compiled_one() -> None:
+    """UR5-3 move 2's ramp plan shot on the CasADi VM engine (the Python phase loop, the mixed step in the
+    VM) ends where the compiled driver's rollout ends, to 1e-10, with the same torques on its mixed arcs."""
+    arm = _ur5_three()
+    prob = _problem(arm, *MOVE2)
+    plan = ramp_plan(prob, arm.model)
+    vm = Shooter(compiled_dynamics(arm.model, compile=False), prob.shooter.h, arm.model)
+    assert vm.backend == "python" and vm.mixed.backend == "vm" and prob.shooter.backend == "c"
+    prob_vm = StructureProblem(vm, prob.q0, prob.qf, prob.u_max, prob.v_max, prob.q_lower, prob.q_upper, prob.t_scale)
+    r_c, r_vm = prob.rollout(plan), prob_vm.rollout(plan)
+    assert r_c.ok and r_vm.ok
+    assert np.allclose(r_c.x, r_vm.x, rtol=0, atol=1e-10)
+    assert np.allclose(prob.cruise_torque(r_c, plan), prob_vm.cruise_torque(r_vm, plan), rtol=0, atol=1e-10)

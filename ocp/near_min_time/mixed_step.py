@@ -144,9 +144,10 @@ def mixed_step(eng: CompiledDynamics, model: pin.Model) -> MixedStep:
     """The mixed step of ``model`` (whose engine is ``eng``): compiled to C and cached on disk when the
     engine is compiled, else the VM; memoised per process."""
     key = hashlib.sha256(f"{MIXED_VERSION}|{eng.key}".encode()).hexdigest()[:24]
+    memo = f"{key}|{eng.backend}"  # the VM engine of a model has the compiled one's key
     with _LOCK:
-        if key in _MEMO:
-            return _MEMO[key]
+        if memo in _MEMO:
+            return _MEMO[memo]
         out = None
         if eng.backend == "c":
             lib = cache_dir() / f"nmt_mixed_{key}.so"
@@ -167,5 +168,5 @@ def mixed_step(eng: CompiledDynamics, model: pin.Model) -> MixedStep:
                 logger.info("mixed step for nv=%d: compiled in %.2f s (0: cached)", model.nv, compile_time)
         if out is None:
             out = MixedStep(model.nv, RawFunction(_build(model)[0], None), "vm", 0.0, None)
-        _MEMO[key] = out
+        _MEMO[memo] = out
         return out

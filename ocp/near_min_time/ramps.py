@@ -191,8 +191,7 @@ def ramps(prob: StructureProblem, model, b: int | None = None) -> Ramps:
         return np.array([sb * np.sign(m_inv[i, b]) if i != b else sb for i in range(n)])
 
     st = _Stepper(prob)
-    # a scale: the bottleneck's own double-integrator time at its bound over its gravity-free inertia
-    t_scale = float(prob.t_scale)
+    t_scale = float(prob.t_scale)  # the problem's time scale (its first t_f), s
     h = STEP_FRACTION * t_scale
     t_max = 2.0 * t_scale
     up = _ramp(st, np.concatenate([prob.q0, np.zeros(n)]), helping(prob.q0), b, vmax, h, 1.0, t_max)

@@ -671,18 +671,7 @@ class Shooter:
             rc = self._p_c(ms.step_address, ms.work_address, n, par.shape[1], len(dur), _addr(dur), _addr(par),
                            _addr(nst), _addr(x0), _addr(xs), _addr(taus), _addr(tstart))
             return xs, taus, tstart, rc == 0
-        xs[0] = x0
-        k = 0
-        for p in range(len(dur)):
-            if nst[p] == 0:
-                continue
-            h = dur[p] / nst[p]
-            tstart[p] = np.asarray(ms.step(xs[k], 0.0, par[p])[2]).reshape(-1)
-            for _ in range(nst[p]):
-                res = ms.step(xs[k], h, par[p])
-                xs[k + 1] = np.asarray(res[0]).reshape(-1)
-                taus[k] = np.asarray(res[2]).reshape(-1)
-                k += 1
+        _shoot_python(ms.step, x0, dur, par, nst, xs, taus, tstart)
         return xs, taus, tstart, bool(np.isfinite(xs).all())
 
     def steps(self, durations: np.ndarray) -> np.ndarray:
@@ -716,19 +705,7 @@ class Shooter:
                          _addr(w), _addr(nst), _addr(x0), _addr(xs), _addr(taus),
                          _addr(tstart))
             return xs, taus, tstart, rc == 0
-        xs[0] = x0
-        k = 0
-        for p in range(len(dur)):
-            if nst[p] == 0:
-                continue
-            h = dur[p] / nst[p]
-            par = np.concatenate([tau[p], w[p]])
-            tstart[p] = np.asarray(self.eng.step(xs[k], 0.0, par)[2]).reshape(-1)
-            for _ in range(nst[p]):
-                res = self.eng.step(xs[k], h, par)
-                xs[k + 1] = np.asarray(res[0]).reshape(-1)
-                taus[k] = np.asarray(res[2]).reshape(-1)
-                k += 1
+        _shoot_python(self.eng.step, x0, dur, np.concatenate([tau, w], axis=1), nst, xs, taus, tstart)
         return xs, taus, tstart, True
 
     @property
@@ -885,6 +862,24 @@ class Shooter:
         np.cumsum(nst, out=start[1:])
         ok = ok and bool(np.isfinite(xs[-1]).all())
         return PhaseRollout(bounds, tau, None, xs, ok, w, taus[:K], start, tstart[:len(dur)])
+
+
+def _shoot_python(step, x0: np.ndarray, dur: np.ndarray, par: np.ndarray, nst: np.ndarray, xs: np.ndarray,
+                  taus: np.ndarray, tstart: np.ndarray) -> None:
+    """The phase loop of the C driver in Python: ``step(x, h, p)`` with ``par[p]`` on ``nst[p]`` equal steps
+    of every phase, states into ``xs``, step torques into ``taus``, phase-start torques into ``tstart``."""
+    xs[0] = x0
+    k = 0
+    for p in range(len(dur)):
+        if nst[p] == 0:
+            continue
+        h = dur[p] / nst[p]
+        tstart[p] = np.asarray(step(xs[k], 0.0, par[p])[2]).reshape(-1)
+        for _ in range(nst[p]):
+            res = step(xs[k], h, par[p])
+            xs[k + 1] = np.asarray(res[0]).reshape(-1)
+            taus[k] = np.asarray(res[2]).reshape(-1)
+            k += 1
 
 
 def _common_phases(base: PhaseRollout, bounds: np.ndarray, tau: np.ndarray, w: np.ndarray) -> int:
