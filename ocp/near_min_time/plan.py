@@ -41,6 +41,10 @@ t_f (the structure of the exact minimum-time motions of the thesis arms). An eve
   applies its bang-bang torque there). Its arc letter is ``x``. Two mixed arcs with one partner at
   the same time are singular (the rollout fails).
 
+An arc kind in upper case (``"C"``, ``"X"``, ``"L"``, ...) is **glued** to the joint's previous event: it
+starts at that event's end and has one instant of its own, its end (:data:`GLUED`), so no bang arc can
+open between the two (a mixed arc between a cruise arc and a coast).
+
 ``switches[i]`` holds joint ``i``'s instants in time order (a cruise arc contributes two
 consecutive ones) and ``events[i]`` the kinds (``"scs"``: a switch, a cruise arc, a switch), so
 the unknowns and their order constraints are the same with or without cruise arcs. The phases of
