@@ -7,8 +7,9 @@ leaving them on interior arcs while ``b`` cruises. This stage builds that motion
 
 1. **Ramps.** From rest at q0, ``b`` bangs toward its target and every helper bangs with the sign
    ``σ_b·sign((M⁻¹)_ib)`` (at q0: the sign that helps ``b`` accelerate), locked when it reaches its own
-   limit, until ``b`` reaches its limit at ``t_a``. The same backward in time from rest at qf (signs from
-   M⁻¹ at qf), until ``t_d``. ``b`` cruises in between for ``T_c`` = the remaining distance / v_max,b, so
+   limit (released with the sign of the excess, and locked again when it is back, where its holding
+   torque would exceed its bound), until ``b`` reaches its limit at ``t_a``. The same backward in time
+   from rest at qf (signs from M⁻¹ at qf), until ``t_d``. ``b`` cruises in between for ``T_c`` = the remaining distance / v_max,b, so
    the **ramp estimate** of t_f is ``t_a + T_c + t_d`` (the helpers' motion between the ramps left out).
 2. **Transfer.** Between the ramps every helper makes a transition (a bang) from its limit speed to a
    coast speed, coasts, and makes a transition back to its limit speed at the start of the down-ramp
@@ -16,11 +17,13 @@ leaving them on interior arcs while ``b`` cruises. This stage builds that motion
    so that the two coasts meet (Levenberg–Marquardt, one unknown per helper).
 3. **Mixed arcs.** Where a bang transition needs more than ``b``'s bound to hold ``b`` on its limit,
    the transitions of the helper most coupled to ``b`` (largest ``|M_bj|``) become mixed arcs
-   (:mod:`~ocp.near_min_time.mixed_step`: the helper gives way just enough), and step 2 is repeated.
+   (:mod:`~ocp.near_min_time.mixed_step`: the helper gives way just enough), and step 2 is repeated;
+   the plan with mixed arcs is tried first, the one with bang transitions after it.
 4. **Plan.** The motion as a :class:`~ocp.near_min_time.plan.BangBangPlan` (``b``: ``± c ∓``; a helper:
-   ``σ c X₁ coast X₂ c σ'``, the mixed arcs glued to their neighbours), restored at the ramp t_f (or
-   slightly later) by Levenberg–Marquardt and t_f lowered by restoration
-   (:func:`~ocp.near_min_time.nlp.descend_tf`); the planner verifies it like every answer.
+   ``σ c X₁ coast X₂ c σ'``, the mixed arcs glued to their neighbours), restored by Levenberg–Marquardt
+   with t_f free from the ramp estimate (:func:`ramp_stage`: coasts whose torque exceeds their bound
+   split, a plan left near feasible handed to the planner's NLP); the planner verifies it like every
+   answer.
 
 The ramps and the transfer are fixed-step simulations on the arm's compiled mixed step
 (:func:`~ocp.near_min_time.mixed_step.mixed_step`), with each limit crossing cut linearly within its
