@@ -11,7 +11,7 @@ from hypothesis import assume, given, settings, strategies as st
 
 from ocp import solve_multi
 from ocp.near_min_time import BangBangPlan, MultiStatus
-from ocp.near_min_time.mixed_step import _mixed_accel_function, mixed_acceleration, mixed_step
+from ocp.near_min_time.mixed_step import _mixed_accel_function, mixed_dynamics, mixed_step
 from ocp.near_min_time.nlp import StructureProblem
 from ocp.near_min_time.planner import cruise_torque_ratio, simulate_plan
 from ocp.near_min_time.ramps import RampError, ramp_plan, ramp_stage, ramps
@@ -57,7 +57,8 @@ def test_mixed_solve_holds_the_partner_at_its_target_and_agrees_with_the_casadi_
     mix = np.zeros(n)
     mix[j] = b + 1
     data = arm.new_data()
-    a, t = mixed_acceleration(arm.model, data, q, v, tau, w, mix)
+    accel, torque = mixed_dynamics(arm.model, w, mix)
+    a, t = accel(q, v, tau), torque(q, v, tau)
     assert a[b] == 0.0 and np.all(a[locked] == 0.0)
     assert t[b] == pytest.approx(tau[b], rel=1e-9, abs=1e-9)
     driven = [k for k in range(n) if w[k] > 0.5 and k != j]

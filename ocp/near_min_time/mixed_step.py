@@ -39,7 +39,7 @@ from znw_pin.casadi_dynamics import inverse_dynamics
 from znw_pin.compiled import CompiledDynamics, RawFunction, cache_dir, compile_library, dop853_fixed_step
 from znw_pin.mass_matrix import mass_matrix
 
-__all__ = ["MixedStep", "mixed_step", "mixed_acceleration", "MIXED_VERSION"]
+__all__ = ["MixedStep", "mixed_step", "mixed_dynamics", "MIXED_VERSION"]
 
 logger = logging.getLogger(__name__)
 
@@ -47,24 +47,43 @@ logger = logging.getLogger(__name__)
 MIXED_VERSION = "nmt-mixed-1"
 
 
-def mixed_acceleration(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
-                       w: np.ndarray, mix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(q̈, τ)`` of the masked solve with mixed rows (module docstring), on Pinocchio's CRBA and
-    non-linear effects (independent of the planner's CasADi functions; the re-simulation's dynamics).
+def mixed_dynamics(model: pin.Model, w: np.ndarray, mix: np.ndarray | None = None):
+    """``(accel, torque)`` of one phase's modes, both ``f(q, v, tau)``, by the masked solve with mixed rows
+    (module docstring) on Pinocchio's CRBA and non-linear effects (independent of the planner's CasADi
+    functions: the re-simulation's dynamics). Without mixed joints it is the locked solve
+    ``q̈_F = M_FF⁻¹ (τ_F − h_F)``. ``torque`` returns ``tau`` with the entries of the locked and the mixed
+    joints replaced by the torques the dynamics give them (``M_CF q̈_F + h_C``).
 
     Args:
-        tau: Torques (n): driven joints their own, partners their targets (N·m or N).
         w: Drive mask (n): 0 locked (q̈ = 0), 1 driven or mixed.
-        mix: Partner map (n): ``b + 1`` for a joint mixed with partner ``b``, else 0.
+        mix: Partner map (n): ``b + 1`` for a joint mixed with partner ``b``, else 0 (None: none). ``tau``
+            holds the partners' targets, N·m or N.
     """
-    M = mass_matrix(model, data, q)
-    h = pin.nonLinearEffects(model, data, q, v)
-    free = np.flatnonzero(np.asarray(w) > 0.5)
-    rows = np.array([int(mix[j]) - 1 if mix[j] > 0 else j for j in free], int)
-    a = np.zeros(model.nv)
-    if free.size:
-        a[free] = np.linalg.solve(M[np.ix_(rows, free)], np.asarray(tau, float)[rows] - h[rows])
-    return a, M @ a + h
+    data = model.createData()
+    driven = np.asarray(w) > 0.5
+    mix = np.zeros(model.nv) if mix is None else np.asarray(mix, float)
+    F = np.flatnonzero(driven)
+    R = np.array([int(mix[j]) - 1 if mix[j] > 0 else j for j in F], int)  # b's row in the place of j's
+    C = np.flatnonzero(~driven | (mix > 0))  # the torques that come from the dynamics
+    rf, cf = np.ix_(R, F), np.ix_(C, F)  # the blocks' index grids, built once
+
+    def solve(q, v, tau):
+        M = mass_matrix(model, data, q)
+        h = pin.nonLinearEffects(model, data, q, v)
+        a = np.zeros(model.nv)
+        if F.size:
+            a[F] = np.linalg.solve(M[rf], np.asarray(tau)[R] - h[R])
+        return a, M[cf] @ a[F] + h[C]
+
+    def accel(q, v, tau):
+        return solve(q, v, tau)[0]
+
+    def torque(q, v, tau):
+        full = np.array(tau, float)
+        full[C] = solve(q, v, tau)[1]
+        return full
+
+    return accel, torque
 
 
 def _mixed_accel_function(model: pin.Model) -> ca.Function:
@@ -124,6 +143,7 @@ class MixedStep:
     library: str | None
     step_address: int | None = None
     work_address: int | None = None
+    handle: object | None = None  # the loaded library (kept loaded while the addresses are used)
 
     def parameters(self, tau: np.ndarray, w: np.ndarray, mix: np.ndarray) -> np.ndarray:
         """The step parameters ``(τ, w, P)`` of phases with torques ``tau``, masks ``w`` and partner maps
@@ -163,8 +183,7 @@ def mixed_step(eng: CompiledDynamics, model: pin.Model) -> MixedStep:
                 cdll = ctypes.CDLL(str(lib))
                 out = MixedStep(model.nv, RawFunction(fn, cdll), "c", compile_time, str(lib),
                                 ctypes.cast(cdll.nmt_mstep, ctypes.c_void_p).value,
-                                ctypes.cast(cdll.nmt_mstep_work, ctypes.c_void_p).value)
-                out._lib = cdll  # keep it loaded
+                                ctypes.cast(cdll.nmt_mstep_work, ctypes.c_void_p).value, cdll)
                 logger.info("mixed step for nv=%d: compiled in %.2f s (0: cached)", model.nv, compile_time)
         if out is None:
             out = MixedStep(model.nv, RawFunction(_build(model)[0], None), "vm", 0.0, None)

@@ -34,7 +34,7 @@ t_f (the structure of the exact minimum-time motions of the thesis arms). An eve
 * a **mixed arc** (``"x"``, sign kept): two instants between which the joint's torque is the one that
   holds a *partner* joint ``b`` (``partners[i]``: per mixed arc of joint ``i``, in time order,
   ``(b, s)``), locked on a cruise arc, with ``b``'s torque at ``s·τ_max,b`` (``s = ±1``): the masked
-  solve with ``b``'s row in place of the joint's (:func:`~ocp.near_min_time.mixed_step.mixed_acceleration`).
+  solve with ``b``'s row in place of the joint's (:func:`~ocp.near_min_time.mixed_step.mixed_dynamics`).
   The joint is not locked: its acceleration comes from the dynamics. It serves where a helper joint's
   full torque would need more than the bound to hold the cruising bottleneck on its limit: the helper
   gives way just enough. In a phase where ``b`` is not locked the mixed arc has no effect (the joint
@@ -59,7 +59,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["BangBangPlan", "TWO_INSTANTS", "KEEPS_SIGN", "LOCKED", "GLUED"]
+__all__ = ["BangBangPlan", "TWO_INSTANTS", "KEEPS_SIGN", "LOCKED", "GLUED", "FROM_DYNAMICS"]
 
 #: Event kinds with two instants (an arc): cruise arcs, coasts, rests, mixed arcs.
 TWO_INSTANTS = "cklmrx"
@@ -71,6 +71,8 @@ LOCKED = "cklmrh"
 #: has one instant of its own (its end), so the two cannot drift apart (a mixed arc between a cruise arc
 #: and a coast, where any bang between them would need more than the partner's bound).
 GLUED = TWO_INSTANTS.upper()
+#: Event kinds during which the joint's torque comes from the dynamics (locked or mixed arcs), not a bang.
+FROM_DYNAMICS = LOCKED + "x"
 
 
 @dataclass
@@ -130,7 +132,7 @@ class BangBangPlan:
     def has_cruise(self) -> bool:
         """True when some joint has a cruise arc, a coast, a rest, a hold (a locked joint) or a mixed arc
         (a torque from the dynamics: not a plain bang-bang plan)."""
-        return any(any(k in e.lower() for k in LOCKED + "x") for e in self.events)
+        return any(any(k in e.lower() for k in FROM_DYNAMICS) for e in self.events)
 
     @property
     def has_mixed(self) -> bool:
@@ -140,7 +142,10 @@ class BangBangPlan:
     @property
     def has_glue(self) -> bool:
         """True when some joint has a glued arc (upper-case kind)."""
-        return any(k in GLUED for e in self.events for k in e)
+        return any(self._glued(i) for i in range(self.n))
+
+    def _glued(self, joint: int) -> bool:
+        return any(k in GLUED for k in self.events[joint])
 
     def rest_joints(self, q0: np.ndarray, qf: np.ndarray) -> list[int]:
         """The joints at rest for the whole motion: a hold is their only event and their start
@@ -286,8 +291,7 @@ class BangBangPlan:
 
     def _with_joint(self, joint: int, first_sign: float, evs: list[tuple[str, float, float]]) -> BangBangPlan:
         out = self.copy()
-        glue = any(k in GLUED for k in self.events[joint])
-        sig, inst, kinds = self._from_events(first_sign, evs, glue)
+        sig, inst, kinds = self._from_events(first_sign, evs, self._glued(joint))
         out.first_sign[joint] = sig
         out.switches[joint] = inst
         out.events[joint] = kinds
@@ -313,7 +317,7 @@ class BangBangPlan:
         w = np.ones((len(mids), self.n))
         for i in range(self.n):
             ev = self.events[i].lower()
-            if not any(k in ev for k in LOCKED + "x"):  # plain switches
+            if not any(k in ev for k in FROM_DYNAMICS):  # plain switches
                 cnt = np.searchsorted(self.switches[i], mids) if len(ev) else np.zeros(len(mids), int)
                 tau[:, i] = (self.first_sign[i] * u_max[i]) * (1.0 - 2.0 * (cnt % 2))
                 continue
@@ -360,7 +364,7 @@ class BangBangPlan:
                     c = "+" if sign > 0 else "-"
                     if not pat or pat[-1] != c:
                         pat += c
-                if kind in LOCKED + "x" and b > a:
+                if kind in FROM_DYNAMICS and b > a:
                     pat += {"k": "c", "l": "s", "m": "s", "r": "s"}.get(kind, kind)
                 t0 = max(t0, b)
                 if kind not in KEEPS_SIGN:
@@ -376,7 +380,7 @@ class BangBangPlan:
         its switch (bang arcs next to a cruise arc are kept)."""
         out = self.copy()
         for i in range(self.n):
-            if "x" in self.events[i].lower() or any(k in GLUED for k in self.events[i]):
+            if "x" in self.events[i].lower() or self._glued(i):
                 continue  # a joint with mixed or glued arcs is kept as it is (its arcs are adjacent by design)
             sig = float(self.first_sign[i])
             evs = [(k, min(max(a, 0.0), self.tf), min(max(b, 0.0), self.tf)) for k, a, b in self.event_list(i)]
@@ -409,7 +413,7 @@ class BangBangPlan:
         b = float(np.clip(t + width / 2, 0.0, self.tf))
         evs = self.event_list(joint)
         sig = float(self.first_sign[joint])
-        if any(k in LOCKED + "x" and ea < b and eb > a for k, ea, eb in evs):
+        if any(k in FROM_DYNAMICS and ea < b and eb > a for k, ea, eb in evs):
             return self.copy()  # never inside a cruise arc
         if a <= 0.0:  # at the start: flip the first sign, switch back at b
             return self._with_joint(joint, -sig, evs + [("s", b, b)])

@@ -88,7 +88,7 @@ structures end 1-4 % slower there).
    rest at the target (:data:`ocp.emtc.VERIFY_POSITION_TOL`, :data:`ocp.emtc.VERIFY_VELOCITY_TOL`)
    within the velocity and position limits; phases with a locked joint are integrated on the
    locked dynamics from Pinocchio's CRBA and non-linear effects (:func:`locked_dynamics`; with a mixed
-   arc, the mixed solve on them, :func:`~ocp.near_min_time.mixed_step.mixed_acceleration`), and the
+   arc, the mixed solve on them, :func:`~ocp.near_min_time.mixed_step.mixed_dynamics`), and the
    locked or mixed joint's torque is checked against its bound (``torque_limit_exceeded`` when above; never
    clipped). A plan whose re-simulation fails is re-solved on 4x finer steps, with the position
    limits, velocity limits and locked torques it exceeded backed off, else the next-best structure
@@ -123,7 +123,7 @@ from ..exceptions import OcpError
 from ..phase_simulation import aba_acceleration
 from ..pontryagin import DEFAULT_TOLERANCES, PontryaginCheck, check_pontryagin
 from ..pontryagin_boundary import check_boundary_arcs
-from .mixed_step import mixed_acceleration
+from .mixed_step import mixed_dynamics
 from .nlp import NlpOutcome, StructureProblem, descend_tf, restore_terminal, solve_structure
 from .plan import BangBangPlan
 from .ramps import ramp_stage
@@ -477,30 +477,9 @@ def _refined_view(plan: BangBangPlan, prob: StructureProblem) -> RefinedSolution
 def locked_dynamics(model: pin.Model, driven: np.ndarray):
     """``(accel, torque)`` of ``model`` with the joints where ``driven`` is False locked (q̈_i = 0), on
     Pinocchio's CRBA and non-linear effects (independent of the planner's CasADi ABA):
-    ``q̈_F = M_FF⁻¹ (τ_F − h_F)``, and the torque that holds a locked joint, ``τ_L = M_LF q̈_F + h_L``."""
-    data = model.createData()
-    F = np.flatnonzero(driven)
-    L = np.flatnonzero(~np.asarray(driven, bool))
-    ff, lf = np.ix_(F, F), np.ix_(L, F)  # the blocks' index grids, built once
-
-    def solve(q, v, tau):
-        M = mass_matrix(model, data, q)
-        h = pin.nle(model, data, q, v)
-        a = np.zeros(model.nv)
-        if F.size:
-            a[F] = np.linalg.solve(M[ff], np.asarray(tau)[F] - h[F])
-        tl = M[lf] @ a[F] + h[L]
-        return a, tl
-
-    def accel(q, v, tau):
-        return solve(q, v, tau)[0]
-
-    def torque(q, v, tau):
-        full = np.array(tau, float)
-        full[L] = solve(q, v, tau)[1]
-        return full
-
-    return accel, torque
+    ``q̈_F = M_FF⁻¹ (τ_F − h_F)``, and the torque that holds a locked joint, ``τ_L = M_LF q̈_F + h_L``
+    (:func:`~ocp.near_min_time.mixed_step.mixed_dynamics` without mixed joints)."""
+    return mixed_dynamics(model, np.asarray(driven, float))
 
 
 def simulate_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray) -> PhaseMotion:
@@ -511,30 +490,16 @@ def simulate_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray) -> PhaseMotion:
     flows: dict[bytes, Any] = {}
 
     def flow(p, t0, t1, x):
-        if mix is not None and np.any(mix[p]):
-            key = b"x" + (w[p] > 0.5).tobytes() + mix[p].tobytes()
-            if key not in flows:
-                flows[key] = dop853_flow(_mixed_accel(arm.model, w[p], mix[p]), lambda pp, t: tau[pp])
-            return flows[key](p, t0, t1, x)
-        if np.all(w[p] > 0.5):
+        mixed = mix is not None and bool(np.any(mix[p]))
+        if not mixed and np.all(w[p] > 0.5):
             return free(p, t0, t1, x)
-        key = (w[p] > 0.5).tobytes()
+        key = (w[p] > 0.5).tobytes() + (mix[p].tobytes() if mixed else b"")
         if key not in flows:
-            flows[key] = dop853_flow(locked_dynamics(arm.model, w[p] > 0.5)[0], lambda pp, t: tau[pp])
+            flows[key] = dop853_flow(mixed_dynamics(arm.model, w[p], mix[p] if mixed else None)[0],
+                                     lambda pp, t: tau[pp])
         return flows[key](p, t0, t1, x)
 
     return integrate_phases(flow, np.concatenate([q0, np.zeros(arm.n)]), bounds)
-
-
-def _mixed_accel(model: pin.Model, w: np.ndarray, mix: np.ndarray):
-    """``accel(q, v, tau)`` of a phase with mixed arcs (:func:`~ocp.near_min_time.mixed_step.mixed_acceleration`)."""
-    data = model.createData()
-    w, mix = np.array(w, float), np.array(mix, float)
-
-    def accel(q, v, tau):
-        return mixed_acceleration(model, data, q, v, tau, w, mix)[0]
-
-    return accel
 
 
 def cruise_torque_ratio(arm: Arm, plan: BangBangPlan, motion: PhaseMotion, samples: int = 25) -> float:
@@ -544,23 +509,22 @@ def cruise_torque_ratio(arm: Arm, plan: BangBangPlan, motion: PhaseMotion, sampl
         return 0.0
     bounds, tau, w, mix = plan.phases_mixed(arm.effort_limit)
     n = arm.n
-    data = arm.model.createData()
+    torques: dict[bytes, Any] = {}
     peak = 0.0
     for p, sol in motion.dense.items():
-        locked = w[p] < 0.5
         mixed = mix is not None and bool(np.any(mix[p]))
-        watch = locked | (mix[p] > 0) if mixed else locked
+        watch = (w[p] < 0.5) | (mix[p] > 0) if mixed else w[p] < 0.5
         if not watch.any():
             continue
-        torque = None if mixed else locked_dynamics(arm.model, ~locked)[1]
+        key = (w[p] > 0.5).tobytes() + (mix[p].tobytes() if mixed else b"")
+        if key not in torques:
+            torques[key] = mixed_dynamics(arm.model, w[p], mix[p] if mixed else None)[1]
+        torque = torques[key]
         tp = np.linspace(motion.bounds[p], motion.bounds[p + 1], samples)
         xp = sample_dense(sol, tp)
         for c in range(tp.size):
             x = xp[:, c]
-            if mixed:
-                tq = mixed_acceleration(arm.model, data, x[:n], x[n:], tau[p], w[p], mix[p])[1]
-            else:
-                tq = torque(x[:n], x[n:], tau[p])
+            tq = torque(x[:n], x[n:], tau[p])
             peak = max(peak, float(np.max(np.abs(tq[watch]) / arm.effort_limit[watch])))
     return peak
 

@@ -209,14 +209,14 @@ def ramps(prob: StructureProblem, model, b: int | None = None) -> Ramps:
 
 
 def _transfer(st: _Stepper, rp: Ramps, v_max: np.ndarray, mixed: dict, h: float):
-    """The helpers' coast speeds (module docstring, step 2): ``(speeds, residual, forward switch times after
-    t_a, backward ones before t_a + T_c)``; ``mixed[(k, "X1"|"X2")]``: a mixed transition's mode."""
+    """The helpers' coast speeds (module docstring, step 2): ``(speeds, largest position residual, forward
+    switch times after t_a, backward ones before t_a + T_c)``; ``mixed[(k, "X1"|"X2")]``: a mixed transition's mode."""
     n, b = st.n, rp.b
     helpers = [k for k in range(n) if k != b]
-
+    slot = {k: j for j, k in enumerate(helpers)}  # a helper's unknown
     spent = [0]
 
-    def sim(vc, backward):
+    def sim(vc, backward, budget=True):
         x, t = (rp.xd if backward else rp.xa).copy(), 0.0
         done = {k: False for k in helpers}
         tsw = {}
@@ -230,15 +230,15 @@ def _transfer(st: _Stepper, rp: Ramps, v_max: np.ndarray, mixed: dict, h: float)
                     modes.append(("l",))
                     continue
                 key = (k, "X2" if backward else "X1")
-                target = vc[helpers.index(k)]
+                target = vc[slot[k]]
                 up_ = (target > x[n + k]) if not backward else (x[n + k] > target)
                 modes.append(mixed[key] if key in mixed else (("+",) if up_ else ("-",)))
             xn, _ = st.step(x, -h if backward else h, tuple(modes))
             spent[0] += 1
-            if spent[0] > TRANSFER_STEPS:
+            if budget and spent[0] > TRANSFER_STEPS:
                 raise _Budget
             for k in helpers:
-                target = vc[helpers.index(k)]
+                target = vc[slot[k]]
                 if not done[k] and (x[n + k] - target) * (xn[n + k] - target) <= 0.0:
                     fr = (target - x[n + k]) / (xn[n + k] - x[n + k]) if xn[n + k] != x[n + k] else 0.0
                     tsw[k], qsw[k], done[k] = t + fr * h, x[k] + fr * (xn[k] - x[k]), True
@@ -259,10 +259,9 @@ def _transfer(st: _Stepper, rp: Ramps, v_max: np.ndarray, mixed: dict, h: float)
     vc0 = np.clip([(rp.xd[k] - rp.xa[k]) / rp.tc for k in helpers], -0.99 * vm, 0.99 * vm)
     try:
         r = least_squares(resid, vc0, bounds=(-vm, vm), xtol=1e-12, ftol=1e-12, max_nfev=60)
-        spent[0] = -10 ** 9  # the answer's own two simulations
-        (tf_, _), (tb_, _) = sim(r.x, False), sim(r.x, True)
     except _Budget:
         raise RampError(f"the transfer did not converge within {TRANSFER_STEPS} simulation steps") from None
+    (tf_, _), (tb_, _) = sim(r.x, False, budget=False), sim(r.x, True, budget=False)  # the answer's own
     return r.x, float(np.max(np.abs(r.fun))), tf_, tb_
 
 

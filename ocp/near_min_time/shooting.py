@@ -41,7 +41,8 @@ __all__ = ["PhaseRollout", "Shooter", "LockedLayout", "DRIVER_SOURCE"]
 
 logger = logging.getLogger(__name__)
 
-#: C source of the phase driver: ``nmt_rollout(step, work, n, P, dur, tau, wmask, nsteps, x0, xs, taus)``.
+#: C source of the phase driver: ``nmt_rollout_p(step, work, n, npar, P, dur, par, nsteps, x0, xs, taus, tstart)``
+#: and the batches below.
 DRIVER_SOURCE = r"""/* near-minimum-time planner: fixed-step rollout of constant-torque phases; joints with w = 0 are
    locked (cruise arcs); taus receives the applied torque at every step's new state. */
 #include <stdlib.h>
@@ -64,43 +65,9 @@ static step_work work_new(void* workv) {
   return ws;
 }
 static void work_free(step_work* ws) { free((void*)ws->arg); free(ws->res); free(ws->iw); free(ws->w); }
-int nmt_rollout(void* stepv, void* workv, int n, int P, const double* dur, const double* tau,
-                const double* wmask, const int* nst, const double* x0, double* xs, double* taus,
-                double* tstart) {
-  step_fn step = (step_fn)stepv;
-  step_work ws = work_new(workv);
-  const double** arg = ws.arg;
-  double** res = ws.res;
-  casadi_int* iw = ws.iw;
-  double* w = ws.w;
-  int nx = 2 * n, p, k, i, rc = 0;
-  double* p_buf = (double*)calloc(nx, sizeof(double));
-  double* dx = (double*)calloc(nx, sizeof(double));
-  double* xtmp = (double*)calloc(nx, sizeof(double));
-  double h0 = 0.0;
-  double h;
-  memcpy(xs, x0, nx * sizeof(double));
-  double* x = xs;
-  double* tn = taus;
-  for (p = 0; p < P && !rc; ++p) {
-    for (i = 0; i < n; ++i) { p_buf[i] = tau[p * n + i]; p_buf[n + i] = wmask[p * n + i]; }
-    h = nst[p] > 0 ? dur[p] / nst[p] : 0.0;
-    /* the torque at the phase's first state under the phase's control (a zero-length step) */
-    arg[0] = x; arg[1] = &h0; arg[2] = p_buf;
-    res[0] = xtmp; res[1] = dx; res[2] = tstart + p * n;
-    if (step(arg, res, iw, w, 0)) { rc = 1; break; }
-    for (k = 0; k < nst[p]; ++k) {
-      arg[0] = x; arg[1] = &h; arg[2] = p_buf;
-      res[0] = x + nx; res[1] = dx; res[2] = tn;
-      if (step(arg, res, iw, w, 0)) { rc = 1; break; }
-      x += nx; tn += n;
-    }
-  }
-  work_free(&ws); free(p_buf); free(dx); free(xtmp);
-  return rc;
-}
-
-/* As nmt_rollout, with a parameter block of npar values per phase (the mixed step's (tau, w, P)). */
+/* Fixed-step rollout of P phases with a block of npar step parameters per phase (the engine's step: (tau, w);
+   the mixed step: (tau, w, P)); xs receives the states, taus the applied torque at every step's new state,
+   tstart the torque at every phase's first state under the phase's control (a zero-length step). */
 int nmt_rollout_p(void* stepv, void* workv, int n, int npar, int P, const double* dur, const double* par,
                   const int* nst, const double* x0, double* xs, double* taus, double* tstart) {
   step_fn step = (step_fn)stepv;
@@ -504,10 +471,7 @@ def _driver() -> ctypes.CDLL | None:
                 logger.warning("near-min-time driver: C compilation failed (%s); using Python", exc)
                 return None
         cdll = ctypes.CDLL(str(lib))
-        fn = cdll.nmt_rollout
         vp = ctypes.c_void_p
-        fn.argtypes = [vp, vp, ctypes.c_int, ctypes.c_int, vp, vp, vp, vp, vp, vp, vp, vp]
-        fn.restype = ctypes.c_int
         fp = cdll.nmt_rollout_p
         fp.argtypes = [vp, vp, ctypes.c_int, ctypes.c_int, ctypes.c_int, vp, vp, vp, vp, vp, vp, vp]
         fp.restype = ctypes.c_int
@@ -620,7 +584,8 @@ class Shooter:
         self.model = model  # for the mixed step (plans with mixed arcs), built on first use
         self._mixed: MixedStep | None = None
         self._c = None
-        self._p_c = None
+        self._step_addr: int | None = None
+        self._work_addr: int | None = None
         self._plain_c = None
         self._locked_c = None
         if eng.backend == "c" and eng.library is not None:
@@ -630,8 +595,7 @@ class Shooter:
                 self._lib = lib  # keep the library loaded
                 self._step_addr = ctypes.cast(lib.znw_step, ctypes.c_void_p).value
                 self._work_addr = ctypes.cast(lib.znw_step_work, ctypes.c_void_p).value
-                self._c = drv.nmt_rollout
-                self._p_c = drv.nmt_rollout_p
+                self._c = drv.nmt_rollout_p
                 self._plain_c = drv.nmt_plain_batch
                 self._locked_c = drv.nmt_locked_batch
         self.backend = "c" if self._c is not None else "python"
@@ -660,19 +624,24 @@ class Shooter:
                     nst: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
         """:meth:`shoot` with mixed arcs: ``mix`` (P, n), per phase the partner map (``b + 1`` or 0, see
         :meth:`~ocp.near_min_time.plan.BangBangPlan.phases_mixed`), on the mixed step."""
-        n = self.n
         ms = self.mixed
-        par = ms.parameters(tau, w, mix)
+        return self._shoot_par(ms.step, ms.step_address, ms.work_address, x0, dur, ms.parameters(tau, w, mix), nst)
+
+    def _shoot_par(self, step, step_address: int | None, work_address: int | None, x0: np.ndarray, dur: np.ndarray,
+                   par: np.ndarray, nst: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+        """The phases with step parameters ``par`` (P, npar) on ``step``: in C (``nmt_rollout_p``) where the
+        driver and the step's addresses are there, else in Python (:func:`_shoot_python`)."""
+        n = self.n
         K = int(nst.sum())
         xs = np.zeros((K + 1, 2 * n))
         taus = np.zeros((max(K, 1), n))
         tstart = np.zeros((max(len(dur), 1), n))
-        if self._p_c is not None and ms.step_address is not None:
-            rc = self._p_c(ms.step_address, ms.work_address, n, par.shape[1], len(dur), _addr(dur), _addr(par),
-                           _addr(nst), _addr(x0), _addr(xs), _addr(taus), _addr(tstart))
+        if self._c is not None and step_address is not None:
+            rc = self._c(step_address, work_address, n, par.shape[1], len(dur), _addr(dur), _addr(par), _addr(nst),
+                         _addr(x0), _addr(xs), _addr(taus), _addr(tstart))
             return xs, taus, tstart, rc == 0
-        _shoot_python(ms.step, x0, dur, par, nst, xs, taus, tstart)
-        return xs, taus, tstart, bool(np.isfinite(xs).all())
+        _shoot_python(step, x0, dur, par, nst, xs, taus, tstart)
+        return xs, taus, tstart, True
 
     def steps(self, durations: np.ndarray) -> np.ndarray:
         """Fixed steps per phase: ``ceil(d / h)`` (0 for an empty phase)."""
@@ -695,18 +664,8 @@ class Shooter:
             torque at every step's new state (shape (max(K, 1), n)), the torque at every phase start
             (shape (max(P, 1), n)), and False when a step failed (the end state is not checked here).
         """
-        n = self.n
-        K = int(nst.sum())
-        xs = np.zeros((K + 1, 2 * n))
-        taus = np.zeros((max(K, 1), n))
-        tstart = np.zeros((max(len(dur), 1), n))
-        if self._c is not None:
-            rc = self._c(self._step_addr, self._work_addr, n, len(dur), _addr(dur), _addr(tau),
-                         _addr(w), _addr(nst), _addr(x0), _addr(xs), _addr(taus),
-                         _addr(tstart))
-            return xs, taus, tstart, rc == 0
-        _shoot_python(self.eng.step, x0, dur, np.concatenate([tau, w], axis=1), nst, xs, taus, tstart)
-        return xs, taus, tstart, True
+        par = np.ascontiguousarray(np.concatenate([tau, w], axis=1))
+        return self._shoot_par(self.eng.step, self._step_addr, self._work_addr, x0, dur, par, nst)
 
     @property
     def has_plain_batch(self) -> bool:
@@ -841,14 +800,10 @@ class Shooter:
         tau = np.ascontiguousarray(np.asarray(tau, float).reshape(len(dur), n))
         w = np.ones_like(tau) if w is None else np.ascontiguousarray(np.asarray(w, float).reshape(len(dur), n))
         K = int(nst.sum())
+        s = 0 if base is None or (mix is not None and np.any(mix)) else _common_phases(base, bounds, tau, w)
         if mix is not None and np.any(mix):
             xs, taus, tstart, ok = self.shoot_mixed(np.ascontiguousarray(np.asarray(x0, float)), dur, tau, w,
                                                     np.asarray(mix, float), nst)
-            s = -1
-        else:
-            s = _common_phases(base, bounds, tau, w) if base is not None else 0
-        if s < 0:
-            pass
         elif s > 0:
             # phases 0..s-1 as in base: restart from its state at boundary s
             k0 = int(base.first_step[s])
