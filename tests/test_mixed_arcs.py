@@ -198,3 +198,32 @@ def test_mixed_rollout_without_a_compiler_is_the_compiled_one() -> None:
     assert r_c.ok and r_vm.ok
     assert np.allclose(r_c.x, r_vm.x, rtol=0, atol=1e-10)
     assert np.allclose(prob.cruise_torque(r_c, plan), prob_vm.cruise_torque(r_vm, plan), rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("budget", [None, 50])
+def test_compiled_transfer_is_the_python_loop_to_the_bit(monkeypatch: pytest.MonkeyPatch, budget) -> None:
+    """The transfer's simulations in one C call (``nmt_transfer``) and in the Python loop give UR5-3 move 2's
+    ramp plans (bang and mixed transitions) with the same instants to the bit; with a step budget too small
+    for the transfer both stop on it, with the same message."""
+    import ocp.near_min_time.ramps as ramps_mod  # noqa: PLC0415
+
+    arm = _ur5_three()
+    prob = _problem(arm, *MOVE2)
+    assert prob.shooter.has_transfer
+    if budget is not None:
+        monkeypatch.setattr(ramps_mod, "TRANSFER_STEPS", budget)
+
+    def plans():
+        try:
+            return [(p.to_vector().tobytes(), p.events, p.partners) for p in ramps_mod.ramp_plans(prob, arm.model)]
+        except RampError as exc:
+            return str(exc)
+
+    fast = plans()
+    monkeypatch.setattr(Shooter, "has_transfer", property(lambda self: False))
+    slow = plans()
+    assert fast == slow
+    if budget is None:
+        assert len(fast) == 2 and any(p[2] for p in fast)  # the plan with mixed arcs, and the bang plan
+    else:
+        assert isinstance(fast, str) and "within 50 simulation steps" in fast

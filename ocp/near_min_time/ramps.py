@@ -27,7 +27,10 @@ leaving them on interior arcs while ``b`` cruises. This stage builds that motion
 
 The ramps and the transfer are fixed-step simulations on the arm's compiled mixed step
 (:func:`~ocp.near_min_time.mixed_step.mixed_step`), with each limit crossing cut linearly within its
-step (a seed: the restoration makes the equations exact on the planner's rollouts).
+step (a seed: the restoration makes the equations exact on the planner's rollouts). The transfer's
+simulations, most of the stage's steps, run in one call into C each
+(:meth:`~ocp.near_min_time.shooting.Shooter.transfer`) where the planner's driver and the mixed step are
+compiled, else in the Python loop; the two give the same values to the bit.
 
 Units: s, rad or m, rad/s or m/s, N·m or N.
 """
@@ -105,6 +108,7 @@ class _Stepper:
     ``("l",)`` locked, ``("x", b, s)`` mixed with partner b at ``s·τ_max,b``."""
 
     def __init__(self, prob: StructureProblem):
+        self.shooter = prob.shooter
         self.ms = prob.shooter.mixed
         self.u = np.asarray(prob.u_max, float)
         self.n = len(self.u)
@@ -216,7 +220,33 @@ def _transfer(st: _Stepper, rp: Ramps, v_max: np.ndarray, mixed: dict, h: float)
     slot = {k: j for j, k in enumerate(helpers)}  # a helper's unknown
     spent = [0]
 
+    sh = st.shooter
+    fast = sh.has_transfer
+    if fast:  # the mixed transitions' arrays of the compiled loop, per direction
+        arrays = {}
+        for backward in (False, True):
+            mode, part, psg = np.zeros(n, np.int32), np.zeros(n, np.int32), np.zeros(n)
+            for k in helpers:
+                m = mixed.get((k, "X2" if backward else "X1"))
+                if m is not None:
+                    mode[k], part[k], psg[k] = 1, m[1], m[2]
+            arrays[backward] = (mode, part, psg)
+
+    def sim_c(vc, backward, budget):
+        v = np.zeros(n)
+        v[helpers] = vc
+        rc, ts_, qs_, spent[0] = sh.transfer(rp.xd if backward else rp.xa, -h if backward else h, rp.tc, b, v,
+                                             *arrays[backward], st.u, TRANSFER_STEPS if budget else -1, spent[0])
+        if rc == 3:
+            raise _Budget
+        if rc:
+            raise RampError({1: "a helper does not reach its coast speed", 2: "the transfer diverged"}.get(
+                rc, "a step of the transfer failed"))
+        return {k: float(ts_[k]) for k in helpers}, {k: float(qs_[k]) for k in helpers}
+
     def sim(vc, backward, budget=True):
+        if fast:
+            return sim_c(vc, backward, budget)
         x, t = (rp.xd if backward else rp.xa).copy(), 0.0
         done = {k: False for k in helpers}
         tsw = {}

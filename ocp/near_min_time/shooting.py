@@ -421,6 +421,64 @@ int nmt_locked_batch(void* stepv, void* workv, int n, int m, int nbatch, const d
   free(wm); free(xs); free(ts); free(tst); free(p_buf); free(dx); free(xtmp); free(off);
   return 0;
 }
+
+/* The ramp stage's transfer (ocp.near_min_time.ramps): fixed steps of h (> 0 forward, < 0 backward in time) of the
+   mixed step (parameters (tau, w, P)) from x0, every helper k (k != b) driven toward its speed vc[k] (mode[k] 0: a
+   bang with the sign toward it, tested at every step; 1: mixed, partner part[k] at psign[k] times its bound) until a
+   step crosses it (the crossing cut linearly: tsw[k], qsw[k]; the speed set to vc[k]), then locked, as b. *spent
+   counts the steps; past budget (when budget >= 0) the status is 3. Status: 0 every helper done, 1 one not within
+   tmax (s of |h| steps), 2 diverged (|x| >= 1e6 or not finite), 3 budget, 4 a step failed. */
+int nmt_transfer(void* stepv, void* workv, int n, int b, const double* x0, double h, double tmax, const double* vc,
+                 const int* mode, const int* part, const double* psign, const double* u, int budget, int* spent,
+                 double* tsw, double* qsw) {
+  step_fn step = (step_fn)stepv;
+  step_work ws = work_new(workv);
+  int nx = 2 * n, np_ = 2 * n + n * n, j, k, rc = 0, left = 0;
+  double* x = (double*)malloc(nx * sizeof(double));
+  double* xn = (double*)malloc(nx * sizeof(double));
+  double* dx = (double*)malloc(nx * sizeof(double));
+  double* tq = (double*)malloc(n * sizeof(double));
+  double* p = (double*)malloc(np_ * sizeof(double));
+  int* done = (int*)calloc(n, sizeof(int));
+  double t = 0.0, ha = fabs(h);
+  memcpy(x, x0, nx * sizeof(double));
+  for (k = 0; k < n; ++k) { if (k == b) done[k] = 1; else ++left; }
+  while (left > 0) {
+    if (t > tmax) { rc = 1; break; }
+    for (j = 0; j < np_; ++j) p[j] = 0.0;
+    for (j = 0; j < n; ++j) p[n + j] = 1.0;
+    for (k = 0; k < n; ++k) {
+      if (done[k]) { p[n + k] = 0.0; continue; }
+      if (mode[k] == 1) continue;
+      int up = h > 0.0 ? (vc[k] > x[n + k]) : (x[n + k] > vc[k]);
+      p[k] = up ? u[k] : -u[k];
+    }
+    for (k = 0; k < n; ++k)
+      if (!done[k] && mode[k] == 1) { p[2 * n + k * n + part[k]] = 1.0; p[part[k]] = psign[k] * u[part[k]]; }
+    ws.arg[0] = x; ws.arg[1] = &h; ws.arg[2] = p;
+    ws.res[0] = xn; ws.res[1] = dx; ws.res[2] = tq;
+    if (step(ws.arg, ws.res, ws.iw, ws.w, 0)) { rc = 4; break; }
+    ++*spent;
+    if (budget >= 0 && *spent > budget) { rc = 3; break; }
+    for (k = 0; k < n; ++k) {
+      if (done[k]) continue;
+      double a = x[n + k] - vc[k], c = xn[n + k] - vc[k];
+      if (a * c <= 0.0) {
+        double fr = xn[n + k] != x[n + k] ? (vc[k] - x[n + k]) / (xn[n + k] - x[n + k]) : 0.0;
+        tsw[k] = t + fr * ha;
+        qsw[k] = x[k] + fr * (xn[k] - x[k]);
+        done[k] = 1; --left;
+        xn[n + k] = vc[k];
+      }
+    }
+    for (j = 0; j < nx; ++j) if (!(fabs(xn[j]) < 1e6)) { rc = 2; break; }
+    if (rc) break;
+    memcpy(x, xn, nx * sizeof(double));
+    t = t + ha;
+  }
+  work_free(&ws); free(x); free(xn); free(dx); free(tq); free(p); free(done);
+  return rc;
+}
 """
 
 _CHAR = ctypes.c_char
@@ -484,6 +542,9 @@ def _driver() -> ctypes.CDLL | None:
         fl.argtypes = [vp, vp, ci, ci, ci, vp, vp, vp, vp, vp, vp, vp, vp, ci, vp, ci, vp, cd, vp, ci, ci, vp, vp,
                        vp, vp, vp, vp, vp, vp, vp, vp, vp, vp, vp, vp, ci, vp, vp, vp, vp, vp, vp, vp, vp]
         fl.restype = ctypes.c_int
+        ft = cdll.nmt_transfer
+        ft.argtypes = [vp, vp, ci, ci, vp, cd, cd, vp, vp, vp, vp, vp, ci, vp, vp, vp]
+        ft.restype = ctypes.c_int
         _DRIVER = cdll
         return cdll
 
@@ -588,6 +649,7 @@ class Shooter:
         self._work_addr: int | None = None
         self._plain_c = None
         self._locked_c = None
+        self._transfer_c = None
         if eng.backend == "c" and eng.library is not None:
             drv = _driver()
             if drv is not None:
@@ -598,6 +660,7 @@ class Shooter:
                 self._c = drv.nmt_rollout_p
                 self._plain_c = drv.nmt_plain_batch
                 self._locked_c = drv.nmt_locked_batch
+                self._transfer_c = drv.nmt_transfer
         self.backend = "c" if self._c is not None else "python"
 
     @classmethod
@@ -626,6 +689,40 @@ class Shooter:
         :meth:`~ocp.near_min_time.plan.BangBangPlan.phases_mixed`), on the mixed step."""
         ms = self.mixed
         return self._shoot_par(ms.step, ms.step_address, ms.work_address, x0, dur, ms.parameters(tau, w, mix), nst)
+
+    @property
+    def has_transfer(self) -> bool:
+        """True when :meth:`transfer` is available (the compiled driver and a compiled mixed step)."""
+        return self._transfer_c is not None and self.mixed.step_address is not None
+
+    def transfer(self, x0: np.ndarray, h: float, t_max: float, b: int, vc: np.ndarray, mixed: np.ndarray,
+                 partner: np.ndarray, partner_sign: np.ndarray, u_max: np.ndarray, budget: int,
+                 spent: int) -> tuple[int, np.ndarray, np.ndarray, int]:
+        """The ramp stage's transfer simulation in one call into C (``nmt_transfer`` of :data:`DRIVER_SOURCE`;
+        only with :attr:`has_transfer`; the loop of :func:`ocp.near_min_time.ramps._transfer`, its values to
+        the bit): fixed steps of ``h`` (s; negative: backward in time) of the mixed step from ``x0``, every
+        joint but ``b`` driven toward its speed ``vc`` (a bang toward it, or where ``mixed`` is 1 a mixed arc
+        with ``partner`` at ``partner_sign`` times its bound) until a step crosses it, then locked.
+
+        Returns:
+            ``(status, crossing times (s from the start), crossing positions, steps counted)``: status 0
+            done, 1 a joint not at its speed within ``t_max``, 2 diverged, 3 past ``budget`` steps counted
+            from ``spent`` (``budget < 0``: none), 4 a step failed.
+        """
+        n = self.n
+        ms = self.mixed
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        vc = np.ascontiguousarray(vc, dtype=float)
+        mode = np.ascontiguousarray(mixed, dtype=np.int32)
+        part = np.ascontiguousarray(partner, dtype=np.int32)
+        psg = np.ascontiguousarray(partner_sign, dtype=float)
+        u = np.ascontiguousarray(u_max, dtype=float)
+        cnt = np.array([spent], dtype=np.int32)
+        tsw, qsw = np.full(n, np.nan), np.full(n, np.nan)
+        rc = self._transfer_c(ms.step_address, ms.work_address, n, int(b), _addr(x0), float(h), float(t_max),
+                              _addr(vc), _addr(mode), _addr(part), _addr(psg), _addr(u), int(budget), _addr(cnt),
+                              _addr(tsw), _addr(qsw))
+        return int(rc), tsw, qsw, int(cnt[0])
 
     def _shoot_par(self, step, step_address: int | None, work_address: int | None, x0: np.ndarray, dur: np.ndarray,
                    par: np.ndarray, nst: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
