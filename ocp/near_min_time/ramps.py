@@ -56,8 +56,9 @@ logger = logging.getLogger(__name__)
 #: Largest residual of the transfer's position equations (rad or m) that the restoration starts from.
 TRANSFER_TOL = 1e-6
 #: Steps the transfer's simulations may take in all (its Levenberg–Marquardt's residuals and finite
-#: differences): where the helpers' coasts meet it needs at most about 8000 (UR5-3: the stage in 17–190 ms);
-#: on UR5-3 move 5, whose coasts do not meet, 141 000 steps took 2.4 s.
+#: differences): where the helpers' coasts meet it needs at most about 8000 (UR5-3: the stage in 6–42 ms with
+#: the compiled transfer, 17–190 ms with the Python loop); on UR5-3 move 5, whose coasts do not meet,
+#: 141 000 steps took 2.4 s in the Python loop.
 TRANSFER_STEPS = 20_000
 #: A restored plan this near to feasible (terminal residual, path margin) is returned for the NLP to finish.
 NEAR_RESIDUAL = 1e-3
