@@ -42,7 +42,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from znw_pin.mass_matrix import mass_matrix
 
@@ -60,6 +59,8 @@ TRANSFER_TOL = 1e-6
 #: the compiled transfer, 17–190 ms with the Python loop); on UR5-3 move 5, whose coasts do not meet,
 #: 141 000 steps took 2.4 s in the Python loop.
 TRANSFER_STEPS = 20_000
+#: The transfer's Levenberg–Marquardt evaluates its residuals (two simulations each) at most this many times.
+TRANSFER_EVALS = 60
 #: A restored plan this near to feasible (terminal residual, path margin) is returned for the NLP to finish.
 NEAR_RESIDUAL = 1e-3
 NEAR_MARGIN = 1e-2
@@ -213,9 +214,10 @@ def ramps(prob: StructureProblem, model, b: int | None = None) -> Ramps:
     return Ramps(b, sb, up[0], up[1], up[2], down[0], down[1], down_arcs, float(tc))
 
 
-def _transfer(st: _Stepper, rp: Ramps, v_max: np.ndarray, mixed: dict, h: float):
+def _transfer(st: _Stepper, rp: Ramps, v_max: np.ndarray, mixed: dict, h: float, v0=None):
     """The helpers' coast speeds (module docstring, step 2): ``(speeds, largest position residual, forward
-    switch times after t_a, backward ones before t_a + T_c)``; ``mixed[(k, "X1"|"X2")]``: a mixed transition's mode."""
+    switch times after t_a, backward ones before t_a + T_c)``; ``mixed[(k, "X1"|"X2")]``: a mixed transition's mode;
+    ``v0``: the helpers' first coast speeds (default: the mean speeds between the ramps' ends)."""
     n, b = st.n, rp.b
     helpers = [k for k in range(n) if k != b]
     slot = {k: j for j, k in enumerate(helpers)}  # a helper's unknown
@@ -287,13 +289,63 @@ def _transfer(st: _Stepper, rp: Ramps, v_max: np.ndarray, mixed: dict, h: float)
         return np.array([qb_[k] - qf_[k] - vc[j] * (rp.tc - tf_[k] - tb_[k]) for j, k in enumerate(helpers)])
 
     vm = v_max[helpers] * 0.999
-    vc0 = np.clip([(rp.xd[k] - rp.xa[k]) / rp.tc for k in helpers], -0.99 * vm, 0.99 * vm)
+    if v0 is None:
+        v0 = [(rp.xd[k] - rp.xa[k]) / rp.tc for k in helpers]
+    vc0 = np.clip(v0, -0.99 * vm, 0.99 * vm)
     try:
-        r = least_squares(resid, vc0, bounds=(-vm, vm), xtol=1e-12, ftol=1e-12, max_nfev=60)
+        speeds, fun = _secant_lm(resid, vc0, vm)
     except _Budget:
         raise RampError(f"the transfer did not converge within {TRANSFER_STEPS} simulation steps") from None
-    (tf_, _), (tb_, _) = sim(r.x, False, budget=False), sim(r.x, True, budget=False)  # the answer's own
-    return r.x, float(np.max(np.abs(r.fun))), tf_, tb_
+    (tf_, _), (tb_, _) = sim(speeds, False, budget=False), sim(speeds, True, budget=False)  # the answer's own
+    return speeds, float(np.max(np.abs(fun))), tf_, tb_
+
+
+def _secant_lm(fun: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, bound: np.ndarray, tol: float = 1e-12,
+               max_evals: int = TRANSFER_EVALS) -> tuple[np.ndarray, np.ndarray]:
+    """Levenberg–Marquardt on ``fun(x) = 0`` within ``|x| <= bound`` (steps clipped into the box): a
+    forward-difference Jacobian at the start and after a step that a secant one failed to make, Broyden's
+    rank-one update after every step taken (the transfer's residuals cost two simulations each, the
+    finite differences one per unknown). Stops at ``max|fun| <= tol``, after ``max_evals`` evaluations,
+    or when fresh Jacobians fail to make steps (the residual's floor: the simulations' linear crossing
+    cuts, or a local minimum). Returns ``(x, fun(x))``."""
+    x = np.clip(np.asarray(x0, float), -bound, bound)
+    f = fun(x)
+    evals, mu, fresh, failed = 1, 1e-6, False, 0
+    J: np.ndarray | None = None
+    while evals < max_evals and float(np.max(np.abs(f))) > tol:
+        if J is None:
+            J = np.empty((f.size, x.size))
+            for j in range(x.size):
+                d = 1e-7 * max(1.0, abs(float(x[j])))
+                d = -d if x[j] + d > bound[j] else d
+                xp = x.copy()
+                xp[j] += d
+                J[:, j] = (fun(xp) - f) / d
+            evals += x.size
+            fresh = True
+        a = J.T @ J
+        try:
+            step = -np.linalg.solve(a + mu * np.diag(np.maximum(np.diag(a), 1e-12)), J.T @ f)
+        except np.linalg.LinAlgError:
+            break
+        xn = np.clip(x + step, -bound, bound)
+        fn = fun(xn)
+        evals += 1
+        s = xn - x
+        if float(np.linalg.norm(fn)) < float(np.linalg.norm(f)):
+            ss = float(s @ s)
+            if ss > 0.0:
+                J += np.outer(fn - f - J @ s, s) / ss  # Broyden: the secant condition J s = fn - f
+                fresh = False
+            x, f, mu, failed = xn, fn, max(mu / 10.0, 1e-12), 0
+        elif not fresh:
+            J = None  # a secant Jacobian's failed step: a fresh one, same damping
+        else:
+            failed += 1
+            mu *= 10.0
+            if failed >= 3 or mu > 1e6:
+                break
+    return x, f
 
 
 def _events_from_arcs(arcs: list[tuple]) -> tuple[float, list[float], str, list[tuple[int, float]]]:
@@ -409,7 +461,7 @@ def ramp_plans(prob: StructureProblem, model, rp: Ramps | None = None) -> list[B
                  sorted(mixed))
     if mixed:
         try:
-            speeds, res_x, tsw_f, tsw_b = _transfer(st, rp, vmax, mixed, h)
+            speeds, res_x, tsw_f, tsw_b = _transfer(st, rp, vmax, mixed, h, v0=speeds)  # from the bang transfer's
             if res_x <= TRANSFER_TOL:
                 out.insert(0, assemble(mixed, speeds, tsw_f, tsw_b))
             res = min(res, res_x)
