@@ -924,3 +924,33 @@ def test_cli_names_the_rest_arc() -> None:
     r = solve_multi(load_arm("rp_set1"), *RP_HOLD_MOVE)
     text = format_multi(r)
     assert "or rest (locked at rest, at a position limit)" in text and "r [m]" in text and "-+s+-" in text
+
+
+def test_restoration_of_runaway_shots_neither_warns_nor_moves() -> None:
+    """Levenberg–Marquardt on terminal equations whose residuals and Jacobian pass the floating-point
+    range's square root (shots that ran away: ``J Jᵀ`` overflows) returns its start unchanged and
+    finite, without a RuntimeWarning (the library stays silent); on a linear system it still restores."""
+    import warnings  # noqa: PLC0415
+
+    from ocp.near_min_time.nlp import _feasibility  # noqa: PLC0415
+
+    plan = BangBangPlan(np.array([1.0, -1.0]), [np.array([0.3]), np.array([0.2, 0.6])], 1.0)
+    z0 = plan.to_vector()
+    target = np.array([0.35, 0.25, 0.55, 1.0])
+
+    class Ev:
+        def __init__(self, scale: float) -> None:
+            self.scale = scale
+
+        def values(self, z):
+            return self.scale * (z[:3] - target[:3]), np.zeros(0)
+
+        def jac(self, z):
+            return self.scale * np.eye(3, 4), np.zeros((0, 4))
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        z = _feasibility(Ev(1e200), z0.copy(), plan, 1e-9, iterations=10)
+        assert np.array_equal(z, z0)
+        z = _feasibility(Ev(1.0), z0.copy(), plan, 1e-12, iterations=10)
+    assert np.max(np.abs(z[:3] - target[:3])) < 1e-9 and z[3] == z0[3]

@@ -753,39 +753,47 @@ def _feasibility(ev: _Evaluator, z: np.ndarray, plan: BangBangPlan, tol: float, 
     J: np.ndarray | None = None
     fresh = False
     cols = slice(None) if free_tf else slice(0, z.size - 1)
-    norms = [float(np.linalg.norm(g))]
-    for _ in range(int(iterations)):
-        if np.max(np.abs(g)) <= 0.1 * tol:
-            break
-        if len(norms) > LM_STALL and norms[-1] > 0.5 * norms[-1 - LM_STALL]:
-            break
-        if J is None or not secant:
-            J = np.array(ev.jac(z)[0][:, cols], float)
-            fresh = True
-        if not np.all(np.isfinite(J)):
-            break
-        try:
-            step = J.T @ np.linalg.solve(J @ J.T + mu * np.eye(J.shape[0]), -g)
-        except np.linalg.LinAlgError:
-            break
-        step = step if free_tf else np.concatenate([step, [0.0]])
-        step *= min(1.0, 0.25 * z[-1] / max(float(np.max(np.abs(step))), 1e-300))
-        zn = _project(z + step, plan)
-        gn, _ = ev.values(zn)
-        s = (zn - z)[cols]
-        ss = float(s @ s)
-        if secant and ss > 0.0 and np.all(np.isfinite(gn)):
-            J += np.outer(gn - g - J @ s, s) / ss  # Broyden: the secant condition J s = gn - g
-        if np.linalg.norm(gn) < np.linalg.norm(g):
-            z, g, mu = zn, gn, max(mu / 10, 1e-12)
-        elif not fresh:
-            J = None  # a secant Jacobian's failed step: a fresh one, same damping
-        else:
-            mu *= 10
-            if mu > 1e6:
+    # (residuals and Jacobians of runaway shots can pass the floating-point range: their norms are inf, a
+    # step from them is not finite, and neither warns)
+    with np.errstate(over="ignore", invalid="ignore"):
+        norms = [float(np.linalg.norm(g))]
+        for _ in range(int(iterations)):
+            if np.max(np.abs(g)) <= 0.1 * tol:
                 break
-        fresh = False
-        norms.append(float(np.linalg.norm(g)))
+            if len(norms) > LM_STALL and norms[-1] > 0.5 * norms[-1 - LM_STALL]:
+                break
+            if J is None or not secant:
+                J = np.array(ev.jac(z)[0][:, cols], float)
+                fresh = True
+            if not np.all(np.isfinite(J)):
+                break
+            try:
+                step = J.T @ np.linalg.solve(J @ J.T + mu * np.eye(J.shape[0]), -g)
+            except np.linalg.LinAlgError:
+                break
+            if not np.all(np.isfinite(step)):  # entries beyond the floating-point range (shots that failed)
+                if fresh:
+                    break
+                J = None  # a secant Jacobian's: a fresh one
+                continue
+            step = step if free_tf else np.concatenate([step, [0.0]])
+            step *= min(1.0, 0.25 * z[-1] / max(float(np.max(np.abs(step))), 1e-300))
+            zn = _project(z + step, plan)
+            gn, _ = ev.values(zn)
+            s = (zn - z)[cols]
+            ss = float(s @ s)
+            if secant and ss > 0.0 and np.all(np.isfinite(gn)):
+                J += np.outer(gn - g - J @ s, s) / ss  # Broyden: the secant condition J s = gn - g
+            if np.linalg.norm(gn) < np.linalg.norm(g):
+                z, g, mu = zn, gn, max(mu / 10, 1e-12)
+            elif not fresh:
+                J = None  # a secant Jacobian's failed step: a fresh one, same damping
+            else:
+                mu *= 10
+                if mu > 1e6:
+                    break
+            fresh = False
+            norms.append(float(np.linalg.norm(g)))
     return z
 
 
