@@ -231,12 +231,13 @@ def test_compiled_transfer_is_the_python_loop_to_the_bit(monkeypatch: pytest.Mon
 
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 10_000), m=st.integers(1, 6))
-def test_transfer_solver_finds_roots_in_its_box_and_stays_in_it(seed, m) -> None:
-    """The transfer's Levenberg–Marquardt with Broyden's updates: on ``A x + 0.1 sin(x) = b`` (A diagonally
-    dominant) with a root inside the box it returns that root to 1e-10 within its evaluation budget, counting
-    the finite differences; with the root outside the box no evaluation leaves the box, and the answer's
-    residual stays above 1e-6 (it reports the miss, it does not claim a root)."""
-    from ocp.near_min_time.ramps import TRANSFER_EVALS, _secant_lm  # noqa: PLC0415
+def test_secant_levenberg_marquardt_finds_roots_in_its_box_and_stays_in_it(seed, m) -> None:
+    """The restorations' Levenberg–Marquardt with Broyden's updates (as the ramp stage's transfer calls it: a
+    forward-difference Jacobian, the trial points clipped into a box): on ``A x + 0.1 sin(x) = b`` (A
+    diagonally dominant) with a root inside the box it returns that root to 1e-10 within its step budget,
+    counting the finite differences; with the root outside the box no evaluation leaves the box, and the
+    answer's residual stays above 1e-6 (it reports the miss, it does not claim a root)."""
+    from ocp.near_min_time.secant import secant_lm  # noqa: PLC0415
 
     rng = np.random.default_rng(seed)
     a = rng.normal(size=(m, m)) * 0.3 + np.diag(rng.uniform(1.0, 3.0, m) * rng.choice([-1.0, 1.0], m))
@@ -250,13 +251,21 @@ def test_transfer_solver_finds_roots_in_its_box_and_stays_in_it(seed, m) -> None
         assert np.all(np.abs(x) <= bound)
         return a @ x + 0.1 * np.sin(x) - b
 
-    x, f = _secant_lm(fun, np.zeros(m), bound)
+    def solve(f, iterations=25):
+        def jac(x):
+            f0 = f(x)
+            d = np.where(x + 1e-7 > bound, -1e-7, 1e-7)
+            return np.column_stack([(f(x + d[j] * np.eye(m)[j]) - f0) / d[j] for j in range(m)])
+        x = secant_lm(f, jac, np.zeros(m), 1e-11, iterations, project=lambda x: np.clip(x, -bound, bound))
+        return x, f(x)
+
+    x, f = solve(fun)
     assume(np.linalg.cond(a + 0.1 * np.diag(np.cos(root))) < 50)
     assert np.max(np.abs(x - root)) < 1e-10 and np.max(np.abs(f)) < 1e-10
-    assert len(calls) <= TRANSFER_EVALS + m
+    assert len(calls) <= 2 + 25 * (m + 2)
     out = root.copy()
     out[0] = 1.5 * bound[0] * np.sign(root[0] or 1.0)  # the root's first coordinate outside the box
     b2 = a @ out + 0.1 * np.sin(out)
-    x2, f2 = _secant_lm(lambda x: fun(x) + b - b2, np.zeros(m), bound)
+    x2, f2 = solve(lambda x: fun(x) + b - b2)
     assert np.all(np.abs(x2) <= bound) and np.all(np.isfinite(f2))
     assert np.max(np.abs(f2)) > 1e-6

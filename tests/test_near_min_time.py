@@ -629,7 +629,8 @@ def test_restoration_meets_the_terminal_equations_with_secant_jacobians_and_stop
     cannot meet them (one switch a joint at a t_f far too short) stops at a local minimum of the
     residual after LM_STALL iterations instead of spending its 200 Jacobians."""
     from ocp.near_min_time import planner as planner_mod
-    from ocp.near_min_time.nlp import LM_STALL, restore_terminal
+    from ocp.near_min_time.nlp import restore_terminal
+    from ocp.near_min_time.secant import LM_STALL
 
     arm = load_arm("two_link_ibm7535")
     q0, qf = np.array([0.5, -0.9]), np.array([-1.8, -1.9])

@@ -38,16 +38,13 @@ import numpy as np
 from scipy.optimize import minimize
 
 from .plan import BangBangPlan
+from .secant import secant_lm
 from .shooting import LockedLayout, PhaseRollout, Shooter
 
 __all__ = ["StructureProblem", "NlpOutcome", "solve_structure", "restore_terminal", "descend_tf"]
 
 logger = logging.getLogger(__name__)
 
-#: The Levenberg–Marquardt restoration (:func:`_feasibility`) stops when its residual norm has not
-#: halved over this many steps. Measured with Broyden's update on the planner's random moves (seed 0:
-#: 10 UR5-6, 6 Panda-7): 20 keeps every plan; 10 loses two of the six Panda moves, 15 one of the first three.
-LM_STALL = 20
 
 
 @dataclass
@@ -740,61 +737,18 @@ def _rescue(ev: _Evaluator, iterates: list[np.ndarray], plan: BangBangPlan, tol:
 def _feasibility(ev: _Evaluator, z: np.ndarray, plan: BangBangPlan, tol: float, iterations: int = 25,
                  free_tf: bool = False, secant: bool = True) -> np.ndarray:
     """Levenberg–Marquardt on the terminal equations over the switches, t_f frozen unless ``free_tf``
-    (minimum-norm steps), at most ``iterations`` steps.
+    (minimum-norm steps of at most t_f/4, the order kept by :func:`_project`), at most ``iterations`` steps
+    (:func:`~ocp.near_min_time.secant.secant_lm`).
 
     The Jacobian is the forward-difference one of :meth:`_Evaluator.jac` (m + 1 shots) at the first
     iterate and after a step that a secant Jacobian failed to make (``secant=False``: at every
     iterate); after every other step it gets Broyden's rank-one update, for no shot beyond the step's
     own. The iteration also stops when the residual norm has not halved over the last
-    :data:`LM_STALL` steps (a local minimum of the residual: the structure does not meet the terminal
+    :data:`~ocp.near_min_time.secant.LM_STALL` steps (a local minimum of the residual: the structure does not meet the terminal
     equations from there)."""
-    mu = 1e-6
-    g, _ = ev.values(z)
-    J: np.ndarray | None = None
-    fresh = False
-    cols = slice(None) if free_tf else slice(0, z.size - 1)
-    # (residuals and Jacobians of runaway shots can pass the floating-point range: their norms are inf, a
-    # step from them is not finite, and neither warns)
-    with np.errstate(over="ignore", invalid="ignore"):
-        norms = [float(np.linalg.norm(g))]
-        for _ in range(int(iterations)):
-            if np.max(np.abs(g)) <= 0.1 * tol:
-                break
-            if len(norms) > LM_STALL and norms[-1] > 0.5 * norms[-1 - LM_STALL]:
-                break
-            if J is None or not secant:
-                J = np.array(ev.jac(z)[0][:, cols], float)
-                fresh = True
-            if not np.all(np.isfinite(J)):
-                break
-            try:
-                step = J.T @ np.linalg.solve(J @ J.T + mu * np.eye(J.shape[0]), -g)
-            except np.linalg.LinAlgError:
-                break
-            if not np.all(np.isfinite(step)):  # entries beyond the floating-point range (shots that failed)
-                if fresh:
-                    break
-                J = None  # a secant Jacobian's: a fresh one
-                continue
-            step = step if free_tf else np.concatenate([step, [0.0]])
-            step *= min(1.0, 0.25 * z[-1] / max(float(np.max(np.abs(step))), 1e-300))
-            zn = _project(z + step, plan)
-            gn, _ = ev.values(zn)
-            s = (zn - z)[cols]
-            ss = float(s @ s)
-            if secant and ss > 0.0 and np.all(np.isfinite(gn)):
-                J += np.outer(gn - g - J @ s, s) / ss  # Broyden: the secant condition J s = gn - g
-            if np.linalg.norm(gn) < np.linalg.norm(g):
-                z, g, mu = zn, gn, max(mu / 10, 1e-12)
-            elif not fresh:
-                J = None  # a secant Jacobian's failed step: a fresh one, same damping
-            else:
-                mu *= 10
-                if mu > 1e6:
-                    break
-            fresh = False
-            norms.append(float(np.linalg.norm(g)))
-    return z
+    return secant_lm(lambda zz: ev.values(zz)[0], lambda zz: ev.jac(zz)[0], z, tol, iterations,
+                     cols=slice(None) if free_tf else slice(0, z.size - 1), project=lambda zz: _project(zz, plan),
+                     max_step=lambda zz: 0.25 * zz[-1], secant=secant)
 
 
 def _project(z: np.ndarray, plan: BangBangPlan) -> np.ndarray:

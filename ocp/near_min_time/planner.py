@@ -1460,7 +1460,10 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             chk_c = cruise_switching_functions(arm, plan, prob, motion)
         except OcpError as exc:
             logger.info("multi: switching functions of the cruise plan failed: %s", exc)
-    if chk_c is not None:
+    if pmp_check and te is not None and plan.has_mixed:
+        pmp = {"passed": None, "message": "not checked: the plan has mixed arcs (a helper's torque set by its partner's "
+                                          "bound), which the check's arc kinds do not cover"}
+    elif chk_c is not None:
         pmp = chk_c.to_dict()
     elif pmp_check and te is not None and plan.has_cruise:
         pmp = {"passed": None, "message": "not checked: the plan has locked arcs off a velocity limit (coast, rest or "
@@ -1473,9 +1476,6 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             except OcpError:
                 chk = None
         pmp = chk.to_dict() if chk is not None else None
-    if pmp_check and te is not None and plan.has_mixed:
-        pmp = {"passed": None, "message": "not checked: the plan has mixed arcs (a helper's torque set by its partner's "
-                                          "bound), which the check's arc kinds do not cover"}
     verify_time = time.perf_counter() - tv
     bb = None
     if plan.has_cruise and best_bb is not None:

@@ -47,6 +47,7 @@ from znw_pin.mass_matrix import mass_matrix
 
 from .nlp import NlpOutcome, StructureProblem, restore_terminal
 from .plan import BangBangPlan
+from .secant import secant_lm
 
 __all__ = ["Ramps", "ramps", "ramp_plan", "ramp_plans", "ramp_stage", "RampError"]
 
@@ -59,8 +60,13 @@ TRANSFER_TOL = 1e-6
 #: the compiled transfer, 17–190 ms with the Python loop); on UR5-3 move 5, whose coasts do not meet,
 #: 141 000 steps took 2.4 s in the Python loop.
 TRANSFER_STEPS = 20_000
-#: The transfer's Levenberg–Marquardt evaluates its residuals (two simulations each) at most this many times.
-TRANSFER_EVALS = 60
+#: Steps of the transfer's Levenberg–Marquardt (:func:`~ocp.near_min_time.secant.secant_lm`; a residual is
+#: two simulations, a fresh Jacobian one more residual per helper).
+TRANSFER_ITERATIONS = 25
+#: ... and stops when its residual has not halved over this many steps: where the helpers' coasts do not
+#: meet (UR5-6 moves 3, 4, 6 of the benchmark) the default 20 spent 54-166 ms a transfer at the residual's
+#: floor, 3 spends 14-31 ms; where they meet, 4-6 steps converge either way.
+TRANSFER_STALL = 3
 #: A restored plan this near to feasible (terminal residual, path margin) is returned for the NLP to finish.
 NEAR_RESIDUAL = 1e-3
 NEAR_MARGIN = 1e-2
@@ -247,9 +253,7 @@ def _transfer(st: _Stepper, rp: Ramps, v_max: np.ndarray, mixed: dict, h: float,
                 rc, "a step of the transfer failed"))
         return {k: float(ts_[k]) for k in helpers}, {k: float(qs_[k]) for k in helpers}
 
-    def sim(vc, backward, budget=True):
-        if fast:
-            return sim_c(vc, backward, budget)
+    def sim_py(vc, backward, budget):
         x, t = (rp.xd if backward else rp.xa).copy(), 0.0
         done = {k: False for k in helpers}
         tsw = {}
@@ -281,71 +285,47 @@ def _transfer(st: _Stepper, rp: Ramps, v_max: np.ndarray, mixed: dict, h: float,
             x, t = xn, t + h
         return tsw, qsw
 
-    def resid(vc):
-        try:
-            (tf_, qf_), (tb_, qb_) = sim(vc, False), sim(vc, True)
-        except (RampError, np.linalg.LinAlgError):
-            return np.full(len(helpers), 1e2)
+    def sim(vc, backward, budget=True):
+        return (sim_c if fast else sim_py)(vc, backward, budget)
+
+    def meet(vc, fwd, bwd):  # the coasts' position mismatch
+        (tf_, qf_), (tb_, qb_) = fwd, bwd
         return np.array([qb_[k] - qf_[k] - vc[j] * (rp.tc - tf_[k] - tb_[k]) for j, k in enumerate(helpers)])
+
+    seen: dict[bytes, np.ndarray] = {}  # (the Jacobian's base point is the iterate's: shot once)
+
+    def resid(vc):
+        key = vc.tobytes()
+        if key not in seen:
+            try:
+                seen[key] = meet(vc, sim(vc, False), sim(vc, True))
+            except (RampError, np.linalg.LinAlgError):
+                seen[key] = np.full(len(helpers), 1e2)
+        return seen[key]
 
     vm = v_max[helpers] * 0.999
     if v0 is None:
         v0 = [(rp.xd[k] - rp.xa[k]) / rp.tc for k in helpers]
     vc0 = np.clip(v0, -0.99 * vm, 0.99 * vm)
+
+    def jac(vc):  # forward differences, stepping into the box
+        f0 = resid(vc)
+        out = np.empty((f0.size, vc.size))
+        for j in range(vc.size):
+            d = 1e-7 * max(1.0, abs(float(vc[j])))
+            d = -d if vc[j] + d > vm[j] else d
+            vp = vc.copy()
+            vp[j] += d
+            out[:, j] = (resid(vp) - f0) / d
+        return out
+
     try:
-        speeds, fun = _secant_lm(resid, vc0, vm)
+        speeds = secant_lm(resid, jac, vc0, 1e-11, TRANSFER_ITERATIONS, project=lambda vc: np.clip(vc, -vm, vm),
+                           stall=TRANSFER_STALL)
     except _Budget:
         raise RampError(f"the transfer did not converge within {TRANSFER_STEPS} simulation steps") from None
-    (tf_, _), (tb_, _) = sim(speeds, False, budget=False), sim(speeds, True, budget=False)  # the answer's own
-    return speeds, float(np.max(np.abs(fun))), tf_, tb_
-
-
-def _secant_lm(fun: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, bound: np.ndarray, tol: float = 1e-12,
-               max_evals: int = TRANSFER_EVALS) -> tuple[np.ndarray, np.ndarray]:
-    """Levenberg–Marquardt on ``fun(x) = 0`` within ``|x| <= bound`` (steps clipped into the box): a
-    forward-difference Jacobian at the start and after a step that a secant one failed to make, Broyden's
-    rank-one update after every step taken (the transfer's residuals cost two simulations each, the
-    finite differences one per unknown). Stops at ``max|fun| <= tol``, after ``max_evals`` evaluations,
-    or when fresh Jacobians fail to make steps (the residual's floor: the simulations' linear crossing
-    cuts, or a local minimum). Returns ``(x, fun(x))``."""
-    x = np.clip(np.asarray(x0, float), -bound, bound)
-    f = fun(x)
-    evals, mu, fresh, failed = 1, 1e-6, False, 0
-    J: np.ndarray | None = None
-    while evals < max_evals and float(np.max(np.abs(f))) > tol:
-        if J is None:
-            J = np.empty((f.size, x.size))
-            for j in range(x.size):
-                d = 1e-7 * max(1.0, abs(float(x[j])))
-                d = -d if x[j] + d > bound[j] else d
-                xp = x.copy()
-                xp[j] += d
-                J[:, j] = (fun(xp) - f) / d
-            evals += x.size
-            fresh = True
-        a = J.T @ J
-        try:
-            step = -np.linalg.solve(a + mu * np.diag(np.maximum(np.diag(a), 1e-12)), J.T @ f)
-        except np.linalg.LinAlgError:
-            break
-        xn = np.clip(x + step, -bound, bound)
-        fn = fun(xn)
-        evals += 1
-        s = xn - x
-        if float(np.linalg.norm(fn)) < float(np.linalg.norm(f)):
-            ss = float(s @ s)
-            if ss > 0.0:
-                J += np.outer(fn - f - J @ s, s) / ss  # Broyden: the secant condition J s = fn - f
-                fresh = False
-            x, f, mu, failed = xn, fn, max(mu / 10.0, 1e-12), 0
-        elif not fresh:
-            J = None  # a secant Jacobian's failed step: a fresh one, same damping
-        else:
-            failed += 1
-            mu *= 10.0
-            if failed >= 3 or mu > 1e6:
-                break
-    return x, f
+    fwd, bwd = sim(speeds, False, budget=False), sim(speeds, True, budget=False)  # the answer's own
+    return speeds, float(np.max(np.abs(meet(speeds, fwd, bwd)))), fwd[0], bwd[0]
 
 
 def _events_from_arcs(arcs: list[tuple]) -> tuple[float, list[float], str, list[tuple[int, float]]]:
