@@ -7,6 +7,7 @@ One concept per module:
 * :mod:`~ocp.near_min_time.mixed_step` -- the mixed-arc dynamics (a helper's row replaced by its partner's);
 * :mod:`~ocp.near_min_time.ramps` -- the ramp stage (bottleneck on its limit, helpers riding theirs);
 * :mod:`~ocp.near_min_time.nlp` -- the SLSQP of one structure, :func:`solve_structure`;
+* :mod:`~ocp.near_min_time.secant` -- Levenberg–Marquardt with Broyden's updates (the restorations);
 * :mod:`~ocp.near_min_time.planner` -- seeds, the switching-function structure rule, verification,
   :func:`solve_multi`;
 * :mod:`~ocp.near_min_time.result` -- :class:`MultiStatus`, :class:`MultiResult`.
