@@ -679,6 +679,36 @@ def test_structure_nlp_gives_up_when_its_iterates_stay_off_the_terminal_equation
     assert not full.message.startswith("given up") and full.n_rollouts > out.n_rollouts
 
 
+def test_structure_nlp_stops_where_slsqp_stalls_off_the_terminal_equations_and_nowhere_else() -> None:
+    """``solve_structure`` stops SLSQP after ``STALL_STEPS`` still steps at an iterate that misses the
+    terminal equations by more than ``STALL_RESIDUAL``, and says so. On 120 random 2R plans (1–2
+    switches per joint, t_f 0.8–2 s, torque limits only), no stopped solve loses a plan the full run
+    finds (feasible, at a t_f no longer than the full run's), and every solve it does not stop is the
+    full run's, bit for bit; some solves stop, and some full runs reach a feasible plan. (Stopping
+    after one still step at any residual loses one of them.)"""
+    import dataclasses
+
+    from ocp.near_min_time.nlp import STALL_STEPS, solve_structure
+
+    prob = dataclasses.replace(_two_link_structure_problem(), v_max=np.array([np.inf, np.inf]))
+    rng = np.random.default_rng(0)
+    stopped = feasible = 0
+    for _ in range(120):
+        tf = rng.uniform(0.8, 2.0)
+        sw = [np.sort(rng.uniform(0, tf, n)) for n in rng.integers(1, 3, 2)]
+        plan = BangBangPlan(rng.choice([-1.0, 1.0], 2), sw, tf)
+        out = solve_structure(prob, plan, max_iterations=30)
+        full = solve_structure(prob, plan, max_iterations=30, stall=False)
+        feasible += full.feasible
+        if out.message.startswith("stalled at iteration"):
+            stopped += 1
+            assert f"{STALL_STEPS} steps below" in out.message
+            assert not full.feasible or (out.feasible and out.plan.tf <= full.plan.tf * (1 + 1e-9)), plan
+        else:
+            assert np.array_equal(out.plan.to_vector(), full.plan.to_vector()) and out.message == full.message
+    assert stopped >= 5 and feasible >= 10
+
+
 # -- coupling arcs (the other joints helping the bottleneck accelerate and brake) ---------------------
 
 #: Move 10 of ``benchmarks/near_min_time.py --arms ur5-3 --n 20`` (seed 0): the elbow's 2.325 rad at its

@@ -45,6 +45,15 @@ __all__ = ["StructureProblem", "NlpOutcome", "solve_structure", "restore_termina
 
 logger = logging.getLogger(__name__)
 
+STALL_STEP = 1e-7
+"""A :func:`solve_structure` SLSQP step that moves no instant by more than this times t_s is a still one."""
+STALL_STEPS = 5
+"""Consecutive still SLSQP steps at an infeasible iterate after which :func:`solve_structure` stops (with 3,
+SLSQP on Panda-7 move 0 of the benchmark was stopped at a terminal residual of 0.4 from which it went on,
+after three still steps, to a plan 0.02 % faster)."""
+STALL_RESIDUAL = 1e-2
+"""The terminal residual above which a still SLSQP iterate counts as stalled: :func:`solve_structure`'s
+slack restoration and rescue start from iterates closer than this."""
 
 
 @dataclass
@@ -551,7 +560,7 @@ class _Evaluator:
 def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 1e-9, max_iterations: int = 60,
                     polish: int = 8, restore_first: float = 0.0, restore_at_tf: bool = False,
                     rescue: bool = False, ftol: float = 1e-13,
-                    give_up: tuple[int, float] | None = None) -> NlpOutcome:
+                    give_up: tuple[int, float] | None = None, stall: bool = True) -> NlpOutcome:
     """Minimize t_f on the structure of ``plan``, starting from its instants (see module docstring);
     ``restore_first > 0``: when the seed misses the terminal equations by more, Levenberg–Marquardt on
     them (t_f free, or at the seed's t_f with ``restore_at_tf``) before SLSQP. ``rescue``: when the
@@ -560,7 +569,12 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
     longer) and the first one that is feasible is the answer (SLSQP wanders on plans whose locked
     torques jump when another joint's switch crosses a lock's end). ``ftol``: SLSQP's stopping
     tolerance on t_f, s. ``give_up = (k, r)``: SLSQP stops when its iterate ``k`` (or any later one)
-    misses the terminal equations by more than ``r`` (a refinement that is not getting anywhere)."""
+    misses the terminal equations by more than ``r`` (a refinement that is not getting anywhere).
+    ``stall``: SLSQP also stops when its last ``STALL_STEPS`` steps each moved no instant by more than
+    ``STALL_STEP``·t_s while the iterate misses the terminal equations by more than ``STALL_RESIDUAL``
+    (beyond the reach of the polish and the rescue below; its line search failing in turn there: on Panda-7 move 2 of the benchmark it sat there for 23
+    iterations, 0.25 s, before its "positive directional derivative" exit); the outcome is then that of
+    the stalled iterate, as at that exit."""
     ev = _Evaluator(prob, plan)
     z0 = plan.to_vector()
     if restore_first and np.max(np.abs(ev.values(z0)[0])) > restore_first:
@@ -582,10 +596,17 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
     for j in ev.pinned:
         bounds[j] = (0.0, 0.0)
 
+    step_tol = STALL_STEP * prob.t_scale
+    still = [0]  # the consecutive steps below step_tol
+
     def callback(zk):
         iterates.append(np.array(zk, float))
         if give_up and len(iterates) > give_up[0] and np.max(np.abs(ev.values(iterates[-1])[0])) > give_up[1]:
             raise _GiveUp  # not StopIteration: SciPy before 1.16 does not catch that in SLSQP's callback
+        if stall:
+            still[0] = still[0] + 1 if np.max(np.abs(iterates[-1] - iterates[-2])) <= step_tol else 0
+            if still[0] >= STALL_STEPS and np.max(np.abs(ev.values(iterates[-1])[0])) > STALL_RESIDUAL:
+                raise _Stalled
 
     gave_up = False
     with warnings.catch_warnings():
@@ -593,10 +614,13 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
         try:
             res = minimize(lambda z: z[-1], z0, jac=lambda z: grad, method="SLSQP", constraints=cons, bounds=bounds,
                            options={"maxiter": int(max_iterations), "ftol": float(ftol)},
-                           callback=callback if (rescue or give_up) else None)
-            z = np.asarray(res.x, float)
+                           callback=callback if (rescue or give_up or stall) else None)
+            z, message = np.asarray(res.x, float), str(res.message)
         except _GiveUp:
             gave_up, z = True, iterates[-1].copy()
+        except _Stalled:
+            z = iterates[-1].copy()
+            message = f"stalled at iteration {len(iterates) - 1} ({STALL_STEPS} steps below {step_tol:.1e}, infeasible)"
     if not np.all(np.isfinite(z)):
         z = z0
     if gave_up:
@@ -634,7 +658,6 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
                 break
     resid, margin = _measures(*ev.values(z))
     feasible = resid <= tol and margin >= -1e-9
-    message = str(res.message)
     if rescue and not feasible:
         zr, near = _rescue(ev, iterates + [z], plan, tol)
         if zr is not None or (near is not None and not resid <= tol):
@@ -648,6 +671,10 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
 
 class _GiveUp(Exception):
     """Raised by :func:`solve_structure`'s SLSQP callback to stop a refinement that is not getting anywhere."""
+
+
+class _Stalled(Exception):
+    """Raised by :func:`solve_structure`'s SLSQP callback at an infeasible iterate it no longer moves."""
 
 
 def restore_terminal(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 1e-9,
