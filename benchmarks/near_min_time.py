@@ -126,14 +126,30 @@ def emtc_within_limits(e: dict) -> bool | None:
 
 
 def solve_emtc_timed(arm, q0, qf, emtc_starts: int) -> dict:
+    """EMTC's record; ``planner_s``: the wall time of its own calls of the planner (its fast path's two
+    plans, the planner invariant's), measured by a timing wrapper around ``ocp.near_min_time.solve_multi``
+    for the duration of the solve."""
+    import ocp.near_min_time as nmt
     from ocp.emtc import solve_emtc
 
+    inner = [0.0]
+    plain = nmt.solve_multi
+
+    def timed_multi(*a, **k):
+        t0 = time.perf_counter()
+        try:
+            return plain(*a, **k)
+        finally:
+            inner[0] += time.perf_counter() - t0
+
     t, c = time.perf_counter(), time.process_time()
+    nmt.solve_multi = timed_multi
     try:
         e = solve_emtc(arm, q0, qf, starts=emtc_starts or None)
         te = e.terminal_error
         return {"status": str(e.status), "found": e.found, "tf": e.tf if math.isfinite(e.tf) else None,
-                "time_s": time.perf_counter() - t, "cpu_s": time.process_time() - c, "patterns": e.patterns,
+                "time_s": time.perf_counter() - t, "cpu_s": time.process_time() - c, "planner_s": inner[0],
+                "patterns": e.patterns,
                 "message": getattr(e, "message", ""),
                 # the independent re-simulation of the returned control (on direct_only: of the mesh's
                 # piecewise-constant torques), so that a reference outside the limits is seen as such
@@ -142,7 +158,9 @@ def solve_emtc_timed(arm, q0, qf, emtc_starts: int) -> dict:
                 "peak_torque_ratio": _finite(e.peak_torque_ratio)}
     except Exception as exc:  # noqa: BLE001 - a benchmark records failures
         return {"status": f"error: {exc}", "found": False, "tf": None, "time_s": time.perf_counter() - t,
-                "cpu_s": time.process_time() - c}
+                "cpu_s": time.process_time() - c, "planner_s": inner[0]}
+    finally:
+        nmt.solve_multi = plain
 
 
 def toppra_timed(arm, q0, qf) -> dict:
@@ -183,6 +201,9 @@ def summarize(rows: list[dict]) -> dict:
     within = [r for r in with_emtc if r["multi"]["found"] and r["multi"]["tf"] <= 1.01 * r["emtc"]["tf"]]
     within_v = [r for r in verified_emtc if r["multi"]["found"] and r["multi"]["tf"] <= 1.01 * r["emtc"]["tf"]]
     tratio = [r["multi"]["time_s"] / r["emtc"]["time_s"] for r in rows if r["emtc"]["time_s"] > 0]
+    # EMTC's own planner runs (records from before this field have none)
+    share = [r["emtc"]["planner_s"] / r["emtc"]["time_s"] for r in rows
+             if r["emtc"].get("planner_s") is not None and r["emtc"]["time_s"] > 0]
     cratio = [r["multi"]["cpu_s"] / r["emtc"]["cpu_s"] for r in rows
               if r["emtc"].get("cpu_s") and r["multi"].get("cpu_s")]
     missed = [r for r in verified_emtc if not r["multi"]["found"]]
@@ -208,6 +229,8 @@ def summarize(rows: list[dict]) -> dict:
         "max_gap_pct": 100 * float(np.max(ratios)) if ratios else float("nan"),
         "median_time_ratio": float(np.median(tratio)) if tratio else float("nan"),
         "median_cpu_ratio": float(np.median(cratio)) if cratio else float("nan"),
+        "median_emtc_planner_share": float(np.median(share)) if share else float("nan"),
+        "emtc_planner_share_moves": len(share),
         "multi_failures": [f"#{r.get('index')}: {r['multi']['status']}" for r in rows if not r["multi"]["found"]],
         "emtc_failures": [f"#{r.get('index')}: {r['emtc']['status']}" for r in rows if not r["emtc"]["found"]],
         "median_multi_time_s": float(np.median([r["multi"]["time_s"] for r in rows])) if rows else float("nan"),
@@ -314,6 +337,13 @@ def main(argv: list[str] | None = None) -> int:
               f"EMTC reference ({verdict(w >= 0.9) if st['emtc_tf'] else 'no reference'}); time multi/EMTC <= 0.1: "
               f"median {tr:.3f} ({verdict(tr <= 0.1)}); a verified plan wherever EMTC has one: {miss} missed of "
               f"{st['emtc_verified']} ({verdict(miss == 0) if st['emtc_verified'] else 'no verified EMTC'})")
+        if st["emtc_planner_share_moves"]:
+            # EMTC builds on the planner (its fast path plans twice, from the ZNW and the double-integrator
+            # seeds): with a share s of EMTC's time in those runs, each about one planner run, the ratio is
+            # about s/2, and 0.1 needs s <= 0.2
+            print(f"{key}: EMTC's own planner runs take a median {100 * st['median_emtc_planner_share']:.0f} % of its "
+                  f"time ({st['emtc_planner_share_moves']} moves): with two runs of about one planner's time each, "
+                  f"multi/EMTC is about half that share")
         oz = st["multi_over_znw"]
         print(f"{key}: within 1 % of a verified EMTC t_f: {st['within_1pct_of_verified']}")
         print(f"{key}: multi <= TOPP-RA straight path on {st['multi_le_toppra']} (median multi/TOPP-RA "
