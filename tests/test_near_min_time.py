@@ -588,6 +588,67 @@ def test_six_and_seven_joints_velocity_limited_get_verified_coast_plans(name, q0
     assert r.tf < toppra_tf and r.tf <= 1.03 * emtc_tf
 
 
+#: A UR5-6 move (benchmarks/near_min_time.py's sampler, seed 2, span 1, move 3) on which ZNW is verified
+#: with every joint cruising on its URDF velocity limit for part of its leg (t_f 0.285214 s).
+UR56_ZNW_CRUISE = ([0.03315638824999345, 0.1868870355118124, 0.7242359698152563, -0.12362766768175004,
+                    0.7844802199332859, 0.22743387680517446],
+                   [0.6587122516131629, -0.003887890165504171, 0.3850362636599469, -0.3219492507013799,
+                    0.0456570078475278, -0.5675532179619711])
+
+
+def test_znw_structure_is_znws_own_motion_on_the_planners_rollouts() -> None:
+    """``znw_structure`` turns a verified ZNW answer into a plan (bang toward the target, cruise where ZNW
+    cruises, switch, arrive, hold): on the UR5-6 move where every joint cruises, at ZNW's t_f, that plan
+    meets the terminal equations on the planner's rollouts (another engine, the NLP's) to 1e-8 within
+    the limits; without the cruise arcs (the multistart's crude seed) it runs away. The planner's answer
+    is no slower than ZNW's."""
+    from ocp.emtc import velocity_limit
+    from ocp.near_min_time.nlp import _Evaluator
+    from ocp.near_min_time.planner import znw_structure
+
+    arm = load_arm("ur5")
+    q0, qf = (np.asarray(x, float) for x in UR56_ZNW_CRUISE)
+    z = solve_znw(arm, q0, qf, resimulate=False, trajectory=False)
+    assert z.found and all(c is not None for c in z.cruise)
+    vmax = velocity_limit(arm)
+    prob = StructureProblem(Shooter.for_model(arm.model, z.tf / 60), q0, qf, np.asarray(arm.effort_limit, float), vmax,
+                            np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float), z.tf, np.isfinite(vmax))
+    s = np.sign(qf - q0)
+    plan = znw_structure(z, s)
+    assert plan.tf == z.tf and all(p.startswith(("+c-", "-c+")) for p in plan.patterns())
+    g, p = _Evaluator(prob, plan).values(plan.to_vector())
+    assert np.max(np.abs(g)) < 1e-8 and np.min(p) > -1e-8
+    crude = znw_structure(z, s, cruise=False)
+    assert np.max(np.abs(_Evaluator(prob, crude).values(crude.to_vector())[0])) > 1.0
+    r = solve_multi(arm, q0, qf, pmp_check=False)
+    _assert_verified(r, arm)
+    assert r.tf <= z.tf * (1 + 1e-9)
+
+
+@pytest.mark.slow
+def test_planner_is_never_slower_than_a_verified_znw_motion_on_a_coast_first_arm(monkeypatch) -> None:
+    """Panda-7 move 4 of ``benchmarks/near_min_time.py --arms panda``: ZNW is verified (0.858962 s, every
+    joint cruising), the coast structure, the stage that answers on the coast-first arms, gives 0.877152
+    s; ZNW's own motion, a candidate of its own, is the answer. Without that candidate the planner is
+    slower than ZNW. Slow: the Panda's kernels compile on a fresh machine."""
+    import ocp.near_min_time.planner as planner
+
+    arm = load_arm("panda")
+    q0 = [-0.1986425334028521, 1.0447208473248843, -1.0774311640250103, -1.8995884846854765, -0.3817926407138872,
+          0.38300006729742264, -1.6369878175235124]
+    qf = [0.32132954394740265, -0.7097169141336064, 0.6879795118254375, -1.6148952900525546, 1.7684524420259913,
+          0.7191097644339417, -1.578018881719082]
+    z = solve_znw(arm, q0, qf, resimulate=False, trajectory=False)
+    assert z.found
+    r = solve_multi(arm, q0, qf, pmp_check=False)
+    _assert_verified(r, arm)
+    assert r.tf <= z.tf * (1 + 1e-9)
+    plain = planner.znw_structure
+    monkeypatch.setattr(planner, "znw_structure", lambda znw, s, tf_scale=1.0, cruise=True:
+                        plain(znw, s, tf_scale, cruise) if not cruise else None)
+    assert solve_multi(arm, q0, qf, pmp_check=False).tf > 1.01 * z.tf
+
+
 def test_tf_descent_reaches_the_closed_form_from_a_slack_coast_plan() -> None:
     """One horizontal link, velocity limit v: the coast plan ``+ coast -`` over a t_f 30 % too long has
     every limit inactive; the descent by restoration (``descend_tf``) lowers t_f through feasible plans

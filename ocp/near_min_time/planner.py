@@ -15,13 +15,15 @@
    are solved as further candidates. Several first-sign combinations are solved
    (:func:`seed_plans`), at t_f⁰ and at the shorter horizons :data:`SEED_HORIZONS` (above the
    velocity bound); when none is feasible, again with a 1.3× longer horizon. Further seeds:
-   the ZNW structure itself (one switch, arrive, **hold** at the target with the holding torque:
-   the answer is never slower than a ZNW motion it can reproduce), and, where a velocity limit
+   the ZNW structure itself (one switch, arrive, **hold** at the target with the holding torque),
+   and, where a velocity limit
    binds, **cruise arcs** (the joint locked at ±v_max, its torque from the dynamics): joints
    whose double integrator would exceed v_max get two velocity-limited rest-to-rest legs
    (away/forward or forward/back) that take t_f⁰, and a velocity-limited ZNW structure (one
    gravity-aware leg per joint, then hold). Crude seeds with locked arcs first restore the
-   terminal conditions by Levenberg–Marquardt (t_f free).
+   terminal conditions by Levenberg–Marquardt (t_f free). Last, where ZNW is verified, ZNW's own
+   motion (:func:`znw_structure`: its cruise arcs on the velocity limits included) is restored on the
+   planner's rollouts and kept as one more candidate: the answer is never slower than a verified ZNW.
 2. **NLP on a structure** (:func:`~ocp.near_min_time.nlp.solve_structure`): SLSQP over the switching
    instants and t_f, minimize t_f subject to rest at the target, the switch order, velocity and
    position limits, on the compiled fixed-step DOP853 rollout (:mod:`~ocp.near_min_time.shooting`).
@@ -130,8 +132,8 @@ from .ramps import ramp_stage
 from .result import MultiResult, MultiStatus
 from .shooting import Shooter
 
-__all__ = ["solve_multi", "INTEGRATOR", "seed_plans", "verify_plan", "switching_functions", "simulate_plan",
-           "locked_dynamics", "cruise_torque_ratio"]
+__all__ = ["solve_multi", "INTEGRATOR", "seed_plans", "znw_structure", "verify_plan", "switching_functions",
+           "simulate_plan", "locked_dynamics", "cruise_torque_ratio"]
 
 logger = logging.getLogger(__name__)
 
@@ -361,6 +363,40 @@ def _joint_seed(sign_first: float, s: float, t_own: float, frac: float, tf: floa
     return np.array([a, min(a + 0.5 * tf, tf)])
 
 
+def znw_structure(znw: Any | None, s: np.ndarray, tf_scale: float = 1.0, cruise: bool = True) -> BangBangPlan | None:
+    """The ZNW solution's own structure as a plan, its instants scaled by ``tf_scale``: every moving joint
+    (``s_i ≠ 0``, the sign of its move) bangs toward its target, cruises on its velocity limit where ZNW
+    cruises (``znw.cruise``; not with ``cruise=False``), switches, arrives and holds; joints that do not
+    move switch at t_f/4 and 3t_f/4 (:func:`_at_rest` holds them as ZNW does). At ``tf_scale = 1`` with
+    them at rest it is ZNW's motion (on Panda-7 move 4 of the benchmark, every joint cruising, it meets
+    the terminal equations on the planner's rollouts to 1e-10). None without a ZNW answer with finite
+    instants."""
+    if znw is None or not (np.isfinite(getattr(znw, "tf", np.nan)) and znw.tf > 0):
+        return None
+    n = len(s)
+    arr = np.asarray(znw.arrival_time, float)
+    sw = np.asarray(znw.switch_time, float)
+    cruises = list(getattr(znw, "cruise", None) or [None] * n) if cruise else [None] * n
+    if not (np.all(np.isfinite(arr) | (s == 0)) and np.all(np.isfinite(sw) | (s == 0))):
+        return None
+    k = float(tf_scale)
+    tz = float(znw.tf) * k
+    how = "cruise where ZNW cruises, switch, arrive, hold" if any(
+        c is not None for c, si in zip(cruises, s) if si != 0) else "switch, arrive, hold"
+    plan = BangBangPlan(np.where(s != 0, s, 1.0), [np.zeros(0)] * n, tz,
+                        [f"ZNW structure ({znw.status}): {how}; t_f x {tf_scale:g}"])
+    for i in range(n):
+        if s[i] == 0:
+            plan = plan._with_joint(i, 1.0, [("s", 0.25 * tz, 0.25 * tz), ("s", 0.75 * tz, 0.75 * tz)])
+            continue
+        cr = cruises[i]
+        evs = [("c", cr[0] * k, cr[1] * k)] if cr is not None else [("s", sw[i] * k, sw[i] * k)]
+        if arr[i] * k < tz * (1 - 1e-9):
+            evs.append(("h", arr[i] * k, tz))
+        plan = plan._with_joint(i, float(s[i]), evs)
+    return plan
+
+
 def _at_rest(plan: BangBangPlan, s: np.ndarray) -> BangBangPlan:
     """``plan`` with every joint that does not move (``s_i = 0``) at rest for the whole motion (a
     hold from t = 0, :meth:`BangBangPlan.rest_joints`), as ZNW holds it."""
@@ -424,25 +460,12 @@ def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_
         plans.append(plan)
     if which == "signs":
         return plans
-    if znw is not None and np.isfinite(getattr(znw, "tf", np.nan)) and znw.tf > 0:
-        # the ZNW structure itself: one switch toward the target, arrive, hold (the holding torque)
-        arr = np.asarray(znw.arrival_time, float)
-        sw = np.asarray(znw.switch_time, float)
-        tz = float(znw.tf) * float(tf_scale)
-        if np.all(np.isfinite(arr) | (s == 0)) and np.all(np.isfinite(sw) | (s == 0)):
-            plan = BangBangPlan(np.where(s != 0, s, 1.0), [np.zeros(0)] * n, tz,
-                                [f"ZNW structure ({znw.status}): switch, arrive, hold; t_f x {tf_scale:g}"])
-            for i in range(n):
-                if s[i] == 0:
-                    plan = plan._with_joint(i, 1.0, [("s", 0.25 * tz, 0.25 * tz), ("s", 0.75 * tz, 0.75 * tz)])
-                    continue
-                k = float(tf_scale)
-                evs = [("s", sw[i] * k, sw[i] * k)]
-                if arr[i] * k < tz * (1 - 1e-9):
-                    evs.append(("h", arr[i] * k, tz))
-                plan = plan._with_joint(i, float(s[i]), evs)
-            plans.append(plan)
-            held.append(plan)
+    # (without ZNW's cruise arcs: a crude seed where ZNW cruises, but with them the screening picks other
+    # seeds, and Panda-7 move 0 of the benchmark lost its plan; ZNW's own motion is a candidate of its own)
+    plan = znw_structure(znw, s, tf_scale, cruise=False)
+    if plan is not None:
+        plans.append(plan)
+        held.append(plan)
     if v_max is not None and np.isfinite(v_max).any():
         plans.append(_cruise_hold_seed(arm, q0, qf, v_max, tf_scale))
         held.append(plans[-1])
@@ -1375,6 +1398,17 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         out = solve_structure(prob, sd, max_iterations=max_iterations, restore_first=0.1)
         n_roll += out.n_rollouts
         keep(out, sd.notes[0])
+    if znw is not None and znw.found:
+        # ZNW's own verified motion, restored on the planner's rollouts: the answer is never slower than it
+        # (on the coast-first arms no other stage starts from it: Panda-7 move 4 of the benchmark, ZNW
+        # 0.858962 s with every joint cruising, got the coast structure's 0.877152 s)
+        zp = znw_structure(znw, np.sign(qfa - q0a))
+        if zp is not None:
+            zp = _at_rest(zp, np.sign(qfa - q0a)) if np.any(qfa == q0a) else zp
+            if best is None or zp.tf < best.plan.tf - 1e-12:
+                out = restore_terminal(prob, zp, tol=1e-9, iterations=30)
+                n_roll += out.n_rollouts
+                keep(out, zp.notes[0] + ", ZNW's own motion restored on the planner's rollouts")
     if best is not None and best_bb is not None and best.plan is not best_bb.plan:
         motion, chk = None, None
     solve_time = time.perf_counter() - t_start
