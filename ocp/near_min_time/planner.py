@@ -1153,12 +1153,13 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         if not coupled:  # (where the coupling arcs lowered t_f they shaped the starts and stops)
             _t0 = time.perf_counter()
             pl = coast_ends(found.plan, 0.05)
-            # given up from iteration 2 on when a step lands more than 1 off the terminal equations: on 19
-            # moves of UR5-6, Panda-7, UR10, UR3, xArm7 and Z1 this refinement found one plan (UR10 move 2,
-            # its iterates all within 0.7) and diverged on 18, most past 1 by iteration 2 (with the earlier
-            # limit, iteration 12: 0.1–0.5 s each)
+            # given up from iteration 6 on when an iterate is more than 1 off the terminal equations: on 19
+            # random moves of UR5-6, Panda-7, UR10, UR3, xArm7 and Z1 this refinement found one plan (UR10
+            # move 2, its iterates all within 0.7) and diverged on 18, most past 1 from iteration 2 on; on
+            # the Panda-7 reference move of emtc_speed.py (0.152370 -> 0.147769 s) its iterates are within
+            # 1 from iteration 5 on (with the earlier limit, iteration 12: 0.1-0.5 s on each diverging move)
             out = settle(solve_structure(prob, pl, max_iterations=coast_iterations, ftol=1e-9 * found.plan.tf,
-                                         give_up=(2, 1.0)))
+                                         give_up=(6, 1.0)))
             logger.debug("multi: coast ends %s: %.3f s, tf %.6f feasible %s res %.1e margin %.1e", pl.patterns(),
                          time.perf_counter() - _t0, out.plan.tf, out.feasible, out.residual, out.path_margin)
             keep(out, "coast structure with short opposite arcs at both ends of every joint's motion, from "
