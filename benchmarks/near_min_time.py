@@ -338,12 +338,12 @@ def main(argv: list[str] | None = None) -> int:
               f"median {tr:.3f} ({verdict(tr <= 0.1)}); a verified plan wherever EMTC has one: {miss} missed of "
               f"{st['emtc_verified']} ({verdict(miss == 0) if st['emtc_verified'] else 'no verified EMTC'})")
         if st["emtc_planner_share_moves"]:
-            # EMTC builds on the planner (its fast path plans twice, from the ZNW and the double-integrator
-            # seeds): with a share s of EMTC's time in those runs, each about one planner run, the ratio is
-            # about s/2, and 0.1 needs s <= 0.2
-            print(f"{key}: EMTC's own planner runs take a median {100 * st['median_emtc_planner_share']:.0f} % of its "
-                  f"time ({st['emtc_planner_share_moves']} moves): with two runs of about one planner's time each, "
-                  f"multi/EMTC is about half that share")
+            # EMTC builds on the planner: its fast path plans twice (from the ZNW and the double-integrator
+            # seeds), so where it answers, a share s of EMTC's time in those runs puts multi/EMTC near s/2
+            # (0.1 needs s <= 0.2); the velocity path runs the planner once, for its invariant
+            print(f"{key}: EMTC's own planner runs (the fast path's two plans, the planner invariant's run) take a "
+                  f"median {100 * st['median_emtc_planner_share']:.0f} % of its time "
+                  f"({st['emtc_planner_share_moves']} moves)")
         oz = st["multi_over_znw"]
         print(f"{key}: within 1 % of a verified EMTC t_f: {st['within_1pct_of_verified']}")
         print(f"{key}: multi <= TOPP-RA straight path on {st['multi_le_toppra']} (median multi/TOPP-RA "
