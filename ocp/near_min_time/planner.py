@@ -175,6 +175,11 @@ COAST_EARLY = 0.04
 #: (median 0.00 %); the others are 5.9-35 % above it (or none).
 COAST_ALONE = 0.02
 
+#: A coast seed whose restoration leaves it further than this from the terminal equations is not
+#: minimized by SLSQP: from seeds 0.45-2.0 off (Panda-7 moves 0 and 4, xArm7 move 1) it found no plan in
+#: 1-2.6 s each; from 1e-4 off (Panda-7 move 7) it did.
+COAST_UNRESTORED = 1e-2
+
 #: A coast answer whose every path margin exceeds this (no limit active) is descended
 #: (:func:`~ocp.near_min_time.nlp.descend_tf`).
 DESCENT_MARGIN = 1e-3
@@ -1116,6 +1121,8 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 sd = sp
             if restored_only and not rs.residual <= 1e-6:
                 continue  # (the bang-bang stages follow)
+            if not rs.residual <= COAST_UNRESTORED:
+                continue  # far from the terminal equations (COAST_UNRESTORED)
             _t0 = time.perf_counter()
             out = settle(solve_structure(prob, sd, max_iterations=max_iterations, rescue=True))
             logger.debug("multi: coast run %s: %.3f s, tf %.6f feasible %s res %.1e margin %.1e", sd.patterns(),
