@@ -221,15 +221,25 @@ def _cruise_hold_seed(arm: Arm, q0: np.ndarray, qf: np.ndarray, v_max: np.ndarra
     d = np.abs(qf - q0)
     T = np.array([_leg_time(d[i], alpha[i], v_max[i]) * tf_scale if s[i] != 0 else 0.0 for i in range(n)])
     tf = float(np.max(T)) if np.max(T) > 0 else 1.0
-    plan = BangBangPlan(np.where(s != 0, s, 1.0), [np.zeros(0)] * n, tf,
-                        [f"velocity-limited ZNW structure (one leg per joint, hold), t_f x {tf_scale:g}"])
+    legs = [[(k, a * tf_scale, b * tf_scale) for k, a, b in _leg_events(0.0, d[i], alpha[i], v_max[i])]
+            if s[i] != 0 else [] for i in range(n)]
+    return _legs_then_hold(s, tf, legs, T,
+                           f"velocity-limited ZNW structure (one leg per joint, hold), t_f x {tf_scale:g}")
+
+
+def _legs_then_hold(s: np.ndarray, tf: float, legs: list[list[tuple[str, float, float]]], ends: np.ndarray,
+                    note: str) -> BangBangPlan:
+    """The plan in which every moving joint (``s_i ≠ 0``, its first sign) makes the events ``legs[i]``,
+    arrives at ``ends[i]`` and holds until ``tf``; joints that do not move switch at tf/4 and 3tf/4."""
+    n = len(s)
+    plan = BangBangPlan(np.where(s != 0, s, 1.0), [np.zeros(0)] * n, tf, [note])
     for i in range(n):
         if s[i] == 0:
             plan = plan._with_joint(i, 1.0, [("s", 0.25 * tf, 0.25 * tf), ("s", 0.75 * tf, 0.75 * tf)])
             continue
-        evs = [(k, a * tf_scale, b * tf_scale) for k, a, b in _leg_events(0.0, d[i], alpha[i], v_max[i])]
-        if T[i] < tf * (1 - 1e-9):
-            evs.append(("h", T[i], tf))
+        evs = list(legs[i])
+        if ends[i] < tf * (1 - 1e-9):
+            evs.append(("h", ends[i], tf))
         plan = plan._with_joint(i, float(s[i]), evs)
     return plan
 
@@ -388,18 +398,9 @@ def znw_structure(znw: Any | None, s: np.ndarray, tf_scale: float = 1.0, cruise:
     tz = float(znw.tf) * k
     how = "cruise where ZNW cruises, switch, arrive, hold" if any(
         c is not None for c, si in zip(cruises, s) if si != 0) else "switch, arrive, hold"
-    plan = BangBangPlan(np.where(s != 0, s, 1.0), [np.zeros(0)] * n, tz,
-                        [f"ZNW structure ({znw.status}): {how}; t_f x {tf_scale:g}"])
-    for i in range(n):
-        if s[i] == 0:
-            plan = plan._with_joint(i, 1.0, [("s", 0.25 * tz, 0.25 * tz), ("s", 0.75 * tz, 0.75 * tz)])
-            continue
-        cr = cruises[i]
-        evs = [("c", cr[0] * k, cr[1] * k)] if cr is not None else [("s", sw[i] * k, sw[i] * k)]
-        if arr[i] * k < tz * (1 - 1e-9):
-            evs.append(("h", arr[i] * k, tz))
-        plan = plan._with_joint(i, float(s[i]), evs)
-    return plan
+    legs = [[("c", cr[0] * k, cr[1] * k)] if cr is not None else [("s", sw[i] * k, sw[i] * k)]
+            for i, cr in enumerate(cruises)]
+    return _legs_then_hold(s, tz, legs, arr * k, f"ZNW structure ({znw.status}): {how}; t_f x {tf_scale:g}")
 
 
 def _at_rest(plan: BangBangPlan, s: np.ndarray) -> BangBangPlan:
