@@ -572,9 +572,9 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
     misses the terminal equations by more than ``r`` (a refinement that is not getting anywhere).
     ``stall``: SLSQP also stops when its last ``STALL_STEPS`` steps each moved no instant by more than
     ``STALL_STEP``·t_s while the iterate misses the terminal equations by more than ``STALL_RESIDUAL``
-    (beyond the reach of the polish and the rescue below; its line search failing in turn there: on Panda-7 move 2 of the benchmark it sat there for 23
-    iterations, 0.25 s, before its "positive directional derivative" exit); the outcome is then that of
-    the stalled iterate, as at that exit."""
+    (beyond the reach of the polish and the rescue below; its line search failing in turn there: on
+    Panda-7 move 2 of the benchmark it sat there for 23 iterations, 0.25 s, before its "positive
+    directional derivative" exit); the outcome is then that of the stalled iterate, as at that exit."""
     ev = _Evaluator(prob, plan)
     z0 = plan.to_vector()
     if restore_first and np.max(np.abs(ev.values(z0)[0])) > restore_first:

@@ -21,9 +21,10 @@
    whose double integrator would exceed v_max get two velocity-limited rest-to-rest legs
    (away/forward or forward/back) that take t_f⁰, and a velocity-limited ZNW structure (one
    gravity-aware leg per joint, then hold). Crude seeds with locked arcs first restore the
-   terminal conditions by Levenberg–Marquardt (t_f free). Last, where ZNW is verified, ZNW's own
-   motion (:func:`znw_structure`: its cruise arcs on the velocity limits included) is restored on the
-   planner's rollouts and kept as one more candidate: the answer is never slower than a verified ZNW.
+   terminal conditions by Levenberg–Marquardt (t_f free). Last, where ZNW is verified and faster
+   than the best plan, ZNW's own motion (:func:`znw_structure`: its cruise arcs on the velocity limits
+   included) is restored on the planner's rollouts and kept as one more candidate, so that the answer
+   is not slower than a verified ZNW (where the two engines agree: to 1e-10 on Panda-7 move 4).
 2. **NLP on a structure** (:func:`~ocp.near_min_time.nlp.solve_structure`): SLSQP over the switching
    instants and t_f, minimize t_f subject to rest at the target, the switch order, velocity and
    position limits, on the compiled fixed-step DOP853 rollout (:mod:`~ocp.near_min_time.shooting`).
