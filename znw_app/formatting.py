@@ -104,7 +104,8 @@ def format_multi(r: MultiResult) -> str:
         if any(r.partners or []):
             pairs = "; ".join(f"{r.joint_names[i]} with {r.joint_names[int(b)]} at {'+' if s > 0 else '-'}tau_max"
                               for i, pj in enumerate(r.partners) for b, s in pj)
-            mixed = f", x mixed arc (the torque that holds a cruising partner on its limit with the partner's torque at its bound: {pairs})"
+            mixed = (", x mixed arc (the torque that holds a cruising partner on its limit with the partner's "
+                     f"torque at its bound: {pairs})")
         lines.append(f"  arcs: + / - torque at its bound, c cruise at the velocity limit, s coast (locked at the "
                      f"speed it has reached, below the limit){rest}, h hold at the target{mixed} (locked and mixed joints: "
                      f"torque from the dynamics, checked against the bound; peak |q̇|/limit = {r.peak_velocity_ratio:.6f})")

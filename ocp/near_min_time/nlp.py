@@ -620,7 +620,8 @@ def solve_structure(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 
             gave_up, z = True, iterates[-1].copy()
         except _Stalled:
             z = iterates[-1].copy()
-            message = f"stalled at iteration {len(iterates) - 1} ({STALL_STEPS} steps below {step_tol:.1e}, infeasible)"
+            message = (f"stalled at iteration {len(iterates) - 1} ({STALL_STEPS} steps below {step_tol:.1e}, "
+                       "infeasible)")
     if not np.all(np.isfinite(z)):
         z = z0
     if gave_up:
@@ -771,8 +772,8 @@ def _feasibility(ev: _Evaluator, z: np.ndarray, plan: BangBangPlan, tol: float, 
     iterate and after a step that a secant Jacobian failed to make (``secant=False``: at every
     iterate); after every other step it gets Broyden's rank-one update, for no shot beyond the step's
     own. The iteration also stops when the residual norm has not halved over the last
-    :data:`~ocp.near_min_time.secant.LM_STALL` steps (a local minimum of the residual: the structure does not meet the terminal
-    equations from there)."""
+    :data:`~ocp.near_min_time.secant.LM_STALL` steps (a local minimum of the residual: the structure does
+    not meet the terminal equations from there)."""
     return secant_lm(lambda zz: ev.values(zz)[0], lambda zz: ev.jac(zz)[0], z, tol, iterations,
                      cols=slice(None) if free_tf else slice(0, z.size - 1), project=lambda zz: _project(zz, plan),
                      max_step=lambda zz: 0.25 * zz[-1], secant=secant)

@@ -512,6 +512,14 @@ def locked_dynamics(model: pin.Model, driven: np.ndarray):
     return mixed_dynamics(model, np.asarray(driven, float))
 
 
+def _phase_modes(w: np.ndarray, mix: np.ndarray | None, p: int) -> tuple[bytes, np.ndarray | None]:
+    """Phase ``p``'s modes of :meth:`BangBangPlan.phases_mixed`'s masks ``w`` and partner map ``mix``: a key
+    (the driven joints and the partner map) and the partner map for :func:`mixed_dynamics` (None where no
+    mixed arc acts)."""
+    mixed = mix[p] if mix is not None and bool(np.any(mix[p])) else None
+    return (w[p] > 0.5).tobytes() + (mixed.tobytes() if mixed is not None else b""), mixed
+
+
 def simulate_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray) -> PhaseMotion:
     """Independent re-simulation of ``plan`` (DOP853 on ``pinocchio.aba``, phase by phase; in a phase
     with a cruising joint, on the locked dynamics of :func:`locked_dynamics`); raises OcpError."""
@@ -520,13 +528,11 @@ def simulate_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray) -> PhaseMotion:
     flows: dict[bytes, Any] = {}
 
     def flow(p, t0, t1, x):
-        mixed = mix is not None and bool(np.any(mix[p]))
-        if not mixed and np.all(w[p] > 0.5):
+        key, mixed = _phase_modes(w, mix, p)
+        if mixed is None and np.all(w[p] > 0.5):
             return free(p, t0, t1, x)
-        key = (w[p] > 0.5).tobytes() + (mix[p].tobytes() if mixed else b"")
         if key not in flows:
-            flows[key] = dop853_flow(mixed_dynamics(arm.model, w[p], mix[p] if mixed else None)[0],
-                                     lambda pp, t: tau[pp])
+            flows[key] = dop853_flow(mixed_dynamics(arm.model, w[p], mixed)[0], lambda pp, t: tau[pp])
         return flows[key](p, t0, t1, x)
 
     return integrate_phases(flow, np.concatenate([q0, np.zeros(arm.n)]), bounds)
@@ -542,13 +548,12 @@ def cruise_torque_ratio(arm: Arm, plan: BangBangPlan, motion: PhaseMotion, sampl
     torques: dict[bytes, Any] = {}
     peak = 0.0
     for p, sol in motion.dense.items():
-        mixed = mix is not None and bool(np.any(mix[p]))
-        watch = (w[p] < 0.5) | (mix[p] > 0) if mixed else w[p] < 0.5
+        key, mixed = _phase_modes(w, mix, p)
+        watch = (w[p] < 0.5) | (mixed > 0) if mixed is not None else w[p] < 0.5
         if not watch.any():
             continue
-        key = (w[p] > 0.5).tobytes() + (mix[p].tobytes() if mixed else b"")
         if key not in torques:
-            torques[key] = mixed_dynamics(arm.model, w[p], mix[p] if mixed else None)[1]
+            torques[key] = mixed_dynamics(arm.model, w[p], mixed)[1]
         torque = torques[key]
         tp = np.linspace(motion.bounds[p], motion.bounds[p + 1], samples)
         xp = sample_dense(sol, tp)
@@ -1412,9 +1417,10 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         # ZNW's own verified motion, restored on the planner's rollouts: the answer is never slower than it
         # (on the coast-first arms no other stage starts from it: Panda-7 move 4 of the benchmark, ZNW
         # 0.858962 s with every joint cruising, got the coast structure's 0.877152 s)
-        zp = znw_structure(znw, np.sign(qfa - q0a))
+        sgn = np.sign(qfa - q0a)
+        zp = znw_structure(znw, sgn)
         if zp is not None:
-            zp = _at_rest(zp, np.sign(qfa - q0a)) if np.any(qfa == q0a) else zp
+            zp = _at_rest(zp, sgn) if np.any(sgn == 0) else zp
             if best is None or zp.tf < best.plan.tf - 1e-12:
                 out = restore_terminal(prob, zp, tol=1e-9, iterations=30)
                 n_roll += out.n_rollouts
@@ -1509,8 +1515,8 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         except OcpError as exc:
             logger.info("multi: switching functions of the cruise plan failed: %s", exc)
     if pmp_check and te is not None and plan.has_mixed:
-        pmp = {"passed": None, "message": "not checked: the plan has mixed arcs (a helper's torque set by its partner's "
-                                          "bound), which the check's arc kinds do not cover"}
+        pmp = {"passed": None, "message": "not checked: the plan has mixed arcs (a helper's torque set by its "
+                                          "partner's bound), which the check's arc kinds do not cover"}
     elif chk_c is not None:
         pmp = chk_c.to_dict()
     elif pmp_check and te is not None and plan.has_cruise:

@@ -897,8 +897,9 @@ class Shooter:
         tau = np.ascontiguousarray(np.asarray(tau, float).reshape(len(dur), n))
         w = np.ones_like(tau) if w is None else np.ascontiguousarray(np.asarray(w, float).reshape(len(dur), n))
         K = int(nst.sum())
-        s = 0 if base is None or (mix is not None and np.any(mix)) else _common_phases(base, bounds, tau, w)
-        if mix is not None and np.any(mix):
+        mixed = mix is not None and bool(np.any(mix))
+        s = 0 if base is None or mixed else _common_phases(base, bounds, tau, w)
+        if mixed:
             xs, taus, tstart, ok = self.shoot_mixed(np.ascontiguousarray(np.asarray(x0, float)), dur, tau, w,
                                                     np.asarray(mix, float), nst)
         elif s > 0:
