@@ -53,7 +53,7 @@ from scipy.integrate import solve_ivp
 
 from .exceptions import OcpError
 
-__all__ = ["PolishResult", "polish_direct", "terminal_sensitivities", "row_sensitivities", "time_scaled",
+__all__ = ["PolishResult", "IntervalFlow", "polish_direct", "terminal_sensitivities", "row_sensitivities", "time_scaled",
            "open_loop_gain"]
 
 logger = logging.getLogger(__name__)
@@ -97,7 +97,7 @@ class PolishResult:
     message: str
 
 
-class _Flow:
+class IntervalFlow:
     """Exact motion of piecewise-constant torques on ``pinocchio``, with per-interval sensitivities."""
 
     def __init__(self, model: pin.Model, x0: np.ndarray):
@@ -189,7 +189,7 @@ def open_loop_gain(model: pin.Model, t: np.ndarray, tau: np.ndarray, q: np.ndarr
     :class:`~ocp.exceptions.OcpError` when an interval fails."""
     n = model.nv
     t, tau, q, v = (np.asarray(a, float) for a in (t, tau, q, v))
-    flow = _Flow(model, np.zeros(2 * n))
+    flow = IntervalFlow(model, np.zeros(2 * n))
     P = np.eye(2 * n)
     for k in range(tau.shape[0]):
         if not t[k + 1] > t[k]:
@@ -243,7 +243,7 @@ def polish_direct(model: pin.Model, t: np.ndarray, tau: np.ndarray, q0: np.ndarr
     limited = bool(np.isfinite(vlim).any())
     ns = int(samples) if limited else 0
     xf = np.concatenate([np.asarray(qf, float), np.zeros(n)])
-    flow = _Flow(model, np.concatenate([np.asarray(q0, float), np.zeros(n)]))
+    flow = IntervalFlow(model, np.concatenate([np.asarray(q0, float), np.zeros(n)]))
 
     def evaluate(u: np.ndarray):
         xs, phis, zs, dense = flow.run(t, u, ns)

@@ -39,10 +39,12 @@ from . import compiled_nlp as _compiled_nlp  # noqa: F401 - registers the kernel
 from .global_audit import AUDIT_MAX_JOINTS, AUDIT_NODES, AUDIT_STARTS, AuditResult, audit_extremal
 from .invariants import PLANNER_RTOL, InvariantCheck, check_planner, check_toppra, check_velocity_bound, check_znw
 from .core.resimulation import sample_dense
+from .continuity_polish import polish_continuity
 from .direct_polish import RTOL as RESIM_RTOL, open_loop_gain, polish_direct, time_scaled
 from .phase_simulation import INTEGRATOR, PhaseMotion, interval_defects, simulate_phases
 from .verification import VERIFY_POSITION_EXCESS_TOL, VERIFY_POSITION_TOL, VERIFY_VELOCITY_TOL, velocity_limit
 from .pontryagin import PontryaginCheck, check_pontryagin
+from .tracking_check import track_motion
 from .velocity_emtc import (MESH_TOL, VelocityPlan, contact_refinement, direct_as_refined, solve_velocity_limited,
                             velocity_binds)
 from .transcription import Guess, RefinedSolution, TimeOptimalProblem, default_guess, solve
@@ -779,6 +781,110 @@ def _verified_direct(arm: Arm, direct: Any, dref: RefinedSolution, te: TerminalE
     return why
 
 
+#: A motion verified in closed loop (:func:`_continuity_verified`) may need at most this feedback, as a
+#: fraction of a torque bound: far below any margin a real drive keeps, so the feedback only absorbs the
+#: integration's own errors, and the feedforward torques are the motion's control.
+TRACKING_FEEDBACK_TOL = 1e-6
+
+
+def _continuity_verified(arm: Arm, direct: Any, q0a: np.ndarray, qfa: np.ndarray, vl: np.ndarray
+                         ) -> tuple[RefinedSolution, TerminalError, float, float, str] | str:
+    """The direct value's motion as a verified feasible motion after the continuity polish, or why not.
+
+    For a direct value that :func:`_verified_direct` does not verify, typically one whose open loop
+    amplifies its local defects so much that the replay of its torques ends far from the target (random
+    Panda-7 moves: 1e-2 to 3 rad). Its node states and torques are polished so that every interval's
+    exact motion ends on the next node (:func:`ocp.continuity_polish.polish_continuity`). The polished
+    torques are then replayed open loop. Where that replay still misses the verification tolerances,
+    because the open loop amplifies the replay's own errors, the arm is re-simulated under a tracking
+    feedback around the polished motion (:func:`ocp.tracking_check.track_motion`). That check passes when
+    the feedback stays within :data:`TRACKING_FEEDBACK_TOL` of a bound.
+    Where the verified motion passes a velocity limit between the nodes by more than
+    :data:`VELOCITY_EXCESS_TOL`, it is run :data:`DIRECT_SCALES` × its peak slower
+    (:func:`ocp.direct_polish.time_scaled`), polished and checked again. Returns what
+    :func:`_verified_direct` returns."""
+    import dataclasses
+
+    lim = np.asarray(arm.effort_limit, float)
+    n = arm.n
+    t0, tau0 = np.asarray(direct.t, float), np.asarray(direct.tau, float)
+    q0n, v0n = np.asarray(direct.q, float), np.asarray(direct.v, float)
+    scales = [1.0]
+    why = "the continuity polish did not run"
+    peak = float("nan")
+    while scales:
+        scale = scales.pop(0)
+        if scale == 1.0:
+            t, tau, qn, vn = t0, tau0, q0n, v0n
+        else:
+            t, tau = time_scaled(arm.model, t0, pc1.tau, pc1.q, scale, lim)
+            qn, vn = pc1.q, pc1.v / scale
+        try:
+            pc = polish_continuity(arm.model, t, tau, qn, vn, q0a, qfa, lim)
+        except OcpError as exc:
+            why = f"the continuity polish failed: {exc}"
+            continue
+        slower = f" at {scale:.6f} x its t_f" if scale != 1.0 else ""
+        if not pc.converged:
+            why = f"the continuity polish{slower} did not converge: {pc.message}"
+            continue
+        if scale == 1.0:
+            pc1 = pc
+        ref = direct_as_refined(dataclasses.replace(direct, t=t, tf=float(t[-1]), tau=pc.tau, q=pc.q, v=pc.v))
+        ref.status = "direct (mesh-limited), node states and torques polished to continuity" + (
+            f", {scale:.6f} x slower" if scale != 1.0 else "")
+        polished = (f"its node states and torques polished so that every interval's exact motion joins the next "
+                    f"({pc.message}, {pc.time_s:.2f} s)")
+        if scale != 1.0:
+            polished = (f"its motion passes a velocity limit between the nodes ({peak:.6f} x), so it is run "
+                        f"{scale:.6f} x slower than the mesh value {float(direct.tf):.9g} s (gravity torque kept, "
+                        f"the rest scaled by 1/{scale:.6f}^2) and " + polished)
+        try:
+            motion = simulate_phases(arm.model, ref, q0a)
+            te = resimulate(arm, ref, q0a, qfa, motion)
+            pt, pv, excess = _motion_peaks(arm, ref, motion, vl=vl)
+            open_ok = te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL
+        except OcpError as exc:
+            open_ok, te, pt, pv, excess = False, None, float("nan"), float("nan"), float("nan")
+            replay = f"its replay failed ({exc})"
+        if open_ok:
+            how = f"{polished}; its torques replayed open loop"
+        else:
+            if te is not None:
+                replay = f"its replay ends {te.position:.1e} / {te.velocity:.1e} from rest at the target"
+            try:
+                tr = track_motion(arm.model, t, pc.tau, pc.q, pc.v, q0a, qfa, lim, v_max=vl, q_lower=arm.q_lower,
+                                  q_upper=arm.q_upper)
+            except OcpError as exc:
+                why = f"{polished}, but {replay}, and its tracked re-simulation failed: {exc}"
+                continue
+            te, pt, pv, excess = tr.terminal_error, tr.peak_torque_ratio, tr.peak_velocity_ratio, tr.position_excess
+            if not (te.position <= VERIFY_POSITION_TOL and te.velocity <= VERIFY_VELOCITY_TOL
+                    and tr.peak_feedback_ratio <= TRACKING_FEEDBACK_TOL):
+                why = (f"{polished}, but {replay}, and under a tracking feedback ({tr.bandwidth:g} rad/s) it ends "
+                       f"{te.position:.1e} / {te.velocity:.1e} from rest with corrections up to "
+                       f"{tr.peak_feedback_ratio:.1e} of a bound")
+                continue
+            how = (f"{polished}; its open loop amplifies errors ({replay}), so it is re-simulated under a tracking "
+                   f"feedback around the polished motion (computed torque at {tr.bandwidth:g} rad/s, applied torques "
+                   f"clipped to the bounds{', which they reached' if tr.clipped else ''}): corrections at most "
+                   f"{tr.peak_feedback_ratio:.1e} of a bound")
+        if excess > VERIFY_POSITION_EXCESS_TOL:
+            why = f"{polished}, but the motion passes a position limit by {excess:.2g}"
+            continue
+        if pv > 1.0 + VELOCITY_EXCESS_TOL:
+            why = f"{polished}, but the motion passes a velocity limit between the nodes ({pv:.6f} x)"
+            if scale == 1.0:
+                peak = pv
+                scales = [pv * f for f in DIRECT_SCALES]
+            continue
+        if not pt <= 1.0 + 1e-9:
+            why = f"{polished}, but its torques leave the bounds ({pt:.6f} x)"
+            continue
+        return ref, te, pt, pv, how
+    return why
+
+
 def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, common: dict[str, Any],
                      q0a: np.ndarray, qfa: np.ndarray, znw_tf: float, t_start: float) -> "EmtcResult":
     """The :class:`EmtcResult` of a velocity plan, re-simulated independently (open loop, DOP853 on
@@ -880,22 +986,33 @@ def _velocity_result(arm: Arm, problem: TimeOptimalProblem, plan: VelocityPlan, 
     common_out = dict(switch_times=[[float(a.t_end) for a in arcs[:-1]] for arcs in structure],
                       patterns=list(plan.structure_patterns),
                       local_optima=[LocalOptimum(float(direct.tf), tuple(plan.structure_patterns))])
+    ver: tuple | str | None = None
     if resolved and te_d is not None and peak_t <= 1.0 + 1e-9:
         ver = _verified_direct(arm, direct, dref, te_d, peak_t, peak_v, excess_d, q0a, qfa, vl)
-        if isinstance(ver, tuple):
-            ref_p, te_p, pt_p, pv_p, how = ver
-            msg = (f"feasible motion from the mesh value ({direct.nodes} intervals), verified: {how}; its independent "
-                   f"re-simulation ends {te_p.position:.1e} / {te_p.velocity:.1e} from rest at the target, peak "
-                   f"|v|/limit {pv_p:.6f}, peak |tau|/limit {pt_p:.6f}; not an exact extremal (no Pontryagin "
-                   f"check): {why}{defect}{spread}; {head}")
-            scale = float(ref_p.tf) / float(direct.tf)  # 1 unless the motion runs slower than the mesh value
-            verified_out = {**common_out, "switch_times": [[scale * t for t in sw] for sw in common_out["switch_times"]]}
-            return EmtcResult(
-                status=EmtcStatus.DIRECT_VERIFIED, found=True, message=msg, tf=float(ref_p.tf),
-                terminal_error=te_p, peak_torque_ratio=pt_p, peak_velocity_ratio=pv_p, pmp_ok=None,
-                solve_time_s=time.perf_counter() - t_start, znw_tf=znw_tf, refined=ref_p, direct_mesh=mesh,
-                **verified_out, **common)
-        why = f"{why}; {ver}"
+        if not isinstance(ver, tuple):
+            why = f"{why}; {ver}"
+    if not isinstance(ver, tuple):
+        # (a replay that misses, or a polish from it that fails: the intervals polished to continuity)
+        ver = _continuity_verified(arm, direct, q0a, qfa, vl)
+        if isinstance(ver, tuple) and te_d is not None and not (te_d.position <= VERIFY_POSITION_TOL
+                                                                and te_d.velocity <= VERIFY_VELOCITY_TOL):
+            ver = (*ver[:4], f"its mesh torques, replayed open loop, end {te_d.position:.1e} / {te_d.velocity:.1e} "
+                             f"from rest at the target; {ver[4]}")
+        if not isinstance(ver, tuple):
+            why = f"{why}; {ver}"
+    if isinstance(ver, tuple):
+        ref_p, te_p, pt_p, pv_p, how = ver
+        msg = (f"feasible motion from the mesh value ({direct.nodes} intervals), verified: {how}; its independent "
+               f"re-simulation ends {te_p.position:.1e} / {te_p.velocity:.1e} from rest at the target, peak "
+               f"|v|/limit {pv_p:.6f}, peak |tau|/limit {pt_p:.6f}; not an exact extremal (no Pontryagin "
+               f"check): {why}{defect}{spread}; {head}")
+        scale = float(ref_p.tf) / float(direct.tf)  # 1 unless the motion runs slower than the mesh value
+        verified_out = {**common_out, "switch_times": [[scale * t for t in sw] for sw in common_out["switch_times"]]}
+        return EmtcResult(
+            status=EmtcStatus.DIRECT_VERIFIED, found=True, message=msg, tf=float(ref_p.tf),
+            terminal_error=te_p, peak_torque_ratio=pt_p, peak_velocity_ratio=pv_p, pmp_ok=None,
+            solve_time_s=time.perf_counter() - t_start, znw_tf=znw_tf, refined=ref_p, direct_mesh=mesh,
+            **verified_out, **common)
     if resolved:
         status = EmtcStatus.DIRECT_ONLY
         msg = (f"mesh-limited direct value only ({direct.nodes} intervals), not an exact extremal: {why}; {resim}"

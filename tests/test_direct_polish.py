@@ -9,7 +9,7 @@ import pytest
 
 from znw_pin import load_arm
 
-from ocp.direct_polish import (_Flow, open_loop_gain, polish_direct, row_sensitivities, terminal_sensitivities,
+from ocp.direct_polish import (IntervalFlow, open_loop_gain, polish_direct, row_sensitivities, terminal_sensitivities,
                                time_scaled)
 
 
@@ -20,7 +20,7 @@ def test_sensitivities_match_finite_differences_on_the_2r_arm_with_gravity():
     N = 7
     t = np.linspace(0.0, 0.6, N + 1)
     tau = rng.uniform(-0.8, 0.8, (N, arm.n)) * arm.effort_limit
-    flow = _Flow(arm.model, np.array([0.3, -0.4, 0.0, 0.0]))
+    flow = IntervalFlow(arm.model, np.array([0.3, -0.4, 0.0, 0.0]))
     xs, phis, zs, dense = flow.run(t, tau, samples=3)
     J = terminal_sensitivities(phis, zs)
     assert J.shape == (2 * arm.n, N * arm.n)
@@ -58,7 +58,7 @@ def _one_link_bang_bang(N: int = 8, level: float = 0.9):
 
 def test_the_closed_form_motion_is_restored_after_a_perturbation():
     arm, t, tau, q0, qf = _one_link_bang_bang()
-    flow = _Flow(arm.model, np.concatenate([q0, [0.0]]))
+    flow = IntervalFlow(arm.model, np.concatenate([q0, [0.0]]))
     assert np.max(np.abs(flow.run(t, tau)[0][-1] - np.concatenate([qf, [0.0]]))) < 1e-10  # the closed form
     bad = tau.copy()
     bad[1, 0] *= 1.0 - 1e-3
@@ -96,11 +96,11 @@ def test_time_scaling_divides_the_velocities_on_the_horizontal_link():
     """Without gravity the slower motion's torques are τ/s² (exact): the same positions at s·t, the
     velocities divided by s, and the rest-to-rest motion still ends at rest at its target."""
     arm, t, tau, q0, qf = _one_link_bang_bang()
-    flow = _Flow(arm.model, np.concatenate([q0, [0.0]]))
+    flow = IntervalFlow(arm.model, np.concatenate([q0, [0.0]]))
     xs = flow.run(t, tau)[0]
     ts, taus = time_scaled(arm.model, t, tau, xs[:, :1], 1.25, arm.effort_limit)
     assert np.allclose(ts, 1.25 * t) and np.allclose(taus, tau / 1.25 ** 2)
-    xs2 = _Flow(arm.model, np.concatenate([q0, [0.0]])).run(ts, taus)[0]
+    xs2 = IntervalFlow(arm.model, np.concatenate([q0, [0.0]])).run(ts, taus)[0]
     assert np.allclose(xs2[:, 0], xs[:, 0], atol=1e-12) and np.allclose(xs2[:, 1], xs[:, 1] / 1.25, atol=1e-12)
 
 
@@ -110,7 +110,7 @@ def test_the_velocity_limit_is_kept_between_the_nodes():
     the polish says so), and with the time scaled by 1.003 the polished motion ends at rest at the target
     with every node and sample within the limit."""
     arm, t, tau, q0, qf = _one_link_bang_bang(N=16, level=1.0)
-    flow = _Flow(arm.model, np.concatenate([q0, [0.0]]))
+    flow = IntervalFlow(arm.model, np.concatenate([q0, [0.0]]))
     xs, _p, _z, dense = flow.run(t, tau, samples=6)
     peak = max(float(np.max(np.abs(xs[:, 1]))), max(float(np.max(np.abs(d[0]))) for d in dense))
     vmax = np.array([peak / 1.002])
@@ -119,7 +119,7 @@ def test_the_velocity_limit_is_kept_between_the_nodes():
     ts, taus = time_scaled(arm.model, t, tau, xs[:, :1], 1.003, arm.effort_limit)
     r = polish_direct(arm.model, ts, taus, q0, qf, arm.effort_limit, v_max=vmax)
     assert r.converged and r.residual_after <= 1e-10 and r.peak_velocity_ratio <= 1.0, r.message
-    xs2, _p, _z, dense2 = _Flow(arm.model, np.concatenate([q0, [0.0]])).run(ts, r.tau, samples=20)
+    xs2, _p, _z, dense2 = IntervalFlow(arm.model, np.concatenate([q0, [0.0]])).run(ts, r.tau, samples=20)
     assert max(float(np.max(np.abs(d[0]))) for d in dense2) <= vmax[0] * (1 + 1e-6)
     assert np.max(np.abs(xs2[-1] - np.concatenate([qf, [0.0]]))) <= 1e-10
 
@@ -138,7 +138,7 @@ def test_open_loop_gain_of_a_free_link_is_that_of_a_double_integrator():
     N = 6
     t2 = np.linspace(0.0, 0.5, N + 1)
     tau2 = rng.uniform(-0.8, 0.8, (N, two.n)) * two.effort_limit
-    xs, phis, _zs, _d = _Flow(two.model, np.array([0.3, -0.4, 0.0, 0.0])).run(t2, tau2)
+    xs, phis, _zs, _d = IntervalFlow(two.model, np.array([0.3, -0.4, 0.0, 0.0])).run(t2, tau2)
     whole = np.eye(4)
     for p in phis:
         whole = p @ whole

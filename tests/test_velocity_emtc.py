@@ -175,8 +175,19 @@ def test_a_direct_value_whose_replay_misses_is_not_reported_as_mesh_limited(ur5_
         return dataclasses.replace(real(*args, **{**kwargs, "max_iterations": 0}), converged=False)
 
     monkeypatch.setattr(emtc, "polish_direct", stuck)
+    # ... the intervals polished to continuity instead (ocp.continuity_polish) give the verified motion
+    cont = _velocity_result(ur5_3, problem, plan, _common(ur5_3, q0, qf), q0, qf, float("nan"), 0.0)
+    assert cont.status == EmtcStatus.DIRECT_VERIFIED and cont.found, cont.message
+    assert "the direct polish did not converge" in cont.message and "joins the next" in cont.message
+    assert cont.terminal_error.velocity <= 1e-6 and cont.peak_velocity_ratio <= 1.0 + 0.5 * excess
+    assert cont.tf == pytest.approx(slow.tf, rel=1e-6)  # about the same slower run (its peak measured on its own motion)
+    # ... and when that polish does not converge either, the direct value stays direct_only
+    real_c = emtc.polish_continuity
+    monkeypatch.setattr(emtc, "polish_continuity", lambda *a, **k: dataclasses.replace(
+        real_c(*a, **{**k, "max_iterations": 0}), converged=False))
     good = _velocity_result(ur5_3, problem, plan, _common(ur5_3, q0, qf), q0, qf, float("nan"), 0.0)
     assert good.status == EmtcStatus.DIRECT_ONLY and not good.found, good.message
+    assert "the continuity polish did not converge" in good.message
     assert "the direct polish did not converge" in good.message
     assert good.terminal_error.position <= DIRECT_REPLAY_POSITION_TOL
     assert "largest local defect" in good.message
