@@ -17,7 +17,9 @@ This polish works on the intervals instead (multiple shooting):
 * **Step.** Gauss–Newton with the minimum-norm step over the interior node states (rad, rad/s) and the
   free torques (scaled by their bounds) on the linearization ``Φ_k δX_k + Z_k δu_k − δX_{k+1} = −d_k``
   (``Φ_k``, ``Z_k``: the interval's state-transition matrix and control sensitivity,
-  :class:`ocp.direct_polish.IntervalFlow`), a sparse system solved through its normal equations. A torque
+  :class:`ocp.direct_polish.IntervalFlow`), a sparse system solved through its normal equations (with a
+  relative ridge of 1e-12, so that it is the least-squares step where the equations outnumber the
+  unknowns: every torque at its bound). A torque
   at its bound stays there; one the step would push past it is fixed at it and the step solved again. A
   step that does not lower the largest defect is halved (up to :data:`HALVINGS` times).
 * **A correction, not a new solve.** The polish refuses a solution whose defects exceed
@@ -180,7 +182,11 @@ def polish_continuity(model: pin.Model, t: np.ndarray, tau: np.ndarray, q: np.nd
         d = (ends - X[1:]).ravel()
         for _round in range(BOUND_ROUNDS):
             A = _step_matrix(phis, zs, ~fixed, umax)
-            delta = A.T @ spl.spsolve((A @ A.T).tocsc(), -d)
+            normal = (A @ A.T).tocsc()
+            # (a relative 1e-12 ridge: with torques fixed at their bounds the equations can outnumber the
+            # unknowns, and the step is then the least-squares one)
+            ridge = 1e-12 * float(normal.diagonal().max())
+            delta = A.T @ spl.spsolve(normal + ridge * sp.identity(normal.shape[0], format="csc"), -d)
             du = np.zeros(N * n)
             du[np.flatnonzero(~fixed.ravel())] = delta[(N - 1) * m:]
             du = du.reshape(N, n) * umax

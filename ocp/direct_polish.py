@@ -53,8 +53,8 @@ from scipy.integrate import solve_ivp
 
 from .exceptions import OcpError
 
-__all__ = ["PolishResult", "IntervalFlow", "polish_direct", "terminal_sensitivities", "row_sensitivities", "time_scaled",
-           "open_loop_gain"]
+__all__ = ["PolishResult", "IntervalFlow", "polish_direct", "terminal_sensitivities", "row_sensitivities",
+           "time_scaled", "open_loop_gain"]
 
 logger = logging.getLogger(__name__)
 
