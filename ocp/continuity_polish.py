@@ -48,7 +48,8 @@ import scipy.sparse.linalg as spl
 from .direct_polish import IntervalFlow
 from .exceptions import OcpError
 
-__all__ = ["ContinuityPolish", "polish_continuity", "interval_ends", "MAX_DEFECT", "MAX_CHANGE", "HALVINGS"]
+__all__ = ["ContinuityPolish", "polish_continuity", "interval_ends", "mesh_arrays", "MAX_DEFECT", "MAX_CHANGE",
+           "HALVINGS"]
 
 #: Largest local defect (rad or m, rad/s or m/s) the polish starts from: beyond it the mesh's torques and
 #: states do not describe one motion (a correction of the transcription's error is 1e-4 at most on the
@@ -89,6 +90,21 @@ class ContinuityPolish:
     iterations: int
     time_s: float
     message: str
+
+
+def mesh_arrays(what: str, t: np.ndarray, tau: np.ndarray, q: np.ndarray, v: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """``(t, tau, N, n)`` of a motion on a mesh (nodes ``t`` (N + 1,), torques ``tau`` (N, n), node states
+    ``q``, ``v`` (N + 1, n) each) as float arrays; raises :class:`OcpError` naming ``what`` when the shapes do
+    not match."""
+    t = np.asarray(t, float)
+    tau = np.asarray(tau, float)
+    if tau.ndim != 2:
+        raise OcpError(f"{what}: torques of shape {tau.shape}, need (intervals, joints)")
+    N, n = tau.shape
+    if t.shape != (N + 1,) or np.shape(q) != (N + 1, n) or np.shape(v) != (N + 1, n):
+        raise OcpError(f"{what}: {t.size} nodes and states {np.shape(q)} for {N} intervals of {n} joints")
+    return t, tau, N, n
 
 
 def interval_ends(flow: IntervalFlow, t: np.ndarray, tau: np.ndarray, X: np.ndarray
@@ -151,12 +167,8 @@ def polish_continuity(model: pin.Model, t: np.ndarray, tau: np.ndarray, q: np.nd
         OcpError: The inputs' shapes do not match, or an interval's integration fails.
     """
     t_start = time.perf_counter()
-    t = np.asarray(t, float)
-    tau0 = np.asarray(tau, float)
-    N, n = tau0.shape
+    t, tau0, N, n = mesh_arrays("continuity polish", t, tau, q, v)
     m = 2 * n
-    if t.shape != (N + 1,) or np.shape(q) != (N + 1, n) or np.shape(v) != (N + 1, n):
-        raise OcpError(f"continuity polish: {t.size} nodes and states {np.shape(q)} for {N} intervals of {n} joints")
     umax = np.asarray(effort_limit, float)
     X = np.concatenate([np.asarray(q, float), np.asarray(v, float)], axis=1)
     X[0] = np.concatenate([np.asarray(q0, float), np.zeros(n)])

@@ -32,6 +32,7 @@ from scipy.integrate import solve_ivp
 
 from znw_pin.result import TerminalError
 
+from .continuity_polish import mesh_arrays
 from .exceptions import OcpError
 
 __all__ = ["TrackedMotion", "track_motion", "TRACKING_BANDWIDTH", "RTOL", "ATOL"]
@@ -95,12 +96,8 @@ def track_motion(model: pin.Model, t: np.ndarray, tau: np.ndarray, q: np.ndarray
         OcpError: Bad shapes or bandwidth, or an interval's integration fails.
     """
     t_start = time.perf_counter()
-    t = np.asarray(t, float)
-    tau = np.asarray(tau, float)
-    N, n = tau.shape
+    t, tau, N, n = mesh_arrays("tracking check", t, tau, q, v)
     m = 2 * n
-    if t.shape != (N + 1,) or np.shape(q) != (N + 1, n) or np.shape(v) != (N + 1, n):
-        raise OcpError(f"tracking check: {t.size} nodes and states {np.shape(q)} for {N} intervals of {n} joints")
     if not bandwidth > 0.0:
         raise OcpError(f"tracking check: bandwidth must be positive, got {bandwidth}")
     umax = np.asarray(effort_limit, float)

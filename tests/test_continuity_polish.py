@@ -27,17 +27,7 @@ from ocp.core.direct import DirectSolution
 from ocp.direct_polish import IntervalFlow
 from ocp.exceptions import OcpError
 from ocp.tracking_check import track_motion
-
-
-def _one_link_bang_bang(N: int = 8, level: float = 0.9):
-    """The horizontal link: ±level·u_max, half the time each, from rest at 0 to rest at level·u_max·T²/(4I)."""
-    arm = load_arm("one_link_horizontal")
-    inertia = float(pin.crba(arm.model, arm.new_data(), np.zeros(1))[0, 0])
-    T = 0.5
-    u = level * float(arm.effort_limit[0])
-    t = np.linspace(0.0, T, N + 1)
-    tau = np.where(np.arange(N) < N // 2, u, -u)[:, None]
-    return arm, t, tau, np.zeros(1), np.array([u * T * T / (4 * inertia)])
+from test_direct_polish import _one_link_bang_bang  # the closed-form bang-bang motion
 
 
 def _upright_hold(T: float = 6.0, N: int = 30):
