@@ -137,3 +137,30 @@ def test_emtc_verifies_a_hold_whose_open_loop_falls_in_closed_loop(monkeypatch):
     monkeypatch.setattr(emtc, "polish_continuity", lambda *a, **k: real(*a, **{**k, "max_iterations": 0}))
     why = emtc._continuity_verified(arm, direct, q_up, q_up, vl)
     assert isinstance(why, str) and "did not converge" in why
+
+
+#: Panda-7 move 6 of ``benchmarks/near_min_time.py --arms panda --n 8`` (seed 0), URDF velocity limits.
+PANDA_Q0 = [-0.34137660257731683, 0.8266952806983441, 0.8445715119589994, -0.2009383928988575, -1.5402694668763792,
+            1.4532879987014542, 1.7096957144982396]
+PANDA_QF = [1.8717047596985856, -1.710951451214094, 1.454560360982303, -0.10609733366394236, 1.8288407184438542,
+            0.2826313946790645, 1.8905152552918199]
+
+
+@pytest.mark.slow
+def test_a_random_panda_move_is_verified_in_closed_loop():
+    """Panda-7 move 6 (about 16 s): its mesh's torques, replayed open loop, end about 2 rad off the target
+    (``resimulation_failed`` before the continuity polish). Polished, its replay still misses 1e-6 by the
+    open loop's amplification, and under the tracking feedback it ends at rest at the target with
+    corrections below 1e-9 of a bound, at the mesh value's t_f (no velocity bulge above 1e-3)."""
+    from ocp.emtc import EmtcStatus, solve_emtc
+
+    arm = load_arm("panda")
+    r = solve_emtc(arm, PANDA_Q0, PANDA_QF, velocity_limits=True)
+    assert r.status == EmtcStatus.DIRECT_VERIFIED and r.found, r.message
+    assert "its mesh torques, replayed open loop, end" in r.message and "tracking feedback" in r.message
+    assert "closed loop" in r.terminal_error.integrator
+    assert r.terminal_error.position <= 1e-6 and r.terminal_error.velocity <= 1e-6
+    assert r.peak_torque_ratio <= 1.0 and r.peak_velocity_ratio <= 1.001
+    fb = float(r.message.split("corrections at most ")[1].split(" ")[0])
+    assert fb <= 1e-9
+    assert r.tf == pytest.approx(r.direct_mesh[-1]["tf"], rel=1e-12)
