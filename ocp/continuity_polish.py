@@ -26,8 +26,10 @@ This polish works on the intervals instead (multiple shooting):
   :data:`MAX_DEFECT` (rad or rad/s), or a step that moves a torque by more than :data:`MAX_CHANGE` of its
   bound: there the mesh does not describe a motion of the arm, and its t_f is no time of it.
 
-The result is a motion whose intervals join to the integration's accuracy (defects ≤ ``tol``); the
-caller re-simulates it independently. On Panda-7 move 3 of the benchmark (167 intervals, defects 4.0e-5,
+The result is a motion whose intervals join to near the integration's accuracy (defects ≤ ``tol``, 1e-10:
+four orders below what the verification accepts; on the light SO-100 arm, at up to 10 rad/s, the DOP853
+integrations at rtol 1e-11 leave 1e-11 to 1e-10 after six steps); the caller re-simulates it
+independently. On Panda-7 move 3 of the benchmark (167 intervals, defects 4.0e-5,
 open-loop replay 1.1e-2 rad and 1.3e-1 rad/s from rest at the target) one step brings the defects to
 5.6e-12, moving the torques by at most 8.7e-6 of a bound, and the polished torques' replay then ends
 3.7e-10 rad and 3.8e-9 rad/s from rest.
@@ -148,8 +150,8 @@ def _step_matrix(phis: list[np.ndarray], zs: list[np.ndarray], free: np.ndarray,
 
 
 def polish_continuity(model: pin.Model, t: np.ndarray, tau: np.ndarray, q: np.ndarray, v: np.ndarray,
-                      q0: np.ndarray, qf: np.ndarray, effort_limit: np.ndarray, *, tol: float = 1e-11,
-                      max_iterations: int = 6) -> ContinuityPolish:
+                      q0: np.ndarray, qf: np.ndarray, effort_limit: np.ndarray, *, tol: float = 1e-10,
+                      max_iterations: int = 8) -> ContinuityPolish:
     """Polish the node states ``(q, v)`` and torques ``tau`` of a motion from rest at ``q0`` to rest at ``qf``
     so that every interval's exact motion ends on the next node (see the module docstring).
 
