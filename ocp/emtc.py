@@ -806,19 +806,19 @@ def _continuity_verified(arm: Arm, direct: Any, q0a: np.ndarray, qfa: np.ndarray
     import dataclasses
 
     lim = np.asarray(arm.effort_limit, float)
-    n = arm.n
     t0, tau0 = np.asarray(direct.t, float), np.asarray(direct.tau, float)
     q0n, v0n = np.asarray(direct.q, float), np.asarray(direct.v, float)
     scales = [1.0]
     why = "the continuity polish did not run"
     peak = float("nan")
+    base = None  # the polish at the mesh value's t_f (the slower runs start from it)
     while scales:
         scale = scales.pop(0)
-        if scale == 1.0:
+        if base is None:
             t, tau, qn, vn = t0, tau0, q0n, v0n
         else:
-            t, tau = time_scaled(arm.model, t0, pc1.tau, pc1.q, scale, lim)
-            qn, vn = pc1.q, pc1.v / scale
+            t, tau = time_scaled(arm.model, t0, base.tau, base.q, scale, lim)
+            qn, vn = base.q, base.v / scale
         try:
             pc = polish_continuity(arm.model, t, tau, qn, vn, q0a, qfa, lim)
         except OcpError as exc:
@@ -829,7 +829,7 @@ def _continuity_verified(arm: Arm, direct: Any, q0a: np.ndarray, qfa: np.ndarray
             why = f"the continuity polish{slower} did not converge: {pc.message}"
             continue
         if scale == 1.0:
-            pc1 = pc
+            base = pc
         ref = direct_as_refined(dataclasses.replace(direct, t=t, tf=float(t[-1]), tau=pc.tau, q=pc.q, v=pc.v))
         ref.status = "direct (mesh-limited), node states and torques polished to continuity" + (
             f", {scale:.6f} x slower" if scale != 1.0 else "")
