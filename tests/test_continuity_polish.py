@@ -19,6 +19,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 from znw_pin import load_arm
 
@@ -62,6 +63,44 @@ def test_perturbed_nodes_and_torques_are_polished_back_to_one_motion():
     assert np.max(np.abs(again - np.concatenate([r.q, r.v], axis=1))) <= 1e-9
     assert r.max_change < 1e-3 and r.max_state_change < 1e-4
     assert r.max_change == pytest.approx(float(np.max(np.abs(r.tau - bad))) / arm.effort_limit[0])
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(4, 12), st.floats(0.3, 0.95), st.floats(1e-7, 1e-4), st.integers(0, 2**31 - 1))
+def test_the_polish_joins_any_slightly_perturbed_bang_bang_motion(N, level, size, seed):
+    """Property: the closed-form motion (any even mesh, any torque level) with nodes and torques perturbed by
+    up to ``size`` is polished to one motion (defects <= 1e-10, the replay through the polished nodes), with
+    changes of the perturbation's order."""
+    N = 2 * (N // 2)
+    arm, t, tau, q0, qf = _one_link_bang_bang(N=N, level=level)
+    xs = _replay(arm, t, tau, q0)
+    rng = np.random.default_rng(seed)
+    q = xs[:, :1] + size * rng.standard_normal((t.size, 1))
+    v = xs[:, 1:] + size * rng.standard_normal((t.size, 1))
+    bad = tau * (1.0 + size * rng.standard_normal(tau.shape))
+    r = polish_continuity(arm.model, t, bad, q, v, q0, qf, arm.effort_limit)
+    assert r.converged and r.defect_after <= 1e-10, r.message
+    again = _replay(arm, t, r.tau, q0)
+    assert np.max(np.abs(again - np.concatenate([r.q, r.v], axis=1))) <= 1e-8
+    assert r.max_change <= 100.0 * size and np.all(np.abs(r.tau) <= arm.effort_limit)
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(3, 8), st.floats(0.2, 0.9), st.integers(0, 2**31 - 1))
+def test_on_an_exact_chain_the_tracking_law_is_idle(N, level, seed):
+    """Property: on the 2R arm with gravity, any piecewise-constant torques (within level x the bounds) and
+    the nodes of their own exact motion: the tracked arm follows the open loop to 1e-8 with a feedback
+    below 1e-8 of a bound (the law only acts on a departure from the motion)."""
+    arm = load_arm("two_link_ibm7535")
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 0.4, N + 1)
+    tau = rng.uniform(-level, level, (N, arm.n)) * arm.effort_limit
+    q0 = rng.uniform(-1.0, 1.0, arm.n)
+    xs = _replay(arm, t, tau, q0)
+    tr = track_motion(arm.model, t, tau, xs[:, :arm.n], xs[:, arm.n:], q0, xs[-1, :arm.n], arm.effort_limit)
+    assert tr.peak_feedback_ratio <= 1e-8 and not tr.clipped
+    assert tr.terminal_error.position <= 1e-8
+    assert np.max(np.abs(tr.terminal_error.per_joint_velocity - np.abs(xs[-1, arm.n:]))) <= 1e-8
 
 
 def test_torques_at_their_bound_stay_and_the_node_states_take_the_defects():
