@@ -821,7 +821,7 @@ def _continuity_verified(arm: Arm, direct: Any, q0a: np.ndarray, qfa: np.ndarray
             qn, vn = base.q, base.v / scale
         try:
             pc = polish_continuity(arm.model, t, tau, qn, vn, q0a, qfa, lim)
-        except OcpError as exc:
+        except (OcpError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:  # (Pinocchio raises the builtins)
             why = f"the continuity polish failed: {exc}"
             continue
         slower = f" at {scale:.6f} x its t_f" if scale != 1.0 else ""
@@ -855,7 +855,7 @@ def _continuity_verified(arm: Arm, direct: Any, q0a: np.ndarray, qfa: np.ndarray
             try:
                 tr = track_motion(arm.model, t, pc.tau, pc.q, pc.v, q0a, qfa, lim, v_max=vl, q_lower=arm.q_lower,
                                   q_upper=arm.q_upper)
-            except OcpError as exc:
+            except (OcpError, ValueError, RuntimeError) as exc:
                 why = f"{polished}, but {replay}, and its tracked re-simulation failed: {exc}"
                 continue
             te, pt, pv, excess = tr.terminal_error, tr.peak_torque_ratio, tr.peak_velocity_ratio, tr.position_excess
