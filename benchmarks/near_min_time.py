@@ -218,10 +218,16 @@ def summarize(rows: list[dict]) -> dict:
     emtc_vb = [r["emtc"]["tf"] / r["velocity_bound"] - 1.0 for r in vb_rows if r in with_emtc]
     znw_bad = [r for r in rows if not r["znw"]["found"]]
     znw_bad_served = [r for r in znw_bad if r["multi"]["found"]]
+    # EMTC references verified after the continuity polish (ocp.continuity_polish), and of those in closed loop
+    # (ocp.tracking_check): their messages say so
+    polished = [r for r in verified_emtc if "every interval's exact motion joins the next" in r["emtc"].get("message", "")]
+    tracked = [r for r in polished if "under a tracking feedback" in r["emtc"].get("message", "")]
     return {
         "moves": n,
         "emtc_tf": len(with_emtc),
         "emtc_verified": len(verified_emtc),
+        "emtc_continuity_polished": len(polished),
+        "emtc_closed_loop": len(tracked),
         "multi_verified": sum(r["multi"]["found"] for r in rows),
         "within_1pct": len(within) / len(with_emtc) if with_emtc else float("nan"),
         "within_1pct_of_verified": f"{len(within_v)}/{len(verified_emtc)}",
@@ -346,6 +352,10 @@ def main(argv: list[str] | None = None) -> int:
                   f"({st['emtc_planner_share_moves']} moves)")
         oz = st["multi_over_znw"]
         print(f"{key}: within 1 % of a verified EMTC t_f: {st['within_1pct_of_verified']}")
+        if st["emtc_continuity_polished"]:
+            print(f"{key}: EMTC references verified after the continuity polish (their mesh's replay missed): "
+                  f"{st['emtc_continuity_polished']} of {st['emtc_verified']}, {st['emtc_closed_loop']} of them under "
+                  "a tracking feedback (the polished replay still missed)")
         print(f"{key}: multi <= TOPP-RA straight path on {st['multi_le_toppra']} (median multi/TOPP-RA "
               f"{st['median_multi_over_toppra']:.3f}); median multi/ZNW t_f {np.median(oz) if oz else float('nan'):.3f}")
         if st["multi_over_velocity_bound_pct"]:
