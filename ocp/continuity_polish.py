@@ -4,10 +4,10 @@ exact motion ends on the next node (:func:`polish_continuity`).
 A direct solution is a chain of intervals: node state ``X_k``, torque ``u_k`` held on ``[t_k, t_{k+1}]``.
 The transcription integrates each interval with its own scheme (RK4 steps), so the exact motion of
 ``u_k`` from ``X_k`` ends a *local defect* ``d_k = φ_k(X_k, u_k) − X_{k+1}`` away from the next node
-(on random Panda-7 moves of ``benchmarks/near_min_time.py`` up to 1e-4 rad/s). Replayed open loop, the
-defects add up through the motion's state-transition matrices; where those amplify errors by 1e5–1e7
-(fast 7-joint motions), the replay of the mesh's torques ends 1e-2 to 3 rad off the target although every
-interval is right to 1e-4: the shooting polish (:func:`ocp.direct_polish.polish_direct`), which starts
+(on random Panda-7 moves of ``benchmarks/near_min_time.py`` 1e-5 to 1e-4 rad/s, 4.6e-3 on move 1).
+Replayed open loop, the defects add up through the motion's state-transition matrices; where those
+amplify errors by 1e5–1e9 (fast 7-joint motions, light arms), the replay of the mesh's torques ends 1e-2
+to 41 rad off the target although every interval is nearly right: the shooting polish (:func:`ocp.direct_polish.polish_direct`), which starts
 from that replay, cannot start.
 
 This polish works on the intervals instead (multiple shooting):
@@ -54,8 +54,8 @@ __all__ = ["ContinuityPolish", "polish_continuity", "interval_ends", "mesh_array
            "HALVINGS"]
 
 #: Largest local defect (rad or m, rad/s or m/s) the polish starts from: beyond it the mesh's torques and
-#: states do not describe one motion (a correction of the transcription's error is 1e-4 at most on the
-#: benchmark arms).
+#: states do not describe one motion (the transcription's own errors on the benchmark and survey arms are
+#: 1e-5 to 5e-3: 4.6e-3 on Panda-7 move 1, whose polish moves no torque by more than 9e-4 of its bound).
 MAX_DEFECT = 1e-2
 #: Largest change of a torque in one step, as a fraction of its bound.
 MAX_CHANGE = 1e-2
