@@ -187,6 +187,45 @@ def test_the_minimum_principle_on_cruise_plans_tells_the_extremal_from_a_slower_
     assert cruise_switching_functions(arm, held, prob, simulate_plan(arm, held, q0)) is None
 
 
+def test_an_infeasible_plan_names_the_joint_and_the_limit_it_leaves() -> None:
+    """limit_violations, the reason of an infeasible answer: the 2R cruise plan above is within the limits;
+    with the elbow's torque bound below its cruise torque it names the elbow, its locked arc and the ratio
+    (the independent re-simulation's, cruise_torque_ratio, to 1 %); with the shoulder's velocity limit at
+    half its peak it names the shoulder and the excess (the re-simulation's peak minus the limit, to 1 %)."""
+    from ocp.near_min_time.planner import _nearest_miss, limit_violations
+    from ocp.near_min_time.nlp import NlpOutcome
+
+    arm = load_arm("two_link_ibm7535", velocity_limit=4.0)
+    q0, qf = np.array([0.975, 0.0]), np.zeros(2)
+    tf = 1.0845691403010733
+    best = BangBangPlan(np.array([-1.0, 1.0]), [np.array([0.5422845701880072]),
+                                                np.array([0.06888563902465313, 0.161097776069663, 0.5901434681940757])],
+                        tf, events=["s", "cs"])
+
+    def prob_of(a):
+        return StructureProblem(Shooter.for_model(a.model, tf / 30), q0, qf, a.effort_limit, a.velocity_limit,
+                                a.q_lower, a.q_upper, tf)
+
+    assert limit_violations(arm, prob_of(arm), best) == "within the limits"
+    m = simulate_plan(arm, best, q0)
+    hold = cruise_torque_ratio(arm, best, m) * arm.effort_limit[1]
+    weak = load_arm("two_link_ibm7535", velocity_limit=4.0, effort=[arm.effort_limit[0], 0.5 * hold])
+    msg = limit_violations(weak, prob_of(weak), best)
+    ratio = cruise_torque_ratio(weak, best, simulate_plan(weak, best, q0))
+    assert msg.startswith(f"{arm.joint_names[1]} needs ") and "its locked arc 0.0689-0.1611 s" in msg, msg
+    assert float(msg.split(" needs ")[1].split("x")[0]) == pytest.approx(ratio, rel=1e-2) and ratio > 1.0
+    peak0 = max(float(np.max(np.abs(sol(np.linspace(m.bounds[p], m.bounds[p + 1], 200))[2])))
+                for p, sol in m.dense.items())
+    slow = load_arm("two_link_ibm7535", velocity_limit=[0.5 * peak0, 4.0])
+    msg = limit_violations(slow, prob_of(slow), best)
+    assert msg.startswith(f"{arm.joint_names[0]} passes its velocity limit by ") and msg.endswith(" rad/s"), msg
+    assert float(msg.split(" by ")[1].split(" ")[0]) == pytest.approx(0.5 * peak0, rel=1e-2)
+    # the nearest of several outcomes: at the terminal equations, the largest path margin; else the least residual
+    outs = [("a", NlpOutcome(best, False, 1e-3, 0.5, 0, "")), ("b", NlpOutcome(best, False, 1e-9, -0.3, 0, "")),
+            ("c", NlpOutcome(best, False, 1e-10, -0.1, 0, ""))]
+    assert _nearest_miss(outs)[0] == "c" and _nearest_miss(outs[:1])[0] == "a" and _nearest_miss([]) is None
+
+
 def test_vertical_link_cruise_torque_is_gravity_within_bound() -> None:
     """With gravity the cruise torque is the gravity torque (from the dynamics, not clipped); the
     re-simulation on the locked dynamics ends at rest at the target and the torque stays in bounds."""

@@ -133,7 +133,7 @@ from .ramps import ramp_stage
 from .result import MultiResult, MultiStatus
 from .shooting import Shooter
 
-__all__ = ["solve_multi", "INTEGRATOR", "seed_plans", "znw_structure", "verify_plan", "switching_functions",
+__all__ = ["limit_violations", "solve_multi", "INTEGRATOR", "seed_plans", "znw_structure", "verify_plan", "switching_functions",
            "simulate_plan", "locked_dynamics", "cruise_torque_ratio"]
 
 logger = logging.getLogger(__name__)
@@ -957,6 +957,53 @@ def verify_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray, qf: np.ndarray, v_
     return te, peak_v, excess, sw_pos, msg
 
 
+#: What :func:`limit_violations` counts as leaving a limit: a torque ratio above 1 + this, a velocity or
+#: position margin below −this (rad/s or m/s, rad or m).
+LIMIT_SLACK = 1e-6
+
+
+def limit_violations(arm: Arm, prob: StructureProblem, plan: BangBangPlan) -> str:
+    """Which limits ``plan`` leaves on the planner's rollout, worst first of each kind, in words: a joint's
+    locked or mixed arc that needs more than its torque bound (the ratio and the arc, s), a velocity limit
+    or a position limit passed (by how much, rad/s or m/s, rad or m; beyond :data:`LIMIT_SLACK`); "within
+    the limits" when none is; "its rollout fails" when it does."""
+    r = prob.rollout(plan)
+    if not r.ok:
+        return "its rollout fails"
+    names, units = list(arm.joint_names), arm.units()
+    n = len(names)
+    out = []
+    arcs = plan.torque_arcs()
+    if arcs:
+        ratios = prob.locked_torque_ratios(r, arcs)
+        k = int(np.argmax(ratios))
+        if ratios[k] > 1.0 + LIMIT_SLACK:
+            i, a, b = arcs[k]
+            kind = "mixed" if k >= len(plan.locked_arcs()) else "locked"
+            out.append(f"{names[i]} needs {ratios[k]:.3g}x its torque bound on its {kind} arc {a:.4f}-{b:.4f} s")
+    parts = prob.state_margins(r.x)
+    masks = [m for m in prob._masks if m is not None]
+    labels = [lab for lab, m in zip(("velocity limit", "upper position limit", "lower position limit"), prob._masks)
+              if m is not None]
+    for lab, m, margin in zip(labels, masks, parts):
+        joints = np.arange(n)[m]
+        k = int(np.argmin(margin))
+        if margin[k] < -LIMIT_SLACK:
+            j = int(joints[k])
+            unit = units[j] + ("/s" if lab == "velocity limit" else "")
+            out.append(f"{names[j]} passes its {lab} by {-float(margin[k]):.3g} {unit}")
+    return "; ".join(out) if out else "within the limits"
+
+
+def _nearest_miss(misses: list[tuple[str, NlpOutcome]]) -> tuple[str, NlpOutcome] | None:
+    """Of the outcomes ``(how, outcome)`` tried, the nearest to a plan: at the terminal equations (residual at
+    most 1e-6) the one with the largest path margin, else the one with the smallest residual."""
+    at = [m for m in misses if m[1].residual <= 1e-6]
+    if at:
+        return max(at, key=lambda m: m[1].path_margin)
+    return min(misses, key=lambda m: m[1].residual) if misses else None
+
+
 @reporting_compile_time
 def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None, *, velocity_limits: bool = True,
                 steps: int = 30, max_structure_updates: int = 3, znw_seed: bool = True, pmp_check: bool = True,
@@ -1040,6 +1087,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     best: NlpOutcome | None = None
     best_bb: NlpOutcome | None = None  # the best without locked joints (where the switching-function rule applies)
     near: list[NlpOutcome] = []  # screening outcomes at the target but outside a limit
+    misses: list[tuple[str, NlpOutcome]] = []  # every outcome, for the reason of an infeasible answer
 
     def run(plan: BangBangPlan, how: str, iterations: int | None = None) -> NlpOutcome:
         nonlocal n_roll
@@ -1054,11 +1102,13 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         if iterations is not None and not out.feasible:
             if out.residual < 1e-6 and out.plan.has_cruise:
                 near.append(out)  # at the target but off a limit: a start for the cruise rules
+            misses.append((how, out))
             return out  # a screening run: not recorded
         return keep(out, how)
 
     def keep(out: NlpOutcome, how: str) -> NlpOutcome:
         nonlocal best, best_bb
+        misses.append((how, out))
         if out.feasible:
             out.plan = out.plan.cleaned(COLLAPSE_FRACTION * out.plan.tf)
         tried.append({"how": how, "patterns": out.plan.patterns(), "tf": out.plan.tf, "feasible": out.feasible,
@@ -1116,6 +1166,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             for _round in range(4):
                 rs = restore_terminal(prob, sd, tol=1e-9, iterations=30)
                 n_roll += rs.n_rollouts
+                misses.append((f"{sd.notes[0] if sd.notes else 'coast structure'}, restored at {scale:g}x", rs))
                 sd = rs.plan
                 logger.debug("multi: coast seed %s at %gx: restored to %.1e, path margin %.2e", sd.patterns(), scale,
                              rs.residual, rs.path_margin)
@@ -1393,7 +1444,9 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         # bound); one more candidate, kept where it is faster
         _t0 = time.perf_counter()
         try:
-            out = ramp_stage(prob, arm.model, split=_split_coasts)
+            ramp_log: list[tuple[str, NlpOutcome]] = []
+            out = ramp_stage(prob, arm.model, split=_split_coasts, log=ramp_log)
+            misses.extend(ramp_log)
         except (ValueError, np.linalg.LinAlgError, OcpError) as exc:  # a candidate stage: the others stand
             logger.info("multi: ramp stage failed: %s", exc)
             out = None
@@ -1434,9 +1487,19 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         last = tried[-1] if tried else {}
         for o in tried:
             o.pop("_out", None)
+        nearest = _nearest_miss(misses)
+        why = ""
+        if nearest is not None:
+            how_n, o_n = nearest
+            try:
+                viol = limit_violations(arm, prob, o_n.plan)
+            except (OcpError, ValueError, np.linalg.LinAlgError) as exc:
+                viol = f"its limits could not be evaluated ({exc})"
+            why = (f"; the nearest: {how_n} (t_f {o_n.plan.tf:.6f} s, {o_n.residual:.1e} off the terminal equations): "
+                   f"{viol}")
         return MultiResult(MultiStatus.INFEASIBLE, False,
                            f"no structure met the terminal conditions within the limits ({len(tried)} tried; "
-                           f"last residual {last.get('residual', float('nan')):.2e})",
+                           f"last residual {last.get('residual', float('nan')):.2e}){why}",
                            tf=float("nan"), switch_times=[[] for _ in range(n)], switch_positions=[[] for _ in range(n)],
                            patterns=["" for _ in range(n)], terminal_error=None, peak_torque_ratio=float("nan"),
                            peak_velocity_ratio=float("nan"), solve_time_s=solve_time, verify_time_s=0.0,

@@ -454,7 +454,7 @@ def ramp_plans(prob: StructureProblem, model, rp: Ramps | None = None) -> list[B
 
 def ramp_stage(prob: StructureProblem, model, rp: Ramps | None = None,
                split: Callable[[StructureProblem, BangBangPlan], BangBangPlan | None] | None = None,
-               rounds: int = 3) -> NlpOutcome | None:
+               rounds: int = 3, log: list | None = None) -> NlpOutcome | None:
     """The stage's answer (module docstring): the plan restored by Levenberg–Marquardt with t_f free (its
     start the ramp estimate, a near-minimum: the structure has almost no slack, so the restoration moves
     t_f little). Where the restored plan meets the terminal equations but a coast's torque exceeds its
@@ -462,7 +462,8 @@ def ramp_stage(prob: StructureProblem, model, rp: Ramps | None = None,
     planner's coast split: the joint driven with the sign of the excess there) and the restoration
     again, at most ``rounds`` times. When no plan is restored, the one nearest to it (terminal residual
     below :data:`NEAR_RESIDUAL`, path margins above −:data:`NEAR_MARGIN`; ``feasible`` False), for the
-    planner's NLP to finish; else None (the reasons logged)."""
+    planner's NLP to finish; else None (the reasons logged). ``log``: a list that gets ``(how, outcome)`` of
+    every restoration (the planner names the nearest one when nothing is feasible)."""
     try:
         plans = ramp_plans(prob, model, rp)
     except (RampError, np.linalg.LinAlgError) as exc:
@@ -473,6 +474,9 @@ def ramp_stage(prob: StructureProblem, model, rp: Ramps | None = None,
     for plan in plans:
         rs = restore_terminal(prob, plan, iterations=60, free_tf=True)
         n_roll += rs.n_rollouts
+        what = f"ramp stage{' with mixed arcs' if plan.has_mixed else ''} (ramp estimate {plan.tf:.6f} s)"
+        if log is not None:
+            log.append((what, rs))
         splits = 0
         while not rs.feasible and split is not None and splits < rounds and rs.residual <= 1e-6:
             sp = split(prob, rs.plan)
@@ -481,6 +485,8 @@ def ramp_stage(prob: StructureProblem, model, rp: Ramps | None = None,
             splits += 1
             rs = restore_terminal(prob, sp, iterations=60, free_tf=True)
             n_roll += rs.n_rollouts
+            if log is not None:
+                log.append((f"{what}, {splits} coast split{'s' if splits > 1 else ''}", rs))
         if rs.feasible:
             rs.n_rollouts = n_roll
             rs.message = (f"ramp stage{' with mixed arcs' if plan.has_mixed else ''}: restored from the ramp "
