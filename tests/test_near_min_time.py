@@ -160,17 +160,24 @@ def test_one_link_cruise_multiplier_closed_form(v: float, d: float) -> None:
     assert eta_in == pytest.approx((t2 - t1) / v, rel=1e-8) and abs(eta_out) <= 1e-8 * eta_in
 
 
+def _two_link_cruise_extremal():
+    """The thesis 2R arm at 4 rad/s, case 1 (q0 = (0.975, 0) -> 0): EMTC's extremal as a plan (its structure
+    and instants, the elbow cruising at +4 rad/s; 1.0845691 s), with the arm, q0 and qf."""
+    arm = load_arm("two_link_ibm7535", velocity_limit=4.0)
+    tf = 1.0845691403010733
+    best = BangBangPlan(np.array([-1.0, 1.0]), [np.array([0.5422845701880072]),
+                                                np.array([0.06888563902465313, 0.161097776069663, 0.5901434681940757])],
+                        tf, events=["s", "cs"])
+    return arm, best, np.array([0.975, 0.0]), np.zeros(2)
+
+
 def test_the_minimum_principle_on_cruise_plans_tells_the_extremal_from_a_slower_motion() -> None:
     """The thesis 2R arm at 4 rad/s, case 1 (q0 = (0.975, 0) -> 0): EMTC's extremal (its structure and
     instants, the elbow cruising at +4 rad/s; 1.0845691 s) as a plan passes the minimum principle with
     the velocity limit's multiplier; another structure that reaches the same target, 0.085 % slower (an
     earlier answer of the planner), fails it (H is not constant); a plan with a hold is not checked."""
-    arm = load_arm("two_link_ibm7535", velocity_limit=4.0)
-    q0, qf = np.array([0.975, 0.0]), np.zeros(2)
-    tf = 1.0845691403010733
-    best = BangBangPlan(np.array([-1.0, 1.0]), [np.array([0.5422845701880072]),
-                                                np.array([0.06888563902465313, 0.161097776069663, 0.5901434681940757])],
-                        tf, events=["s", "cs"])
+    arm, best, q0, qf = _two_link_cruise_extremal()
+    tf = best.tf
     slower = BangBangPlan(np.array([1.0, -1.0]), [np.array([0.006892738912679834, 0.5496366492015599]),
                                                   np.array([0.48507659110182455, 0.8978750554803738, 1.0166021817486945])],
                           1.0854878205934926, events=["ss", "sc"])
@@ -188,19 +195,15 @@ def test_the_minimum_principle_on_cruise_plans_tells_the_extremal_from_a_slower_
 
 
 def test_an_infeasible_plan_names_the_joint_and_the_limit_it_leaves() -> None:
-    """limit_violations, the reason of an infeasible answer: the 2R cruise plan above is within the limits;
+    """limit_violations, the reason of an infeasible answer: the 2R cruise extremal is within the limits;
     with the elbow's torque bound below its cruise torque it names the elbow, its locked arc and the ratio
     (the independent re-simulation's, cruise_torque_ratio, to 1 %); with the shoulder's velocity limit at
     half its peak it names the shoulder and the excess (the re-simulation's peak minus the limit, to 1 %)."""
     from ocp.near_min_time.planner import _nearest_miss, limit_violations
     from ocp.near_min_time.nlp import NlpOutcome
 
-    arm = load_arm("two_link_ibm7535", velocity_limit=4.0)
-    q0, qf = np.array([0.975, 0.0]), np.zeros(2)
-    tf = 1.0845691403010733
-    best = BangBangPlan(np.array([-1.0, 1.0]), [np.array([0.5422845701880072]),
-                                                np.array([0.06888563902465313, 0.161097776069663, 0.5901434681940757])],
-                        tf, events=["s", "cs"])
+    arm, best, q0, qf = _two_link_cruise_extremal()
+    tf = best.tf
 
     def prob_of(a):
         return StructureProblem(Shooter.for_model(a.model, tf / 30), q0, qf, a.effort_limit, a.velocity_limit,
