@@ -7,8 +7,8 @@ The transcription integrates each interval with its own scheme (RK4 steps), so t
 (on random Panda-7 moves of ``benchmarks/near_min_time.py`` 1e-5 to 1e-4 rad/s, 4.6e-3 on move 1).
 Replayed open loop, the defects add up through the motion's state-transition matrices; where those
 amplify errors by 1e5–1e9 (fast 7-joint motions, light arms), the replay of the mesh's torques ends 1e-2
-to 41 rad off the target although every interval is nearly right: the shooting polish (:func:`ocp.direct_polish.polish_direct`), which starts
-from that replay, cannot start.
+to 41 rad off the target although every interval is nearly right: the shooting polish
+(:func:`ocp.direct_polish.polish_direct`), which starts from that replay, cannot start.
 
 This polish works on the intervals instead (multiple shooting):
 
@@ -17,11 +17,11 @@ This polish works on the intervals instead (multiple shooting):
 * **Step.** Gauss–Newton with the minimum-norm step over the interior node states (rad, rad/s) and the
   free torques (scaled by their bounds) on the linearization ``Φ_k δX_k + Z_k δu_k − δX_{k+1} = −d_k``
   (``Φ_k``, ``Z_k``: the interval's state-transition matrix and control sensitivity,
-  :class:`ocp.direct_polish.IntervalFlow`), a sparse system solved through its normal equations (with a
-  relative ridge of 1e-12, so that it is the least-squares step where the equations outnumber the
-  unknowns: every torque at its bound). A torque
-  at its bound stays there; one the step would push past it is fixed at it and the step solved again. A
-  step that does not lower the largest defect is halved (up to :data:`HALVINGS` times).
+  :meth:`ocp.direct_polish.IntervalFlow.intervals`), a sparse system solved through its normal equations
+  (with a relative ridge of 1e-12, so that it is the least-squares step where the equations outnumber the
+  unknowns: every torque at its bound). A torque at its bound stays there; one the step would push past
+  it is fixed at it and the step solved again. A step that does not lower the largest defect is halved
+  (up to :data:`HALVINGS` times).
 * **A correction, not a new solve.** The polish refuses a solution whose defects exceed
   :data:`MAX_DEFECT` (rad or rad/s), or a step that moves a torque by more than :data:`MAX_CHANGE` of its
   bound: there the mesh does not describe a motion of the arm, and its t_f is no time of it.
@@ -50,7 +50,7 @@ import scipy.sparse.linalg as spl
 from .direct_polish import IntervalFlow
 from .exceptions import OcpError
 
-__all__ = ["ContinuityPolish", "polish_continuity", "interval_ends", "mesh_arrays", "MAX_DEFECT", "MAX_CHANGE",
+__all__ = ["ContinuityPolish", "polish_continuity", "mesh_arrays", "MAX_DEFECT", "MAX_CHANGE",
            "HALVINGS"]
 
 #: Largest local defect (rad or m, rad/s or m/s) the polish starts from: beyond it the mesh's torques and
@@ -109,20 +109,6 @@ def mesh_arrays(what: str, t: np.ndarray, tau: np.ndarray, q: np.ndarray, v: np.
     return t, tau, N, n
 
 
-def interval_ends(flow: IntervalFlow, t: np.ndarray, tau: np.ndarray, X: np.ndarray
-                  ) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
-    """Per interval ``k``, the exact end state of ``tau[k]`` from the node state ``X[k]`` (shape ``(N, 2n)``),
-    and its state-transition matrix and control sensitivity (lists of ``(2n, 2n)`` and ``(2n, n)``)."""
-    ends, phis, zs = [], [], []
-    for k in range(tau.shape[0]):
-        flow.x0 = X[k]
-        xs, ph, z, _d = flow.run(t[k:k + 2], tau[k:k + 1])
-        ends.append(xs[-1])
-        phis.append(ph[0])
-        zs.append(z[0])
-    return np.array(ends), phis, zs
-
-
 def _step_matrix(phis: list[np.ndarray], zs: list[np.ndarray], free: np.ndarray, umax: np.ndarray) -> sp.csr_matrix:
     """The linearized continuity equations over (interior node states, free torques / bound)."""
     N = len(zs)
@@ -178,7 +164,7 @@ def polish_continuity(model: pin.Model, t: np.ndarray, tau: np.ndarray, q: np.nd
     X0 = X.copy()
     u = np.clip(tau0, -umax, umax)
     flow = IntervalFlow(model, X[0])
-    ends, phis, zs = interval_ends(flow, t, u, X)
+    ends, phis, zs = flow.intervals(t, u, X)
     defect = float(np.max(np.abs(ends - X[1:])))
     before = defect
     its = 0
@@ -220,7 +206,7 @@ def polish_continuity(model: pin.Model, t: np.ndarray, tau: np.ndarray, q: np.nd
             u_try = np.clip(u + scale * du, -umax, umax)
             X_try = X.copy()
             X_try[1:-1] += scale * dX
-            e_try, p_try, z_try = interval_ends(flow, t, u_try, X_try)
+            e_try, p_try, z_try = flow.intervals(t, u_try, X_try)
             d_try = float(np.max(np.abs(e_try - X_try[1:])))
             if d_try < defect:
                 break

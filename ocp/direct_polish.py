@@ -149,6 +149,27 @@ class IntervalFlow:
                               Y[:, m + m * m:].reshape(-1, m, n)[:, n:, :].copy()))
         return np.array(xs), phis, zs, dense
 
+    def intervals(self, t: np.ndarray, tau: np.ndarray, X: np.ndarray
+                  ) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
+        """Every interval on its own, from the node state ``X[k]`` (shape ``(N + 1, 2n)``; multiple
+        shooting): per interval ``k`` the exact end state of ``tau[k]`` (shape ``(N, 2n)``), its
+        state-transition matrix and its control sensitivity (lists of ``(2n, 2n)`` and ``(2n, n)``; an
+        empty interval ends where it starts, with ``Φ = I`` and ``Z = 0``). Sets ``x0``."""
+        n, m = self.n, 2 * self.n
+        ends, phis, zs = [], [], []
+        for k in range(tau.shape[0]):
+            if not t[k + 1] > t[k]:
+                ends.append(np.asarray(X[k], float).copy())
+                phis.append(np.eye(m))
+                zs.append(np.zeros((m, n)))
+                continue
+            self.x0 = np.asarray(X[k], float)
+            xs, ph, z, _d = self.run(t[k:k + 2], tau[k:k + 1])
+            ends.append(xs[-1])
+            phis.append(ph[0])
+            zs.append(z[0])
+        return np.array(ends), phis, zs
+
 
 def terminal_sensitivities(phis: list[np.ndarray], zs: list[np.ndarray]) -> np.ndarray:
     """``∂x(t_f)/∂u``, shape ``(2n, N·n)`` (column ``k·n + i``: torque ``i`` of interval ``k``), from the
@@ -189,14 +210,10 @@ def open_loop_gain(model: pin.Model, t: np.ndarray, tau: np.ndarray, q: np.ndarr
     :class:`~ocp.exceptions.OcpError` when an interval fails."""
     n = model.nv
     t, tau, q, v = (np.asarray(a, float) for a in (t, tau, q, v))
-    flow = IntervalFlow(model, np.zeros(2 * n))
+    _ends, phis, _zs = IntervalFlow(model, np.zeros(2 * n)).intervals(t, tau, np.concatenate([q, v], axis=1))
     P = np.eye(2 * n)
-    for k in range(tau.shape[0]):
-        if not t[k + 1] > t[k]:
-            continue
-        flow.x0 = np.concatenate([q[k], v[k]])
-        _xs, phis, _zs, _d = flow.run(t[k:k + 2], tau[k:k + 1])
-        P = phis[0] @ P
+    for phi in phis:
+        P = phi @ P
     return float(np.linalg.norm(P, 2))
 
 

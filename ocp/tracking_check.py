@@ -108,7 +108,7 @@ def track_motion(model: pin.Model, t: np.ndarray, tau: np.ndarray, q: np.ndarray
     data = model.createData()
     X = np.concatenate([np.asarray(q, float), np.asarray(v, float)], axis=1)
 
-    def demanded(u: np.ndarray, xr: np.ndarray, x: np.ndarray) -> np.ndarray:
+    def demanded(xr: np.ndarray, x: np.ndarray) -> np.ndarray:
         M = pin.crba(model, data, x[:n])
         M = np.triu(M) + np.triu(M, 1).T  # (Pinocchio fills the upper triangle)
         return M @ (kp * (xr[:n] - x[:n]) + kd * (xr[n:] - x[n:]))
@@ -117,7 +117,7 @@ def track_motion(model: pin.Model, t: np.ndarray, tau: np.ndarray, q: np.ndarray
         def rhs(_t: float, y: np.ndarray) -> np.ndarray:
             xr, x = y[:m], y[m:]
             a_r = pin.aba(model, data, xr[:n], xr[n:], u).copy()
-            tq = np.clip(u + demanded(u, xr, x), -umax, umax)
+            tq = np.clip(u + demanded(xr, x), -umax, umax)
             return np.concatenate([xr[n:], a_r, x[n:], pin.aba(model, data, x[:n], x[n:], tq)])
         return rhs
 
@@ -136,7 +136,7 @@ def track_motion(model: pin.Model, t: np.ndarray, tau: np.ndarray, q: np.ndarray
         Y = sol.sol(np.linspace(float(t[k]), float(t[k + 1]), max(int(samples), 2)))
         for c in range(Y.shape[1]):
             xr, xs = Y[:m, c], Y[m:, c]
-            f = demanded(tau[k], xr, xs)
+            f = demanded(xr, xs)
             fb = max(fb, float(np.max(np.abs(f) / umax)))
             want = tau[k] + f
             clipped |= bool(np.any(np.abs(want) > umax))

@@ -140,6 +140,13 @@ class StructureProblem:
         return self.extrema_margins(np.max(np.abs(xs[:, n:]), axis=0), np.max(xs[:, :n], axis=0),
                                     np.min(xs[:, :n], axis=0))
 
+    def margin_parts(self) -> list[tuple[str, np.ndarray]]:
+        """Per part of :meth:`state_margins` (in its order), the limit's name ("velocity limit", "upper
+        position limit", "lower position limit") and the joints of its entries."""
+        n = len(self.q0)
+        return [(name, np.arange(n)[m]) for name, m in
+                zip(("velocity limit", "upper position limit", "lower position limit"), self._masks) if m is not None]
+
     def extrema_margins(self, vabs: np.ndarray, qmax: np.ndarray, qmin: np.ndarray) -> list[np.ndarray]:
         """The state-limit margins of a motion with per-joint extrema ``max |v|``, ``max q``, ``min q``,
         in this order: velocity (the active limits), upper position, lower position (each part left out

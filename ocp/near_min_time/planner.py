@@ -133,8 +133,8 @@ from .ramps import ramp_stage
 from .result import MultiResult, MultiStatus
 from .shooting import Shooter
 
-__all__ = ["limit_violations", "solve_multi", "INTEGRATOR", "seed_plans", "znw_structure", "verify_plan", "switching_functions",
-           "simulate_plan", "locked_dynamics", "cruise_torque_ratio"]
+__all__ = ["limit_violations", "solve_multi", "INTEGRATOR", "seed_plans", "znw_structure", "verify_plan",
+           "switching_functions", "simulate_plan", "locked_dynamics", "cruise_torque_ratio"]
 
 logger = logging.getLogger(__name__)
 
@@ -971,7 +971,6 @@ def limit_violations(arm: Arm, prob: StructureProblem, plan: BangBangPlan) -> st
     if not r.ok:
         return "its rollout fails"
     names, units = list(arm.joint_names), arm.units()
-    n = len(names)
     out = []
     arcs = plan.torque_arcs()
     if arcs:
@@ -981,12 +980,7 @@ def limit_violations(arm: Arm, prob: StructureProblem, plan: BangBangPlan) -> st
             i, a, b = arcs[k]
             kind = "mixed" if k >= len(plan.locked_arcs()) else "locked"
             out.append(f"{names[i]} needs {ratios[k]:.3g}x its torque bound on its {kind} arc {a:.4f}-{b:.4f} s")
-    parts = prob.state_margins(r.x)
-    masks = [m for m in prob._masks if m is not None]
-    labels = [lab for lab, m in zip(("velocity limit", "upper position limit", "lower position limit"), prob._masks)
-              if m is not None]
-    for lab, m, margin in zip(labels, masks, parts):
-        joints = np.arange(n)[m]
+    for (lab, joints), margin in zip(prob.margin_parts(), prob.state_margins(r.x)):
         k = int(np.argmin(margin))
         if margin[k] < -LIMIT_SLACK:
             j = int(joints[k])
