@@ -446,6 +446,17 @@ def solve_emtc(
     result = _finish(arm, problem, res, guesses, int(nodes), common, q0a, qfa, znw_tf, t_start)
     if fast_note:
         result.message = (result.message + "; " if result.message else "") + fast_note
+    if refine and result.status == EmtcStatus.DIRECT_ONLY:
+        # no refined extremal (e.g. a joint riding its position limit): the direct path, whose direct value is
+        # polished and verified as a feasible motion (its limits moved inward where it bulges past them)
+        direct = _velocity_path(arm, problem, common, q0a, qfa, zr_used, znw_warm_start, t_start, check_invariants)
+        if isinstance(direct, EmtcResult) and direct.found:
+            direct.local_optima = _merged_optima(direct.local_optima, result.local_optima)
+            direct.message += (f"; the direct path after the {int(starts)}-start direct multi-start, whose best value "
+                               f"{result.tf:.9g} s is mesh-limited only: " + result.message)
+            return _not_extremal(direct)
+        result.message += "; the direct path gave " + (f"{direct.status} ({direct.message[:200]})"
+                                                       if isinstance(direct, EmtcResult) else direct)
     if not check_invariants or result.status != EmtcStatus.SOLVED:
         return _not_extremal(result)
     toppra_traj = _toppra_motion(arm, problem, q0a, qfa)
@@ -603,21 +614,34 @@ def _motion_peaks(arm: Arm, ref: RefinedSolution, motion: PhaseMotion, samples: 
     problem (default the arm's; inf where none, so 0 without any)."""
     n = arm.n
     vl = velocity_limit(arm) if vl is None else np.asarray(vl, float)
-    lo, hi = np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float)
     pt = float(np.max(np.abs(ref.tau) / arm.effort_limit)) if np.size(ref.tau) else 0.0
     pv = 0.0
-    excess = -np.inf
+    below, above = _limit_passes(arm, motion, samples)
+    with np.errstate(invalid="ignore"):
+        excess = float(np.nanmax(np.concatenate([below, above, [-np.inf]])))
     law = motion.law(ref)
     for p, dense in motion.dense.items():
         tp = np.linspace(motion.bounds[p], motion.bounds[p + 1], samples)
         ys = sample_dense(dense, tp)
-        q = ys[:n].T
-        with np.errstate(invalid="ignore"):
-            excess = max(excess, float(np.nanmax(np.maximum(q - hi, lo - q))))
         for c, t in enumerate(tp):
             pv = max(pv, float(np.max(np.abs(ys[n:, c]) / vl)))
             pt = max(pt, float(np.max(np.abs(law(p, t)) / arm.effort_limit)))
     return pt, pv, excess
+
+
+def _limit_passes(arm: Arm, motion: PhaseMotion, samples: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """Per joint, how far a re-simulated motion passes its lower and its upper position limit at most (dense
+    samples of every phase), rad or m: ``(below, above)``, negative where it keeps clear of the limit (the least
+    distance to it; nan where the joint has no such limit)."""
+    n = arm.n
+    lo, hi = np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float)
+    below, above = np.full(n, -np.inf), np.full(n, -np.inf)
+    for p, dense in motion.dense.items():
+        q = sample_dense(dense, np.linspace(motion.bounds[p], motion.bounds[p + 1], samples))[:n].T
+        with np.errstate(invalid="ignore"):
+            below = np.fmax(below, np.max(lo - q, axis=0))
+            above = np.fmax(above, np.max(q - hi, axis=0))
+    return np.where(np.isfinite(lo), below, np.nan), np.where(np.isfinite(hi), above, np.nan)
 
 
 def _problem_vlimits(arm: Arm, problem: TimeOptimalProblem) -> np.ndarray:
@@ -654,6 +678,8 @@ def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any]
             logger.info("emtc: ZNW (invariant) failed: %s", exc)
             zr = None
     result = _velocity_result(arm, problem, plan, common, q0a, qfa, znw_tf, t_start)
+    if result.status == EmtcStatus.DIRECT_ONLY:
+        result = _position_backoff(arm, pr, problem, plan, toppra_traj, result, common, q0a, qfa, znw_tf, t_start)
     if check_invariants:
         invs = _invariants(arm, problem, result, zr, q0a, qfa, toppra_traj)
         if any(c.passed is False for c in invs):
@@ -711,6 +737,62 @@ def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any]
         result.invariants = invs
         _apply_velocity_bound(result, problem)
     result.solve_time_s = time.perf_counter() - t_start
+    return result
+
+
+#: A direct value whose motion passes a position limit between the nodes (a joint that rides the limit: the
+#: direct solve bounds the positions at the nodes only, and between them the piecewise-constant torques
+#: bulge past it; three random RP moves of ``benchmarks/near_min_time.py``: by 0.07-0.13 mm) is solved
+#: again with that limit moved inward by each of these multiples of the bulge in turn
+#: (:func:`_position_backoff`); the first verified motion is returned.
+POSITION_BACKOFFS = (2.0, 4.0)
+
+
+def _position_backoff(arm: Arm, pr: TimeOptimalProblem, problem: TimeOptimalProblem, plan: VelocityPlan,
+                      toppra_traj: Any, result: "EmtcResult", common: dict[str, Any], q0a: np.ndarray,
+                      qfa: np.ndarray, znw_tf: float, t_start: float) -> "EmtcResult":
+    """A ``direct_only`` ``result`` whose direct value's motion passes a position limit: the velocity-limited path
+    once more on ``pr`` with each limit it passes moved inward by :data:`POSITION_BACKOFFS` × the excess, its
+    answer verified against the arm's own limits. Its motion keeps the limits, so its t_f (above the first mesh
+    value) is the time of a feasible motion. Returns the first verified result, else ``result`` with what was
+    tried added to its message."""
+    import dataclasses
+
+    try:
+        below, above = _limit_passes(arm, simulate_phases(arm.model, direct_as_refined(plan.direct), q0a))
+    except OcpError:
+        return result
+    below, above = np.nan_to_num(below, nan=-np.inf), np.nan_to_num(above, nan=-np.inf)
+    tol = VERIFY_POSITION_EXCESS_TOL
+    if max(float(np.max(below)), float(np.max(above))) <= tol:
+        return result
+    lo0, hi0 = np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float)
+    passes = ", ".join([f"{arm.joint_names[j]}'s lower limit by {below[j]:.2g}" for j in np.flatnonzero(below > tol)]
+                       + [f"{arm.joint_names[j]}'s upper limit by {above[j]:.2g}" for j in np.flatnonzero(above > tol)])
+    tried = []
+    for f in POSITION_BACKOFFS:
+        lo = np.where(below > tol, lo0 + f * below, lo0)
+        hi = np.where(above > tol, hi0 - f * above, hi0)
+        if np.any(np.minimum(q0a, qfa) < lo) or np.any(np.maximum(q0a, qfa) > hi):
+            tried.append(f"{f:g} x: the start or the target is within that distance of the limit")
+            break
+        try:
+            plan_b = solve_velocity_limited(dataclasses.replace(pr, q_lower=lo, q_upper=hi), toppra_traj)
+        except OcpError as exc:
+            tried.append(f"{f:g} x: {exc}")
+            continue
+        if plan_b.direct is None:
+            tried.append(f"{f:g} x: {plan_b.reason}")
+            continue
+        r = _velocity_result(arm, problem, plan_b, common, q0a, qfa, znw_tf, t_start)
+        if r.found:
+            r.message = (f"the direct value's motion ({float(plan.direct.tf):.9g} s) passes {passes} between the "
+                         f"nodes, so the path ran again with {'that limit' if ',' not in passes else 'those limits'} "
+                         f"moved inward by {f:g} x the excess: " + r.message)
+            return r
+        tried.append(f"{f:g} x: {r.status}")
+    result.message = (f"its motion passes {passes} between the nodes, and with the limits moved inward the path gave "
+                      f"no verified motion ({'; '.join(tried) or 'no back-off tried'}): " + result.message)
     return result
 
 

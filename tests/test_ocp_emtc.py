@@ -112,16 +112,19 @@ def test_cli_ocp_plot(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_direct_only_names_the_joint_at_its_position_limit() -> None:
     """A direct value the refinement cannot turn into an extremal says why, by joint and limit: on the
-    RP move whose optimum holds the prismatic joint at its lower limit (-0.54 m), the message names the
-    joint, the limit and where; a synthetic solution away from every limit says it has none."""
+    RP move whose optimum holds the prismatic joint at its lower limit (-0.54 m), the multi-start's value
+    is mesh-limited, and the message names the joint, the limit and where (the answer is then the direct
+    path's verified motion); a synthetic solution away from every limit says it has none."""
     from types import SimpleNamespace
 
     from ocp.emtc import _limit_contacts
 
     arm = load_arm("rp_set1")
     e = solve_emtc(arm, [-1.6639386256704607, 0.6590075726208928], [1.1483932299547335, -0.19530800209014892])
-    assert e.status == "direct_only" and not e.found
-    assert "r at its lower position limit (-0.54 m)" in e.message and "velocity limit" not in e.message.split(";")[1]
+    assert e.found and e.status in ("solved", "direct_verified"), e.message
+    assert "multi-start, whose best value" in e.message and "mesh-limited direct value only" in e.message
+    contacts = e.message.split("which it does not handle: ")[1].split(";")[0]
+    assert contacts.startswith("r at its lower position limit (-0.54 m)") and "velocity limit" not in contacts
     t = np.linspace(0.0, 1.0, 5)
     q = np.column_stack([np.zeros(5), np.array([0.0, 0.2, 0.9, 0.9, 0.5])])
     v = np.column_stack([np.array([0.0, 100.0, 3.0, 0.0, 0.0]), np.zeros(5)])
@@ -140,7 +143,7 @@ def test_direct_path_replaces_the_multistart_where_no_bang_bang_plan(monkeypatch
     """Where the planner has no bang-bang plan for the fast path (here a rest at the position limit) on an
     arm of ``DIRECT_PATH_JOINTS`` joints or more (lowered to 2 for the test), EMTC takes the direct path
     and returns its verified answer, within the position limits, saying so; below that many joints the
-    multi-start runs as before."""
+    multi-start runs first, and the direct path only after its value is mesh-limited."""
     import ocp.emtc as emtc
     from ocp.phase_simulation import simulate_phases
     from ocp.verification import VERIFY_POSITION_EXCESS_TOL
@@ -156,7 +159,9 @@ def test_direct_path_replaces_the_multistart_where_no_bang_bang_plan(monkeypatch
     assert e.terminal_error.position <= 1e-6 and e.peak_torque_ratio <= 1.0 + 1e-9
     monkeypatch.setattr(emtc, "DIRECT_PATH_JOINTS", 4)
     m = solve_emtc(arm, *RP_HOLD, velocity_limits=False)
-    assert "direct path instead" not in m.message and m.status == "direct_only"
+    assert "direct path instead" not in m.message and m.found
+    assert "the direct path after the 4-start direct multi-start, whose best value" in m.message
+    assert m.tf == pytest.approx(e.tf, rel=1e-9)
 
 
 @pytest.mark.slow
