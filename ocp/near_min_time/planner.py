@@ -181,6 +181,12 @@ COAST_ALONE = 0.02
 #: 1-2.6 s each; from 1e-4 off (Panda-7 move 7) it did.
 COAST_UNRESTORED = 1e-2
 
+#: Rounds of coast splits and restorations of a coast seed (:func:`_split_coasts`) before SLSQP starts from
+#: the last one: on two random Panda-7 moves (``--seed 1``, moves 1 and 2) whose locked joints need 1.02-1.2x
+#: their bounds, 4 rounds left the seeds 1.6-60 % over a bound and SLSQP found no plan from there; after
+#: 8 it found 1.567213 s (EMTC 1.562279 s) and 1.670873 s (EMTC 1.539150 s).
+COAST_SPLIT_ROUNDS = 8
+
 #: A coast answer whose every path margin exceeds this (no limit active) is descended
 #: (:func:`~ocp.near_min_time.nlp.descend_tf`).
 DESCENT_MARGIN = 1e-3
@@ -1157,7 +1163,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         found = None
         for scale in (1.15, 1.4):
             sd = coast_seed(arm, q0a, qfa, v_seed, scale * t_own)
-            for _round in range(4):
+            for _round in range(COAST_SPLIT_ROUNDS):
                 rs = restore_terminal(prob, sd, tol=1e-9, iterations=30)
                 n_roll += rs.n_rollouts
                 misses.append((f"{sd.notes[0] if sd.notes else 'coast structure'}, restored at {scale:g}x", rs))
