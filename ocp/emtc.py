@@ -81,7 +81,7 @@ class EmtcStatus(StrEnum):
       and the message says why the refinement was not accepted.
     * ``direct_verified``: the velocity-limited path's direct value (mesh-limited, not an exact
       extremal: no Pontryagin check; or the same path's without velocity limits, the direct path of
-      :data:`DIRECT_PATH_JOINTS`), whose piecewise-constant torques -- as they are, or polished so
+      :data:`DIRECT_PATH_JOINTS` or after a mesh-limited multi-start), whose piecewise-constant torques -- as they are, or polished so
       that the exact motion ends at rest at the target (:mod:`ocp.direct_polish`, on the torques off
       their bounds; where they pass a velocity limit between the nodes, the motion run that much
       slower first, so ``tf`` is then above the mesh value) -- are re-simulated independently to rest
@@ -339,7 +339,11 @@ def solve_emtc(
             multi-start runs with :data:`DEFAULT_STARTS` guesses (when a plan of the fast path cruised
             at a velocity limit, the velocity-limited path is tried first and returned if it gives a
             verified refined extremal with boundary arcs). An integer forces the full multi-start
-            with that many guesses.
+            with that many guesses. Where the multi-start's best value is mesh-limited only (no refined
+            extremal: e.g. a joint that rides a position limit), the direct path runs after it, and its
+            verified motion is returned (``direct_verified``, or ``solved`` for a refined extremal with
+            boundary arcs); a direct value whose motion bulges past a position limit between the nodes
+            is solved again with that limit moved inward (:data:`POSITION_BACKOFFS`).
         seed: Seed of the random guesses.
         refine: Refine the switching times of the best direct optimum.
         znw_warm_start: Use the ZNW solution as the first guess. ZNW can be slow where its root
@@ -654,7 +658,8 @@ def _velocity_path(arm: Arm, problem: TimeOptimalProblem, common: dict[str, Any]
                    check_invariants: bool) -> "EmtcResult | str":
     """The velocity-limited path of :mod:`ocp.velocity_emtc` with its verification: a ``solved`` result
     (refined boundary-arc extremal, verified), a ``direct_verified`` one (the direct value's motion,
-    polished and verified), a ``direct_only`` one (the direct value, re-simulated), a
+    polished and verified; where it bulges past a position limit between the nodes, the path's answer with
+    that limit moved inward, :func:`_position_backoff`), a ``direct_only`` one (the direct value, re-simulated), a
     ``resimulation_failed`` one (the direct value's mesh does not resolve the dynamics), a
     ``local_optimum`` (an invariant fails after the extra start), or a note on why the fast path and the
     multi-start run instead."""
