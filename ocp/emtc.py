@@ -82,9 +82,9 @@ class EmtcStatus(StrEnum):
     * ``direct_verified``: the velocity-limited path's direct value (mesh-limited, not an exact
       extremal: no Pontryagin check; or the same path's without velocity limits, the direct path of
       :data:`DIRECT_PATH_JOINTS` or after a mesh-limited multi-start), whose piecewise-constant
-      torques -- as they are, or polished so that the exact motion ends at rest at the target (:mod:`ocp.direct_polish`, on the torques off
-      their bounds; where they pass a velocity limit between the nodes, the motion run that much
-      slower first, so ``tf`` is then above the mesh value) -- are re-simulated independently to rest
+      torques -- as they are, or polished so that the exact motion ends at rest at the target
+      (:mod:`ocp.direct_polish`, on the torques off their bounds; where they pass a velocity limit
+      between the nodes, the motion run that much slower first, so ``tf`` is then above the mesh value) -- are re-simulated independently to rest
       at the target within the torque, velocity and position limits (velocity up to
       :data:`VELOCITY_EXCESS_TOL`, position up to
       :data:`ocp.verification.VERIFY_POSITION_EXCESS_TOL`): a feasible motion, so ``tf`` is an upper
