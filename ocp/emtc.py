@@ -85,8 +85,8 @@ class EmtcStatus(StrEnum):
       torques -- as they are, or polished so that the exact motion ends at rest at the target
       (:mod:`ocp.direct_polish`, on the torques off their bounds; where they pass a velocity limit
       between the nodes, the motion run that much slower first, so ``tf`` is then above the mesh
-      value) -- are re-simulated independently to rest at the target within the torque, velocity and position limits (velocity up to
-      :data:`VELOCITY_EXCESS_TOL`, position up to
+      value) -- are re-simulated independently to rest at the target within the torque, velocity
+      and position limits (velocity up to :data:`VELOCITY_EXCESS_TOL`, position up to
       :data:`ocp.verification.VERIFY_POSITION_EXCESS_TOL`): a feasible motion, so ``tf`` is an upper
       bound of the minimum, not the minimum (other verified motions can be faster: the planner's on
       some random UR5-6 moves); ``found`` is True and ``refined`` holds those torques.
