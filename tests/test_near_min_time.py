@@ -630,6 +630,35 @@ def test_six_and_seven_joints_velocity_limited_get_verified_coast_plans(name, q0
     assert r.tf < toppra_tf and r.tf <= 1.03 * emtc_tf
 
 
+#: Panda-7, move 1 of ``benchmarks/near_min_time.py --arms panda --n 4 --seed 1``: every coast seed locks a
+#: joint against more than its bound (the nearest 1.02-1.2x), and EMTC verifies 1.562279 s.
+PANDA_LOCKED = ([-0.7872206828334201, -0.16394784084701497, -1.463833211011341, -1.2219113135597512,
+                 -1.1861790372954015, 0.5117171643414314, 1.0014586905202103],
+                [-0.8783649680558403, -0.05221070054382748, 1.9229487992049545, -0.14380928479015886,
+                 0.8991597630941346, 1.0744251810669485, -0.8924351838185167])
+
+
+@pytest.mark.slow
+def test_more_coast_split_rounds_give_a_plan_where_the_locks_exceed_their_bounds(monkeypatch) -> None:
+    """PANDA_LOCKED: with 4 rounds of coast splits and restorations the planner finds no plan, and its
+    message names the nearest one and the joint over its bound. With COAST_SPLIT_ROUNDS (8) the coast seed
+    is restored within the limits, and the verified plan is within 1 % of EMTC's verified 1.562279 s and
+    above the velocity bound max|dq_i|/v_max,i. Slow: Panda-7's engines compile on a fresh machine."""
+    import ocp.near_min_time.planner as planner
+
+    arm = load_arm("panda")
+    q0, qf = (np.asarray(x) for x in PANDA_LOCKED)
+    monkeypatch.setattr(planner, "COAST_SPLIT_ROUNDS", 4)
+    r4 = solve_multi(arm, q0, qf, pmp_check=False)
+    assert not r4.found and "the nearest:" in r4.message and "x its torque bound" in r4.message
+    monkeypatch.undo()
+    r = solve_multi(arm, q0, qf, pmp_check=False)
+    _assert_verified(r, arm)
+    assert r.peak_velocity_ratio <= 1.0 + 1e-6
+    bound = float(np.max(np.abs(qf - q0) / np.asarray(arm.velocity_limit, float)))
+    assert bound < r.tf <= 1.01 * 1.562279
+
+
 #: A UR5-6 move (benchmarks/near_min_time.py's sampler, seed 2, span 1, move 3) on which ZNW is verified
 #: with every joint cruising on its URDF velocity limit for part of its leg (t_f 0.285214 s).
 UR56_ZNW_CRUISE = ([0.03315638824999345, 0.1868870355118124, 0.7242359698152563, -0.12362766768175004,
