@@ -194,6 +194,39 @@ def test_the_minimum_principle_on_cruise_plans_tells_the_extremal_from_a_slower_
     assert cruise_switching_functions(arm, held, prob, simulate_plan(arm, held, q0)) is None
 
 
+def test_a_late_cruise_entry_is_moved_to_where_the_joint_first_reaches_its_limit() -> None:
+    """The 2R cruise extremal enters its elbow's cruise arc where the elbow reaches 4 rad/s: no entry moves.
+    With the entry 10 ms later, the elbow passes its limit up to it (on the rollout). _early_entries moves the
+    entry back to the first crossing of the limit, the extremal's own entry to 1e-3 s (the crossing is
+    interpolated within a step of t_f/30). The restoration from there (_enter_earlier) is the extremal again:
+    within the limits, with the instants and t_f of the extremal restored on the same rollouts (to 1e-8 s;
+    those are within 5e-6 s of EMTC's)."""
+    from ocp.near_min_time.nlp import restore_terminal
+    from ocp.near_min_time.planner import _early_entries, _enter_earlier
+
+    arm, best, q0, qf = _two_link_cruise_extremal()
+    prob = StructureProblem(Shooter.for_model(arm.model, best.tf / 30), q0, qf, arm.effort_limit,
+                            arm.velocity_limit, arm.q_lower, arm.q_upper, best.tf)
+    assert _early_entries(prob, best) is None
+    (_j, iz, entry, _exit, _sign), = best.cruise_arcs()
+    z = best.to_vector()
+    z[iz] = entry + 0.01
+    late = best.with_vector(z)
+    r = prob.rollout(late)
+    before = (r.t > 0.0) & (r.t <= entry + 0.01)
+    assert np.max(np.abs(r.x[before, arm.n + 1])) > 4.0 * (1 + 1e-3)
+    moved = _early_entries(prob, late)
+    assert moved is not None
+    assert moved.to_vector()[iz] == pytest.approx(entry, abs=1e-3)
+    assert np.array_equal(np.delete(moved.to_vector(), iz), np.delete(z, iz))
+    rs = _enter_earlier(prob, late)
+    assert rs is not None and rs.feasible
+    own = restore_terminal(prob, best, tol=1e-9, iterations=60, free_tf=True)  # the extremal on these rollouts
+    assert own.feasible and np.max(np.abs(own.plan.to_vector() - best.to_vector())) <= 5e-6
+    assert rs.plan.tf == pytest.approx(own.plan.tf, abs=1e-9)
+    assert np.max(np.abs(rs.plan.to_vector() - own.plan.to_vector())) <= 1e-8
+
+
 def test_an_infeasible_plan_names_the_joint_and_the_limit_it_leaves() -> None:
     """limit_violations, the reason of an infeasible answer: the 2R cruise extremal is within the limits;
     with the elbow's torque bound below its cruise torque it names the elbow, its locked arc and the ratio

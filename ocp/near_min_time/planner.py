@@ -775,6 +775,64 @@ def _cruise_labels(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-6
     return out
 
 
+def _early_entries(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-7) -> BangBangPlan | None:
+    """``plan`` with every cruise arc whose joint passes its velocity limit before or at the entry (on the
+    rollout, a grid instant after the joint's previous event, up to the entry, where ``|v| > (1 + rel) v_max``:
+    the speed overshoots the limit, and falls back to it at the entry or is locked above it) entered where the
+    joint first reaches the limit (linear within the step); None where no cruise arc is entered late. An
+    entry glued to the previous event stays."""
+    r = prob.rollout(plan)
+    if not r.ok:
+        return None
+    n = plan.n
+    z = plan.to_vector()
+    changed = False
+    for i, iz, a, _b, _sign in plan.cruise_arcs():
+        vmax = float(prob.v_max[i])
+        events = plan.event_list(i)
+        j = next(k for k, (kind, t0, _t1) in enumerate(events) if kind in "ck" and t0 == a)
+        start = events[j - 1][2] if j > 0 else 0.0  # the end of the joint's previous event
+        if not np.isfinite(vmax) or a <= start + 1e-12:  # (an entry glued to the previous event stays)
+            continue
+        v = np.abs(r.x[:, n + i])
+        over = np.flatnonzero((r.t > start) & (r.t <= a + 1e-12) & (v > vmax * (1.0 + rel)))
+        if not over.size:
+            continue
+        k = int(over[0])
+        t_star = float(r.t[k])
+        if k > 0 and v[k] > v[k - 1] and r.t[k - 1] >= start:
+            t_star = float(r.t[k - 1] + (vmax - v[k - 1]) / (v[k] - v[k - 1]) * (r.t[k] - r.t[k - 1]))
+        z[iz] = max(t_star, start)
+        changed = True
+    return plan.with_vector(z) if changed else None
+
+
+#: Rounds of :func:`_early_entries` and restorations (:func:`_enter_earlier`).
+EARLY_ENTRY_ROUNDS = 4
+
+
+def _enter_earlier(prob: StructureProblem, plan: BangBangPlan) -> NlpOutcome | None:
+    """``plan`` (at or near the terminal equations) with its late cruise entries moved to where their joints
+    first reach the limit (:func:`_early_entries`), restored with t_f free; repeated while the restoration
+    meets the terminal equations but leaves an entry late, at most :data:`EARLY_ENTRY_ROUNDS` times. The first
+    restoration within the limits, else None."""
+    cur = plan
+    n_roll = 0
+    for _round in range(EARLY_ENTRY_ROUNDS):
+        moved = _early_entries(prob, cur)
+        if moved is None:
+            return None
+        rs = restore_terminal(prob, moved, tol=1e-9, iterations=60, free_tf=True)
+        n_roll += rs.n_rollouts
+        if rs.feasible:
+            rs.n_rollouts = n_roll
+            return rs
+        if not rs.residual <= 1e-6:
+            return None
+        cur = rs.plan
+    return None
+
+
 def _split_coasts(prob: StructureProblem, plan: BangBangPlan, over: float = 1.0) -> BangBangPlan | None:
     """``plan`` with every coast (``"l"``/``"m"``) whose locked torque on the rollout exceeds ``over``
     times the bound driven with the sign of the excess over the grid instants where it exceeds
@@ -1124,10 +1182,17 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         # 1e-2 (or none): once more with every limit tightened by twice the miss (at least 1e-6), from there.
         # rounds > 1 (position holds): the tightening grows by twice the remaining miss each round, and a
         # round's answer at the terminal equations is taken where it is within the real limits even when it
-        # misses the tightened ones
+        # misses the tightened ones. First, where a cruise arc is entered late (its joint passes the limit
+        # before the entry), the entry moved to where the joint first reaches the limit (_enter_earlier)
         nonlocal n_roll
         n_roll += out.n_rollouts
         cur, dm = out, 0.0
+        if not out.feasible and out.residual < 1e-3 and -1e-2 < out.path_margin and out.plan.cruise_arcs():
+            early = _enter_earlier(prob, out.plan)  # a cruise entered late: where its joint first reaches the limit
+            if early is not None:
+                n_roll += early.n_rollouts
+                early.message = f"{out.message}; a cruise arc entered where its joint first reaches the limit"
+                return early
         for _round in range(int(rounds)):
             if cur.feasible or not (cur.residual < 1e-3 and -1e-2 < cur.path_margin):
                 break
@@ -1453,7 +1518,15 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         if out is not None and not out.feasible:  # near: SLSQP from there, the limits tightened if it ends a hair out
             how = out.message
             n_roll += out.n_rollouts
-            out = settle(solve_structure(prob, out.plan, max_iterations=max_iterations, rescue=True))
+            start = out.plan
+            early = _enter_earlier(prob, start)  # (a cruise entered late: where its joint first reaches the limit)
+            if early is not None:
+                n_roll += early.n_rollouts
+                start = early.plan
+                how += "; a cruise arc entered where its joint first reaches the limit, restored within the limits"
+            out = settle(solve_structure(prob, start, max_iterations=max_iterations, rescue=True))
+            if early is not None and not out.feasible:
+                out = early
             out.message = f"{how}; {out.message}"
             keep(out, how)
         elif out is not None:
