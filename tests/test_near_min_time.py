@@ -692,6 +692,34 @@ def test_more_coast_split_rounds_give_a_plan_where_the_locks_exceed_their_bounds
     assert bound < r.tf <= 1.01 * 1.562279
 
 
+#: UR5-6, move 2 of ``benchmarks/near_min_time.py --arms ur5-6 --n 8 --seed 2``: the ramp stage's plan with
+#: mixed arcs enters wrist 2's cruise late (1.3e-3 over its velocity limit before the entry); EMTC's verified
+#: motion takes 0.680013 s.
+UR56_LATE_ENTRY = ([-0.7274135975385025, 1.6968675860272966, -0.11636045833696995, 0.7750353688089202,
+                    -1.5711707661856478, -1.581825766268234],
+                   [-1.1923702098821987, 1.537798694753174, 0.7192458459383344, 1.3969452944577383,
+                    0.5777450768220702, -0.37383040929785416])
+
+
+@pytest.mark.slow
+def test_a_ramp_plan_whose_cruise_is_entered_late_is_verified_after_the_earlier_entry(monkeypatch) -> None:
+    """UR56_LATE_ENTRY: without the earlier entry (_enter_earlier disabled) the planner finds no plan; with it,
+    a verified plan within the limits, below EMTC's verified 0.680013 s and above the velocity bound. Slow:
+    UR5-6's engines compile on a fresh machine."""
+    import ocp.near_min_time.planner as planner
+
+    arm = load_arm("ur5")
+    q0, qf = (np.asarray(x) for x in UR56_LATE_ENTRY)
+    monkeypatch.setattr(planner, "_enter_earlier", lambda prob, plan: None)
+    assert not solve_multi(arm, q0, qf, pmp_check=False).found
+    monkeypatch.undo()
+    r = solve_multi(arm, q0, qf, pmp_check=False)
+    _assert_verified(r, arm)
+    assert r.peak_velocity_ratio <= 1.0 + 1e-6
+    bound = float(np.max(np.abs(qf - q0) / np.asarray(arm.velocity_limit, float)))
+    assert bound < r.tf < 0.680013
+
+
 #: A UR5-6 move (benchmarks/near_min_time.py's sampler, seed 2, span 1, move 3) on which ZNW is verified
 #: with every joint cruising on its URDF velocity limit for part of its leg (t_f 0.285214 s).
 UR56_ZNW_CRUISE = ([0.03315638824999345, 0.1868870355118124, 0.7242359698152563, -0.12362766768175004,
