@@ -219,8 +219,8 @@ def test_a_late_cruise_entry_is_moved_to_where_the_joint_first_reaches_its_limit
     assert moved is not None
     assert moved.to_vector()[iz] == pytest.approx(entry, abs=1e-3)
     assert np.array_equal(np.delete(moved.to_vector(), iz), np.delete(z, iz))
-    rs = _enter_earlier(prob, late)
-    assert rs is not None and rs.feasible
+    rs, spent = _enter_earlier(prob, late)
+    assert rs is not None and rs.feasible and spent == rs.n_rollouts > 0
     own = restore_terminal(prob, best, tol=1e-9, iterations=60, free_tf=True)  # the extremal on these rollouts
     assert own.feasible and np.max(np.abs(own.plan.to_vector() - best.to_vector())) <= 5e-6
     assert rs.plan.tf == pytest.approx(own.plan.tf, abs=1e-9)
@@ -710,7 +710,7 @@ def test_a_ramp_plan_whose_cruise_is_entered_late_is_verified_after_the_earlier_
 
     arm = load_arm("ur5")
     q0, qf = (np.asarray(x) for x in UR56_LATE_ENTRY)
-    monkeypatch.setattr(planner, "_enter_earlier", lambda prob, plan: None)
+    monkeypatch.setattr(planner, "_enter_earlier", lambda prob, plan: (None, 0))
     assert not solve_multi(arm, q0, qf, pmp_check=False).found
     monkeypatch.undo()
     r = solve_multi(arm, q0, qf, pmp_check=False)

@@ -34,7 +34,10 @@
    nearest switch is widened into a cruise arc (kept when t_f drops); with no feasible seed, the
    motion without velocity limits gets cruise arcs where it exceeds them (continuation); a cruise
    arc whose holding torque exceeds the bound is split around the excess (a saturated arc with the
-   sign of the excess between two cruise arcs, found on the problem without that bound).
+   sign of the excess between two cruise arcs, found on the problem without that bound); a cruise arc
+   whose joint passes its limit before the entry (the speed overshoots, then falls back to the limit at
+   the entry) is entered where the joint first reaches the limit and restored (:func:`_enter_earlier`:
+   on a near plan of the ramp stage and on every near answer before the limits are tightened).
    **Position holds**: where a plan that meets the terminal equations faster than the best passes a
    position limit, the joint gets a rest (``"r"``: locked at zero speed) at its extreme position
    (:func:`_position_holds`: it waits at the limit while the others go on; the position limit is a
@@ -790,9 +793,11 @@ def _early_entries(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-7
     for i, iz, a, _b, _sign in plan.cruise_arcs():
         vmax = float(prob.v_max[i])
         events = plan.event_list(i)
-        j = next(k for k, (kind, t0, _t1) in enumerate(events) if kind in "ck" and t0 == a)
+        j = next((k for k, (kind, t0, _t1) in enumerate(events) if kind in "ck" and t0 == a), None)
+        if j is None or not np.isfinite(vmax):
+            continue
         start = events[j - 1][2] if j > 0 else 0.0  # the end of the joint's previous event
-        if not np.isfinite(vmax) or a <= start + 1e-12:  # (an entry glued to the previous event stays)
+        if a <= start + 1e-12:  # (an entry glued to the previous event stays)
             continue
         v = np.abs(r.x[:, n + i])
         over = np.flatnonzero((r.t > start) & (r.t <= a + 1e-12) & (v > vmax * (1.0 + rel)))
@@ -811,26 +816,26 @@ def _early_entries(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-7
 EARLY_ENTRY_ROUNDS = 4
 
 
-def _enter_earlier(prob: StructureProblem, plan: BangBangPlan) -> NlpOutcome | None:
+def _enter_earlier(prob: StructureProblem, plan: BangBangPlan) -> tuple[NlpOutcome | None, int]:
     """``plan`` (at or near the terminal equations) with its late cruise entries moved to where their joints
     first reach the limit (:func:`_early_entries`), restored with t_f free; repeated while the restoration
-    meets the terminal equations but leaves an entry late, at most :data:`EARLY_ENTRY_ROUNDS` times. The first
-    restoration within the limits, else None."""
+    meets the terminal equations but leaves an entry late, at most :data:`EARLY_ENTRY_ROUNDS` times. Returns
+    the first restoration within the limits (else None) and the rollouts spent."""
     cur = plan
     n_roll = 0
     for _round in range(EARLY_ENTRY_ROUNDS):
         moved = _early_entries(prob, cur)
         if moved is None:
-            return None
+            break
         rs = restore_terminal(prob, moved, tol=1e-9, iterations=60, free_tf=True)
         n_roll += rs.n_rollouts
         if rs.feasible:
             rs.n_rollouts = n_roll
-            return rs
+            return rs, n_roll
         if not rs.residual <= 1e-6:
-            return None
+            break
         cur = rs.plan
-    return None
+    return None, n_roll
 
 
 def _split_coasts(prob: StructureProblem, plan: BangBangPlan, over: float = 1.0) -> BangBangPlan | None:
@@ -1188,9 +1193,9 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         n_roll += out.n_rollouts
         cur, dm = out, 0.0
         if not out.feasible and out.residual < 1e-3 and -1e-2 < out.path_margin and out.plan.cruise_arcs():
-            early = _enter_earlier(prob, out.plan)  # a cruise entered late: where its joint first reaches the limit
+            early, spent = _enter_earlier(prob, out.plan)  # a cruise entered late: where its joint first reaches it
+            n_roll += spent
             if early is not None:
-                n_roll += early.n_rollouts
                 early.message = f"{out.message}; a cruise arc entered where its joint first reaches the limit"
                 return early
         for _round in range(int(rounds)):
@@ -1519,9 +1524,9 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             how = out.message
             n_roll += out.n_rollouts
             start = out.plan
-            early = _enter_earlier(prob, start)  # (a cruise entered late: where its joint first reaches the limit)
+            early, spent = _enter_earlier(prob, start)  # (a cruise entered late: where its joint first reaches it)
+            n_roll += spent
             if early is not None:
-                n_roll += early.n_rollouts
                 start = early.plan
                 how += "; a cruise arc entered where its joint first reaches the limit, restored within the limits"
             out = settle(solve_structure(prob, start, max_iterations=max_iterations, rescue=True))
