@@ -692,6 +692,33 @@ def test_more_coast_split_rounds_give_a_plan_where_the_locks_exceed_their_bounds
     assert bound < r.tf <= 1.01 * 1.562279
 
 
+#: Panda-7, move 0 of ``benchmarks/near_min_time.py --arms panda --n 8 --seed 2``: the coast seeds at 1.15x and
+#: 1.4x the slowest joint's own time lock joints against more than their bounds; EMTC verifies 0.739735 s.
+PANDA_SLOW_COAST = ([-0.9535514630027344, -0.7104396247791669, 1.2569029623771213, -1.8225838484908359,
+                     0.400402103862616, 1.4523708628427956, -1.2483957065335862],
+                    [-1.7794134906677272, -0.7933679965104721, 0.6297320595023703, -0.9147148177012179,
+                     -1.3997509467786555, 0.8553326204486582, 0.677189194298081])
+
+
+@pytest.mark.slow
+def test_a_longer_coast_horizon_gives_a_plan_where_the_shorter_ones_lock_too_hard(monkeypatch) -> None:
+    """PANDA_SLOW_COAST: with the coast seeds at 1.15x and 1.4x only, no plan; with the third horizon of
+    COAST_SCALES (2x), a verified plan above the velocity bound and within 15 % of EMTC's verified 0.739735 s
+    (0.836616 s: a slower coast)."""
+    import ocp.near_min_time.planner as planner
+
+    arm = load_arm("panda")
+    q0, qf = (np.asarray(x) for x in PANDA_SLOW_COAST)
+    monkeypatch.setattr(planner, "COAST_SCALES", (1.15, 1.4))
+    assert not solve_multi(arm, q0, qf, pmp_check=False).found
+    monkeypatch.undo()
+    r = solve_multi(arm, q0, qf, pmp_check=False)
+    _assert_verified(r, arm)
+    assert r.peak_velocity_ratio <= 1.0 + 1e-6
+    bound = float(np.max(np.abs(qf - q0) / np.asarray(arm.velocity_limit, float)))
+    assert bound < r.tf <= 1.15 * 0.739735
+
+
 #: UR5-6, move 2 of ``benchmarks/near_min_time.py --arms ur5-6 --n 8 --seed 2``: the ramp stage's plan with
 #: mixed arcs enters wrist 2's cruise late (1.3e-3 over its velocity limit before the entry); EMTC's verified
 #: motion takes 0.680013 s.

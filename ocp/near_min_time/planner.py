@@ -62,8 +62,8 @@ at any speed, where no velocity limit is active and no bang-bang structure is fe
 accelerates, **coasts** (locked below its limit at the speed it reached, no entry equation) and brakes
 into t_f, nobody holds (:func:`coast_seed`; per joint the acceleration of its effective inertia with
 the joints that reach their coast speed sooner locked, :func:`_coast_accelerations`). Its terminal
-equations are restored at 1.15x (else 1.4x) the slowest joint's own time by Levenberg–Marquardt; a
-coast whose locked torque exceeds the bound is driven there with the sign of the excess (entered
+equations are restored at 1.15x (else 1.4x, else 2x: :data:`COAST_SCALES`) the slowest joint's own time
+by Levenberg–Marquardt; a coast whose locked torque exceeds the bound is driven there with the sign of the excess (entered
 later, left earlier or split, :meth:`BangBangPlan.with_coast_split`) and restored again; SLSQP then
 minimizes t_f (iterates restored to feasibility when it ends off it); where it stops with no limit
 active, t_f is lowered further by restoration at shorter t_f (:func:`~ocp.near_min_time.nlp.descend_tf`;
@@ -189,6 +189,12 @@ COAST_UNRESTORED = 1e-2
 #: their bounds, 4 rounds left the seeds 1.6-60 % over a bound and SLSQP found no plan from there; after
 #: 8 it found 1.567213 s (EMTC 1.562279 s) and 1.670873 s (EMTC 1.539150 s).
 COAST_SPLIT_ROUNDS = 8
+
+#: Horizons of the coast seeds, as multiples of the slowest joint's own time, tried in turn until one gives a
+#: plan. The third: on Panda-7 move 0 of ``--seed 2`` the seeds at 1.15x and 1.4x lock joints against more than
+#: their bounds, and at 2x (slower coasts, smaller coupling) the plan is 0.836616 s (EMTC 0.739735 s), where
+#: there was none.
+COAST_SCALES = (1.15, 1.4, 2.0)
 
 #: A coast answer whose every path margin exceeds this (no limit active) is descended
 #: (:func:`~ocp.near_min_time.nlp.descend_tf`).
@@ -1217,9 +1223,9 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         return out
 
     def coast_stage(restored_only: bool = False, coupling: bool = False) -> None:
-        # the coast structure (coast_seed) at 1.15x, else 1.4x, the slowest joint's own time: the terminal
-        # equations restored at that t_f (Levenberg–Marquardt; coasts whose torque exceeds the bound split),
-        # then t_f minimized (from there even when they are not restored: SLSQP may still get there,
+        # the coast structure (coast_seed) at 1.15x, else 1.4x, else 2x (COAST_SCALES), the slowest joint's own
+        # time: the terminal equations restored at that t_f (Levenberg–Marquardt; coasts whose torque exceeds
+        # the bound split), then t_f minimized (from there even when they are not restored: SLSQP may still get there,
         # e.g. on the third Panda move of the benchmark; with restored_only, where the bang-bang stages
         # follow, not: on a UR5-3 move that SLSQP took 0.6 s and found nothing); then once more with
         # coupling arcs (coupling_arcs; with coupling: on the smaller arms, where the coast stage is early.
@@ -1231,7 +1237,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         nonlocal n_roll
         t_own = float(np.max(coast_times(arm, q0a, qfa, v_seed)))
         found = None
-        for scale in (1.15, 1.4):
+        for scale in COAST_SCALES:
             sd = coast_seed(arm, q0a, qfa, v_seed, scale * t_own)
             for _round in range(COAST_SPLIT_ROUNDS):
                 rs = restore_terminal(prob, sd, tol=1e-9, iterations=30)
