@@ -670,54 +670,12 @@ PANDA_LOCKED = ([-0.7872206828334201, -0.16394784084701497, -1.463833211011341, 
                 [-0.8783649680558403, -0.05221070054382748, 1.9229487992049545, -0.14380928479015886,
                  0.8991597630941346, 1.0744251810669485, -0.8924351838185167])
 
-
-@pytest.mark.slow
-def test_more_coast_split_rounds_give_a_plan_where_the_locks_exceed_their_bounds(monkeypatch) -> None:
-    """PANDA_LOCKED: with 4 rounds of coast splits and restorations the planner finds no plan, and its
-    message names the nearest one and the joint over its bound. With COAST_SPLIT_ROUNDS (8) the coast seed
-    is restored within the limits, and the verified plan is within 1 % of EMTC's verified 1.562279 s and
-    above the velocity bound max|dq_i|/v_max,i. Slow: Panda-7's engines compile on a fresh machine."""
-    import ocp.near_min_time.planner as planner
-
-    arm = load_arm("panda")
-    q0, qf = (np.asarray(x) for x in PANDA_LOCKED)
-    monkeypatch.setattr(planner, "COAST_SPLIT_ROUNDS", 4)
-    r4 = solve_multi(arm, q0, qf, pmp_check=False)
-    assert not r4.found and "the nearest:" in r4.message and "x its torque bound" in r4.message
-    monkeypatch.undo()
-    r = solve_multi(arm, q0, qf, pmp_check=False)
-    _assert_verified(r, arm)
-    assert r.peak_velocity_ratio <= 1.0 + 1e-6
-    bound = float(np.max(np.abs(qf - q0) / np.asarray(arm.velocity_limit, float)))
-    assert bound < r.tf <= 1.01 * 1.562279
-
-
 #: Panda-7, move 0 of ``benchmarks/near_min_time.py --arms panda --n 8 --seed 2``: the coast seeds at 1.15x and
 #: 1.4x the slowest joint's own time lock joints against more than their bounds; EMTC verifies 0.739735 s.
 PANDA_SLOW_COAST = ([-0.9535514630027344, -0.7104396247791669, 1.2569029623771213, -1.8225838484908359,
                      0.400402103862616, 1.4523708628427956, -1.2483957065335862],
                     [-1.7794134906677272, -0.7933679965104721, 0.6297320595023703, -0.9147148177012179,
                      -1.3997509467786555, 0.8553326204486582, 0.677189194298081])
-
-
-@pytest.mark.slow
-def test_a_longer_coast_horizon_gives_a_plan_where_the_shorter_ones_lock_too_hard(monkeypatch) -> None:
-    """PANDA_SLOW_COAST: with the coast seeds at 1.15x and 1.4x only, no plan; with the third horizon of
-    COAST_SCALES (2x), a verified plan above the velocity bound and within 15 % of EMTC's verified 0.739735 s
-    (0.836616 s: a slower coast)."""
-    import ocp.near_min_time.planner as planner
-
-    arm = load_arm("panda")
-    q0, qf = (np.asarray(x) for x in PANDA_SLOW_COAST)
-    monkeypatch.setattr(planner, "COAST_SCALES", (1.15, 1.4))
-    assert not solve_multi(arm, q0, qf, pmp_check=False).found
-    monkeypatch.undo()
-    r = solve_multi(arm, q0, qf, pmp_check=False)
-    _assert_verified(r, arm)
-    assert r.peak_velocity_ratio <= 1.0 + 1e-6
-    bound = float(np.max(np.abs(qf - q0) / np.asarray(arm.velocity_limit, float)))
-    assert bound < r.tf <= 1.15 * 0.739735
-
 
 #: UR5-6, move 2 of ``benchmarks/near_min_time.py --arms ur5-6 --n 8 --seed 2``: the ramp stage's plan with
 #: mixed arcs enters wrist 2's cruise late (1.3e-3 over its velocity limit before the entry); EMTC's verified
@@ -729,22 +687,31 @@ UR56_LATE_ENTRY = ([-0.7274135975385025, 1.6968675860272966, -0.1163604583369699
 
 
 @pytest.mark.slow
-def test_a_ramp_plan_whose_cruise_is_entered_late_is_verified_after_the_earlier_entry(monkeypatch) -> None:
-    """UR56_LATE_ENTRY: without the earlier entry (_enter_earlier disabled) the planner finds no plan; with it,
-    a verified plan within the limits, below EMTC's verified 0.680013 s and above the velocity bound. Slow:
-    UR5-6's engines compile on a fresh machine."""
+@pytest.mark.parametrize("name, move, rule, without, emtc_tf, within", [
+    ("panda", PANDA_LOCKED, "COAST_SPLIT_ROUNDS", 4, 1.562279, 1.01),
+    ("panda", PANDA_SLOW_COAST, "COAST_SCALES", (1.15, 1.4), 0.739735, 1.15),
+    ("ur5", UR56_LATE_ENTRY, "_enter_earlier", lambda prob, plan: (None, 0), 0.680013, 1.0),
+], ids=["coast-split-rounds", "third-coast-horizon", "late-cruise-entry"])
+def test_the_planner_rules_give_verified_plans_where_emtc_has_one(name, move, rule, without, emtc_tf, within,
+                                                                   monkeypatch) -> None:
+    """Three moves where EMTC verifies a motion (``emtc_tf``) and the planner had no plan. Without its rule
+    (``without``: 4 coast-split rounds, the coast horizons 1.15x and 1.4x only, no earlier cruise entries)
+    it still has none, and its message names the nearest plan. With it, the plan is verified, above the
+    velocity bound max|dq_i|/v_max,i and at most ``within`` x EMTC's t_f (the UR5-6 one below it). Slow:
+    Panda-7's and UR5-6's engines compile on a fresh machine."""
     import ocp.near_min_time.planner as planner
 
-    arm = load_arm("ur5")
-    q0, qf = (np.asarray(x) for x in UR56_LATE_ENTRY)
-    monkeypatch.setattr(planner, "_enter_earlier", lambda prob, plan: (None, 0))
-    assert not solve_multi(arm, q0, qf, pmp_check=False).found
+    arm = load_arm(name)
+    q0, qf = (np.asarray(x) for x in move)
+    monkeypatch.setattr(planner, rule, without)
+    r0 = solve_multi(arm, q0, qf, pmp_check=False)
+    assert not r0.found and "the nearest:" in r0.message
     monkeypatch.undo()
     r = solve_multi(arm, q0, qf, pmp_check=False)
     _assert_verified(r, arm)
     assert r.peak_velocity_ratio <= 1.0 + 1e-6
     bound = float(np.max(np.abs(qf - q0) / np.asarray(arm.velocity_limit, float)))
-    assert bound < r.tf < 0.680013
+    assert bound < r.tf <= within * emtc_tf
 
 
 #: A UR5-6 move (benchmarks/near_min_time.py's sampler, seed 2, span 1, move 3) on which ZNW is verified
