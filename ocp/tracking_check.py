@@ -30,6 +30,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
 
+from znw_pin.mass_matrix import mass_matrix
 from znw_pin.result import TerminalError
 
 from .continuity_polish import mesh_arrays
@@ -109,9 +110,7 @@ def track_motion(model: pin.Model, t: np.ndarray, tau: np.ndarray, q: np.ndarray
     X = np.concatenate([np.asarray(q, float), np.asarray(v, float)], axis=1)
 
     def demanded(xr: np.ndarray, x: np.ndarray) -> np.ndarray:
-        M = pin.crba(model, data, x[:n])
-        M = np.triu(M) + np.triu(M, 1).T  # (Pinocchio fills the upper triangle)
-        return M @ (kp * (xr[:n] - x[:n]) + kd * (xr[n:] - x[n:]))
+        return mass_matrix(model, data, x[:n]) @ (kp * (xr[:n] - x[:n]) + kd * (xr[n:] - x[n:]))
 
     def rhs_of(u: np.ndarray):
         def rhs(_t: float, y: np.ndarray) -> np.ndarray:

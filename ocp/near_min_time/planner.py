@@ -63,9 +63,9 @@ accelerates, **coasts** (locked below its limit at the speed it reached, no entr
 into t_f, nobody holds (:func:`coast_seed`; per joint the acceleration of its effective inertia with
 the joints that reach their coast speed sooner locked, :func:`_coast_accelerations`). Its terminal
 equations are restored at 1.15x (else 1.4x, else 2x: :data:`COAST_SCALES`) the slowest joint's own time
-by Levenberg–Marquardt; a coast whose locked torque exceeds the bound is driven there with the sign of the excess (entered
-later, left earlier or split, :meth:`BangBangPlan.with_coast_split`) and restored again; SLSQP then
-minimizes t_f (iterates restored to feasibility when it ends off it); where it stops with no limit
+by Levenberg–Marquardt; a coast whose locked torque exceeds the bound is driven there with the sign of
+the excess (entered later, left earlier or split, :meth:`BangBangPlan.with_coast_split`) and restored
+again; SLSQP then minimizes t_f (iterates restored to feasibility when it ends off it); where it stops with no limit
 active, t_f is lowered further by restoration at shorter t_f (:func:`~ocp.near_min_time.nlp.descend_tf`;
 the second random Panda move of ``benchmarks/near_min_time.py``: 1.575390 -> 1.461434 s); then once
 more with a short arc of the opposite sign at both ends of every joint's motion (:func:`coast_ends`),
@@ -1225,8 +1225,8 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     def coast_stage(restored_only: bool = False, coupling: bool = False) -> None:
         # the coast structure (coast_seed) at 1.15x, else 1.4x, else 2x (COAST_SCALES), the slowest joint's own
         # time: the terminal equations restored at that t_f (Levenberg–Marquardt; coasts whose torque exceeds
-        # the bound split), then t_f minimized (from there even when they are not restored: SLSQP may still get there,
-        # e.g. on the third Panda move of the benchmark; with restored_only, where the bang-bang stages
+        # the bound split), then t_f minimized (from there even when they are not restored: SLSQP may still
+        # get there, e.g. on the third Panda move of the benchmark; with restored_only, where the bang-bang stages
         # follow, not: on a UR5-3 move that SLSQP took 0.6 s and found nothing); then once more with
         # coupling arcs (coupling_arcs; with coupling: on the smaller arms, where the coast stage is early.
         # On the coast-first arms they lowered no t_f by more than 1e-6 on 31 moves, UR5-6, Panda-7 and 8
