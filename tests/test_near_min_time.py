@@ -624,6 +624,50 @@ def test_locked_evaluator_equals_the_reference_rollout() -> None:
         checked += 1
 
 
+def test_a_locked_batch_over_threads_is_the_one_thread_batch_to_the_bit() -> None:
+    """A Jacobian-sized batch of plans with locked arcs (a base point and perturbed ones, reusing its rollout,
+    some failing) shot over 2 and 3 threads gives the one-thread values, failures and kept rollout exactly."""
+    from ocp.near_min_time import shooting
+    from ocp.near_min_time.nlp import _Evaluator
+
+    prob = _two_link_structure_problem()
+    if not prob.shooter.has_locked_batch:
+        pytest.skip("no C compiler: no compiled batches")
+    rng = np.random.default_rng(5)
+    checked = failed = 0
+    while checked < 10:
+        evs = ["".join(rng.choice(list("scklm")) for _ in range(rng.integers(1, 4))) for _ in range(2)]
+        if not any(k in "".join(evs) for k in "cklm"):
+            continue
+        sizes = [e.count("s") + 2 * sum(e.count(k) for k in "cklm") for e in evs]
+        tf = float(rng.uniform(0.5, 2.0))
+        plan = BangBangPlan(rng.choice([-1.0, 1.0], 2), [np.sort(rng.uniform(0.0, tf, m)) for m in sizes], tf,
+                            events=evs)
+        z = plan.to_vector()
+        ev = _Evaluator(prob, plan)
+        (first,), kept = ev._locked_batch([z], None, keep=True)
+        if first is None:
+            continue
+        zs = [z] + [z + np.eye(z.size)[rng.integers(0, z.size)] * float(rng.choice([1e-7, -1e-7, 5e-2, 3.0]))
+                    for _ in range(3 * shooting.BATCH_PER_THREAD)]
+        runs = {}
+        for threads in (1, 2, 3):
+            prob.shooter.threads = threads
+            runs[threads] = ev._locked_batch(zs, kept, keep=True)
+        prob.shooter.threads = None
+        (one, k1) = runs[1]
+        failed += sum(v is None for v in one)
+        for threads in (2, 3):
+            vals, kt = runs[threads]
+            assert [v is None for v in vals] == [v is None for v in one]
+            for a, b in zip(vals, one):
+                if a is not None:
+                    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+            assert np.array_equal(kt.x, k1.x) and np.array_equal(kt.tau_steps, k1.tau_steps)
+        checked += 1
+    assert failed > 0  # (the failures' positions were compared too)
+
+
 def test_coast_structure_answers_where_cruise_and_hold_cannot() -> None:
     """2R with a 1 rad/s limit on the shoulder: its cruise at the limit needs more than its bound while
     the elbow bangs, and every bang-bang/cruise/hold structure fails (``coast=False``: no plan). The

@@ -11,7 +11,10 @@ plain switches from their unknowns alone (:meth:`Shooter.plain_batch`: the phase
 the arithmetic of the Python path, so the results are the same to the bit; only the end state and
 the extrema the NLP needs are returned), and batches of plans with locked arcs (:meth:`Shooter.locked_batch`:
 cruise entries, extrema and the locked joints' largest torques as well; a batch restarts from a base
-rollout's state where its phases first differ).
+rollout's state where its phases first differ). A batch of at least ``2 · BATCH_PER_THREAD`` plans with
+locked arcs is shared out over :attr:`Shooter.threads` POSIX threads (``ZNW_PIN_THREADS``, default the CPUs
+the process may use, at most 2; 1 in a worker of a process pool): each thread takes the next plan when it is done with one, and every plan
+is shot with the same arithmetic as in one thread, so the results are the same to the bit.
 
 Units: times s, states ``x = (q, v)`` rad or m and rad/s or m/s, torques N·m or N.
 """
@@ -22,6 +25,7 @@ import ctypes
 import functools
 import hashlib
 import logging
+import multiprocessing
 import os
 import shutil
 import subprocess
@@ -48,6 +52,7 @@ DRIVER_SOURCE = r"""/* near-minimum-time planner: fixed-step rollout of constant
 #include <stdlib.h>
 #include <string.h>
 #include <math.h>
+#include <pthread.h>
 typedef long long int casadi_int;
 typedef int (*step_fn)(const double**, double**, casadi_int*, double*, int);
 typedef int (*work_fn)(casadi_int*, casadi_int*, casadi_int*, casadi_int*);
@@ -236,13 +241,27 @@ static int nearest(const double* bnd, int nb, double t) {
   }
   return best;
 }
-int nmt_locked_batch(void* stepv, void* workv, int n, int m, int nbatch, const double* zs, const int* sizes,
-                     const double* su, const int* jplain, const int* jfl_off, const int* jfl, const int* jlk_off,
-                     const int* jlk, int ne, const int* ent, int nl, const int* lk, double hnom, const double* x0,
-                     int kmax, int pb, const double* bb, const double* taub, const double* wb, const int* fsb,
-                     const double* xsb, const double* tsb, const double* tstb, int* status, double* xend,
-                     double* vent, double* vabs, double* qmax, double* qmin, double* tmax, int keep, int* pk,
-                     double* bk, double* tauk, double* wk, int* fsk, double* xsk, double* tsk, double* tstk) {
+/* nmt_locked_batch's arguments; next: the batch's next plan to shoot, shared by its threads. */
+typedef struct {
+  void* stepv; void* workv; int n, m, nbatch; const double* zs; const int* sizes; const double* su; const int* jplain;
+  const int* jfl_off; const int* jfl; const int* jlk_off; const int* jlk; int ne; const int* ent; int nl; const int* lk;
+  double hnom; const double* x0; int kmax, pb; const double* bb; const double* taub; const double* wb; const int* fsb;
+  const double* xsb; const double* tsb; const double* tstb; int* status; double* xend; double* vent; double* vabs;
+  double* qmax; double* qmin; double* tmax; int keep; int* pk; double* bk; double* tauk; double* wk; int* fsk;
+  double* xsk; double* tsk; double* tstk; int* next;
+} locked_args;
+static void* locked_range(void* argp) {
+  const locked_args* A = (const locked_args*)argp;
+  void* stepv = A->stepv; void* workv = A->workv; int n = A->n, m = A->m; const double* zs = A->zs;
+  const int* sizes = A->sizes; const double* su = A->su; const int* jplain = A->jplain; const int* jfl_off = A->jfl_off;
+  const int* jfl = A->jfl; const int* jlk_off = A->jlk_off; const int* jlk = A->jlk; int ne = A->ne;
+  const int* ent = A->ent; int nl = A->nl; const int* lk = A->lk; double hnom = A->hnom; const double* x0 = A->x0;
+  int kmax = A->kmax, pb = A->pb; const double* bb = A->bb; const double* taub = A->taub; const double* wb = A->wb;
+  const int* fsb = A->fsb; const double* xsb = A->xsb; const double* tsb = A->tsb; const double* tstb = A->tstb;
+  int* status = A->status; double* xend = A->xend; double* vent = A->vent; double* vabs = A->vabs;
+  double* qmax = A->qmax; double* qmin = A->qmin; double* tmax = A->tmax; int keep = A->keep; int* pk = A->pk;
+  double* bk = A->bk; double* tauk = A->tauk; double* wk = A->wk; int* fsk = A->fsk; double* xsk = A->xsk;
+  double* tsk = A->tsk; double* tstk = A->tstk;
   step_fn step = (step_fn)stepv;
   step_work ws = work_new(workv);  /* the step's work vectors: ws.arg, ws.res, ws.iw, ws.w */
   int nx = 2 * n, b, i, j, p, k;
@@ -266,7 +285,9 @@ int nmt_locked_batch(void* stepv, void* workv, int n, int m, int nbatch, const d
   int* off = (int*)calloc(n + 1, sizeof(int));
   double h0 = 0.0;
   for (i = 0; i < n; ++i) off[i + 1] = off[i] + sizes[i];
-  for (b = 0; b < nbatch; ++b) {
+  for (;;) {
+    b = __atomic_fetch_add(A->next, 1, __ATOMIC_RELAXED);
+    if (b >= A->nbatch) break;
     const double* z = zs + (size_t)b * m;
     double tf = z[m - 1];
     int rc = 0, P, K, s0 = 0, bad = 0;
@@ -419,6 +440,35 @@ int nmt_locked_batch(void* stepv, void* workv, int n, int m, int nbatch, const d
   }
   work_free(&ws); free(seg); free(bnd); free(fl); free(mids); free(dur); free(nst); free(fs); free(tau);
   free(wm); free(xs); free(ts); free(tst); free(p_buf); free(dx); free(xtmp); free(off);
+  return NULL;
+}
+/* Shoot a batch of plans with locked arcs (the per-plan results: see Shooter.locked_batch); nthreads > 1: the
+   plans shared out over that many threads (at most NMT_MAX_THREADS), each plan shot with the same arithmetic as
+   in one thread, into its own rows of the results. */
+#define NMT_MAX_THREADS 8
+int nmt_locked_batch(void* stepv, void* workv, int n, int m, int nbatch, const double* zs, const int* sizes,
+                     const double* su, const int* jplain, const int* jfl_off, const int* jfl, const int* jlk_off,
+                     const int* jlk, int ne, const int* ent, int nl, const int* lk, double hnom, const double* x0,
+                     int kmax, int pb, const double* bb, const double* taub, const double* wb, const int* fsb,
+                     const double* xsb, const double* tsb, const double* tstb, int* status, double* xend,
+                     double* vent, double* vabs, double* qmax, double* qmin, double* tmax, int keep, int* pk,
+                     double* bk, double* tauk, double* wk, int* fsk, double* xsk, double* tsk, double* tstk,
+                     int nthreads) {
+  int next = 0;
+  locked_args a = {stepv, workv, n, m, nbatch, zs, sizes, su, jplain, jfl_off, jfl, jlk_off, jlk, ne, ent, nl, lk,
+                   hnom, x0, kmax, pb, bb, taub, wb, fsb, xsb, tsb, tstb, status, xend, vent, vabs, qmax, qmin, tmax,
+                   keep, pk, bk, tauk, wk, fsk, xsk, tsk, tstk, &next};
+  int T = nthreads < nbatch ? nthreads : nbatch, t;
+  if (T > NMT_MAX_THREADS) T = NMT_MAX_THREADS;
+  if (T < 2) { locked_range(&a); return 0; }
+  /* each thread takes the next plan when it is done with one (a finite-difference batch's plans differ in how
+     much of the base rollout they reshoot) */
+  pthread_t th[NMT_MAX_THREADS];
+  int started[NMT_MAX_THREADS];
+  for (t = 1; t < T; ++t) started[t] = pthread_create(&th[t], NULL, locked_range, &a) == 0;
+  locked_range(&a);  /* (where no thread started, this one shoots its share) */
+  for (t = 1; t < T; ++t)
+    if (started[t]) pthread_join(th[t], NULL);
   return 0;
 }
 
@@ -495,6 +545,33 @@ def _addr(a: np.ndarray) -> int:
         return a.ctypes.data
 
 
+#: The driver's compiler flags (``-pthread``: :meth:`Shooter.locked_batch` splits its batches over threads).
+_DRIVER_FLAGS = ("-O2", "-fPIC", "-shared", "-pthread")
+
+
+def _default_threads() -> int:
+    """Threads of :meth:`Shooter.locked_batch`: ``ZNW_PIN_THREADS`` when set (1: none); else 1 in a worker of a
+    process pool (``multiprocessing``: the pool spreads the work over the CPUs already), and otherwise the CPUs
+    this process may run on, at most 2."""
+    env = os.environ.get("ZNW_PIN_THREADS")
+    if env:
+        try:
+            return max(1, int(env))
+        except ValueError:
+            logger.warning("ZNW_PIN_THREADS=%r is not an integer; using 1 thread", env)
+            return 1
+    if multiprocessing.parent_process() is not None:
+        return 1
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    return max(1, min(2, cpus))
+
+
+#: Plans per thread below which :meth:`Shooter.locked_batch` stays in one thread (a thread costs about 50 µs).
+BATCH_PER_THREAD = 4
+
 _LOCK = threading.Lock()
 _DRIVER: ctypes.CDLL | None = None
 _DRIVER_TRIED = False
@@ -509,7 +586,7 @@ def _driver() -> ctypes.CDLL | None:
         _DRIVER_TRIED = True
         if os.environ.get("ZNW_PIN_NO_COMPILE"):
             return None
-        key = hashlib.sha256(DRIVER_SOURCE.encode()).hexdigest()[:16]
+        key = hashlib.sha256((DRIVER_SOURCE + " ".join(_DRIVER_FLAGS)).encode()).hexdigest()[:16]
         lib = cache_dir() / f"nmt_driver_{key}.so"
         if not lib.exists():
             cc = next((shutil.which(c) for c in (os.environ.get("CC"), "cc", "gcc", "clang") if c and shutil.which(c)), None)
@@ -522,7 +599,7 @@ def _driver() -> ctypes.CDLL | None:
                     out = os.path.join(tmp, "nmt.so")
                     with open(src, "w") as fh:
                         fh.write(DRIVER_SOURCE)
-                    subprocess.run([cc, "-O2", "-fPIC", "-shared", src, "-o", out, "-lm"], check=True, capture_output=True,
+                    subprocess.run([cc, *_DRIVER_FLAGS, src, "-o", out, "-lm"], check=True, capture_output=True,
                                    timeout=120)
                     os.replace(out, lib)
             except (OSError, subprocess.SubprocessError) as exc:
@@ -540,7 +617,7 @@ def _driver() -> ctypes.CDLL | None:
         fl = cdll.nmt_locked_batch
         ci, cd = ctypes.c_int, ctypes.c_double
         fl.argtypes = [vp, vp, ci, ci, ci, vp, vp, vp, vp, vp, vp, vp, vp, ci, vp, ci, vp, cd, vp, ci, ci, vp, vp,
-                       vp, vp, vp, vp, vp, vp, vp, vp, vp, vp, vp, vp, ci, vp, vp, vp, vp, vp, vp, vp, vp]
+                       vp, vp, vp, vp, vp, vp, vp, vp, vp, vp, vp, vp, ci, vp, vp, vp, vp, vp, vp, vp, vp, ci]
         fl.restype = ctypes.c_int
         ft = cdll.nmt_transfer
         ft.argtypes = [vp, vp, ci, ci, vp, cd, cd, vp, vp, vp, vp, vp, ci, vp, vp, vp]
@@ -643,6 +720,9 @@ class Shooter:
         self.n = eng.n
         self.h = float(step_size)
         self.model = model  # for the mixed step (plans with mixed arcs), built on first use
+        #: Threads of :meth:`locked_batch` (None: :func:`_default_threads` at every call; the answers do not
+        #: depend on it).
+        self.threads: int | None = None
         self._mixed: MixedStep | None = None
         self._c = None
         self._step_addr: int | None = None
@@ -672,6 +752,7 @@ class Shooter:
         """A shooter on the same engine (and arm) with another nominal step, s."""
         out = Shooter(self.eng, step_size, self.model)
         out._mixed = self._mixed
+        out.threads = self.threads
         return out
 
     @property
@@ -867,7 +948,8 @@ class Shooter:
                        *[_addr(a) for a in b_arrays], _addr(status), _addr(xend), _addr(vent),
                        _addr(vabs), _addr(qmax), _addr(qmin), _addr(tmax), int(keep),
                        _addr(pk), _addr(kb), _addr(ktau), _addr(kw), _addr(kf),
-                       _addr(kxs), _addr(kts), _addr(ktst))
+                       _addr(kxs), _addr(kts), _addr(ktst),
+                       (self.threads or _default_threads()) if B >= 2 * BATCH_PER_THREAD else 1)
         kept = None
         if keep and status[0] == 0:
             P, K = int(pk[0]), int(pk[1])
