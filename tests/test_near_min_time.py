@@ -668,6 +668,31 @@ def test_a_locked_batch_over_threads_is_the_one_thread_batch_to_the_bit() -> Non
     assert failed > 0  # (the failures' positions were compared too)
 
 
+def _pool_threads() -> int:
+    from ocp.near_min_time.shooting import _default_threads
+
+    return _default_threads()
+
+
+def test_the_batches_threads_follow_the_environment_and_stay_one_in_a_pool_worker(monkeypatch) -> None:
+    import multiprocessing as mp
+    import os
+
+    from ocp.near_min_time.shooting import _default_threads
+
+    monkeypatch.setenv("ZNW_PIN_THREADS", "3")
+    assert _default_threads() == 3
+    monkeypatch.setenv("ZNW_PIN_THREADS", "0")
+    assert _default_threads() == 1
+    monkeypatch.setenv("ZNW_PIN_THREADS", "two")
+    assert _default_threads() == 1
+    monkeypatch.delenv("ZNW_PIN_THREADS")
+    assert _default_threads() == max(1, min(2, len(os.sched_getaffinity(0))))
+    if "fork" in mp.get_all_start_methods():
+        with mp.get_context("fork").Pool(1) as pool:
+            assert pool.apply(_pool_threads) == 1
+
+
 def test_coast_structure_answers_where_cruise_and_hold_cannot() -> None:
     """2R with a 1 rad/s limit on the shoulder: its cruise at the limit needs more than its bound while
     the elbow bangs, and every bang-bang/cruise/hold structure fails (``coast=False``: no plan). The

@@ -12,9 +12,10 @@ the arithmetic of the Python path, so the results are the same to the bit; only 
 the extrema the NLP needs are returned), and batches of plans with locked arcs (:meth:`Shooter.locked_batch`:
 cruise entries, extrema and the locked joints' largest torques as well; a batch restarts from a base
 rollout's state where its phases first differ). A batch of at least ``2 · BATCH_PER_THREAD`` plans with
-locked arcs is shared out over :attr:`Shooter.threads` POSIX threads (``ZNW_PIN_THREADS``, default the CPUs
-the process may use, at most 2; 1 in a worker of a process pool): each thread takes the next plan when it is done with one, and every plan
-is shot with the same arithmetic as in one thread, so the results are the same to the bit.
+locked arcs is shared out over :attr:`Shooter.threads` POSIX threads (``ZNW_PIN_THREADS``, default the
+CPUs the process may use, at most 2; 1 in a worker of a process pool): each thread takes the next plan
+when it is done with one, and every plan is shot with the same arithmetic as in one thread, so the
+results are the same to the bit.
 
 Units: times s, states ``x = (q, v)`` rad or m and rad/s or m/s, torques N·m or N.
 """
@@ -549,17 +550,23 @@ def _addr(a: np.ndarray) -> int:
 _DRIVER_FLAGS = ("-O2", "-fPIC", "-shared", "-pthread")
 
 
+@functools.lru_cache(maxsize=4)
+def _threads_from_env(env: str) -> int:
+    """``ZNW_PIN_THREADS`` as a thread count (at least 1; not an integer: 1, said once)."""
+    try:
+        return max(1, int(env))
+    except ValueError:
+        logger.warning("ZNW_PIN_THREADS=%r is not an integer; the planner's batches use 1 thread", env)
+        return 1
+
+
 def _default_threads() -> int:
     """Threads of :meth:`Shooter.locked_batch`: ``ZNW_PIN_THREADS`` when set (1: none); else 1 in a worker of a
     process pool (``multiprocessing``: the pool spreads the work over the CPUs already), and otherwise the CPUs
     this process may run on, at most 2."""
     env = os.environ.get("ZNW_PIN_THREADS")
     if env:
-        try:
-            return max(1, int(env))
-        except ValueError:
-            logger.warning("ZNW_PIN_THREADS=%r is not an integer; using 1 thread", env)
-            return 1
+        return _threads_from_env(env)
     if multiprocessing.parent_process() is not None:
         return 1
     try:
@@ -569,7 +576,8 @@ def _default_threads() -> int:
     return max(1, min(2, cpus))
 
 
-#: Plans per thread below which :meth:`Shooter.locked_batch` stays in one thread (a thread costs about 50 µs).
+#: Plans per thread below which :meth:`Shooter.locked_batch` stays in one thread (UR5-3, 9 plans: 0.36 ms in one
+#: thread, 0.25 ms in two; Panda-7, 16 plans: 14 and 7 ms).
 BATCH_PER_THREAD = 4
 
 _LOCK = threading.Lock()
