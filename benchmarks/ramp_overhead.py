@@ -52,13 +52,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from near_min_time import ARMS  # noqa: E402  (the benchmark's arms, by the same keys)
 
+from znw_pin.mass_matrix import mass_matrix  # noqa: E402
+
 CHOICES = ("locked", "own", "help")
-
-
-def mass_matrix(model, data, q: np.ndarray) -> np.ndarray:
-    """M(q), symmetric (CRBA fills the upper triangle)."""
-    m = pin.crba(model, data, q)
-    return np.triu(m) + np.triu(m, 1).T
 
 
 def helping_signs(model, data, q: np.ndarray, b: int, sb: float) -> np.ndarray:

@@ -14,7 +14,9 @@ from znw_pin import load_arm
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
-from ramp_overhead import helping_signs, main, mass_matrix, ramp_terms, ramp_time  # noqa: E402
+from ramp_overhead import helping_signs, main, ramp_terms, ramp_time  # noqa: E402
+
+from znw_pin.mass_matrix import mass_matrix  # noqa: E402
 
 
 @pytest.mark.parametrize("name, kw", [("two_link_ibm7535", {}),
