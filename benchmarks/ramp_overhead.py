@@ -52,17 +52,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from near_min_time import ARMS  # noqa: E402  (the benchmark's arms, by the same keys)
 
+from ocp.near_min_time.ramps import helping_signs  # noqa: E402  (the ramp stage's helping signs)
 from znw_pin.mass_matrix import mass_matrix  # noqa: E402
 
 CHOICES = ("locked", "own", "help")
-
-
-def helping_signs(model, data, q: np.ndarray, b: int, sb: float) -> np.ndarray:
-    """Per joint, the torque sign that accelerates ``b`` in the direction ``sb`` fastest at rest at ``q``."""
-    s = sb * np.sign(np.linalg.inv(mass_matrix(model, data, q))[:, b])
-    s[s == 0] = sb
-    s[b] = sb
-    return s
 
 
 def ramp_time(model, data, q: np.ndarray, b: int, signs: np.ndarray, u: np.ndarray, v_max: np.ndarray,

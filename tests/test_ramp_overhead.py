@@ -1,4 +1,4 @@
-"""``benchmarks/ramp_overhead.py``: the helping signs, the ramp times, against closed forms."""
+"""``benchmarks/ramp_overhead.py`` and the ramp stage's helping signs, against closed forms."""
 
 from __future__ import annotations
 
@@ -14,7 +14,9 @@ from znw_pin import load_arm
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
-from ramp_overhead import helping_signs, main, ramp_terms, ramp_time  # noqa: E402
+from ramp_overhead import main, ramp_terms, ramp_time  # noqa: E402
+
+from ocp.near_min_time.ramps import helping_signs  # noqa: E402
 
 from znw_pin.mass_matrix import mass_matrix  # noqa: E402
 

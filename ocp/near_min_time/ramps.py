@@ -49,7 +49,7 @@ from .nlp import NlpOutcome, StructureProblem, restore_terminal
 from .plan import BangBangPlan
 from .secant import secant_lm
 
-__all__ = ["Ramps", "ramps", "ramp_plan", "ramp_plans", "ramp_stage", "RampError"]
+__all__ = ["Ramps", "helping_signs", "ramps", "ramp_plan", "ramp_plans", "ramp_stage", "RampError"]
 
 logger = logging.getLogger(__name__)
 
@@ -186,6 +186,15 @@ def _ramp(st: _Stepper, x0: np.ndarray, signs: np.ndarray, b: int, v_max: np.nda
     raise RampError(f"joint {b} does not reach its velocity limit within {t_max:.3g} s")
 
 
+def helping_signs(model, data, q: np.ndarray, b: int, sb: float) -> np.ndarray:
+    """Per joint, the torque sign that accelerates ``b`` fastest in the direction ``sb`` (±1) at rest at ``q``:
+    ``sb·sign((M⁻¹)_ib)`` (``q̈_b = (M⁻¹(τ − g))_b`` is linear in τ, so over the torque box these signs
+    maximize it; 0 where a joint is not coupled to ``b``), ``sb`` for ``b`` itself."""
+    signs = sb * np.sign(np.linalg.inv(mass_matrix(model, data, q))[:, b])
+    signs[b] = sb
+    return signs
+
+
 def ramps(prob: StructureProblem, model, b: int | None = None) -> Ramps:
     """The ramps of ``prob``'s move (module docstring, step 1); ``b``: the bottleneck (default: the largest
     ``|Δq_i|/v_max,i``). Raises :class:`RampError` where the stage does not apply."""
@@ -202,8 +211,7 @@ def ramps(prob: StructureProblem, model, b: int | None = None) -> Ramps:
     data = model.createData()
 
     def helping(q: np.ndarray) -> np.ndarray:
-        m_inv = np.linalg.inv(mass_matrix(model, data, q))
-        return np.array([sb * np.sign(m_inv[i, b]) if i != b else sb for i in range(n)])
+        return helping_signs(model, data, q, b, sb)
 
     st = _Stepper(prob)
     t_scale = float(prob.t_scale)  # the problem's time scale (its first t_f), s

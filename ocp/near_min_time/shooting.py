@@ -569,11 +569,16 @@ def _default_threads() -> int:
         return _threads_from_env(env)
     if multiprocessing.parent_process() is not None:
         return 1
+    return max(1, min(2, _cpus()))
+
+
+@functools.lru_cache(maxsize=1)
+def _cpus() -> int:
+    """The CPUs this process may run on (read once)."""
     try:
-        cpus = len(os.sched_getaffinity(0))
+        return len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
-        cpus = os.cpu_count() or 1
-    return max(1, min(2, cpus))
+        return os.cpu_count() or 1
 
 
 #: Plans per thread below which :meth:`Shooter.locked_batch` stays in one thread (UR5-3, 9 plans: 0.36 ms in one
