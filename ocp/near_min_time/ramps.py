@@ -38,7 +38,7 @@ Units: s, rad or m, rad/s or m/s, N·m or N.
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -195,9 +195,11 @@ def helping_signs(model, data, q: np.ndarray, b: int, sb: float) -> np.ndarray:
     return signs
 
 
-def ramps(prob: StructureProblem, model, b: int | None = None) -> Ramps:
+def ramps(prob: StructureProblem, model, b: int | None = None, own: Sequence[int] = ()) -> Ramps:
     """The ramps of ``prob``'s move (module docstring, step 1); ``b``: the bottleneck (default: the largest
-    ``|Δq_i|/v_max,i``). Raises :class:`RampError` where the stage does not apply."""
+    ``|Δq_i|/v_max,i``); ``own``: helpers that bang toward their own targets in both ramps instead of
+    helping (``sign(Δq_i)`` up, its opposite down; the planner's stage passes none). Raises
+    :class:`RampError` where the stage does not apply."""
     n = len(prob.q0)
     vmax = np.where(np.isfinite(prob.v_max) & (prob.v_active if prob.v_active is not None else True),
                     prob.v_max, np.inf)
@@ -210,8 +212,14 @@ def ramps(prob: StructureProblem, model, b: int | None = None) -> Ramps:
     sb = float(np.sign(d[b]))
     data = model.createData()
 
+    own_joints = [int(j) for j in own if int(j) != b]
+    if any(not 0 <= j < n for j in own_joints):
+        raise RampError(f"own helpers {list(own)} are not joints 0..{n - 1}")
+
     def helping(q: np.ndarray) -> np.ndarray:
-        return helping_signs(model, data, q, b, sb)
+        signs = helping_signs(model, data, q, b, sb)
+        signs[own_joints] = np.sign(d[own_joints])
+        return signs
 
     st = _Stepper(prob)
     t_scale = float(prob.t_scale)  # the problem's time scale (its first t_f), s
