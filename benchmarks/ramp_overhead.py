@@ -135,6 +135,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"--arm: {args.arm} has joints without a velocity limit; the ramps need one on every joint",
               file=sys.stderr)
         return 2
+    wrong = [k for k, r in enumerate(rows) if len(r["q0"]) != arm.n]
+    if wrong:
+        print(f"--bench: moves {wrong} of {args.bench} do not have the {arm.n} joints of --arm {args.arm}", file=sys.stderr)
+        return 2
     print(f"{args.arm}: t_f over the velocity bound t_v, and the ramp terms (t_up + t_down)/2 by the other joints' "
           f"torques (step {args.step:g} s)")
     print(f"{'move':>4} {'b':>22} {'t_v':>8} | {'estimate locked':>15} {'own':>8} {'help':>8} | "

@@ -89,7 +89,7 @@ class Probe:
         self.u = np.asarray(arm.effort_limit, float)
         self.vm = velocity_limit(arm)
         if not np.isfinite(self.vm).any():
-            raise SystemExit("transfer_levels: the arm has no velocity limits (the ramp stage needs them)")
+            raise ValueError("the arm has no velocity limits (the ramp stage needs them)")
         self.prob = StructureProblem(Shooter.for_model(arm.model, 1 / 60), self.q0, self.qf, self.u, self.vm,
                                      np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float), 1.0)
         own_t = np.abs(self.qf - self.q0) / self.vm
@@ -263,15 +263,19 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     name, kw = ARMS[args.arm]
     arm = load_arm(name, **kw)
+    if not np.isfinite(velocity_limit(arm)).any():
+        print(f"transfer_levels: --arm {args.arm} has no velocity limits; the ramp stage needs them", file=sys.stderr)
+        return 2
+    wrong = [k for k in picks if len(rows[k]["q0"]) != arm.n]
+    if wrong:
+        print(f"transfer_levels: moves {wrong} of {args.bench} do not have the {arm.n} joints of --arm {args.arm}",
+              file=sys.stderr)
+        return 2
     print("| move | b | own | ramp estimate s | EMTC s | gap % | SLSQP | end residual | transfer: locked τ/τ_max, "
           "v/v_max | whole motion: end error q, v | whole: locked τ/τ_max (joint), v/v_max |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for k in picks:
         row = rows[k]
-        if len(row["q0"]) != arm.n:
-            print(f"transfer_levels: move {k} of {args.bench} has {len(row['q0'])} joints, --arm {args.arm} has {arm.n}",
-                  file=sys.stderr)
-            return 2
         try:
             pr = Probe(arm, np.array(row["q0"]), np.array(row["qf"]), own, args.rho, args.step)
         except RampError as exc:

@@ -77,7 +77,9 @@ def test_bad_input_is_one_line_and_a_nonzero_exit(tmp_path, capsys) -> None:
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--bench" in err[0] and "moves.jsonl" in err[0]
     (tmp_path / "moves.jsonl").write_text(json.dumps({"q0": Q0.tolist(), "qf": QF.tolist()}) + "\n")
-    for bad, field in ((["--own", "x,y"], "--own"), (["--moves", "3"], "--moves"), (["--level", "0"], "--level")):
-        assert main(["--arm", "ur5-3", "--bench", str(tmp_path), *bad]) == 2
-        err = capsys.readouterr().err.strip().splitlines()
-        assert len(err) == 1 and field in err[0]
+    for arm, bad, field in (("ur5-3", ["--own", "x,y"], "--own"), ("ur5-3", ["--moves", "3"], "--moves"),
+                            ("ur5-3", ["--level", "0"], "--level"), ("ur5-6", [], "--arm ur5-6")):
+        assert main(["--arm", arm, "--bench", str(tmp_path), *bad]) == 2
+        out = capsys.readouterr()
+        err = out.err.strip().splitlines()
+        assert len(err) == 1 and field in err[0] and out.out == ""  # no partial output
