@@ -53,6 +53,13 @@ from znw_pin import load_arm  # noqa: E402
 from znw_pin.mass_matrix import mass_matrix  # noqa: E402
 
 
+#: A transfer fits when it meets its equations to this (rad, rad/s) and its bounds to this share.
+TRANSFER_FIT = 1e-6
+#: The whole motion fits when it ends at rest at qf to this (rad, rad/s; the ramps' linear cuts) and keeps its
+#: bounds to this share.
+WHOLE_FIT = 1e-3
+
+
 @dataclass
 class Transfer:
     """The helpers' transitions: per helper (in joint order, ``b`` left out) ``a1``, ``d1``, ``a2``, ``d2``."""
@@ -102,6 +109,7 @@ class Probe:
         self.helpers = [j for j in range(n) if j != self.b]
         self.ms = self.prob.shooter.mixed
         self.h = float(step)
+        self.fine = self.prob.shooter.with_step(self.h)  # (the transfer's rollouts)
 
     def _params(self, tau: np.ndarray, w: np.ndarray) -> np.ndarray:
         return self.ms.parameters(tau, w, np.zeros(self.n))[0]
@@ -138,15 +146,53 @@ class Probe:
         return sorted(float(e) for e in ev)
 
     def transfer(self, tr: Transfer) -> Check:
-        """The transfer from the up-ramp's end state, for ``T_c``."""
-        chk = Check(self.r.xa.copy(), np.zeros(self.n), np.zeros(self.n))
-        x = self.r.xa.copy()
-        ev = self._transfer_events(tr)
+        """The transfer from the up-ramp's end state, for ``T_c``: one rollout of its phases (the planner's
+        :meth:`~ocp.near_min_time.shooting.Shooter.rollout`, at most ``h`` a step, in one call into C where
+        the planner's driver is compiled)."""
+        n = self.n
+        ev = np.array(self._transfer_events(tr))
+        mids = 0.5 * (ev[:-1] + ev[1:])
+        modes = [self._modes(tr, t) for t in mids]
+        tau, w = np.array([m[0] for m in modes]), np.array([m[1] for m in modes])
+        ro = self.fine.rollout(self.r.xa, ev, tau, w)
+        chk = Check(ro.x[-1].copy(), np.zeros(n), np.zeros(n))
+        if not ro.ok:
+            chk.torque[:], chk.speed[:] = np.inf, np.inf
+            return chk
+        phase = np.repeat(np.arange(len(mids)), np.diff(ro.first_step))  # each step's phase
+        locked = np.concatenate([w[phase] == 0.0, w == 0.0])
+        torques = np.abs(np.concatenate([ro.tau_steps, ro.tau_start])) / self.u
+        chk.torque = np.max(np.where(locked, torques, 0.0), axis=0)
+        chk.speed = np.max(np.abs(ro.x[:, n:]), axis=0) / self.vm
+        return chk
+
+    def ramp(self, which: str) -> Check:
+        """One ramp's arcs (``"up"`` from rest at q0, ``"down"`` from the down-ramp's start state), simulated
+        forward."""
+        r, n = self.r, self.n
+        arcsets, lo, hi = (r.la, 0.0, r.ta) if which == "up" else (r.ld, r.ta + r.tc, r.tf)
+        ev = sorted({lo, hi, *(float(e) for arcs in arcsets for a in arcs for e in a[1:3] if lo <= e <= hi)})
+        chk = Check(np.zeros(2 * n), np.zeros(n), np.zeros(n))
+        x = np.concatenate([self.q0, np.zeros(n)]) if which == "up" else r.xd.copy()
         for t0, t1 in zip(ev[:-1], ev[1:]):
             if t1 > t0:
-                x = self._run(x, t0, t1, *self._modes(tr, 0.5 * (t0 + t1)), chk)
+                x = self._run(x, t0, t1, *self._ramp_modes(arcsets, 0.5 * (t0 + t1)), chk)
         chk.x = x
         return chk
+
+    def _ramp_modes(self, arcsets: list[list[tuple]], t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Torques and drive mask at time ``t`` of a ramp, from its arcs."""
+        n = self.n
+        tau, w = np.zeros(n), np.ones(n)
+        for j in range(n):
+            kind = next((a[0] for a in arcsets[j] if a[1] <= t <= a[2]), None)
+            if kind is None:
+                raise RuntimeError(f"joint {j} has no ramp arc at {t:.6f} s")
+            if kind == "c":
+                w[j] = 0.0
+            else:
+                tau[j] = float(kind) * self.u[j]
+        return tau, w
 
     def whole(self, tr: Transfer) -> Check:
         """The whole motion from rest at q0: the up-ramp's arcs, the transfer, the down-ramp's arcs."""
@@ -164,18 +210,7 @@ class Probe:
             if t1 <= t0:
                 continue
             tm = 0.5 * (t0 + t1)
-            if ta <= tm <= te:
-                tau, w = self._modes(tr, tm - ta)
-            else:
-                tau, w = np.zeros(n), np.ones(n)
-                for j in range(n):
-                    kind = next((a[0] for a in (r.la[j] if tm < ta else r.ld[j]) if a[1] <= tm <= a[2]), None)
-                    if kind is None:
-                        raise RuntimeError(f"joint {j} has no ramp arc at {tm:.6f} s")
-                    if kind == "c":
-                        w[j] = 0.0
-                    else:
-                        tau[j] = float(kind) * self.u[j]
+            tau, w = self._modes(tr, tm - ta) if ta <= tm <= te else self._ramp_modes(r.la if tm < ta else r.ld, tm)
             x = self._run(x, t0, t1, tau, w, chk)
         chk.x = x
         return chk
@@ -235,7 +270,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--moves", type=int, nargs="+", help="move numbers (default: every move)")
     ap.add_argument("--own", default="none", help="'none', 'auto' (see --rho) or joint numbers, e.g. 3,4")
     ap.add_argument("--rho", type=float, default=0.75, help="--own auto: own time at least this share of b's")
-    ap.add_argument("--level", type=float, default=0.4, help="the seed's transition level, a share of the bound")
+    ap.add_argument("--level", type=float, nargs="+", default=[0.4, 0.25, 0.6],
+                    help="the seeds' transition levels, shares of the bound, tried in turn until a transfer fits")
     ap.add_argument("--step", type=float, default=5e-4, help="largest simulation step, s")
     ap.add_argument("--maxiter", type=int, default=150)
     args = ap.parse_args(argv)
@@ -244,7 +280,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"transfer_levels: --bench {args.bench}: no moves.jsonl there (run benchmarks/near_min_time.py "
               "with --out first)", file=sys.stderr)
         return 2
-    if not 0.0 < args.level <= 1.0 or args.step <= 0.0 or args.maxiter < 1:
+    if not all(0.0 < lv <= 1.0 for lv in args.level) or args.step <= 0.0 or args.maxiter < 1:
         print("transfer_levels: --level must be in (0, 1], --step positive, --maxiter at least 1", file=sys.stderr)
         return 2
     if args.own in ("none", "auto"):
@@ -271,9 +307,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"transfer_levels: moves {wrong} of {args.bench} do not have the {arm.n} joints of --arm {args.arm}",
               file=sys.stderr)
         return 2
-    print("| move | b | own | ramp estimate s | EMTC s | gap % | SLSQP | end residual | transfer: locked τ/τ_max, "
-          "v/v_max | whole motion: end error q, v | whole: locked τ/τ_max (joint), v/v_max |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| move | b | own | ramp estimate s | EMTC s | gap % | seed level | SLSQP | end residual | transfer: locked "
+          "τ/τ_max, v/v_max | whole motion: end error q, v | whole: locked τ/τ_max (joint), v/v_max | whole fits |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    tally = [0, 0, 0, 0]
     for k in picks:
         row = rows[k]
         try:
@@ -282,21 +319,41 @@ def main(argv: list[str] | None = None) -> int:
             print(f"| {k} | — | — | no ramps: {exc} | | | | | | | |")
             continue
         emtc = (row.get("emtc") or {}).get("tf")
-        tr, res, secs = pr.solve(args.level, args.maxiter)
-        t = pr.transfer(tr)
-        hs = pr.helpers
-        n = arm.n
-        end = float(np.max(np.abs(np.concatenate([t.x[hs] - pr.r.xd[hs],
-                                                   t.x[[n + j for j in hs]] - pr.r.xd[[n + j for j in hs]]]))))
+        hs, n = pr.helpers, arm.n
+        best = None
+        for level in args.level:  # the seeds' levels in turn, until a transfer fits
+            tr, res, secs = pr.solve(level, args.maxiter)
+            t = pr.transfer(tr)
+            end = float(np.max(np.abs(np.concatenate([t.x[hs] - pr.r.xd[hs],
+                                                       t.x[[n + j for j in hs]] - pr.r.xd[[n + j for j in hs]]]))))
+            fits = end <= TRANSFER_FIT and max(t.torque.max(), t.speed.max()) <= 1.0 + TRANSFER_FIT
+            spent = secs + (best[6] if best is not None else 0.0)
+            if best is None or fits or end < best[4]:
+                best = (level, tr, res, t, end, fits, spent)
+            else:
+                best = best[:6] + (spent,)
+            if fits:
+                break
+        level, tr, res, t, end, fits, secs = best
         w = pr.whole(tr)
         jt = int(np.argmax(w.torque))
+        whole_fits = bool(np.max(np.abs(w.x[:n] - pr.qf)) <= WHOLE_FIT and np.max(np.abs(w.x[n:])) <= WHOLE_FIT
+                          and max(w.torque.max(), w.speed.max()) <= 1.0 + WHOLE_FIT)
+        within = emtc is not None and pr.r.tf <= 1.01 * emtc
+        tally[0] += 1
+        tally[1] += int(fits)
+        tally[2] += int(whole_fits)
+        tally[3] += int(whole_fits and within)
         gap = f"{(pr.r.tf / emtc - 1) * 100:+.2f}" if emtc else "—"
         emtc_s = f"{emtc:.6f}" if emtc else "—"
         status = "ok" if res.success else str(res.message)
-        print(f"| {k} | {pr.b} | {','.join(map(str, pr.own)) or '—'} | {pr.r.tf:.6f} | {emtc_s} | {gap} | "
+        print(f"| {k} | {pr.b} | {','.join(map(str, pr.own)) or '—'} | {pr.r.tf:.6f} | {emtc_s} | {gap} | {level:g} | "
               f"{status} ({res.nit} it, {secs:.0f} s) | {end:.1e} | {t.torque.max():.3f}, {t.speed.max():.4f} | "
               f"{np.max(np.abs(w.x[:n] - pr.qf)):.1e}, {np.max(np.abs(w.x[n:])):.1e} | "
-              f"{w.torque.max():.3f} ({jt}), {w.speed.max():.4f} |", flush=True)
+              f"{w.torque.max():.3f} ({jt}), {w.speed.max():.4f} | {'yes' if whole_fits else 'no'} |", flush=True)
+    print(f"\n{arm.name}: {len(picks)} moves; ramps on {tally[0]}; a transfer within its bounds on {tally[1]}; the whole "
+          f"motion within its bounds (to {WHOLE_FIT:g}) on {tally[2]}, {tally[3]} of them with a ramp estimate within "
+          "1 % of EMTC's t_f")
     return 0
 
 

@@ -7,9 +7,11 @@ leaving them on interior arcs while ``b`` cruises. This stage builds that motion
 
 1. **Ramps.** From rest at q0, ``b`` bangs toward its target and every helper bangs with the sign
    ``σ_b·sign((M⁻¹)_ib)`` (at q0: the sign that helps ``b`` accelerate), locked when it reaches its own
-   limit (released with the sign of the excess, and locked again when it is back, where its holding
-   torque would exceed its bound), until ``b`` reaches its limit at ``t_a``. The same backward in time
-   from rest at qf (signs from M⁻¹ at qf), until ``t_d``. ``b`` cruises in between for ``T_c`` = the remaining distance / v_max,b, so
+   limit, until ``b`` reaches its limit at ``t_a``. Where a locked helper's holding torque would exceed
+   its bound it is released with the sign of the excess and locked again when it is back; where no
+   torque within its bound can keep it on its limit (the others' motion drags it past), it turns
+   earlier and reaches the limit later (:func:`_ramp`). The same backward in time from rest at qf
+   (signs from M⁻¹ at qf), until ``t_d``. ``b`` cruises in between for ``T_c`` = the remaining distance / v_max,b, so
    the **ramp estimate** of t_f is ``t_a + T_c + t_d`` (the helpers' motion between the ramps left out).
 2. **Transfer.** Between the ramps every helper makes a transition (a bang) from its limit speed to a
    coast speed, coasts, and makes a transition back to its limit speed at the start of the down-ramp
@@ -145,24 +147,43 @@ class _Stepper:
         return np.asarray(xn).reshape(-1), np.asarray(tq).reshape(-1)
 
 
-def _ramp(st: _Stepper, x0: np.ndarray, signs: np.ndarray, b: int, v_max: np.ndarray, h: float, direction: float,
-          t_max: float) -> tuple[float, np.ndarray, list[list[tuple]]]:
-    """Bang every joint with ``signs`` from ``x0`` (``direction`` −1: backward in time), locking each joint when
-    it reaches its velocity limit, until ``b`` reaches its own. A locked helper whose holding torque exceeds its
-    bound is released, with the sign of the excess (it cannot be held there, so it drops below its limit), and
-    locked again when it is back. Returns ``(duration, end state, per joint its arcs)``, the arcs in the
-    simulation's own time (``(sign, t0, t1)`` bangs, ``("c", t0, t1)`` locks)."""
+class _Unheld(Exception):
+    """A locked helper that no torque within its bound keeps on its velocity limit in the simulation's time
+    direction (its holding torque past the bound on the side that pushes it over): it must reach the limit
+    later. ``joint``; ``lo``, ``hi``: the start of the bang that brought it there and the instant it locked
+    (simulation time)."""
+
+    def __init__(self, joint: int, lo: float, hi: float):
+        super().__init__(joint, lo, hi)
+        self.joint, self.lo, self.hi = joint, lo, hi
+
+
+def _ramp_once(st: _Stepper, x0: np.ndarray, signs: np.ndarray, b: int, v_max: np.ndarray, h: float,
+               direction: float, t_max: float, turn: dict[int, float]) -> tuple[float, np.ndarray, list[list[tuple]]]:
+    """One simulation of :func:`_ramp`, helper ``j`` turning at ``turn[j]`` (simulation time) to the sign that
+    slows it in the simulation's time direction, until it reaches its limit; raises :class:`_Unheld`."""
     n = st.n
     locked = [False] * n
     sign = [float(sg) for sg in signs]
     start = [0.0] * n
+    pending = dict(turn)
     arcs: list[list[tuple]] = [[] for _ in range(n)]
     x, t = x0.copy(), 0.0
     while t < t_max:
+        for j in [j for j, tj in pending.items() if t >= tj]:
+            del pending[j]
+            if not locked[j]:  # (the bang that took it to its limit turned)
+                arcs[j].append((sign[j], start[j], t))
+                sign[j], start[j] = -sign[j], t
         modes = tuple(("l",) if locked[j] else (("+",) if sign[j] > 0 else ("-",)) for j in range(n))
         xn, tq = st.step(x, direction * h, modes)
         if not np.all(np.isfinite(xn)):
             raise RampError("the ramp simulation diverged")
+        for j in range(n):
+            if locked[j] and j != b and abs(tq[j]) > st.u[j] * (1.0 + 1e-9) \
+                    and np.sign(tq[j]) == -direction * np.sign(xn[n + j]):
+                # (every torque within the bound lets it pass its limit in this time direction)
+                raise _Unheld(j, arcs[j][-1][1] if arcs[j] else 0.0, start[j])
         over = [j for j in range(n) if not locked[j] and abs(xn[n + j]) >= v_max[j]]
         if over:  # the first joint to reach its limit in this step: cut there (linearly) and locked
             frac = {j: (v_max[j] - abs(x[n + j])) / max(abs(xn[n + j]) - abs(x[n + j]), 1e-300) for j in over}
@@ -179,11 +200,51 @@ def _ramp(st: _Stepper, x0: np.ndarray, signs: np.ndarray, b: int, v_max: np.nda
         else:
             t += h
             for j in range(n):
-                if locked[j] and j != b and abs(tq[j]) > st.u[j] * (1.0 + 1e-9):
+                if locked[j] and j != b and abs(tq[j]) > st.u[j] * (1.0 + 1e-9):  # (the sign of the excess slows it)
                     arcs[j].append(("c", start[j], t))
                     locked[j], start[j], sign[j] = False, t, float(np.sign(tq[j]))
         x = xn
     raise RampError(f"joint {b} does not reach its velocity limit within {t_max:.3g} s")
+
+
+def _ramp(st: _Stepper, x0: np.ndarray, signs: np.ndarray, b: int, v_max: np.ndarray, h: float, direction: float,
+          t_max: float) -> tuple[float, np.ndarray, list[list[tuple]]]:
+    """Bang every joint with ``signs`` from ``x0`` (``direction`` −1: backward in time), locking each joint when
+    it reaches its velocity limit, until ``b`` reaches its own. A locked helper whose holding torque exceeds its
+    bound is released: where the sign of the excess takes it below its limit, with that sign, and locked again
+    when it is back; where no torque within its bound keeps it at or below its limit (the excess on the other
+    side: in forward time, a helper that the others' motion drags past its limit), it must reach the limit
+    later, so it turns to the sign that slows it at the latest instant before it reached its limit from which
+    it is not dragged past it (bisection to a step, on the simulation's time), and locks when it reaches the
+    limit. Returns ``(duration, end state, per joint its arcs)``, the arcs in the simulation's own time
+    (``(sign, t0, t1)`` bangs, ``("c", t0, t1)`` locks)."""
+    turn: dict[int, float] = {}
+    for _round in range(2 * st.n):
+        try:
+            return _ramp_once(st, x0, signs, b, v_max, h, direction, t_max, turn)
+        except _Unheld as un:
+            j = un.joint
+            if j in turn:
+                raise RampError(f"joint {j} cannot be held on its velocity limit in a ramp") from None
+            lo, hi = un.lo, un.hi
+            trial = dict(turn)
+            trial[j] = lo
+            try:
+                _ramp_once(st, x0, signs, b, v_max, h, direction, t_max, trial)
+            except _Unheld as un2:
+                if un2.joint == j:
+                    raise RampError(f"joint {j} cannot be held on its velocity limit in a ramp") from None
+            while hi - lo > h:  # the latest turn from which the joint is not dragged past its limit
+                mid = 0.5 * (lo + hi)
+                trial[j] = mid
+                try:
+                    _ramp_once(st, x0, signs, b, v_max, h, direction, t_max, trial)
+                    ok = True
+                except _Unheld as un2:
+                    ok = un2.joint != j
+                lo, hi = (mid, hi) if ok else (lo, mid)
+            turn[j] = lo
+    raise RampError("the ramp's helpers cannot be held on their velocity limits")
 
 
 def helping_signs(model, data, q: np.ndarray, b: int, sb: float) -> np.ndarray:
