@@ -235,8 +235,8 @@ class _Evaluator:
         self._batch = self._plain and prob.shooter.has_plain_batch
         self._last: tuple[bytes, PhaseRollout] | None = None  # the last rollout shot (plans with locked arcs)
         self._lbatch = False
-        # mixed or glued arcs: the plan objects' path (StructureProblem.rollout), no batch
-        self._mixed = plan.has_mixed or plan.has_glue
+        # mixed, level or glued arcs: the plan objects' path (StructureProblem.rollout), no batch
+        self._mixed = plan.has_mixed or plan.has_glue or plan.has_levels
         if not self._plain and not self._mixed:
             self._layout_locked(prob, plan)
             self._lbatch = prob.shooter.has_locked_batch

@@ -39,7 +39,14 @@ t_f (the structure of the exact minimum-time motions of the thesis arms). An eve
   full torque would need more than the bound to hold the cruising bottleneck on its limit: the helper
   gives way just enough. In a phase where ``b`` is not locked the mixed arc has no effect (the joint
   applies its bang-bang torque there). Its arc letter is ``x``. Two mixed arcs with one partner at
-  the same time are singular (the rollout fails).
+  the same time are singular (the rollout fails), or
+* a **level arc** (``"v"``, sign kept): three instants ``a ≤ m ≤ b``; on ``[a, b]`` the joint applies the
+  constant interior torque ``α·τ_max,i`` with the level ``α = 2(m − a)/(b − a) − 1`` (0 where ``b = a``),
+  so the level is an unknown of the NLP like the instants and their order keeps it in ``[−1, 1]``
+  (:meth:`BangBangPlan.level_arcs`). The joint is not locked. It serves where a bang at full torque would
+  drag another joint past its bound or limit (the ramp stage's transitions between the ramps). Its arc
+  letter is ``v``; glued (``"V"``) it has two instants, ``m`` and ``b``. A joint with level arcs is not
+  edited (:meth:`BangBangPlan.cleaned` and the structure edits leave it as it is).
 
 An arc kind in upper case (``"C"``, ``"X"``, ``"L"``, ...) is **glued** to the joint's previous event: it
 starts at that event's end and has one instant of its own, its end (:data:`GLUED`), so no bang arc can
@@ -59,18 +66,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["BangBangPlan", "TWO_INSTANTS", "KEEPS_SIGN", "LOCKED", "GLUED", "FROM_DYNAMICS"]
+__all__ = ["BangBangPlan", "TWO_INSTANTS", "THREE_INSTANTS", "KEEPS_SIGN", "LOCKED", "GLUED", "FROM_DYNAMICS"]
 
 #: Event kinds with two instants (an arc): cruise arcs, coasts, rests, mixed arcs.
 TWO_INSTANTS = "cklmrx"
+#: Event kinds with three instants: level arcs (start, level instant, end).
+THREE_INSTANTS = "v"
 #: Event kinds after which the torque keeps its sign.
-KEEPS_SIGN = "kmrx"
+KEEPS_SIGN = "kmrxv"
 #: Event kinds during which the joint is locked (q̈ = 0).
 LOCKED = "cklmrh"
 #: A two-instant kind in upper case is *glued*: the arc starts where the joint's previous event ends and
 #: has one instant of its own (its end), so the two cannot drift apart (a mixed arc between a cruise arc
 #: and a coast, where any bang between them would need more than the partner's bound).
-GLUED = TWO_INSTANTS.upper()
+GLUED = (TWO_INSTANTS + THREE_INSTANTS).upper()
 #: Event kinds during which the joint's torque comes from the dynamics (locked or mixed arcs), not a bang.
 FROM_DYNAMICS = LOCKED + "x"
 
@@ -102,10 +111,11 @@ class BangBangPlan:
         if self.events is None:
             self.events = ["s" * len(s) for s in self.switches]
         for s, e in zip(self.switches, self.events):
-            if len(s) != e.count("s") + e.count("h") + sum(e.count(k) for k in GLUED) \
-                    + 2 * sum(e.count(k) for k in TWO_INSTANTS) \
+            if len(s) != e.count("s") + e.count("h") + sum(e.count(k) for k in GLUED) + e.count("V") \
+                    + 2 * sum(e.count(k) for k in TWO_INSTANTS) + 3 * e.count("v") \
                     or ("h" in e and e[-1:] != "h") \
-                    or e.count("h") > 1 or e[:1] in tuple(GLUED) or set(e) - set("sh" + TWO_INSTANTS + GLUED):
+                    or e.count("h") > 1 or e[:1] in tuple(GLUED) \
+                    or set(e) - set("sh" + TWO_INSTANTS + THREE_INSTANTS + GLUED):
                 raise ValueError(f"events {e!r} do not match {len(s)} instants")
         if self.partners is not None or any("x" in e.lower() for e in self.events):
             parts = self.partners or [[] for _ in self.events]
@@ -130,9 +140,14 @@ class BangBangPlan:
 
     @property
     def has_cruise(self) -> bool:
-        """True when some joint has a cruise arc, a coast, a rest, a hold (a locked joint) or a mixed arc
-        (a torque from the dynamics: not a plain bang-bang plan)."""
-        return any(any(k in e.lower() for k in FROM_DYNAMICS) for e in self.events)
+        """True when some joint has a cruise arc, a coast, a rest, a hold (a locked joint), a mixed arc
+        (a torque from the dynamics) or a level arc: not a plain bang-bang plan."""
+        return any(any(k in e.lower() for k in FROM_DYNAMICS + "v") for e in self.events)
+
+    @property
+    def has_levels(self) -> bool:
+        """True when some joint has a level arc."""
+        return any("v" in e.lower() for e in self.events)
 
     @property
     def has_mixed(self) -> bool:
@@ -196,12 +211,19 @@ class BangBangPlan:
     # -- events ---------------------------------------------------------------------------------
     def _layout(self, joint: int) -> list[tuple[str, int, int]]:
         """Joint's events as ``(kind, index of the start instant, index of the end instant)`` into its
-        instants (lower-case kinds; a hold's end -1, t_f; a glued arc's start the previous event's end)."""
+        instants (lower-case kinds; a hold's end -1, t_f; a glued arc's start the previous event's end; a
+        level arc's level instant the one before its end)."""
         out, k = [], 0
         for e in self.events[joint]:
             if e in "sh":
                 out.append((e, k, k if e == "s" else -1))
                 k += 1
+            elif e == "V":
+                out.append(("v", k - 1, k + 1))
+                k += 2
+            elif e == "v":
+                out.append(("v", k, k + 2))
+                k += 3
             elif e in GLUED:
                 out.append((e.lower(), k - 1, k))
                 k += 1
@@ -265,6 +287,18 @@ class BangBangPlan:
                     out.append((i, a, b, *next(pj)))
         return out
 
+    def level_arcs(self) -> list[tuple[int, float, float, float]]:
+        """All level arcs as ``(joint, start, end, level α)`` (s; ``α = 2(m − a)/(b − a) − 1``, 0 where
+        ``b = a``)."""
+        out = []
+        for i in range(self.n):
+            s = self.switches[i]
+            for kind, ia, ib in self._layout(i):
+                if kind == "v":
+                    a, m, b = float(s[ia]), float(s[ib - 1]), float(s[ib])
+                    out.append((i, a, b, float(np.clip(2.0 * (m - a) / (b - a) - 1.0, -1.0, 1.0)) if b > a else 0.0))
+        return out
+
     def torque_arcs(self) -> list[tuple[int, float, float]]:
         """The arcs whose torque comes from the dynamics and is bounded: :meth:`locked_arcs`, then the mixed
         arcs (``(joint, start, end)``, s)."""
@@ -290,6 +324,8 @@ class BangBangPlan:
         return first_sign, np.array(inst, float), kinds
 
     def _with_joint(self, joint: int, first_sign: float, evs: list[tuple[str, float, float]]) -> BangBangPlan:
+        if "v" in self.events[joint].lower():
+            return self.copy()  # a joint with level arcs is not edited (its events do not hold the level instants)
         out = self.copy()
         sig, inst, kinds = self._from_events(first_sign, evs, self._glued(joint))
         out.first_sign[joint] = sig
@@ -297,6 +333,7 @@ class BangBangPlan:
         out.events[joint] = kinds
         if self.partners is not None and kinds.lower().count("x") != self.events[joint].lower().count("x"):
             raise ValueError(f"an edit of joint {joint} changes its mixed arcs ({self.events[joint]!r} -> {kinds!r})")
+
         return out
 
     # -- phases ---------------------------------------------------------------------------------
@@ -317,7 +354,7 @@ class BangBangPlan:
         w = np.ones((len(mids), self.n))
         for i in range(self.n):
             ev = self.events[i].lower()
-            if not any(k in ev for k in FROM_DYNAMICS):  # plain switches
+            if not any(k in ev for k in FROM_DYNAMICS + "v"):  # plain switches
                 cnt = np.searchsorted(self.switches[i], mids) if len(ev) else np.zeros(len(mids), int)
                 tau[:, i] = (self.first_sign[i] * u_max[i]) * (1.0 - 2.0 * (cnt % 2))
                 continue
@@ -331,6 +368,8 @@ class BangBangPlan:
             tau[:, i] = (self.first_sign[i] * u_max[i]) * (1.0 - 2.0 * (cnt % 2))
             for a, b in locks:
                 w[(mids > a) & (mids < b), i] = 0.0
+        for i, a, b, level in self.level_arcs():
+            tau[(mids > a) & (mids < b), i] = level * u_max[i]
         return bounds, tau, w
 
     def phases_mixed(self, u_max: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
@@ -351,7 +390,7 @@ class BangBangPlan:
 
     def patterns(self) -> list[str]:
         """Per joint, its arcs in time order: torque signs ``+``/``-``, ``c`` for a cruise arc, ``s`` for
-        a coast, ``h`` for a hold, ``x`` for a mixed arc (arcs of zero length dropped)."""
+        a coast, ``h`` for a hold, ``x`` for a mixed arc, ``v`` for a level arc (arcs of zero length dropped)."""
         out = []
         for i in range(self.n):
             sign = self.first_sign[i]
@@ -364,7 +403,7 @@ class BangBangPlan:
                     c = "+" if sign > 0 else "-"
                     if not pat or pat[-1] != c:
                         pat += c
-                if kind in FROM_DYNAMICS and b > a:
+                if kind in FROM_DYNAMICS + "v" and b > a:
                     pat += {"k": "c", "l": "s", "m": "s", "r": "s"}.get(kind, kind)
                 t0 = max(t0, b)
                 if kind not in KEEPS_SIGN:
@@ -380,8 +419,8 @@ class BangBangPlan:
         its switch (bang arcs next to a cruise arc are kept)."""
         out = self.copy()
         for i in range(self.n):
-            if "x" in self.events[i].lower() or self._glued(i):
-                continue  # a joint with mixed or glued arcs is kept as it is (its arcs are adjacent by design)
+            if "x" in self.events[i].lower() or "v" in self.events[i].lower() or self._glued(i):
+                continue  # a joint with mixed, level or glued arcs is kept as it is (its arcs are adjacent by design)
             sig = float(self.first_sign[i])
             evs = [(k, min(max(a, 0.0), self.tf), min(max(b, 0.0), self.tf)) for k, a, b in self.event_list(i)]
             evs = [("s", 0.5 * (a + b), 0.5 * (a + b)) if k in "cl" and b - a <= tol else (k, a, b) for k, a, b in evs]
@@ -413,8 +452,8 @@ class BangBangPlan:
         b = float(np.clip(t + width / 2, 0.0, self.tf))
         evs = self.event_list(joint)
         sig = float(self.first_sign[joint])
-        if any(k in FROM_DYNAMICS and ea < b and eb > a for k, ea, eb in evs):
-            return self.copy()  # never inside a cruise arc
+        if any(k in FROM_DYNAMICS + "v" and ea < b and eb > a for k, ea, eb in evs):
+            return self.copy()  # never inside a cruise or level arc
         if a <= 0.0:  # at the start: flip the first sign, switch back at b
             return self._with_joint(joint, -sig, evs + [("s", b, b)])
         if b >= self.tf:

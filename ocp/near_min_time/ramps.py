@@ -407,10 +407,11 @@ def _transfer(st: _Stepper, rp: Ramps, v_max: np.ndarray, mixed: dict, h: float,
 
 def _events_from_arcs(arcs: list[tuple]) -> tuple[float, list[float], str, list[tuple[int, float]]]:
     """``(first sign, instants, events, partners)`` of one joint's arcs in time order: ``(±1.0, t0, t1)``
-    bangs and ``("c" | "l" | "x", t0, t1[, (partner, sign)])`` cruise arcs, coasts and mixed arcs. A cruise
-    arc or coast flips the torque to the next bang's sign or keeps it (``c``/``k``, ``l``/``m``); a mixed
-    arc keeps it (a switch at its end where the next bang has the other sign); two bangs of opposite
-    signs meet at a switch; an arc that starts where a locked or mixed arc ends is glued to it."""
+    bangs and ``("c" | "l" | "x" | "v", t0, t1[, (partner, sign) | level])`` cruise arcs, coasts, mixed arcs and
+    level arcs. A cruise arc or coast flips the torque to the next bang's sign or keeps it (``c``/``k``,
+    ``l``/``m``); a mixed or level arc keeps it (a switch at its end where the next bang has the other sign);
+    a level arc's level instant goes before its end; two bangs of opposite signs meet at a switch; an arc
+    that starts where a locked, mixed or level arc ends is glued to it."""
     arcs = [a for a in arcs if a[2] > a[1] or not isinstance(a[0], float)]
     bangs = [a[0] for a in arcs if isinstance(a[0], float)]
     first = bangs[0] if bangs else 1.0
@@ -429,18 +430,21 @@ def _events_from_arcs(arcs: list[tuple]) -> tuple[float, list[float], str, list[
         if kind == "x":
             letter = "x"
             parts.append(a[3])
+        elif kind == "v":
+            letter = "v"
         elif kind == "c":
             letter = "c" if nxt == -cur else "k"
         else:
             letter = "l" if nxt == -cur else "m"
         if letter in "cl":
             cur = -cur
+        mid = [t0 + 0.5 * (float(a[3]) + 1.0) * (t1 - t0)] if kind == "v" else []  # (the level instant)
         if prev_locked_end is not None and t0 == prev_locked_end:
             ev += letter.upper()
-            inst.append(t1)
+            inst += mid + [t1]
         else:
             ev += letter
-            inst += [t0, t1]
+            inst += [t0] + mid + [t1]
         prev_locked_end = t1
     return first, inst, ev, parts
 
@@ -463,6 +467,43 @@ def _helper_arcs(vc: float, rp: Ramps, k: int, n: int, tsw_f: dict, tsw_b: dict,
     arcs.append(("x", a2, b2, (m2[1], m2[2])) if m2 else (1.0 if xd[n + k] > vc else -1.0, a2, b2))
     arcs += [tuple(a) for a in down]
     return arcs
+
+
+def level_plan(prob: StructureProblem, model, rp: Ramps, level: float) -> BangBangPlan:
+    """The ramps with **level transitions** between them: every helper ``k`` leaves its speed at the
+    up-ramp's end for its mean speed between the ramps ``v̄_k`` (within 0.99 of its limit) at the constant
+    torque ``±level·τ_max,k`` (a level arc), coasts, and reaches its speed at the down-ramp's start the same
+    way; the transitions' durations from the accelerations ``level·τ_max,k·(M_hh⁻¹)_kk`` at the ramps' ends
+    (``M_hh``: the helpers' block of M, ``b`` locked), at most 0.45 T_c each. A seed: the restoration and the
+    NLP meet the terminal equations and the bounds (where the full-torque transitions of
+    :func:`ramp_plans` need more than ``b``'s bound to hold ``b``, or drag a helper past its own)."""
+    n, b = len(prob.q0), rp.b
+    hs = [k for k in range(n) if k != b]
+    data = model.createData()
+    diag = []
+    for x in (rp.xa, rp.xd):
+        m = mass_matrix(model, data, x[:n])
+        diag.append(np.diag(np.linalg.inv(m[np.ix_(hs, hs)])))
+    vmax = np.asarray(prob.v_max, float)
+    u = np.asarray(prob.u_max, float)
+    fs, inst, evs = np.zeros(n), [None] * n, [""] * n
+    fs[b], inst[b], evs[b] = rp.sb, [rp.ta, rp.ta + rp.tc], "c"
+    for j, k in enumerate(hs):
+        vc = float(np.clip((rp.xd[k] - rp.xa[k]) / rp.tc, -0.99 * vmax[k], 0.99 * vmax[k]))
+        dv1, dv2 = vc - rp.xa[n + k], rp.xd[n + k] - vc
+        d1 = min(abs(dv1) / (level * u[k] * diag[0][j]), 0.45 * rp.tc)
+        d2 = min(abs(dv2) / (level * u[k] * diag[1][j]), 0.45 * rp.tc)
+        a1, b1 = rp.ta, rp.ta + d1
+        a2, b2 = rp.ta + rp.tc - d2, rp.ta + rp.tc
+        up, down = [list(a) for a in rp.la[k]], [list(a) for a in rp.ld[k]]
+        up[-1][2], down[0][1] = a1, b2
+        arcs = [tuple(a) for a in up] + [("v", a1, b1, float(np.sign(dv1)) * level), ("l", b1, a2),
+                                         ("v", a2, b2, float(np.sign(dv2)) * level)] + [tuple(a) for a in down]
+        fs[k], inst[k], evs[k], _parts = _events_from_arcs(arcs)
+    plan = BangBangPlan(fs, [np.array(i, float) for i in inst], rp.tf, events=evs)
+    plan.notes = [f"ramp stage: the bottleneck on its velocity limit, helpers riding theirs, level transitions at "
+                  f"{level:g} of their bounds"]
+    return plan
 
 
 def ramp_plan(prob: StructureProblem, model, rp: Ramps | None = None) -> BangBangPlan:
