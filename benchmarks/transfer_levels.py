@@ -12,8 +12,11 @@ constant torque ``α1_j·τ_max,j`` for ``d1_j`` after the up-ramp, is locked (c
 the down-ramp, and applies ``α2_j·τ_max,j`` then; ``b`` is locked on its limit throughout. SLSQP over the
 ``4(n−1)`` unknowns (``|α| ≤ 1``) solves the helpers' states at the down-ramp's start (``2(n−1)``
 equations), subject to every locked joint's torque within its bound and every speed within its limit, on
-the planner's compiled fixed-step mixed step (``--step``). Then the whole motion (up-ramp arcs, the
-transfer, down-ramp arcs) is simulated forward and checked the same way. The motion's t_f is the ramp
+the planner's fixed-step rollouts (``--step``; one call into C per transfer where the planner's driver is
+compiled), from a seed at each of the ``--level`` values in turn until a transfer fits. Then the whole
+motion (up-ramp arcs, the transfer, down-ramp arcs) is simulated forward on the planner's compiled mixed
+step and checked the same way ("whole fits": at rest at qf and within every bound to
+:data:`WHOLE_FIT`); the last line tallies the moves. The motion's t_f is the ramp
 estimate ``t_a + T_c + t_d``. ``--own`` makes the given helpers (``auto``: those whose own time
 ``|Δq_j|/v_max,j`` is at least ``--rho`` of ``b``'s) bang toward their own targets in the ramps instead
 of helping: a helper with no time to spare cannot afford to push ``b`` the wrong way.
