@@ -319,7 +319,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             pr = Probe(arm, np.array(row["q0"]), np.array(row["qf"]), own, args.rho, args.step)
         except RampError as exc:
-            print(f"| {k} | — | — | no ramps: {exc} | | | | | | | |")
+            print(f"| {k} | — | — | no ramps: {exc} | | | | | | | | | |")
             continue
         emtc = (row.get("emtc") or {}).get("tf")
         hs, n = pr.helpers, arm.n
