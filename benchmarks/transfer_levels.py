@@ -354,7 +354,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{status} ({res.nit} it, {secs:.0f} s) | {end:.1e} | {t.torque.max():.3f}, {t.speed.max():.4f} | "
               f"{np.max(np.abs(w.x[:n] - pr.qf)):.1e}, {np.max(np.abs(w.x[n:])):.1e} | "
               f"{w.torque.max():.3f} ({jt}), {w.speed.max():.4f} | {'yes' if whole_fits else 'no'} |", flush=True)
-    print(f"\n{arm.name}: {len(picks)} moves; ramps on {tally[0]}; a transfer within its bounds on {tally[1]}; the whole "
+    print(f"\n{args.arm}: {len(picks)} move{'s' if len(picks) != 1 else ''}; ramps on {tally[0]}; a transfer within its bounds on {tally[1]}; the whole "
           f"motion within its bounds (to {WHOLE_FIT:g}) on {tally[2]}, {tally[3]} of them with a ramp estimate within "
           "1 % of EMTC's t_f")
     return 0
