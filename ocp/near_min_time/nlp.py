@@ -235,8 +235,8 @@ class _Evaluator:
         self._batch = self._plain and prob.shooter.has_plain_batch
         self._last: tuple[bytes, PhaseRollout] | None = None  # the last rollout shot (plans with locked arcs)
         self._lbatch = False
-        # mixed, level or glued arcs: the plan objects' path (StructureProblem.rollout), no batch
-        self._mixed = plan.has_mixed or plan.has_glue or plan.has_levels
+        # mixed arcs: the plan objects' path (StructureProblem.rollout), no batch
+        self._mixed = plan.has_mixed
         if not self._plain and not self._mixed:
             self._layout_locked(prob, plan)
             self._lbatch = prob.shooter.has_locked_batch
@@ -253,12 +253,14 @@ class _Evaluator:
         self._entries: list[tuple[int, int]] = []  # cruise arcs (c/k), rests (r): (joint, index of the entry in its instants)
         self._entry_target: list[float] = []  # their entry speeds: v_max (cruise arcs), 0 (rests)
         self._locks: list[tuple[int, int, int]] = []  # locked arcs: (joint, start index, end index or -1)
+        self._levels: list[tuple[int, int, int, int]] = []  # level arcs: (joint, start, level and end index)
         for i, ev in enumerate(plan.events):
-            if not any(k in ev for k in "cklmrh"):
+            if not any(k in ev.lower() for k in "cklmrhv"):
                 self._joint_layout.append(None)
                 continue
             flips, locks, k = [], [], 0
             for kind in ev:
+                low = kind.lower()
                 if kind == "s":
                     flips.append(k)
                     k += 1
@@ -267,15 +269,20 @@ class _Evaluator:
                     locks.append((k, -1))
                     self._locks.append((i, k, -1))
                     k += 1
+                elif low == "v":  # (glued: its start is the previous event's end)
+                    ia = k if kind == "v" else k - 1
+                    self._levels.append((i, ia, ia + 1, ia + 2))
+                    k = ia + 3
                 else:
-                    if kind not in "kmr":
-                        flips.append(k + 1)
-                    locks.append((k, k + 1))
-                    self._locks.append((i, k, k + 1))
-                    if kind in "ckr":
-                        self._entries.append((i, k))
-                        self._entry_target.append(float(prob.v_max[i]) if kind in "ck" else 0.0)
-                    k += 2
+                    ia = k if kind == low else k - 1  # (glued: its start is the previous event's end)
+                    if low not in "kmr":
+                        flips.append(ia + 1)
+                    locks.append((ia, ia + 1))
+                    self._locks.append((i, ia, ia + 1))
+                    if low in "ckr":
+                        self._entries.append((i, ia))
+                        self._entry_target.append(float(prob.v_max[i]) if low in "ck" else 0.0)
+                    k = ia + 2
             self._joint_layout.append((flips, locks))
 
     def _c_layout(self, prob: StructureProblem, plan: BangBangPlan) -> None:
@@ -290,7 +297,7 @@ class _Evaluator:
             lo.append(len(locks) // 2)
         self._clay = LockedLayout(i32([lay is None for lay in self._joint_layout]), i32(fo), i32(flips), i32(lo),
                                   i32(locks), i32([k for e in self._entries for k in e]),
-                                  i32([k for t in self._locks for k in t]))
+                                  i32([k for t in self._locks for k in t]), i32([k for t in self._levels for k in t]))
         self._csizes = i32(plan.sizes)
         self._csu = np.asarray(self._su, float)
         self._entry_vmax = np.array(self._entry_target, float)
@@ -373,6 +380,10 @@ class _Evaluator:
                 a = float(sw[ja])
                 b = np.inf if jb < 0 else float(sw[jb])
                 w[(mids > a) & (mids < b), i] = 0.0
+        for i, ja, jm, jb in self._levels:  # (the arithmetic of BangBangPlan.level_arcs)
+            a, m, b = float(segs[i][ja]), float(segs[i][jm]), float(segs[i][jb])
+            level = float(np.clip(2.0 * (m - a) / (b - a) - 1.0, -1.0, 1.0)) if b > a else 0.0
+            tau[(mids > a) & (mids < b), i] = level * prob.u_max[i]
         r = prob.shooter.rollout(self._x0, bounds, tau, w, base)
         if not r.ok:
             return None, r

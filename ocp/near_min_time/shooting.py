@@ -32,7 +32,7 @@ import shutil
 import subprocess
 import tempfile
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -246,7 +246,7 @@ static int nearest(const double* bnd, int nb, double t) {
 typedef struct {
   void* stepv; void* workv; int n, m, nbatch; const double* zs; const int* sizes; const double* su; const int* jplain;
   const int* jfl_off; const int* jfl; const int* jlk_off; const int* jlk; int ne; const int* ent; int nl; const int* lk;
-  double hnom; const double* x0; int kmax, pb; const double* bb; const double* taub; const double* wb; const int* fsb;
+  int nv; const int* lv; double hnom; const double* x0; int kmax, pb; const double* bb; const double* taub; const double* wb; const int* fsb;
   const double* xsb; const double* tsb; const double* tstb; int* status; double* xend; double* vent; double* vabs;
   double* qmax; double* qmin; double* tmax; int keep; int* pk; double* bk; double* tauk; double* wk; int* fsk;
   double* xsk; double* tsk; double* tstk; int* next;
@@ -256,7 +256,8 @@ static void* locked_range(void* argp) {
   void* stepv = A->stepv; void* workv = A->workv; int n = A->n, m = A->m; const double* zs = A->zs;
   const int* sizes = A->sizes; const double* su = A->su; const int* jplain = A->jplain; const int* jfl_off = A->jfl_off;
   const int* jfl = A->jfl; const int* jlk_off = A->jlk_off; const int* jlk = A->jlk; int ne = A->ne;
-  const int* ent = A->ent; int nl = A->nl; const int* lk = A->lk; double hnom = A->hnom; const double* x0 = A->x0;
+  const int* ent = A->ent; int nl = A->nl; const int* lk = A->lk; int nv = A->nv; const int* lv = A->lv;
+  double hnom = A->hnom; const double* x0 = A->x0;
   int kmax = A->kmax, pb = A->pb; const double* bb = A->bb; const double* taub = A->taub; const double* wb = A->wb;
   const int* fsb = A->fsb; const double* xsb = A->xsb; const double* tsb = A->tsb; const double* tstb = A->tstb;
   int* status = A->status; double* xend = A->xend; double* vent = A->vent; double* vabs = A->vabs;
@@ -321,6 +322,18 @@ static void* locked_range(void* argp) {
             if (mids[p] > a && mids[p] < e) wm[(size_t)p * n + i] = 0.0;
         }
       }
+    }
+    for (j = 0; j < nv && !bad; ++j) {  /* level arcs: the arithmetic of BangBangPlan.level_arcs */
+      int ii = lv[4 * j];
+      double a = seg[off[ii] + lv[4 * j + 1]], mm = seg[off[ii] + lv[4 * j + 2]], e = seg[off[ii] + lv[4 * j + 3]];
+      double al = 0.0;
+      if (e > a) {
+        al = 2.0 * (mm - a) / (e - a) - 1.0;
+        if (al > 1.0) al = 1.0;
+        if (al < -1.0) al = -1.0;
+      }
+      for (p = 0; p < P; ++p)
+        if (mids[p] > a && mids[p] < e) tau[(size_t)p * n + ii] = al * fabs(su[ii]);
     }
     if (bad) { status[b] = 2; continue; }
     /* the runaway test of Shooter.rollout (sum of the durations <= 1e4 h) */
@@ -449,7 +462,8 @@ static void* locked_range(void* argp) {
 #define NMT_MAX_THREADS 8
 int nmt_locked_batch(void* stepv, void* workv, int n, int m, int nbatch, const double* zs, const int* sizes,
                      const double* su, const int* jplain, const int* jfl_off, const int* jfl, const int* jlk_off,
-                     const int* jlk, int ne, const int* ent, int nl, const int* lk, double hnom, const double* x0,
+                     const int* jlk, int ne, const int* ent, int nl, const int* lk, int nv, const int* lv,
+                     double hnom, const double* x0,
                      int kmax, int pb, const double* bb, const double* taub, const double* wb, const int* fsb,
                      const double* xsb, const double* tsb, const double* tstb, int* status, double* xend,
                      double* vent, double* vabs, double* qmax, double* qmin, double* tmax, int keep, int* pk,
@@ -457,7 +471,7 @@ int nmt_locked_batch(void* stepv, void* workv, int n, int m, int nbatch, const d
                      int nthreads) {
   int next = 0;
   locked_args a = {stepv, workv, n, m, nbatch, zs, sizes, su, jplain, jfl_off, jfl, jlk_off, jlk, ne, ent, nl, lk,
-                   hnom, x0, kmax, pb, bb, taub, wb, fsb, xsb, tsb, tstb, status, xend, vent, vabs, qmax, qmin, tmax,
+                   nv, lv, hnom, x0, kmax, pb, bb, taub, wb, fsb, xsb, tsb, tstb, status, xend, vent, vabs, qmax, qmin, tmax,
                    keep, pk, bk, tauk, wk, fsk, xsk, tsk, tstk, &next};
   int T = nthreads < nbatch ? nthreads : nbatch, t;
   if (T > NMT_MAX_THREADS) T = NMT_MAX_THREADS;
@@ -629,7 +643,7 @@ def _driver() -> ctypes.CDLL | None:
         fb.restype = ctypes.c_int
         fl = cdll.nmt_locked_batch
         ci, cd = ctypes.c_int, ctypes.c_double
-        fl.argtypes = [vp, vp, ci, ci, ci, vp, vp, vp, vp, vp, vp, vp, vp, ci, vp, ci, vp, cd, vp, ci, ci, vp, vp,
+        fl.argtypes = [vp, vp, ci, ci, ci, vp, vp, vp, vp, vp, vp, vp, vp, ci, vp, ci, vp, ci, vp, cd, vp, ci, ci, vp, vp,
                        vp, vp, vp, vp, vp, vp, vp, vp, vp, vp, vp, vp, ci, vp, vp, vp, vp, vp, vp, vp, vp, ci]
         fl.restype = ctypes.c_int
         ft = cdll.nmt_transfer
@@ -709,6 +723,7 @@ class LockedLayout:
         joint_locks: ``(start, end)`` index pairs of each joint's locked arcs (end -1: to the end).
         entries: ``(joint, index)`` pairs of the cruise entries (velocity equations).
         locks: ``(joint, start, end)`` triples of the locked arcs whose torque is bounded.
+        levels: ``(joint, start, level instant, end)`` quadruples of the level arcs.
     """
 
     plain: np.ndarray
@@ -718,6 +733,7 @@ class LockedLayout:
     joint_locks: np.ndarray
     entries: np.ndarray
     locks: np.ndarray
+    levels: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
 
 
 class Shooter:
@@ -932,6 +948,8 @@ class Shooter:
         zs = np.ascontiguousarray(zs, dtype=float)
         B, m = zs.shape
         ne, nl = len(layout.entries) // 2, len(layout.locks) // 3
+        nv = len(layout.levels) // 4
+        levels = np.ascontiguousarray(layout.levels if nv else np.zeros(4), dtype=np.int32)  # (a valid pointer)
         xend = np.empty((B, 2 * n))
         vent, tmax = np.empty((B, ne)), np.empty((B, nl))
         vabs, qmax, qmin = np.empty((B, n)), np.empty((B, n)), np.empty((B, n))
@@ -957,7 +975,7 @@ class Shooter:
         ptr = [_addr(a) for a in (zs, sizes, signed_u, layout.plain, layout.flip_offsets, layout.flips,
                                        layout.lock_offsets, layout.joint_locks, layout.entries, layout.locks, x0)]
         self._locked_c(self._step_addr, self._work_addr, n, m, B, ptr[0], ptr[1], ptr[2], ptr[3], ptr[4], ptr[5],
-                       ptr[6], ptr[7], ne, ptr[8], nl, ptr[9], self.h, ptr[10], kmax, pb,
+                       ptr[6], ptr[7], ne, ptr[8], nl, ptr[9], nv, _addr(levels), self.h, ptr[10], kmax, pb,
                        *[_addr(a) for a in b_arrays], _addr(status), _addr(xend), _addr(vent),
                        _addr(vabs), _addr(qmax), _addr(qmin), _addr(tmax), int(keep),
                        _addr(pk), _addr(kb), _addr(ktau), _addr(kw), _addr(kf),
