@@ -63,4 +63,4 @@ for i, level in [(int(a.split(":")[0]), float(a.split(":")[1])) for a in sys.arg
         o2 = solve_structure(mk(dm), cur.plan, max_iterations=NIT)
         cur = solve_structure(prob, o2.plan, max_iterations=0, polish=0)
     t3 = time.perf_counter()
-    print(i, level, "restore", f"{rs.residual:.1e} {rs.path_margin:.1e}", "nlp", f"{out.plan.tf:.6f} {out.residual:.1e} {out.path_margin:.1e}", "final", cur.feasible, f"{cur.plan.tf:.6f} gap {(cur.plan.tf/e-1)*100:+.2f}% {cur.path_margin:.1e} {t3-t2:.1f}s", out.message[:40], flush=True)
+    print(i, level, "restore", f"{rs.residual:.1e} {rs.path_margin:.1e}", "nlp", f"{out.plan.tf:.6f} {out.residual:.1e} {out.path_margin:.1e}", "final", cur.feasible, f"res {cur.residual:.1e}", f"{cur.plan.tf:.6f} gap {(cur.plan.tf/e-1)*100:+.2f}% {cur.path_margin:.1e} {t3-t2:.1f}s", out.message[:40], flush=True)
