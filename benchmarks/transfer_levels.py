@@ -323,21 +323,19 @@ def main(argv: list[str] | None = None) -> int:
             continue
         emtc = (row.get("emtc") or {}).get("tf")
         hs, n = pr.helpers, arm.n
-        best = None
+        best, secs = None, 0.0
         for level in args.level:  # the seeds' levels in turn, until a transfer fits
-            tr, res, secs = pr.solve(level, args.maxiter)
+            tr, res, spent = pr.solve(level, args.maxiter)
+            secs += spent
             t = pr.transfer(tr)
             end = float(np.max(np.abs(np.concatenate([t.x[hs] - pr.r.xd[hs],
                                                        t.x[[n + j for j in hs]] - pr.r.xd[[n + j for j in hs]]]))))
             fits = end <= TRANSFER_FIT and max(t.torque.max(), t.speed.max()) <= 1.0 + TRANSFER_FIT
-            spent = secs + (best[6] if best is not None else 0.0)
             if best is None or fits or end < best[4]:
-                best = (level, tr, res, t, end, fits, spent)
-            else:
-                best = best[:6] + (spent,)
+                best = (level, tr, res, t, end, fits)
             if fits:
                 break
-        level, tr, res, t, end, fits, secs = best
+        level, tr, res, t, end, fits = best
         w = pr.whole(tr)
         jt = int(np.argmax(w.torque))
         whole_fits = bool(np.max(np.abs(w.x[:n] - pr.qf)) <= WHOLE_FIT and np.max(np.abs(w.x[n:])) <= WHOLE_FIT

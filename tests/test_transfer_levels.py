@@ -23,9 +23,8 @@ UR5_3 = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"]
 #: Move 1 of ``benchmarks/near_min_time.py --arms ur5-3`` (seed 0): the elbow is the bottleneck.
 Q0 = np.array([0.4265431, 0.91798624, 0.17449997])
 QF = np.array([1.7402897, 1.26341422, -1.989046])
-
-
 _UR5_3_ARM = load_arm("ur5", joints=UR5_3)
+_UR5_6_ARM = load_arm("ur5")
 
 
 @pytest.fixture(scope="module")
@@ -116,7 +115,7 @@ def test_ramps_hold_every_locked_helper_within_its_bound(move) -> None:
     bound and every speed within its limit (a helper dragged past its limit turns earlier and reaches it
     later); the down-ramp ends at rest at qf (to its linear cuts), the up-ramp's end state is the stage's."""
     q0, qf, own = UR5_6_MOVES[move]
-    probe = Probe(load_arm("ur5"), np.array(q0), np.array(qf), own, 0.75, 5e-4)
+    probe = Probe(_UR5_6_ARM, np.array(q0), np.array(qf), own, 0.75, 5e-4)
     n = 6
     for which in ("up", "down"):
         chk = probe.ramp(which)
@@ -134,10 +133,7 @@ def test_a_helper_that_no_turn_keeps_on_its_limit_is_a_named_failure() -> None:
     qf = [0.3772001207987872, -0.648355097971467, -0.4335239978873551, 1.5610974080191693, -1.0913696258664811,
           0.49274857874416966]
     with pytest.raises(RampError, match="joint 3 cannot be held on its velocity limit"):
-        Probe(load_arm("ur5"), np.array(q0), np.array(qf), [2, 3], 0.75, 5e-4)
-
-
-_UR5_6_ARM = load_arm("ur5")
+        Probe(_UR5_6_ARM, np.array(q0), np.array(qf), [2, 3], 0.75, 5e-4)
 
 
 @settings(max_examples=12, deadline=None)

@@ -219,30 +219,24 @@ def _ramp(st: _Stepper, x0: np.ndarray, signs: np.ndarray, b: int, v_max: np.nda
     limit. Returns ``(duration, end state, per joint its arcs)``, the arcs in the simulation's own time
     (``(sign, t0, t1)`` bangs, ``("c", t0, t1)`` locks)."""
     turn: dict[int, float] = {}
+
+    def dragged(j: int, at: float) -> bool:  # joint j, turning at `at`, still dragged past its limit
+        try:
+            _ramp_once(st, x0, signs, b, v_max, h, direction, t_max, {**turn, j: at})
+        except _Unheld as un:
+            return un.joint == j
+        return False
+
     for _round in range(2 * st.n):
         try:
             return _ramp_once(st, x0, signs, b, v_max, h, direction, t_max, turn)
         except _Unheld as un:
-            j = un.joint
-            if j in turn:
+            j, lo, hi = un.joint, un.lo, un.hi
+            if j in turn or dragged(j, lo):
                 raise RampError(f"joint {j} cannot be held on its velocity limit in a ramp") from None
-            lo, hi = un.lo, un.hi
-            trial = dict(turn)
-            trial[j] = lo
-            try:
-                _ramp_once(st, x0, signs, b, v_max, h, direction, t_max, trial)
-            except _Unheld as un2:
-                if un2.joint == j:
-                    raise RampError(f"joint {j} cannot be held on its velocity limit in a ramp") from None
             while hi - lo > h:  # the latest turn from which the joint is not dragged past its limit
                 mid = 0.5 * (lo + hi)
-                trial[j] = mid
-                try:
-                    _ramp_once(st, x0, signs, b, v_max, h, direction, t_max, trial)
-                    ok = True
-                except _Unheld as un2:
-                    ok = un2.joint != j
-                lo, hi = (mid, hi) if ok else (lo, mid)
+                lo, hi = (lo, mid) if dragged(j, mid) else (mid, hi)
             turn[j] = lo
     raise RampError("the ramp's helpers cannot be held on their velocity limits")
 
