@@ -132,7 +132,7 @@ from ..pontryagin_boundary import check_boundary_arcs
 from .mixed_step import mixed_dynamics
 from .nlp import NlpOutcome, StructureProblem, descend_tf, restore_terminal, solve_structure
 from .plan import BangBangPlan
-from .ramps import ramp_stage
+from .ramps import level_stage, ramp_stage, ramps
 from .result import MultiResult, MultiStatus
 from .shooting import Shooter
 
@@ -178,6 +178,12 @@ COAST_EARLY = 0.04
 #: those 20 moves the coast answers of 12 are within 0.8-1.2 % of the bound and within 0.40 % of EMTC
 #: (median 0.00 %); the others are 5.9-35 % above it (or none).
 COAST_ALONE = 0.02
+
+#: The level stage (``levels``) runs where the best answer before it is more than this fraction above the ramp
+#: estimate t_a + T_c + t_d (:class:`~ocp.near_min_time.ramps.Ramps`).
+LEVEL_TRIGGER = 5e-3
+#: SLSQP iterations of the level stage's NLP, where its restored plan is near but not within every bound.
+LEVEL_NLP_ITERATIONS = 20
 
 #: A coast seed whose restoration leaves it further than this from the terminal equations is not
 #: minimized by SLSQP: from seeds 0.45-2.0 off (Panda-7 moves 0 and 4, xArm7 move 1) it found no plan in
@@ -789,7 +795,8 @@ def _early_entries(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-7
     rollout, a grid instant after the joint's previous event, up to the entry, where ``|v| > (1 + rel) v_max``:
     the speed overshoots the limit, and falls back to it at the entry or is locked above it) entered where the
     joint first reaches the limit (linear within the step); None where no cruise arc is entered late. An
-    entry glued to the previous event stays."""
+    entry glued to the previous event stays, except after a level arc: that arc then ends at the new entry,
+    with its level kept."""
     r = prob.rollout(plan)
     if not r.ok:
         return None
@@ -803,7 +810,10 @@ def _early_entries(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-7
         if j is None or not np.isfinite(vmax):
             continue
         start = events[j - 1][2] if j > 0 else 0.0  # the end of the joint's previous event
-        if a <= start + 1e-12:  # (an entry glued to the previous event stays)
+        level = j > 0 and events[j - 1][0] == "v" and a <= start + 1e-12  # glued to a level arc: within it
+        if level:
+            start = events[j - 1][1]
+        elif a <= start + 1e-12:  # (an entry glued to the previous event stays)
             continue
         v = np.abs(r.x[:, n + i])
         over = np.flatnonzero((r.t > start) & (r.t <= a + 1e-12) & (v > vmax * (1.0 + rel)))
@@ -814,7 +824,46 @@ def _early_entries(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-7
         if k > 0 and v[k] > v[k - 1] and r.t[k - 1] >= start:
             t_star = float(r.t[k - 1] + (vmax - v[k - 1]) / (v[k] - v[k - 1]) * (r.t[k] - r.t[k - 1]))
         z[iz] = max(t_star, start)
+        if level and a > start:  # the level arc ends at the new entry, its level kept (its level instant scaled)
+            z[iz - 1] = start + (z[iz - 1] - start) * (z[iz] - start) / (a - start)
         changed = True
+    return plan.with_vector(z) if changed else None
+
+
+def _late_exits(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-10) -> BangBangPlan | None:
+    """``plan`` with every cruise arc that a level arc follows (the level stage's helpers leaving their limits
+    between the ramps), whose joint passes its velocity limit after the exit (on the rollout, a grid instant
+    within the level arc where ``|v| > (1 + rel) v_max``: it left its limit while another joint's motion still
+    drives it outward), left twice as far from it as that excess peaks (within the level arc's first half),
+    the level arc's level kept (its level instant
+    scaled); None where no such exit is early."""
+    if not plan.has_levels:
+        return None
+    r = prob.rollout(plan)
+    if not r.ok:
+        return None
+    n = plan.n
+    z = plan.to_vector()
+    changed = False
+    off = 0
+    for i in range(n):
+        vmax = float(prob.v_max[i])
+        evs, lay = plan.event_list(i), plan._layout(i)
+        for k in range(len(evs) - 1):
+            (kind, _a, b), (nkind, na, nb) = evs[k], evs[k + 1]
+            if kind not in "ck" or nkind != "v" or na > b + 1e-12 or not np.isfinite(vmax) or nb <= b:
+                continue
+            v = np.abs(r.x[:, n + i])
+            sel = np.flatnonzero((r.t > b) & (r.t <= nb) & (v > vmax * (1.0 + rel)))
+            if not sel.size:
+                continue
+            # (twice as far as the peak: the restoration gives back part of each move)
+            t_p = min(b + 2.0 * (float(r.t[sel[np.argmax(v[sel])]]) - b), 0.5 * (b + nb))
+            ib, im = off + lay[k][2], off + lay[k + 1][2] - 1  # the exit (the level arc's start) and its level instant
+            z[im] = t_p + (z[im] - b) * (nb - t_p) / (nb - b)
+            z[ib] = t_p
+            changed = True
+        off += plan.sizes[i]
     return plan.with_vector(z) if changed else None
 
 
@@ -824,13 +873,16 @@ EARLY_ENTRY_ROUNDS = 4
 
 def _enter_earlier(prob: StructureProblem, plan: BangBangPlan) -> tuple[NlpOutcome | None, int]:
     """``plan`` (at or near the terminal equations) with its late cruise entries moved to where their joints
-    first reach the limit (:func:`_early_entries`), restored with t_f free; repeated while the restoration
+    first reach the limit (:func:`_early_entries`) and its early exits into level arcs to where the excess
+    after them peaks (:func:`_late_exits`), restored with t_f free; repeated while the restoration
     meets the terminal equations but leaves an entry late, at most :data:`EARLY_ENTRY_ROUNDS` times. Returns
     the first restoration within the limits (else None) and the rollouts spent."""
     cur = plan
     n_roll = 0
     for _round in range(EARLY_ENTRY_ROUNDS):
         moved = _early_entries(prob, cur)
+        late = _late_exits(prob, cur if moved is None else moved)  # (plans with level arcs only)
+        moved = late if late is not None else moved
         if moved is None:
             break
         rs = restore_terminal(prob, moved, tol=1e-9, iterations=60, free_tf=True)
@@ -1078,7 +1130,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 steps: int = 30, max_structure_updates: int = 3, znw_seed: bool = True, pmp_check: bool = True,
                 max_iterations: int = 60, max_seeds: int = 8, screen_iterations: int = 8,
                 keep_seeds: int = 1, cruise: bool = True, coast: bool = True,
-                coast_iterations: int = 40, descend: bool = True, ramp: bool = True) -> MultiResult:
+                coast_iterations: int = 40, descend: bool = True, ramp: bool = True, levels: bool = True) -> MultiResult:
     """Near-minimum-time bang-bang motion ``q0 -> qf`` of ``arm`` (see the module docstring).
 
     Args:
@@ -1110,6 +1162,9 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             ends of every joint's motion (:func:`coast_ends`).
         ramp: Run the ramp stage (:func:`~ocp.near_min_time.ramps.ramp_stage`) where a velocity limit is
             active: its answer is one more candidate.
+        levels: Run the ramp stage with level transitions (:func:`~ocp.near_min_time.ramps.level_stage`:
+            interior torques between the ramps) where no answer so far is within :data:`LEVEL_TRIGGER` of the
+            ramp estimate: its answer is one more candidate.
         descend: Lower the coast answer's t_f by restoration at shorter t_f
             (:func:`~ocp.near_min_time.nlp.descend_tf`) before that refinement, when none of its limits
             is active (every path margin above :data:`DESCENT_MARGIN`: SLSQP stopped short).
@@ -1519,13 +1574,15 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         # theirs while it accelerates and brakes (mixed arcs where holding it there would need more than its
         # bound); one more candidate, kept where it is faster
         _t0 = time.perf_counter()
+        rp = None
+        ramp_log: list[tuple[str, NlpOutcome]] = []
         try:
-            ramp_log: list[tuple[str, NlpOutcome]] = []
-            out = ramp_stage(prob, arm.model, split=_split_coasts, log=ramp_log)
-            misses.extend(ramp_log)
+            rp = ramps(prob, arm.model)
+            out = ramp_stage(prob, arm.model, rp=rp, split=_split_coasts, log=ramp_log)
         except (ValueError, np.linalg.LinAlgError, OcpError) as exc:  # a candidate stage: the others stand
             logger.info("multi: ramp stage failed: %s", exc)
             out = None
+        misses.extend(ramp_log)
         if out is not None and not out.feasible:  # near: SLSQP from there, the limits tightened if it ends a hair out
             how = out.message
             n_roll += out.n_rollouts
@@ -1545,6 +1602,30 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             keep(out, out.message)
         logger.debug("multi: ramp stage %.3f s: %s", time.perf_counter() - _t0,
                      "no plan" if out is None else f"t_f {out.plan.tf:.9g}")
+        if levels and rp is not None and (best is None or best.plan.tf > (1.0 + LEVEL_TRIGGER) * rp.tf):
+            # the ramp stage with level transitions (interior torques between the ramps), where no answer so far
+            # is within LEVEL_TRIGGER of the ramp estimate
+            _t0 = time.perf_counter()
+            level_log: list[tuple[str, NlpOutcome]] = []
+            try:
+                out = level_stage(prob, arm.model, rp, log=level_log)
+            except (ValueError, np.linalg.LinAlgError, OcpError) as exc:
+                logger.info("multi: level stage failed: %s", exc)
+                out = None
+            misses.extend(level_log)
+            if out is not None:
+                how = out.message
+                if out.feasible:
+                    n_roll += out.n_rollouts
+                else:  # near: its late entries moved, its limits tightened; else SLSQP from there, the same after it
+                    start = out
+                    out = settle(start)
+                    if not out.feasible:
+                        out = settle(solve_structure(prob, start.plan, max_iterations=LEVEL_NLP_ITERATIONS, rescue=True))
+                    out.message = f"{how}; {out.message}"
+                keep(out, how)
+            logger.debug("multi: level stage %.3f s: %s", time.perf_counter() - _t0,
+                         "no plan" if out is None else f"t_f {out.plan.tf:.9g} ({'' if out.feasible else 'in'}feasible)")
     for sd in seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds, v_max=v_seed if cruise and v_active.any() else None,
                          which="at_rest"):
         out = solve_structure(prob, sd, max_iterations=max_iterations, restore_first=0.1)

@@ -51,7 +51,8 @@ from .nlp import NlpOutcome, StructureProblem, restore_terminal
 from .plan import BangBangPlan
 from .secant import secant_lm
 
-__all__ = ["Ramps", "helping_signs", "ramps", "ramp_plan", "ramp_plans", "ramp_stage", "RampError"]
+__all__ = ["Ramps", "LevelTransfer", "helping_signs", "ramps", "ramp_plan", "ramp_plans", "ramp_stage", "level_transfer",
+           "level_plan", "level_stage", "own_helpers", "RampError"]
 
 logger = logging.getLogger(__name__)
 
@@ -74,6 +75,19 @@ NEAR_RESIDUAL = 1e-3
 NEAR_MARGIN = 1e-2
 #: Step of the ramp and transfer simulations, as a fraction of the ramp estimate's scale (s per s).
 STEP_FRACTION = 5e-4
+#: The level transfer's seed levels (:func:`level_stage`), tried in turn until one fits.
+LEVELS = (0.25, 0.4, 0.6)
+#: A level transfer fits when it meets its equations to this (rad or m, rad/s or m/s) and its bounds to it.
+LEVEL_FIT = 1e-6
+#: Helpers whose own time is at least this share of the bottleneck's go on their own in the level stage's
+#: first ramps (:func:`own_helpers`).
+OWN_SHARE = 0.75
+#: Weight of the level transfer's preference for gentle transitions (Σα² of its levels).
+LEVEL_WEIGHT = 1e-5
+#: SLSQP iterations of a level transfer (:func:`level_transfer`).
+LEVEL_ITERATIONS = 150
+#: ... given up at iteration [0] when its equations' residual is still above [1] (rad or m, rad/s or m/s).
+LEVEL_GIVE_UP = (30, 1e-1)
 
 
 class RampError(ValueError):
@@ -463,14 +477,32 @@ def _helper_arcs(vc: float, rp: Ramps, k: int, n: int, tsw_f: dict, tsw_b: dict,
     return arcs
 
 
-def level_plan(prob: StructureProblem, model, rp: Ramps, level: float) -> BangBangPlan:
-    """The ramps with **level transitions** between them: every helper ``k`` leaves its speed at the
-    up-ramp's end for its mean speed between the ramps ``v̄_k`` (within 0.99 of its limit) at the constant
-    torque ``±level·τ_max,k`` (a level arc), coasts, and reaches its speed at the down-ramp's start the same
-    way; the transitions' durations from the accelerations ``level·τ_max,k·(M_hh⁻¹)_kk`` at the ramps' ends
-    (``M_hh``: the helpers' block of M, ``b`` locked), at most 0.45 T_c each. A seed: the restoration and the
-    NLP meet the terminal equations and the bounds (where the full-torque transitions of
-    :func:`ramp_plans` need more than ``b``'s bound to hold ``b``, or drag a helper past its own)."""
+@dataclass
+class LevelTransfer:
+    """The helpers' **level transitions** between the ramps: per helper (joint order, ``b`` left out) the
+    levels ``a1``, ``a2`` (shares of its bound, in [−1, 1]) and durations ``d1``, ``d2`` (s) of the constant
+    torques after the up-ramp and before the down-ramp, a coast (locked) between them; ``residual``: the
+    largest mismatch of the helpers' states at the down-ramp's start (rad or m, rad/s or m/s); ``margin``:
+    the smallest path margin of the transfer (1 − |τ|/τ_max of the locked joints, 1 − |v|/v_max)."""
+
+    a1: np.ndarray
+    d1: np.ndarray
+    a2: np.ndarray
+    d2: np.ndarray
+    residual: float = float("nan")
+    margin: float = float("nan")
+
+    @property
+    def fits(self) -> bool:
+        """True when the transfer meets its equations to :data:`LEVEL_FIT` and its bounds to −:data:`LEVEL_FIT`."""
+        return bool(self.residual <= LEVEL_FIT and self.margin >= -LEVEL_FIT)
+
+
+def _level_seed(prob: StructureProblem, model, rp: Ramps, level: float) -> LevelTransfer:
+    """Every helper ``k`` leaves its speed at the up-ramp's end for its mean speed between the ramps
+    (within 0.99 of its limit) at ``±level·τ_max,k``, and reaches its speed at the down-ramp's start the
+    same way; the durations from the accelerations ``level·τ_max,k·(M_hh⁻¹)_kk`` at the ramps' ends
+    (``M_hh``: the helpers' block of M, ``b`` locked), at most 0.45 T_c each."""
     n, b = len(prob.q0), rp.b
     hs = [k for k in range(n) if k != b]
     data = model.createData()
@@ -478,26 +510,211 @@ def level_plan(prob: StructureProblem, model, rp: Ramps, level: float) -> BangBa
     for x in (rp.xa, rp.xd):
         m = mass_matrix(model, data, x[:n])
         diag.append(np.diag(np.linalg.inv(m[np.ix_(hs, hs)])))
-    vmax = np.asarray(prob.v_max, float)
+    vmax, u = np.asarray(prob.v_max, float)[hs], np.asarray(prob.u_max, float)[hs]
+    vc = np.clip((rp.xd[hs] - rp.xa[hs]) / rp.tc, -0.99 * vmax, 0.99 * vmax)
+    dv1, dv2 = vc - rp.xa[[n + k for k in hs]], rp.xd[[n + k for k in hs]] - vc
+    d1 = np.minimum(np.abs(dv1) / (level * u * diag[0]), 0.45 * rp.tc)
+    d2 = np.minimum(np.abs(dv2) / (level * u * diag[1]), 0.45 * rp.tc)
+    return LevelTransfer(np.sign(dv1) * level, d1, np.sign(dv2) * level, d2)
+
+
+def _transfer_rollout(prob: StructureProblem, rp: Ramps, z: np.ndarray, base=None):
+    """The level transfer ``z = (a1, d1, a2, d2)`` from the up-ramp's end state for ``T_c``, on the
+    planner's rollouts (``base``: an earlier one whose leading phases are reused,
+    :meth:`~ocp.near_min_time.shooting.Shooter.rollout`): ``(rollout, end state, per joint the peak
+    |τ|/τ_max while locked, per joint the peak |v|/v_max)``; None when the rollout fails."""
+    n, b, tc = len(prob.q0), rp.b, rp.tc
+    hs = [k for k in range(n) if k != b]
+    a1, d1, a2, d2 = np.split(np.asarray(z, float), 4)
+    ev = np.unique(np.clip(np.concatenate([[0.0, tc], d1, tc - d2]), 0.0, tc))
+    mids = 0.5 * (ev[:-1] + ev[1:])
     u = np.asarray(prob.u_max, float)
+    tau, w = np.zeros((len(mids), n)), np.ones((len(mids), n))
+    w[:, b] = 0.0
+    for j, k in enumerate(hs):
+        first, last = mids < d1[j], mids > tc - d2[j]
+        tau[first, k] = a1[j] * u[k]
+        tau[last & ~first, k] = a2[j] * u[k]
+        w[~first & ~last, k] = 0.0
+    ro = prob.shooter.rollout(rp.xa, ev, tau, w, base)
+    if not ro.ok:
+        return None
+    phase = np.repeat(np.arange(len(mids)), np.diff(ro.first_step))  # each step's phase
+    locked = np.concatenate([w[phase] == 0.0, w == 0.0])
+    torques = np.abs(np.concatenate([ro.tau_steps, ro.tau_start])) / u
+    vm = np.where(np.isfinite(prob.v_max), prob.v_max, np.inf)
+    return ro, ro.x[-1], np.max(np.where(locked, torques, 0.0), axis=0), np.max(np.abs(ro.x[:, n:]), axis=0) / vm
+
+
+class _GiveUp(Exception):
+    """Raised by :func:`level_transfer`'s SLSQP callback on a transfer that is not getting anywhere."""
+
+
+def level_transfer(prob: StructureProblem, model, rp: Ramps, level: float,
+                   iterations: int | None = None) -> LevelTransfer:
+    """The level transfer (:class:`LevelTransfer`) from the seed at ``level`` (:func:`_level_seed`): SLSQP
+    over its ``4(n−1)`` unknowns on the helpers' states at the down-ramp's start (``2(n−1)`` equations,
+    velocities weighted by 0.1 s), subject to every locked joint's torque within its bound and every speed
+    within its limit, with a mild preference (:data:`LEVEL_WEIGHT` Σα²) for gentle transitions; on the planner's rollouts
+    (its step), forward-difference derivatives (each from the iterate's rollout, its unchanged leading
+    phases reused); at most ``iterations`` (default :data:`LEVEL_ITERATIONS`), stopped at the first iterate that
+    fits, and given up at iteration :data:`LEVEL_GIVE_UP` ``[0]`` when the equations' residual is still
+    above ``[1]``."""
+    from scipy.optimize import minimize  # noqa: PLC0415 - only this stage needs it
+
+    n, b = len(prob.q0), rp.b
+    hs = [k for k in range(n) if k != b]
+    nh = len(hs)
+    vi = [n + k for k in hs]
+    target = np.concatenate([rp.xd[hs], rp.xd[vi]])
+    scale = np.concatenate([np.ones(nh), 0.1 * np.ones(nh)])
+    cache: dict[bytes, tuple] = {}
+
+    def sim(z: np.ndarray, base=None) -> tuple:
+        key = z.tobytes()
+        val = cache.get(key)
+        if val is None:
+            r = _transfer_rollout(prob, rp, z, base)
+            if r is None:
+                val = (np.full(2 * nh, 1e3), np.full(2 * nh, -1e3), None)
+            else:
+                ro, x, tq, sp = r
+                val = ((np.concatenate([x[hs], x[vi]]) - target) * scale, np.concatenate([1.0 - tq[[b, *hs]], 1.0 - sp[hs]]),
+                       ro)
+            cache[key] = val
+        return val
+
+    seed = _level_seed(prob, model, rp, level)
+    half = 0.5 * rp.tc
+    lo = np.concatenate([-np.ones(nh), np.zeros(nh), -np.ones(nh), np.zeros(nh)])
+    hi = np.concatenate([np.ones(nh), np.full(nh, half), np.ones(nh), np.full(nh, half)])
+    z0 = np.clip(np.concatenate([seed.a1, seed.d1, seed.a2, seed.d2]), lo, hi)
+    wsel = np.r_[0:nh, 2 * nh:3 * nh]
+    jkey: list = [None, None]
+
+    def jac(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        key = z.tobytes()
+        if jkey[0] != key:
+            g0, p0, ro = sim(z)
+            Jg, Jp = np.zeros((g0.size, z.size)), np.zeros((p0.size, z.size))
+            for c in range(z.size):
+                d = 1.5e-8 * max(1.0, abs(float(z[c])))
+                d = -d if z[c] + d > hi[c] else d
+                zp = z.copy()
+                zp[c] += d
+                g1, p1, _ = sim(zp, ro)
+                Jg[:, c], Jp[:, c] = (g1 - g0) / d, (p1 - p0) / d
+            jkey[0], jkey[1] = key, (Jg, Jp)
+        return jkey[1]
+
+    def obj(z: np.ndarray) -> float:
+        return LEVEL_WEIGHT * float(np.sum(z[wsel] ** 2))
+
+    def obj_grad(z: np.ndarray) -> np.ndarray:
+        g = np.zeros_like(z)
+        g[wsel] = 2.0 * LEVEL_WEIGHT * z[wsel]
+        return g
+
+    its = [0, z0]
+
+    def callback(zk: np.ndarray) -> None:
+        its[0] += 1
+        its[1] = np.array(zk, float)
+        g, p, _ = sim(np.clip(its[1], lo, hi))
+        resid = float(np.max(np.abs(g / scale)))
+        if resid <= LEVEL_FIT and float(np.min(p)) >= -LEVEL_FIT:
+            raise _GiveUp  # (it fits: done)
+        if its[0] >= LEVEL_GIVE_UP[0] and resid > LEVEL_GIVE_UP[1]:
+            raise _GiveUp
+
+    try:
+        res = minimize(obj, z0, jac=obj_grad, method="SLSQP", bounds=list(zip(lo, hi)),
+                       constraints=[{"type": "eq", "fun": lambda z: sim(z)[0], "jac": lambda z: jac(z)[0]},
+                                    {"type": "ineq", "fun": lambda z: sim(z)[1], "jac": lambda z: jac(z)[1]}],
+                       options={"maxiter": int(iterations or LEVEL_ITERATIONS), "ftol": 1e-12}, callback=callback)
+        z, how = np.asarray(res.x, float), f"{res.nit} iterations"
+    except _GiveUp:
+        z, how = its[1], f"stopped at iteration {its[0]}"
+    z = np.clip(z, lo, hi)
+    g, p, _ = sim(z)
+    a1, d1, a2, d2 = np.split(z, 4)
+    out = LevelTransfer(a1, d1, a2, d2, float(np.max(np.abs(g / scale))), float(np.min(p)))
+    logger.debug("level transfer from level %g: %s, %d rollouts, residual %.1e, margin %.1e", level, how,
+                 len(cache), out.residual, out.margin)
+    return out
+
+
+def level_plan(prob: StructureProblem, model, rp: Ramps, level: float,
+               transfer: LevelTransfer | None = None) -> BangBangPlan:
+    """The ramps with **level transitions** between them (:class:`LevelTransfer`; default the seed at
+    ``level``, :func:`_level_seed`) as a plan: a helper ``σ c V₁ coast V₂ c σ'`` (level arcs ``v``), ``b``
+    ``± c ∓``. For the restoration and the NLP (where the full-torque transitions of :func:`ramp_plans` need
+    more than ``b``'s bound to hold ``b``, or drag a helper past its own)."""
+    n, b = len(prob.q0), rp.b
+    hs = [k for k in range(n) if k != b]
+    tr = _level_seed(prob, model, rp, level) if transfer is None else transfer
     fs, inst, evs = np.zeros(n), [None] * n, [""] * n
     fs[b], inst[b], evs[b] = rp.sb, [rp.ta, rp.ta + rp.tc], "c"
     for j, k in enumerate(hs):
-        vc = float(np.clip((rp.xd[k] - rp.xa[k]) / rp.tc, -0.99 * vmax[k], 0.99 * vmax[k]))
-        dv1, dv2 = vc - rp.xa[n + k], rp.xd[n + k] - vc
-        d1 = min(abs(dv1) / (level * u[k] * diag[0][j]), 0.45 * rp.tc)
-        d2 = min(abs(dv2) / (level * u[k] * diag[1][j]), 0.45 * rp.tc)
+        d1, d2 = min(float(tr.d1[j]), 0.45 * rp.tc), min(float(tr.d2[j]), 0.45 * rp.tc)
         a1, b1 = rp.ta, rp.ta + d1
         a2, b2 = rp.ta + rp.tc - d2, rp.ta + rp.tc
         up, down = [list(a) for a in rp.la[k]], [list(a) for a in rp.ld[k]]
         up[-1][2], down[0][1] = a1, b2
-        arcs = [tuple(a) for a in up] + [("v", a1, b1, float(np.sign(dv1)) * level), ("l", b1, a2),
-                                         ("v", a2, b2, float(np.sign(dv2)) * level)] + [tuple(a) for a in down]
+        arcs = [tuple(a) for a in up] + [("v", a1, b1, float(tr.a1[j])), ("l", b1, a2),
+                                         ("v", a2, b2, float(tr.a2[j]))] + [tuple(a) for a in down]
         fs[k], inst[k], evs[k], _parts = _events_from_arcs(arcs)
     plan = BangBangPlan(fs, [np.array(i, float) for i in inst], rp.tf, events=evs)
-    plan.notes = [f"ramp stage: the bottleneck on its velocity limit, helpers riding theirs, level transitions at "
-                  f"{level:g} of their bounds"]
+    plan.notes = [f"ramp stage with level transitions ({'solved transfer, ' if transfer is not None else ''}seed "
+                  f"level {level:g})"]
     return plan
+
+
+def own_helpers(prob: StructureProblem, b: int, share: float = OWN_SHARE) -> list[int]:
+    """The helpers with little time to spare: those whose own time ``|Δq_j|/v_max,j`` is at least ``share``
+    of the bottleneck ``b``'s (they bang toward their own targets in the ramps instead of helping ``b``,
+    :func:`ramps`' ``own``)."""
+    own_t = np.abs(prob.qf - prob.q0) / np.where(np.isfinite(prob.v_max), prob.v_max, np.inf)
+    return [j for j in range(len(prob.q0)) if j != b and own_t[j] >= share * own_t[b]]
+
+
+def level_stage(prob: StructureProblem, model, rp: Ramps, levels: Sequence[float] = LEVELS,
+                log: list | None = None) -> NlpOutcome | None:
+    """The ramp stage with level transitions. For the ramps with the helpers of :func:`own_helpers` on
+    their own (where there are any and their ramps exist), then for ``rp``: the level transfer
+    (:func:`level_transfer`) from each seed level of ``levels`` in turn until one fits; the first ramps
+    whose transfer fits give the plan (:func:`level_plan`), restored by Levenberg–Marquardt with t_f free
+    (its start the ramp estimate, near-minimal). Returns the restoration (``feasible`` False: near, for the
+    planner to finish), or None when no transfer fits or the restoration misses the terminal equations by
+    more than :data:`NEAR_RESIDUAL` (the reasons logged)."""
+    variants = []
+    own = own_helpers(prob, rp.b)
+    if own:
+        try:
+            variants.append((ramps(prob, model, b=rp.b, own=own), f"helpers {own} on their own"))
+        except (RampError, np.linalg.LinAlgError) as exc:
+            logger.debug("level stage: ramps with helpers %s on their own: %s", own, exc)
+    variants.append((rp, "every helper helping"))
+    for r, which in variants:
+        tr, used = None, float("nan")
+        for level in levels:
+            tr, used = level_transfer(prob, model, r, float(level)), float(level)
+            if tr.fits:
+                break
+        if tr is None or not tr.fits:
+            logger.debug("level stage (%s): no transfer fits", which)
+            continue
+        plan = level_plan(prob, model, r, used, tr)
+        rs = restore_terminal(prob, plan, iterations=60, free_tf=True)
+        what = f"ramp stage with level transitions ({which}, seed level {used:g}, ramp estimate {r.tf:.6f} s)"
+        if log is not None:
+            log.append((what + ", restored", rs))
+        if rs.residual > NEAR_RESIDUAL:
+            logger.debug("level stage (%s): not restored (residual %.1e)", which, rs.residual)
+            return None
+        rs.message = f"{what}: restored with t_f free" + ("" if rs.feasible else " (near)")
+        return rs
+    return None
 
 
 def ramp_plan(prob: StructureProblem, model, rp: Ramps | None = None) -> BangBangPlan:
