@@ -1737,7 +1737,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     peak_tau = max(1.0, cruise_ratio) if np.isfinite(cruise_ratio) else float("nan")
     pmp = None
     chk_c = None
-    if pmp_check and te is not None and plan.has_cruise and not plan.has_mixed:
+    if pmp_check and te is not None and plan.has_cruise and not plan.has_mixed and not plan.has_levels:
         try:
             chk_c = cruise_switching_functions(arm, plan, prob, motion)
         except OcpError as exc:
@@ -1745,6 +1745,9 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     if pmp_check and te is not None and plan.has_mixed:
         pmp = {"passed": None, "message": "not checked: the plan has mixed arcs (a helper's torque set by its "
                                           "partner's bound), which the check's arc kinds do not cover"}
+    elif pmp_check and te is not None and plan.has_levels:
+        pmp = {"passed": None, "message": "not checked: the plan has level arcs (a constant interior torque), which "
+                                          "the check's arc kinds do not cover"}
     elif chk_c is not None:
         pmp = chk_c.to_dict()
     elif pmp_check and te is not None and plan.has_cruise:

@@ -48,8 +48,10 @@ class MultiResult:
         switch_times: Per joint, its switching instants, s.
         switch_positions: Per joint, its positions at those instants, rad or m (re-simulated).
         patterns: Per joint, its arcs: torque signs, ``c`` for a cruise arc at ±v_max, ``s`` for a
-            coast (locked below the limit), ``h`` for a hold (e.g. ``"+-+"``, ``"+c-"``, ``"-+s-"``); a
-            cruise arc's or coast's entry and exit are both in ``switch_times``.
+            coast (locked below the limit), ``h`` for a hold, ``x`` for a mixed arc, ``v`` for a level arc
+            (a constant interior torque) (e.g. ``"+-+"``, ``"+c-"``, ``"-+s-"``, ``"+cvsvc-"``); a cruise
+            arc's or coast's entry and exit are both in ``switch_times``, a level arc's start, level instant
+            and end (its level ``2(m − a)/(b − a) − 1`` of the bound).
         terminal_error: The independent re-simulation's end-state error.
         peak_torque_ratio: max_i max_t |τ_i|/limit_i of the re-simulation (1 for a bang-bang motion;
             above 1 when a cruise arc needs more than the bound).
@@ -93,8 +95,8 @@ class MultiResult:
     method: str = "multi"
     #: Per joint, the first torque sign (±1) and the kinds of its events (``"s"`` switch, ``"c"``/``"k"``
     #: cruise arc flipping/keeping the sign, ``"l"``/``"m"`` coast flipping/keeping it, ``"r"`` rest (at
-    #: rest at a position limit, keeping it), ``"h"`` hold, ``"x"`` mixed arc; upper case: glued to the
-    #: previous event, one instant);
+    #: rest at a position limit, keeping it), ``"h"`` hold, ``"x"`` mixed arc, ``"v"`` level arc (three
+    #: instants); upper case: glued to the previous event, one instant less);
     #: see :class:`ocp.near_min_time.BangBangPlan`.
     first_sign: list[float] = field(default_factory=list)
     events: list[str] = field(default_factory=list)
