@@ -76,7 +76,7 @@ NEAR_MARGIN = 1e-2
 #: Step of the ramp and transfer simulations, as a fraction of the ramp estimate's scale (s per s).
 STEP_FRACTION = 5e-4
 #: The level transfer's seed levels (:func:`level_stage`), tried in turn until one fits.
-LEVELS = (0.25, 0.4, 0.6)
+LEVELS = (0.25, 0.4)
 #: A level transfer fits when it meets its equations to this (rad or m, rad/s or m/s) and its bounds to it.
 LEVEL_FIT = 1e-6
 #: Helpers whose own time is at least this share of the bottleneck's go on their own in the level stage's
@@ -87,7 +87,7 @@ LEVEL_WEIGHT = 1e-5
 #: SLSQP iterations of a level transfer (:func:`level_transfer`).
 LEVEL_ITERATIONS = 150
 #: ... given up at iteration [0] when its equations' residual is still above [1] (rad or m, rad/s or m/s).
-LEVEL_GIVE_UP = (30, 1e-1)
+LEVEL_GIVE_UP = (15, 1e-1)
 
 
 class RampError(ValueError):
