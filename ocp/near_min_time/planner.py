@@ -834,9 +834,9 @@ def _late_exits(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-10) 
     """``plan`` with every cruise arc that a level arc follows (the level stage's helpers leaving their limits
     between the ramps), whose joint passes its velocity limit after the exit (on the rollout, a grid instant
     within the level arc where ``|v| > (1 + rel) v_max``: it left its limit while another joint's motion still
-    drives it outward), left twice as far from it as that excess peaks (within the level arc's first half),
-    the level arc's level kept (its level instant
-    scaled); None where no such exit is early."""
+    drives it outward), left twice as far from it as that excess peaks (within the level arc's first half:
+    the restoration gives back part of each move), the level arc's level kept (its level instant scaled);
+    None where no such exit is early."""
     if not plan.has_levels:
         return None
     r = prob.rollout(plan)
@@ -857,7 +857,6 @@ def _late_exits(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-10) 
             sel = np.flatnonzero((r.t > b) & (r.t <= nb) & (v > vmax * (1.0 + rel)))
             if not sel.size:
                 continue
-            # (twice as far as the peak: the restoration gives back part of each move)
             t_p = min(b + 2.0 * (float(r.t[sel[np.argmax(v[sel])]]) - b), 0.5 * (b + nb))
             ib, im = off + lay[k][2], off + lay[k + 1][2] - 1  # the exit (the level arc's start) and its level instant
             z[im] = t_p + (z[im] - b) * (nb - t_p) / (nb - b)
