@@ -87,6 +87,14 @@ keeps the bottleneck's at its bound: ``"x"`` events, glued to their neighbours,
 coast whose torque exceeds its bound is split as above; a plan left near feasible is finished by SLSQP.
 On the UR5-3 moves where the lift is the bottleneck this is EMTC's own shape (the planner's other
 structures end 1-4 % slower there).
+**Level stage** (``levels``; where no answer so far is within :data:`LEVEL_TRIGGER` of the ramp estimate;
+one more candidate, :func:`~ocp.near_min_time.ramps.level_stage`): the same ramps, the helpers' transitions
+between them constant **interior** torques (level arcs ``"v"``, their levels NLP unknowns through a third
+instant): the transfer solved by SLSQP on the planner's rollouts within every bound, the plan restored
+with t_f free from the ramp estimate; a near plan gets its late entries and early exits moved
+(:func:`_enter_earlier`, :func:`_late_exits`), then the tightening rounds, then SLSQP. On UR5-6 moves 4
+and 5 of the benchmark, where every full-torque transition needs more than a bound, it is EMTC's shape
+(within 0.4 % of EMTC; the other stages 6-8 % above).
 
 4. **Verification** (never trusted from the planner's own integrator): the switching instants are
    re-simulated phase by phase with adaptive DOP853 (rtol 1e-11) on ``pinocchio.aba``

@@ -26,6 +26,13 @@ leaving them on interior arcs while ``b`` cruises. This stage builds that motion
    with t_f free from the ramp estimate (:func:`ramp_stage`: coasts whose torque exceeds their bound
    split, a plan left near feasible handed to the planner's NLP); the planner verifies it like every
    answer.
+5. **Level transitions** (:func:`level_stage`, the planner's level stage): where every full-torque
+   transition needs more than a bound, each helper's transitions are constant interior torques instead
+   (level arcs, ``α·τ_max`` for a duration, :class:`LevelTransfer`): SLSQP solves their levels and
+   durations so that the helpers meet the down-ramp's start state within every bound
+   (:func:`level_transfer`, on the planner's rollouts), first with the helpers that have little time to
+   spare banging toward their own targets in the ramps (:func:`own_helpers`); the plan
+   (:func:`level_plan`) is restored with t_f free from the ramp estimate.
 
 The ramps and the transfer are fixed-step simulations on the arm's compiled mixed step
 (:func:`~ocp.near_min_time.mixed_step.mixed_step`), with each limit crossing cut linearly within its
@@ -75,8 +82,9 @@ NEAR_RESIDUAL = 1e-3
 NEAR_MARGIN = 1e-2
 #: Step of the ramp and transfer simulations, as a fraction of the ramp estimate's scale (s per s).
 STEP_FRACTION = 5e-4
-#: The level transfer's seed levels (:func:`level_stage`), tried in turn until one fits.
-LEVELS = (0.25, 0.4)
+#: The level transfer's seed levels (:func:`level_stage`), tried in turn until one fits (on the UR5-6 and Panda-7 moves
+#: of the benchmark the four transfers that fit came from 0.25; 0.4 and 0.6 found none more, at 0.2-1 s a move).
+LEVELS = (0.25,)
 #: A level transfer fits when it meets its equations to this (rad or m, rad/s or m/s) and its bounds to it.
 LEVEL_FIT = 1e-6
 #: Helpers whose own time is at least this share of the bottleneck's go on their own in the level stage's
@@ -86,8 +94,11 @@ OWN_SHARE = 0.75
 LEVEL_WEIGHT = 1e-5
 #: SLSQP iterations of a level transfer (:func:`level_transfer`).
 LEVEL_ITERATIONS = 150
-#: ... given up at iteration [0] when its equations' residual is still above [1] (rad or m, rad/s or m/s).
-LEVEL_GIVE_UP = (15, 1e-1)
+#: ... given up at iteration k when its equations' residual is still above r, for each (k, r) (rad or m, rad/s or m/s):
+#: on the UR5-6 and Panda-7 moves of the benchmark where the stage runs, the four transfers that fit had residuals
+#: of at most 0.7 at iteration 15 and fit by iteration 30; the 18 that did not fit in 150 iterations were at 2 or
+#: above at iteration 15.
+LEVEL_GIVE_UP = ((15, 1.0), (30, 1e-2))
 
 
 class RampError(ValueError):
@@ -558,8 +569,7 @@ def level_transfer(prob: StructureProblem, model, rp: Ramps, level: float,
     within its limit, with a mild preference (:data:`LEVEL_WEIGHT` Σα²) for gentle transitions; on the planner's rollouts
     (its step), forward-difference derivatives (each from the iterate's rollout, its unchanged leading
     phases reused); at most ``iterations`` (default :data:`LEVEL_ITERATIONS`), stopped at the first iterate that
-    fits, and given up at iteration :data:`LEVEL_GIVE_UP` ``[0]`` when the equations' residual is still
-    above ``[1]``."""
+    fits, and given up where the equations' residual is still above the thresholds of :data:`LEVEL_GIVE_UP`."""
     from scipy.optimize import minimize  # noqa: PLC0415 - only this stage needs it
 
     n, b = len(prob.q0), rp.b
@@ -624,7 +634,7 @@ def level_transfer(prob: StructureProblem, model, rp: Ramps, level: float,
         resid = float(np.max(np.abs(g / scale)))
         if resid <= LEVEL_FIT and float(np.min(p)) >= -LEVEL_FIT:
             raise _GiveUp  # (it fits: done)
-        if its[0] >= LEVEL_GIVE_UP[0] and resid > LEVEL_GIVE_UP[1]:
+        if any(its[0] >= k and resid > r for k, r in LEVEL_GIVE_UP):
             raise _GiveUp
 
     try:
