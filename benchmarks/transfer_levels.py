@@ -21,10 +21,12 @@ estimate ``t_a + T_c + t_d``. ``--own`` makes the given helpers (``auto``: those
 ``|Δq_j|/v_max,j`` is at least ``--rho`` of ``b``'s) bang toward their own targets in the ramps instead
 of helping: a helper with no time to spare cannot afford to push ``b`` the wrong way.
 
-A probe, not a planner: the plan it finds is no :class:`~ocp.near_min_time.plan.BangBangPlan` (the plans
-have no interior-torque arcs) and is not re-simulated independently; the whole-motion check shows what a
-planner with such arcs would have to repair. It reads the moves of ``benchmarks/near_min_time.py`` (its
-``moves.jsonl``: q0, qf, EMTC's t_f)::
+A probe, not the planner: the planner's level stage (:func:`ocp.near_min_time.ramps.level_stage`) solves the
+same transfer on its own coarse rollouts, from one seed level, and turns it into a plan with level arcs
+that it restores and verifies; this script solves it on a fine step (``--step``) from several seed
+levels, does not re-simulate it independently, and checks the whole motion as simulated here, so it
+shows whether the shape fits at all where the stage finds nothing. It reads the moves of
+``benchmarks/near_min_time.py`` (its ``moves.jsonl``: q0, qf, EMTC's t_f)::
 
     python benchmarks/near_min_time.py --arms ur5-6 --n 10 --out bench_ur56 --emtc-starts 0
     python benchmarks/transfer_levels.py --arm ur5-6 --bench bench_ur56 --moves 4 5 --own auto
