@@ -97,8 +97,8 @@ def test_level_plans_shoot_the_same_in_the_compiled_batch_and_the_plan_objects_p
     """The NLP's values of a level plan (terminal equations, path margins) from the compiled locked batch are
     those of the plan objects' rollout path, to the bit, at the plan and at a perturbed point."""
     prob, rp = move5
-    out = level_stage(prob, _UR5.model, rp)
-    assert out is not None and out.plan.has_levels
+    out, spent = level_stage(prob, _UR5.model, rp)
+    assert out is not None and out.plan.has_levels and spent >= out.n_rollouts > 0
     batch = _Evaluator(prob, out.plan)
     if not batch._lbatch:
         pytest.skip("no compiled locked batch (no C compiler)")

@@ -1615,17 +1615,17 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             _t0 = time.perf_counter()
             level_log: list[tuple[str, NlpOutcome]] = []
             try:
-                out = level_stage(prob, arm.model, rp, log=level_log)
+                out, spent = level_stage(prob, arm.model, rp, log=level_log)
+                n_roll += spent  # (the transfers' and the restorations' rollouts)
             except (ValueError, np.linalg.LinAlgError, OcpError) as exc:
                 logger.info("multi: level stage failed: %s", exc)
                 out = None
             misses.extend(level_log)
             if out is not None:
                 how = out.message
-                if out.feasible:
-                    n_roll += out.n_rollouts
-                else:  # near: its late entries moved, its limits tightened; else SLSQP from there, the same after it
+                if not out.feasible:  # near: its late entries moved, its limits tightened; else SLSQP from there
                     start = out
+                    start.n_rollouts = 0  # (counted above; settle counts its input's)
                     out = settle(start)
                     if not out.feasible:
                         out = settle(solve_structure(prob, start.plan, max_iterations=LEVEL_NLP_ITERATIONS, rescue=True))

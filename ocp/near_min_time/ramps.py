@@ -494,7 +494,8 @@ class LevelTransfer:
     levels ``a1``, ``a2`` (shares of its bound, in [−1, 1]) and durations ``d1``, ``d2`` (s) of the constant
     torques after the up-ramp and before the down-ramp, a coast (locked) between them; ``residual``: the
     largest mismatch of the helpers' states at the down-ramp's start (rad or m, rad/s or m/s); ``margin``:
-    the smallest path margin of the transfer (1 − |τ|/τ_max of the locked joints, 1 − |v|/v_max)."""
+    the smallest path margin of the transfer (1 − |τ|/τ_max of the locked joints, 1 − |v|/v_max);
+    ``rollouts``: the transfers shot to solve it."""
 
     a1: np.ndarray
     d1: np.ndarray
@@ -502,6 +503,7 @@ class LevelTransfer:
     d2: np.ndarray
     residual: float = float("nan")
     margin: float = float("nan")
+    rollouts: int = 0
 
     @property
     def fits(self) -> bool:
@@ -648,7 +650,7 @@ def level_transfer(prob: StructureProblem, model, rp: Ramps, level: float,
     z = np.clip(z, lo, hi)
     g, p, _ = sim(z)
     a1, d1, a2, d2 = np.split(z, 4)
-    out = LevelTransfer(a1, d1, a2, d2, float(np.max(np.abs(g / scale))), float(np.min(p)))
+    out = LevelTransfer(a1, d1, a2, d2, float(np.max(np.abs(g / scale))), float(np.min(p)), len(cache))
     logger.debug("level transfer from level %g: %s, %d rollouts, residual %.1e, margin %.1e", level, how,
                  len(cache), out.residual, out.margin)
     return out
@@ -689,14 +691,15 @@ def own_helpers(prob: StructureProblem, b: int, share: float = OWN_SHARE) -> lis
 
 
 def level_stage(prob: StructureProblem, model, rp: Ramps, levels: Sequence[float] = LEVELS,
-                log: list | None = None) -> NlpOutcome | None:
+                log: list | None = None) -> tuple[NlpOutcome | None, int]:
     """The ramp stage with level transitions. For the ramps with the helpers of :func:`own_helpers` on
     their own (where there are any and their ramps exist), then for ``rp``: the level transfer
     (:func:`level_transfer`) from each seed level of ``levels`` in turn until one fits; the first ramps
-    whose transfer fits give the plan (:func:`level_plan`), restored by Levenberg–Marquardt with t_f free
-    (its start the ramp estimate, near-minimal). Returns the restoration (``feasible`` False: near, for the
-    planner to finish), or None when no transfer fits or the restoration misses the terminal equations by
-    more than :data:`NEAR_RESIDUAL` (the reasons logged)."""
+    whose transfer fits and whose plan (:func:`level_plan`) the restoration by Levenberg–Marquardt with t_f
+    free (its start the ramp estimate, near-minimal) brings within :data:`NEAR_RESIDUAL` of the terminal
+    equations give the answer. Returns ``(the restoration or None, rollouts spent)``; the restoration's
+    ``feasible`` may be False (near, for the planner to finish); None when no ramps give one (the reasons
+    logged)."""
     variants = []
     own = own_helpers(prob, rp.b)
     if own:
@@ -705,10 +708,12 @@ def level_stage(prob: StructureProblem, model, rp: Ramps, levels: Sequence[float
         except (RampError, np.linalg.LinAlgError) as exc:
             logger.debug("level stage: ramps with helpers %s on their own: %s", own, exc)
     variants.append((rp, "every helper helping"))
+    spent = 0
     for r, which in variants:
         tr, used = None, float("nan")
         for level in levels:
             tr, used = level_transfer(prob, model, r, float(level)), float(level)
+            spent += tr.rollouts
             if tr.fits:
                 break
         if tr is None or not tr.fits:
@@ -716,15 +721,16 @@ def level_stage(prob: StructureProblem, model, rp: Ramps, levels: Sequence[float
             continue
         plan = level_plan(prob, model, r, used, tr)
         rs = restore_terminal(prob, plan, iterations=60, free_tf=True)
+        spent += rs.n_rollouts
         what = f"ramp stage with level transitions ({which}, seed level {used:g}, ramp estimate {r.tf:.6f} s)"
         if log is not None:
             log.append((what + ", restored", rs))
         if rs.residual > NEAR_RESIDUAL:
             logger.debug("level stage (%s): not restored (residual %.1e)", which, rs.residual)
-            return None
+            continue
         rs.message = f"{what}: restored with t_f free" + ("" if rs.feasible else " (near)")
-        return rs
-    return None
+        return rs, spent
+    return None, spent
 
 
 def ramp_plan(prob: StructureProblem, model, rp: Ramps | None = None) -> BangBangPlan:
