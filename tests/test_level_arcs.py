@@ -20,8 +20,9 @@ from ocp.near_min_time.shooting import Shooter
 
 _UR5 = load_arm("ur5")
 
-#: Moves 4 and 5 of ``benchmarks/near_min_time.py --arms ur5-6 --n 10`` (seed 0) and EMTC's verified t_f there
-#: (``direct_verified``, s); the planner without level arcs: 0.957352 s (+8.07 %) and 1.019971 s (+5.99 %).
+#: Moves 4, 5 and 6 of ``benchmarks/near_min_time.py --arms ur5-6 --n 10`` (seed 0), EMTC's verified t_f there
+#: (``direct_verified``, s) and the planner's without level arcs: 0.957352 s (+8.07 %), 1.019971 s (+5.99 %) and
+#: 0.686519 s (+1.12 %).
 MOVES = {
     4: ([-1.6639386256704607, 1.3305765906135911, 1.1483932299547335, -1.0425222280281914, 1.5059369232428153,
          -1.7657278607792226],
@@ -31,6 +32,8 @@ MOVES = {
          0.6879795118254375],
         [-1.2019382241271468, 1.7684524420259913, -0.5395593270206858, -1.578018881719082, 0.5164326061588369,
          1.7086182122714697], 0.9622862672325116, 1.0199711339646196),
+    6: ([-0.23849138113686408, 1.818361974762949, -0.0004167452494119317, -0.2990855006036979, 0.48085380806151123, 1.9803860209412965],
+        [1.7957746997510613, -0.1598194427636157, 1.0309153812331657, -0.010309218049524116, 0.11724864078708164, 1.14314280285523], 0.6789316359402828, 0.6865186782036571),
 }
 
 
@@ -110,11 +113,12 @@ def test_level_plans_shoot_the_same_in_the_compiled_batch_and_the_plan_objects_p
             assert np.array_equal(g1, g2) and np.array_equal(p1, p2)
 
 
-@pytest.mark.parametrize("move", [4, 5])
+@pytest.mark.parametrize("move", [4, 5, 6])
 def test_the_level_stage_brings_the_missed_ur5_6_moves_within_one_percent_of_emtc(move) -> None:
-    """UR5-6 moves 4 and 5, where the planner without level arcs is 8.07 % and 5.99 % above EMTC: its answer
-    has level arcs, is within 1 % of EMTC's verified t_f, and its independent re-simulation ends at rest at
-    qf within every torque bound and velocity limit (1e-6); without the stage the old answer comes back."""
+    """UR5-6 moves 4, 5 and 6, where the planner without level arcs is 8.07, 5.99 and 1.12 % above EMTC: its
+    answer has level arcs, is within 1 % of EMTC's verified t_f, and its independent re-simulation ends at
+    rest at qf within every torque bound and velocity limit (1e-6); without the stage the old answer comes
+    back. (Move 6 needs the lift and the elbow on their own, and the lift cruising between its level arcs.)"""
     q0, qf, emtc, old = MOVES[move]
     res = solve_multi(_UR5, q0, qf)
     assert res.found and str(res.status) == "solved"

@@ -657,11 +657,12 @@ def level_transfer(prob: StructureProblem, model, rp: Ramps, level: float,
 
 
 def level_plan(prob: StructureProblem, model, rp: Ramps, level: float,
-               transfer: LevelTransfer | None = None) -> BangBangPlan:
+               transfer: LevelTransfer | None = None, cruising: Sequence[int] = ()) -> BangBangPlan:
     """The ramps with **level transitions** between them (:class:`LevelTransfer`; default the seed at
     ``level``, :func:`_level_seed`) as a plan: a helper ``σ c V₁ coast V₂ c σ'`` (level arcs ``v``), ``b``
-    ``± c ∓``. For the restoration and the NLP (where the full-torque transitions of :func:`ramp_plans` need
-    more than ``b``'s bound to hold ``b``, or drag a helper past its own)."""
+    ``± c ∓``; the helpers of ``cruising`` cruise on their limits between their level arcs instead of
+    coasting (:func:`_cruising`). For the restoration and the NLP (where the full-torque transitions of
+    :func:`ramp_plans` need more than ``b``'s bound to hold ``b``, or drag a helper past its own)."""
     n, b = len(prob.q0), rp.b
     hs = [k for k in range(n) if k != b]
     tr = _level_seed(prob, model, rp, level) if transfer is None else transfer
@@ -673,7 +674,7 @@ def level_plan(prob: StructureProblem, model, rp: Ramps, level: float,
         a2, b2 = rp.ta + rp.tc - d2, rp.ta + rp.tc
         up, down = [list(a) for a in rp.la[k]], [list(a) for a in rp.ld[k]]
         up[-1][2], down[0][1] = a1, b2
-        arcs = [tuple(a) for a in up] + [("v", a1, b1, float(tr.a1[j])), ("l", b1, a2),
+        arcs = [tuple(a) for a in up] + [("v", a1, b1, float(tr.a1[j])), ("c" if k in cruising else "l", b1, a2),
                                          ("v", a2, b2, float(tr.a2[j]))] + [tuple(a) for a in down]
         fs[k], inst[k], evs[k], _parts = _events_from_arcs(arcs)
     plan = BangBangPlan(fs, [np.array(i, float) for i in inst], rp.tf, events=evs)
@@ -690,10 +691,45 @@ def own_helpers(prob: StructureProblem, b: int, share: float = OWN_SHARE) -> lis
     return [j for j in range(len(prob.q0)) if j != b and own_t[j] >= share * own_t[b]]
 
 
+def _cruising(prob: StructureProblem, rp: Ramps, tr: LevelTransfer) -> list[int]:
+    """The helpers whose coast in the transfer ``tr`` is at their velocity limit (to :data:`LEVEL_FIT`,
+    relative): their coast is a cruise arc, whose entry equation the restoration meets exactly (as a coast
+    the restoration leaves it a hair above the limit)."""
+    n, b = len(prob.q0), rp.b
+    hs = [k for k in range(n) if k != b]
+    r = _transfer_rollout(prob, rp, np.concatenate([tr.a1, tr.d1, tr.a2, tr.d2]))
+    if r is None:
+        return []
+    ro = r[0]
+    out = []
+    for j, k in enumerate(hs):
+        if not np.isfinite(prob.v_max[k]) or tr.d1[j] + tr.d2[j] >= rp.tc:
+            continue
+        p = int(np.searchsorted(ro.bounds, tr.d1[j], side="right")) - 1  # the phase the coast starts with
+        v = abs(float(ro.x[ro.first_step[min(max(p, 0), len(ro.bounds) - 1)], n + k]))
+        if v >= prob.v_max[k] * (1.0 - LEVEL_FIT):
+            out.append(k)
+    return out
+
+
+def _own_sets(prob: StructureProblem, b: int) -> list[list[int]]:
+    """The level stage's own helpers, in the order tried: :func:`own_helpers`; those and the helper with the
+    next largest own time; none (every helper helping), each once."""
+    own = own_helpers(prob, b)
+    own_t = np.abs(prob.qf - prob.q0) / np.where(np.isfinite(prob.v_max), prob.v_max, np.inf)
+    rest = sorted((j for j in range(len(prob.q0)) if j != b and j not in own), key=lambda j: -own_t[j])
+    out: list[list[int]] = []
+    for cand in (own, sorted(own + rest[:1]), []):
+        if cand not in out:
+            out.append(cand)
+    return out
+
+
 def level_stage(prob: StructureProblem, model, rp: Ramps, levels: Sequence[float] = LEVELS,
                 log: list | None = None) -> tuple[NlpOutcome | None, int]:
     """The ramp stage with level transitions. For the ramps with the helpers of :func:`own_helpers` on
-    their own (where there are any and their ramps exist), then for ``rp``: the level transfer
+    their own, then with those and the helper with the next largest own time, then for ``rp`` (every
+    helper helping; each set once, where its ramps exist): the level transfer
     (:func:`level_transfer`) from each seed level of ``levels`` in turn until one fits; the first ramps
     whose transfer fits and whose plan (:func:`level_plan`) the restoration by Levenberg–Marquardt with t_f
     free (its start the ramp estimate, near-minimal) brings within :data:`NEAR_RESIDUAL` of the terminal
@@ -701,13 +737,14 @@ def level_stage(prob: StructureProblem, model, rp: Ramps, levels: Sequence[float
     ``feasible`` may be False (near, for the planner to finish); None when no ramps give one (the reasons
     logged)."""
     variants = []
-    own = own_helpers(prob, rp.b)
-    if own:
+    for own in _own_sets(prob, rp.b):
+        if not own:
+            variants.append((rp, "every helper helping"))
+            continue
         try:
             variants.append((ramps(prob, model, b=rp.b, own=own), f"helpers {own} on their own"))
         except (RampError, np.linalg.LinAlgError) as exc:
             logger.debug("level stage: ramps with helpers %s on their own: %s", own, exc)
-    variants.append((rp, "every helper helping"))
     spent = 0
     for r, which in variants:
         tr, used = None, float("nan")
@@ -719,7 +756,7 @@ def level_stage(prob: StructureProblem, model, rp: Ramps, levels: Sequence[float
         if tr is None or not tr.fits:
             logger.debug("level stage (%s): no transfer fits", which)
             continue
-        plan = level_plan(prob, model, r, used, tr)
+        plan = level_plan(prob, model, r, used, tr, cruising=_cruising(prob, r, tr))
         rs = restore_terminal(prob, plan, iterations=60, free_tf=True)
         spent += rs.n_rollouts
         what = f"ramp stage with level transitions ({which}, seed level {used:g}, ramp estimate {r.tf:.6f} s)"
