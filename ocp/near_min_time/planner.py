@@ -92,9 +92,9 @@ one more candidate, :func:`~ocp.near_min_time.ramps.level_stage`): the same ramp
 between them constant **interior** torques (level arcs ``"v"``, their levels NLP unknowns through a third
 instant): the transfer solved by SLSQP on the planner's rollouts within every bound, the plan restored
 with t_f free from the ramp estimate; a near plan gets its late entries and early exits moved
-(:func:`_enter_earlier`, :func:`_late_exits`), then the tightening rounds, then SLSQP. On UR5-6 moves 4
-and 5 of the benchmark, where every full-torque transition needs more than a bound, it is EMTC's shape
-(within 0.4 % of EMTC; the other stages 6-8 % above).
+(:func:`_enter_earlier`, :func:`_late_exits`), then the tightening rounds, then SLSQP. On UR5-6 moves 4,
+5 and 6 of the benchmark, where every full-torque transition needs more than a bound, it comes within
+0.8 % of EMTC (the other stages 1.1-8 % above).
 
 4. **Verification** (never trusted from the planner's own integrator): the switching instants are
    re-simulated phase by phase with adaptive DOP853 (rtol 1e-11) on ``pinocchio.aba``

@@ -31,8 +31,9 @@ leaving them on interior arcs while ``b`` cruises. This stage builds that motion
    (level arcs, ``α·τ_max`` for a duration, :class:`LevelTransfer`): SLSQP solves their levels and
    durations so that the helpers meet the down-ramp's start state within every bound
    (:func:`level_transfer`, on the planner's rollouts), first with the helpers that have little time to
-   spare banging toward their own targets in the ramps (:func:`own_helpers`); the plan
-   (:func:`level_plan`) is restored with t_f free from the ramp estimate.
+   spare banging toward their own targets in the ramps (:func:`own_helpers`), then with the next one
+   too, then with every helper helping; the plan (:func:`level_plan`; a helper whose coast is at its
+   limit cruises there instead) is restored with t_f free from the ramp estimate.
 
 The ramps and the transfer are fixed-step simulations on the arm's compiled mixed step
 (:func:`~ocp.near_min_time.mixed_step.mixed_step`), with each limit crossing cut linearly within its
