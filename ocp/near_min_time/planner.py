@@ -858,7 +858,8 @@ def _late_exits(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-10) 
         vmax = float(prob.v_max[i])
         evs, lay = plan.event_list(i), plan._layout(i)
         for k in range(len(evs) - 1):
-            (kind, _a, b), (nkind, na, nb) = evs[k], evs[k + 1]
+            kind, b = evs[k][0], evs[k][2]
+            nkind, na, nb = evs[k + 1]
             if kind not in "ck" or nkind != "v" or na > b + 1e-12 or not np.isfinite(vmax) or nb <= b:
                 continue
             v = np.abs(r.x[:, n + i])

@@ -670,7 +670,7 @@ def level_plan(prob: StructureProblem, model, rp: Ramps, level: float,
     fs, inst, evs = np.zeros(n), [None] * n, [""] * n
     fs[b], inst[b], evs[b] = rp.sb, [rp.ta, rp.ta + rp.tc], "c"
     for j, k in enumerate(hs):
-        d1, d2 = min(float(tr.d1[j]), 0.45 * rp.tc), min(float(tr.d2[j]), 0.45 * rp.tc)
+        d1, d2 = float(tr.d1[j]), float(tr.d2[j])  # (each at most T_c/2: the transfer's bounds and the seed's)
         a1, b1 = rp.ta, rp.ta + d1
         a2, b2 = rp.ta + rp.tc - d2, rp.ta + rp.tc
         up, down = [list(a) for a in rp.la[k]], [list(a) for a in rp.ld[k]]
