@@ -52,7 +52,7 @@ from near_min_time import ARMS  # noqa: E402  (the benchmark's arms, by the same
 
 from ocp.emtc import velocity_limit  # noqa: E402
 from ocp.near_min_time.nlp import StructureProblem  # noqa: E402
-from ocp.near_min_time.ramps import RampError, Ramps, ramps  # noqa: E402
+from ocp.near_min_time.ramps import RampError, Ramps, _transfer_rollout, ramps  # noqa: E402
 from ocp.near_min_time.shooting import Shooter  # noqa: E402
 from znw_pin import load_arm  # noqa: E402
 from znw_pin.mass_matrix import mass_matrix  # noqa: E402
@@ -115,6 +115,8 @@ class Probe:
         self.ms = self.prob.shooter.mixed
         self.h = float(step)
         self.fine = self.prob.shooter.with_step(self.h)  # (the transfer's rollouts)
+        self.fine_prob = StructureProblem(self.fine, self.q0, self.qf, self.u, self.vm, self.prob.q_lower,
+                                          self.prob.q_upper, 1.0)
 
     def _params(self, tau: np.ndarray, w: np.ndarray) -> np.ndarray:
         return self.ms.parameters(tau, w, np.zeros(self.n))[0]
@@ -151,25 +153,16 @@ class Probe:
         return sorted(float(e) for e in ev)
 
     def transfer(self, tr: Transfer) -> Check:
-        """The transfer from the up-ramp's end state, for ``T_c``: one rollout of its phases (the planner's
-        :meth:`~ocp.near_min_time.shooting.Shooter.rollout`, at most ``h`` a step, in one call into C where
-        the planner's driver is compiled)."""
+        """The transfer from the up-ramp's end state, for ``T_c``: one rollout of its phases on the planner's
+        rollouts at most ``h`` a step (the level stage's own transfer simulation,
+        :func:`ocp.near_min_time.ramps._transfer_rollout`; one call into C where the planner's driver is
+        compiled)."""
         n = self.n
-        ev = np.array(self._transfer_events(tr))
-        mids = 0.5 * (ev[:-1] + ev[1:])
-        modes = [self._modes(tr, t) for t in mids]
-        tau, w = np.array([m[0] for m in modes]), np.array([m[1] for m in modes])
-        ro = self.fine.rollout(self.r.xa, ev, tau, w)
-        chk = Check(ro.x[-1].copy(), np.zeros(n), np.zeros(n))
-        if not ro.ok:
-            chk.torque[:], chk.speed[:] = np.inf, np.inf
-            return chk
-        phase = np.repeat(np.arange(len(mids)), np.diff(ro.first_step))  # each step's phase
-        locked = np.concatenate([w[phase] == 0.0, w == 0.0])
-        torques = np.abs(np.concatenate([ro.tau_steps, ro.tau_start])) / self.u
-        chk.torque = np.max(np.where(locked, torques, 0.0), axis=0)
-        chk.speed = np.max(np.abs(ro.x[:, n:]), axis=0) / self.vm
-        return chk
+        r = _transfer_rollout(self.fine_prob, self.r, tr.vector())
+        if r is None:
+            return Check(np.full(2 * n, np.nan), np.full(n, np.inf), np.full(n, np.inf))
+        _ro, x, torque, speed = r
+        return Check(x.copy(), torque, speed)
 
     def ramp(self, which: str) -> Check:
         """One ramp's arcs (``"up"`` from rest at q0, ``"down"`` from the down-ramp's start state), simulated

@@ -560,8 +560,9 @@ def _transfer_rollout(prob: StructureProblem, rp: Ramps, z: np.ndarray, base=Non
     return ro, ro.x[-1], np.max(np.where(locked, torques, 0.0), axis=0), np.max(np.abs(ro.x[:, n:]), axis=0) / vm
 
 
-class _GiveUp(Exception):
-    """Raised by :func:`level_transfer`'s SLSQP callback on a transfer that is not getting anywhere."""
+class _Stop(Exception):
+    """Raised by :func:`level_transfer`'s SLSQP callback at an iterate that fits, or on a transfer that is not
+    getting anywhere."""
 
 
 def level_transfer(prob: StructureProblem, model, rp: Ramps, level: float,
@@ -636,9 +637,9 @@ def level_transfer(prob: StructureProblem, model, rp: Ramps, level: float,
         g, p, _ = sim(np.clip(its[1], lo, hi))
         resid = float(np.max(np.abs(g / scale)))
         if resid <= LEVEL_FIT and float(np.min(p)) >= -LEVEL_FIT:
-            raise _GiveUp  # (it fits: done)
+            raise _Stop  # (it fits)
         if any(its[0] >= k and resid > r for k, r in LEVEL_GIVE_UP):
-            raise _GiveUp
+            raise _Stop
 
     try:
         res = minimize(obj, z0, jac=obj_grad, method="SLSQP", bounds=list(zip(lo, hi)),
@@ -646,7 +647,7 @@ def level_transfer(prob: StructureProblem, model, rp: Ramps, level: float,
                                     {"type": "ineq", "fun": lambda z: sim(z)[1], "jac": lambda z: jac(z)[1]}],
                        options={"maxiter": int(iterations or LEVEL_ITERATIONS), "ftol": 1e-12}, callback=callback)
         z, how = np.asarray(res.x, float), f"{res.nit} iterations"
-    except _GiveUp:
+    except _Stop:
         z, how = its[1], f"stopped at iteration {its[0]}"
     z = np.clip(z, lo, hi)
     g, p, _ = sim(z)
@@ -684,11 +685,16 @@ def level_plan(prob: StructureProblem, model, rp: Ramps, level: float,
     return plan
 
 
+def _own_times(prob: StructureProblem) -> np.ndarray:
+    """Per joint its own time ``|Δq_j|/v_max,j``, s (0 without a limit)."""
+    return np.abs(prob.qf - prob.q0) / np.where(np.isfinite(prob.v_max), prob.v_max, np.inf)
+
+
 def own_helpers(prob: StructureProblem, b: int, share: float = OWN_SHARE) -> list[int]:
     """The helpers with little time to spare: those whose own time ``|Δq_j|/v_max,j`` is at least ``share``
     of the bottleneck ``b``'s (they bang toward their own targets in the ramps instead of helping ``b``,
     :func:`ramps`' ``own``)."""
-    own_t = np.abs(prob.qf - prob.q0) / np.where(np.isfinite(prob.v_max), prob.v_max, np.inf)
+    own_t = _own_times(prob)
     return [j for j in range(len(prob.q0)) if j != b and own_t[j] >= share * own_t[b]]
 
 
@@ -717,7 +723,7 @@ def _own_sets(prob: StructureProblem, b: int) -> list[list[int]]:
     """The level stage's own helpers, in the order tried: :func:`own_helpers`; those and the helper with the
     next largest own time; none (every helper helping), each once."""
     own = own_helpers(prob, b)
-    own_t = np.abs(prob.qf - prob.q0) / np.where(np.isfinite(prob.v_max), prob.v_max, np.inf)
+    own_t = _own_times(prob)
     rest = sorted((j for j in range(len(prob.q0)) if j != b and j not in own), key=lambda j: -own_t[j])
     out: list[list[int]] = []
     for cand in (own, sorted(own + rest[:1]), []):
