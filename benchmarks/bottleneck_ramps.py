@@ -16,7 +16,7 @@ motions, per move:
   ``down``, the time from when it last leaves it to t_f; ``on``, the time ``|q̇_b|`` spends at
   ``0.99 v_max,b`` or above. A motion whose bottleneck holds its limit from ``up`` to ``t_f − down``
   loses about half of ``up + down`` against the velocity bound; one whose ``on`` is shorter than
-  that interval leaves the limit in between (or never reaches it: ``up`` NaN).
+  that interval leaves the limit in between (or never reaches it: ``never``).
 
 EMTC's motion is its verified answer's (the refined extremal, else the direct mesh's nodes); the
 planner's is its plan re-simulated (:func:`ocp.near_min_time.planner.simulate_plan`). It reads the moves
@@ -72,6 +72,10 @@ def _planner_samples(arm, m, q0: np.ndarray, samples: int = 4001) -> tuple[np.nd
     return t[keep], v[keep]
 
 
+def _s(x: float) -> str:
+    return "never" if np.isnan(x) else f"{x:.3f}"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--arm", default="panda", choices=sorted(ARMS))
@@ -117,14 +121,14 @@ def main(argv: list[str] | None = None) -> int:
         ref = e.refined if e.refined is not None else e.direct_mesh
         if e.found and ref is not None:
             eu, ed, eo = _ramp_times(np.asarray(ref.t, float), np.asarray(ref.v, float)[:, b], float(vmax[b]))
-            e_txt = f"{e.tf:.4f} | {eu:.3f} / {ed:.3f} / {eo:.3f}"
+            e_txt = f"{e.tf:.4f} | {_s(eu)} / {_s(ed)} / {eo:.3f}"
         else:
             e_txt = f"{e.status} | -"
         m = solve_multi(arm, q0, qf)
         if m.found:
             t, v = _planner_samples(arm, m, q0)
             pu, pd, po = _ramp_times(t, v[:, b], float(vmax[b]))
-            m_txt = f"{m.tf:.4f} | {pu:.3f} / {pd:.3f} / {po:.3f}"
+            m_txt = f"{m.tf:.4f} | {_s(pu)} / {_s(pd)} / {po:.3f}"
         else:
             m_txt = f"{m.status} | -"
         gap = f"{100.0 * (m.tf / e.tf - 1.0):+.2f} %" if e.found and m.found else "-"
