@@ -32,14 +32,13 @@ A probe, for the planner's limits (the README's issue-10 notes): it measures mot
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from near_min_time import ARMS  # noqa: E402
+from near_min_time import ARMS, saved_moves  # noqa: E402
 
 #: A joint is on its limit at this share of it or above.
 ON_LIMIT = 0.99
@@ -149,12 +148,11 @@ def main(argv: list[str] | None = None) -> int:
     from ocp.near_min_time.shooting import Shooter
     from znw_pin import load_arm
 
-    path = Path(args.moves) / "moves.jsonl"
-    if not path.is_file():
+    rows = saved_moves(args.moves)
+    if rows is None:
         print(f"--moves: no moves.jsonl in {args.moves!r}; run benchmarks/near_min_time.py --out there first",
               file=sys.stderr)
         return 2
-    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
     name, kw = ARMS[args.arm]
     arm = load_arm(name, **kw)
     vmax = velocity_limit(arm)

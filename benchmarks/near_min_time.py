@@ -79,6 +79,15 @@ def random_moves(arm, n: int, seed: int, span: float) -> list[tuple[np.ndarray, 
     return out
 
 
+def saved_moves(folder) -> list[dict] | None:
+    """The moves a run saved in ``folder`` (its ``--out``: ``moves.jsonl``, one JSON object a line), None
+    when it has none."""
+    path = Path(folder) / "moves.jsonl"
+    if not path.is_file():
+        return None
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
 def multi_record(m, wall: float, cpu: float) -> dict:
     """The JSON record of one planner answer (``wall``/``cpu``: its wall and process CPU time, s)."""
     return {"status": str(m.status), "found": m.found, "tf": m.tf if math.isfinite(m.tf) else None,
