@@ -26,6 +26,12 @@ again (about 15-90 s a move on the Panda)::
     python benchmarks/near_min_time.py --arms panda --n 8 --emtc-starts 0 --out /tmp/nmt_panda
     python benchmarks/bottleneck_ramps.py --arm panda --moves /tmp/nmt_panda
 
+``--transfers`` (seconds, no EMTC) prints instead, per move and per set of the level stage's own helpers
+(:func:`ocp.near_min_time.ramps.level_stage`), the ramps' transfer as a kinematic motion
+(:func:`kinematic_transfer`): its peak torque and speed ratios, its end-state miss and how far it passes a
+position limit. The ramps here are built on a problem whose time scale is the decoupled coast estimate (the
+planner's is its first seed's t_f, so its ramps may differ a little).
+
 A probe, for the planner's limits (the README's issue-10 notes): it measures motions, not speed.
 """
 
@@ -159,7 +165,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.transfers:
         from ocp.near_min_time.ramps import _own_sets
 
-        print("| move | b | own helpers | ramps s | kinematic transfer: peak \\|τ\\|/τ_max (joint) | peak \\|q̇\\|/v_max | end miss | past a position limit |")
+        print("| move | b | own helpers | ramps s | kinematic transfer: peak \\|τ\\|/τ_max (joint) | peak \\|q̇\\|/v_max "
+              "| end miss | past a position limit |")
         print("|---|---|---|---|---|---|---|---|")
     else:
         print("| move | b | bound s | coast s | ramps s | EMTC t_f | EMTC up / down / on s | planner t_f "
