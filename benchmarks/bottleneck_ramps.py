@@ -82,7 +82,8 @@ def gentle_profile(va: float, vd: float, d: float, T: float, vmax: float) -> tup
     acceleration magnitude: linear to a speed ``vc`` (``|vc| <= 0.999 vmax``) and linear on to ``vd``, the two
     transitions spanning all of ``T``. Returns ``(vc, acc, t1, t2)``: the middle speed, the acceleration magnitude
     (rad/s² or m/s²) and the two transitions' durations (s). Where ``d`` is out of reach within the speed bound,
-    ``vc`` is that bound and the profile misses ``d`` (its distance is then short)."""
+    ``vc`` is that bound on ``d``'s side and the profile falls short of ``d`` there (:func:`kinematic_transfer`
+    reports the miss)."""
 
     def shape(vc: float) -> tuple[float, float]:
         acc = max((abs(vc - va) + abs(vd - vc)) / T, 1e-300)

@@ -79,14 +79,17 @@ def test_gentle_profile_from_rest_to_rest_is_the_triangle(d, T, vmax) -> None:
 @given(va=st.floats(-1.0, 1.0), vd=st.floats(-1.0, 1.0), d=st.floats(-1.5, 1.5), T=st.floats(0.2, 2.0))
 def test_gentle_profile_covers_its_distance_within_the_speed_bound(va, vd, d, T) -> None:
     """Its transitions span T, its middle speed is within 0.999 vmax, and the distance it covers (the two
-    trapezoids' areas) is d wherever d is in reach; otherwise it covers less, at the bound."""
+    trapezoids' areas) is d wherever d is in reach; otherwise its middle speed is at the bound on d's side and it
+    falls short of d on that side (e.g. from and to the limit with d = 0: it cannot turn back far enough)."""
     vc, acc, t1, t2 = gentle_profile(va, vd, d, T, 1.0)
     assert t1 + t2 == pytest.approx(T, rel=1e-9, abs=1e-12) and abs(vc) <= 0.999 + 1e-12
     covered = 0.5 * (va + vc) * t1 + 0.5 * (vc + vd) * t2
     if abs(abs(vc) - 0.999) > 1e-9:
         assert covered == pytest.approx(d, abs=1e-9)
+    elif vc > 0.0:
+        assert covered <= d + 1e-9
     else:
-        assert abs(covered) <= abs(d) + 1e-9
+        assert covered >= d - 1e-9
 
 
 def test_kinematic_transfer_ends_at_the_down_ramp_within_the_limits() -> None:
