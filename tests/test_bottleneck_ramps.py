@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
@@ -77,6 +77,7 @@ def test_gentle_profile_from_rest_to_rest_is_the_triangle(d, T, vmax) -> None:
 
 @settings(max_examples=80, deadline=None)
 @given(va=st.floats(-1.0, 1.0), vd=st.floats(-1.0, 1.0), d=st.floats(-1.5, 1.5), T=st.floats(0.2, 2.0))
+@example(va=1.0, vd=1.0, d=0.0, T=1.0)  # (found by hypothesis: out of reach on the lower bound's side)
 def test_gentle_profile_covers_its_distance_within_the_speed_bound(va, vd, d, T) -> None:
     """Its transitions span T, its middle speed is within 0.999 vmax, and the distance it covers (the two
     trapezoids' areas) is d wherever d is in reach; otherwise its middle speed is at the bound on d's side and it
