@@ -333,7 +333,6 @@ class BangBangPlan:
         out.events[joint] = kinds
         if self.partners is not None and kinds.lower().count("x") != self.events[joint].lower().count("x"):
             raise ValueError(f"an edit of joint {joint} changes its mixed arcs ({self.events[joint]!r} -> {kinds!r})")
-
         return out
 
     # -- phases ---------------------------------------------------------------------------------

@@ -798,6 +798,13 @@ def _cruise_labels(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-6
     return out
 
 
+def _shot_vector(prob: StructureProblem, plan: BangBangPlan) -> tuple[Any, np.ndarray] | None:
+    """``plan``'s rollout on the planner's step and its unknowns (:meth:`BangBangPlan.to_vector`), for the edits
+    of :func:`_early_entries` and :func:`_late_exits`; None when the rollout fails."""
+    r = prob.rollout(plan)
+    return (r, plan.to_vector()) if r.ok else None
+
+
 def _early_entries(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-7) -> BangBangPlan | None:
     """``plan`` with every cruise arc whose joint passes its velocity limit before or at the entry (on the
     rollout, a grid instant after the joint's previous event, up to the entry, where ``|v| > (1 + rel) v_max``:
@@ -805,11 +812,11 @@ def _early_entries(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-7
     joint first reaches the limit (linear within the step); None where no cruise arc is entered late. An
     entry glued to the previous event stays, except after a level arc: that arc then ends at the new entry,
     with its level kept."""
-    r = prob.rollout(plan)
-    if not r.ok:
+    shot = _shot_vector(prob, plan)
+    if shot is None:
         return None
+    r, z = shot
     n = plan.n
-    z = plan.to_vector()
     changed = False
     for i, iz, a, _b, _sign in plan.cruise_arcs():
         vmax = float(prob.v_max[i])
@@ -845,13 +852,11 @@ def _late_exits(prob: StructureProblem, plan: BangBangPlan, rel: float = 1e-10) 
     drives it outward), left twice as far from it as that excess peaks (within the level arc's first half:
     the restoration gives back part of each move), the level arc's level kept (its level instant scaled);
     None where no such exit is early."""
-    if not plan.has_levels:
+    shot = _shot_vector(prob, plan) if plan.has_levels else None
+    if shot is None:
         return None
-    r = prob.rollout(plan)
-    if not r.ok:
-        return None
+    r, z = shot
     n = plan.n
-    z = plan.to_vector()
     changed = False
     off = 0
     for i in range(n):

@@ -743,17 +743,20 @@ def level_stage(prob: StructureProblem, model, rp: Ramps, levels: Sequence[float
     equations give the answer. Returns ``(the restoration or None, rollouts spent)``; the restoration's
     ``feasible`` may be False (near, for the planner to finish); None when no ramps give one (the reasons
     logged)."""
-    variants = []
-    for own in _own_sets(prob, rp.b):
-        if not own:
-            variants.append((rp, "every helper helping"))
-            continue
-        try:
-            variants.append((ramps(prob, model, b=rp.b, own=own), f"helpers {own} on their own"))
-        except (RampError, np.linalg.LinAlgError) as exc:
-            logger.debug("level stage: ramps with helpers %s on their own: %s", own, exc)
+    def variants():  # (each set's ramps built only when the sets before it gave no answer)
+        for own in _own_sets(prob, rp.b):
+            if not own:
+                yield rp, "every helper helping"
+                continue
+            try:
+                r_own = ramps(prob, model, b=rp.b, own=own)
+            except (RampError, np.linalg.LinAlgError) as exc:
+                logger.debug("level stage: ramps with helpers %s on their own: %s", own, exc)
+                continue
+            yield r_own, f"helpers {own} on their own"
+
     spent = 0
-    for r, which in variants:
+    for r, which in variants():
         tr, used = None, float("nan")
         for level in levels:
             tr, used = level_transfer(prob, model, r, float(level)), float(level)
