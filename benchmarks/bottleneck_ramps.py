@@ -28,8 +28,9 @@ again (about 15-90 s a move on the Panda)::
 
 ``--transfers`` (seconds, no EMTC) prints instead, per move and per set of the level stage's own helpers
 (:func:`ocp.near_min_time.ramps.level_stage`), the ramps' transfer as a kinematic motion
-(:func:`kinematic_transfer`): its peak torque and speed ratios, its end-state miss and how far it passes a
-position limit. The ramps here are built on a problem whose time scale is the decoupled coast estimate (the
+(:func:`ocp.near_min_time.ramps.kinematic_transfer`, which the level stage tries first): its peak torque and
+speed ratios, its end-state miss (integrated forward: where a helper's distance is out of reach within its
+speed bound, the miss shows it) and how far it passes a position limit, and whether it fits. The ramps here are built on a problem whose time scale is the decoupled coast estimate (the
 planner's is its first seed's t_f, so its ramps may differ a little).
 
 A probe, for the planner's limits (the README's issue-10 notes): it measures motions, not speed.
@@ -77,62 +78,6 @@ def _planner_samples(arm, m, q0: np.ndarray, samples: int = 4001) -> tuple[np.nd
     return t[keep], v[keep]
 
 
-def gentle_profile(va: float, vd: float, d: float, T: float, vmax: float) -> tuple[float, float, float, float]:
-    """One joint's velocity from ``va`` to ``vd`` over ``T`` (s) covering ``d`` (rad or m) with the smallest constant
-    acceleration magnitude: linear to a speed ``vc`` (``|vc| <= 0.999 vmax``) and linear on to ``vd``, the two
-    transitions spanning all of ``T``. Returns ``(vc, acc, t1, t2)``: the middle speed, the acceleration magnitude
-    (rad/s² or m/s²) and the two transitions' durations (s). Where ``d`` is out of reach within the speed bound,
-    ``vc`` is that bound on ``d``'s side and the profile falls short of ``d`` there (:func:`kinematic_transfer`
-    reports the miss)."""
-
-    def shape(vc: float) -> tuple[float, float]:
-        acc = max((abs(vc - va) + abs(vd - vc)) / T, 1e-300)
-        return acc, vc * T - (vc - va) * abs(vc - va) / (2.0 * acc) + (vd - vc) * abs(vd - vc) / (2.0 * acc)
-
-    lo, hi = -0.999 * vmax, 0.999 * vmax
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if shape(mid)[1] < d else (lo, mid)
-    vc = 0.5 * (lo + hi)
-    acc = shape(vc)[0]
-    return vc, acc, abs(vc - va) / acc, abs(vd - vc) / acc
-
-
-def kinematic_transfer(arm, rp, vmax: np.ndarray, samples: int = 401) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """The ramps' transfer as a **kinematic** motion: ``b`` cruising, every helper on :func:`gentle_profile`
-    from its state at the up-ramp's end to its state at the down-ramp's start over ``T_c``, the torques by
-    Pinocchio's RNEA along it. Returns per joint the peak ``|τ|/τ_max`` and ``|q̇|/v_max``, the largest
-    end-state miss (rad or m, rad/s or m/s; 0 up to rounding where every helper's distance is in reach), and
-    the largest excess over a position limit (rad or m; 0 within them)."""
-    import pinocchio as pin
-
-    n, tc, b = arm.n, float(rp.tc), int(rp.b)
-    qa, va, qd, vd = rp.xa[:n], rp.xa[n:], rp.xd[:n], rp.xd[n:]
-    t = np.linspace(0.0, tc, samples)
-    Q, V, A = np.zeros((samples, n)), np.zeros((samples, n)), np.zeros((samples, n))
-    for k in range(n):
-        if k == b:
-            Q[:, k], V[:, k] = qa[k] + va[k] * t, va[k]
-            continue
-        vc, acc, t1, t2 = gentle_profile(float(va[k]), float(vd[k]), float(qd[k] - qa[k]), tc, float(vmax[k]))
-        a1, a2 = np.sign(vc - va[k]) * acc, np.sign(vd[k] - vc) * acc
-        first, last = t < t1, t > tc - t2
-        mid = ~first & ~last
-        r = tc - t
-        A[first, k], V[first, k] = a1, va[k] + a1 * t[first]
-        Q[first, k] = qa[k] + va[k] * t[first] + 0.5 * a1 * t[first] ** 2
-        V[mid, k] = vc
-        Q[mid, k] = qa[k] + va[k] * t1 + 0.5 * a1 * t1 ** 2 + vc * (t[mid] - t1)
-        A[last, k], V[last, k] = a2, vd[k] - a2 * r[last]
-        Q[last, k] = qd[k] - vd[k] * r[last] + 0.5 * a2 * r[last] ** 2
-    data = arm.model.createData()
-    tau = np.array([pin.rnea(arm.model, data, Q[i], V[i], A[i]) for i in range(samples)])
-    miss = float(max(np.max(np.abs(Q[-1] - qd)), np.max(np.abs(V[-1] - vd))))
-    over = float(max(np.max(np.asarray(arm.q_lower, float) - Q), np.max(Q - np.asarray(arm.q_upper, float)), 0.0))
-    return (np.max(np.abs(tau), axis=0) / np.asarray(arm.effort_limit, float),
-            np.max(np.abs(V), axis=0) / np.where(np.isfinite(vmax), vmax, np.inf), miss, over)
-
-
 def _s(x: float) -> str:
     return "never" if np.isnan(x) else f"{x:.3f}"
 
@@ -144,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", type=int, nargs="*", help="these move indices only")
     ap.add_argument("--transfers", action="store_true",
                     help="instead: per move and per set of the level stage's own helpers, the kinematic transfer "
-                         "between the ramps (kinematic_transfer; no EMTC, seconds)")
+                         "between the ramps (ocp.near_min_time.ramps.kinematic_transfer; no EMTC, seconds)")
     args = ap.parse_args(argv)
 
     from ocp import solve_multi
@@ -164,11 +109,11 @@ def main(argv: list[str] | None = None) -> int:
     arm = load_arm(name, **kw)
     vmax = velocity_limit(arm)
     if args.transfers:
-        from ocp.near_min_time.ramps import _own_sets
+        from ocp.near_min_time.ramps import _own_sets, kinematic_transfer
 
         print("| move | b | own helpers | ramps s | kinematic transfer: peak \\|τ\\|/τ_max (joint) | peak \\|q̇\\|/v_max "
-              "| end miss | past a position limit |")
-        print("|---|---|---|---|---|---|---|---|")
+              "| end miss | past a position limit | fits |")
+        print("|---|---|---|---|---|---|---|---|---|")
     else:
         print("| move | b | bound s | coast s | ramps s | EMTC t_f | EMTC up / down / on s | planner t_f "
               "| planner up / down / on s | planner vs EMTC |")
@@ -188,12 +133,13 @@ def main(argv: list[str] | None = None) -> int:
                 try:
                     r = ramps(prob, arm.model, own=own_set)
                 except (RampError, np.linalg.LinAlgError) as exc:
-                    print(f"| {k} | {b} | {own_set or 'none'} | none ({exc}) | - | - | - | - |", flush=True)
+                    print(f"| {k} | {b} | {own_set or 'none'} | none ({exc}) | - | - | - | - | - |", flush=True)
                     continue
-                tq, sp, miss, over = kinematic_transfer(arm, r, vmax)
-                j = int(np.argmax(tq))
-                print(f"| {k} | {b} | {own_set or 'none'} | {r.tf:.4f} | {tq[j]:.2f} ({j}) | {np.max(sp):.3f} | "
-                      f"{miss:.1e} | {over:.3g} |", flush=True)
+                kt = kinematic_transfer(prob, arm.model, r)
+                j = int(np.argmax(kt.torque_ratio))
+                print(f"| {k} | {b} | {own_set or 'none'} | {r.tf:.4f} | {kt.torque_ratio[j]:.2f} ({j}) | "
+                      f"{np.max(kt.speed_ratio):.3f} | {kt.miss:.1e} | {kt.position_excess:.3g} | "
+                      f"{'yes' if kt.fits else 'no'} |", flush=True)
             continue
         try:
             rp = f"{ramps(prob, arm.model).tf:.4f}"

@@ -1,4 +1,5 @@
-"""``benchmarks/bottleneck_ramps.py``: its ramp times in closed form, its planner samples, bad input."""
+"""``benchmarks/bottleneck_ramps.py``: its ramp times in closed form, its planner samples, bad input (the kinematic
+transfer it reports: ``tests/test_kinematic_transfer.py``)."""
 
 from __future__ import annotations
 
@@ -7,12 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import assume, example, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
-from bottleneck_ramps import ON_LIMIT, _planner_samples, _ramp_times, gentle_profile, kinematic_transfer, main  # noqa: E402
+from bottleneck_ramps import ON_LIMIT, _planner_samples, _ramp_times, main  # noqa: E402
 
 from ocp import solve_multi  # noqa: E402
 from ocp.emtc import velocity_limit  # noqa: E402
@@ -61,51 +62,3 @@ def test_missing_moves_is_one_line_and_exit_2(tmp_path, capsys) -> None:
     assert main(["--moves", str(tmp_path)]) == 2
     err = capsys.readouterr()
     assert err.out == "" and err.err.count("\n") == 1 and "--moves" in err.err
-
-
-@settings(max_examples=80, deadline=None)
-@given(d=st.floats(-2.0, 2.0), T=st.floats(0.1, 2.0), vmax=st.floats(0.5, 5.0))
-def test_gentle_profile_from_rest_to_rest_is_the_triangle(d, T, vmax) -> None:
-    """From rest to rest the smallest constant acceleration covering d in T is the triangle: peak speed 2d/T,
-    acceleration 4|d|/T², each transition T/2 (where 2|d|/T is within 0.999 vmax)."""
-    assume(abs(d) > 1e-3 and 2.0 * abs(d) / T <= 0.99 * vmax)
-    vc, acc, t1, t2 = gentle_profile(0.0, 0.0, d, T, vmax)
-    assert vc == pytest.approx(2.0 * d / T, rel=1e-9)
-    assert acc == pytest.approx(4.0 * abs(d) / T ** 2, rel=1e-9)
-    assert t1 == pytest.approx(T / 2, rel=1e-9) and t2 == pytest.approx(T / 2, rel=1e-9)
-
-
-@settings(max_examples=80, deadline=None)
-@given(va=st.floats(-1.0, 1.0), vd=st.floats(-1.0, 1.0), d=st.floats(-1.5, 1.5), T=st.floats(0.2, 2.0))
-@example(va=1.0, vd=1.0, d=0.0, T=1.0)  # (found by hypothesis: out of reach on the lower bound's side)
-def test_gentle_profile_covers_its_distance_within_the_speed_bound(va, vd, d, T) -> None:
-    """Its transitions span T, its middle speed is within 0.999 vmax, and the distance it covers (the two
-    trapezoids' areas) is d wherever d is in reach; otherwise its middle speed is at the bound on d's side and it
-    falls short of d on that side (e.g. from and to the limit with d = 0: it cannot turn back far enough)."""
-    vc, acc, t1, t2 = gentle_profile(va, vd, d, T, 1.0)
-    assert t1 + t2 == pytest.approx(T, rel=1e-9, abs=1e-12) and abs(vc) <= 0.999 + 1e-12
-    covered = 0.5 * (va + vc) * t1 + 0.5 * (vc + vd) * t2
-    if abs(abs(vc) - 0.999) > 1e-9:
-        assert covered == pytest.approx(d, abs=1e-9)
-    elif vc > 0.0:
-        assert covered <= d + 1e-9
-    else:
-        assert covered >= d - 1e-9
-
-
-def test_kinematic_transfer_ends_at_the_down_ramp_within_the_limits() -> None:
-    """UR5-3 move 1's ramps: the kinematic transfer ends at the down-ramp's start (to 1e-12), within every speed and
-    position limit, its peak torques finite and positive (gravity acts on the lift)."""
-    from ocp.near_min_time.nlp import StructureProblem
-    from ocp.near_min_time.ramps import ramps
-    from ocp.near_min_time.shooting import Shooter
-
-    arm = load_arm("ur5", joints=["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"])
-    q0, qf = np.array([0.4265431, 0.91798624, 0.17449997]), np.array([1.7402897, 1.26341422, -1.989046])
-    vm = velocity_limit(arm)
-    prob = StructureProblem(Shooter.for_model(arm.model, 0.9 / 30), q0, qf, np.asarray(arm.effort_limit, float), vm,
-                            np.asarray(arm.q_lower, float), np.asarray(arm.q_upper, float), 0.9, np.isfinite(vm))
-    rp = ramps(prob, arm.model)
-    tq, sp, miss, over = kinematic_transfer(arm, rp, vm, samples=201)
-    assert miss < 1e-12 and over == 0.0
-    assert np.all(sp <= 1.0 + 1e-12) and np.all(np.isfinite(tq)) and np.all(tq > 0.0)

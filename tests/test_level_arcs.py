@@ -116,13 +116,15 @@ def test_level_plans_shoot_the_same_in_the_compiled_batch_and_the_plan_objects_p
 @pytest.mark.parametrize("move", [4, 5, 6])
 def test_the_level_stage_brings_the_missed_ur5_6_moves_within_one_percent_of_emtc(move) -> None:
     """UR5-6 moves 4, 5 and 6, where the planner without level arcs is 8.07, 5.99 and 1.12 % above EMTC: its
-    answer has level arcs, is within 1 % of EMTC's verified t_f, and its independent re-simulation ends at
-    rest at qf within every torque bound and velocity limit (1e-6); without the stage the old answer comes
-    back. (Move 6 needs the lift and the elbow on their own, and the lift cruising between its level arcs.)"""
+    answer has level arcs or, from the stage's kinematic transfer, acceleration arcs (move 5), is within 1 % of
+    EMTC's verified t_f, and its independent re-simulation ends at rest at qf within every torque bound and
+    velocity limit (1e-6); without the stage the old answer comes back. (Move 6 needs the lift and the elbow on
+    their own, and the lift cruising between its level arcs.)"""
     q0, qf, emtc, old = MOVES[move]
     res = solve_multi(_UR5, q0, qf)
     assert res.found and str(res.status) == "solved"
-    assert any("v" in p for p in res.patterns)
+    kind = "level arcs" if any("v" in p for p in res.patterns) else "acceleration arcs"
+    assert kind == "level arcs" or any("a" in p for p in res.patterns)
     assert res.tf <= 1.01 * emtc
     plan = res.plan()
     vm = velocity_limit(_UR5)
@@ -130,7 +132,7 @@ def test_the_level_stage_brings_the_missed_ur5_6_moves_within_one_percent_of_emt
     te, peak_v, _excess, _pos, msg = verify_plan(_UR5, plan, np.asarray(q0, float), np.asarray(qf, float), vm, motion)
     assert msg == "" and te.position <= 1e-6 and te.velocity <= 1e-6 and peak_v <= 1.0 + 1e-6
     assert cruise_torque_ratio(_UR5, plan, motion) <= 1.0 + 1e-6
-    assert res.pmp is not None and res.pmp["passed"] is None and "level arcs" in res.pmp["message"]
+    assert res.pmp is not None and res.pmp["passed"] is None and kind in res.pmp["message"]
     without = solve_multi(_UR5, q0, qf, levels=False)
     assert without.tf == pytest.approx(old, rel=1e-9)
 

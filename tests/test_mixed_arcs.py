@@ -68,8 +68,8 @@ def test_mixed_solve_holds_the_partner_at_its_target_and_agrees_with_the_casadi_
 
     assert np.allclose(M @ a + pin.nonLinearEffects(arm.model, data, q, v), t, rtol=1e-10, atol=1e-9)
     ms = mixed_step(compiled_dynamics(arm.model), arm.model)
-    P = ms.parameters(tau, w, mix)[0][2 * n:]
-    a2, t2 = _mixed_accel_function(arm.model)(q, v, tau, w, P)
+    P = ms.parameters(tau, w, mix)[0][2 * n:2 * n + n * n]
+    a2, t2 = _mixed_accel_function(arm.model)(q, v, tau, w, P, np.zeros(n))
     assert np.allclose(np.asarray(a2).ravel(), a, rtol=1e-9, atol=1e-9)
     assert np.allclose(np.asarray(t2).ravel(), t, rtol=1e-9, atol=1e-8)
 

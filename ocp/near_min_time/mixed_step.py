@@ -12,10 +12,16 @@ partners' ≈ their targets). ``M`` and ``h`` come from the planner's CasADi RNE
 (:func:`znw_pin.casadi_dynamics.inverse_dynamics`): ``h = rnea(q, v, 0)``, column ``k`` of ``M`` is
 ``rnea(q, 0, e_k) − rnea(q, 0, 0)``. Without mixed joints the solve is the engine's masked ABA's.
 
+A locked joint ``k`` may have a **prescribed acceleration** ``c_k`` instead of zero (an acceleration arc
+of the plan, event ``"a"``): then ``q̈_k = c_k`` and the driven joints solve
+``M[R, F] q̈_F = τ_R − h_R − M[R, L] c_L`` (``L`` the locked joints); its torque comes from the dynamics
+as a lock's does. With ``c = 0`` the solve is the one above, to the bit.
+
 The one-step function ``nmt_mstep(x, h, p) -> (x⁺, ẋ⁺, τ⁺)`` has the signature of the engine's
 ``znw_step`` (:mod:`znw_pin.compiled`: the 12-stage DOP853 at a fixed step) with the parameters
-``p = (τ, w, P)``: torques (n), drive mask (n) and the partner matrix ``P`` (n·n, row-major,
-``P[j, b] = 1`` when ``j`` is mixed with partner ``b``; the target ``τ_b`` is ``τ[b]``). It is compiled
+``p = (τ, w, P, c)``: torques (n), drive mask (n), the partner matrix ``P`` (n·n, row-major,
+``P[j, b] = 1`` when ``j`` is mixed with partner ``b``; the target ``τ_b`` is ``τ[b]``) and the locked
+joints' accelerations ``c`` (n; used where ``w = 0``). It is compiled
 to C once per arm and cached on disk beside the engine (:func:`znw_pin.compiled.cache_dir`), with its
 compile time reported like the engine's; without a C compiler it runs in CasADi's virtual machine.
 
@@ -44,10 +50,10 @@ __all__ = ["MixedStep", "mixed_step", "mixed_dynamics", "MIXED_VERSION"]
 logger = logging.getLogger(__name__)
 
 #: Part of the cache key of the compiled mixed step (bump when the generated function changes).
-MIXED_VERSION = "nmt-mixed-1"
+MIXED_VERSION = "nmt-mixed-2"
 
 
-def mixed_dynamics(model: pin.Model, w: np.ndarray, mix: np.ndarray | None = None):
+def mixed_dynamics(model: pin.Model, w: np.ndarray, mix: np.ndarray | None = None, acc: np.ndarray | None = None):
     """``(accel, torque)`` of one phase's modes, both ``f(q, v, tau)``, by the masked solve with mixed rows
     (module docstring) on Pinocchio's CRBA and non-linear effects (independent of the planner's CasADi
     functions: the re-simulation's dynamics). Without mixed joints it is the locked solve
@@ -58,6 +64,7 @@ def mixed_dynamics(model: pin.Model, w: np.ndarray, mix: np.ndarray | None = Non
         w: Drive mask (n): 0 locked (q̈ = 0), 1 driven or mixed.
         mix: Partner map (n): ``b + 1`` for a joint mixed with partner ``b``, else 0 (None: none). ``tau``
             holds the partners' targets, N·m or N.
+        acc: The locked joints' prescribed accelerations (n; used where ``w = 0``; None: zero), rad/s² or m/s².
     """
     data = model.createData()
     driven = np.asarray(w) > 0.5
@@ -66,14 +73,21 @@ def mixed_dynamics(model: pin.Model, w: np.ndarray, mix: np.ndarray | None = Non
     R = np.array([int(mix[j]) - 1 if mix[j] > 0 else j for j in F], int)  # b's row in the place of j's
     C = np.flatnonzero(~driven | (mix > 0))  # the torques that come from the dynamics
     rf, cf = np.ix_(R, F), np.ix_(C, F)  # the blocks' index grids, built once
+    L = np.flatnonzero(~driven)
+    c = np.zeros(model.nv) if acc is None else np.where(driven, 0.0, np.asarray(acc, float))
+    prescribed = bool(np.any(c != 0.0))
 
     def solve(q, v, tau):
         M = mass_matrix(model, data, q)
         h = pin.nonLinearEffects(model, data, q, v)
-        a = np.zeros(model.nv)
+        a = c.copy()
+        if not prescribed:
+            if F.size:
+                a[F] = np.linalg.solve(M[rf], np.asarray(tau)[R] - h[R])
+            return a, M[cf] @ a[F] + h[C]
         if F.size:
-            a[F] = np.linalg.solve(M[rf], np.asarray(tau)[R] - h[R])
-        return a, M[cf] @ a[F] + h[C]
+            a[F] = np.linalg.solve(M[rf], np.asarray(tau)[R] - h[R] - M[np.ix_(R, L)] @ c[L])
+        return a, M[C] @ a + h[C]
 
     def accel(q, v, tau):
         return solve(q, v, tau)[0]
@@ -87,10 +101,10 @@ def mixed_dynamics(model: pin.Model, w: np.ndarray, mix: np.ndarray | None = Non
 
 
 def _mixed_accel_function(model: pin.Model) -> ca.Function:
-    """SX ``nmt_maccel(q, v, τ, w, P) -> (q̈, τ_applied)`` (module docstring)."""
+    """SX ``nmt_maccel(q, v, τ, w, P, c) -> (q̈, τ_applied)`` (module docstring)."""
     n = model.nv
     rnea = inverse_dynamics(model, backend="native")
-    q, v, tau, w = (ca.SX.sym(nm, n) for nm in ("q", "v", "tau", "w"))
+    q, v, tau, w, c = (ca.SX.sym(nm, n) for nm in ("q", "v", "tau", "w", "c"))
     P = ca.SX.sym("P", n * n)
     zero = ca.SX.zeros(n)
     hv = rnea(q, v, zero)
@@ -101,24 +115,25 @@ def _mixed_accel_function(model: pin.Model) -> ca.Function:
     S = ca.SX.eye(n) - ca.diag(mixed) + Pm  # row j of S selects row b of the system
     W = ca.diag(w)
     A = W @ S @ M @ W + ca.diag(1 - w)
-    rhs = W @ S @ (tau - hv)
+    cl = (1 - w) * c  # the locked joints' accelerations
+    rhs = W @ S @ (tau - hv - M @ cl) + cl
     a = ca.solve(A, rhs)
-    return ca.Function("nmt_maccel", [q, v, tau, w, P], [a, M @ a + hv])
+    return ca.Function("nmt_maccel", [q, v, tau, w, P, c], [a, M @ a + hv])
 
 
 def _build(model: pin.Model) -> list[ca.Function]:
     """``[nmt_mstep]``: the DOP853 step of the mixed dynamics, an MX graph calling the SX accelerations."""
     n = model.nv
     acc = _mixed_accel_function(model)
-    x, h, p = ca.MX.sym("x", 2 * n), ca.MX.sym("h"), ca.MX.sym("p", 2 * n + n * n)
-    tau, w, P = p[:n], p[n:2 * n], p[2 * n:]
+    x, h, p = ca.MX.sym("x", 2 * n), ca.MX.sym("h"), ca.MX.sym("p", 3 * n + n * n)
+    tau, w, P, c = p[:n], p[n:2 * n], p[2 * n:2 * n + n * n], p[2 * n + n * n:]
 
     def f(xx):
-        return ca.vertcat(xx[n:], acc(xx[:n], xx[n:], tau, w, P)[0])
+        return ca.vertcat(xx[n:], acc(xx[:n], xx[n:], tau, w, P, c)[0])
 
     fx = f(x)
     xn = dop853_fixed_step(f, x, h, fx)
-    an, taun = acc(xn[:n], xn[n:], tau, w, P)
+    an, taun = acc(xn[:n], xn[n:], tau, w, P, c)
     step = ca.Function("nmt_mstep", [x, h, p], [xn, ca.vertcat(xn[n:], an), taun], ["x", "h", "p"],
                        ["xn", "xdotn", "taun"])
     return [step]
@@ -130,7 +145,7 @@ class MixedStep:
 
     Attributes:
         n: Joints.
-        step: ``(x, h, p) -> (x⁺, ẋ⁺, τ⁺)``, ``p = (τ, w, P)`` (module docstring).
+        step: ``(x, h, p) -> (x⁺, ẋ⁺, τ⁺)``, ``p = (τ, w, P, c)`` (module docstring).
         backend: ``"c"`` or ``"vm"``.
         compile_time_s: Time spent compiling in this process (0 when cached), s.
         library: The shared library (None for the VM).
@@ -145,15 +160,17 @@ class MixedStep:
     work_address: int | None = None
     handle: object | None = None  # the loaded library (kept loaded while the addresses are used)
 
-    def parameters(self, tau: np.ndarray, w: np.ndarray, mix: np.ndarray) -> np.ndarray:
-        """The step parameters ``(τ, w, P)`` of phases with torques ``tau``, masks ``w`` and partner maps
-        ``mix`` (``b + 1`` or 0), each (P, n) -> (P, 2n + n²)."""
+    def parameters(self, tau: np.ndarray, w: np.ndarray, mix: np.ndarray, acc: np.ndarray | None = None) -> np.ndarray:
+        """The step parameters ``(τ, w, P, c)`` of phases with torques ``tau``, masks ``w``, partner maps
+        ``mix`` (``b + 1`` or 0) and the locked joints' accelerations ``acc`` (None: zero), each (P, n) ->
+        (P, 3n + n²)."""
         tau, w, mix = (np.atleast_2d(np.asarray(a, float)) for a in (tau, w, mix))
         Pn, n = tau.shape
         Pm = np.zeros((Pn, n, n))
         rows, cols = np.nonzero(mix > 0)
         Pm[rows, cols, mix[rows, cols].astype(int) - 1] = 1.0
-        return np.ascontiguousarray(np.concatenate([tau, w, Pm.reshape(Pn, n * n)], axis=1))
+        c = np.zeros((Pn, n)) if acc is None else np.atleast_2d(np.asarray(acc, float)).reshape(Pn, n)
+        return np.ascontiguousarray(np.concatenate([tau, w, Pm.reshape(Pn, n * n), c], axis=1))
 
 
 _LOCK = threading.Lock()

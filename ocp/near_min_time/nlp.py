@@ -103,7 +103,8 @@ class StructureProblem:
     def rollout(self, plan: BangBangPlan, base: PhaseRollout | None = None) -> PhaseRollout:
         """Shoot ``plan`` from rest at q0 (``base``: see :meth:`Shooter.rollout`)."""
         bounds, tau, w, mix = plan.phases_mixed(self.u_max)
-        return self.shooter.rollout(np.concatenate([self.q0, np.zeros(len(self.q0))]), bounds, tau, w, base, mix)
+        return self.shooter.rollout(np.concatenate([self.q0, np.zeros(len(self.q0))]), bounds, tau, w, base, mix,
+                                    plan.phase_accelerations(bounds))
 
     def terminal(self, r: PhaseRollout, plan: BangBangPlan | None = None) -> np.ndarray:
         """The 2n terminal equations (position rad or m, velocity scaled by t_s/2), then one per
@@ -207,9 +208,11 @@ class _Evaluator:
     and :meth:`StructureProblem.path`, without building their objects).
     """
 
-    def __init__(self, prob: StructureProblem, plan: BangBangPlan):
+    def __init__(self, prob: StructureProblem, plan: BangBangPlan, hold: np.ndarray | None = None):
         self.prob = prob
         self.plan = plan
+        #: Unknowns kept (no finite-difference column: :func:`restore_terminal`'s ``hold``).
+        self.hold = np.zeros(0, int) if hold is None else np.asarray(hold, int)
         self.n_rollouts = 0
         self._cache = prob.values_cache(plan)
         self._jkey: bytes | None = None
@@ -235,8 +238,8 @@ class _Evaluator:
         self._batch = self._plain and prob.shooter.has_plain_batch
         self._last: tuple[bytes, PhaseRollout] | None = None  # the last rollout shot (plans with locked arcs)
         self._lbatch = False
-        # mixed arcs: the plan objects' path (StructureProblem.rollout), no batch
-        self._mixed = plan.has_mixed
+        # mixed and acceleration arcs: the plan objects' path (StructureProblem.rollout), no batch
+        self._mixed = plan.has_mixed or plan.has_accel
         if not self._plain and not self._mixed:
             self._layout_locked(prob, plan)
             self._lbatch = prob.shooter.has_locked_batch
@@ -537,7 +540,7 @@ class _Evaluator:
                 k += size
                 if size:
                     last.append(k - 1)
-            free = np.setdiff1d(np.arange(m), self.pinned)
+            free = np.setdiff1d(np.arange(m), np.union1d(self.pinned, self.hold))
             lay = self._fd = (m, free, np.arange(free.size), lo_i, hi_i, np.array(last, int))
         return lay[1:]
 
@@ -697,14 +700,18 @@ class _Stalled(Exception):
 
 
 def restore_terminal(prob: StructureProblem, plan: BangBangPlan, *, tol: float = 1e-9,
-                     iterations: int = 30, secant: bool = True, free_tf: bool = False) -> NlpOutcome:
+                     iterations: int = 30, secant: bool = True, free_tf: bool = False,
+                     hold: np.ndarray | None = None) -> NlpOutcome:
     """``plan`` with its instants moved by Levenberg–Marquardt toward the terminal equations, t_f
     kept (no minimization; ``free_tf``: t_f one more unknown of the minimum-norm steps): a seed restored
     before :func:`solve_structure`. ``feasible`` as there. ``secant``: Broyden's update between
     forward-difference Jacobians (False: a forward-difference Jacobian at every iterate; see
-    :func:`_feasibility`)."""
-    ev = _Evaluator(prob, plan)
-    z = _feasibility(ev, plan.to_vector(), plan, tol, iterations=iterations, secant=secant, free_tf=free_tf)
+    :func:`_feasibility`). ``hold``: indices of unknowns kept as they are (e.g. the instants of acceleration
+    arcs whose boundaries coincide across joints, :meth:`BangBangPlan.accel_indices`; no finite differences
+    are taken for them)."""
+    ev = _Evaluator(prob, plan, hold)
+    z = _feasibility(ev, plan.to_vector(), plan, tol, iterations=iterations, secant=secant, free_tf=free_tf,
+                     hold=hold)
     resid, margin = _measures(*ev.values(z))
     return NlpOutcome(plan.with_vector(z), resid <= tol and margin >= -1e-9, resid, margin, ev.n_rollouts,
                       "terminal equations restored" if resid <= tol else "terminal equations not restored")
@@ -781,7 +788,7 @@ def _rescue(ev: _Evaluator, iterates: list[np.ndarray], plan: BangBangPlan, tol:
 
 
 def _feasibility(ev: _Evaluator, z: np.ndarray, plan: BangBangPlan, tol: float, iterations: int = 25,
-                 free_tf: bool = False, secant: bool = True) -> np.ndarray:
+                 free_tf: bool = False, secant: bool = True, hold: np.ndarray | None = None) -> np.ndarray:
     """Levenberg–Marquardt on the terminal equations over the switches, t_f frozen unless ``free_tf``
     (minimum-norm steps of at most t_f/4, the order kept by :func:`_project`), at most ``iterations`` steps
     (:func:`~ocp.near_min_time.secant.secant_lm`).
@@ -791,9 +798,12 @@ def _feasibility(ev: _Evaluator, z: np.ndarray, plan: BangBangPlan, tol: float, 
     iterate); after every other step it gets Broyden's rank-one update, for no shot beyond the step's
     own. The iteration also stops when the residual norm has not halved over the last
     :data:`~ocp.near_min_time.secant.LM_STALL` steps (a local minimum of the residual: the structure does
-    not meet the terminal equations from there)."""
+    not meet the terminal equations from there). ``hold``: indices of ``z`` kept."""
+    cols: slice | np.ndarray = slice(None) if free_tf else slice(0, z.size - 1)
+    if hold is not None and len(hold):
+        cols = np.setdiff1d(np.arange(z.size if free_tf else z.size - 1), np.asarray(hold, int))
     return secant_lm(lambda zz: ev.values(zz)[0], lambda zz: ev.jac(zz)[0], z, tol, iterations,
-                     cols=slice(None) if free_tf else slice(0, z.size - 1), project=lambda zz: _project(zz, plan),
+                     cols=cols, project=lambda zz: _project(zz, plan),
                      max_step=lambda zz: 0.25 * zz[-1], secant=secant)
 
 

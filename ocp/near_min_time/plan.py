@@ -46,7 +46,16 @@ t_f (the structure of the exact minimum-time motions of the thesis arms). An eve
   (:meth:`BangBangPlan.level_arcs`). The joint is not locked. It serves where a bang at full torque would
   drag another joint past its bound or limit (the ramp stage's transitions between the ramps). Its arc
   letter is ``v``; glued (``"V"``) it has two instants, ``m`` and ``b``. A joint with level arcs is not
-  edited (:meth:`BangBangPlan.cleaned` and the structure edits leave it as it is).
+  edited (:meth:`BangBangPlan.cleaned` and the structure edits leave it as it is), or
+* an **acceleration arc** (``"a"``, sign kept): three instants ``a ≤ m ≤ b`` like a level arc's; on
+  ``[a, b]`` the joint is locked to the constant acceleration ``α·A_i`` (``α`` from the instants as a
+  level's, ``A_i = accel_scale[i]``), its torque from the dynamics (as a lock's: the masked solve with the
+  locked joints' accelerations prescribed, :mod:`~ocp.near_min_time.mixed_step`) and checked against the
+  bound. A coast is the acceleration arc with ``α = 0``. It serves where every joint must follow a given
+  speed profile (the ramp stage's kinematic transfer between the ramps: the bottleneck cruising, the
+  helpers changing speed at constant accelerations, the torques those need). Its arc letter is ``a``;
+  glued (``"A"``) it has two instants. ``"e"`` is the same arc with the torque's sign flipped after it (so
+  that no switch event need sit at its end). A joint with acceleration arcs is not edited either.
 
 An arc kind in upper case (``"C"``, ``"X"``, ``"L"``, ...) is **glued** to the joint's previous event: it
 starts at that event's end and has one instant of its own, its end (:data:`GLUED`), so no bang arc can
@@ -66,16 +75,22 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["BangBangPlan", "TWO_INSTANTS", "THREE_INSTANTS", "KEEPS_SIGN", "LOCKED", "GLUED", "FROM_DYNAMICS"]
+__all__ = ["BangBangPlan", "TWO_INSTANTS", "THREE_INSTANTS", "KEEPS_SIGN", "LOCKED", "GLUED", "FROM_DYNAMICS",
+           "UNEDITED", "ACCEL"]
 
 #: Event kinds with two instants (an arc): cruise arcs, coasts, rests, mixed arcs.
 TWO_INSTANTS = "cklmrx"
-#: Event kinds with three instants: level arcs (start, level instant, end).
-THREE_INSTANTS = "v"
+#: Event kinds with three instants: level and acceleration arcs (start, level instant, end).
+THREE_INSTANTS = "vae"
 #: Event kinds after which the torque keeps its sign.
-KEEPS_SIGN = "kmrxv"
-#: Event kinds during which the joint is locked (q̈ = 0).
-LOCKED = "cklmrh"
+KEEPS_SIGN = "kmrxva"
+#: Event kinds during which the joint is locked (q̈ = 0; on an acceleration arc ``"a"``/``"e"`` q̈ prescribed).
+LOCKED = "cklmrhae"
+#: Acceleration arcs: keeping the torque's sign after them, flipping it.
+ACCEL = "ae"
+#: Event kinds whose joint the structure edits leave as it is (level and acceleration arcs: their events do
+#: not hold their level instants).
+UNEDITED = "vae"
 #: A two-instant kind in upper case is *glued*: the arc starts where the joint's previous event ends and
 #: has one instant of its own (its end), so the two cannot drift apart (a mixed arc between a cruise arc
 #: and a coast, where any bang between them would need more than the partner's bound).
@@ -104,6 +119,9 @@ class BangBangPlan:
     events: list[str] | None = None
     #: Per joint, per mixed arc (``"x"``) in time order, ``(partner joint, sign of its torque)``; None: no mixed arcs.
     partners: list[list[tuple[int, float]]] | None = None
+    #: Per joint, the acceleration ``A_i`` of its acceleration arcs at ``α = 1`` (n,), rad/s² or m/s²; None: no
+    #: acceleration arcs.
+    accel_scale: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.first_sign = np.asarray(self.first_sign, float)
@@ -111,8 +129,8 @@ class BangBangPlan:
         if self.events is None:
             self.events = ["s" * len(s) for s in self.switches]
         for s, e in zip(self.switches, self.events):
-            if len(s) != e.count("s") + e.count("h") + sum(e.count(k) for k in GLUED) + e.count("V") \
-                    + 2 * sum(e.count(k) for k in TWO_INSTANTS) + 3 * e.count("v") \
+            if len(s) != e.count("s") + e.count("h") + sum(e.count(k) for k in GLUED) + sum(e.count(k) for k in "VAE") \
+                    + 2 * sum(e.count(k) for k in TWO_INSTANTS) + 3 * sum(e.count(k) for k in THREE_INSTANTS) \
                     or ("h" in e and e[-1:] != "h") \
                     or e.count("h") > 1 or e[:1] in tuple(GLUED) \
                     or set(e) - set("sh" + TWO_INSTANTS + THREE_INSTANTS + GLUED):
@@ -127,6 +145,12 @@ class BangBangPlan:
                                      "per mixed arc, another joint)")
             if not any(self.partners):
                 self.partners = None
+        if self.accel_scale is not None:
+            self.accel_scale = np.asarray(self.accel_scale, float).reshape(-1)
+            if len(self.accel_scale) != len(self.events) or not np.all(np.isfinite(self.accel_scale)):
+                raise ValueError(f"accel_scale {self.accel_scale!r}: one finite acceleration per joint")
+        elif self.has_accel:
+            raise ValueError("a plan with acceleration arcs needs accel_scale (one acceleration per joint)")
 
     @property
     def n(self) -> int:
@@ -150,6 +174,11 @@ class BangBangPlan:
         return any("v" in e.lower() for e in self.events)
 
     @property
+    def has_accel(self) -> bool:
+        """True when some joint has an acceleration arc."""
+        return any(k in e.lower() for e in self.events for k in ACCEL)
+
+    @property
     def has_mixed(self) -> bool:
         """True when some joint has a mixed arc."""
         return self.partners is not None
@@ -170,7 +199,10 @@ class BangBangPlan:
     def copy(self) -> BangBangPlan:
         """A deep copy."""
         return BangBangPlan(self.first_sign.copy(), [s.copy() for s in self.switches], float(self.tf), list(self.notes),
-                            list(self.events), self._partners_copy())
+                            list(self.events), self._partners_copy(), self._scale_copy())
+
+    def _scale_copy(self) -> np.ndarray | None:
+        return None if self.accel_scale is None else self.accel_scale.copy()
 
     def _partners_copy(self) -> list[list[tuple[int, float]]] | None:
         return None if self.partners is None else [list(pj) for pj in self.partners]
@@ -187,7 +219,7 @@ class BangBangPlan:
             out.append(np.sort(np.asarray(z[k:k + m], float)))
             k += m
         return BangBangPlan(self.first_sign.copy(), out, float(z[-1]), list(self.notes), list(self.events),
-                            self._partners_copy())
+                            self._partners_copy(), self._scale_copy())
 
     def order_constraints(self) -> np.ndarray:
         """Matrix ``A`` with ``A z ≥ 0`` ⇔ ``0 ≤ t_i1 ≤ t_i2 ≤ … ≤ t_f`` for every joint."""
@@ -218,11 +250,11 @@ class BangBangPlan:
             if e in "sh":
                 out.append((e, k, k if e == "s" else -1))
                 k += 1
-            elif e == "V":
-                out.append(("v", k - 1, k + 1))
+            elif e in THREE_INSTANTS.upper():
+                out.append((e.lower(), k - 1, k + 1))
                 k += 2
-            elif e == "v":
-                out.append(("v", k, k + 2))
+            elif e in THREE_INSTANTS:
+                out.append((e, k, k + 2))
                 k += 3
             elif e in GLUED:
                 out.append((e.lower(), k - 1, k))
@@ -287,17 +319,32 @@ class BangBangPlan:
                     out.append((i, a, b, *next(pj)))
         return out
 
-    def level_arcs(self) -> list[tuple[int, float, float, float]]:
-        """All level arcs as ``(joint, start, end, level α)`` (s; ``α = 2(m − a)/(b − a) − 1``, 0 where
-        ``b = a``)."""
+    def level_arcs(self, kinds: str = "v") -> list[tuple[int, float, float, float]]:
+        """All level arcs (``kinds=ACCEL``: acceleration arcs) as ``(joint, start, end, level α)`` (s;
+        ``α = 2(m − a)/(b − a) − 1``, 0 where ``b = a``)."""
         out = []
         for i in range(self.n):
             s = self.switches[i]
-            for kind, ia, ib in self._layout(i):
-                if kind == "v":
+            for k, ia, ib in self._layout(i):
+                if k in kinds:
                     a, m, b = float(s[ia]), float(s[ib - 1]), float(s[ib])
                     out.append((i, a, b, float(np.clip(2.0 * (m - a) / (b - a) - 1.0, -1.0, 1.0)) if b > a else 0.0))
         return out
+
+    def accel_indices(self) -> list[list[tuple[int, int, int]]]:
+        """Per joint, its acceleration arcs' instants as indices into :meth:`to_vector`: ``(start, level instant,
+        end)`` in time order (a glued arc's start is its previous event's end instant)."""
+        out, off = [], 0
+        for i in range(self.n):
+            out.append([(off + ia, off + ib - 1, off + ib) for k, ia, ib in self._layout(i) if k in ACCEL])
+            off += self.sizes[i]
+        return out
+
+    def accel_arcs(self) -> list[tuple[int, float, float, float]]:
+        """All acceleration arcs as ``(joint, start, end, acceleration α·A_i)`` (s, rad/s² or m/s²)."""
+        if self.accel_scale is None:
+            return []
+        return [(i, a, b, level * float(self.accel_scale[i])) for i, a, b, level in self.level_arcs(ACCEL)]
 
     def torque_arcs(self) -> list[tuple[int, float, float]]:
         """The arcs whose torque comes from the dynamics and is bounded: :meth:`locked_arcs`, then the mixed
@@ -324,8 +371,8 @@ class BangBangPlan:
         return first_sign, np.array(inst, float), kinds
 
     def _with_joint(self, joint: int, first_sign: float, evs: list[tuple[str, float, float]]) -> BangBangPlan:
-        if "v" in self.events[joint].lower():
-            return self.copy()  # a joint with level arcs is not edited (its events do not hold the level instants)
+        if any(k in self.events[joint].lower() for k in UNEDITED):
+            return self.copy()  # a joint with level or acceleration arcs is not edited (its events do not hold the level instants)
         out = self.copy()
         sig, inst, kinds = self._from_events(first_sign, evs, self._glued(joint))
         out.first_sign[joint] = sig
@@ -387,9 +434,21 @@ class BangBangPlan:
             tau[on, partner] = sign * u_max[partner]
         return bounds, tau, w, mix
 
+    def phase_accelerations(self, bounds: np.ndarray) -> np.ndarray | None:
+        """Per phase of ``bounds`` (:meth:`phases_masked`) the prescribed accelerations of the locked joints
+        (P, n; the acceleration arcs', 0 elsewhere), rad/s² or m/s²; None without acceleration arcs."""
+        if not self.has_accel:
+            return None
+        mids = 0.5 * (np.asarray(bounds[:-1], float) + np.asarray(bounds[1:], float))
+        acc = np.zeros((len(mids), self.n))
+        for i, a, b, c in self.accel_arcs():
+            acc[(mids > a) & (mids < b), i] = c
+        return acc
+
     def patterns(self) -> list[str]:
         """Per joint, its arcs in time order: torque signs ``+``/``-``, ``c`` for a cruise arc, ``s`` for
-        a coast, ``h`` for a hold, ``x`` for a mixed arc, ``v`` for a level arc (arcs of zero length dropped)."""
+        a coast, ``h`` for a hold, ``x`` for a mixed arc, ``v`` for a level arc, ``a`` for an acceleration arc
+        (arcs of zero length dropped)."""
         out = []
         for i in range(self.n):
             sign = self.first_sign[i]
@@ -403,7 +462,7 @@ class BangBangPlan:
                     if not pat or pat[-1] != c:
                         pat += c
                 if kind in FROM_DYNAMICS + "v" and b > a:
-                    pat += {"k": "c", "l": "s", "m": "s", "r": "s"}.get(kind, kind)
+                    pat += {"k": "c", "l": "s", "m": "s", "r": "s", "e": "a"}.get(kind, kind)
                 t0 = max(t0, b)
                 if kind not in KEEPS_SIGN:
                     sign = -sign
@@ -418,8 +477,8 @@ class BangBangPlan:
         its switch (bang arcs next to a cruise arc are kept)."""
         out = self.copy()
         for i in range(self.n):
-            if "x" in self.events[i].lower() or "v" in self.events[i].lower() or self._glued(i):
-                continue  # a joint with mixed, level or glued arcs is kept as it is (its arcs are adjacent by design)
+            if any(k in self.events[i].lower() for k in "x" + UNEDITED) or self._glued(i):
+                continue  # a joint with mixed, level, acceleration or glued arcs is kept as it is (adjacent by design)
             sig = float(self.first_sign[i])
             evs = [(k, min(max(a, 0.0), self.tf), min(max(b, 0.0), self.tf)) for k, a, b in self.event_list(i)]
             evs = [("s", 0.5 * (a + b), 0.5 * (a + b)) if k in "cl" and b - a <= tol else (k, a, b) for k, a, b in evs]

@@ -94,7 +94,11 @@ instant): the transfer solved by SLSQP on the planner's rollouts within every bo
 with t_f free from the ramp estimate; a near plan gets its late entries and early exits moved
 (:func:`_enter_earlier`, :func:`_late_exits`), then the tightening rounds, then SLSQP. On UR5-6 moves 4,
 5 and 6 of the benchmark, where every full-torque transition needs more than a bound, it comes within
-0.8 % of EMTC (the other stages 1.1-8 % above).
+0.8 % of EMTC (the other stages 1.1-8 % above). For each set of ramps the stage first tries the
+**kinematic transfer** (:mod:`~ocp.near_min_time.kinematic`): the helpers' motion between the ramps as
+piecewise-constant accelerations solved within every torque, speed and position bound (RNEA), stated as
+acceleration arcs (``"a"``: locked to a prescribed acceleration, the torque from the dynamics) and
+restored with t_f free; only where it gives no plan within the limits do the level transfers run.
 
 4. **Verification** (never trusted from the planner's own integrator): the switching instants are
    re-simulated phase by phase with adaptive DOP853 (rtol 1e-11) on ``pinocchio.aba``
@@ -137,6 +141,7 @@ from ..exceptions import OcpError
 from ..phase_simulation import aba_acceleration
 from ..pontryagin import DEFAULT_TOLERANCES, PontryaginCheck, check_pontryagin
 from ..pontryagin_boundary import check_boundary_arcs
+from .kinematic import kinematic_answer
 from .mixed_step import mixed_dynamics
 from .nlp import NlpOutcome, StructureProblem, descend_tf, restore_terminal, solve_structure
 from .plan import BangBangPlan
@@ -541,27 +546,33 @@ def locked_dynamics(model: pin.Model, driven: np.ndarray):
     return mixed_dynamics(model, np.asarray(driven, float))
 
 
-def _phase_modes(w: np.ndarray, mix: np.ndarray | None, p: int) -> tuple[bytes, np.ndarray | None]:
-    """Phase ``p``'s modes of :meth:`BangBangPlan.phases_mixed`'s masks ``w`` and partner map ``mix``: a key
-    (the driven joints and the partner map) and the partner map for :func:`mixed_dynamics` (None where no
-    mixed arc acts)."""
+def _phase_modes(w: np.ndarray, mix: np.ndarray | None, p: int,
+                 acc: np.ndarray | None = None) -> tuple[bytes, np.ndarray | None, np.ndarray | None]:
+    """Phase ``p``'s modes of :meth:`BangBangPlan.phases_mixed`'s masks ``w`` and partner map ``mix`` and of
+    :meth:`BangBangPlan.phase_accelerations` ``acc``: a key (the driven joints, the partner map, the prescribed
+    accelerations), the partner map and the accelerations for :func:`mixed_dynamics` (None where no mixed arc,
+    or no acceleration arc, acts)."""
     mixed = mix[p] if mix is not None and bool(np.any(mix[p])) else None
-    return (w[p] > 0.5).tobytes() + (mixed.tobytes() if mixed is not None else b""), mixed
+    ap = acc[p] if acc is not None and bool(np.any(acc[p])) else None
+    return ((w[p] > 0.5).tobytes() + (mixed.tobytes() if mixed is not None else b"")
+            + (b"a" + ap.tobytes() if ap is not None else b"")), mixed, ap
 
 
 def simulate_plan(arm: Arm, plan: BangBangPlan, q0: np.ndarray) -> PhaseMotion:
     """Independent re-simulation of ``plan`` (DOP853 on ``pinocchio.aba``, phase by phase; in a phase
-    with a cruising joint, on the locked dynamics of :func:`locked_dynamics`); raises OcpError."""
+    with a cruising joint, on the locked dynamics of :func:`locked_dynamics`, with the acceleration arcs'
+    accelerations prescribed); raises OcpError."""
     bounds, tau, w, mix = plan.phases_mixed(arm.effort_limit)
+    acc = plan.phase_accelerations(bounds)
     free = dop853_flow(aba_acceleration(arm.model), lambda p, t: tau[p])
     flows: dict[bytes, Any] = {}
 
     def flow(p, t0, t1, x):
-        key, mixed = _phase_modes(w, mix, p)
+        key, mixed, ap = _phase_modes(w, mix, p, acc)
         if mixed is None and np.all(w[p] > 0.5):
             return free(p, t0, t1, x)
         if key not in flows:
-            flows[key] = dop853_flow(mixed_dynamics(arm.model, w[p], mixed)[0], lambda pp, t: tau[pp])
+            flows[key] = dop853_flow(mixed_dynamics(arm.model, w[p], mixed, ap)[0], lambda pp, t: tau[pp])
         return flows[key](p, t0, t1, x)
 
     return integrate_phases(flow, np.concatenate([q0, np.zeros(arm.n)]), bounds)
@@ -573,16 +584,17 @@ def cruise_torque_ratio(arm: Arm, plan: BangBangPlan, motion: PhaseMotion, sampl
     if not plan.has_cruise:
         return 0.0
     bounds, tau, w, mix = plan.phases_mixed(arm.effort_limit)
+    acc = plan.phase_accelerations(bounds)
     n = arm.n
     torques: dict[bytes, Any] = {}
     peak = 0.0
     for p, sol in motion.dense.items():
-        key, mixed = _phase_modes(w, mix, p)
+        key, mixed, ap = _phase_modes(w, mix, p, acc)
         watch = (w[p] < 0.5) | (mixed > 0) if mixed is not None else w[p] < 0.5
         if not watch.any():
             continue
         if key not in torques:
-            torques[key] = mixed_dynamics(arm.model, w[p], mixed)[1]
+            torques[key] = mixed_dynamics(arm.model, w[p], mixed, ap)[1]
         torque = torques[key]
         tp = np.linspace(motion.bounds[p], motion.bounds[p + 1], samples)
         xp = sample_dense(sol, tp)
@@ -1621,7 +1633,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             _t0 = time.perf_counter()
             level_log: list[tuple[str, NlpOutcome]] = []
             try:
-                out, spent = level_stage(prob, arm.model, rp, log=level_log)
+                out, spent = level_stage(prob, arm.model, rp, log=level_log, kinematic=kinematic_answer)
                 n_roll += spent  # (the transfers' and the restorations' rollouts)
             except (ValueError, np.linalg.LinAlgError, OcpError) as exc:
                 logger.info("multi: level stage failed: %s", exc)
@@ -1750,7 +1762,8 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     peak_tau = max(1.0, cruise_ratio) if np.isfinite(cruise_ratio) else float("nan")
     pmp = None
     chk_c = None
-    if pmp_check and te is not None and plan.has_cruise and not plan.has_mixed and not plan.has_levels:
+    if pmp_check and te is not None and plan.has_cruise and not plan.has_mixed and not plan.has_levels \
+            and not plan.has_accel:
         try:
             chk_c = cruise_switching_functions(arm, plan, prob, motion)
         except OcpError as exc:
@@ -1761,6 +1774,10 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     elif pmp_check and te is not None and plan.has_levels:
         pmp = {"passed": None, "message": "not checked: the plan has level arcs (a constant interior torque), which "
                                           "the check's arc kinds do not cover"}
+    elif pmp_check and te is not None and plan.has_accel:
+        pmp = {"passed": None, "message": "not checked: the plan has acceleration arcs (a prescribed constant "
+                                          "acceleration, its torque from the dynamics), which the check's arc kinds "
+                                          "do not cover"}
     elif chk_c is not None:
         pmp = chk_c.to_dict()
     elif pmp_check and te is not None and plan.has_cruise:
@@ -1789,4 +1806,5 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                        n_rollouts=n_roll, structures=tried, pmp=pmp, first_sign=[float(x) for x in plan.first_sign],
                        events=list(plan.events), bang_bang=bb,
                        partners=[[[int(b), float(sg)] for b, sg in pj] for pj in plan.partners] if plan.partners else
-                       [[] for _ in range(n)], **common)
+                       [[] for _ in range(n)],
+                       accel_scale=None if plan.accel_scale is None else [float(a) for a in plan.accel_scale], **common)

@@ -34,6 +34,12 @@ leaving them on interior arcs while ``b`` cruises. This stage builds that motion
    spare banging toward their own targets in the ramps (:func:`own_helpers`), then with the next one
    too, then with every helper helping; the plan (:func:`level_plan`; a helper whose coast is at its
    limit cruises there instead) is restored with t_f free from the ramp estimate.
+6. **Kinematic transfer** (:mod:`~ocp.near_min_time.kinematic`, the ``kinematic`` argument of
+   :func:`level_stage`, tried first for each set of helpers): ``b`` cruises and every helper follows
+   piecewise-constant accelerations, solved so that every torque the motion needs (Pinocchio's RNEA) is
+   within its bound; its plan (acceleration arcs) is restored with t_f free. Constant torques drift on
+   the Panda-7, whose joints reach their limits from rest within 0.06–3 % of the transfer's duration;
+   prescribed accelerations do not.
 
 The ramps and the transfer are fixed-step simulations on the arm's compiled mixed step
 (:func:`~ocp.near_min_time.mixed_step.mixed_step`), with each limit crossing cut linearly within its
@@ -427,10 +433,12 @@ def _transfer(st: _Stepper, rp: Ramps, v_max: np.ndarray, mixed: dict, h: float,
 
 def _events_from_arcs(arcs: list[tuple]) -> tuple[float, list[float], str, list[tuple[int, float]]]:
     """``(first sign, instants, events, partners)`` of one joint's arcs in time order: ``(±1.0, t0, t1)``
-    bangs and ``("c" | "l" | "x" | "v", t0, t1[, (partner, sign) | level])`` cruise arcs, coasts, mixed arcs and
-    level arcs. A cruise arc or coast flips the torque to the next bang's sign or keeps it (``c``/``k``,
-    ``l``/``m``); a mixed or level arc keeps it (a switch at its end where the next bang has the other sign);
-    a level arc's level instant goes before its end; two bangs of opposite signs meet at a switch; an arc
+    bangs and ``("c" | "l" | "x" | "v" | "a", t0, t1[, (partner, sign) | level])`` cruise arcs, coasts, mixed
+    arcs, level arcs and acceleration arcs. A cruise arc or coast flips the torque to the next bang's sign or
+    keeps it (``c``/``k``, ``l``/``m``); a mixed or level arc keeps it (a switch at its end where the next bang
+    has the other sign); an acceleration arc flips it where a bang of the other sign follows it directly
+    (``e``), else keeps it (``a``); a level or acceleration arc's level instant goes before its end; two bangs
+    of opposite signs meet at a switch; an arc
     that starts where a locked, mixed or level arc ends is glued to it."""
     arcs = [a for a in arcs if a[2] > a[1] or not isinstance(a[0], float)]
     bangs = [a[0] for a in arcs if isinstance(a[0], float)]
@@ -452,13 +460,16 @@ def _events_from_arcs(arcs: list[tuple]) -> tuple[float, list[float], str, list[
             parts.append(a[3])
         elif kind == "v":
             letter = "v"
+        elif kind == "a":  # (flipping the sign where a bang of the other sign follows it directly: no switch there)
+            after = arcs[k + 1][0] if k + 1 < len(arcs) else None
+            letter = "e" if isinstance(after, float) and after == -cur else "a"
         elif kind == "c":
             letter = "c" if nxt == -cur else "k"
         else:
             letter = "l" if nxt == -cur else "m"
-        if letter in "cl":
+        if letter in "cle":
             cur = -cur
-        mid = [t0 + 0.5 * (float(a[3]) + 1.0) * (t1 - t0)] if kind == "v" else []  # (the level instant)
+        mid = [t0 + 0.5 * (float(a[3]) + 1.0) * (t1 - t0)] if kind in "va" else []  # (the level instant)
         if prev_locked_end is not None and t0 == prev_locked_end:
             ev += letter.upper()
             inst += mid + [t1]
@@ -733,7 +744,9 @@ def _own_sets(prob: StructureProblem, b: int) -> list[list[int]]:
 
 
 def level_stage(prob: StructureProblem, model, rp: Ramps, levels: Sequence[float] = LEVELS,
-                log: list | None = None) -> tuple[NlpOutcome | None, int]:
+                log: list | None = None,
+                kinematic: Callable[[StructureProblem, object, Ramps], NlpOutcome | None] | None = None
+                ) -> tuple[NlpOutcome | None, int]:
     """The ramp stage with level transitions. For the ramps with the helpers of :func:`own_helpers` on
     their own, then with those and the helper with the next largest own time, then for ``rp`` (every
     helper helping; each set once, where its ramps exist): the level transfer
@@ -742,8 +755,10 @@ def level_stage(prob: StructureProblem, model, rp: Ramps, levels: Sequence[float
     free (its start the ramp estimate, near-minimal) brings within :data:`NEAR_RESIDUAL` of the terminal
     equations give the answer. Returns ``(the restoration or None, rollouts spent)``; the restoration's
     ``feasible`` may be False (near, for the planner to finish); None when no ramps give one (the reasons
-    logged)."""
-    def variants():  # (each set's ramps built only when the sets before it gave no answer)
+    logged). ``kinematic(prob, model, ramps)``: tried first, on every set's ramps (the planner passes
+    :func:`~ocp.near_min_time.kinematic.kinematic_answer`); the fastest of its feasible answers is the stage's,
+    and only where it has none do the level transfers run."""
+    def variants():  # (without `kinematic`, each set's ramps built only when the sets before it gave no answer)
         for own in _own_sets(prob, rp.b):
             if not own:
                 yield rp, "every helper helping"
@@ -756,7 +771,21 @@ def level_stage(prob: StructureProblem, model, rp: Ramps, levels: Sequence[float
             yield r_own, f"helpers {own} on their own"
 
     spent = 0
-    for r, which in variants():
+    sets = list(variants()) if kinematic is not None else variants()
+    best: NlpOutcome | None = None
+    for r, which in sets if kinematic is not None else []:
+        rs = kinematic(prob, model, r)
+        if rs is None:
+            continue
+        spent += rs.n_rollouts
+        rs.message = f"{rs.message} ({which})"
+        if log is not None:
+            log.append((rs.message, rs))
+        if rs.feasible and (best is None or rs.plan.tf < best.plan.tf):
+            best = rs
+    if best is not None:
+        return best, spent
+    for r, which in sets:
         tr, used = None, float("nan")
         for level in levels:
             tr, used = level_transfer(prob, model, r, float(level)), float(level)

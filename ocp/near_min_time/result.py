@@ -49,9 +49,10 @@ class MultiResult:
         switch_positions: Per joint, its positions at those instants, rad or m (re-simulated).
         patterns: Per joint, its arcs: torque signs, ``c`` for a cruise arc at ±v_max, ``s`` for a
             coast (locked below the limit), ``h`` for a hold, ``x`` for a mixed arc, ``v`` for a level arc
-            (a constant interior torque) (e.g. ``"+-+"``, ``"+c-"``, ``"-+s-"``, ``"+cvsvc-"``); a cruise
-            arc's or coast's entry and exit are both in ``switch_times``, a level arc's start, level instant
-            and end (its level ``2(m − a)/(b − a) − 1`` of the bound).
+            (a constant interior torque), ``a`` for an acceleration arc (a prescribed constant acceleration)
+            (e.g. ``"+-+"``, ``"+c-"``, ``"-+s-"``, ``"+cvsvc-"``); a cruise arc's or coast's entry and exit
+            are both in ``switch_times``, a level or acceleration arc's start, level instant and end (its
+            level ``α = 2(m − a)/(b − a) − 1``: of the bound, or of ``accel_scale``).
         terminal_error: The independent re-simulation's end-state error.
         peak_torque_ratio: max_i max_t |τ_i|/limit_i of the re-simulation (1 for a bang-bang motion;
             above 1 when a cruise arc needs more than the bound).
@@ -95,8 +96,8 @@ class MultiResult:
     method: str = "multi"
     #: Per joint, the first torque sign (±1) and the kinds of its events (``"s"`` switch, ``"c"``/``"k"``
     #: cruise arc flipping/keeping the sign, ``"l"``/``"m"`` coast flipping/keeping it, ``"r"`` rest (at
-    #: rest at a position limit, keeping it), ``"h"`` hold, ``"x"`` mixed arc, ``"v"`` level arc (three
-    #: instants); upper case: glued to the previous event, one instant less);
+    #: rest at a position limit, keeping it), ``"h"`` hold, ``"x"`` mixed arc, ``"v"`` level arc, ``"a"``
+    #: acceleration arc (both three instants); upper case: glued to the previous event, one instant less);
     #: see :class:`ocp.near_min_time.BangBangPlan`.
     first_sign: list[float] = field(default_factory=list)
     events: list[str] = field(default_factory=list)
@@ -107,6 +108,8 @@ class MultiResult:
     #: e.g. for a switching-time refinement that handles bang arcs only; else None.
     bang_bang: dict[str, Any] | None = None
     compile_time_s: float = 0.0
+    #: Per joint, the acceleration of its acceleration arcs at level 1 (rad/s² or m/s²); None without them.
+    accel_scale: list[float] | None = None
 
     def plan(self):
         """The answer as a :class:`ocp.near_min_time.BangBangPlan` (None without one)."""
@@ -117,7 +120,8 @@ class MultiResult:
         return BangBangPlan(np.asarray(self.first_sign, float), [np.asarray(s, float) for s in self.switch_times],
                             float(self.tf), events=list(self.events),
                             partners=[[(int(b), float(sg)) for b, sg in pj] for pj in self.partners]
-                            if any(self.partners) else None)
+                            if any(self.partners) else None,
+                            accel_scale=None if self.accel_scale is None else np.asarray(self.accel_scale, float))
 
     def __post_init__(self) -> None:
         self.status = MultiStatus(self.status)
@@ -145,5 +149,6 @@ class MultiResult:
                 "partners": [list(map(list, pj)) for pj in self.partners],
                 "bang_bang": self.bang_bang,
                 "compile_time_s": self.compile_time_s,
+                "accel_scale": self.accel_scale,
             }},
         )

@@ -498,7 +498,7 @@ int nmt_transfer(void* stepv, void* workv, int n, int b, const double* x0, doubl
                  double* tsw, double* qsw) {
   step_fn step = (step_fn)stepv;
   step_work ws = work_new(workv);
-  int nx = 2 * n, np_ = 2 * n + n * n, j, k, rc = 0, left = 0;
+  int nx = 2 * n, np_ = 3 * n + n * n, j, k, rc = 0, left = 0;
   double* x = (double*)malloc(nx * sizeof(double));
   double* xn = (double*)malloc(nx * sizeof(double));
   double* dx = (double*)malloc(nx * sizeof(double));
@@ -794,11 +794,14 @@ class Shooter:
         return self._mixed
 
     def shoot_mixed(self, x0: np.ndarray, dur: np.ndarray, tau: np.ndarray, w: np.ndarray, mix: np.ndarray,
-                    nst: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+                    nst: np.ndarray, acc: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
         """:meth:`shoot` with mixed arcs: ``mix`` (P, n), per phase the partner map (``b + 1`` or 0, see
-        :meth:`~ocp.near_min_time.plan.BangBangPlan.phases_mixed`), on the mixed step."""
+        :meth:`~ocp.near_min_time.plan.BangBangPlan.phases_mixed`), on the mixed step; ``acc`` (P, n): the
+        locked joints' prescribed accelerations (:meth:`~ocp.near_min_time.plan.BangBangPlan.phase_accelerations`;
+        None: zero)."""
         ms = self.mixed
-        return self._shoot_par(ms.step, ms.step_address, ms.work_address, x0, dur, ms.parameters(tau, w, mix), nst)
+        return self._shoot_par(ms.step, ms.step_address, ms.work_address, x0, dur, ms.parameters(tau, w, mix, acc),
+                               nst)
 
     @property
     def has_transfer(self) -> bool:
@@ -989,7 +992,8 @@ class Shooter:
         return status, xend, vent, vabs, qmax, qmin, tmax, kept
 
     def rollout(self, x0: np.ndarray, bounds: np.ndarray, tau: np.ndarray, w: np.ndarray | None = None,
-                base: PhaseRollout | None = None, mix: np.ndarray | None = None) -> PhaseRollout:
+                base: PhaseRollout | None = None, mix: np.ndarray | None = None,
+                acc: np.ndarray | None = None) -> PhaseRollout:
         """Integrate from ``x0`` through the phases ``[bounds[p], bounds[p+1]]`` with torques ``tau[p]``
         (joints with ``w[p, i] = 0`` locked: q̈_i = 0).
 
@@ -998,7 +1002,8 @@ class Shooter:
         not integrated again: the integration restarts from its state at the first boundary that
         differs. The steps of those phases are the same, so the result is the same to the bit.
 
-        ``mix``: per phase the partner map of the mixed arcs (:meth:`shoot_mixed`; ``base`` is then not used)."""
+        ``mix``: per phase the partner map of the mixed arcs (:meth:`shoot_mixed`; ``base`` is then not used);
+        ``acc``: per phase the locked joints' prescribed accelerations (the same)."""
         n = self.n
         bounds = np.asarray(bounds, float)
         dur = np.ascontiguousarray(np.maximum(np.diff(bounds), 0.0))
@@ -1010,11 +1015,12 @@ class Shooter:
         tau = np.ascontiguousarray(np.asarray(tau, float).reshape(len(dur), n))
         w = np.ones_like(tau) if w is None else np.ascontiguousarray(np.asarray(w, float).reshape(len(dur), n))
         K = int(nst.sum())
-        mixed = mix is not None and bool(np.any(mix))
+        mixed = (mix is not None and bool(np.any(mix))) or (acc is not None and bool(np.any(acc)))
         s = 0 if base is None or mixed else _common_phases(base, bounds, tau, w)
         if mixed:
             xs, taus, tstart, ok = self.shoot_mixed(np.ascontiguousarray(np.asarray(x0, float)), dur, tau, w,
-                                                    np.asarray(mix, float), nst)
+                                                    np.zeros_like(tau) if mix is None else np.asarray(mix, float), nst,
+                                                    None if acc is None else np.asarray(acc, float).reshape(len(dur), n))
         elif s > 0:
             # phases 0..s-1 as in base: restart from its state at boundary s
             k0 = int(base.first_step[s])
