@@ -140,9 +140,14 @@ def _motion(rp: Ramps, n: int, acc: np.ndarray, t: np.ndarray, Cq: np.ndarray, C
 
 
 def kinematic_transfer(prob: StructureProblem, model: pin.Model, rp: Ramps, pieces: int = KINEMATIC_PIECES,
-                       margin: float = KINEMATIC_MARGIN, iterations: int = KINEMATIC_ITERATIONS) -> KinematicTransfer:
+                       slack: float = 1.0, iterations: int = KINEMATIC_ITERATIONS) -> KinematicTransfer:
     """The transfer between the ramps ``rp`` with ``pieces`` constant accelerations per helper, solved by SLSQP
-    (module docstring) from the least-squares accelerations that meet the arrival equations."""
+    (module docstring) from the least-squares accelerations that meet the arrival equations; ``slack`` multiplies
+    the room it keeps from every bound (:data:`KINEMATIC_MARGIN`, :data:`KINEMATIC_SPEED`,
+    :data:`KINEMATIC_POSITION_MARGIN`)."""
+    margin = 1.0 - slack * (1.0 - KINEMATIC_MARGIN)
+    speed_share = 1.0 - slack * (1.0 - KINEMATIC_SPEED)
+    q_room = slack * KINEMATIC_POSITION_MARGIN
     n, b, T = len(prob.q0), int(rp.b), float(rp.tc)
     if not T > 0.0:
         raise ValueError(f"the ramps leave no time between them (T_c = {T:g} s)")
@@ -178,18 +183,18 @@ def kinematic_transfer(prob: StructureProblem, model: pin.Model, rp: Ramps, piec
                     row = np.zeros(nh * K)
                     row[sl] = -sg * Cv[r] * scale[h]
                     rows.append(row)
-                    rhs.append(KINEMATIC_SPEED * vmax[k] - sg * va[k])
+                    rhs.append(speed_share * vmax[k] - sg * va[k])
         for r in range(len(tp)):
             if np.isfinite(qhi[k]):
                 row = np.zeros(nh * K)
                 row[sl] = -Cqp[r] * scale[h]
                 rows.append(row)
-                rhs.append(qhi[k] - KINEMATIC_POSITION_MARGIN - qa[k] - va[k] * tp[r])
+                rhs.append(qhi[k] - q_room - qa[k] - va[k] * tp[r])
             if np.isfinite(qlo[k]):
                 row = np.zeros(nh * K)
                 row[sl] = Cqp[r] * scale[h]
                 rows.append(row)
-                rhs.append(qa[k] + va[k] * tp[r] - qlo[k] - KINEMATIC_POSITION_MARGIN)
+                rhs.append(qa[k] + va[k] * tp[r] - qlo[k] - q_room)
     G = np.array(rows) if rows else np.zeros((0, nh * K))
     g = np.array(rhs)
     data = model.createData()
@@ -298,4 +303,6 @@ def kinematic_answer(prob: StructureProblem, model: pin.Model, rp: Ramps) -> Nlp
     rs = restore_terminal(prob, plan, iterations=60, free_tf=True, hold=_held(plan))
     rs.message = (f"ramp stage with a kinematic transfer ({kt.acc.shape[1]} pieces, ramp estimate {rp.tf:.6f} s): "
                   f"restored with t_f free" + ("" if rs.feasible else " (not within the limits)"))
+    logger.debug("kinematic plan restored: residual %.1e, path margin %.1e, t_f %.9g s (%d rollouts)", rs.residual,
+                 rs.path_margin, rs.plan.tf, rs.n_rollouts)
     return rs

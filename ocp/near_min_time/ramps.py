@@ -757,7 +757,9 @@ def level_stage(prob: StructureProblem, model, rp: Ramps, levels: Sequence[float
     ``feasible`` may be False (near, for the planner to finish); None when no ramps give one (the reasons
     logged). ``kinematic(prob, model, ramps)``: tried first, on every set's ramps (the planner passes
     :func:`~ocp.near_min_time.kinematic.kinematic_answer`); the fastest of its feasible answers is the stage's,
-    and only where it has none do the level transfers run."""
+    and only where it has none do the level transfers run (its answers a hair outside a limit are not finished
+    here: on Panda-7 move 3 of the benchmark the planner's late-entry and tightening rounds took 48 s on one and
+    found nothing)."""
     def variants():  # (without `kinematic`, each set's ramps built only when the sets before it gave no answer)
         for own in _own_sets(prob, rp.b):
             if not own:
