@@ -109,7 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     arm = load_arm(name, **kw)
     vmax = velocity_limit(arm)
     if args.transfers:
-        from ocp.near_min_time.ramps import _own_sets, kinematic_transfer
+        from ocp.near_min_time.kinematic import kinematic_transfer
+        from ocp.near_min_time.ramps import _own_sets
 
         print("| move | b | own helpers | ramps s | kinematic transfer: peak \\|τ\\|/τ_max (joint) | peak \\|q̇\\|/v_max "
               "| end miss | past a position limit | fits |")

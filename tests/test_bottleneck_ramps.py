@@ -62,3 +62,19 @@ def test_missing_moves_is_one_line_and_exit_2(tmp_path, capsys) -> None:
     assert main(["--moves", str(tmp_path)]) == 2
     err = capsys.readouterr()
     assert err.out == "" and err.err.count("\n") == 1 and "--moves" in err.err
+
+
+def test_transfers_print_the_kinematic_transfer_of_every_set_of_ramps(tmp_path, capsys) -> None:
+    """``--transfers`` on one UR5-6 move (move 9 of the benchmark, where the transfer fits with every helper
+    helping): one table row per set of own helpers whose ramps exist, each with its fit, exit 0."""
+    import json
+
+    q0 = [-1.8379571552462615, 0.9280247826262431, 0.45749298779598657, -1.8865385395459158, 0.8768790913069613,
+          -1.936033081905712]
+    qf = [1.0318040094257124, 0.05103489304831221, 1.7164168831880247, -1.735670013103701, 1.365269118449533,
+          -1.7332399649315944]
+    (tmp_path / "moves.jsonl").write_text(json.dumps({"q0": q0, "qf": qf}) + "\n")
+    assert main(["--arm", "ur5-6", "--moves", str(tmp_path), "--transfers"]) == 0
+    rows = [r for r in capsys.readouterr().out.splitlines() if r.startswith("| 0 |")]
+    assert rows and all(r.rstrip().endswith(("| yes |", "| no |", "| - |")) for r in rows)
+    assert any(r.rstrip().endswith("| yes |") for r in rows)
