@@ -765,7 +765,8 @@ def test_the_planner_rules_give_verified_plans_where_emtc_has_one(name, move, ru
                                                                    monkeypatch) -> None:
     """Three moves where EMTC verifies a motion (``emtc_tf``) and the planner had no plan. Without its rule
     (``without``: 4 coast-split rounds, the coast horizons 1.15x and 1.4x only, no earlier cruise entries)
-    it still has none, and its message names the nearest plan. With it, the plan is verified, above the
+    and without the level stage it still has none, and its message names the nearest plan. With it, with and
+    without the level stage, the plan is verified, above the
     velocity bound max|dq_i|/v_max,i and at most ``within`` x EMTC's t_f (the UR5-6 one below it). Slow:
     Panda-7's and UR5-6's engines compile on a fresh machine."""
     import ocp.near_min_time.planner as planner
@@ -773,14 +774,16 @@ def test_the_planner_rules_give_verified_plans_where_emtc_has_one(name, move, ru
     arm = load_arm(name)
     q0, qf = (np.asarray(x) for x in move)
     monkeypatch.setattr(planner, rule, without)
-    r0 = solve_multi(arm, q0, qf, pmp_check=False)
+    # (without the level stage, which since the thirteenth stop answers the two Panda-7 moves on its own)
+    r0 = solve_multi(arm, q0, qf, pmp_check=False, levels=False)
     assert not r0.found and "the nearest:" in r0.message
     monkeypatch.undo()
-    r = solve_multi(arm, q0, qf, pmp_check=False)
-    _assert_verified(r, arm)
-    assert r.peak_velocity_ratio <= 1.0 + 1e-6
     bound = float(np.max(np.abs(qf - q0) / np.asarray(arm.velocity_limit, float)))
-    assert bound < r.tf <= within * emtc_tf
+    for levels in (False, True):
+        r = solve_multi(arm, q0, qf, pmp_check=False, levels=levels)
+        _assert_verified(r, arm)
+        assert r.peak_velocity_ratio <= 1.0 + 1e-6
+        assert bound < r.tf <= within * emtc_tf
 
 
 #: A UR5-6 move (benchmarks/near_min_time.py's sampler, seed 2, span 1, move 3) on which ZNW is verified
