@@ -1188,8 +1188,9 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         ramp: Run the ramp stage (:func:`~ocp.near_min_time.ramps.ramp_stage`) where a velocity limit is
             active: its answer is one more candidate.
         levels: Run the ramp stage with level transitions (:func:`~ocp.near_min_time.ramps.level_stage`:
-            interior torques between the ramps) where no answer so far is within :data:`LEVEL_TRIGGER` of the
-            ramp estimate: its answer is one more candidate.
+            prescribed accelerations between the ramps, :mod:`~ocp.near_min_time.kinematic`, else interior
+            torques) where no answer so far is within :data:`LEVEL_TRIGGER` of the ramp estimate: its answer is
+            one more candidate.
         descend: Lower the coast answer's t_f by restoration at shorter t_f
             (:func:`~ocp.near_min_time.nlp.descend_tf`) before that refinement, when none of its limits
             is active (every path margin above :data:`DESCENT_MARGIN`: SLSQP stopped short).
