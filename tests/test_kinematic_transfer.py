@@ -182,6 +182,9 @@ def _verified_within_one_percent(arm, q0, qf, emtc: float):
     assert cruise_torque_ratio(arm, plan, motion) <= 1.0 + 1e-6
     assert res.pmp is not None and res.pmp["passed"] is None and "acceleration arcs" in res.pmp["message"]
     assert res.to_dict()["multi"]["accel_scale"] == res.accel_scale
+    from znw_app.formatting import format_multi
+
+    assert "a acceleration arc (locked to a prescribed constant acceleration)" in format_multi(res)
     return res
 
 

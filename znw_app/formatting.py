@@ -98,8 +98,12 @@ def format_multi(r: MultiResult) -> str:
     if te is not None:
         lines.append(f"  re-simulation ({te.integrator}): |q - qf| = {te.position:.2e}, |qdot| = {te.velocity:.2e} "
                      f"at t_f = {te.tf:.6f} s")
-    if any(set(p) & set("chsx") for p in r.patterns):
+    if any(set(p) & set("chsxva") for p in r.patterns):
         rest = " or rest (locked at rest, at a position limit)" if any("r" in e for e in (r.events or [])) else ""
+        if any("v" in p for p in r.patterns):
+            rest += ", v level arc (a constant torque inside the bound)"
+        if any("a" in p for p in r.patterns):
+            rest += ", a acceleration arc (locked to a prescribed constant acceleration)"
         mixed = ""
         if any(r.partners or []):
             pairs = "; ".join(f"{r.joint_names[i]} with {r.joint_names[int(b)]} at {'+' if s > 0 else '-'}tau_max"
