@@ -48,8 +48,9 @@ __all__ = ["KinematicTransfer", "kinematic_transfer", "kinematic_plan", "kinemat
 
 logger = logging.getLogger(__name__)
 
-#: Pieces of constant acceleration per helper in the transfer (on the Panda-7 benchmark moves 4 and 6 gave
-#: feasible transfers where 1 gave none with a torque within 1.07–1.35 of a bound).
+#: Pieces of constant acceleration per helper in the transfer (on Panda-7 moves 2, 3 and 5 of the benchmark 6 fit
+#: where one constant acceleration per transition needed 1.07–1.35x the shoulder's bound; 10 or 12 fit on no
+#: further move there).
 KINEMATIC_PIECES = 6
 #: Share of each torque bound the transfer's NLP keeps to on its samples (the rest covers the motion between them).
 KINEMATIC_MARGIN = 0.98
