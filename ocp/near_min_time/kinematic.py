@@ -25,7 +25,8 @@ the answer is checked on :data:`KINEMATIC_CHECK` instants per piece against the 
 :func:`kinematic_plan` states it as a plan: each helper's pieces as glued acceleration arcs (``"a"``,
 :class:`~ocp.near_min_time.plan.BangBangPlan`: locked to the prescribed acceleration, the torque from the
 dynamics), ``b`` on its cruise arc; :func:`kinematic_answer` restores that plan on the planner's rollouts
-with t_f free (the level stage's ``kinematic`` argument).
+with t_f free, and :func:`kinematic_stage` keeps the fastest over the level stage's sets of ramps (the planner
+runs it before the level transfers).
 
 Units: s, rad or m, rad/s or m/s, rad/s² or m/s², N·m or N.
 """
@@ -33,6 +34,7 @@ Units: s, rad or m, rad/s or m/s, rad/s² or m/s², N·m or N.
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,8 +45,8 @@ from .nlp import NlpOutcome, StructureProblem, restore_terminal
 from .plan import BangBangPlan
 from .ramps import Ramps, _events_from_arcs
 
-__all__ = ["KinematicTransfer", "kinematic_transfer", "kinematic_plan", "kinematic_answer", "piece_maps",
-           "KINEMATIC_PIECES", "KINEMATIC_MARGIN"]
+__all__ = ["KinematicTransfer", "kinematic_transfer", "kinematic_plan", "kinematic_answer", "kinematic_stage",
+           "piece_maps", "KINEMATIC_PIECES", "KINEMATIC_MARGIN"]
 
 logger = logging.getLogger(__name__)
 
@@ -290,9 +292,8 @@ def _held(plan: BangBangPlan) -> np.ndarray:
 
 
 def kinematic_answer(prob: StructureProblem, model: pin.Model, rp: Ramps) -> NlpOutcome | None:
-    """The level stage's ``kinematic`` step (:func:`~ocp.near_min_time.ramps.level_stage`): the kinematic
-    transfer of ``rp``; where it fits, its plan restored on the planner's rollouts with t_f free from the ramp
-    estimate (Levenberg–Marquardt); None where it does not fit."""
+    """The kinematic transfer of ``rp``; where it fits, its plan restored on the planner's rollouts with t_f free
+    from the ramp estimate (Levenberg–Marquardt); None where it does not fit."""
     try:
         kt = kinematic_transfer(prob, model, rp)
     except (ValueError, np.linalg.LinAlgError) as exc:
@@ -307,3 +308,23 @@ def kinematic_answer(prob: StructureProblem, model: pin.Model, rp: Ramps) -> Nlp
     logger.debug("kinematic plan restored: residual %.1e, path margin %.1e, t_f %.9g s (%d rollouts)", rs.residual,
                  rs.path_margin, rs.plan.tf, rs.n_rollouts)
     return rs
+
+
+def kinematic_stage(prob: StructureProblem, model: pin.Model, sets: Sequence[tuple[Ramps, str]],
+                    log: list | None = None) -> tuple[NlpOutcome | None, int]:
+    """The planner's kinematic stage: :func:`kinematic_answer` on every set of ramps ``sets``
+    (:func:`~ocp.near_min_time.ramps.ramp_sets`: ``(ramps, which)``); returns the fastest feasible answer (None
+    without one) and the rollouts spent. ``log`` gets every restoration."""
+    best: NlpOutcome | None = None
+    spent = 0
+    for r, which in sets:
+        rs = kinematic_answer(prob, model, r)
+        if rs is None:
+            continue
+        spent += rs.n_rollouts
+        rs.message = f"{rs.message} ({which})"
+        if log is not None:
+            log.append((rs.message, rs))
+        if rs.feasible and (best is None or rs.plan.tf < best.plan.tf):
+            best = rs
+    return best, spent

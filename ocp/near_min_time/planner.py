@@ -141,11 +141,11 @@ from ..exceptions import OcpError
 from ..phase_simulation import aba_acceleration
 from ..pontryagin import DEFAULT_TOLERANCES, PontryaginCheck, check_pontryagin
 from ..pontryagin_boundary import check_boundary_arcs
-from .kinematic import kinematic_answer
+from .kinematic import kinematic_stage
 from .mixed_step import mixed_dynamics
 from .nlp import NlpOutcome, StructureProblem, descend_tf, restore_terminal, solve_structure
 from .plan import BangBangPlan
-from .ramps import level_stage, ramp_stage, ramps
+from .ramps import level_stage, ramp_sets, ramp_stage, ramps
 from .result import MultiResult, MultiStatus
 from .shooting import Shooter
 
@@ -195,6 +195,11 @@ COAST_ALONE = 0.02
 #: The level stage (``levels``) runs where the best answer before it is more than this fraction above the ramp
 #: estimate t_a + T_c + t_d (:class:`~ocp.near_min_time.ramps.Ramps`).
 LEVEL_TRIGGER = 5e-3
+#: The level transfers do not run where the kinematic stage's answer is within this fraction of the fastest ramp
+#: estimate of its sets of ramps; elsewhere they run too, as one more candidate (SO-101 move 0 of ``--arms so101
+#: --n 2``: the kinematic answer 0.243947 s, +4.1 % of EMTC, from ramps 5 % above the others; the level transfer's
+#: on those, finished by SLSQP, 0.235301 s, +0.43 %).
+KINEMATIC_ACCEPT = 5e-3
 #: SLSQP iterations of the level stage's NLP, where its restored plan is near but not within every bound.
 LEVEL_NLP_ITERATIONS = 20
 
@@ -1629,13 +1634,22 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         logger.debug("multi: ramp stage %.3f s: %s", time.perf_counter() - _t0,
                      "no plan" if out is None else f"t_f {out.plan.tf:.9g}")
         if levels and rp is not None and (best is None or best.plan.tf > (1.0 + LEVEL_TRIGGER) * rp.tf):
-            # the ramp stage with level transitions (interior torques between the ramps), where no answer so far
-            # is within LEVEL_TRIGGER of the ramp estimate
+            # where no answer so far is within LEVEL_TRIGGER of the ramp estimate: first the kinematic transfer
+            # (prescribed accelerations between the ramps) on every set of own helpers, its fastest feasible answer
+            # one more candidate; then, unless that answer is within KINEMATIC_ACCEPT of the fastest ramp estimate,
+            # the ramp stage with level transitions (interior torques between the ramps)
             _t0 = time.perf_counter()
             level_log: list[tuple[str, NlpOutcome]] = []
+            out = kin = None
             try:
-                out, spent = level_stage(prob, arm.model, rp, log=level_log, kinematic=kinematic_answer)
-                n_roll += spent  # (the transfers' and the restorations' rollouts)
+                sets = list(ramp_sets(prob, arm.model, rp))
+                kin, spent = kinematic_stage(prob, arm.model, sets, log=level_log)
+                n_roll += spent
+                if kin is not None:
+                    keep(kin, kin.message)
+                if kin is None or kin.plan.tf > (1.0 + KINEMATIC_ACCEPT) * min(r.tf for r, _w in sets):
+                    out, spent = level_stage(prob, arm.model, rp, log=level_log, sets=sets)
+                    n_roll += spent  # (the transfers' and the restorations' rollouts)
             except (ValueError, np.linalg.LinAlgError, OcpError) as exc:
                 logger.info("multi: level stage failed: %s", exc)
                 out = None
@@ -1650,8 +1664,10 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                         out = settle(solve_structure(prob, start.plan, max_iterations=LEVEL_NLP_ITERATIONS, rescue=True))
                     out.message = f"{how}; {out.message}"
                 keep(out, how)
-            logger.debug("multi: level stage %.3f s: %s", time.perf_counter() - _t0,
-                         "no plan" if out is None else f"t_f {out.plan.tf:.9g} ({'' if out.feasible else 'in'}feasible)")
+            logger.debug("multi: kinematic and level stages %.3f s: kinematic %s, level %s", time.perf_counter() - _t0,
+                         "no plan" if kin is None else f"t_f {kin.plan.tf:.9g}",
+                         "not run or no plan" if out is None else
+                         f"t_f {out.plan.tf:.9g} ({'' if out.feasible else 'in'}feasible)")
     for sd in seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds, v_max=v_seed if cruise and v_active.any() else None,
                          which="at_rest"):
         out = solve_structure(prob, sd, max_iterations=max_iterations, restore_first=0.1)

@@ -34,8 +34,8 @@ leaving them on interior arcs while ``b`` cruises. This stage builds that motion
    spare banging toward their own targets in the ramps (:func:`own_helpers`), then with the next one
    too, then with every helper helping; the plan (:func:`level_plan`; a helper whose coast is at its
    limit cruises there instead) is restored with t_f free from the ramp estimate.
-6. **Kinematic transfer** (:mod:`~ocp.near_min_time.kinematic`, the ``kinematic`` argument of
-   :func:`level_stage`, tried first for each set of helpers): ``b`` cruises and every helper follows
+6. **Kinematic transfer** (:mod:`~ocp.near_min_time.kinematic`, on the sets of :func:`ramp_sets`, before the
+   level transfers): ``b`` cruises and every helper follows
    piecewise-constant accelerations, solved so that every torque the motion needs (Pinocchio's RNEA) is
    within its bound; its plan (acceleration arcs) is restored with t_f free. Constant torques drift on
    the Panda-7, whose joints reach their limits from rest within 0.06–3 % of the transfer's duration;
@@ -66,7 +66,7 @@ from .plan import BangBangPlan
 from .secant import secant_lm
 
 __all__ = ["Ramps", "LevelTransfer", "helping_signs", "ramps", "ramp_plan", "ramp_plans", "ramp_stage", "level_transfer",
-           "level_plan", "level_stage", "own_helpers", "RampError"]
+           "level_plan", "level_stage", "ramp_sets", "own_helpers", "RampError"]
 
 logger = logging.getLogger(__name__)
 
@@ -743,51 +743,35 @@ def _own_sets(prob: StructureProblem, b: int) -> list[list[int]]:
     return out
 
 
+def ramp_sets(prob: StructureProblem, model, rp: Ramps):
+    """The ramps of the level stage's sets of own helpers, in the order tried (:func:`_own_sets`): with the helpers
+    of :func:`own_helpers` on their own, then with those and the helper with the next largest own time, then ``rp``
+    (every helper helping), each where it exists; yields ``(ramps, which)`` (``which`` in words), each set's ramps
+    built only when the previous ones are used up."""
+    for own in _own_sets(prob, rp.b):
+        if not own:
+            yield rp, "every helper helping"
+            continue
+        try:
+            r_own = ramps(prob, model, b=rp.b, own=own)
+        except (RampError, np.linalg.LinAlgError) as exc:
+            logger.debug("level stage: ramps with helpers %s on their own: %s", own, exc)
+            continue
+        yield r_own, f"helpers {own} on their own"
+
+
 def level_stage(prob: StructureProblem, model, rp: Ramps, levels: Sequence[float] = LEVELS,
-                log: list | None = None,
-                kinematic: Callable[[StructureProblem, object, Ramps], NlpOutcome | None] | None = None
+                log: list | None = None, sets: Sequence[tuple[Ramps, str]] | None = None
                 ) -> tuple[NlpOutcome | None, int]:
-    """The ramp stage with level transitions. For the ramps with the helpers of :func:`own_helpers` on
-    their own, then with those and the helper with the next largest own time, then for ``rp`` (every
-    helper helping; each set once, where its ramps exist): the level transfer
-    (:func:`level_transfer`) from each seed level of ``levels`` in turn until one fits; the first ramps
-    whose transfer fits and whose plan (:func:`level_plan`) the restoration by Levenberg–Marquardt with t_f
-    free (its start the ramp estimate, near-minimal) brings within :data:`NEAR_RESIDUAL` of the terminal
+    """The ramp stage with level transitions. For the ramps of :func:`ramp_sets` (or ``sets``, already built):
+    the level transfer (:func:`level_transfer`) from each seed level of ``levels`` in turn until one fits; the
+    first ramps whose transfer fits and whose plan (:func:`level_plan`) the restoration by Levenberg–Marquardt with
+    t_f free (its start the ramp estimate, near-minimal) brings within :data:`NEAR_RESIDUAL` of the terminal
     equations give the answer. Returns ``(the restoration or None, rollouts spent)``; the restoration's
     ``feasible`` may be False (near, for the planner to finish); None when no ramps give one (the reasons
-    logged). ``kinematic(prob, model, ramps)``: tried first, on every set's ramps (the planner passes
-    :func:`~ocp.near_min_time.kinematic.kinematic_answer`); the fastest of its feasible answers is the stage's,
-    and only where it has none do the level transfers run (its answers a hair outside a limit are not finished
-    here: on Panda-7 move 3 of the benchmark the planner's late-entry and tightening rounds took 48 s on one and
-    found nothing)."""
-    def variants():  # (without `kinematic`, each set's ramps built only when the sets before it gave no answer)
-        for own in _own_sets(prob, rp.b):
-            if not own:
-                yield rp, "every helper helping"
-                continue
-            try:
-                r_own = ramps(prob, model, b=rp.b, own=own)
-            except (RampError, np.linalg.LinAlgError) as exc:
-                logger.debug("level stage: ramps with helpers %s on their own: %s", own, exc)
-                continue
-            yield r_own, f"helpers {own} on their own"
-
+    logged)."""
     spent = 0
-    sets = list(variants()) if kinematic is not None else variants()
-    best: NlpOutcome | None = None
-    for r, which in sets if kinematic is not None else []:
-        rs = kinematic(prob, model, r)
-        if rs is None:
-            continue
-        spent += rs.n_rollouts
-        rs.message = f"{rs.message} ({which})"
-        if log is not None:
-            log.append((rs.message, rs))
-        if rs.feasible and (best is None or rs.plan.tf < best.plan.tf):
-            best = rs
-    if best is not None:
-        return best, spent
-    for r, which in sets:
+    for r, which in ramp_sets(prob, model, rp) if sets is None else sets:
         tr, used = None, float("nan")
         for level in levels:
             tr, used = level_transfer(prob, model, r, float(level)), float(level)
