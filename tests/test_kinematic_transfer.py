@@ -200,3 +200,26 @@ def test_the_kinematic_transfer_brings_panda_move_2_within_one_percent_of_emtc()
     """Panda-7 move 2 (+2.47 % without it; the level transfers fit nowhere there): the same, on the Panda."""
     q0, qf, emtc = PANDA_MOVE2
     _verified_within_one_percent(load_arm("panda"), q0, qf, emtc)
+
+
+#: SO-101 move 0 of ``benchmarks/near_min_time.py --arms so101 --n 2`` (seed 0).
+SO101_MOVE0 = ([0.5258945300419344, -0.8035963097330084, -1.551509489095662, -1.6032523772711342, 1.2530809568010897],
+               [1.5848658451848134, 0.372229237039464, 0.7756983761259146, 0.14466570669831813, 1.740289695151073])
+
+
+def test_the_level_transfers_still_run_where_the_kinematic_answer_is_far_above_the_ramp_estimate() -> None:
+    """SO-101 move 0: the kinematic stage's only feasible answer (0.243947 s) comes from ramps 5 % slower than
+    the fastest set's, so the level transfers run too; their answer (level arcs, 0.235301 s, 0.43 % above EMTC's
+    0.234305 s) is the planner's, re-simulated at rest within every bound. Without that rule the planner returned
+    the kinematic answer."""
+    arm = load_arm("so101")
+    q0, qf = SO101_MOVE0
+    res = solve_multi(arm, q0, qf)
+    assert res.found and any("v" in p for p in res.patterns)
+    assert res.tf == pytest.approx(0.235301489, rel=1e-6)
+    assert any("kinematic transfer" in s["how"] and s["feasible"] for s in res.structures)
+    plan = res.plan()
+    motion = simulate_plan(arm, plan, np.asarray(q0, float))
+    te, peak_v, _excess, _pos, msg = verify_plan(arm, plan, np.asarray(q0, float), np.asarray(qf, float),
+                                                 velocity_limit(arm), motion)
+    assert msg == "" and peak_v <= 1.0 + 1e-6 and cruise_torque_ratio(arm, plan, motion) <= 1.0 + 1e-6

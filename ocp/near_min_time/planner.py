@@ -98,7 +98,8 @@ with t_f free from the ramp estimate; a near plan gets its late entries and earl
 **kinematic transfer** (:mod:`~ocp.near_min_time.kinematic`): the helpers' motion between the ramps as
 piecewise-constant accelerations solved within every torque, speed and position bound (RNEA), stated as
 acceleration arcs (``"a"``: locked to a prescribed acceleration, the torque from the dynamics) and
-restored with t_f free; only where it gives no plan within the limits do the level transfers run.
+restored with t_f free; the level transfers run after it on the ramps whose estimate is more than
+:data:`KINEMATIC_ACCEPT` below its answer (on all where it gives none within the limits).
 
 4. **Verification** (never trusted from the planner's own integrator): the switching instants are
    re-simulated phase by phase with adaptive DOP853 (rtol 1e-11) on ``pinocchio.aba``
@@ -195,10 +196,9 @@ COAST_ALONE = 0.02
 #: The level stage (``levels``) runs where the best answer before it is more than this fraction above the ramp
 #: estimate t_a + T_c + t_d (:class:`~ocp.near_min_time.ramps.Ramps`).
 LEVEL_TRIGGER = 5e-3
-#: The level transfers do not run where the kinematic stage's answer is within this fraction of the fastest ramp
-#: estimate of its sets of ramps; elsewhere they run too, as one more candidate (SO-101 move 0 of ``--arms so101
-#: --n 2``: the kinematic answer 0.243947 s, +4.1 % of EMTC, from ramps 5 % above the others; the level transfer's
-#: on those, finished by SLSQP, 0.235301 s, +0.43 %).
+#: After a kinematic answer the level transfers run only on the sets of ramps whose estimate is more than this
+#: fraction below it (SO-101 move 0 of ``--arms so101 --n 2``: the kinematic answer 0.243947 s, +4.1 % of EMTC, from
+#: ramps 5 % above the fastest set's; the level transfer on that set, finished by SLSQP, 0.235301 s, +0.43 %).
 KINEMATIC_ACCEPT = 5e-3
 #: SLSQP iterations of the level stage's NLP, where its restored plan is near but not within every bound.
 LEVEL_NLP_ITERATIONS = 20
@@ -1636,8 +1636,8 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         if levels and rp is not None and (best is None or best.plan.tf > (1.0 + LEVEL_TRIGGER) * rp.tf):
             # where no answer so far is within LEVEL_TRIGGER of the ramp estimate: first the kinematic transfer
             # (prescribed accelerations between the ramps) on every set of own helpers, its fastest feasible answer
-            # one more candidate; then, unless that answer is within KINEMATIC_ACCEPT of the fastest ramp estimate,
-            # the ramp stage with level transitions (interior torques between the ramps)
+            # one more candidate; then the ramp stage with level transitions (interior torques between the ramps)
+            # on the sets whose ramp estimate is more than KINEMATIC_ACCEPT below that answer (all without one)
             _t0 = time.perf_counter()
             level_log: list[tuple[str, NlpOutcome]] = []
             out = kin = None
@@ -1647,8 +1647,10 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 n_roll += spent
                 if kin is not None:
                     keep(kin, kin.message)
-                if kin is None or kin.plan.tf > (1.0 + KINEMATIC_ACCEPT) * min(r.tf for r, _w in sets):
-                    out, spent = level_stage(prob, arm.model, rp, log=level_log, sets=sets)
+                # (after a kinematic answer, only on the ramps whose estimate beats it by more than KINEMATIC_ACCEPT)
+                faster = [(r, w) for r, w in sets if kin is None or (1.0 + KINEMATIC_ACCEPT) * r.tf < kin.plan.tf]
+                if faster:
+                    out, spent = level_stage(prob, arm.model, rp, log=level_log, sets=faster)
                     n_roll += spent  # (the transfers' and the restorations' rollouts)
             except (ValueError, np.linalg.LinAlgError, OcpError) as exc:
                 logger.info("multi: level stage failed: %s", exc)
