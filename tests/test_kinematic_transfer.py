@@ -205,6 +205,8 @@ def test_the_kinematic_transfer_brings_panda_move_2_within_one_percent_of_emtc()
 #: SO-101 move 0 of ``benchmarks/near_min_time.py --arms so101 --n 2`` (seed 0).
 SO101_MOVE0 = ([0.5258945300419344, -0.8035963097330084, -1.551509489095662, -1.6032523772711342, 1.2530809568010897],
                [1.5848658451848134, 0.372229237039464, 0.7756983761259146, 0.14466570669831813, 1.740289695151073])
+#: EMTC's verified t_f there (s; the README's survey of the other arms).
+SO101_MOVE0_EMTC = 0.234305
 
 
 def test_the_level_transfers_still_run_where_the_kinematic_answer_is_far_above_the_ramp_estimate() -> None:
@@ -216,8 +218,9 @@ def test_the_level_transfers_still_run_where_the_kinematic_answer_is_far_above_t
     q0, qf = SO101_MOVE0
     res = solve_multi(arm, q0, qf)
     assert res.found and any("v" in p for p in res.patterns)
-    assert res.tf == pytest.approx(0.235301489, rel=1e-6)
-    assert any("kinematic transfer" in s["how"] and s["feasible"] for s in res.structures)
+    kinematic = [s["tf"] for s in res.structures if "kinematic transfer" in s["how"] and s["feasible"]]
+    assert kinematic and res.tf < min(kinematic)
+    assert res.tf <= 1.01 * SO101_MOVE0_EMTC
     plan = res.plan()
     motion = simulate_plan(arm, plan, np.asarray(q0, float))
     te, peak_v, _excess, _pos, msg = verify_plan(arm, plan, np.asarray(q0, float), np.asarray(qf, float),

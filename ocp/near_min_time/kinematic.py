@@ -107,8 +107,6 @@ class KinematicTransfer:
     """A solved kinematic transfer (module docstring).
 
     Attributes:
-        b: The bottleneck (cruising).
-        T: The transfer's duration ``T_c``, s.
         acc: Per joint, its accelerations on the pieces (n, K; ``b``'s row zero), rad/s² or m/s².
         torque_ratio: Per joint, the peak ``|τ|/τ_max`` on the check's instants.
         speed_ratio: Per joint, the peak ``|q̇|/v_max`` (0 without a limit).
@@ -117,8 +115,6 @@ class KinematicTransfer:
         message: SLSQP's message.
     """
 
-    b: int
-    T: float
     acc: np.ndarray
     torque_ratio: np.ndarray
     speed_ratio: np.ndarray
@@ -143,14 +139,9 @@ def _motion(rp: Ramps, n: int, acc: np.ndarray, t: np.ndarray, Cq: np.ndarray, C
 
 
 def kinematic_transfer(prob: StructureProblem, model: pin.Model, rp: Ramps, pieces: int = KINEMATIC_PIECES,
-                       slack: float = 1.0, iterations: int = KINEMATIC_ITERATIONS) -> KinematicTransfer:
+                       iterations: int = KINEMATIC_ITERATIONS) -> KinematicTransfer:
     """The transfer between the ramps ``rp`` with ``pieces`` constant accelerations per helper, solved by SLSQP
-    (module docstring) from the least-squares accelerations that meet the arrival equations; ``slack`` multiplies
-    the room it keeps from every bound (:data:`KINEMATIC_MARGIN`, :data:`KINEMATIC_SPEED`,
-    :data:`KINEMATIC_POSITION_MARGIN`)."""
-    margin = 1.0 - slack * (1.0 - KINEMATIC_MARGIN)
-    speed_share = 1.0 - slack * (1.0 - KINEMATIC_SPEED)
-    q_room = slack * KINEMATIC_POSITION_MARGIN
+    (module docstring) from the least-squares accelerations that meet the arrival equations."""
     n, b, T = len(prob.q0), int(rp.b), float(rp.tc)
     if not T > 0.0:
         raise ValueError(f"the ramps leave no time between them (T_c = {T:g} s)")
@@ -186,18 +177,18 @@ def kinematic_transfer(prob: StructureProblem, model: pin.Model, rp: Ramps, piec
                     row = np.zeros(nh * K)
                     row[sl] = -sg * Cv[r] * scale[h]
                     rows.append(row)
-                    rhs.append(speed_share * vmax[k] - sg * va[k])
+                    rhs.append(KINEMATIC_SPEED * vmax[k] - sg * va[k])
         for r in range(len(tp)):
             if np.isfinite(qhi[k]):
                 row = np.zeros(nh * K)
                 row[sl] = -Cqp[r] * scale[h]
                 rows.append(row)
-                rhs.append(qhi[k] - q_room - qa[k] - va[k] * tp[r])
+                rhs.append(qhi[k] - KINEMATIC_POSITION_MARGIN - qa[k] - va[k] * tp[r])
             if np.isfinite(qlo[k]):
                 row = np.zeros(nh * K)
                 row[sl] = Cqp[r] * scale[h]
                 rows.append(row)
-                rhs.append(qa[k] + va[k] * tp[r] - qlo[k] - q_room)
+                rhs.append(qa[k] + va[k] * tp[r] - qlo[k] - KINEMATIC_POSITION_MARGIN)
     G = np.array(rows) if rows else np.zeros((0, nh * K))
     g = np.array(rhs)
     data = model.createData()
@@ -226,8 +217,8 @@ def kinematic_transfer(prob: StructureProblem, model: pin.Model, rp: Ramps, piec
         return memo[key]
 
     cons = [{"type": "eq", "fun": lambda z: Aeq @ z - beq, "jac": lambda z: Aeq},
-            {"type": "ineq", "fun": lambda z: np.concatenate([(margin - torques(z)[0]).ravel(),
-                                                              (margin + torques(z)[0]).ravel()]),
+            {"type": "ineq", "fun": lambda z: np.concatenate([(KINEMATIC_MARGIN - torques(z)[0]).ravel(),
+                                                              (KINEMATIC_MARGIN + torques(z)[0]).ravel()]),
              "jac": lambda z: np.concatenate([-torques(z)[1].reshape(-1, nh * K), torques(z)[1].reshape(-1, nh * K)])}]
     if len(g):
         cons.append({"type": "ineq", "fun": lambda z: G @ z + g, "jac": lambda z: G})
@@ -246,7 +237,7 @@ def kinematic_transfer(prob: StructureProblem, model: pin.Model, rp: Ramps, piec
         speed = np.where(np.isfinite(vmax), np.max(np.abs(V), axis=0) / vmax, 0.0)
     speed[b] = 0.0 if not np.isfinite(vmax[b]) else abs(float(va[b])) / vmax[b]
     over = float(max(np.max(qlo - Q), np.max(Q - qhi), 0.0))
-    out = KinematicTransfer(b, T, acc, np.max(np.abs(tau), axis=0) / u, speed, over, miss, str(res.message))
+    out = KinematicTransfer(acc, np.max(np.abs(tau), axis=0) / u, speed, over, miss, str(res.message))
     logger.debug("kinematic transfer (%d pieces): %s; peak torque %.3f, speed %.4f, position excess %.2g, miss %.1e",
                  K, out.message, float(np.max(out.torque_ratio)), float(np.max(out.speed_ratio)), over, miss)
     return out

@@ -75,19 +75,21 @@ def mixed_dynamics(model: pin.Model, w: np.ndarray, mix: np.ndarray | None = Non
     rf, cf = np.ix_(R, F), np.ix_(C, F)  # the blocks' index grids, built once
     L = np.flatnonzero(~driven)
     c = np.zeros(model.nv) if acc is None else np.where(driven, 0.0, np.asarray(acc, float))
-    prescribed = bool(np.any(c != 0.0))
+    # (the locked joints' prescribed accelerations enter only where there are any: without them the arithmetic
+    # is the plain locked solve's, to the bit)
+    cL = c[L] if np.any(c != 0.0) else None
+    rl, cl = np.ix_(R, L), np.ix_(C, L)
 
     def solve(q, v, tau):
         M = mass_matrix(model, data, q)
         h = pin.nonLinearEffects(model, data, q, v)
         a = c.copy()
-        if not prescribed:
-            if F.size:
-                a[F] = np.linalg.solve(M[rf], np.asarray(tau)[R] - h[R])
-            return a, M[cf] @ a[F] + h[C]
+        rhs, hc = np.asarray(tau)[R] - h[R], h[C]
+        if cL is not None:
+            rhs, hc = rhs - M[rl] @ cL, hc + M[cl] @ cL
         if F.size:
-            a[F] = np.linalg.solve(M[rf], np.asarray(tau)[R] - h[R] - M[np.ix_(R, L)] @ c[L])
-        return a, M[C] @ a + h[C]
+            a[F] = np.linalg.solve(M[rf], rhs)
+        return a, M[cf] @ a[F] + hc
 
     def accel(q, v, tau):
         return solve(q, v, tau)[0]
