@@ -710,7 +710,8 @@ def restore_terminal(prob: StructureProblem, plan: BangBangPlan, *, tol: float =
     arcs whose boundaries coincide across joints, :meth:`BangBangPlan.accel_indices`; no finite differences
     are taken for them)."""
     ev = _Evaluator(prob, plan, hold)
-    z = _feasibility(ev, plan.to_vector(), plan, tol, iterations=iterations, secant=secant, free_tf=free_tf)
+    z = _feasibility(ev, plan.to_vector(), plan, tol, iterations=iterations, secant=secant, free_tf=free_tf,
+                     hold=ev.hold)
     resid, margin = _measures(*ev.values(z))
     return NlpOutcome(plan.with_vector(z), resid <= tol and margin >= -1e-9, resid, margin, ev.n_rollouts,
                       "terminal equations restored" if resid <= tol else "terminal equations not restored")
@@ -787,7 +788,7 @@ def _rescue(ev: _Evaluator, iterates: list[np.ndarray], plan: BangBangPlan, tol:
 
 
 def _feasibility(ev: _Evaluator, z: np.ndarray, plan: BangBangPlan, tol: float, iterations: int = 25,
-                 free_tf: bool = False, secant: bool = True) -> np.ndarray:
+                 free_tf: bool = False, secant: bool = True, hold: np.ndarray | None = None) -> np.ndarray:
     """Levenberg–Marquardt on the terminal equations over the switches, t_f frozen unless ``free_tf``
     (minimum-norm steps of at most t_f/4, the order kept by :func:`_project`), at most ``iterations`` steps
     (:func:`~ocp.near_min_time.secant.secant_lm`).
@@ -797,10 +798,10 @@ def _feasibility(ev: _Evaluator, z: np.ndarray, plan: BangBangPlan, tol: float, 
     iterate); after every other step it gets Broyden's rank-one update, for no shot beyond the step's
     own. The iteration also stops when the residual norm has not halved over the last
     :data:`~ocp.near_min_time.secant.LM_STALL` steps (a local minimum of the residual: the structure does
-    not meet the terminal equations from there). The evaluator's held unknowns (``ev.hold``) are kept."""
+    not meet the terminal equations from there). ``hold``: indices of ``z`` kept."""
     cols: slice | np.ndarray = slice(None) if free_tf else slice(0, z.size - 1)
-    if ev.hold.size:
-        cols = np.setdiff1d(np.arange(z.size if free_tf else z.size - 1), ev.hold)
+    if hold is not None and len(hold):
+        cols = np.setdiff1d(np.arange(z.size if free_tf else z.size - 1), np.asarray(hold, int))
     return secant_lm(lambda zz: ev.values(zz)[0], lambda zz: ev.jac(zz)[0], z, tol, iterations,
                      cols=cols, project=lambda zz: _project(zz, plan),
                      max_step=lambda zz: 0.25 * zz[-1], secant=secant)
