@@ -83,9 +83,10 @@ def fast_refined(arm: Arm, problem: TimeOptimalProblem, *, velocity_limits: bool
     for znw_seed in (True, False):
         t0 = time.perf_counter()
         try:
-            # (no level stage: its plans have level arcs, which the fast path does not refine)
+            # (no level stage and no kinematic motion: their plans have level or acceleration arcs, which the fast
+            # path does not refine)
             plan = solve_multi(arm, problem.q0, problem.qf, velocity_limits=velocity_limits, pmp_check=False,
-                               znw_seed=znw_seed, levels=False)
+                               znw_seed=znw_seed, levels=False, kinematic=False)
         except Exception as exc:  # noqa: BLE001 - the fast path is optional
             reasons.append(f"near-minimum-time planner failed: {exc}")
             t_plan += time.perf_counter() - t0

@@ -170,7 +170,8 @@ def test_the_kinematic_transfer_fits_and_its_plan_follows_it(move9) -> None:
 
 
 def _verified_within_one_percent(arm, q0, qf, emtc: float):
-    res = solve_multi(arm, q0, qf)
+    # (the kinematic motion off: it answers these moves on its own, tests/test_kinematic_motion.py)
+    res = solve_multi(arm, q0, qf, kinematic=False)
     assert res.found and str(res.status) == "solved"
     assert any("a" in p for p in res.patterns) and res.accel_scale is not None
     assert res.tf <= 1.01 * emtc
@@ -213,10 +214,10 @@ def test_the_level_transfers_still_run_where_the_kinematic_answer_is_far_above_t
     """SO-101 move 0: the kinematic stage's only feasible answer (0.243947 s) comes from ramps 5 % slower than
     the fastest set's, so the level transfers run too; their answer (level arcs, 0.235301 s, 0.43 % above EMTC's
     0.234305 s) is the planner's, re-simulated at rest within every bound. Without that rule the planner returned
-    the kinematic answer."""
+    the kinematic answer. (With the kinematic motion on it beats both: 0.233651 s, tests/test_kinematic_motion.py.)"""
     arm = load_arm("so101")
     q0, qf = SO101_MOVE0
-    res = solve_multi(arm, q0, qf)
+    res = solve_multi(arm, q0, qf, kinematic=False)
     assert res.found and any("v" in p for p in res.patterns)
     kinematic = [s["tf"] for s in res.structures if "kinematic transfer" in s["how"] and s["feasible"]]
     assert kinematic and res.tf < min(kinematic)

@@ -118,7 +118,7 @@ def test_the_level_stage_brings_the_missed_ur5_6_moves_within_one_percent_of_emt
     """UR5-6 moves 4, 5 and 6, where the planner without level arcs is 8.07, 5.99 and 1.12 % above EMTC: its
     answer has level arcs or, from the stage's kinematic transfer, acceleration arcs (move 5), is within 1 % of
     EMTC's verified t_f, and its independent re-simulation ends at rest at qf within every torque bound and
-    velocity limit (1e-6); without the stage the old answer comes back. (Move 6 needs the lift and the elbow on
+    velocity limit (1e-6); without the stage (and the kinematic motion) the old answer comes back. (Move 6 needs the lift and the elbow on
     their own, and the lift cruising between its level arcs.)"""
     q0, qf, emtc, old = MOVES[move]
     res = solve_multi(_UR5, q0, qf)
@@ -133,7 +133,7 @@ def test_the_level_stage_brings_the_missed_ur5_6_moves_within_one_percent_of_emt
     assert msg == "" and te.position <= 1e-6 and te.velocity <= 1e-6 and peak_v <= 1.0 + 1e-6
     assert cruise_torque_ratio(_UR5, plan, motion) <= 1.0 + 1e-6
     assert res.pmp is not None and res.pmp["passed"] is None and kind in res.pmp["message"]
-    without = solve_multi(_UR5, q0, qf, levels=False)
+    without = solve_multi(_UR5, q0, qf, levels=False, kinematic=False)
     assert without.tf == pytest.approx(old, rel=1e-9)
 
 

@@ -142,7 +142,8 @@ def test_ramp_stage_rides_the_helpers_limits_with_mixed_arcs() -> None:
     and, restored, it is within 0.01 % of EMTC's verified mesh value (3.5 % faster than the planner
     without it). The planner's answer is that plan: verified by the independent re-simulation (at rest at
     the target, torques and speeds within their bounds), the lift's torque at its bound on the mixed arcs,
-    its Pontryagin check stated as not run, and its JSON carries the partners."""
+    its Pontryagin check stated as not run, and its JSON carries the partners. (The kinematic motion, 0.15 % above
+    EMTC there, is slower; without it and the ramp stage the answer is 3 % slower.)"""
     arm = _ur5_three()
     q0, qf = MOVE2
     prob = _problem(arm, q0, qf)
@@ -166,7 +167,7 @@ def test_ramp_stage_rides_the_helpers_limits_with_mixed_arcs() -> None:
     assert cruise_torque_ratio(arm, back, m) == pytest.approx(1.0, abs=1e-6)  # the lift on its bound
     d = json.loads(json.dumps(r.to_dict()))
     assert d["multi"]["partners"] == r.partners and any(d["multi"]["partners"])
-    slow = solve_multi(arm, q0, qf, ramp=False, pmp_check=False)
+    slow = solve_multi(arm, q0, qf, ramp=False, pmp_check=False, kinematic=False)
     assert slow.tf > 1.03 * r.tf
 
 

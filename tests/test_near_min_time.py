@@ -702,9 +702,10 @@ def test_coast_structure_answers_where_cruise_and_hold_cannot() -> None:
     arm = load_arm("two_link_ibm7535", velocity_limit=[1.0, 100.0])
     q0 = [-1.3573919648994925, 1.8797016528645303]
     qf = [0.06427434219151484, -1.5365375501169187]
-    r0 = solve_multi(arm, q0, qf, coast=False, ramp=False, pmp_check=False)
+    # (the kinematic motion off: it answers this move too)
+    r0 = solve_multi(arm, q0, qf, coast=False, ramp=False, pmp_check=False, kinematic=False)
     assert not r0.found
-    r = solve_multi(arm, q0, qf, pmp_check=False)
+    r = solve_multi(arm, q0, qf, pmp_check=False, kinematic=False)
     _assert_verified(r, arm)
     assert r.peak_velocity_ratio <= 1.0 + 1e-6
     assert any("s" in p for p in r.patterns) and r.patterns[0] == "+c-"
@@ -818,7 +819,7 @@ def test_znw_structure_is_znws_own_motion_on_the_planners_rollouts() -> None:
     assert np.max(np.abs(g)) < 1e-8 and np.min(p) > -1e-8
     crude = znw_structure(z, s, cruise=False)
     assert np.max(np.abs(_Evaluator(prob, crude).values(crude.to_vector())[0])) > 1.0
-    r = solve_multi(arm, q0, qf, pmp_check=False)
+    r = solve_multi(arm, q0, qf, pmp_check=False, kinematic=False)  # (the bang-bang stages' answer)
     _assert_verified(r, arm)
     assert r.tf <= z.tf * (1 + 1e-9)
 
@@ -1035,7 +1036,7 @@ def test_coupling_arcs_bring_a_velocity_limited_move_to_emtc() -> None:
     0.01 % of EMTC and within 1 % of the velocity bound, so the coast answer stands alone (the ramp stage,
     which finds the same motion, left out)."""
     arm = _ur5_three()
-    r = solve_multi(arm, *UR53_MOVE10, ramp=False)
+    r = solve_multi(arm, *UR53_MOVE10, ramp=False, kinematic=False)
     _assert_verified(r, arm)
     assert r.peak_velocity_ratio <= 1.0 + 1e-6
     assert r.tf <= UR53_MOVE10_EMTC_TF * (1 + 1e-3)
@@ -1070,7 +1071,7 @@ def test_torque_shaped_move_keeps_the_bang_bang_stages_first() -> None:
     arm = _ur5_three()
     q0 = [1.4296171063502774, -1.8656576987781426, 0.9186217857197763]
     qf = [-1.297377517589764, 1.4527156893995463, 0.16584488099636685]
-    r = solve_multi(arm, q0, qf, ramp=False)
+    r = solve_multi(arm, q0, qf, ramp=False, kinematic=False)
     _assert_verified(r, arm)
     assert r.znw_tf > 1.04 * 1.053452
     assert not any(s["how"].startswith(("coast structure", "coupling arcs")) for s in r.structures)

@@ -143,6 +143,7 @@ from ..phase_simulation import aba_acceleration
 from ..pontryagin import DEFAULT_TOLERANCES, PontryaginCheck, check_pontryagin
 from ..pontryagin_boundary import check_boundary_arcs
 from .kinematic import kinematic_stage
+from .kinematic_motion import motion_answer
 from .mixed_step import mixed_dynamics
 from .nlp import NlpOutcome, StructureProblem, descend_tf, restore_terminal, solve_structure
 from .plan import BangBangPlan
@@ -200,6 +201,11 @@ LEVEL_TRIGGER = 5e-3
 #: fraction below it (SO-101 move 0 of ``--arms so101 --n 2``: the kinematic answer 0.243947 s, +4.1 % of EMTC, from
 #: ramps 5 % above the fastest set's; the level transfer on that set, finished by SLSQP, 0.235301 s, +0.43 %).
 KINEMATIC_ACCEPT = 5e-3
+#: The kinematic motion (:mod:`~ocp.near_min_time.kinematic_motion`, run first where a velocity limit is active)
+#: stands alone (every other stage skipped) where its t_f is within this fraction of the velocity bound: no motion is
+#: faster than the bound, so the answer is then within this fraction of the optimum. Elsewhere it is one more
+#: candidate, weighed after the other stages (which run as without it).
+MOTION_ALONE = 5e-3
 #: SLSQP iterations of the level stage's NLP, where its restored plan is near but not within every bound.
 LEVEL_NLP_ITERATIONS = 20
 
@@ -1160,7 +1166,8 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                 steps: int = 30, max_structure_updates: int = 3, znw_seed: bool = True, pmp_check: bool = True,
                 max_iterations: int = 60, max_seeds: int = 8, screen_iterations: int = 8,
                 keep_seeds: int = 1, cruise: bool = True, coast: bool = True,
-                coast_iterations: int = 40, descend: bool = True, ramp: bool = True, levels: bool = True) -> MultiResult:
+                coast_iterations: int = 40, descend: bool = True, ramp: bool = True, levels: bool = True,
+                kinematic: bool = True) -> MultiResult:
     """Near-minimum-time bang-bang motion ``q0 -> qf`` of ``arm`` (see the module docstring).
 
     Args:
@@ -1196,6 +1203,11 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             prescribed accelerations between the ramps, :mod:`~ocp.near_min_time.kinematic`, else interior
             torques) where no answer so far is within :data:`LEVEL_TRIGGER` of the ramp estimate: its answer is
             one more candidate.
+        kinematic: Run the kinematic motion first where a velocity limit is active
+            (:func:`~ocp.near_min_time.kinematic_motion.motion_answer`: every joint on piecewise-linear speeds
+            through knots on pieces of free length, t_f minimized under the torque, speed and position bounds,
+            stated as a plan of acceleration arcs): where its t_f is within :data:`MOTION_ALONE` of the velocity
+            bound it is the answer and no other stage runs; elsewhere it is one more candidate.
         descend: Lower the coast answer's t_f by restoration at shorter t_f
             (:func:`~ocp.near_min_time.nlp.descend_tf`) before that refinement, when none of its limits
             is active (every path margin above :data:`DESCENT_MARGIN`: SLSQP stopped short).
@@ -1440,15 +1452,30 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             if not out.feasible or out.message.startswith("Iteration limit"):
                 run(out.plan, sd.notes[0])
 
+    # the kinematic motion first where a velocity limit is active: within MOTION_ALONE of the velocity bound (no
+    # motion is faster) it stands alone; elsewhere it is weighed after the other stages, which run as without it
+    v_bound = velocity_bound(q0a, qfa, vmax)  # nan without limits
+    motion_out: NlpOutcome | None = None
+    motion_alone = False
+    if kinematic and cruise and v_active.any() and n > 1:
+        _t0 = time.perf_counter()
+        motion_out, _km = motion_answer(prob, arm.model)
+        if motion_out is not None:
+            n_roll += motion_out.n_rollouts
+            motion_alone = motion_out.feasible and motion_out.plan.tf <= (1.0 + MOTION_ALONE) * v_bound
+            if motion_alone:
+                keep(motion_out, motion_out.message + f", within {MOTION_ALONE:g} of the velocity bound")
+        logger.info("multi: kinematic motion in %.3f s: %s", time.perf_counter() - _t0,
+                    "no plan" if motion_out is None else
+                    f"t_f {motion_out.plan.tf:.9g}, {motion_out.plan.tf / v_bound:.5f}x the velocity bound")
     # the coast structure first where velocity limits bind on arms with more first-sign combinations than
     # seeds (UR5-6, Panda-7: the bang-bang/cruise/hold multistart costs seconds there and its locked arcs
     # need more than the wrists' bounds): its answer stands alone
-    coast_first = bool(coast and cruise and v_active.any() and 2 ** n > max_seeds)
+    coast_first = not motion_alone and bool(coast and cruise and v_active.any() and 2 ** n > max_seeds)
     # on the smaller arms the coast structure comes first too on moves the velocity limits shape (COAST_EARLY),
     # and its answer stands alone when it is within COAST_ALONE of the velocity bound (there its coupling arcs
     # serve); otherwise the bang-bang stages run as without it, and the better answer is kept
-    v_bound = velocity_bound(q0a, qfa, vmax)  # nan without limits
-    coast_early = bool(coast and cruise and v_active.any() and not coast_first
+    coast_early = not motion_alone and bool(coast and cruise and v_active.any() and not coast_first
                        and seeds[0].tf <= (1.0 + COAST_EARLY) * v_bound)
     coast_answer: NlpOutcome | None = None
     coast_tried: list[dict[str, Any]] = []
@@ -1456,7 +1483,8 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         coast_stage(restored_only=coast_early, coupling=coast_early)
         logger.info("multi: coast structure %s at %.3f s", "found no plan" if best is None else f"t_f {best.plan.tf:.9g}",
                     time.perf_counter() - t_start)
-    coasted = (coast_first or coast_early) and best is not None  # answered: the bang-bang stages are skipped
+    # answered: the bang-bang stages are skipped
+    coasted = motion_alone or ((coast_first or coast_early) and best is not None)
     if coast_early and not (coasted and best.plan.tf <= (1.0 + COAST_ALONE) * v_bound):
         coasted, coast_answer, best = False, best, None
         coast_tried, tried[:] = list(tried), []  # the bang-bang stages run as without the coast stage
@@ -1600,7 +1628,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     # limits, where the coast fallback gave 0.646 s and ZNW 0.568 s); their holding torque may exceed the
     # bound instead (UR5-3 (0, 0, 2) -> 0, where the bang-bang arcs serve). Last, as one more candidate:
     # the stages above run as without it
-    if ramp and cruise and v_active.any() and n > 1:
+    if ramp and cruise and v_active.any() and n > 1 and not motion_alone:
         # the ramp stage (ocp.near_min_time.ramps): the bottleneck on its velocity limit, the helpers riding
         # theirs while it accelerates and brakes (mixed arcs where holding it there would need more than its
         # bound); one more candidate, kept where it is faster
@@ -1670,8 +1698,10 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                          "no plan" if kin is None else f"t_f {kin.plan.tf:.9g}",
                          "not run or no plan" if out is None else
                          f"t_f {out.plan.tf:.9g} ({'' if out.feasible else 'in'}feasible)")
-    for sd in seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds, v_max=v_seed if cruise and v_active.any() else None,
-                         which="at_rest"):
+    if motion_out is not None and not motion_alone:
+        keep(motion_out, motion_out.message)
+    for sd in [] if motion_alone else seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds,
+                                                 v_max=v_seed if cruise and v_active.any() else None, which="at_rest"):
         out = solve_structure(prob, sd, max_iterations=max_iterations, restore_first=0.1)
         n_roll += out.n_rollouts
         keep(out, sd.notes[0])
@@ -1778,7 +1808,9 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         status, message = MultiStatus.TORQUE_LIMIT_EXCEEDED, msg
     elif msg:
         status, message = MultiStatus.RESIMULATION_FAILED, msg
-    peak_tau = max(1.0, cruise_ratio) if np.isfinite(cruise_ratio) else float("nan")
+    # (on the bound on every bang arc; a plan with none, every joint locked all along, has only its torque arcs')
+    banged = any(sum(b - a for i, a, b in plan.torque_arcs() if i == j) < plan.tf * (1.0 - 1e-12) for j in range(n))
+    peak_tau = (max(1.0, cruise_ratio) if banged else cruise_ratio) if np.isfinite(cruise_ratio) else float("nan")
     pmp = None
     chk_c = None
     if pmp_check and te is not None and plan.has_cruise and not plan.has_mixed and not plan.has_levels \
