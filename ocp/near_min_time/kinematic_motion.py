@@ -77,6 +77,8 @@ MOTION_ITERATIONS = 150
 MOTION_FTOL = 1e-7
 #: The slowest uniform slow-down (``λ − 1``) that may bring an answer within its bounds.
 MOTION_SLOWDOWN = 1e-2
+#: The motion fits when it arrives at the target to this, rad or m.
+MOTION_FIT = 1e-9
 #: No piece shorter than this share of the seed's mean piece.
 MOTION_MIN_PIECE = 1e-4
 
@@ -207,10 +209,6 @@ class KinematicMotion:
                     and np.all(self.speed_ratio <= 1.0) and self.position_excess <= 0.0)
 
 
-#: The motion fits when it arrives at the target to this, rad or m.
-MOTION_FIT = 1e-9
-
-
 def kinematic_motion(prob: StructureProblem, model: pin.Model, ramp_pieces: int = MOTION_RAMP_PIECES,
                      cruise_pieces: int = MOTION_CRUISE_PIECES,
                      iterations: int = MOTION_ITERATIONS) -> KinematicMotion | None:
@@ -234,6 +232,7 @@ def kinematic_motion(prob: StructureProblem, model: pin.Model, ramp_pieces: int 
     nw = n * (P - 1)
     nz = P + nw
     inner = slice(1, P)
+    lower = np.tril_indices(n, -1)
 
     def split(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         W = np.zeros((n, P + 1))
@@ -280,7 +279,7 @@ def kinematic_motion(prob: StructureProblem, model: pin.Model, ramp_pieces: int 
             for s in range(S):
                 p = piece[s]
                 dtq, dtv, M = pin.computeRNEADerivatives(model, data, Q[s], V[s], A[s])
-                M = np.triu(M) + np.triu(M, 1).T
+                M[lower] = M.T[lower]  # (Pinocchio fills the upper triangle)
                 tau[s] = data.tau
                 Jd = dtq @ dQd[s]
                 Jd[:, p] -= M @ (A[s] / d[p])  # (the piece's acceleration ∝ 1/d_p)

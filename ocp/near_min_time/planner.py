@@ -100,6 +100,18 @@ piecewise-constant accelerations solved within every torque, speed and position 
 acceleration arcs (``"a"``: locked to a prescribed acceleration, the torque from the dynamics) and
 restored with t_f free; the level transfers run after it on the ramps whose estimate is more than
 :data:`KINEMATIC_ACCEPT` below its answer (on all where it gives none within the limits).
+**Kinematic motion** (``kinematic``; a velocity limit active, :mod:`~ocp.near_min_time.kinematic_motion`):
+the whole move as piecewise-linear joint speeds through knots on 8 pieces of free length, t_f minimized by
+SLSQP within every torque (RNEA), speed and position bound, from the straight path's trapezoid, and stated as
+a plan of acceleration arcs for every joint. On the arms with more first-sign combinations than seeds (UR5-6,
+Panda-7) it runs before every stage above. No motion within the speed limits beats the velocity bound, so
+where its t_f is within :data:`MOTION_ALONE` of it the answer is within that of the optimum: it is then the
+answer and no other stage runs. Elsewhere it is one more candidate, weighed after the stages above (which run
+as without it). On the smaller arms it runs after them, where their answer is more than
+:data:`MOTION_TRIGGER` above the bound (their exact arcs come within 0.03 % of EMTC on most UR5-3 moves). It is not a bang-bang structure:
+on the Panda-7's velocity-limited moves the optimum has none (EMTC's own answers hold most joints on
+interior arcs all along), and there it comes within 0.76 % of EMTC's verified t_f on all 12 benchmark moves
+(up to 0.57 % below it: EMTC's direct mesh is no finer).
 
 4. **Verification** (never trusted from the planner's own integrator): the switching instants are
    re-simulated phase by phase with adaptive DOP853 (rtol 1e-11) on ``pinocchio.aba``
@@ -206,6 +218,12 @@ KINEMATIC_ACCEPT = 5e-3
 #: faster than the bound, so the answer is then within this fraction of the optimum. Elsewhere it is one more
 #: candidate, weighed after the other stages (which run as without it).
 MOTION_ALONE = 5e-3
+#: On the arms with at most ``max_seeds`` first-sign combinations (UR5-3, 2R, RP), where the other stages take
+#: 0.05-0.8 s, the kinematic motion runs after them where their answer is more than this fraction above the velocity
+#: bound. On the 20 UR5-3 moves of the benchmark their answers are within 0.03 % of EMTC's t_f on 17, at up to 1.069x
+#: the bound; run on every move, the kinematic motion lowered three (#7 from +1.17 to +0.69 %, #5 and #16 by 0.07
+#: and 0.02 %), all more than 5 % above the bound, and raised the planner's median time from 0.24 to 0.33 s.
+MOTION_TRIGGER = 0.02
 #: SLSQP iterations of the level stage's NLP, where its restored plan is near but not within every bound.
 LEVEL_NLP_ITERATIONS = 20
 
@@ -1203,11 +1221,13 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             prescribed accelerations between the ramps, :mod:`~ocp.near_min_time.kinematic`, else interior
             torques) where no answer so far is within :data:`LEVEL_TRIGGER` of the ramp estimate: its answer is
             one more candidate.
-        kinematic: Run the kinematic motion first where a velocity limit is active
+        kinematic: Run the kinematic motion where a velocity limit is active
             (:func:`~ocp.near_min_time.kinematic_motion.motion_answer`: every joint on piecewise-linear speeds
             through knots on pieces of free length, t_f minimized under the torque, speed and position bounds,
-            stated as a plan of acceleration arcs): where its t_f is within :data:`MOTION_ALONE` of the velocity
-            bound it is the answer and no other stage runs; elsewhere it is one more candidate.
+            stated as a plan of acceleration arcs). On arms with more first-sign combinations than ``max_seeds``
+            it runs first, and where its t_f is within :data:`MOTION_ALONE` of the velocity bound it is the
+            answer and no other stage runs; on the others it runs after them where their answer is more than
+            :data:`MOTION_TRIGGER` above the bound. Elsewhere it is one more candidate.
         descend: Lower the coast answer's t_f by restoration at shorter t_f
             (:func:`~ocp.near_min_time.nlp.descend_tf`) before that refinement, when none of its limits
             is active (every path margin above :data:`DESCENT_MARGIN`: SLSQP stopped short).
@@ -1452,22 +1472,31 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             if not out.feasible or out.message.startswith("Iteration limit"):
                 run(out.plan, sd.notes[0])
 
-    # the kinematic motion first where a velocity limit is active: within MOTION_ALONE of the velocity bound (no
-    # motion is faster) it stands alone; elsewhere it is weighed after the other stages, which run as without it
+    # the kinematic motion where a velocity limit is active: first on the arms with more first-sign combinations
+    # than seeds (where the other stages cost seconds), and alone within MOTION_ALONE of the velocity bound (no
+    # motion is faster), else weighed after the other stages, which run as without it; on the smaller arms after
+    # them, where their answer is more than MOTION_TRIGGER above the bound (or there is none)
     v_bound = velocity_bound(q0a, qfa, vmax)  # nan without limits
     motion_out: NlpOutcome | None = None
     motion_alone = False
-    if kinematic and cruise and v_active.any() and n > 1:
+    motion_on = bool(kinematic and cruise and v_active.any() and n > 1)
+
+    def kinematic_motion_stage() -> NlpOutcome | None:
+        nonlocal n_roll
         _t0 = time.perf_counter()
-        motion_out, _km = motion_answer(prob, arm.model)
-        if motion_out is not None:
-            n_roll += motion_out.n_rollouts
-            motion_alone = motion_out.feasible and motion_out.plan.tf <= (1.0 + MOTION_ALONE) * v_bound
-            if motion_alone:
-                keep(motion_out, motion_out.message + f", within {MOTION_ALONE:g} of the velocity bound")
+        out, _km = motion_answer(prob, arm.model)
+        if out is not None:
+            n_roll += out.n_rollouts
         logger.info("multi: kinematic motion in %.3f s: %s", time.perf_counter() - _t0,
-                    "no plan" if motion_out is None else
-                    f"t_f {motion_out.plan.tf:.9g}, {motion_out.plan.tf / v_bound:.5f}x the velocity bound")
+                    "no plan" if out is None else f"t_f {out.plan.tf:.9g}, {out.plan.tf / v_bound:.5f}x the velocity bound")
+        return out
+
+    if motion_on and 2 ** n > max_seeds:
+        motion_out = kinematic_motion_stage()
+        motion_alone = motion_out is not None and motion_out.feasible and \
+            motion_out.plan.tf <= (1.0 + MOTION_ALONE) * v_bound
+        if motion_alone:
+            keep(motion_out, motion_out.message + f", within {MOTION_ALONE:g} of the velocity bound")
     # the coast structure first where velocity limits bind on arms with more first-sign combinations than
     # seeds (UR5-6, Panda-7: the bang-bang/cruise/hold multistart costs seconds there and its locked arcs
     # need more than the wrists' bounds): its answer stands alone
@@ -1698,6 +1727,8 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
                          "no plan" if kin is None else f"t_f {kin.plan.tf:.9g}",
                          "not run or no plan" if out is None else
                          f"t_f {out.plan.tf:.9g} ({'' if out.feasible else 'in'}feasible)")
+    if motion_on and 2 ** n <= max_seeds and (best is None or best.plan.tf > (1.0 + MOTION_TRIGGER) * v_bound):
+        motion_out = kinematic_motion_stage()
     if motion_out is not None and not motion_alone:
         keep(motion_out, motion_out.message)
     for sd in [] if motion_alone else seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds,
