@@ -190,12 +190,16 @@ def test_a_random_panda_move_is_verified_in_closed_loop():
     """Panda-7 move 6 (about 16 s): its mesh's torques, replayed open loop, end about 2 rad off the target
     (``resimulation_failed`` before the continuity polish). Polished, its replay still misses 1e-6 by the
     open loop's amplification, and under the tracking feedback it ends at rest at the target with
-    corrections below 1e-9 of a bound, at the mesh value's t_f (no velocity bulge above 1e-3)."""
+    corrections below 1e-9 of a bound, at the mesh value's t_f (no velocity bulge above 1e-3). Since the planner's
+    kinematic motion (1.291918 s) the answer is ``local_optimum``: the mesh value, 0.47 % above it, fails the planner
+    invariant, and the direct solve seeded from the planner's motion gets no lower; that motion is verified the
+    same way."""
     from ocp.emtc import EmtcStatus, solve_emtc
 
     arm = load_arm("panda")
     r = solve_emtc(arm, PANDA_Q0, PANDA_QF, velocity_limits=True)
-    assert r.status == EmtcStatus.DIRECT_VERIFIED and r.found, r.message
+    assert r.status == EmtcStatus.LOCAL_OPTIMUM and r.found, r.message
+    assert "exceeds the verified planner time" in r.message
     assert "its mesh torques, replayed open loop, end" in r.message and "tracking feedback" in r.message
     assert "closed loop" in r.terminal_error.integrator
     assert r.terminal_error.position <= 1e-6 and r.terminal_error.velocity <= 1e-6

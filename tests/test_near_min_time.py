@@ -727,7 +727,7 @@ def test_six_and_seven_joints_velocity_limited_get_verified_coast_plans(name, q0
     structures give no plan; the coast structure does, verified, within 3 % of EMTC's (direct_only)
     t_f and below TOPP-RA on the straight path. Slow: the engines' C compile on a fresh machine."""
     arm = load_arm(name)
-    r = solve_multi(arm, q0, qf)
+    r = solve_multi(arm, q0, qf, kinematic=False)  # (the coast structure's answer)
     _assert_verified(r, arm)
     assert r.peak_velocity_ratio <= 1.0 + 1e-6
     assert r.tf < toppra_tf and r.tf <= 1.03 * emtc_tf
@@ -776,12 +776,12 @@ def test_the_planner_rules_give_verified_plans_where_emtc_has_one(name, move, ru
     q0, qf = (np.asarray(x) for x in move)
     monkeypatch.setattr(planner, rule, without)
     # (without the level stage, which since the thirteenth stop answers the two Panda-7 moves on its own)
-    r0 = solve_multi(arm, q0, qf, pmp_check=False, levels=False)
+    r0 = solve_multi(arm, q0, qf, pmp_check=False, levels=False, kinematic=False)  # (each rule's own answer)
     assert not r0.found and "the nearest:" in r0.message
     monkeypatch.undo()
     bound = float(np.max(np.abs(qf - q0) / np.asarray(arm.velocity_limit, float)))
     for levels in (False, True):
-        r = solve_multi(arm, q0, qf, pmp_check=False, levels=levels)
+        r = solve_multi(arm, q0, qf, pmp_check=False, levels=levels, kinematic=False)
         _assert_verified(r, arm)
         assert r.peak_velocity_ratio <= 1.0 + 1e-6
         assert bound < r.tf <= within * emtc_tf
@@ -839,13 +839,14 @@ def test_planner_is_never_slower_than_a_verified_znw_motion_on_a_coast_first_arm
           0.7191097644339417, -1.578018881719082]
     z = solve_znw(arm, q0, qf, resimulate=False, trajectory=False)
     assert z.found
-    r = solve_multi(arm, q0, qf, pmp_check=False)
+    # (the kinematic motion off: it beats ZNW there on its own; the rule is for the other stages)
+    r = solve_multi(arm, q0, qf, pmp_check=False, kinematic=False)
     _assert_verified(r, arm)
     assert r.tf <= z.tf * (1 + 1e-9)
     plain = planner.znw_structure
     monkeypatch.setattr(planner, "znw_structure", lambda znw, s, tf_scale=1.0, cruise=True:
                         plain(znw, s, tf_scale, cruise) if not cruise else None)
-    assert solve_multi(arm, q0, qf, pmp_check=False).tf > 1.01 * z.tf
+    assert solve_multi(arm, q0, qf, pmp_check=False, kinematic=False).tf > 1.01 * z.tf
 
 
 def test_tf_descent_reaches_the_closed_form_from_a_slack_coast_plan() -> None:

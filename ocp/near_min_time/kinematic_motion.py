@@ -232,7 +232,6 @@ def kinematic_motion(prob: StructureProblem, model: pin.Model, ramp_pieces: int 
     nw = n * (P - 1)
     nz = P + nw
     inner = slice(1, P)
-    lower = np.tril_indices(n, -1)
 
     def split(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         W = np.zeros((n, P + 1))
@@ -279,7 +278,7 @@ def kinematic_motion(prob: StructureProblem, model: pin.Model, ramp_pieces: int 
             for s in range(S):
                 p = piece[s]
                 dtq, dtv, M = pin.computeRNEADerivatives(model, data, Q[s], V[s], A[s])
-                M[lower] = M.T[lower]  # (Pinocchio fills the upper triangle)
+                M = np.triu(M) + np.triu(M, 1).T  # (a copy: Pinocchio's own, whose lower triangle it may use)
                 tau[s] = data.tau
                 Jd = dtq @ dQd[s]
                 Jd[:, p] -= M @ (A[s] / d[p])  # (the piece's acceleration ∝ 1/d_p)

@@ -108,10 +108,10 @@ Panda-7) it runs before every stage above. No motion within the speed limits bea
 where its t_f is within :data:`MOTION_ALONE` of it the answer is within that of the optimum: it is then the
 answer and no other stage runs. Elsewhere it is one more candidate, weighed after the stages above (which run
 as without it). On the smaller arms it runs after them, where their answer is more than
-:data:`MOTION_TRIGGER` above the bound (their exact arcs come within 0.03 % of EMTC on most UR5-3 moves). It is not a bang-bang structure:
-on the Panda-7's velocity-limited moves the optimum has none (EMTC's own answers hold most joints on
-interior arcs all along), and there it comes within 0.76 % of EMTC's verified t_f on all 12 benchmark moves
-(up to 0.57 % below it: EMTC's direct mesh is no finer).
+:data:`MOTION_TRIGGER` above the bound (their exact arcs come within 0.03 % of EMTC on 16 of the 20 UR5-3
+moves of the benchmark). It is not a bang-bang structure: on the Panda-7's velocity-limited moves the optimum
+has none (EMTC's own answers hold most joints on interior arcs all along), and there it comes within 0.76 % of
+EMTC's verified t_f on all 12 benchmark moves (up to 0.57 % below it: EMTC's direct mesh is no finer).
 
 4. **Verification** (never trusted from the planner's own integrator): the switching instants are
    re-simulated phase by phase with adaptive DOP853 (rtol 1e-11) on ``pinocchio.aba``
@@ -220,7 +220,7 @@ KINEMATIC_ACCEPT = 5e-3
 MOTION_ALONE = 5e-3
 #: On the arms with at most ``max_seeds`` first-sign combinations (UR5-3, 2R, RP), where the other stages take
 #: 0.05-0.8 s, the kinematic motion runs after them where their answer is more than this fraction above the velocity
-#: bound. On the 20 UR5-3 moves of the benchmark their answers are within 0.03 % of EMTC's t_f on 17, at up to 1.069x
+#: bound. On the 20 UR5-3 moves of the benchmark their answers are within 0.03 % of EMTC's t_f on 16, at up to 1.069x
 #: the bound; run on every move, the kinematic motion lowered three (#7 from +1.17 to +0.69 %, #5 and #16 by 0.07
 #: and 0.02 %), all more than 5 % above the bound, and raised the planner's median time from 0.24 to 0.33 s.
 MOTION_TRIGGER = 0.02
