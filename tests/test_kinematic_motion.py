@@ -125,8 +125,7 @@ def test_the_kinematic_motion_is_within_its_bounds_on_a_fine_grid_and_above_the_
     km = kinematic_motion(prob, arm.model)
     assert km is not None and km.fits
     Q, V, _A, T = _fine_check(arm, q0, km)
-    q_end = Q[-1] + V[-1] * 0.0
-    np.testing.assert_allclose(q_end, qf, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(Q[-1], qf, rtol=0, atol=1e-9)
     assert np.max(np.abs(V[-1])) < 1e-9
     assert np.max(np.abs(T) / arm.effort_limit) <= 1.0
     assert np.max(np.abs(V) / velocity_limit(arm)) <= 1.0
@@ -155,24 +154,22 @@ def test_its_plan_follows_it_on_the_rollouts_and_the_resimulation() -> None:
         float(np.max(np.abs(T) / arm.effort_limit)), rel=2e-3)
 
 
-@settings(max_examples=6, deadline=None)
-@given(seed=st.integers(0, 10_000))
-def test_random_ur5_3_kinematic_motions_are_feasible_and_never_beat_the_velocity_bound(seed) -> None:
-    """Random UR5-3 moves within the limits: where the motion fits, its t_f is at least the velocity bound and at
-    most its straight-path seed's, and the fine check agrees that it is within every bound."""
+def test_random_ur5_3_kinematic_motions_are_feasible_and_never_beat_the_velocity_bound() -> None:
+    """Ten random UR5-3 moves within the limits (seeded): the motion fits on every one, its t_f is at least the
+    velocity bound and at most its straight-path seed's, and the fine check agrees that it is within every bound."""
     arm = _UR5_3
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(7)
     lo, hi = np.maximum(arm.q_lower, -2.0), np.minimum(arm.q_upper, 2.0)
-    q0, qf = rng.uniform(lo, hi), rng.uniform(lo, hi)
-    km = kinematic_motion(_problem(arm, q0, qf), arm.model)
-    if km is None or not km.fits:
-        return
-    vb = velocity_bound(q0, qf, velocity_limit(arm))
-    assert vb * (1.0 - 1e-9) <= km.tf <= km.seed_tf * (1.0 + 1e-9)
-    Q, V, _A, T = _fine_check(arm, q0, km, per_piece=30)
-    assert np.max(np.abs(T) / arm.effort_limit) <= 1.0 + 1e-3  # (between the module's 12 check instants)
-    assert np.max(np.abs(V) / velocity_limit(arm)) <= 1.0
-    np.testing.assert_allclose(Q[-1], qf, atol=1e-9)
+    for _move in range(10):
+        q0, qf = rng.uniform(lo, hi), rng.uniform(lo, hi)
+        km = kinematic_motion(_problem(arm, q0, qf), arm.model)
+        assert km is not None and km.fits
+        vb = velocity_bound(q0, qf, velocity_limit(arm))
+        assert vb * (1.0 - 1e-9) <= km.tf <= km.seed_tf * (1.0 + 1e-9)
+        Q, V, _A, T = _fine_check(arm, q0, km, per_piece=30)
+        assert np.max(np.abs(T) / arm.effort_limit) <= 1.0 + 1e-3  # (between the module's 12 check instants)
+        assert np.max(np.abs(V) / velocity_limit(arm)) <= 1.0
+        np.testing.assert_allclose(Q[-1], qf, atol=1e-9)
 
 
 @pytest.mark.parametrize("arm, move", [(_PANDA, PANDA_MOVE6), (load_arm("ur5"), UR5_MOVE3)], ids=["panda6", "ur5_3"])

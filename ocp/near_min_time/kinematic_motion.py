@@ -23,7 +23,7 @@ and the torques come from Pinocchio's RNEA (``τ = M(q) q̈ + h(q, q̇)``) with 
 from the straight joint-space path with a trapezoidal speed profile (ramps of constant acceleration, the shortest
 whose torques stay within the margin). The knots, not the accelerations, are the unknowns: a speed limit is then a
 bound, and the torque on a ramp limits its duration almost directly (with accelerations as unknowns SLSQP took
-300–800 iterations on Panda-7 moves where it takes 40–140 here). Its answer is checked against the full bounds
+300–800 iterations on Panda-7 moves where it takes 39–146 here). Its answer is checked against the full bounds
 on :data:`MOTION_CHECK` instants per piece, and where SLSQP stops short of them it is slowed down uniformly until
 it is within them (speeds scale by ``1/λ``, accelerations by ``1/λ²``; the path is the same).
 :func:`motion_plan` states it as a plan of glued acceleration arcs (every joint locked to its prescribed
@@ -53,7 +53,7 @@ __all__ = ["KinematicMotion", "kinematic_motion", "motion_plan", "motion_answer"
 logger = logging.getLogger(__name__)
 
 #: Pieces of each ramp (up and down) in the seed (on the 8 Panda-7 moves of the benchmark: with 2 ramp and 4 cruise
-#: pieces all 8 within 0.64 % of EMTC's t_f, in 0.23–0.96 s; with 2 and 2, 6 of 8 within 1 %, up to +1.77 %; with 3
+#: pieces all 8 within 0.64 % of EMTC's t_f, in 0.23–0.96 s; with 2 and 2, 7 of 8 within 1 %, #3 at +1.77 %; with 3
 #: and 4 the same as 2 and 4 to 0.05 % in up to 1.16 s).
 MOTION_RAMP_PIECES = 2
 #: Pieces between the ramps in the seed.

@@ -213,8 +213,8 @@ LEVEL_TRIGGER = 5e-3
 #: fraction below it (SO-101 move 0 of ``--arms so101 --n 2``: the kinematic answer 0.243947 s, +4.1 % of EMTC, from
 #: ramps 5 % above the fastest set's; the level transfer on that set, finished by SLSQP, 0.235301 s, +0.43 %).
 KINEMATIC_ACCEPT = 5e-3
-#: The kinematic motion (:mod:`~ocp.near_min_time.kinematic_motion`, run first where a velocity limit is active)
-#: stands alone (every other stage skipped) where its t_f is within this fraction of the velocity bound: no motion is
+#: The kinematic motion (:mod:`~ocp.near_min_time.kinematic_motion`, run first where a velocity limit is active on
+#: the arms with more first-sign combinations than ``max_seeds``) stands alone (every other stage skipped) where its t_f is within this fraction of the velocity bound: no motion is
 #: faster than the bound, so the answer is then within this fraction of the optimum. Elsewhere it is one more
 #: candidate, weighed after the other stages (which run as without it).
 MOTION_ALONE = 5e-3
