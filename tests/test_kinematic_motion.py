@@ -107,9 +107,9 @@ def test_the_straight_seed_is_on_the_straight_path_within_its_margin_or_none() -
     assert s[-1, 0] == pytest.approx(1.0, abs=1e-12) and np.all(np.diff(s[:, 0]) >= -1e-15)
     assert np.max(np.abs(Lv @ W.T) / vm) <= 1.0
     data = arm.model.createData()
-    _Lq, _Lv, _La, _d, piece, frac = knot_maps(d, 3)
-    tau = [pin.rnea(arm.model, data, q0 + knot_maps(d, 3)[0][k] @ W.T, knot_maps(d, 3)[1][k] @ W.T,
-                    knot_maps(d, 3)[2][k] @ W.T) for k in range(len(piece))]
+    Lq3, Lv3, La3, _d, piece, _f = knot_maps(d, 3)
+    Q3, V3, A3 = q0[None, :] + Lq3 @ W.T, Lv3 @ W.T, La3 @ W.T
+    tau = [pin.rnea(arm.model, data, Q3[k], V3[k], A3[k]) for k in range(len(piece))]
     assert np.max(np.abs(tau) / u) <= MOTION_MARGIN
     assert straight_seed(arm.model, q0, qf, 0.1 * u, vm) is None
 

@@ -249,14 +249,17 @@ def kinematic_motion(prob: StructureProblem, model: pin.Model, ramp_pieces: int 
     lo = np.where(np.isfinite(qlo), qlo + MOTION_POSITION_MARGIN, -1e9)[q_lim]
     hi = np.where(np.isfinite(qhi), qhi - MOTION_POSITION_MARGIN, 1e9)[q_lim]
 
+    def miss(d: np.ndarray, W: np.ndarray) -> np.ndarray:
+        """Per joint, the end position's miss (the trapezoid rule on the knots: exact), rad or m."""
+        return q0 + 0.5 * (W[:, :-1] + W[:, 1:]) @ d - qf
+
     def arrival(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         d, W = split(z)
-        mean = 0.5 * (W[:, :-1] + W[:, 1:])
         J = np.zeros((n, nz))
-        J[:, :P] = mean * sd
+        J[:, :P] = 0.5 * (W[:, :-1] + W[:, 1:]) * sd
         for j in range(n):
             J[j, P + j * (P - 1):P + (j + 1) * (P - 1)] = 0.5 * (d[:-1] + d[1:]) * sv[j]
-        return q0 + mean @ d - qf, J
+        return miss(d, W), J
 
     def solve(z_start: np.ndarray, per_piece: int, every: bool, its: int):
         """SLSQP from ``z_start`` with the torques at ``per_piece`` instants of each piece, the positions there
@@ -314,7 +317,7 @@ def kinematic_motion(prob: StructureProblem, model: pin.Model, ramp_pieces: int 
         d, W = split(np.asarray(z, float))
         d = np.maximum(d, MOTION_MIN_PIECE * sd)
         g = 0.5 * (d[:-1] + d[1:])
-        W[:, inner] -= np.outer(q0 + 0.5 * (W[:, :-1] + W[:, 1:]) @ d - qf, g / float(g @ g))
+        W[:, inner] -= np.outer(miss(d, W), g / float(g @ g))
         return d, W
 
     def worst(d: np.ndarray, W: np.ndarray, lam: float = 1.0) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
@@ -333,16 +336,16 @@ def kinematic_motion(prob: StructureProblem, model: pin.Model, ramp_pieces: int 
     res = solve(z0, MOTION_SAMPLES, False, iterations)
     its = int(res.nit)
     d, W = finished(res.x)
-    w1, _peak, _speed, Q = worst(d, W)
-    if w1 > 1.0 or _excess(Q, qlo, qhi) > 0.0:
+    w, peak, speed, Q = worst(d, W)
+    if w > 1.0 or _excess(Q, qlo, qhi) > 0.0:
         # between the samples a torque bulged past its bound, or a position past its limit between the knots:
         # once more from there, on MOTION_SAMPLES_FINE instants per piece and the positions on all of them
         res = solve(np.asarray(res.x, float), MOTION_SAMPLES_FINE, True, iterations)
         its += int(res.nit)
         d, W = finished(res.x)
+        w, peak, speed, Q = worst(d, W)
     # where SLSQP stopped short of the full bounds: the smallest uniform slow-down within them (bisection)
     lam = 1.0
-    w, peak, speed, Q = worst(d, W)
     if w > 1.0:
         w_hi = worst(d, W, 1.0 + MOTION_SLOWDOWN)
         if w_hi[0] <= 1.0:
@@ -356,12 +359,12 @@ def kinematic_motion(prob: StructureProblem, model: pin.Model, ramp_pieces: int 
             lam = b_
             w, peak, speed, Q = worst(d, W, lam)
     d, W = d * lam, W / lam
-    miss = float(np.max(np.abs(q0 + 0.5 * (W[:, :-1] + W[:, 1:]) @ d - qf)))
+    end_miss = float(np.max(np.abs(miss(d, W))))
     over = _excess(Q, qlo, qhi)
-    out = KinematicMotion(d, W, peak, speed, over, miss, T0, lam, its, str(res.message))
+    out = KinematicMotion(d, W, peak, speed, over, end_miss, T0, lam, its, str(res.message))
     logger.debug("kinematic motion (%d pieces, %d iterations): %s; t_f %.6f s (seed %.6f s, slowed by %.2e), peak "
                  "torque %.4f, speed %.6f, position excess %.2g, miss %.1e", P, out.iterations, out.message, out.tf,
-                 T0, lam - 1.0, float(np.max(peak)), float(np.max(speed)), over, miss)
+                 T0, lam - 1.0, float(np.max(peak)), float(np.max(speed)), over, end_miss)
     return out
 
 
