@@ -185,6 +185,21 @@ COLLAPSE_FRACTION = 1e-7
 #: ``benchmarks/near_min_time.py`` (0.6,) costs 20-40 % more planner time than t_f⁰ alone.
 SEED_HORIZONS = (0.6,)
 
+#: On arms whose first-sign seeds are every combination (``2**n <= max_seeds``: 2R, RP, UR5-3), the main
+#: screening (at t_f⁰ and :data:`SEED_HORIZONS`) leaves out the combination in which every joint overshoots
+#: first (False; the longer horizon of the globalisation keeps it), and, where no velocity limit is
+#: active, the ZNW structure (:data:`SCREEN_ZNW_HOLD`). Measured on the 224 moves of the 2R grid of
+#: reports/two_link and the 40 random 2R/RP moves of ``benchmarks/near_min_time.py``: without both, the
+#: same t_f on 256 moves, lower on 8 (1.8-22 %: the screening then continues another seed), higher on
+#: none; the planner's median time 16 % lower on the 2R moves and 13 % on the RP moves (paired runs). On
+#: the 20 random UR5-3 moves of the benchmark the same t_f to 1e-12 with the URDF limits, and to 1e-9
+#: torque only.
+SCREEN_ALL_OVERSHOOT = False
+
+#: See :data:`SCREEN_ALL_OVERSHOOT` (False: the ZNW structure, one switch, arrive, hold, is left out of the
+#: main screening where no velocity limit is active; ZNW's own verified motion is still restored last).
+SCREEN_ZNW_HOLD = False
+
 #: Coupling arcs (:func:`coupling_arcs`) are minimized from their restored seed only when it misses no
 #: path limit (the NLP's path margins) by more than this. On 9 of the 10 random UR5-6 moves of
 #: ``benchmarks/near_min_time.py`` the restored seed missed by 0.6-31 (SLSQP from such seeds ended
@@ -478,11 +493,14 @@ def _at_rest(plan: BangBangPlan, s: np.ndarray) -> BangBangPlan:
 
 
 def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_scale: float = 1.0,
-               max_seeds: int = 8, v_max: np.ndarray | None = None, which: str = "all") -> list[BangBangPlan]:
+               max_seeds: int = 8, v_max: np.ndarray | None = None, which: str = "all",
+               all_overshoot: bool = True) -> list[BangBangPlan]:
     """The seed plans of step 1 of the module docstring (ZNW-based, or decoupled without ZNW data).
 
-    First signs: every combination when ``2**n <= max_seeds``; else all joints "away" (``−s``), all
-    "overshoot" (``+s``) and, from all-away, each joint flipped in turn. ``which``: ``"all"``;
+    First signs: every combination when ``2**n <= max_seeds`` (with ``all_overshoot=False`` every one
+    but the combination in which every joint overshoots first, :data:`SCREEN_ALL_OVERSHOOT`); else all
+    joints "away" (``−s``), all "overshoot" (``+s``) and, from all-away, each joint flipped in turn.
+    ``which``: ``"all"``;
     ``"signs"``, only those first-sign combinations; ``"at_rest"``, instead, the ZNW structures (the
     ZNW solution's own, and the velocity-limited one with ``v_max``) with every joint that does not
     move at rest for the whole motion, as ZNW holds it (:func:`_at_rest`; none when every joint moves).
@@ -491,6 +509,8 @@ def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_
         raise ValueError(f"which: 'all', 'signs' or 'at_rest', got {which!r}")
     n = arm.n
     s = np.sign(qf - q0)
+    if which == "at_rest" and not np.any(s == 0):
+        return []  # (every joint moves)
     t_own = _decoupled_times(arm, q0, qf, v_max)
     frac = np.full(n, 0.5)
     tf0 = float(np.max(t_own))
@@ -508,7 +528,8 @@ def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_
     tf0 *= float(tf_scale)
     away = np.where(s != 0, -s, -1.0)
     if 2 ** n <= max_seeds:
-        combos = [np.array([away[i] * (1 - 2 * ((c >> i) & 1)) for i in range(n)]) for c in range(2 ** n)]
+        combos = [np.array([away[i] * (1 - 2 * ((c >> i) & 1)) for i in range(n)])
+                  for c in range(2 ** n if all_overshoot else 2 ** n - 1)]  # (the last: every joint overshoots)
     else:
         combos = [away, -away] + [away * np.where(np.arange(n) == i, -1.0, 1.0) for i in range(n)]
     plans: list[BangBangPlan] = []
@@ -693,12 +714,14 @@ def _cruise_candidates(prob: StructureProblem, plan: BangBangPlan, over: bool = 
                        rel: float = 1e-6) -> list[tuple[int, float]]:
     """``(joint, instant of its peak |v|)`` of the joints whose velocity limit is active (``over``:
     exceeded) on the plan's rollout, outside their cruise arcs."""
+    act = np.isfinite(prob.v_max) if prob.v_active is None else prob.v_active
+    if not np.any(act):
+        return []  # (no velocity limit in the NLP: no rollout)
     r = prob.rollout(plan)
     if not r.ok:
         return []
     n = plan.n
     out = []
-    act = np.isfinite(prob.v_max) if prob.v_active is None else prob.v_active
     for i in np.flatnonzero(act):
         v = np.abs(r.x[:, n + i])
         inside = np.zeros(len(r.t), bool)
@@ -1260,12 +1283,19 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
             logger.info("multi: ZNW seed failed: %s", exc)
     znw_status = str(znw.status) if znw is not None else "not_run"
     znw_tf = float(znw.tf) if znw is not None and np.isfinite(znw.tf) else float("nan")
-    seeds = seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds)
+    # the main screening's seeds; on the arms with every first-sign combination among them, without the one in
+    # which every joint overshoots first and, where no velocity limit is active, without the ZNW structure
+    # (SCREEN_ALL_OVERSHOOT, SCREEN_ZNW_HOLD)
+    every = 2 ** n <= max_seeds
+    lean = dict(all_overshoot=SCREEN_ALL_OVERSHOOT or not every)
+    seeds = seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds, **lean)
     # velocity limits far above any speed of the motion (10 max|Δq|/t_f⁰) are left out of the NLP
     v_active = np.isfinite(vmax) & (vmax < 10.0 * float(np.max(np.abs(qfa - q0a))) / seeds[0].tf)
     v_seed = np.where(v_active, vmax, np.inf)
     if cruise and v_active.any():
-        seeds = seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds, v_max=v_seed)
+        seeds = seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds, v_max=v_seed, **lean)
+    elif every and not SCREEN_ZNW_HOLD:
+        seeds = [sd for sd in seeds if not sd.has_cruise]  # (the ZNW structure: its hold is a locked arc)
     shooter = Shooter.for_model(arm.model, seeds[0].tf / int(steps))
     prob = StructureProblem(shooter, q0a, qfa, np.asarray(arm.effort_limit, float), vmax, np.asarray(arm.q_lower, float),
                             np.asarray(arm.q_upper, float), seeds[0].tf, v_active)
@@ -1526,7 +1556,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         # no motion beats
         shorter = [sd for h in SEED_HORIZONS if not h * seeds[0].tf < v_bound
                    for sd in seed_plans(arm, q0a, qfa, znw, tf_scale=h, max_seeds=max_seeds,
-                                        v_max=v_seed if cruise and v_active.any() else None, which="signs")]
+                                        v_max=v_seed if cruise and v_active.any() else None, which="signs", **lean)]
         multistart(seeds + shorter)
     if best is None:  # globalisation: a longer horizon is easier to meet
         multistart(seed_plans(arm, q0a, qfa, znw, tf_scale=1.3, max_seeds=max_seeds,
