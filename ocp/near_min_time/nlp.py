@@ -472,8 +472,10 @@ class _Evaluator:
         for z, val in zip(todo, vals):
             self._cache[z.tobytes()] = val if val is not None else self._failure()
 
-    def _plain_batch(self, zs: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray] | None]:
-        """:meth:`_plain_values` of several points in one call into C (:meth:`Shooter.plain_batch`)."""
+    def _plain_arrays(self, zs: list[np.ndarray] | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                                       np.ndarray]:
+        """``(status, end states, terminal equations, path margins)`` of several plain points in one call
+        into C (:meth:`Shooter.plain_batch`), one row per point (read-only: the cached values share them)."""
         prob = self.prob
         n = len(self._su)
         status, xend, vabs, qmax, qmin = prob.shooter.plain_batch(np.asarray(zs, float), self._sizes, self._su_arr,
@@ -486,6 +488,29 @@ class _Evaluator:
         p_all = (parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)) if parts else np.zeros((len(status), 0))
         g_all.flags.writeable = False  # (the cached values share these rows)
         p_all.flags.writeable = False
+        return status, xend, g_all, p_all
+
+    def _fd_fresh(self, points: np.ndarray, keys: list[bytes], g0: np.ndarray, p0: np.ndarray, d: np.ndarray,
+                  Jg: np.ndarray, Jp: np.ndarray, free: np.ndarray) -> bool:
+        """:meth:`jac`'s forward-difference columns of a plain plan from one batch, where none of ``points``
+        is cached and every shot succeeds: what :meth:`prefetch` and the reads from the cache give, without
+        their per-point lists (the same values to the bit, cached as there); False, with nothing done, otherwise."""
+        cache = self._cache
+        if any(k in cache for k in keys):
+            return False
+        status, xend, g_all, p_all = self._plain_arrays(points)
+        if status.any() or not math.isfinite(float(xend.sum())):
+            return False  # (prefetch shoots them again and sorts out the failures)
+        self.n_rollouts += len(keys)
+        for k, gr, pr in zip(keys, g_all, p_all):
+            cache[k] = (gr, pr)
+        Jg[:, free] = (g_all - g0).T / d
+        Jp[:, free] = (p_all - p0).T / d
+        return True
+
+    def _plain_batch(self, zs: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray] | None]:
+        """:meth:`_plain_values` of several points in one call into C (:meth:`Shooter.plain_batch`)."""
+        status, xend, g_all, p_all = self._plain_arrays(zs)
         if not status.any() and math.isfinite(float(xend.sum())):  # (a finite sum: every end state finite)
             return list(zip(g_all, p_all))
         ok = (status == 0) & np.isfinite(xend).all(axis=1)
@@ -566,6 +591,10 @@ class _Evaluator:
             points[:] = z
             points[rows, free] = zf + d
             keys = [zp.tobytes() for zp in points]
+            if self._plain and self._batch and free.size and self._fd_fresh(points, keys, g0, p0, d, Jg, Jp, free):
+                self.values(z)
+                self._jkey, self._jac = key, (Jg, Jp)
+                return self._jac
             self.prefetch(points, base_z=z, keys=keys)  # the m shots in one batch (from z's rollout with locked arcs)
             base = self.base_rollout(z)
             if free.size:
