@@ -414,6 +414,34 @@ def test_joints_that_do_not_move_are_held_as_znw_holds_them() -> None:
     assert r.peak_velocity_ratio <= 1.0 + 1e-6
 
 
+def test_the_leaner_screening_reaches_emtcs_optimum_where_the_full_one_stops_at_an_extremal(monkeypatch) -> None:
+    """On a 2-joint arm (every first-sign combination among the seeds) the main screening leaves out the
+    combination in which both joints overshoot first and, with no velocity limit active, the ZNW structure
+    (SCREEN_ALL_OVERSHOOT, SCREEN_ZNW_HOLD); the longer horizon of the globalisation keeps every combination.
+    Move 12 of the 2R grid of reports/two_link, (−π, 5π/7) → 0: the full screening continues a seed that ends
+    at a local extremal 28.4 % above EMTC's verified 1.2430639 s (1.5966246 s, +-+/-+-, which passes the
+    Pontryagin check too); the leaner one continues another seed and reaches EMTC's optimum (+-/+-+)."""
+    from ocp.near_min_time import planner as planner_mod
+
+    arm = load_arm("two_link_ibm7535")
+    q0, qf = np.array([-math.pi, 5 * math.pi / 7]), np.zeros(2)
+    znw = solve_znw(arm, q0, qf, resimulate=False, trajectory=False)
+    s = np.sign(qf - q0)  # overshoot first: the first arc toward the target
+    every = planner_mod.seed_plans(arm, q0, qf, znw, which="signs")
+    lean = planner_mod.seed_plans(arm, q0, qf, znw, which="signs", all_overshoot=False)
+    assert len(every) == 4 and len(lean) == 3
+    assert sum(bool(np.all(p.first_sign == s)) for p in every) == 1
+    assert not any(np.all(p.first_sign == s) for p in lean)
+    r = solve_multi(arm, q0, qf)
+    _assert_verified(r, arm)
+    assert r.tf == pytest.approx(1.2430638787633872, rel=1e-8) and r.patterns == ["+-", "+-+"]
+    monkeypatch.setattr(planner_mod, "SCREEN_ALL_OVERSHOOT", True)
+    monkeypatch.setattr(planner_mod, "SCREEN_ZNW_HOLD", True)
+    full = solve_multi(arm, q0, qf)
+    _assert_verified(full, arm)
+    assert full.tf == pytest.approx(1.5966246, abs=1e-6) and r.tf < 0.8 * full.tf
+
+
 def test_seeds_at_a_shorter_horizon_reach_the_optimum_far_below_znw() -> None:
     """UR5-3 torque only, reports/ur5 ``large``: EMTC's optimum 0.2531 s (+-/-+-/+-+, verified) is 45 %
     below ZNW's 0.458 s, the seeds' horizon t_f⁰. From there alone the multi-start ends at a local

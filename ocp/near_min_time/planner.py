@@ -14,9 +14,12 @@
    them **at rest** all along (held from t = 0, as ZNW holds them; ``seed_plans(which="at_rest")``)
    are solved as further candidates. Several first-sign combinations are solved
    (:func:`seed_plans`), at t_f⁰ and at the shorter horizons :data:`SEED_HORIZONS` (above the
-   velocity bound); when none is feasible, again with a 1.3× longer horizon. Further seeds:
-   the ZNW structure itself (one switch, arrive, **hold** at the target with the holding torque),
-   and, where a velocity limit
+   velocity bound; on the arms with every combination among the seeds, all but the one in which
+   every joint overshoots first, :data:`SCREEN_ALL_OVERSHOOT`); when none is feasible, again with a
+   1.3× longer horizon and every combination. Further seeds:
+   the ZNW structure itself (one switch, arrive, **hold** at the target with the holding torque;
+   on the arms with every combination among the seeds only where a velocity limit is active,
+   :data:`SCREEN_ZNW_HOLD`), and, where a velocity limit
    binds, **cruise arcs** (the joint locked at ±v_max, its torque from the dynamics): joints
    whose double integrator would exceed v_max get two velocity-limited rest-to-rest legs
    (away/forward or forward/back) that take t_f⁰, and a velocity-limited ZNW structure (one
