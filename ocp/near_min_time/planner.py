@@ -1297,7 +1297,7 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     v_seed = np.where(v_active, vmax, np.inf)
     if cruise and v_active.any():
         seeds = seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds, v_max=v_seed, **lean)
-    elif every and not SCREEN_ZNW_HOLD:
+    if every and not SCREEN_ZNW_HOLD and not v_active.any():
         seeds = [sd for sd in seeds if not sd.has_cruise]  # (the ZNW structure: its hold is a locked arc)
     shooter = Shooter.for_model(arm.model, seeds[0].tf / int(steps))
     prob = StructureProblem(shooter, q0a, qfa, np.asarray(arm.effort_limit, float), vmax, np.asarray(arm.q_lower, float),
