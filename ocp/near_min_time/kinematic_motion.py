@@ -292,7 +292,12 @@ def kinematic_motion(prob: StructureProblem, model: pin.Model, ramp_pieces: int 
             memo[key] = (d, W, Lq, dLq, frac, Q, tau / u[None, :], Jt / u[None, :, None])
             return memo[key]
 
+        last: list = [None, None]  # the key and the value of the last margins (SLSQP asks for values, then the Jacobian)
+
         def margins(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            key = z.tobytes()
+            if last[0] == key:
+                return last[1]
             d, W, Lq, dLq, frac, Q, tau, Jt = evaluate(z)
             vals = [MOTION_MARGIN - tau.ravel(), MOTION_MARGIN + tau.ravel()]
             jacs = [-Jt.reshape(-1, nz), Jt.reshape(-1, nz)]
@@ -304,7 +309,8 @@ def kinematic_motion(prob: StructureProblem, model: pin.Model, ramp_pieces: int 
                 Qk, Jq = Q[ks][:, q_lim], Jq[:, q_lim]
                 vals += [(hi[None, :] - Qk).ravel(), (Qk - lo[None, :]).ravel()]
                 jacs += [-Jq.reshape(-1, nz), Jq.reshape(-1, nz)]
-            return np.concatenate(vals), np.concatenate(jacs)
+            last[:] = key, (np.concatenate(vals), np.concatenate(jacs))
+            return last[1]
 
         cons = [{"type": "eq", "fun": lambda z: arrival(z)[0], "jac": lambda z: arrival(z)[1]},
                 {"type": "ineq", "fun": lambda z: margins(z)[0], "jac": lambda z: margins(z)[1]}]

@@ -564,7 +564,7 @@ def seed_plans(arm: Arm, q0: np.ndarray, qf: np.ndarray, znw: Any | None, *, tf_
         plans.append(_cruise_hold_seed(arm, q0, qf, v_max, tf_scale))
         held.append(plans[-1])
     if which == "at_rest":
-        plans = [_at_rest(p, s) for p in held] if np.any(s == 0) else []
+        plans = [_at_rest(p, s) for p in held]  # (some joint rests: see the start)
     # distinct seeds only
     out, seen = [], set()
     for p in plans:
@@ -1290,13 +1290,13 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
     # which every joint overshoots first and, where no velocity limit is active, without the ZNW structure
     # (SCREEN_ALL_OVERSHOOT, SCREEN_ZNW_HOLD)
     every = 2 ** n <= max_seeds
-    lean = dict(all_overshoot=SCREEN_ALL_OVERSHOOT or not every)
-    seeds = seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds, **lean)
+    all_over = SCREEN_ALL_OVERSHOOT or not every
+    seeds = seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds, all_overshoot=all_over)
     # velocity limits far above any speed of the motion (10 max|Δq|/t_f⁰) are left out of the NLP
     v_active = np.isfinite(vmax) & (vmax < 10.0 * float(np.max(np.abs(qfa - q0a))) / seeds[0].tf)
     v_seed = np.where(v_active, vmax, np.inf)
     if cruise and v_active.any():
-        seeds = seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds, v_max=v_seed, **lean)
+        seeds = seed_plans(arm, q0a, qfa, znw, max_seeds=max_seeds, v_max=v_seed, all_overshoot=all_over)
     if every and not SCREEN_ZNW_HOLD and not v_active.any():
         seeds = [sd for sd in seeds if not sd.has_cruise]  # (the ZNW structure: its hold is a locked arc)
     shooter = Shooter.for_model(arm.model, seeds[0].tf / int(steps))
@@ -1559,7 +1559,8 @@ def solve_multi(arm: Arm, q0: Sequence[float], qf: Sequence[float] | None = None
         # no motion beats
         shorter = [sd for h in SEED_HORIZONS if not h * seeds[0].tf < v_bound
                    for sd in seed_plans(arm, q0a, qfa, znw, tf_scale=h, max_seeds=max_seeds,
-                                        v_max=v_seed if cruise and v_active.any() else None, which="signs", **lean)]
+                                        v_max=v_seed if cruise and v_active.any() else None, which="signs",
+                                        all_overshoot=all_over)]
         multistart(seeds + shorter)
     if best is None:  # globalisation: a longer horizon is easier to meet
         multistart(seed_plans(arm, q0a, qfa, znw, tf_scale=1.3, max_seeds=max_seeds,
